@@ -1,0 +1,31 @@
+"""lenticad: content-adaptive lenticular prints (Tompkin et al.), from light field to printable files."""
+
+from .exceptions import LayoutError, LenticadError, LightFieldError, ParameterError, ProfileError
+from .layout import Layout, Lens, Sampling, ScanlineLayout, load_layout, save_layout
+from .lightfield import LightField, load_lightfield
+from .pipeline import optimize, prepare
+from .profiles import PrintProfile, load_profile
+from .simulate import simulate_pinhole as simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Layout",
+    "LayoutError",
+    "Lens",
+    "LenticadError",
+    "LightField",
+    "LightFieldError",
+    "ParameterError",
+    "PrintProfile",
+    "ProfileError",
+    "Sampling",
+    "ScanlineLayout",
+    "load_layout",
+    "load_lightfield",
+    "load_profile",
+    "optimize",
+    "prepare",
+    "save_layout",
+    "simulate",
+]

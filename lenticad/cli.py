@@ -1,0 +1,210 @@
+"""The ``lenticad`` command.
+
+A user's mistake (bad file, bad option) prints one line, ``lenticad: error: ...``, exits with
+code 2 and leaves no partial output: every command writes into a temporary folder beside the
+output folder and moves the files into place only when it has succeeded.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Iterator, Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from .exceptions import LenticadError, ParameterError
+
+app = typer.Typer(
+    name="lenticad",
+    help="Content-adaptive lenticular prints: optimal lens layouts from a light field.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+console = Console(stderr=True)
+stdout = Console()
+
+LIGHTFIELD_HELP = "A folder of views, a grid image (with --grid), or a .npy/.npz array."
+
+
+@contextlib.contextmanager
+def staged_output(out_dir: Path) -> Iterator[Path]:
+    """Yield a temporary folder; on success move its contents into ``out_dir``, else delete it."""
+    out_dir = out_dir.resolve()
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    out_dir.mkdir(exist_ok=True)
+    for item in sorted(tmp.rglob("*")):
+        target = out_dir / item.relative_to(tmp)
+        if item.is_dir():
+            target.mkdir(exist_ok=True)
+        else:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            item.replace(target)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def parse_widths(text: Optional[str]) -> Optional[list[int]]:
+    """``"1,2,5,10"`` -> [1, 2, 5, 10]."""
+    if text is None:
+        return None
+    try:
+        values = [int(v) for v in text.replace(" ", "").split(",") if v]
+    except ValueError:
+        raise ParameterError(f"--widths: expected comma-separated whole pixel widths such as 1,2,5,10, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise ParameterError(f"--widths: expected whole pixel widths >= 1, got {text!r}")
+    return values
+
+
+def _print_psnr(table: dict) -> None:
+    t = Table(title="PSNR against the input light field (pinhole)")
+    t.add_column("lenticular")
+    t.add_column("PSNR (dB)", justify="right")
+    t.add_row("adaptive", f"{table['adaptive_db']:.2f}")
+    for w, v in table["regular_db"].items():
+        t.add_row(f"regular, {w} px", f"{v:.2f}")
+    stdout.print(t)
+
+
+def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter):
+    from . import load_lightfield, load_profile, optimize
+
+    if window < 0:
+        raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
+    prof = load_profile(profile)
+    lf = load_lightfield(lightfield, grid=grid, grid_row=grid_row, linear=linear, reverse=reverse)
+    t0 = time.perf_counter()
+    layout, display_grid = optimize(
+        lf, prof, widths=parse_widths(widths), weight=weight, window=window,
+        width_mm=width_mm, height_mm=height_mm, filter=filter,
+    )
+    s = layout.sampling
+    console.print(
+        f"solved {s.rows} scanlines x {s.columns} columns, U={s.angular_samples}, "
+        f"{len(layout.candidate_widths)} candidate widths in {time.perf_counter() - t0:.2f} s"
+    )
+    return layout, display_grid
+
+
+ProfileOpt = typer.Option("objet500_connex", "--profile", help="Shipped profile name or path to a .toml profile.")
+WidthsOpt = typer.Option(None, "--widths", help="Candidate widths in pixels, e.g. 1,2,5,10 (default: the profile's; 1 = no lens).")
+WeightOpt = typer.Option(None, "--weight", help="Spatial/angular weighting factor a in [0,1] (0.5 = paper); default: exact error.")
+WindowOpt = typer.Option(0, "--window", help="Multi-scanline window half-width k (sum lens errors over +-k scanlines).")
+WidthMmOpt = typer.Option(None, "--width-mm", help="Print width in mm (default: one column per input column).")
+HeightMmOpt = typer.Option(None, "--height-mm", help="Print height in mm (default: keep the views' aspect ratio).")
+GridOpt = typer.Option(None, "--grid", help="LIGHTFIELD is one image holding ROWSxCOLS views.")
+GridRowOpt = typer.Option(None, "--grid-row", help="Row of the grid to use, from the top, from 0 (default: middle).")
+ReverseOpt = typer.Option(False, "--reverse", help="Reverse the view order (rigs that move right to left).")
+LinearOpt = typer.Option(False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored.")
+FilterOpt = typer.Option("cubic", "--filter", help="Resampling filter: cubic, linear, box, lanczos3.")
+OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
+
+
+@app.command("optimize")
+def optimize_cmd(
+    lightfield: Path = typer.Argument(..., help=LIGHTFIELD_HELP),
+    out: Path = OutOpt,
+    profile: str = ProfileOpt,
+    widths: Optional[str] = WidthsOpt,
+    weight: Optional[float] = WeightOpt,
+    window: int = WindowOpt,
+    width_mm: Optional[float] = WidthMmOpt,
+    height_mm: Optional[float] = HeightMmOpt,
+    grid: Optional[str] = GridOpt,
+    grid_row: Optional[int] = GridRowOpt,
+    reverse: bool = ReverseOpt,
+    linear: bool = LinearOpt,
+    filter: str = FilterOpt,
+) -> None:
+    """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
+    from .layout import save_layout
+
+    layout, _ = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter)
+    with staged_output(out) as tmp:
+        save_layout(layout, tmp)
+    console.print(f"wrote {out / 'layout.json'}")
+
+
+@app.command("simulate")
+def simulate_cmd(
+    layout_path: Path = typer.Argument(..., metavar="LAYOUT", help="A layout.json written by optimize."),
+    out: Path = OutOpt,
+) -> None:
+    """Simulate the print (pinhole): views, EPIs, psnr.json and psnr.png."""
+    from .layout import load_layout
+    from .simulate import simulate_pinhole
+
+    layout = load_layout(layout_path)
+    with staged_output(out) as tmp:
+        table = simulate_pinhole(layout, tmp)
+    _print_psnr(table)
+    console.print(f"wrote simulation into {out}")
+
+
+@app.command("run")
+def run_cmd(
+    lightfield: Path = typer.Argument(..., help=LIGHTFIELD_HELP),
+    out: Path = OutOpt,
+    profile: str = ProfileOpt,
+    widths: Optional[str] = WidthsOpt,
+    weight: Optional[float] = WeightOpt,
+    window: int = WindowOpt,
+    width_mm: Optional[float] = WidthMmOpt,
+    height_mm: Optional[float] = HeightMmOpt,
+    grid: Optional[str] = GridOpt,
+    grid_row: Optional[int] = GridRowOpt,
+    reverse: bool = ReverseOpt,
+    linear: bool = LinearOpt,
+    filter: str = FilterOpt,
+) -> None:
+    """Optimize and simulate: layout, views, EPIs and the PSNR table in one go."""
+    from .layout import save_layout
+    from .simulate import simulate_pinhole
+
+    layout, display_grid = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter)
+    with staged_output(out) as tmp:
+        save_layout(layout, tmp)
+        table = simulate_pinhole(layout, tmp, grid=display_grid)
+    _print_psnr(table)
+    console.print(f"wrote layout and simulation into {out}")
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    """Entry point: run the app, turning user mistakes into one line and exit code 2."""
+    try:
+        app(args=argv, prog_name="lenticad", standalone_mode=False)
+    except LenticadError as exc:
+        console.print(f"lenticad: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        return 2
+    except typer.TyperException as exc:  # usage errors: unknown option, missing argument, bad value
+        console.print(f"lenticad: error: {exc.format_message()}", markup=False, highlight=False, soft_wrap=True)
+        return 2
+    except typer.Abort:
+        console.print("lenticad: aborted", markup=False)
+        return 130
+    except typer.Exit as exc:
+        return exc.exit_code
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+
+
+def entry() -> None:
+    """Console-script entry point."""
+    sys.exit(main())

@@ -1,0 +1,344 @@
+"""Layout: the solver's output and the one object every later stage reads.
+
+A Layout holds, per scanline, the element widths left to right (a width of 1 pixel is a bare
+"no lens" pixel: a one-pixel lens has a single bin covering the whole field of view and emits
+exactly what a bare pixel emits, so lenticad never prints one), and the image-surface pixel values.
+
+Pixel convention: ``pixels[r, s + j]`` is the value of angular bin ``j`` of the element that starts
+at column ``s``. Bin ``j = 0`` is the first angular sample (the first view after ordering, i.e. the
+leftmost camera). This is *bin order*, not physical order: under a real lens the pixels are
+mirrored (light from the left lands on the right), which the optics and CAD stages apply.
+
+On disk a layout is two files side by side: ``layout.json`` (schema version, profile, sampling,
+per scanline the widths and errors: readable by a person) and ``layout.npz`` (the pixel values).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from .exceptions import LayoutError
+
+SCHEMA = "lenticad.layout"
+SCHEMA_VERSION = 1
+NO_LENS_WIDTH = 1
+
+
+@dataclass(frozen=True)
+class Lens:
+    """One element of a scanline: ``width`` pixels starting at column ``start``."""
+
+    start: int
+    width: int
+
+    @property
+    def is_lens(self) -> bool:
+        """False for a bare one-pixel element ("no lens")."""
+        return self.width != NO_LENS_WIDTH
+
+
+@dataclass(frozen=True)
+class ScanlineLayout:
+    """The optimal elements of one scanline.
+
+    Attributes
+    ----------
+    widths : (L,) int64
+        Element widths in pixels, left to right, summing to ``n``.
+    error : float
+        Total error of this scanline under the solver's objective.
+    pixels : list of (w, C) float64 arrays
+        Per element its pixel values, indexed by angular bin ``j``.
+    """
+
+    widths: np.ndarray
+    error: float
+    pixels: list[np.ndarray]
+
+    @property
+    def starts(self) -> np.ndarray:
+        """(L,) first column of each element."""
+        return np.concatenate(([0], np.cumsum(self.widths)[:-1])).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """How the print samples the light field.
+
+    ``columns`` × ``rows`` image-surface pixels of ``pixel_pitch_mm`` × ``scanline_height_mm``,
+    ``angular_samples`` (U) rays per pixel over ``fov_deg``, ``channels`` colour channels.
+    """
+
+    columns: int
+    rows: int
+    angular_samples: int
+    channels: int
+    pixel_pitch_mm: float | None = None
+    scanline_height_mm: float | None = None
+    fov_deg: float | None = None
+
+    @property
+    def print_width_mm(self) -> float | None:
+        return None if self.pixel_pitch_mm is None else self.columns * self.pixel_pitch_mm
+
+    @property
+    def print_height_mm(self) -> float | None:
+        return None if self.scanline_height_mm is None else self.rows * self.scanline_height_mm
+
+
+@dataclass(frozen=True)
+class Layout:
+    """All scanlines of a print.
+
+    Attributes
+    ----------
+    sampling : Sampling
+    widths : (E,) int32
+        Element widths of every scanline, concatenated row after row.
+    row_offsets : (rows+1,) int64
+        Scanline ``r`` owns ``widths[row_offsets[r]:row_offsets[r+1]]``.
+    pixels : (rows, columns, C) float64
+        Image-surface values in bin order (see the module docstring).
+    row_error : (rows,) float64
+        Exact box L2 error of each scanline's layout (the issue's error, whatever the objective).
+    row_objective : (rows,) float64
+        The objective the dynamic program minimised (equal to ``row_error`` for the exact error
+        with no scanline window).
+    candidate_widths : tuple of int
+        Widths the solver could choose from.
+    regular_error : dict int -> float
+        Total exact error of a regular lenticular of each width (see
+        :func:`lenticad.solver.regular_widths`), on the same grid.
+    weight : float or None
+        Spatial/angular weighting factor, None for the exact error.
+    window : int
+        Multi-scanline window half-width k.
+    """
+
+    sampling: Sampling
+    widths: np.ndarray
+    row_offsets: np.ndarray
+    pixels: np.ndarray
+    row_error: np.ndarray
+    row_objective: np.ndarray
+    candidate_widths: tuple[int, ...]
+    regular_error: dict[int, float] = field(default_factory=dict)
+    weight: float | None = None
+    window: int = 0
+    values: str = "encoded"
+    profile: dict[str, Any] | None = None
+    source: str = ""
+
+    @property
+    def rows(self) -> int:
+        return self.sampling.rows
+
+    @property
+    def error(self) -> float:
+        """Total exact error of the print, summed in scanline order (float64)."""
+        return float(math.fsum(self.row_error))
+
+    def scanline_widths(self, row: int) -> np.ndarray:
+        """(L,) element widths of scanline ``row``, left to right."""
+        return self.widths[self.row_offsets[row] : self.row_offsets[row + 1]]
+
+    def scanline(self, row: int) -> ScanlineLayout:
+        """Scanline ``row`` as a :class:`ScanlineLayout`."""
+        widths = self.scanline_widths(row).astype(np.int64)
+        starts = np.concatenate(([0], np.cumsum(widths)[:-1]))
+        pixels = [self.pixels[row, s : s + w].copy() for s, w in zip(starts, widths)]
+        return ScanlineLayout(widths=widths, error=float(self.row_error[row]), pixels=pixels)
+
+    def lenses(self, row: int) -> Iterator[Lens]:
+        """The elements of scanline ``row``, left to right."""
+        start = 0
+        for w in self.scanline_widths(row):
+            yield Lens(start=start, width=int(w))
+            start += int(w)
+
+    def width_histogram(self) -> dict[int, int]:
+        """How many elements of each width the whole print uses."""
+        values, counts = np.unique(self.widths, return_counts=True)
+        return {int(v): int(c) for v, c in zip(values, counts)}
+
+    def mse(self, error: float | None = None) -> float:
+        """Mean squared error per ray and channel: error / (U · n · rows · C)."""
+        s = self.sampling
+        total = self.error if error is None else error
+        return total / (s.angular_samples * s.columns * s.rows * s.channels)
+
+
+def psnr_db(mse: float, peak: float = 1.0) -> float:
+    """10·log10(peak² / mse); ``inf`` for a perfect reproduction."""
+    if mse <= 0.0:
+        return math.inf
+    return 10.0 * math.log10(peak * peak / mse)
+
+
+# --------------------------------------------------------------------------- disk
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _json_float(x: float | None) -> float | str | None:
+    if x is None:
+        return None
+    return x if math.isfinite(x) else str(x)
+
+
+def layout_to_json(layout: Layout) -> dict[str, Any]:
+    """The human-readable part of a layout."""
+    s = layout.sampling
+    return {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "source": layout.source,
+        "values": layout.values,
+        "profile": layout.profile,
+        "sampling": {
+            "columns": s.columns,
+            "rows": s.rows,
+            "angular_samples": s.angular_samples,
+            "channels": s.channels,
+            "pixel_pitch_mm": s.pixel_pitch_mm,
+            "scanline_height_mm": s.scanline_height_mm,
+            "fov_deg": s.fov_deg,
+            "print_width_mm": s.print_width_mm,
+            "print_height_mm": s.print_height_mm,
+        },
+        "solver": {
+            "candidate_widths_px": list(layout.candidate_widths),
+            "no_lens_width_px": NO_LENS_WIDTH,
+            "weight": layout.weight,
+            "window": layout.window,
+            "total_error": layout.error,
+            "regular_error": {str(k): v for k, v in sorted(layout.regular_error.items())},
+        },
+        "pixels_file": "layout.npz",
+        "pixel_order": "bin order: pixels[r, s+j] is angular bin j of the element starting at column s",
+        "scanlines": [
+            {
+                "widths_px": [int(w) for w in layout.scanline_widths(r)],
+                "error": float(layout.row_error[r]),
+                "objective": _json_float(float(layout.row_objective[r])),
+            }
+            for r in range(s.rows)
+        ],
+    }
+
+
+def save_layout(layout: Layout, out_dir: str | Path) -> Path:
+    """Write ``layout.json`` and ``layout.npz`` into ``out_dir`` (atomically); returns the JSON path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    import io
+
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf,
+        schema_version=np.int64(SCHEMA_VERSION),
+        pixels=layout.pixels,
+        widths=layout.widths,
+        row_offsets=layout.row_offsets,
+        row_error=layout.row_error,
+        row_objective=layout.row_objective,
+    )
+    _atomic_write_bytes(out / "layout.npz", buf.getvalue())
+    text = json.dumps(layout_to_json(layout), indent=1, allow_nan=False)
+    _atomic_write_bytes(out / "layout.json", text.encode("utf-8"))
+    return out / "layout.json"
+
+
+def load_layout(path: str | Path) -> Layout:
+    """Read a layout written by :func:`save_layout` (the ``layout.json`` path or its folder)."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "layout.json"
+    try:
+        meta = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise LayoutError(f"layout {p}: no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise LayoutError(f"layout {p}: not a readable layout.json ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("schema") != SCHEMA:
+        raise LayoutError(f"layout {p}: not a lenticad layout (expected schema {SCHEMA!r})")
+    if meta.get("schema_version") != SCHEMA_VERSION:
+        raise LayoutError(
+            f"layout {p}: schema_version {meta.get('schema_version')!r}, this lenticad reads {SCHEMA_VERSION}"
+        )
+    npz_path = p.parent / str(meta.get("pixels_file", "layout.npz"))
+    try:
+        with np.load(npz_path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in ("pixels", "widths", "row_offsets", "row_error", "row_objective")}
+    except FileNotFoundError:
+        raise LayoutError(f"layout {p}: its pixel file {npz_path} is missing") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise LayoutError(f"layout {p}: pixel file {npz_path} is unreadable ({exc})") from None
+    try:
+        smp = meta["sampling"]
+        sampling = Sampling(
+            columns=int(smp["columns"]),
+            rows=int(smp["rows"]),
+            angular_samples=int(smp["angular_samples"]),
+            channels=int(smp["channels"]),
+            pixel_pitch_mm=smp.get("pixel_pitch_mm"),
+            scanline_height_mm=smp.get("scanline_height_mm"),
+            fov_deg=smp.get("fov_deg"),
+        )
+        solver = meta["solver"]
+        layout = Layout(
+            sampling=sampling,
+            widths=arrays["widths"].astype(np.int32),
+            row_offsets=arrays["row_offsets"].astype(np.int64),
+            pixels=arrays["pixels"].astype(np.float64),
+            row_error=arrays["row_error"].astype(np.float64),
+            row_objective=arrays["row_objective"].astype(np.float64),
+            candidate_widths=tuple(int(w) for w in solver["candidate_widths_px"]),
+            regular_error={int(k): float(v) for k, v in solver.get("regular_error", {}).items()},
+            weight=solver.get("weight"),
+            window=int(solver.get("window", 0)),
+            values=str(meta.get("values", "encoded")),
+            profile=meta.get("profile"),
+            source=str(meta.get("source", "")),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise LayoutError(f"layout {p}: missing or invalid field ({exc})") from None
+    validate_layout(layout, str(p))
+    # the readable widths must agree with the array ones
+    for r, line in enumerate(meta.get("scanlines", [])):
+        if [int(w) for w in line.get("widths_px", [])] != [int(w) for w in layout.scanline_widths(r)]:
+            raise LayoutError(f"layout {p}: scanline {r} widths in layout.json disagree with {npz_path.name}")
+    return layout
+
+
+def validate_layout(layout: Layout, where: str = "layout") -> None:
+    """Raise :class:`LayoutError` when the arrays of a layout do not fit together."""
+    s = layout.sampling
+    if layout.pixels.shape != (s.rows, s.columns, s.channels):
+        raise LayoutError(f"{where}: pixels shaped {layout.pixels.shape}, expected {(s.rows, s.columns, s.channels)}")
+    if layout.row_offsets.shape != (s.rows + 1,) or layout.row_offsets[0] != 0 or layout.row_offsets[-1] != layout.widths.size:
+        raise LayoutError(f"{where}: row offsets do not index the widths")
+    if np.any(layout.widths < 1):
+        raise LayoutError(f"{where}: element widths must be >= 1 pixel")
+    sums = np.add.reduceat(layout.widths.astype(np.int64), layout.row_offsets[:-1]) if s.rows else np.zeros(0)
+    if s.rows and np.any(np.diff(layout.row_offsets) == 0) or np.any(sums != s.columns):
+        raise LayoutError(f"{where}: every scanline's widths must sum to {s.columns} columns")
+    if not np.all(np.isfinite(layout.pixels)):
+        raise LayoutError(f"{where}: pixel values hold NaN or infinity")

@@ -1,0 +1,399 @@
+"""LightField: a horizontal row of views, loaded with OpenImageIO, validated, resampled.
+
+Accepted inputs
+---------------
+* a folder of views: PNG, JPEG, TIFF, BMP or OpenEXR files (8/16-bit integer, half or float),
+  ordered by natural sort of their names (``8_2`` before ``8_10``); other files are ignored;
+* one grid ("quilt") image holding ROWS x COLS views, with the row to use;
+* a ``.npy`` / ``.npz`` array shaped (views, height, width[, channels]).
+
+Values
+------
+Integer images are normalised to [0, 1] (8-bit / 255, 16-bit / 65535); float images and float
+arrays are taken as stored. By default the solver works on these values *as stored*: for 8/16-bit
+files that is the sRGB-encoded signal, which is roughly perceptually uniform, like the Matlab
+original. ``linear=True`` (CLI ``--linear``) decodes sRGB integer images to linear light first;
+float inputs (EXR, float TIFF, arrays) are taken to be linear already. The light field records
+which it holds in ``encoding`` ("srgb" or "linear") so outputs can be displayed correctly.
+Alpha channels are dropped.
+
+Arrays are shaped (views, rows, cols, channels) and float64.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse
+
+from .exceptions import LightFieldError, ParameterError
+
+IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".exr"})
+_INT_SCALE = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
+
+
+@dataclass(frozen=True)
+class LightField:
+    """A row of views.
+
+    Attributes
+    ----------
+    views : (V, H, W, C) float64
+        View 0 is the leftmost camera position.
+    encoding : str
+        "srgb" (values as stored in integer images) or "linear".
+    source : str
+        Where it was read from.
+    """
+
+    views: np.ndarray
+    encoding: str = "srgb"
+    source: str = ""
+
+    @property
+    def num_views(self) -> int:
+        return self.views.shape[0]
+
+    @property
+    def height(self) -> int:
+        return self.views.shape[1]
+
+    @property
+    def width(self) -> int:
+        return self.views.shape[2]
+
+    @property
+    def channels(self) -> int:
+        return self.views.shape[3]
+
+    def reversed(self) -> "LightField":
+        """The same views in the opposite order (for rigs that move right to left)."""
+        return replace(self, views=self.views[::-1].copy())
+
+
+def natural_key(name: str) -> tuple:
+    """Sort key that orders embedded numbers by value: ``8_2`` < ``8_10``."""
+    parts = re.split(r"(\d+)", name)
+    return tuple((0, int(p), p) if p.isdigit() else (1, p.lower(), p) for p in parts if p != "")
+
+
+def srgb_to_linear(x: np.ndarray) -> np.ndarray:
+    """sRGB decoding (IEC 61966-2-1) of values in [0, 1]."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(x: np.ndarray) -> np.ndarray:
+    """sRGB encoding of linear values, clipped to [0, 1]."""
+    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
+    return np.where(x <= 0.0031308, x * 12.92, 1.055 * x ** (1 / 2.4) - 0.055)
+
+
+def read_image(path: Path) -> tuple[np.ndarray, bool]:
+    """Read one image with OpenImageIO.
+
+    Returns
+    -------
+    pixels : (H, W, C) float64, alpha dropped, integers normalised to [0, 1]
+    is_integer : bool
+        Whether the file stores integer samples (so holds an encoded signal).
+    """
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise LightFieldError(f"{path}: cannot read image ({oiio.geterror().strip() or 'unknown format'})")
+    try:
+        spec = inp.spec()
+        data = inp.read_image(0, 0, 0, spec.nchannels, "unknown")
+        if data is None:
+            raise LightFieldError(f"{path}: corrupt or truncated image ({inp.geterror().strip()})")
+        alpha = spec.alpha_channel
+    finally:
+        inp.close()
+    data = np.asarray(data)
+    if data.ndim == 2:
+        data = data[:, :, None]
+    is_integer = data.dtype.kind in "ui"
+    if is_integer:
+        scale = _INT_SCALE.get(data.dtype, float(np.iinfo(data.dtype).max))
+        pixels = data.astype(np.float64) / scale
+    else:
+        pixels = data.astype(np.float64)
+    if pixels.shape[2] in (2, 4) or 0 <= alpha < pixels.shape[2]:
+        keep = [c for c in range(pixels.shape[2]) if c != (alpha if alpha >= 0 else pixels.shape[2] - 1)]
+        pixels = pixels[:, :, keep]
+    return pixels, is_integer
+
+
+def _validate_values(pixels: np.ndarray, where: str) -> None:
+    if not np.all(np.isfinite(pixels)):
+        raise LightFieldError(f"{where}: holds NaN or infinite values; expected finite light values")
+    if np.any(pixels < 0):
+        raise LightFieldError(f"{where}: holds negative values (min {pixels.min():g}); expected light values >= 0")
+
+
+def _finish(views: np.ndarray, integer: bool, linear: bool, reverse: bool, source: str) -> LightField:
+    if views.shape[0] < 2:
+        raise LightFieldError(f"{source}: {views.shape[0]} view(s); a light field needs at least 2")
+    encoding = "srgb" if integer else "linear"
+    if linear and integer:
+        views = srgb_to_linear(views)
+        encoding = "linear"
+    lf = LightField(views=np.ascontiguousarray(views, dtype=np.float64), encoding=encoding, source=source)
+    return lf.reversed() if reverse else lf
+
+
+def view_files(folder: Path) -> list[Path]:
+    """The image files of a folder of views, in natural order."""
+    files = [p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES]
+    return sorted(files, key=lambda p: natural_key(p.name))
+
+
+def load_folder(folder: Path, *, linear: bool = False, reverse: bool = False) -> LightField:
+    """Load a folder of views (see the module docstring)."""
+    files = view_files(folder)
+    if not files:
+        kinds = ", ".join(sorted(IMAGE_SUFFIXES))
+        raise LightFieldError(f"{folder}: no view images found (expected files ending in {kinds})")
+    if len(files) < 2:
+        raise LightFieldError(f"{folder}: only 1 view ({files[0].name}); a light field needs at least 2")
+    views = []
+    kinds = set()
+    first_shape = None
+    for f in files:
+        pixels, integer = read_image(f)
+        if first_shape is None:
+            first_shape = pixels.shape
+        elif pixels.shape != first_shape:
+            h, w, c = pixels.shape
+            raise LightFieldError(
+                f"{f}: view is {w}x{h} with {c} channel(s), expected {first_shape[1]}x{first_shape[0]} "
+                f"with {first_shape[2]} like {files[0].name}"
+            )
+        _validate_values(pixels, str(f))
+        kinds.add(integer)
+        views.append(pixels)
+    if len(kinds) > 1:
+        raise LightFieldError(f"{folder}: mixes integer and floating-point images; expected one kind")
+    return _finish(np.stack(views), kinds.pop(), linear, reverse, str(folder))
+
+
+def parse_grid(text: str) -> tuple[int, int]:
+    """``"ROWSxCOLS"`` -> (rows, cols)."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
+    if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1:
+        raise ParameterError(f"--grid: expected ROWSxCOLS such as 5x9, got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def load_grid_image(
+    path: Path, grid: tuple[int, int], row: int | None = None, *, linear: bool = False, reverse: bool = False
+) -> LightField:
+    """Load one row of a grid ("quilt") image of ``grid = (rows, cols)`` views.
+
+    ``row`` counts from the top, from 0; by default the middle row. Views are read left to right.
+    """
+    rows, cols = grid
+    pixels, integer = read_image(path)
+    h, w, _ = pixels.shape
+    if h % rows or w % cols:
+        raise LightFieldError(f"{path}: {w}x{h} pixels do not split into a {rows}x{cols} grid of equal views")
+    if row is None:
+        row = rows // 2
+    if not 0 <= row < rows:
+        raise ParameterError(f"--grid-row: expected 0..{rows - 1} for a {rows}x{cols} grid, got {row}")
+    vh, vw = h // rows, w // cols
+    strip = pixels[row * vh : (row + 1) * vh]
+    views = np.stack([strip[:, c * vw : (c + 1) * vw] for c in range(cols)])
+    _validate_values(views, str(path))
+    return _finish(views, integer, linear, reverse, f"{path} row {row}")
+
+
+def load_array(path: Path, *, linear: bool = False, reverse: bool = False) -> LightField:
+    """Load a ``.npy`` or ``.npz`` light field shaped (views, height, width[, channels]).
+
+    A ``.npz`` must hold one array, or one named ``lightfield``. uint8/uint16 arrays are
+    normalised like image files; float arrays are taken as linear values as stored.
+    """
+    try:
+        if path.suffix.lower() == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                keys = list(z.keys())
+                if "lightfield" in keys:
+                    arr = z["lightfield"]
+                elif len(keys) == 1:
+                    arr = z[keys[0]]
+                else:
+                    raise LightFieldError(
+                        f"{path}: holds arrays {keys}; expected one array, or one named 'lightfield'"
+                    )
+        else:
+            arr = np.load(path, allow_pickle=False)
+    except LightFieldError:
+        raise
+    except (OSError, ValueError, EOFError) as exc:
+        raise LightFieldError(f"{path}: not a readable NumPy file ({exc})") from None
+    if arr.ndim == 3:
+        arr = arr[..., None]
+    if arr.ndim != 4:
+        raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views, height, width[, channels])")
+    if arr.dtype.kind not in "uif":
+        raise LightFieldError(f"{path}: array of {arr.dtype}; expected integer or floating-point values")
+    integer = arr.dtype.kind in "ui"
+    views = arr.astype(np.float64) / _INT_SCALE.get(arr.dtype, 1.0) if integer else arr.astype(np.float64)
+    if min(views.shape[1:]) < 1:
+        raise LightFieldError(f"{path}: array shaped {arr.shape} has an empty axis")
+    _validate_values(views, str(path))
+    return _finish(views, integer and arr.dtype in _INT_SCALE, linear, reverse, str(path))
+
+
+def load_lightfield(
+    source: str | Path,
+    *,
+    grid: str | tuple[int, int] | None = None,
+    grid_row: int | None = None,
+    linear: bool = False,
+    reverse: bool = False,
+) -> LightField:
+    """Load a light field from a folder of views, a grid image, or a NumPy file.
+
+    Parameters
+    ----------
+    source : path
+        Folder, image file (with ``grid``), or ``.npy``/``.npz``.
+    grid : "ROWSxCOLS" or (rows, cols), optional
+        The source is one image holding this grid of views.
+    grid_row : int, optional
+        Row of the grid to use (from the top, from 0); default the middle row.
+    linear : bool
+        Decode sRGB integer images to linear light before solving.
+    reverse : bool
+        Reverse the view order.
+    """
+    path = Path(source)
+    if not path.exists():
+        raise LightFieldError(f"{path}: no such file or folder")
+    if grid is not None:
+        shape = parse_grid(grid) if isinstance(grid, str) else tuple(grid)
+        if path.is_dir():
+            raise LightFieldError(f"{path}: --grid expects one grid image, got a folder")
+        return load_grid_image(path, shape, grid_row, linear=linear, reverse=reverse)  # type: ignore[arg-type]
+    if path.is_dir():
+        return load_folder(path, linear=linear, reverse=reverse)
+    if path.suffix.lower() in (".npy", ".npz"):
+        return load_array(path, linear=linear, reverse=reverse)
+    if path.suffix.lower() in IMAGE_SUFFIXES:
+        raise LightFieldError(f"{path}: a single image is one view; pass --grid ROWSxCOLS if it is a grid of views")
+    raise LightFieldError(f"{path}: expected a folder of views, a grid image or a .npy/.npz file")
+
+
+# --------------------------------------------------------------------------- resampling
+
+def _kernel(name: str):
+    def cubic(x):  # Keys, a = -0.5 (Matlab's imresize "bicubic")
+        ax = np.abs(x)
+        return np.where(
+            ax <= 1, 1.5 * ax**3 - 2.5 * ax**2 + 1, np.where(ax < 2, -0.5 * ax**3 + 2.5 * ax**2 - 4 * ax + 2, 0.0)
+        )
+
+    def linear(x):
+        return np.clip(1 - np.abs(x), 0.0, None)
+
+    def box(x):
+        return ((x >= -0.5) & (x < 0.5)).astype(np.float64)
+
+    def lanczos3(x):
+        return np.where(np.abs(x) < 3, np.sinc(x) * np.sinc(x / 3), 0.0)
+
+    kernels = {"cubic": (cubic, 2.0), "linear": (linear, 1.0), "box": (box, 0.5), "lanczos3": (lanczos3, 3.0)}
+    if name not in kernels:
+        raise ParameterError(f"resampling filter: expected one of {', '.join(kernels)}, got {name!r}")
+    return kernels[name]
+
+
+RESAMPLING_FILTERS = ("cubic", "linear", "box", "lanczos3")
+
+
+def resampling_matrix(old: int, new: int, filter: str = "cubic") -> scipy.sparse.csr_matrix:
+    """(new, old) sparse matrix resampling one axis, pixel-area aligned, antialiased when shrinking.
+
+    Follows Matlab's ``imresize``: output sample ``i`` sits at input coordinate
+    ``(i + 0.5) * old / new - 0.5``; when shrinking the kernel is widened by ``old / new``; edges
+    replicate; each row sums to one.
+    """
+    kernel, support = _kernel(filter)
+    scale = new / old
+    widen = 1.0 / scale if scale < 1 else 1.0
+    centre = (np.arange(new) + 0.5) / scale - 0.5
+    half = support * widen
+    first = np.floor(centre - half).astype(np.int64)
+    taps = int(np.ceil(2 * half)) + 2
+    idx = first[:, None] + np.arange(taps)[None, :]
+    wts = kernel((centre[:, None] - idx) / widen)
+    idx = np.clip(idx, 0, old - 1)
+    wts = wts / wts.sum(axis=1, keepdims=True)
+    m = scipy.sparse.csr_matrix((wts.ravel(), (np.repeat(np.arange(new), taps), idx.ravel())), shape=(new, old))
+    m.sum_duplicates()
+    return m
+
+
+def resample_axis(a: np.ndarray, axis: int, new: int, filter: str = "cubic") -> np.ndarray:
+    """Resample ``a`` along ``axis`` to ``new`` samples; the identity (same array) when unchanged."""
+    old = a.shape[axis]
+    if new == old:
+        return a
+    m = resampling_matrix(old, new, filter)
+    moved = np.moveaxis(a, axis, 0)
+    out = m @ moved.reshape(old, -1)
+    return np.moveaxis(np.asarray(out).reshape((new,) + moved.shape[1:]), 0, axis)
+
+
+def to_display_grid(
+    lightfield: LightField, angular_samples: int, rows: int, columns: int, filter: str = "cubic"
+) -> np.ndarray:
+    """Resample a light field once to the print's sampling.
+
+    Returns
+    -------
+    (U, rows, columns, C) float64
+        Bit-for-bit the input views when the sampling already matches.
+    """
+    for name, value in (("angular samples", angular_samples), ("rows", rows), ("columns", columns)):
+        if int(value) < 1:
+            raise ParameterError(f"{name}: expected >= 1, got {value}")
+    grid = lightfield.views
+    grid = resample_axis(grid, 0, int(angular_samples), filter)
+    grid = resample_axis(grid, 1, int(rows), filter)
+    grid = resample_axis(grid, 2, int(columns), filter)
+    return np.ascontiguousarray(grid, dtype=np.float64)
+
+
+def print_size(
+    lightfield: LightField,
+    pixel_pitch_mm: float,
+    scanline_height_mm: float,
+    width_mm: float | None = None,
+    height_mm: float | None = None,
+) -> tuple[int, int]:
+    """Columns and rows of the print.
+
+    By default one print column per input column; a missing height keeps the views' aspect ratio.
+    Returns (columns, rows) = (round(width / pitch), round(height / scanline height)), each >= 1.
+    """
+    for name, v in (("--width-mm", width_mm), ("--height-mm", height_mm)):
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise ParameterError(f"{name}: expected a positive size in mm, got {v}")
+    if width_mm is None:
+        width_mm = lightfield.width * pixel_pitch_mm if height_mm is None else height_mm * lightfield.width / lightfield.height
+    if height_mm is None:
+        height_mm = width_mm * lightfield.height / lightfield.width
+    columns = max(1, int(round(width_mm / pixel_pitch_mm)))
+    rows = max(1, int(round(height_mm / scanline_height_mm)))
+    return columns, rows
+
+

@@ -1,0 +1,234 @@
+"""PrintProfile: the printer and display numbers of one print, read from ``print_profiles/*.toml``.
+
+Every printer number lenticad uses lives in a profile; none is written in code. A profile is
+validated completely on load: a missing, unknown or out-of-range field raises
+:class:`~lenticad.exceptions.ProfileError` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .exceptions import ProfileError
+
+SCHEMA_VERSION = 1
+DEFAULT_PROFILE = "objet500_connex"
+
+# section -> key -> (type, required)
+_SCHEMA: dict[str, dict[str, tuple[type, bool]]] = {
+    "printer": {
+        "model": (str, True),
+        "tray_mm": (list, True),
+        "layer_mm": (float, True),
+        "min_feature_mm": (float, True),
+    },
+    "display": {
+        "pixel_pitch_mm": (float, True),
+        "scanline_height_mm": (float, True),
+        "fov_deg": (float, True),
+    },
+    "materials": {
+        "clear_refractive_index": (float, True),
+        "black_max_thickness_mm": (float, True),
+    },
+    "lenses": {
+        "widths_mm": (list, True),
+        "no_lens": (bool, True),
+    },
+}
+_TOP_LEVEL = {"schema_version", "name", "description", *_SCHEMA}
+
+
+@dataclass(frozen=True)
+class PrintProfile:
+    """The numbers of one printer and display geometry.
+
+    Attributes hold physical units in their names; ``lens_widths_px`` gives the candidate
+    lens widths in whole image-surface pixels.
+    """
+
+    name: str
+    description: str
+    printer_model: str
+    tray_mm: tuple[float, float, float]
+    layer_mm: float
+    min_feature_mm: float
+    pixel_pitch_mm: float
+    scanline_height_mm: float
+    fov_deg: float
+    clear_refractive_index: float
+    black_max_thickness_mm: float
+    lens_widths_mm: tuple[float, ...]
+    no_lens: bool
+    source: str = ""
+
+    @property
+    def lens_widths_px(self) -> tuple[int, ...]:
+        """Candidate lens widths in pixels, ascending."""
+        return tuple(int(round(w / self.pixel_pitch_mm)) for w in self.lens_widths_mm)
+
+    @property
+    def candidate_widths_px(self) -> tuple[int, ...]:
+        """Every element width the solver may place: the lenses, plus 1 for a bare pixel."""
+        widths = set(self.lens_widths_px)
+        if self.no_lens:
+            widths.add(1)
+        return tuple(sorted(widths))
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dictionary of every field."""
+        d = asdict(self)
+        d["tray_mm"] = list(self.tray_mm)
+        d["lens_widths_mm"] = list(self.lens_widths_mm)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "PrintProfile":
+        """Rebuild a profile saved with :meth:`to_dict` (e.g. inside a layout file)."""
+        try:
+            d = dict(d)
+            d["tray_mm"] = tuple(d["tray_mm"])
+            d["lens_widths_mm"] = tuple(d["lens_widths_mm"])
+            return cls(**d)
+        except (TypeError, KeyError) as exc:
+            raise ProfileError(f"embedded print profile is invalid: {exc}") from None
+
+
+def _builtin_dir() -> Path | None:
+    """Folder of the shipped profiles: inside the installed package, or the source tree's."""
+    packaged = resources.files("lenticad") / "print_profiles"
+    if packaged.is_dir():
+        return Path(str(packaged))
+    source_tree = Path(__file__).resolve().parent.parent / "print_profiles"
+    return source_tree if source_tree.is_dir() else None
+
+
+def available_profiles() -> list[str]:
+    """Names of the shipped profiles."""
+    folder = _builtin_dir()
+    return sorted(p.stem for p in folder.glob("*.toml")) if folder else []
+
+
+def resolve_profile_path(name_or_path: str | Path) -> Path:
+    """A profile's file: a path to a ``.toml`` file, or the name of a shipped profile."""
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" or candidate.exists():
+        if not candidate.is_file():
+            raise ProfileError(f"print profile {candidate}: no such file")
+        return candidate
+    folder = _builtin_dir()
+    if folder is not None and (folder / f"{name_or_path}.toml").is_file():
+        return folder / f"{name_or_path}.toml"
+    known = ", ".join(available_profiles()) or "none"
+    raise ProfileError(
+        f"print profile {name_or_path!r}: not a .toml file and not a shipped profile (shipped: {known})"
+    )
+
+
+def _field(where: str, table: dict[str, Any], key: str, kind: type) -> Any:
+    value = table[key]
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ProfileError(f"{where}: field {key} must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ProfileError(f"{where}: field {key} must be finite, got {value!r}")
+        return value
+    if not isinstance(value, kind):
+        raise ProfileError(f"{where}: field {key} must be a {kind.__name__}, got {value!r}")
+    return value
+
+
+def _positive(where: str, key: str, value: float) -> float:
+    if not value > 0:
+        raise ProfileError(f"{where}: field {key} must be > 0, got {value!r}")
+    return value
+
+
+def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
+    """Validate a profile's parsed TOML and build the :class:`PrintProfile`."""
+    unknown = set(data) - _TOP_LEVEL
+    if unknown:
+        raise ProfileError(f"{source}: unknown field(s) {', '.join(sorted(unknown))}")
+    version = data.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise ProfileError(f"{source}: schema_version must be {SCHEMA_VERSION}, got {version!r}")
+    if not isinstance(data.get("name"), str) or not data["name"]:
+        raise ProfileError(f"{source}: field name must be a non-empty string")
+    values: dict[str, Any] = {}
+    for section, keys in _SCHEMA.items():
+        table = data.get(section)
+        if not isinstance(table, dict):
+            raise ProfileError(f"{source}: missing section [{section}]")
+        extra = set(table) - set(keys)
+        if extra:
+            raise ProfileError(f"{source}: unknown field(s) in [{section}]: {', '.join(sorted(extra))}")
+        for key, (kind, required) in keys.items():
+            where = f"{source} [{section}]"
+            if key not in table:
+                if required:
+                    raise ProfileError(f"{where}: missing field {key}")
+                continue
+            values[key] = _field(where, table, key, kind)
+
+    where = source
+    tray = values["tray_mm"]
+    if len(tray) != 3 or any(isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0 for t in tray):
+        raise ProfileError(f"{where} [printer]: field tray_mm must be three positive numbers, got {tray!r}")
+    for key in ("layer_mm", "min_feature_mm", "pixel_pitch_mm", "scanline_height_mm", "black_max_thickness_mm"):
+        _positive(where, key, values[key])
+    if not 0 < values["fov_deg"] < 180:
+        raise ProfileError(f"{where} [display]: field fov_deg must be in (0, 180), got {values['fov_deg']}")
+    if not values["clear_refractive_index"] > 1:
+        raise ProfileError(
+            f"{where} [materials]: field clear_refractive_index must be > 1, got {values['clear_refractive_index']}"
+        )
+    pitch = values["pixel_pitch_mm"]
+    widths = values["widths_mm"]
+    if not widths and not values["no_lens"]:
+        raise ProfileError(f"{where} [lenses]: widths_mm is empty and no_lens is false: nothing to place")
+    checked: list[float] = []
+    for w in widths:
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not w > 0:
+            raise ProfileError(f"{where} [lenses]: widths_mm must hold positive numbers, got {w!r}")
+        px = w / pitch
+        if abs(px - round(px)) > 1e-9 * max(1.0, px):
+            raise ProfileError(
+                f"{where} [lenses]: lens width {w} mm is not a whole number of {pitch} mm pixels"
+            )
+        checked.append(float(w))
+    if len(set(checked)) != len(checked):
+        raise ProfileError(f"{where} [lenses]: widths_mm has duplicates")
+    return PrintProfile(
+        name=data["name"],
+        description=str(data.get("description", "")),
+        printer_model=values["model"],
+        tray_mm=tuple(float(t) for t in tray),  # type: ignore[arg-type]
+        layer_mm=values["layer_mm"],
+        min_feature_mm=values["min_feature_mm"],
+        pixel_pitch_mm=pitch,
+        scanline_height_mm=values["scanline_height_mm"],
+        fov_deg=values["fov_deg"],
+        clear_refractive_index=values["clear_refractive_index"],
+        black_max_thickness_mm=values["black_max_thickness_mm"],
+        lens_widths_mm=tuple(sorted(checked)),
+        no_lens=values["no_lens"],
+        source=source,
+    )
+
+
+def load_profile(name_or_path: str | Path = DEFAULT_PROFILE) -> PrintProfile:
+    """Read and validate a print profile by shipped name (``objet500_connex``) or path."""
+    path = resolve_profile_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProfileError(f"print profile {path}: cannot read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ProfileError(f"print profile {path}: not valid TOML ({exc})") from None
+    return parse_profile(data, str(path))

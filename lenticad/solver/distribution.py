@@ -1,0 +1,357 @@
+"""The dynamic program of paper Algorithm 1, the multi-scanline window and the regular baselines.
+
+For one scanline of ``n`` columns and candidate widths ``L`` the program fills
+
+    cost[0] = 0,   cost[e] = min_{w in L, w <= e}  cost[e - w] + err(e - w, w)
+
+left to right (O(|L| n) time and space) and backtracks from ``cost[n]``. Ties are broken
+deterministically: among equal costs the *narrowest* last element wins, at every prefix, so the
+chosen layout is the same on every run and thread count.
+
+``err`` is the exact box error of :mod:`lenticad.solver.errors` or, with ``weight=a``, the
+spatial/angular weighted error; with ``window=k`` the error of a lens on scanline ``r`` is the sum
+of its errors on scanlines ``r-k .. r+k`` (clipped at the print's edges). Pixel values and the
+reported ``row_error`` are always the exact box means and errors of the scanline itself.
+
+Scanlines are solved in blocks (a block of error tables is held at a time, never all of them) in
+parallel with numba; each scanline is independent, so results do not depend on the thread count.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numba
+import numpy as np
+from numba import prange
+
+from ..exceptions import ParameterError
+from ..layout import Layout, Sampling, ScanlineLayout
+from .errors import angular_bins, centre_scanline, energy_prefix, exact_error_table, lens_pixels, weighted_error_table
+
+#: Regular lenticulars the paper compares against (Table 1): 2, 5, 10 and 20 views per lens.
+PAPER_REGULAR_VIEWS = (2, 5, 10, 20)
+
+
+@numba.njit(parallel=True, cache=True)
+def _solve_block(
+    grid, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weighted, spatial_weight, window,
+    target_lo, target_hi, regular_k, one_k,
+    elem_w, elem_count, objective, exact_error, regular_error, pixels, finite,
+):  # pragma: no cover - compiled
+    U, rows, n, C = grid.shape
+    K = widths.shape[0]
+    exact = np.empty((rows, K, n))
+    wtab = np.empty((rows if weighted else 0, K, n))
+    # phase 1: error tables of every scanline in the block (targets and their window halo)
+    for r in prange(rows):
+        xc = np.empty((C, U, n))
+        ref = np.empty(C)
+        pe = np.empty(n + 1)
+        finite[r] = centre_scanline(grid, r, xc, ref)
+        energy_prefix(xc, pe)
+        exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r])
+        if weighted:
+            weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab[r])
+    # phase 2: dynamic program per target scanline, regular baselines, pixel values
+    for t in prange(target_hi - target_lo):
+        r = target_lo + t
+        if window == 0:
+            obj = wtab[r] if weighted else exact[r]
+        else:
+            obj = np.zeros((K, n))
+            for q in range(max(0, r - window), min(rows, r + window + 1)):
+                src = wtab[q] if weighted else exact[q]
+                for k in range(K):
+                    for s in range(n):
+                        obj[k, s] += src[k, s]
+        cost = np.empty(n + 1)
+        choice = np.empty(n + 1, dtype=np.int64)
+        cost[0] = 0.0
+        for e in range(1, n + 1):
+            best = np.inf
+            arg = -1
+            for k in range(K):
+                if not dp_mask[k]:
+                    continue
+                w = widths[k]
+                if w <= e:
+                    c = cost[e - w] + obj[k, e - w]
+                    if c < best:
+                        best = c
+                        arg = k
+            cost[e] = best
+            choice[e] = arg
+        objective[t] = cost[n]
+        # backtrack right to left, then store left to right
+        back = np.empty(n, dtype=np.int64)
+        m = 0
+        e = n
+        while e > 0:
+            k = choice[e]
+            back[m] = k
+            m += 1
+            e -= widths[k]
+        elem_count[t] = m
+        xc = np.empty((C, U, n))
+        ref = np.empty(C)
+        centre_scanline(grid, r, xc, ref)
+        total = 0.0
+        s = 0
+        for i in range(m):
+            k = back[m - 1 - i]
+            w = widths[k]
+            elem_w[t, i] = w
+            total += exact[r, k, s]
+            lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
+            s += w
+        exact_error[t] = total
+        for i in range(regular_k.shape[0]):
+            k = regular_k[i]
+            w = widths[k]
+            acc = 0.0
+            s = 0
+            while s + w <= n:
+                acc += exact[r, k, s]
+                s += w
+            while s < n:
+                acc += exact[r, one_k, s]
+                s += 1
+            regular_error[t, i] = acc
+
+
+def regular_widths(candidate_widths: Sequence[int], columns: int) -> tuple[int, ...]:
+    """Widths of the regular lenticulars to compare against: every candidate lens width and the
+    paper's 2/5/10/20 views, each no wider than the scanline.
+
+    A regular lenticular of width ``w`` is ``columns // w`` lenses of width ``w`` from the left
+    edge; the ``columns % w`` pixels left at the right edge are bare one-pixel elements. With width
+    1 among the candidates every regular layout is one the solver could choose, so the adaptive
+    error is never larger.
+    """
+    widths = {int(w) for w in candidate_widths if int(w) > 1} | set(PAPER_REGULAR_VIEWS)
+    return tuple(sorted(w for w in widths if w <= columns))
+
+
+def check_tileable(widths: Sequence[int], columns: int) -> None:
+    """Raise :class:`ParameterError` unless ``columns`` is a sum of the candidate widths."""
+    reach = np.zeros(columns + 1, dtype=bool)
+    reach[0] = True
+    for e in range(1, columns + 1):
+        reach[e] = any(w <= e and reach[e - w] for w in widths)
+    if not reach[columns]:
+        raise ParameterError(
+            f"widths {list(widths)}: a scanline of {columns} columns cannot be tiled by these widths "
+            "(add width 1 for bare pixels, or a width that fits)"
+        )
+
+
+def _check_widths(widths: Sequence[int]) -> tuple[int, ...]:
+    try:
+        values = [int(w) for w in widths]
+    except (TypeError, ValueError):
+        raise ParameterError(f"widths: expected whole numbers of pixels, got {widths!r}") from None
+    if not values:
+        raise ParameterError("widths: at least one candidate width is needed")
+    if any(w < 1 for w in values) or any(int(w) != float(w) for w in widths):
+        raise ParameterError(f"widths: each width must be a whole number of pixels >= 1, got {list(widths)}")
+    return tuple(sorted(set(values)))
+
+
+def _check_grid(grid: np.ndarray, name: str = "grid") -> np.ndarray:
+    grid = np.asarray(grid)
+    if grid.ndim != 4:
+        raise ParameterError(f"{name}: expected an array shaped (U, rows, n, C), got shape {grid.shape}")
+    if grid.dtype not in (np.float32, np.float64):
+        grid = grid.astype(np.float64)
+    if min(grid.shape) < 1:
+        raise ParameterError(f"{name}: every axis must be non-empty, got shape {grid.shape}")
+    return grid
+
+
+def _check_weight(weight: float | None) -> float | None:
+    if weight is None:
+        return None
+    w = float(weight)
+    if not 0.0 <= w <= 1.0:
+        raise ParameterError(f"weight: the spatial/angular factor must be in [0, 1], got {weight}")
+    return w
+
+
+@dataclass
+class _BlockResult:
+    widths: list[np.ndarray]
+    objective: np.ndarray
+    exact_error: np.ndarray
+    regular_error: np.ndarray
+    pixels: np.ndarray
+
+
+def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k) -> _BlockResult:
+    rows = grid.shape[1]
+    halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
+    block = grid[:, halo_lo:halo_hi]
+    widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
+    t = hi - lo
+    n, C = grid.shape[2], grid.shape[3]
+    elem_w = np.zeros((t, n), dtype=np.int32)
+    elem_count = np.zeros(t, dtype=np.int64)
+    objective = np.zeros(t)
+    exact_error = np.zeros(t)
+    regular_error = np.zeros((t, max(1, regular_k.size)))
+    pixels = np.zeros((t, n, C))
+    finite = np.ones(halo_hi - halo_lo, dtype=np.bool_)
+    _solve_block(
+        block, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None,
+        0.5 if weight is None else weight, window, lo - halo_lo, hi - halo_lo, regular_k, one_k,
+        elem_w, elem_count, objective, exact_error, regular_error, pixels, finite,
+    )
+    if not finite.all():
+        bad = halo_lo + int(np.argmin(finite))
+        raise ParameterError(f"grid: scanline {bad} holds NaN or infinite values")
+    return _BlockResult(
+        widths=[elem_w[i, : elem_count[i]] for i in range(t)],
+        objective=objective,
+        exact_error=exact_error,
+        regular_error=regular_error[:, : regular_k.size],
+        pixels=pixels,
+    )
+
+
+def _tables(candidates: tuple[int, ...], regular: tuple[int, ...], U: int):
+    all_widths = np.asarray(sorted(set(candidates) | set(regular) | {1}), dtype=np.int64)
+    width_ptr, bin_ptr, bin_u, bin_wt = angular_bins(U, all_widths)
+    dp_mask = np.isin(all_widths, candidates)
+    index = {int(w): i for i, w in enumerate(all_widths)}
+    regular_k = np.asarray([index[w] for w in regular], dtype=np.int64)
+    return (all_widths, width_ptr, bin_ptr, bin_u, bin_wt), dp_mask, regular_k, index[1]
+
+
+def distribute_scanline(epi: np.ndarray, widths: Sequence[int]) -> ScanlineLayout:
+    """Optimal elements of one scanline under the exact box error.
+
+    Parameters
+    ----------
+    epi : (U, n, C) array
+        One scanline's EPI: U angular samples, n columns, C channels (a 2-D (U, n) array is one channel).
+    widths : sequence of int
+        Candidate element widths in pixels.
+
+    Returns
+    -------
+    ScanlineLayout
+        ``.widths`` left to right summing to n, ``.error`` the minimum total error, ``.pixels``
+        per element an array (w, C) indexed by angular bin.
+    """
+    epi = np.asarray(epi)
+    if epi.ndim == 2:
+        epi = epi[:, :, None]
+    if epi.ndim != 3:
+        raise ParameterError(f"epi: expected an array shaped (U, n, C), got shape {epi.shape}")
+    grid = _check_grid(epi[:, None], "epi")
+    candidates = _check_widths(widths)
+    n = grid.shape[2]
+    check_tileable(candidates, n)
+    tables, dp_mask, regular_k, one_k = _tables(candidates, (), grid.shape[0])
+    res = _run_block(grid, 0, 1, 0, tables, dp_mask, None, regular_k, one_k)
+    w = res.widths[0].astype(np.int64)
+    starts = np.concatenate(([0], np.cumsum(w)[:-1]))
+    pixels = [res.pixels[0, s : s + wi].copy() for s, wi in zip(starts, w)]
+    return ScanlineLayout(widths=w, error=float(res.objective[0]), pixels=pixels)
+
+
+def distribute(
+    grid: np.ndarray,
+    widths: Sequence[int],
+    *,
+    weight: float | None = None,
+    window: int = 0,
+    sampling: Sampling | None = None,
+    block_rows: int = 32,
+    progress: Callable[[int, int], None] | bool = True,
+    **layout_fields,
+) -> Layout:
+    """Optimal layout of every scanline of a display grid.
+
+    Parameters
+    ----------
+    grid : (U, rows, n, C) float32 or float64 array
+        The light field resampled to the print's sampling (angular samples first).
+    widths : sequence of int
+        Candidate element widths in pixels (1 = bare "no lens" pixel).
+    weight : float in [0, 1] or None
+        Spatial/angular weighting factor ``a`` (see :mod:`lenticad.solver.errors`); None is the
+        exact box error.
+    window : int >= 0
+        Multi-scanline window half-width ``k``: a lens's error is summed over scanlines r-k..r+k.
+    sampling : Sampling, optional
+        Physical sampling to record in the layout; by default only the grid's shape.
+    block_rows : int
+        Scanlines solved per block; bounds the memory of the error tables.
+    progress : bool or callable(done, total)
+        True shows a Rich progress bar, a callable is told after each block.
+    **layout_fields
+        Passed to :class:`~lenticad.layout.Layout` (``profile``, ``values``, ``source``).
+    """
+    grid = _check_grid(grid)
+    candidates = _check_widths(widths)
+    weight = _check_weight(weight)
+    if int(window) != window or window < 0:
+        raise ParameterError(f"window: expected a whole number >= 0, got {window}")
+    window = int(window)
+    if block_rows < 1:
+        raise ParameterError(f"block_rows: expected >= 1, got {block_rows}")
+    U, rows, n, C = grid.shape
+    check_tileable(candidates, n)
+    regular = regular_widths(candidates, n)
+    tables, dp_mask, regular_k, one_k = _tables(candidates, regular, U)
+
+    all_widths: list[np.ndarray] = []
+    objective = np.empty(rows)
+    exact_error = np.empty(rows)
+    regular_rows = np.empty((rows, len(regular)))
+    pixels = np.empty((rows, n, C))
+
+    def run(report: Callable[[int], None]) -> None:
+        for lo in range(0, rows, block_rows):
+            hi = min(rows, lo + block_rows)
+            res = _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k)
+            all_widths.extend(res.widths)
+            objective[lo:hi] = res.objective
+            exact_error[lo:hi] = res.exact_error
+            regular_rows[lo:hi] = res.regular_error
+            pixels[lo:hi] = res.pixels
+            report(hi)
+
+    if progress is True:
+        from rich.progress import Progress
+
+        with Progress(transient=True) as bar:
+            task = bar.add_task("solving scanlines", total=rows)
+            run(lambda done: bar.update(task, completed=done))
+    elif callable(progress):
+        run(lambda done: progress(done, rows))
+    else:
+        run(lambda done: None)
+
+    counts = np.asarray([w.size for w in all_widths], dtype=np.int64)
+    row_offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+    flat = np.concatenate(all_widths).astype(np.int32) if all_widths else np.zeros(0, np.int32)
+    if sampling is None:
+        sampling = Sampling(columns=n, rows=rows, angular_samples=U, channels=C)
+    regular_error = {w: math.fsum(regular_rows[:, i]) for i, w in enumerate(regular)}
+    return Layout(
+        sampling=sampling,
+        widths=flat,
+        row_offsets=row_offsets,
+        pixels=pixels,
+        row_error=exact_error,
+        row_objective=objective,
+        candidate_widths=candidates,
+        regular_error=regular_error,
+        weight=weight,
+        window=window,
+        **layout_fields,
+    )

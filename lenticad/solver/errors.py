@@ -1,0 +1,221 @@
+"""Per-lens error tables of one scanline (the box-filter L2 error of paper Section 4.1).
+
+A lens of width ``w`` pixels over columns ``[s, s+w)`` of an EPI with ``U`` angular samples has
+``w`` angular bins; bin ``j`` covers ``[j*U/w, (j+1)*U/w)`` of the angular axis, sample ``u``
+spanning ``[u, u+1)``. Its pixel for bin ``j`` is the overlap-weighted mean of the rays it covers
+and its error the overlap-weighted sum of squared differences over all channels:
+
+    err(s, w) = sum_j sum_c sum_{col in [s,s+w)} sum_u o_ju * (x[u,col,c] - m_jc)**2
+              = E(s, w) - sum_j sum_c S_jc**2 / U
+
+with ``o_ju`` the overlap of bin ``j`` and sample ``u``, ``S_jc`` the weighted sum of bin ``j``
+(every bin carries total weight ``(U/w) * w = U``) and ``E`` the energy of the lens's rays.
+
+Numerics: the one-pass form above cancels. Each scanline is therefore first centred on one of its
+own values per channel (the data value nearest the channel mean; errors are shift invariant, a
+constant scanline becomes exactly zero), every sum is float64, prefix sums are taken of the centred
+data, and the result is clamped at zero (it can only dip below by rounding).
+
+Spatial/angular weighting (paper, "Spatial vs. Angular Weighting") replaces the 2-D box by two
+1-D boxes and blends them with a factor ``a`` in [0, 1]:
+
+    e_spatial(s, w) = sum_u sum_c sum_col (x[u,col,c] - mean_col x[u,.,c])**2     (box along s only)
+    e_angular(s, w) = sum_col sum_c sum_j sum_u o_ju (x[u,col,c] - mean_j x[.,col,c])**2  (box along u)
+    e_weighted      = a * e_spatial + (1 - a) * e_angular
+
+``a = 0.5`` is the paper's equal weighting; ``a = 1`` only penalises spatial blur (favours narrow
+lenses), ``a = 0`` only angular blur (favours wide lenses).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+def angular_bins(angular_samples: int, widths: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Overlap weights of every lens bin with the angular samples, as a compressed table.
+
+    Parameters
+    ----------
+    angular_samples : int
+        ``U``, the number of angular samples of the EPI.
+    widths : (K,) int array
+        Lens widths in pixels.
+
+    Returns
+    -------
+    width_ptr : (K+1,) int64
+        Bins of width ``widths[k]`` are ``width_ptr[k] .. width_ptr[k+1]-1``.
+    bin_ptr : (B+1,) int64
+        Samples of bin ``b`` are entries ``bin_ptr[b] .. bin_ptr[b+1]-1`` of the next two arrays.
+    bin_u : (S,) int64
+        Angular sample index of each entry.
+    bin_wt : (S,) float64
+        Overlap of the bin with that sample, in samples (exact: an integer divided by ``w``).
+    """
+    U = int(angular_samples)
+    width_ptr = [0]
+    bin_ptr = [0]
+    bin_u: list[int] = []
+    bin_wt: list[float] = []
+    for w in (int(v) for v in widths):
+        for j in range(w):
+            lo, hi = j * U, (j + 1) * U  # bin edges times w, exact integers
+            for u in range(lo // w, -(-hi // w)):
+                overlap = min((u + 1) * w, hi) - max(u * w, lo)
+                if overlap > 0:
+                    bin_u.append(u)
+                    bin_wt.append(overlap / w)
+            bin_ptr.append(len(bin_u))
+        width_ptr.append(len(bin_ptr) - 1)
+    return (
+        np.asarray(width_ptr, dtype=np.int64),
+        np.asarray(bin_ptr, dtype=np.int64),
+        np.asarray(bin_u, dtype=np.int64),
+        np.asarray(bin_wt, dtype=np.float64),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def centre_scanline(grid, row, xc, ref):  # pragma: no cover - compiled
+    """Copy scanline ``row`` of ``grid`` (U, rows, n, C) into ``xc`` (C, U, n) float64, centred.
+
+    ``ref`` (C,) receives the per-channel reference (a data value nearest the channel mean).
+    Returns False when the scanline holds a NaN or an infinity.
+    """
+    U, _, n, C = grid.shape
+    finite = True
+    for c in range(C):
+        total = 0.0
+        for u in range(U):
+            for col in range(n):
+                v = np.float64(grid[u, row, col, c])
+                if not np.isfinite(v):
+                    finite = False
+                total += v
+        mean = total / (U * n)
+        best = np.float64(grid[0, row, 0, c])
+        for u in range(U):
+            for col in range(n):
+                v = np.float64(grid[u, row, col, c])
+                if abs(v - mean) < abs(best - mean):
+                    best = v
+        ref[c] = best
+        for u in range(U):
+            for col in range(n):
+                xc[c, u, col] = np.float64(grid[u, row, col, c]) - best
+    return finite
+
+
+@numba.njit(cache=True, nogil=True)
+def energy_prefix(xc, out):  # pragma: no cover - compiled
+    """``out[i]`` (n+1,) = energy of columns ``[0, i)`` of the centred scanline ``xc`` (C, U, n)."""
+    C, U, n = xc.shape
+    out[0] = 0.0
+    for col in range(n):
+        e = 0.0
+        for c in range(C):
+            for u in range(U):
+                e += xc[c, u, col] * xc[c, u, col]
+        out[col + 1] = out[col] + e
+
+
+@numba.njit(cache=True, nogil=True)
+def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  # pragma: no cover
+    """Exact box error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
+
+    Entries with ``s + widths[k] > n`` are ``inf``. ``pe`` is :func:`energy_prefix` of ``xc``.
+    """
+    C, U, n = xc.shape
+    inv_u = 1.0 / U
+    prefix = np.empty(n + 1)
+    for k in range(widths.shape[0]):
+        w = widths[k]
+        row = out[k]
+        for s in range(n):
+            row[s] = pe[s + w] - pe[s] if s + w <= n else np.inf
+        if w > n:
+            continue
+        for b in range(width_ptr[k], width_ptr[k + 1]):
+            for c in range(C):
+                prefix[0] = 0.0
+                for col in range(n):
+                    a = 0.0
+                    for e in range(bin_ptr[b], bin_ptr[b + 1]):
+                        a += bin_wt[e] * xc[c, bin_u[e], col]
+                    prefix[col + 1] = prefix[col] + a
+                for s in range(n - w + 1):
+                    d = prefix[s + w] - prefix[s]
+                    row[s] -= d * d * inv_u
+        for s in range(n - w + 1):
+            if row[s] < 0.0:
+                row[s] = 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, out):  # pragma: no cover
+    """Spatial/angular weighted error ``a*e_spatial + (1-a)*e_angular`` into ``out`` (K, n)."""
+    C, U, n = xc.shape
+    inv_u = 1.0 / U
+    # prefix along columns of every (c, u) row: the spatial 1-D boxes
+    pu = np.empty((C, U, n + 1))
+    for c in range(C):
+        for u in range(U):
+            pu[c, u, 0] = 0.0
+            for col in range(n):
+                pu[c, u, col + 1] = pu[c, u, col] + xc[c, u, col]
+    pg = np.empty(n + 1)
+    es = np.empty(n)
+    for k in range(widths.shape[0]):
+        w = widths[k]
+        row = out[k]
+        if w > n:
+            row[:] = np.inf
+            continue
+        inv_w = 1.0 / w
+        for s in range(n - w + 1):
+            acc = 0.0
+            for c in range(C):
+                for u in range(U):
+                    d = pu[c, u, s + w] - pu[c, u, s]
+                    acc += d * d
+            v = pe[s + w] - pe[s] - acc * inv_w
+            es[s] = v if v > 0.0 else 0.0
+        # angular boxes: per column, sum over bins of (bin sum)^2 * w / U
+        pg[0] = 0.0
+        for col in range(n):
+            g = 0.0
+            for b in range(width_ptr[k], width_ptr[k + 1]):
+                for c in range(C):
+                    a = 0.0
+                    for e in range(bin_ptr[b], bin_ptr[b + 1]):
+                        a += bin_wt[e] * xc[c, bin_u[e], col]
+                    g += a * a
+            pg[col + 1] = pg[col] + g * w * inv_u
+        for s in range(n):
+            if s + w > n:
+                row[s] = np.inf
+                continue
+            ea = pe[s + w] - pe[s] - (pg[s + w] - pg[s])
+            if ea < 0.0:
+                ea = 0.0
+            row[s] = spatial_weight * es[s] + (1.0 - spatial_weight) * ea
+
+
+@numba.njit(cache=True, nogil=True)
+def lens_pixels(xc, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out):  # pragma: no cover
+    """Pixel values of the lens ``[start, start+w)``: ``out[start + j, c]`` = mean of bin ``j``.
+
+    ``bin_start`` is the index of the lens width's first bin in the bin table.
+    """
+    C, U, n = xc.shape
+    inv_u = 1.0 / U
+    for j in range(w):
+        b = bin_start + j
+        for c in range(C):
+            total = 0.0
+            for col in range(start, start + w):
+                for e in range(bin_ptr[b], bin_ptr[b + 1]):
+                    total += bin_wt[e] * xc[c, bin_u[e], col]
+            out[start + j, c] = total * inv_u + ref[c]
