@@ -39,87 +39,97 @@ PAPER_REGULAR_VIEWS = (2, 5, 10, 20)
 def _solve_block(
     grid, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weighted, spatial_weight, window,
     target_lo, target_hi, regular_k, one_k,
-    elem_w, elem_count, objective, exact_error, regular_error, pixels, finite,
+    elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, threads,
 ):  # pragma: no cover - compiled
     U, rows, n, C = grid.shape
     K = widths.shape[0]
     exact = np.empty((rows, K, n))
     wtab = np.empty((rows if weighted else 0, K, n))
+    # Scanlines are dealt to a fixed number of chunks (row i goes to chunk i % chunks) and each
+    # chunk allocates its scratch once: per-row allocation of megabyte buffers costs page faults
+    # and serialises threads. Every row's arithmetic is independent of the chunking.
+    chunks = max(1, min(rows, threads))
     # phase 1: error tables of every scanline in the block (targets and their window halo)
-    for r in prange(rows):
+    for ch in prange(chunks):
         xc = np.empty((C, U, n))
         ref = np.empty(C)
         pe = np.empty(n + 1)
-        finite[r] = centre_scanline(grid, r, xc, ref)
-        energy_prefix(xc, pe)
-        exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r])
-        if weighted:
-            weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab[r])
+        for r in range(ch, rows, chunks):
+            finite[r] = centre_scanline(grid, r, xc, ref)
+            energy_prefix(xc, pe)
+            exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r])
+            if weighted:
+                weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab[r])
     # phase 2: dynamic program per target scanline, regular baselines, pixel values
-    for t in prange(target_hi - target_lo):
-        r = target_lo + t
-        if window == 0:
-            obj = wtab[r] if weighted else exact[r]
-        else:
-            obj = np.zeros((K, n))
-            for q in range(max(0, r - window), min(rows, r + window + 1)):
-                src = wtab[q] if weighted else exact[q]
-                for k in range(K):
-                    for s in range(n):
-                        obj[k, s] += src[k, s]
-        cost = np.empty(n + 1)
-        choice = np.empty(n + 1, dtype=np.int64)
-        cost[0] = 0.0
-        for e in range(1, n + 1):
-            best = np.inf
-            arg = -1
-            for k in range(K):
-                if not dp_mask[k]:
-                    continue
-                w = widths[k]
-                if w <= e:
-                    c = cost[e - w] + obj[k, e - w]
-                    if c < best:
-                        best = c
-                        arg = k
-            cost[e] = best
-            choice[e] = arg
-        objective[t] = cost[n]
-        # backtrack right to left, then store left to right
-        back = np.empty(n, dtype=np.int64)
-        m = 0
-        e = n
-        while e > 0:
-            k = choice[e]
-            back[m] = k
-            m += 1
-            e -= widths[k]
-        elem_count[t] = m
+    targets = target_hi - target_lo
+    chunks = max(1, min(targets, threads))
+    for ch in prange(chunks):
         xc = np.empty((C, U, n))
         ref = np.empty(C)
-        centre_scanline(grid, r, xc, ref)
-        total = 0.0
-        s = 0
-        for i in range(m):
-            k = back[m - 1 - i]
-            w = widths[k]
-            elem_w[t, i] = w
-            total += exact[r, k, s]
-            lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
-            s += w
-        exact_error[t] = total
-        for i in range(regular_k.shape[0]):
-            k = regular_k[i]
-            w = widths[k]
-            acc = 0.0
+        obj_sum = np.empty((K if window > 0 else 0, n))
+        cost = np.empty(n + 1)
+        choice = np.empty(n + 1, dtype=np.int64)
+        back = np.empty(n, dtype=np.int64)
+        for t in range(ch, targets, chunks):
+            r = target_lo + t
+            if window == 0:
+                obj = wtab[r] if weighted else exact[r]
+            else:
+                obj = obj_sum
+                obj[:, :] = 0.0
+                for q in range(max(0, r - window), min(rows, r + window + 1)):
+                    src = wtab[q] if weighted else exact[q]
+                    for k in range(K):
+                        for s in range(n):
+                            obj[k, s] += src[k, s]
+            cost[0] = 0.0
+            for e in range(1, n + 1):
+                best = np.inf
+                arg = -1
+                for k in range(K):
+                    if not dp_mask[k]:
+                        continue
+                    w = widths[k]
+                    if w <= e:
+                        c = cost[e - w] + obj[k, e - w]
+                        if c < best:
+                            best = c
+                            arg = k
+                cost[e] = best
+                choice[e] = arg
+            objective[t] = cost[n]
+            # backtrack right to left, then store left to right
+            m = 0
+            e = n
+            while e > 0:
+                k = choice[e]
+                back[m] = k
+                m += 1
+                e -= widths[k]
+            elem_count[t] = m
+            centre_scanline(grid, r, xc, ref)
+            total = 0.0
             s = 0
-            while s + w <= n:
-                acc += exact[r, k, s]
+            for i in range(m):
+                k = back[m - 1 - i]
+                w = widths[k]
+                elem_w[t, i] = w
+                total += exact[r, k, s]
+                lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
                 s += w
-            while s < n:
-                acc += exact[r, one_k, s]
-                s += 1
-            regular_error[t, i] = acc
+            exact_error[t] = total
+            for i in range(regular_k.shape[0]):
+                k = regular_k[i]
+                w = widths[k]
+                acc = 0.0
+                s = 0
+                while s + w <= n:
+                    acc += exact[r, k, s]
+                    s += w
+                while s < n:
+                    acc += exact[r, one_k, s]
+                    s += 1
+                regular_error[t, i] = acc
 
 
 def regular_widths(candidate_widths: Sequence[int], columns: int) -> tuple[int, ...]:
@@ -206,7 +216,7 @@ def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k) 
     _solve_block(
         block, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None,
         0.5 if weight is None else weight, window, lo - halo_lo, hi - halo_lo, regular_k, one_k,
-        elem_w, elem_count, objective, exact_error, regular_error, pixels, finite,
+        elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, numba.get_num_threads(),
     )
     if not finite.all():
         bad = halo_lo + int(np.argmin(finite))

@@ -86,25 +86,31 @@ def centre_scanline(grid, row, xc, ref):  # pragma: no cover - compiled
     """
     U, _, n, C = grid.shape
     finite = True
+    mean = np.zeros(C)
+    for u in range(U):
+        for col in range(n):
+            for c in range(C):
+                v = np.float64(grid[u, row, col, c])
+                xc[c, u, col] = v
+                mean[c] += v
     for c in range(C):
-        total = 0.0
+        mean[c] /= U * n
+        if not np.isfinite(mean[c]):
+            finite = False
+        best = xc[c, 0, 0]
+        gap = abs(best - mean[c])
         for u in range(U):
+            line = xc[c, u]
             for col in range(n):
-                v = np.float64(grid[u, row, col, c])
-                if not np.isfinite(v):
-                    finite = False
-                total += v
-        mean = total / (U * n)
-        best = np.float64(grid[0, row, 0, c])
-        for u in range(U):
-            for col in range(n):
-                v = np.float64(grid[u, row, col, c])
-                if abs(v - mean) < abs(best - mean):
-                    best = v
+                g = abs(line[col] - mean[c])
+                if g < gap:
+                    gap = g
+                    best = line[col]
         ref[c] = best
         for u in range(U):
+            line = xc[c, u]
             for col in range(n):
-                xc[c, u, col] = np.float64(grid[u, row, col, c]) - best
+                line[col] -= best
     return finite
 
 
@@ -130,6 +136,7 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
     C, U, n = xc.shape
     inv_u = 1.0 / U
     prefix = np.empty(n + 1)
+    acc = np.empty(n)
     for k in range(widths.shape[0]):
         w = widths[k]
         row = out[k]
@@ -137,15 +144,26 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
             row[s] = pe[s + w] - pe[s] if s + w <= n else np.inf
         if w > n:
             continue
+        m = n - w + 1
         for b in range(width_ptr[k], width_ptr[k + 1]):
             for c in range(C):
-                prefix[0] = 0.0
+                # bin sum of every column (vectorised over columns), then its prefix
+                e0 = bin_ptr[b]
+                wt0 = bin_wt[e0]
+                src = xc[c, bin_u[e0]]
                 for col in range(n):
-                    a = 0.0
-                    for e in range(bin_ptr[b], bin_ptr[b + 1]):
-                        a += bin_wt[e] * xc[c, bin_u[e], col]
-                    prefix[col + 1] = prefix[col] + a
-                for s in range(n - w + 1):
+                    acc[col] = wt0 * src[col]
+                for e in range(e0 + 1, bin_ptr[b + 1]):
+                    wt = bin_wt[e]
+                    src = xc[c, bin_u[e]]
+                    for col in range(n):
+                        acc[col] += wt * src[col]
+                prefix[0] = 0.0
+                run = 0.0
+                for col in range(n):
+                    run += acc[col]
+                    prefix[col + 1] = run
+                for s in range(m):
                     d = prefix[s + w] - prefix[s]
                     row[s] -= d * d * inv_u
         for s in range(n - w + 1):
