@@ -72,6 +72,10 @@ def _solve_block(
         back = np.empty(n, dtype=np.int64)
         for t in range(ch, targets, chunks):
             r = target_lo + t
+            if not finite[r]:
+                objective[t] = np.nan
+                elem_count[t] = 0
+                continue
             if window == 0:
                 obj = wtab[r] if weighted else exact[r]
             else:
@@ -98,6 +102,9 @@ def _solve_block(
                 cost[e] = best
                 choice[e] = arg
             objective[t] = cost[n]
+            if not cost[n] < np.inf:  # untileable or non-finite window neighbour: reported by the caller
+                elem_count[t] = 0
+                continue
             # backtrack right to left, then store left to right
             m = 0
             e = n
@@ -221,6 +228,8 @@ def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k) 
     if not finite.all():
         bad = halo_lo + int(np.argmin(finite))
         raise ParameterError(f"grid: scanline {bad} holds NaN or infinite values")
+    if not np.all(np.isfinite(objective)):  # pragma: no cover - excluded by check_tileable and the finite check
+        raise ParameterError("grid: a scanline has no finite-error layout")
     return _BlockResult(
         widths=[elem_w[i, : elem_count[i]] for i in range(t)],
         objective=objective,

@@ -1,0 +1,117 @@
+"""The command line: the main job on a sample, and every user mistake as one line with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import SAMPLES, write_image
+from lenticad.cli import main
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_run_on_sample(tmp_path, capsys):
+    out = tmp_path / "out"
+    code, stdout, _ = run(["run", SAMPLES / "wall_and_discs", "-o", out], capsys)
+    assert code == 0
+    for name in ("layout.json", "layout.npz", "psnr.json", "psnr.png", "epi_output.png", "epi_input_vs_output.png"):
+        assert (out / name).is_file(), name
+    table = json.loads((out / "psnr.json").read_text())
+    assert table["adaptive_db"] >= max(table["regular_db"].values())
+    assert "adaptive" in stdout
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
+
+
+def test_optimize_then_simulate(tmp_path, capsys):
+    code, _, _ = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "a", "--widths", "1,2,5,10",
+                      "--weight", "0.5", "--window", "1", "--width-mm", "60"], capsys)
+    assert code == 0
+    meta = json.loads((tmp_path / "a" / "layout.json").read_text())
+    assert meta["sampling"]["columns"] == 120 and meta["solver"]["candidate_widths_px"] == [1, 2, 5, 10]
+    assert meta["solver"]["weight"] == 0.5 and meta["solver"]["window"] == 1
+    code, _, _ = run(["simulate", tmp_path / "a" / "layout.json", "-o", tmp_path / "b"], capsys)
+    assert code == 0 and (tmp_path / "b" / "psnr.json").is_file()
+
+
+@pytest.mark.parametrize("command", ["optimize", "simulate", "run"])
+def test_help(command, capsys):
+    code, stdout, _ = run([command, "--help"], capsys)
+    assert code == 0 and "Usage" in stdout and "-o" in stdout
+
+
+def _bad_folder(tmp_path, case):
+    folder = tmp_path / case
+    folder.mkdir()
+    v = np.random.default_rng(0).random((3, 6, 8, 3)).astype(np.float32)
+    if case == "empty":
+        return folder, "no view images"
+    count = 1 if case == "one_view" else 3
+    for i in range(count):
+        write_image(folder / f"v{i}.exr", v[i], "float")
+    if case == "one_view":
+        return folder, "at least 2"
+    if case == "sizes":
+        write_image(folder / "v3.exr", np.zeros((2, 2, 3), np.float32), "float")
+        return folder, "v3.exr"
+    if case == "corrupt":
+        (folder / "v3.png").write_bytes(b"garbage")
+        return folder, "v3.png"
+    bad = v[0].copy()
+    bad[0, 0, 0] = {"nan": np.nan, "inf": np.inf, "negative": -1.0}[case]
+    write_image(folder / "v0.exr", bad, "float")
+    return folder, "v0.exr"
+
+
+@pytest.mark.parametrize("case", ["empty", "one_view", "sizes", "corrupt", "nan", "inf", "negative"])
+def test_bad_light_fields_exit_2_without_output(tmp_path, case, capsys):
+    folder, message = _bad_folder(tmp_path, case)
+    out = tmp_path / "out"
+    code, stdout, stderr = run(["run", folder, "-o", out], capsys)
+    assert code == 2
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("lenticad: error:") and message in lines[0]
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+@pytest.mark.parametrize(
+    "argv,message",
+    [
+        (["run", "{s}", "-o", "{o}", "--widths", "a,b"], "--widths"),
+        (["run", "{s}", "-o", "{o}", "--weight", "2"], "weight"),
+        (["run", "{s}", "-o", "{o}", "--window", "-1"], "--window"),
+        (["run", "{s}", "-o", "{o}", "--profile", "nope"], "print profile"),
+        (["run", "{s}", "-o", "{o}", "--filter", "sharp"], "filter"),
+        (["run", "{s}", "-o", "{o}", "--width-mm", "-3"], "--width-mm"),
+        (["run", "{s}", "-o", "{o}", "--grid", "3x3"], "--grid expects one grid image"),
+        (["run", "{s}", "-o", "{o}", "--widths", "2,4", "--width-mm", "50.5"], "cannot be tiled"),
+        (["run", "{s}", "-o", "{o}", "--bogus"], "No such option"),
+        (["simulate", "{o}/layout.json", "-o", "{o}"], "no such file"),
+        (["run", "-o", "{o}"], "Missing argument"),
+    ],
+)
+def test_parameter_mistakes(tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    argv = [a.format(s=SAMPLES / "wall_and_discs", o=out) for a in argv]
+    code, _, stderr = run(argv, capsys)
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1 and message in lines[0], stderr
+    assert not out.exists()
+
+
+def test_console_script_exit_code(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "lenticad.cli", "optimize", str(tmp_path / "missing"), "-o", str(tmp_path / "o")],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().startswith("lenticad: error:") and "Traceback" not in proc.stderr
