@@ -54,12 +54,17 @@ def _solve_block(
         xc = np.empty((C, U, n))
         ref = np.empty(C)
         pe = np.empty(n + 1)
+        pu = np.empty((C, U, n + 1) if weighted else (0, 0, 0))
+        acc = np.empty(n)
+        pg = np.empty(n + 1)
         for r in range(ch, rows, chunks):
             finite[r] = centre_scanline(grid, r, xc, ref)
             energy_prefix(xc, pe)
             exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r])
             if weighted:
-                weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab[r])
+                weighted_error_table(
+                    xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab[r], pu, acc, pg
+                )
     # phase 2: dynamic program per target scanline, regular baselines, pixel values
     targets = target_hi - target_lo
     chunks = max(1, min(targets, threads))
@@ -209,7 +214,8 @@ class _BlockResult:
 def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k) -> _BlockResult:
     rows = grid.shape[1]
     halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
-    block = grid[:, halo_lo:halo_hi]
+    # a contiguous copy of the block: one compiled layout for every call, and faster access
+    block = np.ascontiguousarray(grid[:, halo_lo:halo_hi])
     widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
     t = hi - lo
     n, C = grid.shape[2], grid.shape[3]

@@ -172,53 +172,70 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
 
 
 @numba.njit(cache=True, nogil=True)
-def weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, out):  # pragma: no cover
-    """Spatial/angular weighted error ``a*e_spatial + (1-a)*e_angular`` into ``out`` (K, n)."""
+def weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, out, pu, acc, pg):  # pragma: no cover
+    """Spatial/angular weighted error ``a*e_spatial + (1-a)*e_angular`` into ``out`` (K, n).
+
+    Scratch: ``pu`` (C, U, n+1), ``acc`` (n,), ``pg`` (n+1,) float64, allocated by the caller.
+    """
     C, U, n = xc.shape
     inv_u = 1.0 / U
     # prefix along columns of every (c, u) row: the spatial 1-D boxes
-    pu = np.empty((C, U, n + 1))
     for c in range(C):
         for u in range(U):
+            run = 0.0
             pu[c, u, 0] = 0.0
             for col in range(n):
-                pu[c, u, col + 1] = pu[c, u, col] + xc[c, u, col]
-    pg = np.empty(n + 1)
-    es = np.empty(n)
+                run += xc[c, u, col]
+                pu[c, u, col + 1] = run
     for k in range(widths.shape[0]):
         w = widths[k]
         row = out[k]
         if w > n:
             row[:] = np.inf
             continue
+        m = n - w + 1
         inv_w = 1.0 / w
-        for s in range(n - w + 1):
-            acc = 0.0
-            for c in range(C):
-                for u in range(U):
-                    d = pu[c, u, s + w] - pu[c, u, s]
-                    acc += d * d
-            v = pe[s + w] - pe[s] - acc * inv_w
-            es[s] = v if v > 0.0 else 0.0
-        # angular boxes: per column, sum over bins of (bin sum)^2 * w / U
-        pg[0] = 0.0
+        # e_spatial, accumulated in ``row`` (vectorised over s)
+        for s in range(m):
+            row[s] = 0.0
+        for c in range(C):
+            for u in range(U):
+                line = pu[c, u]
+                for s in range(m):
+                    d = line[s + w] - line[s]
+                    row[s] += d * d
+        for s in range(m):
+            v = pe[s + w] - pe[s] - row[s] * inv_w
+            row[s] = spatial_weight * (v if v > 0.0 else 0.0)
+        # e_angular: per column, sum over bins of (bin sum)^2 * w / U, then windowed
         for col in range(n):
-            g = 0.0
-            for b in range(width_ptr[k], width_ptr[k + 1]):
-                for c in range(C):
-                    a = 0.0
-                    for e in range(bin_ptr[b], bin_ptr[b + 1]):
-                        a += bin_wt[e] * xc[c, bin_u[e], col]
-                    g += a * a
-            pg[col + 1] = pg[col] + g * w * inv_u
+            pg[col + 1] = 0.0
+        for b in range(width_ptr[k], width_ptr[k + 1]):
+            for c in range(C):
+                e0 = bin_ptr[b]
+                wt0 = bin_wt[e0]
+                src = xc[c, bin_u[e0]]
+                for col in range(n):
+                    acc[col] = wt0 * src[col]
+                for e in range(e0 + 1, bin_ptr[b + 1]):
+                    wt = bin_wt[e]
+                    src = xc[c, bin_u[e]]
+                    for col in range(n):
+                        acc[col] += wt * src[col]
+                for col in range(n):
+                    pg[col + 1] += acc[col] * acc[col]
+        pg[0] = 0.0
+        scale = w * inv_u
+        run = 0.0
+        for col in range(n):
+            run += pg[col + 1] * scale
+            pg[col + 1] = run
         for s in range(n):
-            if s + w > n:
+            if s >= m:
                 row[s] = np.inf
                 continue
             ea = pe[s + w] - pe[s] - (pg[s + w] - pg[s])
-            if ea < 0.0:
-                ea = 0.0
-            row[s] = spatial_weight * es[s] + (1.0 - spatial_weight) * ea
+            row[s] += (1.0 - spatial_weight) * (ea if ea > 0.0 else 0.0)
 
 
 @numba.njit(cache=True, nogil=True)

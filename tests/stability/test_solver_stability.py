@@ -77,7 +77,7 @@ def _tables_of(epi, widths, weight=None):
     if weight is None:
         exact_error_table(xc, w, wp, bp, bu, bw, pe, out)
     else:
-        weighted_error_table(xc, w, wp, bp, bu, bw, pe, weight, out)
+        weighted_error_table(xc, w, wp, bp, bu, bw, pe, weight, out, np.empty((C, U, n + 1)), np.empty(n), np.empty(n + 1))
     return w, out
 
 
