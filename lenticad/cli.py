@@ -183,6 +183,75 @@ def run_cmd(
     console.print(f"wrote layout and simulation into {out}")
 
 
+@app.command("lenses")
+def lenses_cmd(
+    out: Path = OutOpt,
+    profile: str = ProfileOpt,
+    width_mm: Optional[float] = typer.Option(None, "--width-mm", help="Design this lens width (default: every width of the profile)."),
+    model: str = typer.Option("aspheric", "--model", help="spherical or aspheric."),
+    image_surface: str = typer.Option("planar", "--image-surface", help="planar, patches, facets or curve."),
+    rays: int = typer.Option(33, "--rays", help="Rays per view across the aperture."),
+    asphere_terms: int = typer.Option(2, "--asphere-terms", help="Even terms beyond the conic: 2 = a4, a6; up to 5 (a12)."),
+    viewer_distance_mm: Optional[float] = typer.Option(None, "--viewer-distance-mm", help="Tilt the edge lens of the print towards a viewer this far away, and report its errors."),
+    compare: bool = typer.Option(True, "--compare/--no-compare", help="Also tabulate every model x image surface at the first width."),
+    clear_cache_: bool = typer.Option(False, "--clear-cache", help="Delete the cached designs first."),
+) -> None:
+    """Design the lenslets by ray tracing: JSON per lens, Figure-4-style ray diagrams, comparison table."""
+    import json as _json
+
+    from .profiles import load_profile
+    from .solver.lens_report import comparison, plot_ray_diagram, write_comparison
+    from .solver.lenses import DesignSpec, axis_tilt_deg, cache_dir, clear_cache, design_lens, evaluate_design, require_manufacturable
+
+    prof = load_profile(profile)
+    if clear_cache_:
+        console.print(f"removed {clear_cache()} cached design(s) from {cache_dir()}")
+    widths = [width_mm] if width_mm is not None else list(prof.lens_widths_mm)
+    designs = []
+    for w in widths:
+        views = int(round(w / prof.pixel_pitch_mm))
+        if views < 1 or abs(views * prof.pixel_pitch_mm - w) > 1e-9:
+            raise ParameterError(f"--width-mm: {w} mm is not a whole number of {prof.pixel_pitch_mm} mm pixels")
+        spec = DesignSpec(prof.fov_deg, prof.clear_refractive_index, views, model, image_surface, rays, asphere_terms)
+        design = design_lens(spec, w)
+        require_manufacturable(design, prof)
+        designs.append(design)
+    from rich.progress import track
+
+    with staged_output(out) as tmp:
+        summary = []
+        for d in track(designs, description="writing designs", console=console, transient=True):
+            name = f"lens_{d.width_mm:g}mm"
+            record = d.to_dict()
+            if viewer_distance_mm is not None:
+                edge_x = prof.tray_mm[0] / 2 - d.width_mm / 2
+                tilt = float(axis_tilt_deg(edge_x, viewer_distance_mm))
+                rotated = d.rotated(tilt)
+                from .solver.lenses import view_angles_deg
+
+                seen = view_angles_deg(d.spec.fov_deg, d.spec.views) + tilt
+                record["edge_lens"] = {
+                    "x_mm": edge_x, "viewer_distance_mm": viewer_distance_mm, "tilt_deg": tilt,
+                    "per_view_rms_px_rotated": evaluate_design(rotated, seen).tolist(),
+                    "per_view_rms_px_unrotated": evaluate_design(d, seen).tolist(),
+                }
+            (tmp / f"{name}.json").write_text(_json.dumps(record, indent=1) + "\n")
+            plot_ray_diagram(d, tmp / f"{name}.png")
+            summary.append((d.width_mm, d.spec.views, d.rms_px, max(d.per_view_rms_px), d.sag_mm, d.thickness_mm))
+        if compare:
+            d0 = designs[0]
+            rows = comparison(prof.fov_deg, prof.clear_refractive_index, d0.spec.views, d0.width_mm,
+                              rays_per_view=rays, asphere_terms=asphere_terms)
+            write_comparison(rows, tmp, f"W = {d0.width_mm:g} mm, F = {prof.fov_deg:g} deg, n = {prof.clear_refractive_index:g}, {d0.spec.views} views")
+    t = Table(title=f"{model} lenses, {image_surface} image surface")
+    for col in ("width (mm)", "views", "rms (px)", "worst view (px)", "height (mm)", "depth (mm)"):
+        t.add_column(col, justify="right")
+    for row in summary:
+        t.add_row(f"{row[0]:g}", str(row[1]), f"{row[2]:.4f}", f"{row[3]:.4f}", f"{row[4]:.3f}", f"{row[5]:.2f}")
+    stdout.print(t)
+    console.print(f"wrote {len(designs)} design(s) into {out}")
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     """Entry point: run the app, turning user mistakes into one line and exit code 2."""
     try:

@@ -39,6 +39,7 @@ _SCHEMA: dict[str, dict[str, tuple[type, bool]]] = {
     "lenses": {
         "widths_mm": (list, True),
         "no_lens": (bool, True),
+        "min_width_mm": (float, True),
     },
 }
 _TOP_LEVEL = {"schema_version", "name", "description", *_SCHEMA}
@@ -65,6 +66,7 @@ class PrintProfile:
     black_max_thickness_mm: float
     lens_widths_mm: tuple[float, ...]
     no_lens: bool
+    min_lens_width_mm: float
     source: str = ""
 
     @property
@@ -202,6 +204,12 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
                 f"{where} [lenses]: lens width {w} mm is not a whole number of {pitch} mm pixels"
             )
         checked.append(float(w))
+    _positive(where, "min_width_mm", values["min_width_mm"])
+    small = [w for w in checked if w < values["min_width_mm"] - 1e-12]
+    if small:
+        raise ProfileError(
+            f"{where} [lenses]: widths_mm {small} are below min_width_mm = {values['min_width_mm']} (the smallest printable lens)"
+        )
     if len(set(checked)) != len(checked):
         raise ProfileError(f"{where} [lenses]: widths_mm has duplicates")
     return PrintProfile(
@@ -218,6 +226,7 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         black_max_thickness_mm=values["black_max_thickness_mm"],
         lens_widths_mm=tuple(sorted(checked)),
         no_lens=values["no_lens"],
+        min_lens_width_mm=values["min_width_mm"],
         source=source,
     )
 

@@ -38,6 +38,7 @@ GOOD = (resolve_profile_path("objet500_connex")).read_text()
         (lambda t: t.replace("schema_version = 1", "schema_version = 9"), "schema_version"),
         (lambda t: t.replace("tray_mm = [490.0, 390.0, 200.0]", "tray_mm = [490.0, 390.0]"), "tray_mm"),
         (lambda t: t + "\n[[[broken", "not valid TOML"),
+        (lambda t: t.replace("min_width_mm = 1.0", "min_width_mm = 2.0"), "below min_width_mm"),
     ],
 )
 def test_invalid_profiles_name_the_field(tmp_path, edit, message):

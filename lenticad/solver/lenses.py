@@ -1,0 +1,517 @@
+"""Lens design by ray tracing (paper Section 4.2, Figure 4).
+
+A lenslet is a 1-D plano-convex lens of width ``W`` over ``v`` image-surface pixels (the views),
+for a full field of view ``F`` and resin index ``n``. Its vertex sits at ``z = 0``; the image
+surface lies below it, inside the resin. For each view ``j`` an orthographic bundle arrives from
+the view's centre angle ``θ_j = -F/2 + (j + 1/2) F / v`` (positive towards +x), sampled across the
+whole aperture, is refracted into the resin and intersected with the image surface. Pixels are
+mirrored under the lens: view ``j`` belongs to pixel ``v - 1 - j`` counted from the left (light from
+the left lands on the right). The objective is the mean squared distance of the hits from their
+pixel's centre, in pixel widths (the paper's "average focus error normalised to pixel size").
+
+Models: ``spherical`` (curvature, image depth) and ``aspheric`` (curvature, conic, a4, a6[, a8 ...],
+image depth), optimised with ``scipy.optimize.least_squares`` under bounds that keep the lens a
+graph over its aperture ((1 + k) c² r² < 1: no vertical tangent). Image surfaces, optimised jointly:
+``planar``; ``patches`` (one depth per pixel: a stepped surface); ``facets`` (piecewise linear through
+depths at the pixel boundaries); ``curve`` (depth d + b2 x² + b4 x⁴).
+
+Designs scale exactly with the width (every length by W, pixel errors unchanged), so each
+(F, n, v, model, image surface, rays, asphere terms) is designed once at W = 1 and cached on disk
+(:func:`cache_dir`; clear with ``lenticad lenses --clear-cache`` or by deleting that folder).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..exceptions import LenticadError, ParameterError
+from ..optics.raytrace import MISS, OK, Placed, intersect, intersect_plane_z, refract
+from ..optics.surfaces import EvenAsphere, EvenPolynomial, Polyline
+
+MODELS = ("spherical", "aspheric")
+IMAGE_SURFACES = ("planar", "patches", "facets", "curve")
+DESIGN_VERSION = 1
+_GRAPH_MARGIN = 1e-6  # (1+k) c² r² stays below 1 - margin
+
+
+class LensDesignError(LenticadError):
+    """A lens could not be designed (the optimiser failed to improve on its start)."""
+
+
+class ManufacturingError(LenticadError):
+    """A lens breaks a limit of the print profile."""
+
+
+@dataclass(frozen=True)
+class DesignSpec:
+    """What a normalised design depends on."""
+
+    fov_deg: float
+    index: float
+    views: int
+    model: str = "aspheric"
+    image_surface: str = "planar"
+    rays_per_view: int = 33
+    asphere_terms: int = 2  # a4, a6; 3 adds a8, up to 5 (a12)
+
+    def validate(self) -> "DesignSpec":
+        if not 0 < self.fov_deg < 180:
+            raise ParameterError(f"field of view: expected 0 < F < 180 degrees, got {self.fov_deg}")
+        if not self.index > 1:
+            raise ParameterError(f"refractive index: expected n > 1, got {self.index}")
+        if int(self.views) != self.views or self.views < 1:
+            raise ParameterError(f"views: expected a whole number >= 1, got {self.views}")
+        if self.model not in MODELS:
+            raise ParameterError(f"--model: expected one of {', '.join(MODELS)}, got {self.model!r}")
+        if self.image_surface not in IMAGE_SURFACES:
+            raise ParameterError(f"--image-surface: expected one of {', '.join(IMAGE_SURFACES)}, got {self.image_surface!r}")
+        if self.rays_per_view < 2:
+            raise ParameterError(f"rays per view: expected >= 2, got {self.rays_per_view}")
+        if not 1 <= self.asphere_terms <= 5:
+            raise ParameterError(f"asphere terms: expected 1..5 (a4 .. a12), got {self.asphere_terms}")
+        return self
+
+    def key(self) -> str:
+        text = json.dumps({"v": DESIGN_VERSION, **asdict(self)}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+@dataclass(frozen=True)
+class ImageSurface:
+    """The surface the pixels sit on, as depths below the lens vertex (mm, positive down).
+
+    ``params``: planar ``(d,)``; patches ``(d_0 .. d_{v-1})`` per pixel, left to right; facets
+    ``(d_0 .. d_v)`` at the pixel boundaries, left to right; curve ``(d, b2, b4)``.
+    """
+
+    kind: str
+    params: tuple[float, ...]
+
+    def depth(self, x: np.ndarray, half_width: float) -> np.ndarray:
+        """Depth below the vertex at ``x`` (mm)."""
+        x = np.asarray(x, dtype=np.float64)
+        p = np.asarray(self.params)
+        if self.kind == "planar":
+            return np.full_like(x, p[0])
+        if self.kind == "patches":
+            v = p.size
+            i = np.clip(np.floor((x + half_width) / (2 * half_width) * v).astype(int), 0, v - 1)
+            return p[i]
+        if self.kind == "facets":
+            xs = np.linspace(-half_width, half_width, p.size)
+            return np.interp(x, xs, p)
+        return p[0] + p[1] * x**2 + p[2] * x**4
+
+    def scaled(self, factor: float) -> "ImageSurface":
+        p = np.asarray(self.params, dtype=np.float64)
+        if self.kind == "curve":  # d + b2 x² + b4 x⁴: b2 ~ 1/length, b4 ~ 1/length³
+            p = np.array([p[0] * factor, p[1] / factor, p[2] / factor**3])
+        else:
+            p = p * factor
+        return ImageSurface(self.kind, tuple(float(v) for v in p))
+
+
+@dataclass(frozen=True)
+class LensDesign:
+    """A designed lenslet of ``width_mm``: lens surface, image surface and focus errors.
+
+    ``c`` (1/mm), ``k`` and ``coeffs`` (a4, a6, ... in mm^(1-2i)) give the lens surface sag; the
+    image surface is given as depths below the vertex. ``per_view_rms_px`` is the rms focus error
+    of each view's bundle in pixel widths (view order: θ from -F/2 to +F/2). ``rotation_deg`` tilts
+    the optical axis (positive towards +x).
+    """
+
+    spec: DesignSpec
+    width_mm: float
+    c: float
+    k: float
+    coeffs: tuple[float, ...]
+    image: ImageSurface
+    per_view_rms_px: tuple[float, ...]
+    mse_px2: float
+    start_mse_px2: float
+    failed_rays: int = 0
+    rotation_deg: float = 0.0
+    nfev: int = 0
+
+    @property
+    def half_width_mm(self) -> float:
+        return 0.5 * self.width_mm
+
+    @property
+    def pixel_mm(self) -> float:
+        return self.width_mm / self.spec.views
+
+    @property
+    def rms_px(self) -> float:
+        return math.sqrt(self.mse_px2)
+
+    @property
+    def surface(self) -> EvenAsphere:
+        return EvenAsphere(self.c, self.k, self.coeffs)
+
+    @property
+    def sag_mm(self) -> float:
+        """Lens height: sag at the rim."""
+        return float(self.surface.sag(np.array([self.half_width_mm]))[0])
+
+    @property
+    def thickness_mm(self) -> float:
+        """Deepest point of the image surface below the vertex."""
+        x = np.linspace(-self.half_width_mm, self.half_width_mm, 4 * self.spec.views + 1)
+        return float(np.max(self.image.depth(x, self.half_width_mm)))
+
+    def scaled(self, width_mm: float) -> "LensDesign":
+        """The same design at another width (every length scales, pixel errors do not)."""
+        f = width_mm / self.width_mm
+        coeffs = tuple(a / f ** (3 + 2 * i) for i, a in enumerate(self.coeffs))
+        return replace(self, width_mm=float(width_mm), c=self.c / f, coeffs=coeffs, image=self.image.scaled(f))
+
+    def rotated(self, rotation_deg: float) -> "LensDesign":
+        return replace(self, rotation_deg=float(rotation_deg))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "spec": asdict(self.spec),
+            "width_mm": self.width_mm,
+            "lens": {"c_per_mm": self.c, "radius_mm": (1 / self.c if self.c else None), "k": self.k,
+                     "coeffs_mm": {f"a{4 + 2 * i}": a for i, a in enumerate(self.coeffs)}, "sag_mm": self.sag_mm},
+            "image_surface": {"kind": self.image.kind, "depths_mm" if self.image.kind != "curve" else "d_b2_b4_mm": list(self.image.params)},
+            "thickness_mm": self.thickness_mm,
+            "pixel_mm": self.pixel_mm,
+            "rotation_deg": self.rotation_deg,
+            "per_view_rms_px": list(self.per_view_rms_px),
+            "rms_px": self.rms_px,
+            "mse_px2": self.mse_px2,
+            "start_mse_px2": self.start_mse_px2,
+            "failed_rays": self.failed_rays,
+            "nfev": self.nfev,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "LensDesign":
+        img = d["image_surface"]
+        params = img.get("depths_mm", img.get("d_b2_b4_mm"))
+        return cls(
+            spec=DesignSpec(**d["spec"]), width_mm=d["width_mm"], c=d["lens"]["c_per_mm"], k=d["lens"]["k"],
+            coeffs=tuple(d["lens"]["coeffs_mm"].values()), image=ImageSurface(img["kind"], tuple(params)),
+            per_view_rms_px=tuple(d["per_view_rms_px"]), mse_px2=d["mse_px2"], start_mse_px2=d["start_mse_px2"],
+            failed_rays=d.get("failed_rays", 0), rotation_deg=d.get("rotation_deg", 0.0), nfev=d.get("nfev", 0),
+        )
+
+
+# --------------------------------------------------------------------------- tracing
+
+
+def view_angles_deg(fov_deg: float, views: int) -> np.ndarray:
+    """(v,) centre angle of each view's bundle, from -F/2 to +F/2."""
+    return -fov_deg / 2 + (np.arange(views) + 0.5) * fov_deg / views
+
+
+def pixel_targets_mm(width_mm: float, views: int) -> np.ndarray:
+    """(v,) x of the pixel centre each view belongs to (mirrored: view j -> pixel v-1-j)."""
+    p = width_mm / views
+    left_to_right = -width_mm / 2 + (np.arange(views) + 0.5) * p
+    return left_to_right[::-1]
+
+
+@dataclass
+class Trace:
+    """Rays of every view through a lens. Arrays shaped (v, N)."""
+
+    x_surface: np.ndarray
+    z_surface: np.ndarray
+    x_image: np.ndarray
+    z_image: np.ndarray
+    status: np.ndarray
+    origin_x: np.ndarray
+    origin_z: np.ndarray
+
+
+def trace_lens(
+    surface: EvenAsphere,
+    image: ImageSurface,
+    half_width: float,
+    index: float,
+    angles_deg: np.ndarray,
+    rays_per_view: int,
+    rotation_deg: float = 0.0,
+) -> Trace:
+    """Trace orthographic bundles arriving from ``angles_deg`` (world frame) through a lens.
+
+    Bundles are sampled across the whole aperture (ray ``k`` aimed at ``x_k``, the midpoints of N
+    equal parts of the aperture, on the lens surface); a ray shadowed by another part of the
+    surface, or leaving through the side, has status MISS. ``rotation_deg`` tilts the lens: rays
+    are turned into the lens frame, where everything else happens.
+    """
+    angles = np.deg2rad(np.asarray(angles_deg, dtype=np.float64) - rotation_deg)
+    v = angles.size
+    N = int(rays_per_view)
+    r = half_width
+    xk = -r + (np.arange(N) + 0.5) * (2 * r / N)
+    lens = Placed(surface, half_width=r)
+    zk = lens.z(xk)
+    sin_t, cos_t = np.sin(angles)[:, None], np.cos(angles)[:, None]
+    dx = np.broadcast_to(-sin_t, (v, N)).ravel()
+    dz = np.broadcast_to(-cos_t, (v, N)).ravel()
+    _, ztop = lens.z_range()
+    lift = (ztop - zk[None, :] + r) / cos_t  # back along the ray to above the lens
+    ox = (xk[None, :] + lift * sin_t).ravel()
+    oz = (zk[None, :] + lift * cos_t).ravel()
+    _, hx, hz, st = intersect(lens, ox, oz, dx, dz)
+    aimed = np.tile(xk, v)
+    st = np.where(np.abs(hx - aimed) > 1e-9 * max(r, 1.0), MISS, st).astype(np.int8)
+    nx, nz = lens.normal(hx)
+    rx, rz, st2 = refract(dx, dz, nx, nz, 1.0, index)
+    st = np.where(st == OK, st2, st)
+    if image.kind in ("planar", "patches"):
+        if image.kind == "planar":
+            depth = np.full(v * N, image.params[0])
+        else:  # each view is aimed at its own pixel's patch
+            pix = np.repeat(np.arange(v)[::-1], N) if len(image.params) == v else np.zeros(v * N, int)
+            depth = np.asarray(image.params)[pix]
+        t = (-depth - hz) / rz
+        ok = np.isfinite(t) & (t > 0)
+        ix, iz = hx + np.where(ok, t, 0.0) * rx, hz + np.where(ok, t, 0.0) * rz
+        st = np.where((st == OK) & ~ok, MISS, st)
+    else:
+        if image.kind == "facets":
+            surf = Polyline(tuple(np.linspace(-r, r, len(image.params))), tuple(image.params))
+        else:
+            surf = EvenPolynomial(tuple(image.params))
+        placed = Placed(surf, half_width=r)
+        _, ix, iz, st3 = intersect(placed, hx, hz, rx, rz)
+        st = np.where(st == OK, st3, st)
+    st = np.where((st == OK) & (np.abs(ix) > r * (1 + 1e-12)), MISS, st).astype(np.int8)
+    shape = (v, N)
+    return Trace(hx.reshape(shape), hz.reshape(shape), ix.reshape(shape), iz.reshape(shape), st.reshape(shape),
+                 ox.reshape(shape), oz.reshape(shape))
+
+
+def focus_residuals_px(trace: Trace, width_mm: float, views: int, penalty_px: float) -> np.ndarray:
+    """(v, N) signed distance of each hit from its pixel centre, in pixels; failed rays get the penalty."""
+    p = width_mm / views
+    target = pixel_targets_mm(width_mm, views)[:, None]
+    res = (trace.x_image - target) / p
+    return np.where((trace.status == OK) & np.isfinite(res), res, penalty_px)
+
+
+# --------------------------------------------------------------------------- optimisation
+
+
+def _n_coeffs(spec: DesignSpec) -> int:
+    return spec.asphere_terms if spec.model == "aspheric" else 0
+
+
+def _image_count(spec: DesignSpec) -> int:
+    return {"planar": 1, "patches": spec.views, "facets": spec.views + 1, "curve": 3}[spec.image_surface]
+
+
+def _unpack(spec: DesignSpec, p: np.ndarray, r: float) -> tuple[EvenAsphere, ImageSurface]:
+    c = float(p[0])
+    i = 1
+    if spec.model == "aspheric":
+        q = float(p[1])  # (1 + k) c² r², bounded below 1
+        k = q / (c * c * r * r) - 1.0
+        coeffs = tuple(float(a) for a in p[2 : 2 + spec.asphere_terms])
+        i = 2 + spec.asphere_terms
+    else:
+        k, coeffs = 0.0, ()
+    image = ImageSurface(spec.image_surface, tuple(float(a) for a in p[i:]))
+    return EvenAsphere(c, k, coeffs), image
+
+
+def _bounds(spec: DesignSpec, r: float) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = [1e-6], [(1 - _GRAPH_MARGIN) / r]
+    if spec.model == "aspheric":
+        lo += [-50.0] + [-1e3] * spec.asphere_terms
+        hi += [1 - _GRAPH_MARGIN] + [1e3] * spec.asphere_terms
+    m = _image_count(spec)
+    if spec.image_surface == "curve":
+        lo += [1e-4, -1e3, -1e4]
+        hi += [1e3, 1e3, 1e4]
+    else:
+        lo += [1e-4] * m
+        hi += [1e3] * m
+    return np.asarray(lo), np.asarray(hi)
+
+
+def _evaluate(spec: DesignSpec, p: np.ndarray, width: float = 1.0) -> tuple[np.ndarray, Trace]:
+    r = width / 2
+    surface, image = _unpack(spec, p, r)
+    trace = trace_lens(surface, image, r, spec.index, view_angles_deg(spec.fov_deg, spec.views), spec.rays_per_view)
+    res = focus_residuals_px(trace, width, spec.views, penalty_px=float(spec.views))
+    return res, trace
+
+
+def _mse(spec: DesignSpec, p: np.ndarray) -> float:
+    res, _ = _evaluate(spec, p)
+    return float(np.mean(res * res))
+
+
+def _fit(spec: DesignSpec, p0: np.ndarray) -> tuple[np.ndarray, int]:
+    lo, hi = _bounds(spec, 0.5)
+    span = hi - lo
+    p0 = np.clip(p0, lo + 1e-9 * span, hi - 1e-9 * span)
+    res = least_squares(
+        lambda p: _evaluate(spec, p)[0].ravel(), p0, bounds=(lo, hi), method="trf", x_scale="jac",
+        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=200 * (p0.size + 1),
+    )
+    x = res.x if np.all(np.isfinite(res.x)) else p0
+    return (x, int(res.nfev)) if _mse(spec, x) <= _mse(spec, p0) else (p0, int(res.nfev))
+
+
+def _paraxial_start(spec: DesignSpec) -> tuple[float, float]:
+    """(c, d) of a thin lens mapping the outermost view to its pixel centre (W = 1), capped to a graph."""
+    r = 0.5
+    theta = math.radians(spec.fov_deg / 2 * (1 - 1 / spec.views)) if spec.views > 1 else math.radians(spec.fov_deg / 4)
+    inside = math.asin(math.sin(theta) / spec.index)
+    reach = r * (1 - 1 / spec.views) if spec.views > 1 else r / 2
+    d = reach / max(math.tan(inside), 1e-9)
+    c = min(spec.index / ((spec.index - 1) * d), 0.9 / r)
+    return c, d
+
+
+def _image_start(spec: DesignSpec, d: float) -> list[float]:
+    m = _image_count(spec)
+    return [d, 0.0, 0.0] if spec.image_surface == "curve" else [d] * m
+
+
+def _design_normalised(spec: DesignSpec) -> LensDesign:
+    r = 0.5
+    c0, d0 = _paraxial_start(spec)
+    planar = replace(spec, image_surface="planar")
+    sph = replace(planar, model="spherical")
+    start = np.array([c0, d0])
+    start_mse = _mse(sph, start)
+    p_sph, nfev = _fit(sph, start)
+    best_spec, best = sph, p_sph
+    if spec.model == "aspheric":
+        zeros = [0.0] * spec.asphere_terms
+        from_sphere = np.array([p_sph[0], p_sph[0] ** 2 * r * r] + zeros + [p_sph[1]])
+        q_ellipse = (1 - 1 / spec.index**2) * c0 * c0 * r * r
+        from_ellipse = np.array([c0, q_ellipse] + zeros + [d0])
+        start_mse = min(start_mse, _mse(planar, from_ellipse))
+        fits = [_fit(planar, s) for s in (from_sphere, from_ellipse)]
+        nfev += sum(f[1] for f in fits)
+        best = min((f[0] for f in fits), key=lambda p: _mse(planar, p))
+        best_spec = planar
+    if spec.image_surface != "planar":
+        lens_part = best[:-1]
+        p_img, n2 = _fit(spec, np.concatenate([lens_part, _image_start(spec, float(best[-1]))]))
+        nfev += n2
+        best_spec, best = spec, p_img
+    res, trace = _evaluate(best_spec, best)
+    mse = float(np.mean(res * res))
+    if not math.isfinite(mse) or mse > start_mse * (1 + 1e-12):
+        raise LensDesignError(
+            f"lens design for F={spec.fov_deg} deg, n={spec.index}, {spec.views} views ({spec.model}, "
+            f"{spec.image_surface}): the optimiser ended worse than its start (mse {mse:g} > {start_mse:g})"
+        )
+    surface, image = _unpack(best_spec, best, r)
+    return LensDesign(
+        spec=spec, width_mm=1.0, c=surface.c, k=surface.k, coeffs=surface.coeffs, image=image,
+        per_view_rms_px=tuple(float(v) for v in np.sqrt(np.mean(res * res, axis=1))), mse_px2=mse,
+        start_mse_px2=start_mse, failed_rays=int(np.sum(trace.status != OK)), nfev=nfev,
+    )
+
+
+# --------------------------------------------------------------------------- cache
+
+
+def cache_dir() -> Path:
+    """Where designs are cached: $LENTICAD_CACHE_DIR, else $XDG_CACHE_HOME/lenticad/lenses, else ~/.cache/lenticad/lenses."""
+    if os.environ.get("LENTICAD_CACHE_DIR"):
+        return Path(os.environ["LENTICAD_CACHE_DIR"])
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "lenticad" / "lenses"
+
+
+def clear_cache() -> int:
+    """Delete every cached design; returns how many files were removed."""
+    folder = cache_dir()
+    removed = 0
+    if folder.is_dir():
+        for f in folder.glob("*.json"):
+            f.unlink(missing_ok=True)
+            removed += 1
+    return removed
+
+
+def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = True) -> LensDesign:
+    """Design (or fetch from the cache) the lens of ``spec`` and scale it to ``width_mm``."""
+    spec = spec.validate()
+    if not (math.isfinite(width_mm) and width_mm > 0):
+        raise ParameterError(f"--width-mm: expected a positive lens width, got {width_mm}")
+    path = cache_dir() / f"{spec.key()}.json"
+    design = None
+    if use_cache and path.is_file():
+        try:
+            design = LensDesign.from_dict(json.loads(path.read_text()))
+        except (OSError, ValueError, KeyError, TypeError):
+            design = None  # a damaged cache entry is simply redesigned
+    if design is None:
+        design = _design_normalised(spec)
+        if use_cache:
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+                with os.fdopen(fd, "w") as fh:
+                    json.dump(design.to_dict(), fh)
+                os.replace(tmp, path)
+            except OSError:
+                pass  # an unwritable cache only costs time
+    return design.scaled(width_mm)
+
+
+def axis_tilt_deg(x_centre_mm: float | np.ndarray, viewer_distance_mm: float) -> float | np.ndarray:
+    """Tilt of a lens's optical axis so it points at a viewer ``viewer_distance_mm`` in front of x = 0."""
+    if not viewer_distance_mm > 0:
+        raise ParameterError(f"viewer distance: expected > 0 mm, got {viewer_distance_mm}")
+    return np.degrees(np.arctan2(-np.asarray(x_centre_mm, dtype=np.float64), viewer_distance_mm))
+
+
+def evaluate_design(design: LensDesign, angles_deg: Sequence[float] | None = None, rays_per_view: int | None = None) -> np.ndarray:
+    """(len(angles),) rms focus error in pixels of bundles from world ``angles_deg`` (default: the views).
+
+    Honours ``design.rotation_deg``. Bundle ``j`` is scored against the pixel of view ``j``.
+    """
+    spec = design.spec
+    angles = view_angles_deg(spec.fov_deg, spec.views) + design.rotation_deg if angles_deg is None else np.asarray(angles_deg)
+    trace = trace_lens(design.surface, design.image, design.half_width_mm, spec.index, angles,
+                       rays_per_view or spec.rays_per_view, design.rotation_deg)
+    res = focus_residuals_px(trace, design.width_mm, spec.views, penalty_px=float(spec.views))
+    return np.sqrt(np.mean(res * res, axis=1))
+
+
+def manufacturing_violations(design: LensDesign, profile) -> list[str]:
+    """Every limit of ``profile`` this lens breaks (empty when it can be printed)."""
+    out = []
+    w = design.width_mm
+    if w < profile.min_lens_width_mm - 1e-12:
+        out.append(f"lens {w:g} mm is narrower than the printer's minimum lens width {profile.min_lens_width_mm:g} mm")
+    if design.pixel_mm < profile.min_feature_mm - 1e-12:
+        out.append(f"lens {w:g} mm: its {design.pixel_mm:g} mm pixels are below the minimum feature {profile.min_feature_mm:g} mm")
+    if design.sag_mm < profile.layer_mm:
+        out.append(f"lens {w:g} mm: its height {design.sag_mm:.4f} mm is below one {profile.layer_mm:g} mm layer")
+    total = design.thickness_mm + profile.black_max_thickness_mm
+    if total > profile.tray_mm[2]:
+        out.append(f"lens {w:g} mm: needs {total:.1f} mm of print thickness, the tray allows {profile.tray_mm[2]:g} mm")
+    return out
+
+
+def require_manufacturable(design: LensDesign, profile) -> None:
+    """Raise :class:`ManufacturingError` naming the first limit the lens breaks."""
+    problems = manufacturing_violations(design, profile)
+    if problems:
+        raise ManufacturingError("; ".join(problems))
