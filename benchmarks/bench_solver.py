@@ -14,8 +14,6 @@ Settings rows show what the scanline window and the spatial/angular weighting co
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import resource
 import sys
 import time
@@ -28,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from lenticad.profiles import load_profile  # noqa: E402
 from lenticad.solver import distribute, naive_distribute_scanline  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "RESULTS.md"
-BEGIN, END = "<!-- bench_solver:begin -->", "<!-- bench_solver:end -->"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import machine_line, update_section  # noqa: E402
 
 
 def peak_rss_gb() -> float:
@@ -49,17 +47,6 @@ def synthetic_grid(U: int, rows: int, cols: int, seed: int = 0) -> np.ndarray:
         grid[u] = base[:, shift]
         grid[u] += 0.02 * rng.random((rows, cols, 3), dtype=np.float32)
     return grid
-
-
-def update_results(text: str) -> None:
-    block = f"{BEGIN}\n{text}\n{END}"
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n\nEvery number here was measured by the script named in its section, on the machine it names.\n"
-    if BEGIN in old:
-        head, rest = old.split(BEGIN, 1)
-        new = head + block + rest.split(END, 1)[1]
-    else:
-        new = old.rstrip() + "\n\n" + block + "\n"
-    RESULTS.write_text(new)
 
 
 def main() -> None:
@@ -113,8 +100,7 @@ def main() -> None:
     lines = [
         "## Solver (`benchmarks/bench_solver.py`)",
         "",
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores ({numba.get_num_threads()} numba threads), "
-        f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}.",
+        machine_line(),
         f"Problem: {cols} x {rows} display pixels, RGB, U = {U} angular samples, "
         f"{len(widths)} candidate widths {list(widths)} px; input grid float32, {grid.nbytes / 1e9:.2f} GB "
         f"(generated in {t_gen:.1f} s, not counted).",
@@ -142,7 +128,7 @@ def main() -> None:
     text = "\n".join(lines)
     print(text)
     if not args.quick:
-        update_results(text)
+        update_section("bench_solver", text)
 
 
 if __name__ == "__main__":

@@ -33,10 +33,13 @@ class Placed:
 
     def normal(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Unit normal pointing up (+z side) at ``x``."""
-        s = self.surface.slope(np.asarray(x) - self.x_centre)
-        # z = zv - sag  =>  dz/dx = -s ; up normal (s, 1)/norm... gradient of z - f(x): (-f', 1) = (s, 1)
-        norm = np.hypot(s, 1.0)
-        return s / norm, 1.0 / norm
+        local = np.clip(np.asarray(x, dtype=np.float64) - self.x_centre, -self.half_width, self.half_width)
+        s = self.surface.slope(local)
+        # z = z_vertex - sag(x): the upward normal is (sag', 1) normalised; a vertical tangent gives (±1, 0)
+        steep = ~np.isfinite(s)
+        s_safe = np.where(steep, 0.0, s)
+        norm = np.hypot(s_safe, 1.0)
+        return np.where(steep, np.sign(s), s_safe / norm), np.where(steep, 0.0, 1.0 / norm)
 
     def z_range(self, samples: int = 257) -> tuple[float, float]:
         """(lowest, highest) z over the aperture (dense sampling plus the vertex and rims)."""
@@ -69,13 +72,18 @@ def intersect(
     lo_x, hi_x = placed.x_centre - placed.half_width, placed.x_centre + placed.half_width
 
     # parameter interval inside the z slab and the aperture
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tz1 = np.where(dz != 0, (zhi - oz) / dz, np.where((oz >= zlo) & (oz <= zhi), -np.inf, np.inf))
-        tz2 = np.where(dz != 0, (zlo - oz) / dz, np.where((oz >= zlo) & (oz <= zhi), np.inf, -np.inf))
-        tx1 = np.where(dx != 0, (lo_x - ox) / dx, np.where((ox >= lo_x) & (ox <= hi_x), -np.inf, np.inf))
-        tx2 = np.where(dx != 0, (hi_x - ox) / dx, np.where((ox >= lo_x) & (ox <= hi_x), np.inf, -np.inf))
-    t0 = np.maximum.reduce([np.minimum(tz1, tz2), np.minimum(tx1, tx2), np.zeros(n)])
-    t1 = np.minimum(np.maximum(tz1, tz2), np.maximum(tx1, tx2))
+    def slab(o, d, lo, hi):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (lo - o) / d, (hi - o) / d
+        inside = (o >= lo) & (o <= hi)
+        enter = np.where(d != 0, np.minimum(t1, t2), np.where(inside, -np.inf, np.inf))
+        leave = np.where(d != 0, np.maximum(t1, t2), np.where(inside, np.inf, -np.inf))
+        return enter, leave
+
+    ez, lz = slab(oz, dz, zlo, zhi)
+    ex, lx = slab(ox, dx, lo_x, hi_x)
+    t0 = np.maximum.reduce([ez, ex, np.zeros(n)])
+    t1 = np.minimum(lz, lx)
     valid = np.isfinite(t0) & np.isfinite(t1) & (t1 >= t0)
     t0 = np.where(valid, t0, 0.0)
     t1 = np.where(valid, t1, 0.0)
@@ -84,40 +92,41 @@ def intersect(
         x = ox + t * dx
         return oz + t * dz - placed.z(np.clip(x, lo_x, hi_x))
 
-    # scan for the first sign change (from above the surface to below it)
+    # scan for the first sign change of g (from either side: rays may leave the resin upwards)
     steps = 16
     a = t0.copy()
     b = t1.copy()
-    found = np.zeros(n, dtype=bool)
     ga = g(t0)
-    hit_at_start = valid & (ga == 0.0)
+    found = valid & (ga == 0.0)
     prev_t, prev_g = t0, ga
     for i in range(1, steps + 1):
         ti = t0 + (t1 - t0) * (i / steps)
         gi = g(ti)
-        new = valid & ~found & (prev_g > 0) & (gi <= 0)
+        new = valid & ~found & (prev_g != 0) & (np.sign(gi) != np.sign(prev_g))
         a = np.where(new, prev_t, a)
         b = np.where(new, ti, b)
         found |= new
         prev_t, prev_g = ti, gi
-    found |= hit_at_start
-    b = np.where(hit_at_start, t0, b)
-    a = np.where(hit_at_start, t0, a)
+    exact = valid & (ga == 0.0)
+    a = np.where(exact, t0, a)
+    b = np.where(exact, t0, b)
+    side = np.sign(g(a))  # sign of g at the bracket's near end
 
-    # safeguarded Newton inside [a, b] with g(a) > 0 >= g(b)
+    # safeguarded Newton inside [a, b], g(a) and g(b) of opposite signs
     t = 0.5 * (a + b)
     scale = max(1.0, placed.half_width)
     for _ in range(max_iter):
         x = ox + t * dx
         gt = g(t)
         dg = dz + placed.surface.slope(np.clip(x, lo_x, hi_x) - placed.x_centre) * dx
-        above = gt > 0
-        a = np.where(found & above, t, a)
-        b = np.where(found & ~above, t, b)
+        near = np.sign(gt) == side
+        a = np.where(found & near, t, a)
+        b = np.where(found & ~near, t, b)
         with np.errstate(divide="ignore", invalid="ignore"):
             tn = t - gt / dg
-        bad = ~np.isfinite(tn) | (tn <= a) | (tn >= b)
+        bad = ~np.isfinite(tn) | (tn <= np.minimum(a, b)) | (tn >= np.maximum(a, b))
         tn = np.where(bad, 0.5 * (a + b), tn)
+        tn = np.where(gt == 0.0, t, tn)
         done = np.abs(tn - t) <= tol * scale
         t = np.where(found, tn, t)
         if np.all(done | ~found):

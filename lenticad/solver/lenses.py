@@ -293,6 +293,9 @@ def trace_lens(
         _, ix, iz, st3 = intersect(placed, hx, hz, rx, rz)
         st = np.where(st == OK, st3, st)
     st = np.where((st == OK) & (np.abs(ix) > r * (1 + 1e-12)), MISS, st).astype(np.int8)
+    failed = (st != OK) | ~np.isfinite(ix) | ~np.isfinite(iz)
+    ix, iz = np.where(failed, hx, ix), np.where(failed, hz, iz)  # failed rays stop where they are
+    st = np.where(failed & (st == OK), MISS, st).astype(np.int8)
     shape = (v, N)
     return Trace(hx.reshape(shape), hz.reshape(shape), ix.reshape(shape), iz.reshape(shape), st.reshape(shape),
                  ox.reshape(shape), oz.reshape(shape))

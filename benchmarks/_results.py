@@ -1,0 +1,35 @@
+"""Replace one named section of benchmarks/RESULTS.md, leaving the others as they are."""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "RESULTS.md"
+HEADER = (
+    "# Benchmark results\n\nEvery number here was measured by the script named in its section, on the "
+    "machine it names; rerun the script to refresh its section.\n"
+)
+
+
+def machine_line() -> str:
+    import numba
+    import numpy as np
+
+    return (
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores ({numba.get_num_threads()} numba threads), "
+        f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}."
+    )
+
+
+def update_section(name: str, text: str) -> None:
+    begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+    block = f"{begin}\n{text}\n{end}"
+    old = RESULTS.read_text() if RESULTS.exists() else HEADER
+    if begin in old:
+        head, rest = old.split(begin, 1)
+        new = head + block + rest.split(end, 1)[1]
+    else:
+        new = old.rstrip() + "\n\n" + block + "\n"
+    RESULTS.write_text(new)

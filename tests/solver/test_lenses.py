@@ -1,0 +1,171 @@
+"""Lens design: mirrored pixels, aspheres beat spheres, exact scaling, rotation, cache, limits, hard cases."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from lenticad.cli import main
+from lenticad.optics import OK
+from lenticad.profiles import load_profile
+from lenticad.solver import lenses as L
+from lenticad.solver.lenses import DesignSpec, ManufacturingError, design_lens, evaluate_design, trace_lens
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("LENTICAD_CACHE_DIR", str(tmp_path / "cache"))
+
+
+def test_mirrored_pixel_order():
+    d = design_lens(DesignSpec(30.0, 1.47, 5, "spherical"), 5.0)
+    trace = trace_lens(d.surface, d.image, d.half_width_mm, 1.47, np.array([12.0, -12.0]), 21)
+    assert np.all(trace.status == OK)
+    assert np.mean(trace.x_image[0]) < 0 < np.mean(trace.x_image[1])  # from +theta lands on the -x side
+    targets = L.pixel_targets_mm(5.0, 5)
+    assert targets[0] > 0 > targets[-1]
+
+
+def test_aspheric_beats_spherical_off_axis():
+    sph = design_lens(DesignSpec(30.0, 1.47, 5, "spherical"), 5.0)
+    asp = design_lens(DesignSpec(30.0, 1.47, 5, "aspheric"), 5.0)
+    assert asp.rms_px < sph.rms_px
+    assert max(asp.per_view_rms_px[0], asp.per_view_rms_px[-1]) < max(sph.per_view_rms_px[0], sph.per_view_rms_px[-1])
+
+
+@pytest.mark.parametrize("surface", ["patches", "facets", "curve"])
+def test_image_surfaces_improve_on_planar(surface):
+    planar = design_lens(DesignSpec(30.0, 1.47, 5, "aspheric", "planar"), 5.0)
+    shaped = design_lens(DesignSpec(30.0, 1.47, 5, "aspheric", surface), 5.0)
+    assert shaped.rms_px < planar.rms_px
+    reduction = 1 - shaped.rms_px / planar.rms_px
+    assert 0.05 < reduction < 0.6  # the paper: 17.5 % (patches), 20.8 % (facets)
+
+
+def test_designs_scale_exactly_with_width():
+    spec = DesignSpec(30.0, 1.47, 6, "aspheric", "facets")
+    base = design_lens(spec, 1.0)
+    for w in (0.2, 3.0, 25.0):
+        scaled = design_lens(spec, w)
+        np.testing.assert_allclose(evaluate_design(scaled), base.per_view_rms_px, rtol=1e-7, atol=1e-10)
+        assert scaled.thickness_mm == pytest.approx(base.thickness_mm * w, rel=1e-12)
+        x = np.linspace(-w / 2, w / 2, 11)
+        np.testing.assert_allclose(scaled.surface.sag(x), w * base.surface.sag(x / w), rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "fov,n,views,model,surface",
+    [(60.0, 1.3, 5, "aspheric", "planar"), (60.0, 1.8, 5, "spherical", "patches"), (5.0, 1.3, 3, "aspheric", "curve"),
+     (45.0, 1.5, 1, "spherical", "planar"), (60.0, 1.3, 8, "spherical", "facets")],
+)
+def test_hard_cases_stay_finite_and_never_worse_than_start(fov, n, views, model, surface):
+    d = design_lens(DesignSpec(fov, n, views, model, surface), 1.0, use_cache=False)
+    values = [d.c, d.k, *d.coeffs, *d.image.params, *d.per_view_rms_px, d.mse_px2]
+    assert np.all(np.isfinite(values))
+    assert d.mse_px2 <= d.start_mse_px2
+    assert d.surface.is_graph_over(0.5)
+
+
+def test_near_hemispherical_lens_is_still_a_graph():
+    # 60 degrees at n = 1.3 asks for a lens steeper than a hemisphere: the design presses on the bound
+    d = design_lens(DesignSpec(60.0, 1.3, 5, "spherical"), 1.0, use_cache=False)
+    assert d.c * 0.5 > 0.8 and d.surface.is_graph_over(0.5)
+    assert np.isfinite(d.surface.slope(np.array([0.5]))).all()
+
+
+def test_grazing_bundles_report_status_and_score_as_penalty():
+    d = design_lens(DesignSpec(30.0, 1.47, 5, "spherical"), 1.0)
+    trace = trace_lens(d.surface, d.image, 0.5, 1.47, np.array([89.0]), 15)
+    assert np.any(trace.status != OK)
+    for arr in (trace.x_image, trace.z_image, trace.x_surface, trace.z_surface):
+        assert np.isfinite(arr).all()
+    rms = evaluate_design(d, [89.0, 89.0, 89.0, 89.0, 89.0])
+    assert np.all(np.isfinite(rms)) and rms.max() > 1.0
+
+
+def test_rotation_points_the_axis_at_the_viewer():
+    d = design_lens(DesignSpec(30.0, 1.47, 5, "aspheric"), 5.0)
+    x_lens, distance = 200.0, 600.0
+    tilt = float(L.axis_tilt_deg(x_lens, distance))
+    assert tilt == pytest.approx(-np.degrees(np.arctan(200 / 600)))
+    seen = L.view_angles_deg(30.0, 5) + tilt  # the views around the direction to the viewer
+    rotated = d.rotated(tilt)
+    np.testing.assert_allclose(evaluate_design(rotated, seen), d.per_view_rms_px, rtol=1e-9, atol=1e-12)
+    assert evaluate_design(d, seen).mean() > 5 * np.mean(d.per_view_rms_px)  # unrotated: far worse
+
+
+def test_cache_round_trip_and_clear(monkeypatch):
+    spec = DesignSpec(30.0, 1.47, 4, "spherical", "patches")
+    first = design_lens(spec, 2.0)
+    assert (L.cache_dir() / f"{spec.key()}.json").is_file()
+    monkeypatch.setattr(L, "_design_normalised", lambda s: (_ for _ in ()).throw(AssertionError("not cached")))
+    again = design_lens(spec, 2.0)
+    assert again.per_view_rms_px == first.per_view_rms_px and again.image == first.image
+    assert L.clear_cache() == 1
+    with pytest.raises(AssertionError, match="not cached"):
+        design_lens(spec, 2.0)
+
+
+def test_manufacturing_limits_name_the_limit():
+    prof = load_profile()
+    spec = DesignSpec(prof.fov_deg, prof.clear_refractive_index, 1, "spherical")
+    with pytest.raises(ManufacturingError, match="narrower than the printer's minimum lens width 1 mm"):
+        L.require_manufacturable(design_lens(spec, 0.5), prof)
+    fine = design_lens(DesignSpec(prof.fov_deg, prof.clear_refractive_index, 10, "aspheric"), 5.0)
+    assert L.manufacturing_violations(fine, prof) == []
+    with pytest.raises(ManufacturingError, match="below the minimum feature"):
+        L.require_manufacturable(design_lens(DesignSpec(30.0, 1.47, 25, "spherical"), 2.5), prof)
+    short = dataclasses.replace(prof, tray_mm=(490.0, 390.0, 10.0))
+    with pytest.raises(ManufacturingError, match="the tray allows 10 mm"):
+        L.require_manufacturable(fine, short)
+    coarse = dataclasses.replace(prof, layer_mm=1.0)
+    with pytest.raises(ManufacturingError, match="below one 1 mm layer"):
+        L.require_manufacturable(fine, coarse)
+
+
+def test_cli_lenses(tmp_path, capsys):
+    out = tmp_path / "lenses"
+    assert main(["lenses", "--width-mm", "2.5", "--model", "spherical", "--image-surface", "patches",
+                 "--viewer-distance-mm", "800", "--no-compare", "-o", str(out)]) == 0
+    record = json.loads((out / "lens_2.5mm.json").read_text())
+    assert record["spec"]["views"] == 5 and len(record["per_view_rms_px"]) == 5
+    assert record["image_surface"]["kind"] == "patches" and len(record["image_surface"]["depths_mm"]) == 5
+    assert record["edge_lens"]["tilt_deg"] < 0
+    assert np.mean(record["edge_lens"]["per_view_rms_px_rotated"]) < np.mean(record["edge_lens"]["per_view_rms_px_unrotated"])
+    assert (out / "lens_2.5mm.png").stat().st_size > 0
+    capsys.readouterr()
+    assert main(["lenses", "--width-mm", "0.5", "-o", str(tmp_path / "bad")]) == 2
+    assert "minimum lens width" in capsys.readouterr().err
+    assert main(["lenses", "--width-mm", "1.2", "-o", str(tmp_path / "bad")]) == 2
+    assert "whole number" in capsys.readouterr().err
+    assert main(["lenses", "--width-mm", "2.5", "--model", "toric", "-o", str(tmp_path / "bad")]) == 2
+    assert not (tmp_path / "bad").exists()
+
+
+def test_cli_comparison_table(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert main(["lenses", "--width-mm", "2.5", "--rays", "15", "-o", str(out)]) == 0
+    rows = json.loads((out / "comparison.json").read_text())
+    assert len(rows) == 8
+    aspheric = {r["image_surface"]: r for r in rows if r["model"] == "aspheric"}
+    assert aspheric["patches"]["paper_reduction_percent"] == 17.5 and aspheric["facets"]["paper_reduction_percent"] == 20.8
+    assert all(aspheric[s]["rms_px"] <= aspheric["planar"]["rms_px"] for s in aspheric)
+    assert "| aspheric | facets |" in (out / "comparison.md").read_text()
+
+
+def test_light_leaving_the_resin_at_grazing_angles_reflects_totally():
+    from lenticad.optics import TIR, Placed, intersect, refract
+
+    d = design_lens(DesignSpec(30.0, 1.47, 5, "aspheric"), 5.0)
+    lens = Placed(d.surface, half_width=d.half_width_mm)
+    angles = np.deg2rad(np.array([0.0, 20.0, 70.0, 80.0]))  # light from a pixel travelling up and sideways
+    ox = np.zeros(4)
+    oz = np.full(4, -d.sag_mm - 0.05)  # just under the lens, inside the resin
+    _, x, z, status = intersect(lens, ox, oz, np.sin(angles), np.cos(angles))
+    assert np.all(status == OK)
+    nx, nz = lens.normal(x)
+    _, _, out = refract(np.sin(angles), np.cos(angles), nx, nz, 1.47, 1.0)
+    assert out[0] == OK and out[1] == OK and out[-1] == TIR and out[-2] == TIR
