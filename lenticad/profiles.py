@@ -26,6 +26,7 @@ _SCHEMA: dict[str, dict[str, tuple[type, bool]]] = {
         "tray_mm": (list, True),
         "layer_mm": (float, True),
         "min_feature_mm": (float, True),
+        "voxel_xy_mm": (float, True),
     },
     "display": {
         "pixel_pitch_mm": (float, True),
@@ -35,11 +36,23 @@ _SCHEMA: dict[str, dict[str, tuple[type, bool]]] = {
     "materials": {
         "clear_refractive_index": (float, True),
         "black_max_thickness_mm": (float, True),
+        "clear_name": (str, True),
+        "black_name": (str, True),
+        "black_attenuation_per_mm": (float, True),
     },
     "lenses": {
         "widths_mm": (list, True),
         "no_lens": (bool, True),
         "min_width_mm": (float, True),
+    },
+    "fabrication": {
+        "base_mm": (float, True),
+        "margin_mm": (float, True),
+        "baffle_mm": (float, True),
+        "no_lens_skin_mm": (float, True),
+    },
+    "tiling": {
+        "max_strip_height_mm": (float, True),
     },
 }
 _TOP_LEVEL = {"schema_version", "name", "description", *_SCHEMA}
@@ -67,6 +80,15 @@ class PrintProfile:
     lens_widths_mm: tuple[float, ...]
     no_lens: bool
     min_lens_width_mm: float
+    voxel_xy_mm: float
+    clear_name: str
+    black_name: str
+    black_attenuation_per_mm: float
+    base_mm: float
+    margin_mm: float
+    baffle_mm: float
+    no_lens_skin_mm: float
+    max_strip_height_mm: float
     source: str = ""
 
     @property
@@ -182,8 +204,22 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
     tray = values["tray_mm"]
     if len(tray) != 3 or any(isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0 for t in tray):
         raise ProfileError(f"{where} [printer]: field tray_mm must be three positive numbers, got {tray!r}")
-    for key in ("layer_mm", "min_feature_mm", "pixel_pitch_mm", "scanline_height_mm", "black_max_thickness_mm"):
+    for key in ("layer_mm", "min_feature_mm", "pixel_pitch_mm", "scanline_height_mm", "black_max_thickness_mm",
+                "voxel_xy_mm", "black_attenuation_per_mm", "base_mm", "margin_mm", "max_strip_height_mm"):
         _positive(where, key, values[key])
+    if values["no_lens_skin_mm"] < 0:
+        raise ProfileError(f"{where} [fabrication]: field no_lens_skin_mm must be >= 0, got {values['no_lens_skin_mm']}")
+    if values["baffle_mm"] < values["min_feature_mm"]:
+        raise ProfileError(
+            f"{where} [fabrication]: baffle_mm = {values['baffle_mm']} is thinner than min_feature_mm = {values['min_feature_mm']}"
+        )
+    if values["baffle_mm"] >= values["scanline_height_mm"]:
+        raise ProfileError(f"{where} [fabrication]: baffle_mm must be thinner than a scanline ({values['scanline_height_mm']} mm)")
+    if values["max_strip_height_mm"] < values["scanline_height_mm"] + 2 * values["margin_mm"]:
+        raise ProfileError(f"{where} [tiling]: max_strip_height_mm cannot hold one scanline and its margins")
+    for name in ("clear_name", "black_name"):
+        if not values[name].strip():
+            raise ProfileError(f"{where} [materials]: field {name} must name the printer's material")
     if not 0 < values["fov_deg"] < 180:
         raise ProfileError(f"{where} [display]: field fov_deg must be in (0, 180), got {values['fov_deg']}")
     if not values["clear_refractive_index"] > 1:
@@ -227,6 +263,15 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         lens_widths_mm=tuple(sorted(checked)),
         no_lens=values["no_lens"],
         min_lens_width_mm=values["min_width_mm"],
+        voxel_xy_mm=values["voxel_xy_mm"],
+        clear_name=values["clear_name"],
+        black_name=values["black_name"],
+        black_attenuation_per_mm=values["black_attenuation_per_mm"],
+        base_mm=values["base_mm"],
+        margin_mm=values["margin_mm"],
+        baffle_mm=values["baffle_mm"],
+        no_lens_skin_mm=values["no_lens_skin_mm"],
+        max_strip_height_mm=values["max_strip_height_mm"],
         source=source,
     )
 

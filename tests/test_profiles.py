@@ -14,6 +14,7 @@ def test_shipped_profile_has_the_papers_numbers():
     assert p.clear_refractive_index == 1.47
     assert (p.layer_mm, p.min_feature_mm, p.black_max_thickness_mm) == (0.016, 0.2, 2.1)
     assert p.tray_mm == (490.0, 390.0, 200.0)
+    assert (p.clear_name, p.black_name, p.voxel_xy_mm) == ("VeroClear RGD810", "VeroBlackPlus RGD875", 0.042)
     assert min(p.lens_widths_mm) == 1.0 and max(p.lens_widths_mm) == 12.5 and p.no_lens
     # the paper's solve: 13 candidates from 1 to 25 pixels, including 2/5/10/20 views
     assert len(p.candidate_widths_px) == 13
@@ -39,6 +40,10 @@ GOOD = (resolve_profile_path("objet500_connex")).read_text()
         (lambda t: t.replace("tray_mm = [490.0, 390.0, 200.0]", "tray_mm = [490.0, 390.0]"), "tray_mm"),
         (lambda t: t + "\n[[[broken", "not valid TOML"),
         (lambda t: t.replace("min_width_mm = 1.0", "min_width_mm = 2.0"), "below min_width_mm"),
+        (lambda t: t.replace("baffle_mm = 0.2", "baffle_mm = 0.1"), "thinner than min_feature_mm"),
+        (lambda t: t.replace('clear_name = "VeroClear RGD810"', ""), "missing field clear_name"),
+        (lambda t: t.replace("[tiling]", "[tiles]"), "unknown field"),
+        (lambda t: t.replace("black_attenuation_per_mm = 2.19", "black_attenuation_per_mm = 0"), "black_attenuation_per_mm must be > 0"),
     ],
 )
 def test_invalid_profiles_name_the_field(tmp_path, edit, message):

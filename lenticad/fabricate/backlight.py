@@ -1,0 +1,60 @@
+"""The approximated-colour backlight of paper Section 5.
+
+The colour light field is filtered by the lens distribution (each element's pixels averaged over
+its bins: what the element shows on average), normalised in intensity (each pixel scaled so its
+largest channel is 1, leaving hue and saturation; the print's gray supplies the intensity) and
+placed behind the print on a transparency or an LCD.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..layout import Layout
+from ..lightfield import srgb_to_linear
+
+
+def backlight_image(layout: Layout, *, floor: float = 1e-4) -> np.ndarray:
+    """(rows, columns, 3) linear RGB backlight, constant over each element, max channel 1.
+
+    Pixels darker than ``floor`` (no defined colour) get white.
+    """
+    px = layout.pixels
+    if px.shape[2] == 1:
+        return np.ones(px.shape[:2] + (3,))
+    lin = srgb_to_linear(np.clip(px, 0, 1)) if layout.values == "srgb" else np.clip(px, 0, None)
+    out = np.empty(px.shape[:2] + (3,))
+    for r in range(layout.rows):
+        widths = layout.scanline_widths(r).astype(np.int64)
+        starts = np.concatenate(([0], np.cumsum(widths)[:-1]))
+        sums = np.add.reduceat(lin[r], starts, axis=0)
+        means = sums / widths[:, None]
+        out[r] = np.repeat(means, widths, axis=0)
+    peak = out.max(axis=2, keepdims=True)
+    return np.where(peak > floor, out / np.maximum(peak, floor), 1.0)
+
+
+def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight") -> list[Path]:
+    """Write the backlight as ``stem.png`` (sRGB, 8-bit) and ``stem.exr`` (linear, half) with OpenImageIO,
+    scanlines repeated to their physical aspect."""
+    import OpenImageIO as oiio
+
+    from ..lightfield import linear_to_srgb
+
+    img = backlight_image(layout)
+    s = layout.sampling
+    if s.pixel_pitch_mm and s.scanline_height_mm:
+        img = np.repeat(img, max(1, int(round(s.scanline_height_mm / s.pixel_pitch_mm))), axis=0)
+    paths = []
+    for suffix, data, fmt in ((".png", np.rint(linear_to_srgb(img) * 255).astype(np.uint8), "uint8"),
+                              (".exr", img.astype(np.float32), "half")):
+        path = Path(out_dir) / f"{stem}{suffix}"
+        out = oiio.ImageOutput.create(str(path))
+        if out is None or not out.open(str(path), oiio.ImageSpec(data.shape[1], data.shape[0], 3, fmt)):
+            raise OSError(f"cannot write {path}: {oiio.geterror()}")
+        out.write_image(np.ascontiguousarray(data))
+        out.close()
+        paths.append(path)
+    return paths
