@@ -170,8 +170,9 @@ def run_cmd(
     reverse: bool = ReverseOpt,
     linear: bool = LinearOpt,
     filter: str = FilterOpt,
+    export: bool = typer.Option(True, "--export/--no-export", help="Also write the print files (STEP, 3MF, STL, scad)."),
 ) -> None:
-    """Optimize and simulate: layout, views, EPIs and the PSNR table in one go."""
+    """Optimize, simulate and export: layout, views, EPIs, PSNR table and print files in one go."""
     from .layout import save_layout
     from .simulate import simulate_pinhole
 
@@ -179,8 +180,13 @@ def run_cmd(
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
         table = simulate_pinhole(layout, tmp, grid=display_grid)
+        if export:
+            from .profiles import load_profile
+
+            _export(layout, load_profile(profile), tmp / "print", "print", 1e-3, False, True, None, "aspheric",
+                    "planar", "color2gray", None, True)
     _print_psnr(table)
-    console.print(f"wrote layout and simulation into {out}")
+    console.print(f"wrote layout, simulation{' and print files' if export else ''} into {out}")
 
 
 @app.command("lenses")
@@ -250,6 +256,95 @@ def lenses_cmd(
         t.add_row(f"{row[0]:g}", str(row[1]), f"{row[2]:.4f}", f"{row[3]:.4f}", f"{row[4]:.3f}", f"{row[5]:.2f}")
     stdout.print(t)
     console.print(f"wrote {len(designs)} design(s) into {out}")
+
+
+ExportProfileOpt = typer.Option(None, "--profile", help="Shipped profile name or .toml path (default: the one the layout was solved with).")
+
+
+def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bool, assembly: bool, jobs: Optional[int],
+            model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool) -> dict:
+    import warnings
+
+    from rich.progress import Progress
+
+    from .cad.export import export_print
+
+    with staged_output(out) as tmp, Progress(console=console, transient=True) as bar, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        task = bar.add_task("exporting strips", total=None)
+        manifest = export_print(
+            layout, prof, tmp, name=name, tolerance_mm=tolerance_mm, pcurves=pcurves, assembly=assembly, jobs=jobs,
+            model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+        )
+    for w in caught:
+        console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
+    t = Table(title=f"{name}: {len(manifest['strips'])} strip(s), {manifest['wall_time_s']:.1f} s")
+    for col in ("strip", "rows", "clear (cm3)", "black (cm3)", "triangles", "files (MB)"):
+        t.add_column(col, justify="right")
+    for st in manifest["strips"]:
+        mats = st["materials"]
+        t.add_row(str(st["index"]), f"{st['rows'][0]}-{st['rows'][1] - 1}", f"{mats['clear']['mesh_volume_mm3'] / 1e3:.2f}",
+                  f"{mats['black']['mesh_volume_mm3'] / 1e3:.2f}", str(mats["clear"]["triangles"] + mats["black"]["triangles"]),
+                  f"{sum(f['bytes'] for f in st['files'].values()) / 1e6:.1f}")
+    stdout.print(t)
+    return manifest
+
+
+def _profile_for(layout, profile: Optional[str]):
+    from .profiles import PrintProfile, load_profile
+
+    if profile is not None:
+        return load_profile(profile)
+    if layout.profile:
+        return PrintProfile.from_dict(layout.profile)
+    return load_profile()
+
+
+@app.command("export")
+def export_cmd(
+    layout_path: Path = typer.Argument(..., metavar="LAYOUT", help="A layout.json written by optimize."),
+    out: Path = OutOpt,
+    profile: Optional[str] = ExportProfileOpt,
+    name: str = typer.Option("print", "--name", help="File name stem."),
+    tolerance_mm: float = typer.Option(1e-3, "--tolerance-mm", help="Chordal tolerance of the meshes (3MF, STL)."),
+    pcurves: bool = typer.Option(False, "--pcurves/--no-pcurves", help="Write parametric curves into STEP (bigger, slower)."),
+    assembly: bool = typer.Option(True, "--assembly/--no-assembly", help="Also write the coloured assembly STEP per strip."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", help="Parallel processes (default: one per core)."),
+    model: str = typer.Option("aspheric", "--model", help="Lens model: spherical or aspheric."),
+    image_surface: str = typer.Option("planar", "--image-surface", help="planar, patches or facets."),
+    gray: str = typer.Option("color2gray", "--gray", help="Colour to gray: color2gray or luminance."),
+    max_black_mm: Optional[float] = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's)."),
+    tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
+) -> None:
+    """Write STEP (per material, assembly), 3MF, STL, inspect.scad, backlight and manifest.json per strip."""
+    from .layout import load_layout
+
+    layout = load_layout(layout_path)
+    _export(layout, _profile_for(layout, profile), out, name, tolerance_mm, pcurves, assembly, jobs, model,
+            image_surface, gray, max_black_mm, tiling)
+    console.print(f"wrote print files into {out}")
+
+
+@app.command("calibrate")
+def calibrate_cmd(
+    out: Path = OutOpt,
+    profile: str = ProfileOpt,
+    steps: int = typer.Option(11, "--steps", help="Steps of the black-thickness wedge."),
+) -> None:
+    """Write a test print: a black step wedge and one scanline of every candidate lens width."""
+    from .cad.calibrate import calibration_layout
+    from .layout import save_layout
+    from .profiles import load_profile
+
+    if steps < 2:
+        raise ParameterError(f"--steps: expected >= 2, got {steps}")
+    prof = load_profile(profile)
+    layout = calibration_layout(prof, steps=steps)
+    _export(layout, prof, out, "calibration", 1e-3, False, True, None, "aspheric", "planar", "luminance", None, True)
+    with staged_output(out) as tmp:
+        save_layout(layout, tmp)
+    console.print(f"wrote the calibration print into {out}")
 
 
 def main(argv: Optional[list[str]] = None) -> int:

@@ -207,8 +207,8 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
     for key in ("layer_mm", "min_feature_mm", "pixel_pitch_mm", "scanline_height_mm", "black_max_thickness_mm",
                 "voxel_xy_mm", "black_attenuation_per_mm", "base_mm", "margin_mm", "max_strip_height_mm"):
         _positive(where, key, values[key])
-    if values["no_lens_skin_mm"] < 0:
-        raise ProfileError(f"{where} [fabrication]: field no_lens_skin_mm must be >= 0, got {values['no_lens_skin_mm']}")
+    if not values["no_lens_skin_mm"] > 0:
+        raise ProfileError(f"{where} [fabrication]: field no_lens_skin_mm must be > 0, got {values['no_lens_skin_mm']}")
     if values["baffle_mm"] < values["min_feature_mm"]:
         raise ProfileError(
             f"{where} [fabrication]: baffle_mm = {values['baffle_mm']} is thinner than min_feature_mm = {values['min_feature_mm']}"

@@ -1,0 +1,1 @@
+"""Printable geometry: profiles, exact B-rep, meshes, strips, files."""

@@ -1,0 +1,150 @@
+"""Exact B-rep solids of a strip with build123d (the only B-rep API lenticad uses).
+
+Lens arcs are exact rational Béziers: a conic arc is a rational quadratic ``(X, S, w)`` in Bernstein
+form, and adding even terms ``a_p x^p`` keeps it rational with denominator ``w^P`` (P the highest
+power): ``x = X w^(P-1) / w^P``, ``sag = (S w^(P-1) + sum a_p X^p w^(P-p)) / w^P``, of degree 2P
+(a plain conic: 2; with a4, a6: 12; up to a12: 24, within OCCT's 25 poles). Bernstein products keep
+every weight positive. Each profile face is a planar face in the x-z plane, extruded once along y.
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+
+from .geometry import Arc, Box, Line, PrintGeometry, ProfileFace
+from .tiles import Strip
+
+
+def _bern_mul(f: np.ndarray, g: np.ndarray) -> np.ndarray:
+    m, n = f.size - 1, g.size - 1
+    out = np.zeros(m + n + 1)
+    for i in range(m + 1):
+        for j in range(n + 1):
+            out[i + j] += comb(m, i) * comb(n, j) / comb(m + n, i + j) * f[i] * g[j]
+    return out
+
+
+def _bern_pow(f: np.ndarray, p: int) -> np.ndarray:
+    out = np.ones(1)
+    for _ in range(p):
+        out = _bern_mul(out, f)
+    return out
+
+
+def _bern_elevate(f: np.ndarray, degree: int) -> np.ndarray:
+    """Degree elevation by multiplying with the Bernstein form of 1."""
+    return _bern_mul(f, np.ones(degree - (f.size - 1) + 1)) if degree > f.size - 1 else f
+
+
+def conic_quadratic(c: float, k: float, xa: float, xb: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rational quadratic Bézier of the conic sag ``s(x) = c x²/(1+sqrt(1-(1+k)c²x²))`` on [xa, xb].
+
+    Returns Bernstein coefficients of the homogeneous numerators X, S and the weight w (each 3 long).
+    """
+    from ..optics.surfaces import Conic
+
+    con = Conic(c, k)
+    sa, sb = float(con.sag(np.array(xa))), float(con.sag(np.array(xb)))
+    ma, mb = float(con.slope(np.array(xa))), float(con.slope(np.array(xb)))
+    if abs(ma - mb) < 1e-15:  # flat (c == 0): a straight segment
+        x1, s1, w1 = 0.5 * (xa + xb), 0.5 * (sa + sb), 1.0
+    else:
+        x1 = (sb - sa + ma * xa - mb * xb) / (ma - mb)
+        s1 = sa + ma * (x1 - xa)
+        mx, ms = 0.5 * (xa + xb), 0.5 * (sa + sb)
+        # the conic c x² - 2 s + (1+k) c s² = 0 on the line M + λ (P1 - M), λ in (0, 1)
+        dx, ds = x1 - mx, s1 - ms
+        A = c * dx * dx + (1 + k) * c * ds * ds
+        B = 2 * c * mx * dx - 2 * ds + 2 * (1 + k) * c * ms * ds
+        C = c * mx * mx - 2 * ms + (1 + k) * c * ms * ms
+        if abs(A) < 1e-300:
+            lam = -C / B
+        else:
+            disc = np.sqrt(max(B * B - 4 * A * C, 0.0))
+            q = -0.5 * (B + np.copysign(disc, B))
+            roots = [r for r in (q / A, C / q if q != 0 else np.inf) if 0.0 < r < 1.0]
+            lam = min(roots, key=lambda r: abs(r - 0.5)) if roots else 0.5
+        w1 = lam / (1.0 - lam)
+    w = np.array([1.0, w1, 1.0])
+    return np.array([xa, w1 * x1, xb]), np.array([sa, w1 * s1, sb]), w
+
+
+def arc_poles(arc: Arc) -> tuple[np.ndarray, np.ndarray]:
+    """Control points (N, 2) in (x, z) and weights (N,) of the exact rational Bézier of ``arc``."""
+    d = arc.design
+    xa, xb = arc.x_start - arc.x_centre, arc.x_end - arc.x_centre
+    X, S, w = conic_quadratic(d.c, d.k, xa, xb)
+    powers = [4 + 2 * i for i, a in enumerate(d.coeffs) if a != 0.0]
+    P = max(powers) if powers else 1
+    wp1 = _bern_pow(w, P - 1)
+    den = _bern_pow(w, P)
+    num_x = _bern_mul(X, wp1)
+    num_s = _bern_mul(S, wp1)
+    for i, a in enumerate(d.coeffs):
+        p = 4 + 2 * i
+        if a != 0.0:
+            num_s = num_s + a * _bern_mul(_bern_pow(X, p), _bern_pow(w, P - p))
+    deg = 2 * P
+    num_x, num_s, den = (_bern_elevate(v, deg) for v in (num_x, num_s, den))
+    pts = np.stack([arc.x_centre + num_x / den, arc.z_top - num_s / den], axis=1)
+    return pts, den
+
+
+def eval_rational(points: np.ndarray, weights: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Evaluate a rational Bézier (de Casteljau in homogeneous coordinates); (len(t), 2)."""
+    hom = np.concatenate([points * weights[:, None], weights[:, None]], axis=1)
+    t = np.asarray(t, dtype=np.float64)[:, None, None]
+    pts = np.broadcast_to(hom, (t.shape[0],) + hom.shape).copy()
+    for _ in range(hom.shape[0] - 1):
+        pts = (1 - t) * pts[:, :-1] + t * pts[:, 1:]
+    out = pts[:, 0]
+    return out[:, :2] / out[:, 2:3]
+
+
+def _edge(seg, y: float):
+    from build123d import Edge, Vector
+
+    if isinstance(seg, Line):
+        return Edge.make_line((seg.p0[0], y, seg.p0[1]), (seg.p1[0], y, seg.p1[1]))
+    pts, wts = arc_poles(seg)
+    # pin the end poles to the segment's exact end points so neighbouring edges share vertices
+    pts[0] = seg.p0
+    pts[-1] = seg.p1
+    return Edge.make_bezier(*[Vector(p[0], y, p[1]) for p in pts], weights=list(wts))
+
+
+def face_brep(face: ProfileFace, y: float):
+    """A planar build123d Face in the plane y = ``y``."""
+    from build123d import Face, Wire
+
+    return Face(Wire([_edge(s, y) for s in face.segments]))
+
+
+def box_brep(box: Box):
+    from build123d import Solid
+
+    (x0, y0, z0), (x1, y1, z1) = box.lo, box.hi
+    return Solid.make_box(x1 - x0, y1 - y0, z1 - z0).translate((x0, y0, z0))
+
+
+def strip_solids(geom: PrintGeometry, strip: Strip, boxes: list[Box]) -> dict[str, list]:
+    """{material: [Solid, ...]} of one strip."""
+    from build123d import Solid, Vector
+
+    out: dict[str, list] = {"clear": [], "black": []}
+    for line in geom.scanlines[strip.row_start : strip.row_end]:
+        for slab in line.slabs:
+            for face in slab.faces:
+                out[face.material].append(Solid.extrude(face_brep(face, slab.y0), Vector(0, slab.y1 - slab.y0, 0)))
+    for box in boxes:
+        out[box.material].append(box_brep(box))
+    return out
+
+
+def check_valid(solids) -> list[int]:
+    """Indices of the solids BRepCheck finds invalid (empty when all pass)."""
+    from OCP.BRepCheck import BRepCheck_Analyzer
+
+    return [i for i, s in enumerate(solids) if not BRepCheck_Analyzer(s.wrapped).IsValid()]

@@ -1,0 +1,302 @@
+"""Files for the printer and for inspection, per strip, plus a manifest.
+
+Per strip ``NN``: ``<name>_tNN_clear.step`` and ``<name>_tNN_black.step`` (exact B-rep, one solid per
+face-extrusion, abutting exactly), ``<name>_tNN_assembly.step`` (both, as named and coloured parts,
+for FreeCAD), ``<name>_tNN.3mf`` (two mesh objects with base materials named after the resins, for
+the printer software), and ``<name>_tNN_clear.stl`` / ``<name>_tNN_black.stl`` (one object each, for
+OpenSCAD, which unions the objects of a multi-object 3MF and would merge the materials). Then
+``inspect.scad`` (imports every STL in its colour), the approximated-colour backlight
+(``backlight.png``/``.exr``) and ``manifest.json`` (files with sha256, materials, volumes, bounding
+boxes, triangle counts, tolerances). Strips are built and written in parallel processes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from ..layout import NO_LENS_WIDTH, Layout
+from ..solver.lenses import DesignSpec, ManufacturingError, design_lens, manufacturing_violations
+from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry, margin_boxes
+from .tiles import Strip, plan_strips
+
+COLOURS = {CLEAR: (0.80, 0.90, 1.00, 0.45), BLACK: (0.08, 0.08, 0.08, 1.0)}
+
+
+@dataclass
+class Fabrication:
+    """Everything decided before geometry is built."""
+
+    geometry: PrintGeometry
+    strips: list[Strip]
+    designs: dict
+    thickness_bins: np.ndarray
+    thickness_report: Any
+    gray: np.ndarray
+
+
+def lens_designs(layout: Layout, profile, *, model: str = "aspheric", image_surface: str = "planar") -> dict:
+    """One LensDesign per lens width (pixels) the layout uses, checked against the profile's limits."""
+    designs = {}
+    problems = []
+    for w in sorted({int(v) for v in np.unique(layout.widths)} - {NO_LENS_WIDTH}):
+        spec = DesignSpec(profile.fov_deg, profile.clear_refractive_index, w, model, image_surface)
+        d = design_lens(spec, w * profile.pixel_pitch_mm)
+        problems += manufacturing_violations(d, profile)
+        designs[w] = d
+    if problems:
+        raise ManufacturingError("; ".join(problems))
+    return designs
+
+
+def prepare(
+    layout: Layout, profile, *, model: str = "aspheric", image_surface: str = "planar", gray: str = "color2gray",
+    max_black_mm: float | None = None, tiling: bool = True,
+) -> Fabrication:
+    """Check that the profile can make the layout, then compute gray, thickness, designs, geometry, strips.
+
+    Raises a clear error before any geometry is built when a lens is narrower than the printer's
+    minimum, black would be thicker than allowed, or the print does not fit the tray.
+    """
+    from ..fabricate.gray import color2gray, luminance, thickness_mm
+
+    s = layout.sampling
+    if s.pixel_pitch_mm is not None and abs(s.pixel_pitch_mm - profile.pixel_pitch_mm) > 1e-12:
+        raise ParameterError(f"layout pixels are {s.pixel_pitch_mm} mm, profile {profile.name} prints {profile.pixel_pitch_mm} mm")
+    if s.scanline_height_mm is not None and abs(s.scanline_height_mm - profile.scanline_height_mm) > 1e-12:
+        raise ParameterError(f"layout scanlines are {s.scanline_height_mm} mm, profile {profile.name} prints {profile.scanline_height_mm} mm")
+    narrow = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
+    too_small = [w for w in narrow if w * profile.pixel_pitch_mm < profile.min_lens_width_mm - 1e-12]
+    if too_small:
+        raise ManufacturingError(
+            f"layout uses lenses of {[w * profile.pixel_pitch_mm for w in too_small]} mm, narrower than the printer's "
+            f"minimum lens width {profile.min_lens_width_mm:g} mm (profile [lenses] min_width_mm)"
+        )
+    black_max = profile.black_max_thickness_mm if max_black_mm is None else float(max_black_mm)
+    if not black_max > 0 or black_max > profile.black_max_thickness_mm + 1e-12:
+        raise ManufacturingError(
+            f"--max-black-mm {black_max:g}: black thicker than the profile allows ({profile.black_max_thickness_mm:g} mm)"
+        )
+    width = 2 * profile.margin_mm + s.columns * profile.pixel_pitch_mm
+    if width > profile.tray_mm[0] + 1e-9:
+        raise ManufacturingError(f"print is {width:g} mm wide, the tray holds {profile.tray_mm[0]:g} mm (profile [printer] tray_mm)")
+    depth = 2 * profile.margin_mm + s.rows * profile.scanline_height_mm
+    if not tiling and depth > profile.tray_mm[1] + 1e-9:
+        raise ManufacturingError(f"print is {depth:g} mm long, the tray holds {profile.tray_mm[1]:g} mm; enable tiling to print it in strips")
+    if gray not in ("color2gray", "luminance"):
+        raise ParameterError(f"--gray: expected color2gray or luminance, got {gray!r}")
+    px = layout.pixels
+    if px.shape[2] == 3 and gray == "color2gray":
+        g = color2gray(px, encoding=layout.values)
+    else:
+        g = luminance(px, layout.values) if px.shape[2] == 3 else px[..., 0]
+    t, report = thickness_mm(g, attenuation_per_mm=profile.black_attenuation_per_mm, max_thickness_mm=black_max,
+                             layer_mm=profile.layer_mm, encoding=layout.values)
+    designs = lens_designs(layout, profile, model=model, image_surface=image_surface)
+    geom = build_geometry(layout, designs, t, profile, max_black_mm=report.max_thickness_mm)
+    strips = plan_strips(geom, profile, tiling=tiling)
+    return Fabrication(geom, strips, designs, t, report, g)
+
+
+# --------------------------------------------------------------------------- writers
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _set_mesh(wrapper, obj, vertices: np.ndarray, triangles: np.ndarray) -> None:
+    """Hand lib3mf numpy buffers directly (its per-vertex calls are slow)."""
+    import lib3mf
+
+    v = np.ascontiguousarray(vertices, dtype=np.float32)
+    t = np.ascontiguousarray(triangles, dtype=np.uint32)
+    vbuf = (lib3mf.Position * len(v)).from_buffer(v)
+    tbuf = (lib3mf.Triangle * len(t)).from_buffer(t)
+    wrapper.checkError(obj, wrapper.lib.lib3mf_meshobject_setgeometry(
+        obj._handle, ctypes.c_uint64(len(v)), vbuf, ctypes.c_uint64(len(t)), tbuf))
+
+
+def write_3mf(path: Path, meshes: dict[str, tuple[np.ndarray, np.ndarray]], names: dict[str, str], fmt: str = "3mf") -> None:
+    """Write meshes as objects of one 3MF (or STL) file, each with a base material named after its resin."""
+    import lib3mf
+
+    w = lib3mf.get_wrapper()
+    model = w.CreateModel()
+    model.SetUnit(lib3mf.ModelUnit.MilliMeter)
+    group = model.AddBaseMaterialGroup()
+    for mat, (verts, tris) in meshes.items():
+        r, g, b, a = COLOURS[mat]
+        idx = group.AddMaterial(names[mat], w.RGBAToColor(int(r * 255), int(g * 255), int(b * 255), int(a * 255)))
+        obj = model.AddMeshObject()
+        obj.SetName(names[mat])
+        _set_mesh(w, obj, verts, tris)
+        obj.SetObjectLevelProperty(group.GetResourceID(), idx)
+        model.AddBuildItem(obj, w.GetIdentityTransform())
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    model.QueryWriter(fmt).WriteToFile(str(tmp))
+    os.replace(tmp, path)
+
+
+def write_step(path: Path, shape, *, pcurves: bool) -> None:
+    from build123d import export_step
+
+    tmp = path.with_suffix(".tmp.step")
+    export_step(shape, str(tmp), write_pcurves=pcurves, timestamp="2000-01-01T00:00:00")
+    os.replace(tmp, path)
+
+
+def _bbox(verts: np.ndarray) -> list[list[float]]:
+    return [verts.min(axis=0).tolist(), verts.max(axis=0).tolist()] if len(verts) else [[0, 0, 0], [0, 0, 0]]
+
+
+def export_strip(job: dict) -> dict:
+    """Build and write one strip (runs in a worker process). Returns its manifest entry."""
+    from build123d import Color, Compound
+
+    from .brep import strip_solids
+    from .mesh import mesh_arrays, strip_meshes
+
+    geom: PrintGeometry = job["geometry"]
+    strip: Strip = job["strip"]
+    out = Path(job["out_dir"])
+    stem = f"{job['name']}_t{strip.index:02d}"
+    names = job["names"]
+    timings = {}
+    boxes = margin_boxes(geom, strip.y0, strip.y1, strip.first, strip.last)
+    files: dict[str, Path] = {}
+    t0 = time.perf_counter()
+    mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"])
+    arrays = {mat: mesh_arrays(m) for mat, m in mesh.manifolds.items()}
+    timings["mesh_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    files["3mf"] = out / f"{stem}.3mf"
+    write_3mf(files["3mf"], arrays, names)
+    for mat in (CLEAR, BLACK):
+        files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
+        write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
+    timings["3mf_stl_s"] = time.perf_counter() - t0
+    step_volumes = {}
+    if job["step"]:
+        t0 = time.perf_counter()
+        solids = strip_solids(geom, strip, boxes)
+        parts = {}
+        for mat in (CLEAR, BLACK):
+            comp = Compound(solids[mat], label=names[mat], color=Color(*COLOURS[mat]))
+            parts[mat] = comp
+            step_volumes[mat] = float(sum(s.volume for s in solids[mat]))
+        timings["brep_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for mat in (CLEAR, BLACK):
+            files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
+            write_step(files[f"step_{mat}"], parts[mat], pcurves=job["pcurves"])
+        if job["assembly"]:
+            files["step_assembly"] = out / f"{stem}_assembly.step"
+            write_step(files["step_assembly"], Compound(children=[parts[CLEAR], parts[BLACK]], label=stem), pcurves=job["pcurves"])
+        timings["step_s"] = time.perf_counter() - t0
+    entry = {
+        "index": strip.index, "rows": [strip.row_start, strip.row_end], "y_mm": [strip.y0, strip.y1],
+        "files": {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()},
+        "materials": {
+            mat: {
+                "name": names[mat],
+                "mesh_volume_mm3": float(mesh.manifolds[mat].volume()),
+                "step_volume_mm3": step_volumes.get(mat),
+                "triangles": int(len(arrays[mat][1])),
+                "bounding_box_mm": _bbox(arrays[mat][0]),
+            }
+            for mat in (CLEAR, BLACK)
+        },
+        "chordal_deviation_mm": mesh.deviation_mm,
+        "timings_s": timings,
+    }
+    return entry
+
+
+def write_inspect_scad(out_dir: Path, strips: list[dict]) -> Path:
+    lines = ["// lenticad print: open in OpenSCAD (F6 renders). Clear resin translucent, black resin dark.", ""]
+    for s in strips:
+        for mat in (CLEAR, BLACK):
+            r, g, b, a = COLOURS[mat]
+            lines.append(f'color([{r}, {g}, {b}, {a}]) import("{s["files"][f"stl_{mat}"]["path"]}");')
+    path = out_dir / "inspect.scad"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def export_print(
+    layout: Layout, profile, out_dir: str | Path, *, name: str = "print", tolerance_mm: float = 1e-3,
+    pcurves: bool = False, step: bool = True, assembly: bool = True, jobs: int | None = None, model: str = "aspheric",
+    image_surface: str = "planar", gray: str = "color2gray", max_black_mm: float | None = None, tiling: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict:
+    """Write every file of a print into ``out_dir``; returns the manifest."""
+    if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
+        raise ParameterError(f"--tolerance-mm: expected a positive chordal tolerance, got {tolerance_mm}")
+    t_start = time.perf_counter()
+    fab = prepare(layout, profile, model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
+    base = dict(geometry=fab.geometry, out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm,
+                pcurves=pcurves, step=step, assembly=assembly)
+    # each worker gets only its strip's scanlines
+    job_list = []
+    for strip in fab.strips:
+        g = fab.geometry
+        sub = PrintGeometry(g.width_mm, g.depth_mm, g.z_top, g.base_mm, g.margin_mm, g.x_pixels, g.scanline_mm,
+                            [None] * strip.row_start + g.scanlines[strip.row_start : strip.row_end])  # type: ignore[list-item]
+        job_list.append({**base, "geometry": sub, "strip": strip})
+    jobs = max(1, min(len(job_list), jobs or os.cpu_count() or 1))
+    entries = []
+    if jobs == 1:
+        for i, job in enumerate(job_list):
+            entries.append(export_strip(job))
+            if progress:
+                progress(i + 1, len(job_list))
+    else:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+            for i, entry in enumerate(pool.map(export_strip, job_list)):
+                entries.append(entry)
+                if progress:
+                    progress(i + 1, len(job_list))
+    from ..fabricate.backlight import write_backlight
+
+    backlight = write_backlight(layout, out)
+    scad = write_inspect_scad(out, entries)
+    rep = fab.thickness_report
+    manifest = {
+        "schema": "lenticad.manifest", "schema_version": 1, "name": name, "profile": profile.name,
+        "frame": "x across the print, y along it (scanline r at y = margin + r * scanline height), z up; mm",
+        "print_mm": {"width": fab.geometry.width_mm, "depth": fab.geometry.depth_mm, "height": fab.geometry.z_top},
+        "materials": {CLEAR: profile.clear_name, BLACK: profile.black_name},
+        "tolerances": {"chordal_mm": tolerance_mm, "step_pcurves": pcurves, "lens_arcs": "exact rational Bezier in STEP"},
+        "lenses": {str(w): {"width_mm": d.width_mm, "model": d.spec.model, "image_surface": d.image.kind,
+                            "rms_focus_error_px": d.rms_px} for w, d in fab.designs.items()},
+        "gray": {"method": gray if layout.sampling.channels == 3 else "as stored", "max_black_mm": rep.max_thickness_mm,
+                 "layers": rep.levels, "darkest_transmittance": rep.min_transmittance,
+                 "darkest_gray": rep.min_gray, "clipped_fraction": rep.clipped_fraction},
+        "strips": entries,
+        "other_files": {p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight, scad]},
+        "wall_time_s": time.perf_counter() - t_start,
+    }
+    tmp = out / "manifest.json.tmp"
+    tmp.write_text(json.dumps(manifest, indent=1) + "\n")
+    os.replace(tmp, out / "manifest.json")
+    return manifest
