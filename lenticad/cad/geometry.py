@@ -148,8 +148,17 @@ def polyline_loop(material: str, points: list[tuple[float, float]]) -> ProfileFa
     return ProfileFace(material, tuple(Line(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))))
 
 
+GRID_MM = 1e-6  # image-surface heights are snapped to this grid: two of them are equal or >= 1 nm apart,
+# never a few picometres apart (OCCT merges points closer than 1e-7 mm and would see broken wires)
+
+
 def _image_tops(design: LensDesign | None, pitch: float, count: int, z_top: float, skin: float):
     """Per pixel of one element (left to right) the image surface's z at its left and right edges."""
+    left, right = _image_tops_exact(design, pitch, count, z_top, skin)
+    return np.round(left / GRID_MM) * GRID_MM, np.round(right / GRID_MM) * GRID_MM
+
+
+def _image_tops_exact(design: LensDesign | None, pitch: float, count: int, z_top: float, skin: float):
     if design is None:
         z = np.full(count, z_top - skin)
         return z, z.copy()
@@ -232,8 +241,27 @@ def scanline_faces(
             if max(l.max(), r.max()) >= rim - 1e-9:
                 raise ParameterError(f"lens at x = {xs[col]:g} mm: its image surface reaches the lens surface")
         col += w
-    top = _top_profile(cells, z_top)
-    faces = [_loop(CLEAR, _terrain(xs, top_l, top_r), top)]
+    # the upper clear region, one face per group of elements whose regions meet at their borders
+    # (a bare pixel's skin can sit above a neighbouring lens's rim: then they only touch at a point)
+    faces: list[ProfileFace] = []
+    group_start = 0
+    col = 0
+    bounds = []
+    for w, d in merged:
+        bounds.append((col, col + w))
+        col += w
+    rims = [z_top if d is None else z_top - d.sag_mm for _, _, d in cells]
+    for e in range(len(cells)):
+        last = e == len(cells) - 1
+        if not last:
+            c_end = bounds[e][1]
+            lo = max(top_r[c_end - 1], top_l[c_end])
+            hi = min(rims[e], rims[e + 1])
+            if hi - lo > 1e-9:
+                continue
+        c0, c1 = bounds[group_start][0], bounds[e][1]
+        faces.append(_loop(CLEAR, _terrain(xs[c0 : c1 + 1], top_l[c0:c1], top_r[c0:c1]), _top_profile(cells[group_start : e + 1], z_top)))
+        group_start = e + 1
     t = np.asarray(thickness, dtype=np.float64)
     runs: list[list[int]] = []
     for i in range(n):
@@ -291,7 +319,7 @@ def build_geometry(
     skin = profile.no_lens_skin_mm
     used = {int(w) for w in np.unique(layout.widths)}
     deepest = max([skin] + [designs[w].thickness_mm for w in used if w != NO_LENS_WIDTH])
-    z_top = base + deepest + t_max
+    z_top = float(np.round((base + deepest + t_max) / GRID_MM) * GRID_MM)
     tallest_sag = max([0.0] + [designs[w].sag_mm for w in used if w != NO_LENS_WIDTH])
     z_baffle = z_top - tallest_sag - profile.min_feature_mm
     thick = physical_thickness(layout, thickness_bins)

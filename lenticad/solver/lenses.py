@@ -40,7 +40,7 @@ from ..optics.surfaces import EvenAsphere, EvenPolynomial, Polyline
 
 MODELS = ("spherical", "aspheric")
 IMAGE_SURFACES = ("planar", "patches", "facets", "curve")
-DESIGN_VERSION = 1
+DESIGN_VERSION = 2
 _GRAPH_MARGIN = 1e-6  # (1+k) c² r² stays below 1 - margin
 
 
@@ -301,12 +301,28 @@ def trace_lens(
                  ox.reshape(shape), oz.reshape(shape))
 
 
-def focus_residuals_px(trace: Trace, width_mm: float, views: int, penalty_px: float) -> np.ndarray:
-    """(v, N) signed distance of each hit from its pixel centre, in pixels; failed rays get the penalty."""
+def focus_residuals_px(trace: Trace, width_mm: float, views: int, penalty_px: float, image: ImageSurface) -> np.ndarray:
+    """(v, N, 2) offset (x, z) of each hit from its pixel centre on the image surface, in pixel widths.
+
+    The pixel centre is the point of the image surface above the centre of the pixel's column, so a
+    ray landing on a tilted facet is charged for its distance in z as well (a steep facet cannot
+    hide defocus). Failed rays get ``penalty_px`` in x.
+    """
     p = width_mm / views
-    target = pixel_targets_mm(width_mm, views)[:, None]
-    res = (trace.x_image - target) / p
-    return np.where((trace.status == OK) & np.isfinite(res), res, penalty_px)
+    target = pixel_targets_mm(width_mm, views)
+    zc = -image.depth(target, width_mm / 2)[:, None]
+    dx = (trace.x_image - target[:, None]) / p
+    dz = (trace.z_image - zc) / p
+    ok = (trace.status == OK) & np.isfinite(dx) & np.isfinite(dz)
+    return np.stack([np.where(ok, dx, penalty_px), np.where(ok, dz, 0.0)], axis=-1)
+
+
+def _per_view_rms(res: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.mean(np.sum(res * res, axis=-1), axis=1))
+
+
+def _mean_square(res: np.ndarray) -> float:
+    return float(np.mean(np.sum(res * res, axis=-1)))
 
 
 # --------------------------------------------------------------------------- optimisation
@@ -353,17 +369,22 @@ def _evaluate(spec: DesignSpec, p: np.ndarray, width: float = 1.0) -> tuple[np.n
     r = width / 2
     surface, image = _unpack(spec, p, r)
     trace = trace_lens(surface, image, r, spec.index, view_angles_deg(spec.fov_deg, spec.views), spec.rays_per_view)
-    res = focus_residuals_px(trace, width, spec.views, penalty_px=float(spec.views))
+    res = focus_residuals_px(trace, width, spec.views, float(spec.views), image)
     return res, trace
 
 
 def _mse(spec: DesignSpec, p: np.ndarray) -> float:
     res, _ = _evaluate(spec, p)
-    return float(np.mean(res * res))
+    return _mean_square(res)
 
 
-def _fit(spec: DesignSpec, p0: np.ndarray) -> tuple[np.ndarray, int]:
+def _fit(spec: DesignSpec, p0: np.ndarray, depth: float | None = None) -> tuple[np.ndarray, int]:
     lo, hi = _bounds(spec, 0.5)
+    if depth is not None and spec.image_surface in ("patches", "facets"):
+        # shaped image surfaces stay within +-50 % of the planar design's depth: far from the lens,
+        # and no spikes where few rays land
+        m = _image_count(spec)
+        lo[-m:], hi[-m:] = 0.5 * depth, 1.5 * depth
     span = hi - lo
     p0 = np.clip(p0, lo + 1e-9 * span, hi - 1e-9 * span)
     res = least_squares(
@@ -411,11 +432,11 @@ def _design_normalised(spec: DesignSpec) -> LensDesign:
         best_spec = planar
     if spec.image_surface != "planar":
         lens_part = best[:-1]
-        p_img, n2 = _fit(spec, np.concatenate([lens_part, _image_start(spec, float(best[-1]))]))
+        p_img, n2 = _fit(spec, np.concatenate([lens_part, _image_start(spec, float(best[-1]))]), depth=float(best[-1]))
         nfev += n2
         best_spec, best = spec, p_img
     res, trace = _evaluate(best_spec, best)
-    mse = float(np.mean(res * res))
+    mse = _mean_square(res)
     if not math.isfinite(mse) or mse > start_mse * (1 + 1e-12):
         raise LensDesignError(
             f"lens design for F={spec.fov_deg} deg, n={spec.index}, {spec.views} views ({spec.model}, "
@@ -424,7 +445,7 @@ def _design_normalised(spec: DesignSpec) -> LensDesign:
     surface, image = _unpack(best_spec, best, r)
     return LensDesign(
         spec=spec, width_mm=1.0, c=surface.c, k=surface.k, coeffs=surface.coeffs, image=image,
-        per_view_rms_px=tuple(float(v) for v in np.sqrt(np.mean(res * res, axis=1))), mse_px2=mse,
+        per_view_rms_px=tuple(float(v) for v in _per_view_rms(res)), mse_px2=mse,
         start_mse_px2=start_mse, failed_rays=int(np.sum(trace.status != OK)), nfev=nfev,
     )
 
@@ -493,8 +514,8 @@ def evaluate_design(design: LensDesign, angles_deg: Sequence[float] | None = Non
     angles = view_angles_deg(spec.fov_deg, spec.views) + design.rotation_deg if angles_deg is None else np.asarray(angles_deg)
     trace = trace_lens(design.surface, design.image, design.half_width_mm, spec.index, angles,
                        rays_per_view or spec.rays_per_view, design.rotation_deg)
-    res = focus_residuals_px(trace, design.width_mm, spec.views, penalty_px=float(spec.views))
-    return np.sqrt(np.mean(res * res, axis=1))
+    res = focus_residuals_px(trace, design.width_mm, spec.views, float(spec.views), design.image)
+    return _per_view_rms(res)
 
 
 def manufacturing_violations(design: LensDesign, profile) -> list[str]:

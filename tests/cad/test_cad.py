@@ -1,0 +1,175 @@
+"""Exact lens arcs, valid B-rep, watertight meshes that agree with it, strips that tile, readers that agree."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from conftest import make_layout
+from lenticad.cad.brep import arc_poles, check_valid, eval_rational, strip_solids
+from lenticad.cad.export import export_print, prepare
+from lenticad.cad.geometry import Arc, margin_boxes
+from lenticad.cad.mesh import mesh_arrays, sample_arc, strip_meshes
+from lenticad.cad.tiles import plan_strips
+from lenticad.solver.lenses import DesignSpec, EvenAsphere, LensDesign, ManufacturingError, design_lens
+
+
+@pytest.mark.parametrize("coeffs", [(), (-5e-5, -1.2e-6), (1e-4, -2e-6, 3e-8, -1e-9, 2e-11)])
+@pytest.mark.parametrize("k", [0.0, -0.43, -1.0, -2.5])
+def test_rational_bezier_is_the_exact_lens_sag(coeffs, k):
+    base = design_lens(DesignSpec(30.0, 1.47, 10, "aspheric"), 5.0)
+    d = dataclasses.replace(base, k=k, coeffs=coeffs)
+    for x0, x1 in ((12.5, 7.5), (10.0, 7.5), (12.5, 10.0)):
+        arc = Arc(d, 10.0, 20.0, x0, x1)
+        pts, w = arc_poles(arc)
+        assert np.all(w > 0) and len(pts) <= 25
+        q = eval_rational(pts, w, np.linspace(0, 1, 4001))
+        assert np.max(np.abs(q[:, 1] - arc.z(q[:, 0]))) < 1e-9
+        np.testing.assert_allclose(q[[0, -1]], [arc.p0, arc.p1], atol=1e-12)
+
+
+def test_occt_edge_evaluates_to_the_sag():
+    from lenticad.cad.brep import _edge
+
+    d = design_lens(DesignSpec(30.0, 1.47, 10, "aspheric"), 5.0)
+    arc = Arc(d, 3.0, 11.0, 5.5, 0.5)
+    edge = _edge(arc, 0.0)
+    for u in np.linspace(0, 1, 101):
+        p = edge.position_at(u)
+        assert abs(p.Z - float(arc.z(p.X))) < 1e-9
+
+
+@pytest.mark.parametrize("tol", [1e-1, 1e-2, 1e-3])
+def test_mesh_arcs_within_chordal_tolerance(tol):
+    d = design_lens(DesignSpec(30.0, 1.47, 25, "aspheric"), 12.5)
+    arc = Arc(d, 0.0, 30.0, 6.25, -6.25)
+    pts, dev = sample_arc(arc, tol)
+    assert dev <= tol
+    xs = np.linspace(pts[0, 0], pts[-1, 0], 20001)  # independent dense check of the polyline
+    poly = np.interp(xs[::-1], pts[::-1, 0], pts[::-1, 1])[::-1] if pts[0, 0] > pts[-1, 0] else np.interp(xs, pts[:, 0], pts[:, 1])
+    assert np.max(np.abs(poly - arc.z(xs))) <= tol * (1 + 1e-6)
+
+
+def _fab(layout, profile, **kw):
+    return prepare(layout, profile, **kw)
+
+
+@pytest.mark.parametrize("surface", ["planar", "patches", "facets"])
+def test_brep_valid_and_mesh_volumes_agree(small_layout, profile, surface):
+    fab = _fab(small_layout, profile, image_surface=surface)
+    strip = fab.strips[0]
+    boxes = margin_boxes(fab.geometry, strip.y0, strip.y1, strip.first, strip.last)
+    solids = strip_solids(fab.geometry, strip, boxes)
+    for mat in ("clear", "black"):
+        assert solids[mat] and check_valid(solids[mat]) == []
+    mesh = strip_meshes(fab.geometry, strip, boxes, 1e-3)
+    for mat in ("clear", "black"):
+        brep_volume = sum(s.volume for s in solids[mat])
+        assert mesh.manifolds[mat].volume() == pytest.approx(brep_volume, rel=1e-4)
+        assert mesh.manifolds[mat].status().name == "NoError"
+    overlap = mesh.manifolds["clear"] ^ mesh.manifolds["black"]
+    assert overlap.volume() < 1e-9 * mesh.manifolds["clear"].volume()
+    # together they fill the print's envelope below the top surface
+    assert mesh.deviation_mm <= 1e-3
+
+
+def test_export_files_read_back(tmp_path, small_layout, profile):
+    import lib3mf
+    from build123d import import_step
+
+    manifest = export_print(small_layout, profile, tmp_path, name="t", jobs=1, gray="luminance")
+    entry = manifest["strips"][0]
+    files = {k: tmp_path / v["path"] for k, v in entry["files"].items()}
+    for mat in ("clear", "black"):
+        mesh_volume = entry["materials"][mat]["mesh_volume_mm3"]
+        # STEP through OCP
+        shape = import_step(str(files[f"step_{mat}"]))
+        assert shape.volume == pytest.approx(mesh_volume, rel=1e-4)
+        # STEP through gmsh, an independent reader
+        gmsh = pytest.importorskip("gmsh")
+        gmsh.initialize(["-noenv"])
+        try:
+            gmsh.option.setNumber("General.Terminal", 0)
+            gmsh.model.add(mat)
+            tags = gmsh.model.occ.importShapes(str(files[f"step_{mat}"]))
+            gmsh.model.occ.synchronize()
+            vol = sum(gmsh.model.occ.getMass(dim, tag) for dim, tag in tags if dim == 3)
+        finally:
+            gmsh.finalize()
+        assert vol == pytest.approx(mesh_volume, rel=1e-4)
+    # 3MF through lib3mf: two named objects, manifold and oriented, the same volumes
+    w = lib3mf.get_wrapper()
+    model = w.CreateModel()
+    model.QueryReader("3mf").ReadFromFile(str(files["3mf"]))
+    objects = model.GetMeshObjects()
+    seen = {}
+    while objects.MoveNext():
+        obj = objects.GetCurrentMeshObject()
+        assert obj.IsManifoldAndOriented()
+        v = np.array([p.Coordinates[:] for p in obj.GetVertices()])
+        t = np.array([tr.Indices[:] for tr in obj.GetTriangleIndices()])
+        a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+        seen[obj.GetName()] = float(np.sum(np.einsum("ij,ij->i", a, np.cross(b, c))) / 6)
+    groups = model.GetBaseMaterialGroups()
+    assert groups.MoveNext()
+    group = groups.GetCurrentBaseMaterialGroup()
+    names = {group.GetName(i) for i in group.GetAllPropertyIDs()}
+    assert names == {profile.clear_name, profile.black_name}
+    for mat, name in (("clear", profile.clear_name), ("black", profile.black_name)):
+        assert seen[name] == pytest.approx(entry["materials"][mat]["mesh_volume_mm3"], rel=1e-5)
+    # manifest: hashes of real files
+    import hashlib
+
+    for v in entry["files"].values():
+        assert hashlib.sha256((tmp_path / v["path"]).read_bytes()).hexdigest() == v["sha256"]
+    assert (tmp_path / "inspect.scad").is_file() and (tmp_path / "backlight.png").is_file() and (tmp_path / "backlight.exr").is_file()
+    assert json.loads((tmp_path / "manifest.json").read_text())["materials"]["black"] == profile.black_name
+
+
+def test_strips_tile_without_gap_or_overlap(profile):
+    layout = make_layout([[5, 5]] * 30, seed=3)
+    short = dataclasses.replace(profile, max_strip_height_mm=20.0)
+    fab = _fab(layout, short, gray="luminance")
+    strips = fab.strips
+    assert len(strips) > 2
+    assert strips[0].y0 == 0.0 and strips[-1].y1 == pytest.approx(fab.geometry.depth_mm)
+    for a, b in zip(strips, strips[1:]):
+        assert a.y1 == b.y0 and a.row_end == b.row_start
+    assert all(s.y1 - s.y0 <= 20.0 + 1e-9 for s in strips)
+    meshes = [strip_meshes(fab.geometry, s, margin_boxes(fab.geometry, s.y0, s.y1, s.first, s.last), 1e-2) for s in strips]
+    whole = strip_meshes(fab.geometry, dataclasses.replace(strips[0], row_end=strips[-1].row_end, y1=strips[-1].y1, last=True),
+                         margin_boxes(fab.geometry, 0.0, fab.geometry.depth_mm, True, True), 1e-2)
+    for mat in ("clear", "black"):
+        parts = [m.manifolds[mat] for m in meshes]
+        assert sum(p.volume() for p in parts) == pytest.approx(whole.manifolds[mat].volume(), rel=1e-9)
+        for a, b in zip(parts, parts[1:]):
+            assert (a ^ b).volume() < 1e-9
+
+
+def test_impossible_prints_fail_before_geometry(small_layout, profile):
+    with pytest.raises(ManufacturingError, match="minimum lens width"):
+        prepare(small_layout, dataclasses.replace(profile, min_lens_width_mm=2.0))
+    wide = make_layout([[10] * 100], seed=1)
+    with pytest.raises(ManufacturingError, match="wide, the tray holds 490"):
+        prepare(wide, profile)
+    long = make_layout([[5, 5]] * 200, seed=2)
+    with pytest.raises(ManufacturingError, match="enable tiling"):
+        prepare(long, profile, tiling=False)
+    with pytest.raises(ManufacturingError, match="thicker than the profile allows"):
+        prepare(small_layout, profile, max_black_mm=3.0)
+
+
+def test_openscad_renders_inspect(tmp_path, small_layout, profile):
+    exe = shutil.which("openscad")
+    if exe is None:
+        pytest.skip("openscad is not installed (.ci/run installs Debian's openscad)")
+    export_print(small_layout, profile, tmp_path, name="t", jobs=1, step=False, gray="luminance")
+    proc = subprocess.run([exe, "-o", str(tmp_path / "render.png"), "--imgsize=320,240", str(tmp_path / "inspect.scad")],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path, env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "render.png").stat().st_size > 0
