@@ -5,6 +5,8 @@ form, and adding even terms ``a_p x^p`` keeps it rational with denominator ``w^P
 power): ``x = X w^(P-1) / w^P``, ``sag = (S w^(P-1) + sum a_p X^p w^(P-p)) / w^P``, of degree 2P
 (a plain conic: 2; with a4, a6: 12; up to a12: 24, within OCCT's 25 poles). Bernstein products keep
 every weight positive. Each profile face is a planar face in the x-z plane, extruded once along y.
+Faces are built on OCP, build123d's kernel, with shared vertices and edges added in order (build123d's
+``Wire(edges)`` sorts edges in quadratic time); the solids are returned as build123d ``Solid``.
 """
 
 from __future__ import annotations
@@ -104,22 +106,71 @@ def eval_rational(points: np.ndarray, weights: np.ndarray, t: np.ndarray) -> np.
 
 
 def _edge(seg, y: float):
-    from build123d import Edge, Vector
+    """A build123d Edge of one segment in the plane y = ``y`` (used by tests and callers one edge at a time)."""
+    from build123d import Edge
+
+    from OCP.gp import gp_Pnt
 
     if isinstance(seg, Line):
         return Edge.make_line((seg.p0[0], y, seg.p0[1]), (seg.p1[0], y, seg.p1[1]))
-    pts, wts = arc_poles(seg)
-    # pin the end poles to the segment's exact end points so neighbouring edges share vertices
-    pts[0] = seg.p0
-    pts[-1] = seg.p1
-    return Edge.make_bezier(*[Vector(p[0], y, p[1]) for p in pts], weights=list(wts))
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
+
+    return Edge(BRepBuilderAPI_MakeEdge(_bezier(seg, y), gp_Pnt(seg.p0[0], y, seg.p0[1]), gp_Pnt(seg.p1[0], y, seg.p1[1])).Edge())
+
+
+def _bezier(arc: Arc, y: float):
+    from OCP.collections import Array1_double, Array1_gp_Pnt
+    from OCP.Geom import Geom_BezierCurve
+    from OCP.gp import gp_Pnt
+
+    pts, wts = arc_poles(arc)
+    pts[0], pts[-1] = arc.p0, arc.p1  # the end poles are the segment's exact end points
+    poles = Array1_gp_Pnt(1, len(pts))
+    weights = Array1_double(1, len(pts))
+    for i, (p, w) in enumerate(zip(pts, wts), start=1):
+        poles.SetValue(i, gp_Pnt(float(p[0]), y, float(p[1])))
+        weights.SetValue(i, float(w))
+    return Geom_BezierCurve(poles, weights)
+
+
+def _topods_face(face: ProfileFace, y: float):
+    """The planar TopoDS_Face of a profile loop: shared vertices, edges added in order (linear time)."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeVertex, BRepBuilderAPI_MakeWire
+    from OCP.gp import gp_Pnt
+
+    segs = face.segments
+    verts = [BRepBuilderAPI_MakeVertex(gp_Pnt(s.p0[0], y, s.p0[1])).Vertex() for s in segs]
+    wire = BRepBuilderAPI_MakeWire()
+    for i, s in enumerate(segs):
+        v0, v1 = verts[i], verts[(i + 1) % len(segs)]
+        if isinstance(s, Line):
+            edge = BRepBuilderAPI_MakeEdge(v0, v1).Edge()
+        else:
+            edge = BRepBuilderAPI_MakeEdge(_bezier(s, y), v0, v1).Edge()
+        wire.Add(edge)
+    if not wire.IsDone():
+        raise RuntimeError("profile loop does not close")
+    maker = BRepBuilderAPI_MakeFace(wire.Wire(), True)
+    if not maker.IsDone():
+        raise RuntimeError("profile loop is not a planar face")
+    return maker.Face()
 
 
 def face_brep(face: ProfileFace, y: float):
     """A planar build123d Face in the plane y = ``y``."""
-    from build123d import Face, Wire
+    from build123d import Face
 
-    return Face(Wire([_edge(s, y) for s in face.segments]))
+    return Face(_topods_face(face, y))
+
+
+def extrude_face(face: ProfileFace, y0: float, y1: float):
+    """The solid swept by ``face`` from y0 to y1 (one prism)."""
+    from build123d import Solid
+
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Vec
+
+    return Solid(BRepPrimAPI_MakePrism(_topods_face(face, y0), gp_Vec(0.0, y1 - y0, 0.0)).Shape())
 
 
 def box_brep(box: Box):
@@ -131,13 +182,11 @@ def box_brep(box: Box):
 
 def strip_solids(geom: PrintGeometry, strip: Strip, boxes: list[Box]) -> dict[str, list]:
     """{material: [Solid, ...]} of one strip."""
-    from build123d import Solid, Vector
-
     out: dict[str, list] = {"clear": [], "black": []}
     for line in geom.scanlines[strip.row_start : strip.row_end]:
         for slab in line.slabs:
             for face in slab.faces:
-                out[face.material].append(Solid.extrude(face_brep(face, slab.y0), Vector(0, slab.y1 - slab.y0, 0)))
+                out[face.material].append(extrude_face(face, slab.y0, slab.y1))
     for box in boxes:
         out[box.material].append(box_brep(box))
     return out

@@ -169,7 +169,8 @@ def test_openscad_renders_inspect(tmp_path, small_layout, profile):
     if exe is None:
         pytest.skip("openscad is not installed (.ci/run installs Debian's openscad)")
     export_print(small_layout, profile, tmp_path, name="t", jobs=1, step=False, gray="luminance")
-    proc = subprocess.run([exe, "-o", str(tmp_path / "render.png"), "--imgsize=320,240", str(tmp_path / "inspect.scad")],
+    # a full CGAL render (F6) to a mesh: needs no display, unlike a PNG preview
+    proc = subprocess.run([exe, "-o", str(tmp_path / "render.stl"), str(tmp_path / "inspect.scad")],
                           capture_output=True, text=True, timeout=300, cwd=tmp_path, env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "render.png").stat().st_size > 0
+    assert (tmp_path / "render.stl").stat().st_size > 1000
