@@ -180,15 +180,17 @@ def box_brep(box: Box):
     return Solid.make_box(x1 - x0, y1 - y0, z1 - z0).translate((x0, y0, z0))
 
 
-def strip_solids(geom: PrintGeometry, strip: Strip, boxes: list[Box]) -> dict[str, list]:
-    """{material: [Solid, ...]} of one strip."""
-    out: dict[str, list] = {"clear": [], "black": []}
+def strip_solids(geom: PrintGeometry, strip: Strip, boxes: list[Box], materials=("clear", "black")) -> dict[str, list]:
+    """{material: [Solid, ...]} of one strip (only the ``materials`` asked for)."""
+    out: dict[str, list] = {m: [] for m in materials}
     for line in geom.scanlines[strip.row_start : strip.row_end]:
         for slab in line.slabs:
             for face in slab.faces:
-                out[face.material].append(extrude_face(face, slab.y0, slab.y1))
+                if face.material in out:
+                    out[face.material].append(extrude_face(face, slab.y0, slab.y1))
     for box in boxes:
-        out[box.material].append(box_brep(box))
+        if box.material in out:
+            out[box.material].append(box_brep(box))
     return out
 
 

@@ -154,78 +154,100 @@ def write_3mf(path: Path, meshes: dict[str, tuple[np.ndarray, np.ndarray]], name
     os.replace(tmp, path)
 
 
-def write_step(path: Path, shape, *, pcurves: bool) -> None:
-    from build123d import export_step
-
-    tmp = path.with_suffix(".tmp.step")
-    export_step(shape, str(tmp), write_pcurves=pcurves, timestamp="2000-01-01T00:00:00")
-    os.replace(tmp, path)
-
-
 def _bbox(verts: np.ndarray) -> list[list[float]]:
     return [verts.min(axis=0).tolist(), verts.max(axis=0).tolist()] if len(verts) else [[0, 0, 0], [0, 0, 0]]
 
 
-def export_strip(job: dict) -> dict:
-    """Build and write one strip (runs in a worker process). Returns its manifest entry."""
-    from build123d import Color, Compound
+def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
+    """One material's solids as a STEP file with OCCT's plain writer (no XDE document: faster)."""
+    from build123d import Compound
+    from OCP.Interface import Interface_Static
+    from OCP.STEPControl import STEPControl_StepModelType, STEPControl_Writer
 
+    writer = STEPControl_Writer()
+    Interface_Static.SetIVal_s("write.surfacecurve.mode", int(pcurves))
+    Interface_Static.SetCVal_s("write.step.unit", "MM")
+    writer.Transfer(Compound(solids).wrapped, STEPControl_StepModelType.STEPControl_AsIs)
+    tmp = path.with_suffix(".tmp.step")
+    if int(writer.Write(str(tmp))) != 1:  # IFSelect_RetDone
+        raise OSError(f"cannot write {path}")
+    os.replace(tmp, path)
+
+
+def write_step_assembly(path: Path, solids: dict, names: dict, stem: str, *, pcurves: bool) -> None:
+    """Both materials as named, coloured parts of one assembly STEP (build123d's XDE writer)."""
+    from build123d import Color, Compound, export_step
+
+    parts = [Compound(solids[m], label=names[m], color=Color(*COLOURS[m])) for m in (CLEAR, BLACK)]
+    tmp = path.with_suffix(".tmp.step")
+    export_step(Compound(children=parts, label=stem), str(tmp), write_pcurves=pcurves, timestamp="2000-01-01T00:00:00")
+    os.replace(tmp, path)
+
+
+def export_part(job: dict) -> dict:
+    """One task of a strip (runs in a worker process): ``part`` is ``mesh`` (3MF and STLs),
+    ``step_clear``, ``step_black`` or ``step_assembly``. Returns its piece of the manifest entry."""
     from .brep import strip_solids
     from .mesh import mesh_arrays, strip_meshes
 
     geom: PrintGeometry = job["geometry"]
     strip: Strip = job["strip"]
+    part = job["part"]
     out = Path(job["out_dir"])
     stem = f"{job['name']}_t{strip.index:02d}"
     names = job["names"]
-    timings = {}
     boxes = margin_boxes(geom, strip.y0, strip.y1, strip.first, strip.last)
     files: dict[str, Path] = {}
+    result: dict[str, Any] = {"timings_s": {}}
     t0 = time.perf_counter()
-    mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"])
-    arrays = {mat: mesh_arrays(m) for mat, m in mesh.manifolds.items()}
-    timings["mesh_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    files["3mf"] = out / f"{stem}.3mf"
-    write_3mf(files["3mf"], arrays, names)
-    for mat in (CLEAR, BLACK):
-        files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
-        write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
-    timings["3mf_stl_s"] = time.perf_counter() - t0
-    step_volumes = {}
-    if job["step"]:
+    if part == "mesh":
+        mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"])
+        arrays = {mat: mesh_arrays(m) for mat, m in mesh.manifolds.items()}
+        result["timings_s"]["mesh_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        solids = strip_solids(geom, strip, boxes)
-        parts = {}
+        files["3mf"] = out / f"{stem}.3mf"
+        write_3mf(files["3mf"], arrays, names)
         for mat in (CLEAR, BLACK):
-            comp = Compound(solids[mat], label=names[mat], color=Color(*COLOURS[mat]))
-            parts[mat] = comp
-            step_volumes[mat] = float(sum(s.volume for s in solids[mat]))
-        timings["brep_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        for mat in (CLEAR, BLACK):
-            files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
-            write_step(files[f"step_{mat}"], parts[mat], pcurves=job["pcurves"])
-        if job["assembly"]:
-            files["step_assembly"] = out / f"{stem}_assembly.step"
-            write_step(files["step_assembly"], Compound(children=[parts[CLEAR], parts[BLACK]], label=stem), pcurves=job["pcurves"])
-        timings["step_s"] = time.perf_counter() - t0
-    entry = {
-        "index": strip.index, "rows": [strip.row_start, strip.row_end], "y_mm": [strip.y0, strip.y1],
-        "files": {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()},
-        "materials": {
-            mat: {
-                "name": names[mat],
-                "mesh_volume_mm3": float(mesh.manifolds[mat].volume()),
-                "step_volume_mm3": step_volumes.get(mat),
-                "triangles": int(len(arrays[mat][1])),
-                "bounding_box_mm": _bbox(arrays[mat][0]),
-            }
+            files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
+            write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
+        result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
+        result["materials"] = {
+            mat: {"name": names[mat], "mesh_volume_mm3": float(mesh.manifolds[mat].volume()),
+                  "triangles": int(len(arrays[mat][1])), "bounding_box_mm": _bbox(arrays[mat][0])}
             for mat in (CLEAR, BLACK)
-        },
-        "chordal_deviation_mm": mesh.deviation_mm,
-        "timings_s": timings,
-    }
+        }
+        result["chordal_deviation_mm"] = mesh.deviation_mm
+    else:
+        mats = (CLEAR, BLACK) if part == "step_assembly" else (part[5:],)
+        solids = strip_solids(geom, strip, boxes, materials=mats)
+        result["timings_s"]["brep_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        if part == "step_assembly":
+            files[part] = out / f"{stem}_assembly.step"
+            write_step_assembly(files[part], solids, names, stem, pcurves=job["pcurves"])
+        else:
+            mat = mats[0]
+            files[part] = out / f"{stem}_{mat}.step"
+            write_step_plain(files[part], solids[mat], pcurves=job["pcurves"])
+            result["step_volume_mm3"] = {mat: float(sum(x.volume for x in solids[mat]))}
+        result["timings_s"]["step_s"] = time.perf_counter() - t0
+    result["files"] = {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()}
+    return result
+
+
+def _merge(strip: Strip, pieces: list[dict]) -> dict:
+    entry: dict[str, Any] = {"index": strip.index, "rows": [strip.row_start, strip.row_end], "y_mm": [strip.y0, strip.y1],
+                             "files": {}, "timings_s": {}}
+    for piece in pieces:
+        entry["files"].update(piece["files"])
+        for k, v in piece["timings_s"].items():
+            entry["timings_s"][k] = entry["timings_s"].get(k, 0.0) + v
+        if "materials" in piece:
+            entry["materials"] = piece["materials"]
+            entry["chordal_deviation_mm"] = piece["chordal_deviation_mm"]
+    for piece in pieces:
+        for mat, vol in piece.get("step_volume_mm3", {}).items():
+            entry["materials"][mat]["step_volume_mm3"] = vol
     return entry
 
 
@@ -256,26 +278,36 @@ def export_print(
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
     base = dict(geometry=fab.geometry, out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm,
                 pcurves=pcurves, step=step, assembly=assembly)
-    # each worker gets only its strip's scanlines
-    job_list = []
+    # tasks: per strip the meshes and each STEP file, so two cores stay busy on one strip too;
+    # each task gets only its strip's scanlines
+    parts = ["mesh"] + ([f"step_{CLEAR}", f"step_{BLACK}"] + (["step_assembly"] if assembly else []) if step else [])
+    tasks = []
     for strip in fab.strips:
         g = fab.geometry
         sub = PrintGeometry(g.width_mm, g.depth_mm, g.z_top, g.base_mm, g.margin_mm, g.x_pixels, g.scanline_mm,
                             [None] * strip.row_start + g.scanlines[strip.row_start : strip.row_end])  # type: ignore[list-item]
-        job_list.append({**base, "geometry": sub, "strip": strip})
-    jobs = max(1, min(len(job_list), jobs or os.cpu_count() or 1))
-    entries = []
+        for part in parts:
+            tasks.append({**base, "geometry": sub, "strip": strip, "part": part})
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step_assembly")  # longest first
+    jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
+    results: dict[int, dict] = {}
     if jobs == 1:
-        for i, job in enumerate(job_list):
-            entries.append(export_strip(job))
+        for done, i in enumerate(order, start=1):
+            results[i] = export_part(tasks[i])
             if progress:
-                progress(i + 1, len(job_list))
+                progress(done, len(tasks))
     else:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            for i, entry in enumerate(pool.map(export_strip, job_list)):
-                entries.append(entry)
+            futures = {pool.submit(export_part, tasks[i]): i for i in order}
+            from concurrent.futures import as_completed
+
+            for done, fut in enumerate(as_completed(futures), start=1):
+                results[futures[fut]] = fut.result()
                 if progress:
-                    progress(i + 1, len(job_list))
+                    progress(done, len(tasks))
+    entries = []
+    for k, strip in enumerate(fab.strips):
+        entries.append(_merge(strip, [results[k * len(parts) + j] for j in range(len(parts))]))
     from ..fabricate.backlight import write_backlight
 
     backlight = write_backlight(layout, out)

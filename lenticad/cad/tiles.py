@@ -57,6 +57,18 @@ def plan_strips(geom: PrintGeometry, profile, *, tiling: bool = True) -> list[St
             r1 += 1
         if r1 == r0:
             raise ManufacturingError(f"a strip of {limit:g} mm cannot hold one {h:g} mm scanline and its margin")
+        if r0 == 0 and r1 < rows:
+            # as many strips as the limit needs, then equal rows in each (balanced parallel work)
+            count = -(-rows // (r1 - r0))
+            while True:
+                per = -(-rows // count)
+                if per * h + m <= room + 1e-9 and (rows - (count - 1) * per) * h + m <= limit + 1e-9:
+                    break
+                count += 1
+            r1 = per
+        elif r0 > 0 and strips:
+            per = strips[0].row_end
+            r1 = min(rows, r0 + per)
         last = r1 == rows
         y0 = 0.0 if first else m + r0 * h
         y1 = geom.depth_mm if last else m + r1 * h

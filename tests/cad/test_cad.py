@@ -102,6 +102,11 @@ def test_export_files_read_back(tmp_path, small_layout, profile):
         finally:
             gmsh.finalize()
         assert vol == pytest.approx(mesh_volume, rel=1e-4)
+    # the assembly holds both materials as named parts
+    text = files["step_assembly"].read_text(encoding="latin-1")
+    assert profile.clear_name in text and profile.black_name in text
+    total = sum(entry["materials"][m]["mesh_volume_mm3"] for m in ("clear", "black"))
+    assert import_step(str(files["step_assembly"])).volume == pytest.approx(total, rel=1e-4)
     # 3MF through lib3mf: two named objects, manifold and oriented, the same volumes
     w = lib3mf.get_wrapper()
     model = w.CreateModel()

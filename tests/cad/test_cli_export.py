@@ -1,0 +1,61 @@
+"""lenticad export / calibrate from the command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import make_layout
+from lenticad.cli import main
+from lenticad.layout import save_layout
+
+
+def test_export_command(tmp_path, capsys):
+    layout = make_layout([[1, 2, 5, 2], [5, 5]], seed=4)
+    save_layout(layout, tmp_path / "solve")
+    out = tmp_path / "files"
+    assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--name", "demo", "--gray", "luminance",
+                 "--no-assembly", "--jobs", "1"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    files = manifest["strips"][0]["files"]
+    assert {"3mf", "stl_clear", "stl_black", "step_clear", "step_black"} <= set(files)
+    assert "step_assembly" not in files
+    assert all((out / f["path"]).is_file() for f in files.values())
+    assert (out / "demo_t00_clear.step").is_file() and (out / "inspect.scad").is_file()
+    assert manifest["gray"]["method"] == "luminance" and manifest["tolerances"]["chordal_mm"] == 1e-3
+
+
+@pytest.mark.parametrize(
+    "extra,message",
+    [(["--max-black-mm", "5"], "thicker than the profile allows"), (["--tolerance-mm", "0"], "chordal tolerance"),
+     (["--image-surface", "curve"], "supports planar, patches and facets"), (["--gray", "sepia"], "--gray")],
+)
+def test_export_mistakes(tmp_path, capsys, extra, message):
+    layout = make_layout([[1, 2, 5, 2]], seed=5)
+    save_layout(layout, tmp_path / "solve")
+    out = tmp_path / "files"
+    assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not out.exists()
+
+
+def test_calibrate(tmp_path, capsys):
+    from lenticad.cad.calibrate import calibration_layout
+    from lenticad.fabricate import thickness_mm
+    from lenticad.profiles import load_profile
+
+    prof = load_profile()
+    layout = calibration_layout(prof, steps=6)
+    t, rep = thickness_mm(layout.pixels[..., 0], attenuation_per_mm=prof.black_attenuation_per_mm,
+                          max_thickness_mm=prof.black_max_thickness_mm, layer_mm=prof.layer_mm)
+    steps = np.unique(np.round(t[0], 6))
+    np.testing.assert_allclose(steps, np.round(np.linspace(0, rep.max_thickness_mm, 6) / prof.layer_mm) * prof.layer_mm, atol=1e-9)
+    assert set(np.unique(layout.widths)) == set(prof.lens_widths_px) | {1}
+    out = tmp_path / "cal"
+    assert main(["calibrate", "-o", str(out), "--steps", "4"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["name"] == "calibration" and (out / "layout.json").is_file()
+    assert len(manifest["lenses"]) == len(prof.lens_widths_px)
