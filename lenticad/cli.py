@@ -143,15 +143,42 @@ def optimize_cmd(
 def simulate_cmd(
     layout_path: Path = typer.Argument(..., metavar="LAYOUT", help="A layout.json written by optimize."),
     out: Path = OutOpt,
+    scene: Optional[Path] = typer.Option(None, "--scene", help="Scene TOML: viewer path and effects (or 'auto'); adds the realistic simulation and report."),
+    lightfield: Optional[Path] = typer.Option(None, "--lightfield", help="The input light field, for PSNR/SSIM (default: the layout's source, if it still exists)."),
+    profile: Optional[str] = ExportProfileOpt,
 ) -> None:
-    """Simulate the print (pinhole): views, EPIs, psnr.json and psnr.png."""
+    """Simulate the print: pinhole views, EPIs, psnr.json/png; with --scene the chosen physical effects and a report."""
     from .layout import load_layout
     from .simulate import simulate_pinhole
 
     layout = load_layout(layout_path)
+    grid = None
+    sc = None
+    if scene is not None:
+        from .simulate.scene import load_scene
+
+        sc = load_scene(scene)
+        source = lightfield or (Path(layout.source) if layout.source and Path(layout.source).exists() else None)
+        if source is not None:
+            from .lightfield import load_lightfield, to_display_grid
+
+            lf = load_lightfield(source, linear=layout.values == "linear")
+            s = layout.sampling
+            grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
     with staged_output(out) as tmp:
-        table = simulate_pinhole(layout, tmp)
+        table = simulate_pinhole(layout, tmp, grid=grid)
+        if sc is not None:
+            from .simulate.report import run_scene
+
+            result = run_scene(layout, _profile_for(layout, profile), sc, tmp, grid)
     _print_psnr(table)
+    if sc is not None:
+        t = Table(title="Scene simulation: effects")
+        for col in ("effect", "simulated", "why"):
+            t.add_column(col)
+        for d in result["effects"]:
+            t.add_row(d["effect"], "yes" if d["on"] else "no", d["reason"])
+        stdout.print(t)
     console.print(f"wrote simulation into {out}")
 
 

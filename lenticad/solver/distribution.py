@@ -380,3 +380,39 @@ def distribute(
         window=window,
         **layout_fields,
     )
+
+
+def regular_layout(grid: np.ndarray, width: int, **layout_fields) -> Layout:
+    """The regular lenticular of ``width`` (see :func:`regular_widths`) of a grid, as a Layout with
+    its exact box-mean pixels and errors (``grid`` (U, rows, n, C))."""
+    grid = _check_grid(grid)
+    U, rows, n, C = grid.shape
+    if not 1 <= width <= n:
+        raise ParameterError(f"regular width: expected 1..{n}, got {width}")
+    line = [width] * (n // width) + [1] * (n % width)
+    tables, dp_mask, regular_k, one_k = _tables((1, width), (), U)
+    all_widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
+    index = {int(w): i for i, w in enumerate(all_widths)}
+    pixels = np.empty((rows, n, C))
+    errors = np.empty(rows)
+    xc = np.empty((C, U, n))
+    ref = np.empty(C)
+    pe = np.empty(n + 1)
+    table = np.empty((all_widths.size, n))
+    for r in range(rows):
+        block = np.ascontiguousarray(grid[:, r : r + 1])
+        centre_scanline(block, 0, xc, ref)
+        energy_prefix(xc, pe)
+        exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
+        s, total = 0, 0.0
+        for w in line:
+            k = index[w]
+            total += table[k, s]
+            lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
+            s += w
+        errors[r] = total
+    widths = np.tile(np.asarray(line, dtype=np.int32), rows)
+    offsets = np.arange(rows + 1, dtype=np.int64) * len(line)
+    sampling = layout_fields.pop("sampling", None) or Sampling(columns=n, rows=rows, angular_samples=U, channels=C)
+    return Layout(sampling=sampling, widths=widths, row_offsets=offsets, pixels=pixels, row_error=errors,
+                  row_objective=errors.copy(), candidate_widths=(1, width), **layout_fields)

@@ -239,20 +239,23 @@ class Trace:
 
 
 def trace_lens(
-    surface: EvenAsphere,
+    surface,
     image: ImageSurface,
     half_width: float,
     index: float,
     angles_deg: np.ndarray,
     rays_per_view: int,
     rotation_deg: float = 0.0,
+    image_graph=None,
 ) -> Trace:
     """Trace orthographic bundles arriving from ``angles_deg`` (world frame) through a lens.
 
     Bundles are sampled across the whole aperture (ray ``k`` aimed at ``x_k``, the midpoints of N
     equal parts of the aperture, on the lens surface); a ray shadowed by another part of the
     surface, or leaving through the side, has status MISS. ``rotation_deg`` tilts the lens: rays
-    are turned into the lens frame, where everything else happens.
+    are turned into the lens frame, where everything else happens. ``image_graph`` (a Surface whose
+    sag is the depth below the vertex) replaces the design's image surface for every bundle alike:
+    the simulator's way to meet a stepped surface with rays from any angle.
     """
     angles = np.deg2rad(np.asarray(angles_deg, dtype=np.float64) - rotation_deg)
     v = angles.size
@@ -274,7 +277,10 @@ def trace_lens(
     nx, nz = lens.normal(hx)
     rx, rz, st2 = refract(dx, dz, nx, nz, 1.0, index)
     st = np.where(st == OK, st2, st)
-    if image.kind in ("planar", "patches"):
+    if image_graph is not None:  # any graph surface given as depths below the vertex (simulation)
+        _, ix, iz, st3 = intersect(Placed(image_graph, half_width=r), hx, hz, rx, rz)
+        st = np.where(st == OK, st3, st)
+    elif image.kind in ("planar", "patches"):
         if image.kind == "planar":
             depth = np.full(v * N, image.params[0])
         else:  # each view is aimed at its own pixel's patch

@@ -1,0 +1,194 @@
+"""Physical effects of a real print, one stage each; only the stages a Scene asks for run.
+
+Every stage works on the print's elements (one lens or bare pixel of one scanline) seen from one
+viewer position: the world angle ``θ`` from the element's centre to the viewer decides which of its
+pixels it shows.
+
+* pinhole (always): the bin whose angular range holds ``θ``; outside the field of view the nearest
+  edge bin (an ideal lens shows nothing else).
+* ``lenses``: the designed lens is ray traced (:func:`lenticad.solver.lenses.trace_lens`); an
+  element shows the mean of the pixels its bundle lands on (aberration blur, crosstalk). Landing
+  tables are built once per lens width on a fine angle grid.
+* ``fov_overflow``: beyond its field a lens images its neighbour's pixels; where the neighbour's
+  image surface lies at another depth (aligned lens surfaces, Section 5) the backlight leaks.
+* ``gray``: black-resin transmittance ``exp(-a t)`` of the printed, layer-quantised thickness over
+  the backlight (white or the approximated-colour backlight).
+* ``baffles``: a viewer above or below sees each scanline's image surface shifted by
+  ``d tan(φ_resin)``; the part that leaves the scanline's slab meets the black baffle.
+* ``rotation``: lenses tilted towards a viewer at the scene's distance (angles become local).
+* ``dispersion``: one refractive index per colour channel (the paper used one).
+* ``voxels``: the lens surface quantised to the printer's layers and lateral voxels.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..layout import NO_LENS_WIDTH, Layout
+from ..optics.surfaces import Polyline
+from ..solver.lenses import LensDesign, axis_tilt_deg, trace_lens
+from ..optics.raytrace import OK
+
+ANGLE_STEPS = 481
+
+
+@dataclass
+class Elements:
+    """The print's elements flattened over scanlines. Arrays shaped (E,)."""
+
+    row: np.ndarray
+    start: np.ndarray
+    width: np.ndarray
+    x_centre_mm: np.ndarray  # relative to the print centre
+    y_centre_mm: np.ndarray
+    depth_mm: np.ndarray
+
+
+def elements_of(layout: Layout, designs: dict[int, LensDesign], pitch: float, scanline: float, skin: float) -> Elements:
+    rows, starts, widths = [], [], []
+    for r in range(layout.rows):
+        w = layout.scanline_widths(r).astype(np.int64)
+        rows.append(np.full(w.size, r))
+        starts.append(np.concatenate(([0], np.cumsum(w)[:-1])))
+        widths.append(w)
+    row, start, width = (np.concatenate(a) for a in (rows, starts, widths))
+    n, R = layout.sampling.columns, layout.rows
+    xc = (start + width / 2) * pitch - n * pitch / 2
+    yc = (row + 0.5) * scanline - R * scanline / 2
+    depth = np.array([skin if w == NO_LENS_WIDTH else designs[int(w)].thickness_mm for w in width])
+    return Elements(row, start, width, xc, yc, depth)
+
+
+def physical_pixels(layout: Layout, values: np.ndarray) -> np.ndarray:
+    """(rows, n, C) values in physical order: each element's bins mirrored under it."""
+    out = np.empty_like(values)
+    for r in range(layout.rows):
+        s = 0
+        for w in layout.scanline_widths(r):
+            w = int(w)
+            out[r, s : s + w] = values[r, s : s + w][::-1]
+            s += w
+    return out
+
+
+def image_graph(design: LensDesign):
+    """The design's image surface as a graph (sag = depth below the vertex) any ray can meet."""
+    r = design.half_width_mm
+    img = design.image
+    v = design.spec.views
+    if img.kind == "planar":
+        return Polyline((-r, r), (img.params[0], img.params[0]))
+    if img.kind == "facets":
+        return Polyline(tuple(np.linspace(-r, r, len(img.params))), tuple(img.params))
+    if img.kind == "patches":
+        edges = np.linspace(-r, r, v + 1)
+        eps = 1e-7 * design.width_mm
+        xs, zs = [], []
+        for i, dpt in enumerate(img.params):
+            xs += [edges[i] + (eps if i else 0.0), edges[i + 1] - (eps if i < v - 1 else 0.0)]
+            zs += [dpt, dpt]
+        return Polyline(tuple(xs), tuple(zs))
+    from ..optics.surfaces import EvenPolynomial
+
+    return EvenPolynomial(tuple(img.params))
+
+
+def voxel_surface(design: LensDesign, layer_mm: float, voxel_mm: float) -> Polyline:
+    """The lens sag as printed: sampled at voxel centres, rounded to whole layers."""
+    r = design.half_width_mm
+    count = max(2, int(round(2 * r / voxel_mm)) + 1)
+    xs = np.linspace(-r, r, count)
+    sag = np.round(design.surface.sag(xs) / layer_mm) * layer_mm
+    return Polyline(tuple(xs), tuple(sag))
+
+
+@dataclass
+class LandingTable:
+    """Fractions of a bundle landing on physical pixel offset k - w (k = 0 .. 3w-1), per angle."""
+
+    angles_deg: np.ndarray  # (A,)
+    fractions: np.ndarray  # (A, 3w)
+    width: int
+
+    def lookup(self, angles_deg: np.ndarray) -> np.ndarray:
+        i = np.clip(np.rint((angles_deg - self.angles_deg[0]) / (self.angles_deg[1] - self.angles_deg[0])).astype(int),
+                    0, self.angles_deg.size - 1)
+        return self.fractions[i]
+
+
+def landing_table(design: LensDesign, index: float, rays: int, voxels: tuple[float, float] | None = None) -> LandingTable:
+    """Trace bundles from -F..F (local) through ``design`` and histogram where they land."""
+    w = design.spec.views
+    F = design.spec.fov_deg
+    angles = np.linspace(-F, F, ANGLE_STEPS)
+    surface = design.surface if voxels is None else voxel_surface(design, *voxels)
+    tr = trace_lens(surface, design.image, design.half_width_mm, index, angles, rays, image_graph=image_graph(design))
+    p = design.pixel_mm
+    # the bundle continues past the aperture edge into the neighbours: extrapolate along x
+    k = np.floor((tr.x_image + design.half_width_mm) / p).astype(int) + w
+    ok = (tr.status == OK) & (k >= 0) & (k < 3 * w)
+    frac = np.zeros((angles.size, 3 * w))
+    for a in range(angles.size):
+        np.add.at(frac[a], k[a][ok[a]], 1.0)
+    return LandingTable(angles, frac / rays, w)
+
+
+@dataclass
+class Stages:
+    """Which stages run, and their timings."""
+
+    on: set[str]
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    def tick(self, name: str, t0: float) -> float:
+        now = time.perf_counter()
+        self.timings_s[name] = self.timings_s.get(name, 0.0) + now - t0
+        return now
+
+
+def element_angles(el: Elements, viewer_x_mm: float, distance_mm: float, rotated: bool) -> np.ndarray:
+    """(E,) local angle (degrees) from each element to the viewer."""
+    theta = np.degrees(np.arctan2(viewer_x_mm - el.x_centre_mm, distance_mm))
+    if rotated:
+        theta = theta - axis_tilt_deg(el.x_centre_mm, distance_mm)
+    return theta
+
+
+def gather(phys: np.ndarray, el: Elements, offsets: np.ndarray, overflow: bool, leak_value: float) -> np.ndarray:
+    """Values (E, K, C) at physical pixel ``start + offsets`` of each element (offsets (E, K)).
+
+    Offsets outside the element clamp to its edge, or with ``overflow`` read the neighbour's pixel
+    when it is an element of the same width (same image depth), and the backlight elsewhere.
+    """
+    n = phys.shape[1]
+    w = el.width[:, None]
+    inside = (offsets >= 0) & (offsets < w)
+    if not overflow:
+        cols = el.start[:, None] + np.clip(offsets, 0, w - 1)
+        return phys[el.row[:, None], cols]
+    cols = el.start[:, None] + offsets
+    valid = (cols >= 0) & (cols < n)
+    colc = np.clip(cols, 0, n - 1)
+    vals = phys[el.row[:, None], colc]
+    # width of the element holding each column of the same scanline
+    owner_w = _owner_widths(el, n, phys.shape[0])[el.row[:, None], colc]
+    same = inside | (valid & (owner_w == w))
+    return np.where(same[..., None], vals, leak_value)
+
+
+_OWNER_CACHE: dict[int, np.ndarray] = {}
+
+
+def _owner_widths(el: Elements, n: int, rows: int) -> np.ndarray:
+    key = id(el)
+    if key not in _OWNER_CACHE:
+        out = np.zeros((rows, n), dtype=np.int64)
+        for r, s, w in zip(el.row, el.start, el.width):
+            out[r, s : s + w] = w
+        _OWNER_CACHE.clear()
+        _OWNER_CACHE[key] = out
+    return _OWNER_CACHE[key]

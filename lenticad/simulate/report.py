@@ -1,0 +1,162 @@
+"""Writing a scene simulation: views, parallax animation, EPI, metrics, crosstalk and viewing-angle figures, report."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..layout import NO_LENS_WIDTH, Layout
+from .render import _display, write_png
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _aspect(img: np.ndarray, profile) -> np.ndarray:
+    return np.repeat(img, max(1, int(round(profile.scanline_height_mm / profile.pixel_pitch_mm))), axis=0)
+
+
+def write_animation(frames: list[np.ndarray], path: Path, fps: float = 6.0) -> None:
+    """A looping motion-parallax GIF (there and back) with matplotlib's Pillow writer."""
+    plt = _plt()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    seq = frames + frames[-2:0:-1]
+    h, w = frames[0].shape[:2]
+    fig = plt.figure(figsize=(w / 100, h / 100), dpi=100)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.axis("off")
+    im = ax.imshow(seq[0], interpolation="nearest")
+    anim = FuncAnimation(fig, lambda i: [im.set_data(seq[i])], frames=len(seq))
+    anim.save(str(path), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+
+
+def crosstalk_figures(designs: dict, widths: list[int], index: float, rays: int, out: Path) -> dict[str, Any]:
+    """ISO 19263-1-style crosstalk per view and relative luminance against angle, from ray traces."""
+    from .effects import landing_table
+
+    plt = _plt()
+    fig1, ax1 = plt.subplots(figsize=(5, 3.2), dpi=120)
+    fig2, ax2 = plt.subplots(figsize=(5, 3.2), dpi=120)
+    data: dict[str, Any] = {}
+    for w in widths:
+        d = designs[w]
+        tab = landing_table(d, index, rays)
+        F = d.spec.fov_deg
+        centres = -F / 2 + (np.arange(w) + 0.5) * F / w
+        frac = tab.lookup(centres)
+        intended = frac[np.arange(w), (w - 1 - np.arange(w)) + w]
+        others = frac.sum(axis=1) - intended
+        crosstalk = 100.0 * others / np.maximum(intended, 1e-12)
+        own = tab.fractions[:, w : 2 * w].sum(axis=1)
+        data[str(w)] = {"view_angles_deg": centres.tolist(), "crosstalk_percent": crosstalk.tolist()}
+        ax1.plot(centres, crosstalk, marker="o", ms=3, label=f"{d.width_mm:g} mm")
+        ax2.plot(tab.angles_deg, own, label=f"{d.width_mm:g} mm")
+    for ax, title, ylabel in ((ax1, "Crosstalk per view (unintended / intended light)", "crosstalk (%)"),
+                              (ax2, "Light reaching the lens's own pixels", "relative luminance")):
+        ax.set_xlabel("viewing angle (deg)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=6, ncol=2)
+    fig1.tight_layout()
+    fig1.savefig(out / "crosstalk.png")
+    fig2.tight_layout()
+    fig2.savefig(out / "viewing_angle.png")
+    plt.close(fig1)
+    plt.close(fig2)
+    return data
+
+
+def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regular_sim, metrics_all: dict,
+                       designs: dict) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scene_views").mkdir(exist_ok=True)
+    frames = []
+    for i, v in enumerate(sim.views):
+        img = _display(v, layout.values)
+        if img.shape[2] == 1:
+            img = np.repeat(img, 3, axis=2)
+        img = _aspect(img, profile)
+        write_png(out / "scene_views" / f"view_{i:03d}.png", img)
+        frames.append(np.clip(img, 0, 1))
+    write_animation(frames, out / "parallax.gif")
+    mid = layout.rows // 2
+    epi = _display(sim.views[:, mid], layout.values)
+    write_png(out / "scene_epi.png", np.repeat(np.repeat(epi, 3, axis=2) if epi.shape[2] == 1 else epi, 8, axis=0))
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
+    x = sim.positions_mm
+    for key, label in (("adaptive", "adaptive"), ("regular", "best regular")):
+        if key in metrics_all:
+            ax.plot(x, [p if p is not None else np.nan for p in metrics_all[key]["psnr_db"]], marker="o", label=label)
+    ax.set_xlabel("viewer position (mm)")
+    ax.set_ylabel("PSNR vs input (dB)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "scene_psnr.png")
+    plt.close(fig)
+    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
+    crosstalk = crosstalk_figures(designs, lens_widths, profile.clear_refractive_index, scene.rays_per_pixel, out) if lens_widths else {}
+    result = {
+        "scene": {k: (list(v) if isinstance(v, tuple) else v) for k, v in scene.__dict__.items()},
+        "effects": sim.decisions,
+        "timings_s": sim.timings_s,
+        "metrics": metrics_all,
+        "crosstalk": crosstalk,
+    }
+    (out / "scene.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
+    lines = ["# Simulation report", "", f"Scene: {scene.source}; viewer at {scene.viewer_distance_mm:g} mm, "
+             f"path {scene.path_mm[0]:g} .. {scene.path_mm[1]:g} mm, {scene.views} views.", "", "## Effects", "",
+             "| effect | simulated | why |", "|---|---|---|"]
+    lines += [f"| {d['effect']} | {'yes' if d['on'] else 'no'} | {d['reason']} |" for d in sim.decisions]
+    lines += ["", "## Time per stage", "", "| stage | seconds |", "|---|---:|"]
+    lines += [f"| {k} | {v:.3f} |" for k, v in sim.timings_s.items()]
+    lines += ["", "## Against the input light field", "", "| print | mean PSNR (dB) | mean SSIM |", "|---|---:|---:|"]
+    for key in ("adaptive", "regular"):
+        if key in metrics_all:
+            ps = [p for p in metrics_all[key]["psnr_db"] if p is not None]
+            lines.append(f"| {key}{' (' + str(metrics_all['regular_width']) + ' px)' if key == 'regular' else ''} | "
+                         f"{np.mean(ps) if ps else math.inf:.2f} | {np.mean(metrics_all[key]['ssim']):.4f} |")
+    lines += ["", "Figures: `scene_views/`, `parallax.gif`, `scene_epi.png`, `scene_psnr.png`, `crosstalk.png`, `viewing_angle.png`."]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    return result
+
+
+def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None) -> dict[str, Any]:
+    """Simulate ``scene`` for the layout (and, given the input grid, the best regular lenticular) and write everything."""
+    from ..cad.export import lens_designs
+    from ..solver.distribution import regular_layout
+    from .simulator import choose_effects, metrics, reference_views, simulate_views
+    from .effects import elements_of
+
+    designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
+    sim = simulate_views(layout, profile, scene, designs)
+    metrics_all: dict[str, Any] = {}
+    reg_sim = None
+    ref = None
+    if grid is not None:
+        gray = any(d["effect"] == "gray" and d["on"] for d in sim.decisions)
+        ref = reference_views(grid, layout, profile, scene, gray)
+        metrics_all["adaptive"] = metrics(sim.views, ref)
+        if layout.regular_error:
+            best = min(layout.regular_error, key=layout.regular_error.get)
+            reg = regular_layout(grid, best, sampling=layout.sampling, values=layout.values, profile=layout.profile)
+            reg_designs = lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
+            reg_el = elements_of(reg, reg_designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm)
+            reg_decisions = [dict(d) for d in sim.decisions]  # the same effects, for a fair comparison
+            del reg_el
+            reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=reg_decisions)
+            metrics_all["regular"] = metrics(reg_sim.views, ref)
+            metrics_all["regular_width"] = int(best)
+    return write_scene_report(out, layout, profile, scene, sim, ref, reg_sim, metrics_all, designs)

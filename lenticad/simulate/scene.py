@@ -1,0 +1,140 @@
+"""Scene: where the viewer is and which physical effects to simulate (a TOML file).
+
+```toml
+[viewer]
+distance_mm = 600.0          # in front of the print centre
+path_mm = [-120.0, 120.0]    # horizontal positions the viewer moves between
+vertical_offset_mm = 0.0     # above (+) or below (-) the print centre
+views = 9                    # simulated positions along the path
+
+[print]
+appearance = "printed"       # "printed": black-resin gray over the backlight; "ideal": colour pixels
+backlight = "white"          # "white" or "colour" (the approximated-colour backlight of Section 5)
+model = "aspheric"           # lens designs to ray trace
+image_surface = "planar"
+rotated = false              # lenses tilted towards a viewer at distance_mm (paper "Lens Rotation")
+
+[effects]
+simulate = "auto"            # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels"]
+rays_per_pixel = 16
+indices_rgb = [1.465, 1.470, 1.478]   # dispersion: one index per colour channel
+focus_threshold_px = 0.2     # auto: ray trace only when a design's focus error exceeds this
+```
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..exceptions import LenticadError
+
+EFFECTS = ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels")
+
+
+class SceneError(LenticadError):
+    """A scene file is unreadable or has an invalid field."""
+
+
+@dataclass(frozen=True)
+class Scene:
+    viewer_distance_mm: float = 600.0
+    path_mm: tuple[float, float] = (-120.0, 120.0)
+    vertical_offset_mm: float = 0.0
+    views: int = 9
+    appearance: str = "printed"
+    backlight: str = "white"
+    model: str = "aspheric"
+    image_surface: str = "planar"
+    rotated: bool = False
+    simulate: Any = "auto"  # "auto" or tuple of effect names
+    rays_per_pixel: int = 16
+    indices_rgb: tuple[float, ...] = (1.465, 1.470, 1.478)
+    focus_threshold_px: float = 0.2
+    source: str = field(default="(defaults)", compare=False)
+
+    def positions_mm(self):
+        import numpy as np
+
+        return np.linspace(self.path_mm[0], self.path_mm[1], self.views)
+
+
+_FIELDS = {
+    "viewer": {"distance_mm": "viewer_distance_mm", "path_mm": "path_mm", "vertical_offset_mm": "vertical_offset_mm", "views": "views"},
+    "print": {"appearance": "appearance", "backlight": "backlight", "model": "model", "image_surface": "image_surface", "rotated": "rotated"},
+    "effects": {"simulate": "simulate", "rays_per_pixel": "rays_per_pixel", "indices_rgb": "indices_rgb",
+                "focus_threshold_px": "focus_threshold_px"},
+}
+
+
+def scene_from_dict(data: dict[str, Any], source: str) -> Scene:
+    values: dict[str, Any] = {}
+    unknown = set(data) - set(_FIELDS)
+    if unknown:
+        raise SceneError(f"{source}: unknown section(s) {', '.join(sorted(unknown))}")
+    for section, keys in _FIELDS.items():
+        table = data.get(section, {})
+        if not isinstance(table, dict):
+            raise SceneError(f"{source}: [{section}] must be a table")
+        extra = set(table) - set(keys)
+        if extra:
+            raise SceneError(f"{source} [{section}]: unknown field(s) {', '.join(sorted(extra))}")
+        for key, attr in keys.items():
+            if key in table:
+                values[attr] = table[key]
+    scene = Scene(source=source, **values)
+    return validate_scene(scene)
+
+
+def _num(source, name, v, lo=None, hi=None, integer=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and int(v) != v):
+        raise SceneError(f"{source}: {name} must be a {'whole ' if integer else ''}number, got {v!r}")
+    if (lo is not None and not v > lo) or (hi is not None and not v <= hi):
+        raise SceneError(f"{source}: {name} must be in ({lo}, {hi}], got {v!r}")
+    return int(v) if integer else float(v)
+
+
+def validate_scene(s: Scene) -> Scene:
+    src = s.source
+    d = _num(src, "[viewer] distance_mm", s.viewer_distance_mm, 0)
+    if not (isinstance(s.path_mm, (list, tuple)) and len(s.path_mm) == 2):
+        raise SceneError(f"{src}: [viewer] path_mm must be [start, end] in mm, got {s.path_mm!r}")
+    path = tuple(_num(src, "[viewer] path_mm", v) for v in s.path_mm)
+    views = _num(src, "[viewer] views", s.views, 0, 10000, integer=True)
+    vert = _num(src, "[viewer] vertical_offset_mm", s.vertical_offset_mm)
+    if s.appearance not in ("printed", "ideal"):
+        raise SceneError(f"{src}: [print] appearance must be 'printed' or 'ideal', got {s.appearance!r}")
+    if s.backlight not in ("white", "colour"):
+        raise SceneError(f"{src}: [print] backlight must be 'white' or 'colour', got {s.backlight!r}")
+    if not isinstance(s.rotated, bool):
+        raise SceneError(f"{src}: [print] rotated must be true or false")
+    sim = s.simulate
+    if sim != "auto":
+        if not isinstance(sim, (list, tuple)) or any(e not in EFFECTS for e in sim):
+            raise SceneError(f"{src}: [effects] simulate must be 'auto' or a list of {', '.join(EFFECTS)}, got {sim!r}")
+        sim = tuple(sim)
+    rays = _num(src, "[effects] rays_per_pixel", s.rays_per_pixel, 1, 100000, integer=True)
+    if not isinstance(s.indices_rgb, (list, tuple)) or len(s.indices_rgb) not in (1, 3):
+        raise SceneError(f"{src}: [effects] indices_rgb must hold 1 or 3 refractive indices")
+    idx = tuple(_num(src, "[effects] indices_rgb", v, 1.0) for v in s.indices_rgb)
+    thr = _num(src, "[effects] focus_threshold_px", s.focus_threshold_px, 0)
+    from dataclasses import replace
+
+    return replace(s, viewer_distance_mm=d, path_mm=path, views=views, vertical_offset_mm=vert, simulate=sim,
+                   rays_per_pixel=rays, indices_rgb=idx, focus_threshold_px=thr)
+
+
+def load_scene(path: str | Path | None) -> Scene:
+    """Read and validate a scene file; ``None`` gives the defaults."""
+    if path is None:
+        return validate_scene(Scene())
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SceneError(f"scene {p}: no such file") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise SceneError(f"scene {p}: not a readable TOML file ({exc})") from None
+    return scene_from_dict(data, str(p))

@@ -1,0 +1,204 @@
+"""Simulate what a print shows a viewer, with only the effects a Scene calls for, and report it."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..layout import NO_LENS_WIDTH, Layout, psnr_db
+from ..lightfield import linear_to_srgb, srgb_to_linear
+from .effects import Elements, Stages, elements_of, element_angles, gather, landing_table, physical_pixels
+from .scene import EFFECTS, Scene
+
+
+def _lin(v, enc):
+    return srgb_to_linear(np.clip(v, 0, 1)) if enc == "srgb" else np.clip(v, 0, None)
+
+
+def _enc(v, enc):
+    return linear_to_srgb(v) if enc == "srgb" else v
+
+
+def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Elements) -> list[dict[str, Any]]:
+    """Every effect with whether it runs and why. ``scene.simulate`` = "auto" decides from the scene and print."""
+    F = profile.fov_deg
+    pos = scene.positions_mm()
+    worst_angle = max(float(np.max(np.abs(element_angles(el, x, scene.viewer_distance_mm, scene.rotated)))) for x in pos)
+    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
+    worst_focus = max([max(designs[w].per_view_rms_px) for w in lens_widths] or [0.0])
+    n = profile.clear_refractive_index
+    vert = abs(scene.vertical_offset_mm) + layout.rows * profile.scanline_height_mm / 2
+    phi = math.atan2(vert, scene.viewer_distance_mm)
+    shift = float(np.max(el.depth_mm)) * math.tan(math.asin(math.sin(phi) / n))
+    slab = profile.scanline_height_mm - profile.baffle_mm
+    idx = scene.indices_rgb
+    disp = (max(idx) - min(idx)) if len(idx) == 3 else 0.0
+    # lateral colour shift of the outermost view: d (tan θr(n1) - tan θr(n2)) in pixels
+    th = math.radians(F / 2)
+    deepest_px = max([designs[w].thickness_mm / designs[w].pixel_mm for w in lens_widths] or [0.0])
+    colour_px = deepest_px * abs(math.tan(math.asin(math.sin(th) / min(idx))) - math.tan(math.asin(math.sin(th) / max(idx)))) if disp else 0.0
+    voxel_ratio = profile.layer_mm / max([designs[w].sag_mm for w in lens_widths] or [1.0])
+    rules = {
+        "lenses": (worst_focus > scene.focus_threshold_px,
+                   f"worst design focus error {worst_focus:.3f} px vs threshold {scene.focus_threshold_px} px"),
+        "fov_overflow": (worst_angle > F / 2, f"widest viewing angle {worst_angle:.1f} deg vs field of view +-{F / 2:g} deg"),
+        "gray": (scene.appearance == "printed", f"appearance is {scene.appearance!r}"),
+        "baffles": (shift > 0.01 * slab, f"image shift at the steepest vertical angle {shift:.3f} mm vs 1 % of the {slab:g} mm slab"),
+        "rotation": (scene.rotated, "the scene's print has rotated lenses" if scene.rotated else "lenses are not rotated"),
+        "dispersion": (colour_px > scene.focus_threshold_px,
+                       f"lateral colour shift {colour_px:.3f} px vs threshold {scene.focus_threshold_px} px"),
+        "voxels": (voxel_ratio > 0.05, f"layer {profile.layer_mm} mm is {100 * voxel_ratio:.1f} % of the tallest lens (threshold 5 %)"),
+    }
+    out = []
+    for e in EFFECTS:
+        if scene.simulate == "auto":
+            on, why = rules[e]
+            if e in ("dispersion", "voxels") and not rules["lenses"][0] and on:
+                on, why = False, why + "; needs ray-traced lenses, which auto skipped"
+        else:
+            on, why = e in scene.simulate, "requested" if e in scene.simulate else "not requested"
+        out.append({"effect": e, "on": bool(on), "reason": why})
+    return out
+
+
+@dataclass
+class Simulation:
+    views: np.ndarray  # (V, rows, n, C) in the layout's encoding
+    positions_mm: np.ndarray
+    decisions: list[dict[str, Any]]
+    timings_s: dict[str, float]
+
+
+def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None = None, decisions=None) -> Simulation:
+    """Views of the print from every scene position, running only the chosen effects."""
+    from ..cad.export import lens_designs
+
+    t_start = time.perf_counter()
+    if designs is None:
+        designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
+    el = elements_of(layout, designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm)
+    decisions = decisions or choose_effects(scene, layout, designs, profile, el)
+    st = Stages({d["effect"] for d in decisions if d["on"]})
+    st.timings_s["setup"] = time.perf_counter() - t_start
+    enc = layout.values
+    values = layout.pixels
+    leak = 1.0
+    t0 = time.perf_counter()
+    if "gray" in st.on:
+        from ..fabricate.backlight import backlight_image
+        from ..fabricate.gray import luminance, thickness_mm
+
+        g = luminance(values, enc) if values.shape[2] == 3 else values[..., 0]
+        t, _ = thickness_mm(g, attenuation_per_mm=profile.black_attenuation_per_mm, max_thickness_mm=profile.black_max_thickness_mm,
+                            layer_mm=profile.layer_mm, encoding=enc)
+        T = np.exp(-profile.black_attenuation_per_mm * t)[..., None]
+        light = backlight_image(layout) if scene.backlight == "colour" else np.ones(values.shape[:2] + (3,))
+        values = _enc(T * light, enc)
+        t0 = st.tick("gray", t0)
+    phys = physical_pixels(layout, values)
+    C = phys.shape[2]
+    F = profile.fov_deg
+    widths_used = sorted({int(w) for w in np.unique(el.width)} - {NO_LENS_WIDTH})
+    tables: dict[tuple[int, int], Any] = {}
+    if "lenses" in st.on:
+        indices = list(scene.indices_rgb) if ("dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3) else [profile.clear_refractive_index]
+        vox = (profile.layer_mm, profile.voxel_xy_mm) if "voxels" in st.on else None
+        for w in widths_used:
+            for ci, n_c in enumerate(indices):
+                tables[(w, ci)] = landing_table(designs[w], n_c, scene.rays_per_pixel, vox)
+        t0 = st.tick("lenses", t0)
+    col_owner = np.empty((layout.rows, layout.sampling.columns), dtype=np.int64)
+    for i, (r, s, w) in enumerate(zip(el.row, el.start, el.width)):
+        col_owner[r, s : s + w] = i
+    positions = scene.positions_mm()
+    out = np.empty((positions.size, layout.rows, layout.sampling.columns, C))
+    overflow = "fov_overflow" in st.on
+    for vi, xv in enumerate(positions):
+        theta = element_angles(el, xv, scene.viewer_distance_mm, "rotation" in st.on)
+        seen = np.empty((el.row.size, C))
+        bare = el.width == NO_LENS_WIDTH
+        seen[bare] = phys[el.row[bare], el.start[bare]]
+        for w in widths_used:
+            sel = np.flatnonzero(el.width == w)
+            if not sel.size:
+                continue
+            sub = Elements(el.row[sel], el.start[sel], el.width[sel], el.x_centre_mm[sel], el.y_centre_mm[sel], el.depth_mm[sel])
+            sub_key = ("sub", w)
+            if "lenses" in st.on:
+                t0 = time.perf_counter()
+                offs = np.broadcast_to(np.arange(3 * w) - w, (sel.size, 3 * w))
+                vals = gather(phys, sub, offs, overflow, leak) if overflow else gather(phys, sub, np.clip(offs, 0, w - 1), False, leak)
+                for c in range(C):
+                    table = tables.get((w, c), tables[(w, 0)])
+                    frac = table.lookup(theta[sel])
+                    seen[sel, c] = np.einsum("ek,ek->e", frac, vals[:, :, c])
+                st.tick("lenses", t0)
+            else:
+                t0 = time.perf_counter()
+                j = np.floor((theta[sel] + F / 2) / F * w).astype(np.int64)
+                offs = (w - 1 - j)[:, None]
+                seen[sel] = gather(phys, sub, offs, overflow, leak)[:, 0]
+                st.tick("pinhole", t0)
+            del sub_key
+        if "baffles" in st.on:
+            t0 = time.perf_counter()
+            phi = np.arctan2(scene.vertical_offset_mm - el.y_centre_mm, scene.viewer_distance_mm)
+            shift = el.depth_mm * np.tan(np.arcsin(np.sin(phi) / profile.clear_refractive_index))
+            slab = profile.scanline_height_mm - profile.baffle_mm
+            f = np.clip(1.0 - np.abs(shift) / slab, 0.0, 1.0)[:, None]
+            seen = _enc(_lin(seen, enc) * f, enc)
+            st.tick("baffles", t0)
+        out[vi] = seen[col_owner]
+    return Simulation(out, positions, decisions, st.timings_s)
+
+
+def reference_views(grid: np.ndarray, layout: Layout, profile, scene: Scene, gray: bool) -> np.ndarray:
+    """(V, rows, n, C) what the input light field shows from each scene position (linear in angle)."""
+    U, rows, n, C = grid.shape
+    F = profile.fov_deg
+    x_col = (np.arange(n) + 0.5) * profile.pixel_pitch_mm - n * profile.pixel_pitch_mm / 2
+    out = np.empty((scene.views, rows, n, C))
+    for vi, xv in enumerate(scene.positions_mm()):
+        theta = np.degrees(np.arctan2(xv - x_col, scene.viewer_distance_mm))
+        u = np.clip((theta + F / 2) / F * U - 0.5, 0, U - 1)
+        lo = np.floor(u).astype(int)
+        hi = np.minimum(lo + 1, U - 1)
+        f = (u - lo)[None, :, None]
+        cols = np.arange(n)
+        out[vi] = grid[lo, :, cols].transpose(1, 0, 2) * (1 - f) + grid[hi, :, cols].transpose(1, 0, 2) * f
+    if gray and C == 3:
+        from ..fabricate.gray import luminance
+
+        out = np.repeat(luminance(out, layout.values)[..., None], 3, axis=-1)
+    return out
+
+
+def ssim(a: np.ndarray, b: np.ndarray, peak: float = 1.0) -> float:
+    """Mean SSIM (Wang et al. 2004; Gaussian window σ = 1.5) of two (H, W, C) images."""
+    from scipy.ndimage import gaussian_filter
+
+    c1, c2 = (0.01 * peak) ** 2, (0.03 * peak) ** 2
+    vals = []
+    for c in range(a.shape[2]):
+        x, y = a[..., c], b[..., c]
+        mx, my = gaussian_filter(x, 1.5), gaussian_filter(y, 1.5)
+        sxx = gaussian_filter(x * x, 1.5) - mx * mx
+        syy = gaussian_filter(y * y, 1.5) - my * my
+        sxy = gaussian_filter(x * y, 1.5) - mx * my
+        m = ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1) * (sxx + syy + c2))
+        vals.append(float(np.mean(m)))
+    return float(np.mean(vals))
+
+
+def metrics(views: np.ndarray, ref: np.ndarray) -> dict[str, list[float]]:
+    a, b = np.clip(views, 0, 1), np.clip(ref, 0, 1)
+    if a.shape[-1] != b.shape[-1]:
+        a = np.repeat(a, b.shape[-1], axis=-1) if a.shape[-1] == 1 else a
+    psnr = [psnr_db(float(np.mean((a[i] - b[i]) ** 2))) for i in range(a.shape[0])]
+    return {"psnr_db": [p if math.isfinite(p) else None for p in psnr], "ssim": [ssim(a[i], b[i]) for i in range(a.shape[0])]}
