@@ -112,6 +112,7 @@ ReverseOpt = typer.Option(False, "--reverse", help="Reverse the view order (rigs
 LinearOpt = typer.Option(False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored.")
 FilterOpt = typer.Option("cubic", "--filter", help="Resampling filter: cubic, linear, box, lanczos3.")
 OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
+ExportProfileOpt = typer.Option(None, "--profile", help="Shipped profile name or .toml path (default: the one the layout was solved with).")
 
 
 @app.command("optimize")
@@ -285,7 +286,6 @@ def lenses_cmd(
     console.print(f"wrote {len(designs)} design(s) into {out}")
 
 
-ExportProfileOpt = typer.Option(None, "--profile", help="Shipped profile name or .toml path (default: the one the layout was solved with).")
 
 
 def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bool, assembly: bool, jobs: Optional[int],

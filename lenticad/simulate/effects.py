@@ -30,8 +30,8 @@ import numpy as np
 
 from ..layout import NO_LENS_WIDTH, Layout
 from ..optics.surfaces import Polyline
-from ..solver.lenses import LensDesign, axis_tilt_deg, trace_lens
 from ..optics.raytrace import OK
+from ..solver.lenses import LensDesign, axis_tilt_deg, trace_lens
 
 ANGLE_STEPS = 481
 
@@ -120,8 +120,20 @@ class LandingTable:
         return self.fractions[i]
 
 
+_TABLES: dict[tuple, "LandingTable"] = {}
+
+
 def landing_table(design: LensDesign, index: float, rays: int, voxels: tuple[float, float] | None = None) -> LandingTable:
-    """Trace bundles from -F..F (local) through ``design`` and histogram where they land."""
+    """Trace bundles from -F..F (local) through ``design`` and histogram where they land (memoised)."""
+    key = (design.spec.key(), design.width_mm, float(index), int(rays), voxels)
+    if key not in _TABLES:
+        if len(_TABLES) > 256:
+            _TABLES.clear()
+        _TABLES[key] = _landing_table(design, index, rays, voxels)
+    return _TABLES[key]
+
+
+def _landing_table(design: LensDesign, index: float, rays: int, voxels: tuple[float, float] | None) -> LandingTable:
     w = design.spec.views
     F = design.spec.fov_deg
     angles = np.linspace(-F, F, ANGLE_STEPS)

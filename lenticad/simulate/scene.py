@@ -18,7 +18,8 @@ rotated = false              # lenses tilted towards a viewer at distance_mm (pa
 simulate = "auto"            # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels"]
 rays_per_pixel = 16
 indices_rgb = [1.465, 1.470, 1.478]   # dispersion: one index per colour channel
-focus_threshold_px = 0.2     # auto: ray trace only when a design's focus error exceeds this
+auto_psnr_db = 35.0          # auto keeps an effect when a probe with and without it differs more (lower PSNR)
+auto_shift_px = 0.05         # auto simulates dispersion when the lateral colour shift exceeds this
 ```
 """
 
@@ -52,7 +53,8 @@ class Scene:
     simulate: Any = "auto"  # "auto" or tuple of effect names
     rays_per_pixel: int = 16
     indices_rgb: tuple[float, ...] = (1.465, 1.470, 1.478)
-    focus_threshold_px: float = 0.2
+    auto_psnr_db: float = 35.0
+    auto_shift_px: float = 0.05
     source: str = field(default="(defaults)", compare=False)
 
     def positions_mm(self):
@@ -65,7 +67,7 @@ _FIELDS = {
     "viewer": {"distance_mm": "viewer_distance_mm", "path_mm": "path_mm", "vertical_offset_mm": "vertical_offset_mm", "views": "views"},
     "print": {"appearance": "appearance", "backlight": "backlight", "model": "model", "image_surface": "image_surface", "rotated": "rotated"},
     "effects": {"simulate": "simulate", "rays_per_pixel": "rays_per_pixel", "indices_rgb": "indices_rgb",
-                "focus_threshold_px": "focus_threshold_px"},
+                "auto_psnr_db": "auto_psnr_db", "auto_shift_px": "auto_shift_px"},
 }
 
 
@@ -119,11 +121,12 @@ def validate_scene(s: Scene) -> Scene:
     if not isinstance(s.indices_rgb, (list, tuple)) or len(s.indices_rgb) not in (1, 3):
         raise SceneError(f"{src}: [effects] indices_rgb must hold 1 or 3 refractive indices")
     idx = tuple(_num(src, "[effects] indices_rgb", v, 1.0) for v in s.indices_rgb)
-    thr = _num(src, "[effects] focus_threshold_px", s.focus_threshold_px, 0)
+    thr = _num(src, "[effects] auto_psnr_db", s.auto_psnr_db, 0)
+    shift = _num(src, "[effects] auto_shift_px", s.auto_shift_px, 0)
     from dataclasses import replace
 
     return replace(s, viewer_distance_mm=d, path_mm=path, views=views, vertical_offset_mm=vert, simulate=sim,
-                   rays_per_pixel=rays, indices_rgb=idx, focus_threshold_px=thr)
+                   rays_per_pixel=rays, indices_rgb=idx, auto_psnr_db=thr, auto_shift_px=shift)
 
 
 def load_scene(path: str | Path | None) -> Scene:

@@ -25,46 +25,85 @@ def _enc(v, enc):
     return linear_to_srgb(v) if enc == "srgb" else v
 
 
+def layout_rows(layout: Layout, r0: int, r1: int) -> Layout:
+    """The scanlines ``r0 .. r1-1`` of a layout as a layout of their own (for cheap probes)."""
+    from dataclasses import replace
+
+    o = layout.row_offsets
+    return replace(layout, sampling=replace(layout.sampling, rows=r1 - r0), widths=layout.widths[o[r0] : o[r1]],
+                   row_offsets=o[r0 : r1 + 1] - o[r0], pixels=layout.pixels[r0:r1], row_error=layout.row_error[r0:r1],
+                   row_objective=layout.row_objective[r0:r1])
+
+
+def _probe_psnr(layout, profile, scene, designs, on: set[str], extra: str) -> float:
+    """PSNR between the views of a few middle scanlines simulated with and without ``extra``."""
+    def decisions(effects):
+        return [{"effect": e, "on": e in effects, "reason": "probe"} for e in EFFECTS]
+
+    a = simulate_views(layout, profile, scene, designs, decisions(on)).views
+    b = simulate_views(layout, profile, scene, designs, decisions(on | {extra})).views
+    return psnr_db(float(np.mean((np.clip(a, 0, 1) - np.clip(b, 0, 1)) ** 2)))
+
+
 def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Elements) -> list[dict[str, Any]]:
-    """Every effect with whether it runs and why. ``scene.simulate`` = "auto" decides from the scene and print."""
+    """Every effect with whether it runs and why.
+
+    With ``simulate = "auto"``: ``fov_overflow`` when some viewer angle leaves a lens's field;
+    ``gray`` for the printed appearance; ``baffles`` when the steepest vertical angle shifts the image
+    by more than 1 % of a scanline; ``rotation`` when the print has rotated lenses; ``lenses``,
+    and ``voxels`` when a probe (the middle scanlines, simulated with and without the effect) differs
+    by more than ``auto_psnr_db`` (PSNR between the two results below it); ``dispersion`` when the
+    closed-form lateral colour shift at the field's edge exceeds ``auto_shift_px``.
+    """
     F = profile.fov_deg
     pos = scene.positions_mm()
     worst_angle = max(float(np.max(np.abs(element_angles(el, x, scene.viewer_distance_mm, scene.rotated)))) for x in pos)
-    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
-    worst_focus = max([max(designs[w].per_view_rms_px) for w in lens_widths] or [0.0])
     n = profile.clear_refractive_index
     vert = abs(scene.vertical_offset_mm) + layout.rows * profile.scanline_height_mm / 2
     phi = math.atan2(vert, scene.viewer_distance_mm)
     shift = float(np.max(el.depth_mm)) * math.tan(math.asin(math.sin(phi) / n))
     slab = profile.scanline_height_mm - profile.baffle_mm
-    idx = scene.indices_rgb
-    disp = (max(idx) - min(idx)) if len(idx) == 3 else 0.0
-    # lateral colour shift of the outermost view: d (tan θr(n1) - tan θr(n2)) in pixels
-    th = math.radians(F / 2)
-    deepest_px = max([designs[w].thickness_mm / designs[w].pixel_mm for w in lens_widths] or [0.0])
-    colour_px = deepest_px * abs(math.tan(math.asin(math.sin(th) / min(idx))) - math.tan(math.asin(math.sin(th) / max(idx)))) if disp else 0.0
-    voxel_ratio = profile.layer_mm / max([designs[w].sag_mm for w in lens_widths] or [1.0])
     rules = {
-        "lenses": (worst_focus > scene.focus_threshold_px,
-                   f"worst design focus error {worst_focus:.3f} px vs threshold {scene.focus_threshold_px} px"),
         "fov_overflow": (worst_angle > F / 2, f"widest viewing angle {worst_angle:.1f} deg vs field of view +-{F / 2:g} deg"),
         "gray": (scene.appearance == "printed", f"appearance is {scene.appearance!r}"),
         "baffles": (shift > 0.01 * slab, f"image shift at the steepest vertical angle {shift:.3f} mm vs 1 % of the {slab:g} mm slab"),
         "rotation": (scene.rotated, "the scene's print has rotated lenses" if scene.rotated else "lenses are not rotated"),
-        "dispersion": (colour_px > scene.focus_threshold_px,
-                       f"lateral colour shift {colour_px:.3f} px vs threshold {scene.focus_threshold_px} px"),
-        "voxels": (voxel_ratio > 0.05, f"layer {profile.layer_mm} mm is {100 * voxel_ratio:.1f} % of the tallest lens (threshold 5 %)"),
     }
-    out = []
-    for e in EFFECTS:
-        if scene.simulate == "auto":
-            on, why = rules[e]
-            if e in ("dispersion", "voxels") and not rules["lenses"][0] and on:
-                on, why = False, why + "; needs ray-traced lenses, which auto skipped"
-        else:
-            on, why = e in scene.simulate, "requested" if e in scene.simulate else "not requested"
-        out.append({"effect": e, "on": bool(on), "reason": why})
-    return out
+    if scene.simulate != "auto":
+        return [{"effect": e, "on": e in scene.simulate, "reason": "requested" if e in scene.simulate else "not requested"}
+                for e in EFFECTS]
+    base = {e for e, (on, _) in rules.items() if on}
+    mid = layout.rows // 2
+    probe = layout_rows(layout, max(0, mid - 2), min(layout.rows, mid + 2))
+    thr = scene.auto_psnr_db
+    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
+    if lens_widths:
+        p = _probe_psnr(probe, profile, scene, designs, base, "lenses")
+        rules["lenses"] = (p < thr, f"probe: pinhole vs ray-traced lenses differ at {p:.1f} dB PSNR (threshold {thr:g} dB)")
+        for extra in ("dispersion", "voxels"):
+            if extra == "dispersion":
+                if not (len(scene.indices_rgb) == 3 and layout.sampling.channels == 3):
+                    rules[extra] = (False, "one refractive index, or a gray print")
+                    continue
+                # closed form, no probe: the lateral colour shift of the outermost view of the deepest lens,
+                # d (tan θr(n_min) - tan θr(n_max)) in pixels
+                th = math.radians(F / 2)
+                deep = max(designs[w].thickness_mm / designs[w].pixel_mm for w in lens_widths)
+                lo_n, hi_n = min(scene.indices_rgb), max(scene.indices_rgb)
+                shift_px = deep * abs(math.tan(math.asin(math.sin(th) / lo_n)) - math.tan(math.asin(math.sin(th) / hi_n)))
+                rules[extra] = (shift_px > scene.auto_shift_px,
+                                f"lateral colour shift {shift_px:.3f} px at the field's edge (threshold {scene.auto_shift_px:g} px)")
+                continue
+            # judged against ray-traced lenses: both only exist in a ray trace
+            p = _probe_psnr(probe, profile, scene, designs, base | {"lenses"}, extra)
+            rules[extra] = (p < thr, f"probe: with and without {extra} differ at {p:.1f} dB PSNR (threshold {thr:g} dB)")
+        if (rules["dispersion"][0] or rules["voxels"][0]) and not rules["lenses"][0]:
+            rules["lenses"] = (True, rules["lenses"][1] + "; needed by " + " and ".join(
+                e for e in ("dispersion", "voxels") if rules[e][0]))
+    else:
+        for e in ("lenses", "dispersion", "voxels"):
+            rules[e] = (False, "no lenses in the layout")
+    return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
 
 
 @dataclass

@@ -277,8 +277,9 @@ def trace_lens(
     nx, nz = lens.normal(hx)
     rx, rz, st2 = refract(dx, dz, nx, nz, 1.0, index)
     st = np.where(st == OK, st2, st)
-    if image_graph is not None:  # any graph surface given as depths below the vertex (simulation)
-        _, ix, iz, st3 = intersect(Placed(image_graph, half_width=r), hx, hz, rx, rz)
+    if image_graph is not None:  # any graph surface given as depths below the vertex (simulation),
+        # reaching over both neighbours so light past the aperture lands on their pixels
+        _, ix, iz, st3 = intersect(Placed(image_graph, half_width=3 * r), hx, hz, rx, rz)
         st = np.where(st == OK, st3, st)
     elif image.kind in ("planar", "patches"):
         if image.kind == "planar":
@@ -298,7 +299,8 @@ def trace_lens(
         placed = Placed(surf, half_width=r)
         _, ix, iz, st3 = intersect(placed, hx, hz, rx, rz)
         st = np.where(st == OK, st3, st)
-    st = np.where((st == OK) & (np.abs(ix) > r * (1 + 1e-12)), MISS, st).astype(np.int8)
+    if image_graph is None:
+        st = np.where((st == OK) & (np.abs(ix) > r * (1 + 1e-12)), MISS, st).astype(np.int8)
     failed = (st != OK) | ~np.isfinite(ix) | ~np.isfinite(iz)
     ix, iz = np.where(failed, hx, ix), np.where(failed, hz, iz)  # failed rays stop where they are
     st = np.where(failed & (st == OK), MISS, st).astype(np.int8)

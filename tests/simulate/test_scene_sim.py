@@ -1,0 +1,118 @@
+"""Scene simulation: only requested effects run, each effect does what it claims, auto is cheaper and close."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from conftest import SAMPLES
+from lenticad import load_lightfield, load_profile, optimize
+from lenticad.cli import main
+from lenticad.layout import psnr_db, save_layout
+from lenticad.simulate import effects
+from lenticad.simulate.scene import EFFECTS, Scene, SceneError, load_scene, validate_scene
+from lenticad.simulate.simulator import choose_effects, simulate_views
+
+
+@pytest.fixture(scope="module")
+def solved():
+    profile = load_profile()
+    lf = load_lightfield(SAMPLES / "wall_and_discs")
+    layout, grid = optimize(lf, profile, progress=False, width_mm=48.0)
+    from lenticad.cad.export import lens_designs
+
+    return layout, grid, profile, lens_designs(layout, profile)
+
+
+def decisions(on):
+    return [{"effect": e, "on": e in on, "reason": "test"} for e in EFFECTS]
+
+
+def test_scene_validation(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text("[viewer]\ndistance_mm = -3\n")
+    with pytest.raises(SceneError, match="distance_mm"):
+        load_scene(path)
+    path.write_text('[effects]\nsimulate = ["lenses", "magic"]\n')
+    with pytest.raises(SceneError, match="simulate must be"):
+        load_scene(path)
+    path.write_text("[viewer]\ncolour = 1\n")
+    with pytest.raises(SceneError, match="unknown field"):
+        load_scene(path)
+    with pytest.raises(SceneError, match="no such file"):
+        load_scene(tmp_path / "none.toml")
+    assert load_scene(None).simulate == "auto"
+
+
+def test_pinhole_within_the_field_shows_the_layouts_bins(solved):
+    layout, grid, profile, designs = solved
+    scene = validate_scene(Scene(viewer_distance_mm=1e7, path_mm=(0.0, 0.0), views=1, appearance="ideal"))
+    sim = simulate_views(layout, profile, scene, designs, decisions(set()))
+    # a viewer straight ahead and very far away sees the central bin of every element (for even
+    # widths the one just left or right of the centre, as the element sits right or left of the axis)
+    n = layout.sampling.columns
+    for r in range(layout.rows):
+        for lens in layout.lenses(r):
+            x_c = (lens.start + lens.width / 2) * profile.pixel_pitch_mm - n * profile.pixel_pitch_mm / 2
+            j = lens.width // 2 - (1 if lens.width % 2 == 0 and x_c > 0 else 0)
+            np.testing.assert_allclose(sim.views[0, r, lens.start], layout.pixels[r, lens.start + j])
+    assert set(sim.timings_s) <= {"setup", "pinhole"}  # nothing else was computed
+
+
+def test_effects_change_what_they_claim(solved):
+    layout, grid, profile, designs = solved
+    base = validate_scene(Scene(viewer_distance_mm=300.0, path_mm=(-150.0, 150.0), views=3, vertical_offset_mm=80.0, appearance="ideal"))
+    ideal = simulate_views(layout, profile, base, designs, decisions(set())).views
+    for effect in ("lenses", "fov_overflow", "gray", "baffles", "voxels"):
+        on = {effect} | ({"lenses"} if effect == "voxels" else set())
+        other = simulate_views(layout, profile, base, designs, decisions(on))
+        if effect in ("lenses", "gray", "baffles"):  # stages with their own timing (overflow and voxels live inside)
+            assert effect in other.timings_s
+        assert not np.allclose(other.views, ideal), effect
+        assert np.all(np.isfinite(other.views))
+    gray = simulate_views(layout, profile, base, designs, decisions({"gray"})).views
+    assert np.allclose(gray[..., 0], gray[..., 1]) and np.allclose(gray[..., 1], gray[..., 2])  # a gray print
+    baffled = simulate_views(layout, profile, base, designs, decisions({"baffles"})).views
+    assert np.all(baffled <= ideal + 1e-12)  # baffles only remove light
+
+
+def test_auto_is_close_to_all_effects_and_cheaper(solved):
+    layout, grid, profile, designs = solved
+    scene = validate_scene(Scene(viewer_distance_mm=600.0, path_mm=(-40.0, 40.0), views=5, appearance="ideal"))
+    effects._TABLES.clear()
+    t = time.perf_counter()
+    auto = simulate_views(layout, profile, scene, designs)
+    t_auto = time.perf_counter() - t
+    every = ["lenses", "fov_overflow", "baffles", "dispersion", "voxels"]  # all physical effects of an ideal-colour print
+    effects._TABLES.clear()
+    t = time.perf_counter()
+    full = simulate_views(layout, profile, scene, designs, decisions(set(every)))
+    t_full = time.perf_counter() - t
+    agreement = psnr_db(float(np.mean((np.clip(auto.views, 0, 1) - np.clip(full.views, 0, 1)) ** 2)))
+    assert agreement >= 40.0  # the stated tolerance: auto's views within 40 dB PSNR of the all-effects views
+    assert t_auto < t_full
+    assert all(d["reason"] for d in auto.decisions)
+
+
+def test_cli_scene_report(tmp_path, capsys, solved):
+    layout, grid, profile, designs = solved
+    save_layout(layout, tmp_path / "solve")
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[viewer]\ndistance_mm = 500.0\npath_mm = [-60.0, 60.0]\nviews = 4\n')
+    out = tmp_path / "sim"
+    assert main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", str(scene),
+                 "--lightfield", str(SAMPLES / "wall_and_discs"), "-o", str(out)]) == 0
+    result = json.loads((out / "scene.json").read_text())
+    assert {d["effect"] for d in result["effects"]} == set(EFFECTS)
+    assert len(result["metrics"]["adaptive"]["psnr_db"]) == 4 and "regular" in result["metrics"]
+    for name in ("report.md", "parallax.gif", "scene_epi.png", "scene_psnr.png", "crosstalk.png", "viewing_angle.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert len(list((out / "scene_views").glob("*.png"))) == 4
+    capsys.readouterr()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[viewer]\nviews = 0\n")
+    assert main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", str(bad), "-o", str(tmp_path / "x")]) == 2
+    assert "views" in capsys.readouterr().err and not (tmp_path / "x").exists()
