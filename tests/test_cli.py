@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import SAMPLES, write_image
+from helpers import SAMPLES, write_image
 from lenticad.cli import main
 
 

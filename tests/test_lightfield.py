@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import write_image
+from helpers import write_image
 from lenticad.exceptions import LightFieldError, ParameterError
 from lenticad.lightfield import (
     linear_to_srgb,

@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import make_layout
+from helpers import make_layout
 from lenticad.cad.brep import arc_poles, check_valid, eval_rational, strip_solids
 from lenticad.cad.export import export_print, prepare
 from lenticad.cad.geometry import Arc, margin_boxes

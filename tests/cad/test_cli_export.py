@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import make_layout
+from helpers import make_layout
 from lenticad.cli import main
 from lenticad.layout import save_layout
 

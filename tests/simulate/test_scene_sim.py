@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import SAMPLES
+from helpers import SAMPLES
 from lenticad import load_lightfield, load_profile, optimize
 from lenticad.cli import main
 from lenticad.layout import psnr_db, save_layout

@@ -1,0 +1,52 @@
+"""Helpers shared by the tests (importable as ``helpers``: pytest puts tests/ on the path)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lenticad.layout import Layout, Sampling
+from lenticad.profiles import load_profile
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLES = ROOT / "samples"
+SHARED_LIGHTFIELDS = ROOT.parent / "shared" / "lightfields"
+
+
+def shared_lightfields() -> list[Path]:
+    if not SHARED_LIGHTFIELDS.is_dir():
+        return []
+    return sorted(p for p in SHARED_LIGHTFIELDS.iterdir() if p.is_dir())
+
+
+def sample_folders() -> list[Path]:
+    return sorted(p for p in SAMPLES.iterdir() if p.is_dir() and any(p.glob("*.png")))
+
+
+def write_image(path: Path, pixels: np.ndarray, fmt: str) -> None:
+    """Write ``pixels`` (H, W, C) with OpenImageIO as ``fmt`` (uint8, uint16, half, float)."""
+    import OpenImageIO as oiio
+
+    h, w, c = pixels.shape
+    out = oiio.ImageOutput.create(str(path))
+    assert out is not None, oiio.geterror()
+    assert out.open(str(path), oiio.ImageSpec(w, h, c, fmt))
+    assert out.write_image(np.ascontiguousarray(pixels))
+    out.close()
+
+
+def make_layout(rows_widths: list[list[int]], seed: int = 0, channels: int = 3) -> Layout:
+    profile = load_profile()
+    n = sum(rows_widths[0])
+    assert all(sum(r) == n for r in rows_widths)
+    widths = np.concatenate([np.asarray(r, dtype=np.int32) for r in rows_widths])
+    offsets = np.concatenate(([0], np.cumsum([len(r) for r in rows_widths])))
+    rows = len(rows_widths)
+    pixels = np.random.default_rng(seed).uniform(0.05, 1.0, (rows, n, channels))
+    pixels[0, :3] = 1.0  # some white pixels: no black there
+    s = Sampling(columns=n, rows=rows, angular_samples=25, channels=channels, pixel_pitch_mm=profile.pixel_pitch_mm,
+                 scanline_height_mm=profile.scanline_height_mm, fov_deg=profile.fov_deg)
+    z = np.zeros(rows)
+    return Layout(sampling=s, widths=widths, row_offsets=offsets.astype(np.int64), pixels=pixels, row_error=z,
+                  row_objective=z, candidate_widths=(1, 2, 5, 10), values="srgb", profile=profile.to_dict())
