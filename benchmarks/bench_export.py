@@ -124,9 +124,11 @@ def main() -> None:
     for tol in (0.1, 0.01, 0.001):
         dt_t, m_t = run(layout, profile, tolerance_mm=tol, step=False)
         row(f"meshes only, chordal tolerance {tol} mm", dt_t, m_t)
-    row("STEP without pcurves (default) + meshes at 0.001 mm", dt, man)
+    row("STEP without pcurves (default) + assembly + meshes at 0.001 mm", dt, man)
+    dt_n, m_n = run(layout, profile, assembly=False)
+    row("STEP without pcurves, no assembly (--no-assembly) + meshes", dt_n, m_n)
     dt_p, m_p = run(layout, profile, pcurves=True)
-    row("STEP with pcurves + meshes at 0.001 mm", dt_p, m_p)
+    row("STEP with pcurves + assembly + meshes at 0.001 mm", dt_p, m_p)
     lines += ["", f"Rerun: `python benchmarks/bench_export.py` (measured {time.strftime('%Y-%m-%d')})."]
     text = "\n".join(lines)
     print(text)

@@ -6,10 +6,16 @@ from .lightfield import LightField, load_lightfield
 from .pipeline import optimize, prepare
 from .profiles import PrintProfile, load_profile
 from .simulate import simulate_pinhole as simulate
+from .solver.lenses import DesignSpec, LensDesign, design_lens as design_lenses
+from .cad.export import export_print as export
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DesignSpec",
+    "LensDesign",
+    "design_lenses",
+    "export",
     "Layout",
     "LayoutError",
     "Lens",
