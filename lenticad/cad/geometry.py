@@ -148,6 +148,7 @@ def polyline_loop(material: str, points: list[tuple[float, float]]) -> ProfileFa
     return ProfileFace(material, tuple(Line(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))))
 
 
+LOWER_CHUNK = 32  # pixels per piece of a scanline's lower clear face
 GRID_MM = 1e-6  # image-surface heights are snapped to this grid: two of them are equal or >= 1 nm apart,
 # never a few picometres apart (OCCT merges points closer than 1e-7 mm and would see broken wires)
 
@@ -281,8 +282,12 @@ def scanline_faces(
         top_path = _terrain(sub, top_l[idx], top_r[idx])
         bottom_path = _terrain(sub, top_l[idx] - t[idx], top_r[idx] - t[idx])
         faces.append(polyline_loop(BLACK, bottom_path + top_path[::-1]))
-    low = _terrain(xs, top_l - t, top_r - t)
-    faces.append(polyline_loop(CLEAR, [(float(xs[0]), 0.0), (float(xs[-1]), 0.0)] + low[::-1]))
+    # the lower clear region in pieces of LOWER_CHUNK pixels: OCCT translates a face with a few dozen
+    # edges much faster per edge than one with thousands (the cuts are vertical, at pixel boundaries)
+    for c0 in range(0, n, LOWER_CHUNK):
+        c1 = min(n, c0 + LOWER_CHUNK)
+        low = _terrain(xs[c0 : c1 + 1], top_l[c0:c1] - t[c0:c1], top_r[c0:c1] - t[c0:c1])
+        faces.append(polyline_loop(CLEAR, [(float(xs[c0]), 0.0), (float(xs[c1]), 0.0)] + low[::-1]))
     return faces
 
 
