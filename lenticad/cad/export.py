@@ -185,8 +185,8 @@ def write_step_assembly(path: Path, solids: dict, names: dict, stem: str, *, pcu
 
 
 def export_part(job: dict) -> dict:
-    """One task of a strip (runs in a worker process): ``part`` is ``mesh`` (3MF and STLs),
-    ``step_clear``, ``step_black`` or ``step_assembly``. Returns its piece of the manifest entry."""
+    """One task of a strip (runs in a worker process): ``part`` is ``mesh`` (3MF and STLs) or
+    ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
     from .brep import strip_solids
     from .mesh import mesh_arrays, strip_meshes
 
@@ -217,19 +217,17 @@ def export_part(job: dict) -> dict:
             for mat in (CLEAR, BLACK)
         }
         result["chordal_deviation_mm"] = mesh.deviation_mm
-    else:
-        mats = (CLEAR, BLACK) if part == "step_assembly" else (part[5:],)
-        solids = strip_solids(geom, strip, boxes, materials=mats)
+    else:  # "step": both materials' solids built once, each written on its own, then the assembly
+        solids = strip_solids(geom, strip, boxes)
         result["timings_s"]["brep_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        if part == "step_assembly":
-            files[part] = out / f"{stem}_assembly.step"
-            write_step_assembly(files[part], solids, names, stem, pcurves=job["pcurves"])
-        else:
-            mat = mats[0]
-            files[part] = out / f"{stem}_{mat}.step"
-            write_step_plain(files[part], solids[mat], pcurves=job["pcurves"])
-            result["step_volume_mm3"] = {mat: float(sum(x.volume for x in solids[mat]))}
+        for mat in (CLEAR, BLACK):
+            files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
+            write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=job["pcurves"])
+        result["step_volume_mm3"] = {mat: float(sum(x.volume for x in solids[mat])) for mat in (CLEAR, BLACK)}
+        if job["assembly"]:
+            files["step_assembly"] = out / f"{stem}_assembly.step"
+            write_step_assembly(files["step_assembly"], solids, names, stem, pcurves=job["pcurves"])
         result["timings_s"]["step_s"] = time.perf_counter() - t0
     result["files"] = {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()}
     return result
@@ -278,9 +276,9 @@ def export_print(
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
     base = dict(geometry=fab.geometry, out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm,
                 pcurves=pcurves, step=step, assembly=assembly)
-    # tasks: per strip the meshes and each STEP file, so two cores stay busy on one strip too;
-    # each task gets only its strip's scanlines
-    parts = ["mesh"] + ([f"step_{CLEAR}", f"step_{BLACK}"] + (["step_assembly"] if assembly else []) if step else [])
+    # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
+    # two cores stay busy on one strip too; each task gets only its strip's scanlines
+    parts = ["mesh"] + (["step"] if step else [])
     tasks = []
     for strip in fab.strips:
         g = fab.geometry
@@ -288,7 +286,7 @@ def export_print(
                             [None] * strip.row_start + g.scanlines[strip.row_start : strip.row_end])  # type: ignore[list-item]
         for part in parts:
             tasks.append({**base, "geometry": sub, "strip": strip, "part": part})
-    order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step_assembly")  # longest first
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step")  # longest first
     jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
     results: dict[int, dict] = {}
     if jobs == 1:
