@@ -95,7 +95,7 @@ def main() -> None:
     from dataclasses import replace
 
     layout = replace(layout, values=lf.encoding, profile=profile.to_dict())
-    from lenticad.cad.export import lens_designs
+    from lenticad.solver.lenses import lens_designs
 
     lens_designs(layout, profile)  # cache the designs outside the CAD rows
     for label, kw in [("chordal 0.1 mm, meshes only", {"tolerance_mm": 0.1, "step": False}),
@@ -151,9 +151,33 @@ def main() -> None:
              "| stage | setting | accuracy | time (s) | peak traced memory (MB) |", "|---|---|---|---:|---:|"]
     lines += [f"| {a} | {b} | {c} | {d:.3f} | {e:.1f} |" for a, b, c, d, e in rows]
     lines += ["", f"Rerun: `python benchmarks/accuracy_vs_time.py` (measured {time.strftime('%Y-%m-%d')})."]
+    lines.insert(-2, "")
+    lines.insert(-2, "Plot: `benchmarks/accuracy_vs_time.png` (time of every row, grouped by stage).")
     text = "\n".join(lines)
     print(text)
     update_section("accuracy_vs_time", text)
+    plot(rows, Path(__file__).resolve().parent / "accuracy_vs_time.png")
+
+
+def plot(rows, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stages = list(dict.fromkeys(r[0] for r in rows))
+    fig, axes = plt.subplots(len(stages), 1, figsize=(8, 2.2 * len(stages)), dpi=110)
+    for ax, stage in zip(axes, stages):
+        sub = [r for r in rows if r[0] == stage]
+        ax.barh([f"{r[1]}  [{r[2]}]" for r in sub], [r[3] for r in sub], color="tab:blue")
+        ax.set_xscale("log")
+        ax.set_title(stage, fontsize=9, loc="left")
+        ax.tick_params(labelsize=6)
+        ax.invert_yaxis()
+    axes[-1].set_xlabel("time (s), log scale")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -91,7 +91,7 @@ def main() -> None:
     height = 40.0 if args.quick else 202.0
     layout = train_layout(profile, 490.0, height)
     elements = len(layout.widths) / layout.rows
-    from lenticad.cad.export import lens_designs
+    from lenticad.solver.lenses import lens_designs
 
     t = time.perf_counter()
     lens_designs(layout, profile)  # designs are cached: time them once, outside the export rows

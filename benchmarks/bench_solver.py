@@ -75,6 +75,24 @@ def main() -> None:
 
     t_main, layout = timed("exact error (default)")
     peak_main = peak_rss_gb()
+    # what a pinhole-only simulation of the same print costs (issue: no more than its solve)
+    from dataclasses import replace as _replace
+
+    from lenticad.layout import Sampling
+    from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
+    from lenticad.simulate.simulator import simulate_views
+    from lenticad.solver.lenses import lens_designs
+
+    profile = load_profile()
+    sim_layout = _replace(layout, sampling=Sampling(cols, rows, U, 3, profile.pixel_pitch_mm, profile.scanline_height_mm,
+                                                    profile.fov_deg), values="srgb")
+    designs = lens_designs(sim_layout, profile)
+    off = [{"effect": e, "on": False, "reason": "benchmark"} for e in EFFECTS]
+    sim_times = {}
+    for views in (1, 9):
+        t = time.perf_counter()
+        simulate_views(sim_layout, profile, validate_scene(Scene(views=views, appearance="ideal")), designs, off)
+        sim_times[views] = time.perf_counter() - t
     timed("window k=1", window=1)
     timed("window k=2", window=2)
     timed("weight a=0.5 (paper)", weight=0.5)
@@ -118,6 +136,8 @@ def main() -> None:
         f"default solve, {peak_rss_gb():.2f} GB after every row of the table (scanlines are solved in blocks of 32; "
         "only one block of error tables is held at a time).",
         f"- Default solve: **{t_main:.2f} s** on 2 threads, {t_one:.2f} s on 1 thread (target: <= 2 s, <= 4 GB).",
+        f"- Pinhole-only simulation of the same print (`simulate_views`, no effects): {sim_times[1]:.2f} s for one "
+        f"viewer position, {sim_times[9]:.2f} s for nine (the solve: {t_main:.2f} s).",
         f"- Plainest correct implementation (`naive_distribute_scanline`) on {sub_rows} scanlines x {sub_cols} "
         f"columns: {t_naive:.2f} s; the fast solver on the same subset: {t_fast_sub * 1e3:.2f} ms "
         f"(**{t_naive / t_fast_sub:.0f}x**). Extrapolated linearly to the full problem the plain version would "

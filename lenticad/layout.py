@@ -176,6 +176,26 @@ class Layout:
         return total / (s.angular_samples * s.columns * s.rows * s.channels)
 
 
+def owners(layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, n) index of the element holding each column, and its start and width."""
+    width = layout.widths.astype(np.int64)
+    index = np.repeat(np.arange(width.size), width).reshape(layout.rows, layout.sampling.columns)
+    ends = np.cumsum(width)
+    counts = np.diff(layout.row_offsets)
+    start = ends - width - np.repeat(ends[layout.row_offsets[:-1]] - width[layout.row_offsets[:-1]], counts)
+    return index, start[index], width[index]
+
+
+def physical_pixels(layout: Layout, values: np.ndarray) -> np.ndarray:
+    """(rows, n, C) values in physical order: each element's bins mirrored under it
+    (physical column ``c`` of an element at ``s`` of width ``w`` shows bin column ``2s + w - 1 - c``)."""
+    _, start, width = owners(layout)
+    cols = np.arange(layout.sampling.columns)[None, :]
+    src = 2 * start + width - 1 - cols
+    return np.take_along_axis(values, src[..., None], axis=1)
+
+
+
 def psnr_db(mse: float, peak: float = 1.0) -> float:
     """10·log10(peak² / mse); ``inf`` for a perfect reproduction."""
     if mse <= 0.0:

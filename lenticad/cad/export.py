@@ -28,7 +28,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from ..layout import NO_LENS_WIDTH, Layout
-from ..solver.lenses import DesignSpec, ManufacturingError, design_lens, manufacturing_violations
+from ..solver.lenses import ManufacturingError, lens_designs
 from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry, margin_boxes
 from .tiles import Strip, plan_strips
 
@@ -45,20 +45,6 @@ class Fabrication:
     thickness_bins: np.ndarray
     thickness_report: Any
     gray: np.ndarray
-
-
-def lens_designs(layout: Layout, profile, *, model: str = "aspheric", image_surface: str = "planar") -> dict:
-    """One LensDesign per lens width (pixels) the layout uses, checked against the profile's limits."""
-    designs = {}
-    problems = []
-    for w in sorted({int(v) for v in np.unique(layout.widths)} - {NO_LENS_WIDTH}):
-        spec = DesignSpec(profile.fov_deg, profile.clear_refractive_index, w, model, image_surface)
-        d = design_lens(spec, w * profile.pixel_pitch_mm)
-        problems += manufacturing_violations(d, profile)
-        designs[w] = d
-    if problems:
-        raise ManufacturingError("; ".join(problems))
-    return designs
 
 
 def prepare(
@@ -164,6 +150,10 @@ def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
     from OCP.Interface import Interface_Static
     from OCP.STEPControl import STEPControl_StepModelType, STEPControl_Writer
 
+    from OCP.Message import Message, Message_Gravity
+
+    for printer in Message.DefaultMessenger_s().Printers():  # OCCT's translation statistics stay off stdout
+        printer.SetTraceLevel(Message_Gravity.Message_Fail)
     writer = STEPControl_Writer()
     Interface_Static.SetIVal_s("write.surfacecurve.mode", int(pcurves))
     Interface_Static.SetCVal_s("write.step.unit", "MM")

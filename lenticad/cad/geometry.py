@@ -25,7 +25,7 @@ from typing import Union
 import numpy as np
 
 from ..exceptions import ParameterError
-from ..layout import NO_LENS_WIDTH, Layout
+from ..layout import NO_LENS_WIDTH, Layout, physical_pixels
 from ..solver.lenses import LensDesign
 
 CLEAR, BLACK = "clear", "black"
@@ -293,14 +293,7 @@ def scanline_faces(
 
 def physical_thickness(layout: Layout, thickness_bins: np.ndarray) -> np.ndarray:
     """(rows, n) thickness per physical column from per-bin thickness (mirrored under each lens)."""
-    out = np.empty_like(thickness_bins)
-    for r in range(layout.rows):
-        s = 0
-        for w in layout.scanline_widths(r):
-            w = int(w)
-            out[r, s : s + w] = thickness_bins[r, s : s + w][::-1]
-            s += w
-    return out
+    return physical_pixels(layout, thickness_bins[..., None])[..., 0]
 
 
 def build_geometry(

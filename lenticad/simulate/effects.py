@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..layout import NO_LENS_WIDTH, Layout
+from ..layout import NO_LENS_WIDTH, Layout, physical_pixels  # noqa: F401  (re-exported)
 from ..optics.surfaces import Polyline
 from ..optics.raytrace import OK
 from ..solver.lenses import LensDesign, axis_tilt_deg, trace_lens
@@ -49,30 +49,17 @@ class Elements:
 
 
 def elements_of(layout: Layout, designs: dict[int, LensDesign], pitch: float, scanline: float, skin: float) -> Elements:
-    rows, starts, widths = [], [], []
-    for r in range(layout.rows):
-        w = layout.scanline_widths(r).astype(np.int64)
-        rows.append(np.full(w.size, r))
-        starts.append(np.concatenate(([0], np.cumsum(w)[:-1])))
-        widths.append(w)
-    row, start, width = (np.concatenate(a) for a in (rows, starts, widths))
+    width = layout.widths.astype(np.int64)
+    counts = np.diff(layout.row_offsets)
+    row = np.repeat(np.arange(layout.rows), counts)
+    ends = np.cumsum(width)
+    start = ends - width - np.repeat(ends[layout.row_offsets[:-1]] - width[layout.row_offsets[:-1]], counts)
     n, R = layout.sampling.columns, layout.rows
     xc = (start + width / 2) * pitch - n * pitch / 2
     yc = (row + 0.5) * scanline - R * scanline / 2
-    depth = np.array([skin if w == NO_LENS_WIDTH else designs[int(w)].thickness_mm for w in width])
+    depth_of = {w: (skin if w == NO_LENS_WIDTH else designs[w].thickness_mm) for w in np.unique(width).tolist()}
+    depth = np.vectorize(depth_of.get, otypes=[float])(width) if width.size else np.zeros(0)
     return Elements(row, start, width, xc, yc, depth)
-
-
-def physical_pixels(layout: Layout, values: np.ndarray) -> np.ndarray:
-    """(rows, n, C) values in physical order: each element's bins mirrored under it."""
-    out = np.empty_like(values)
-    for r in range(layout.rows):
-        s = 0
-        for w in layout.scanline_widths(r):
-            w = int(w)
-            out[r, s : s + w] = values[r, s : s + w][::-1]
-            s += w
-    return out
 
 
 def image_graph(design: LensDesign):
@@ -170,11 +157,13 @@ def element_angles(el: Elements, viewer_x_mm: float, distance_mm: float, rotated
     return theta
 
 
-def gather(phys: np.ndarray, el: Elements, offsets: np.ndarray, overflow: bool, leak_value: float) -> np.ndarray:
+def gather(phys: np.ndarray, el: Elements, offsets: np.ndarray, overflow: bool, leak_value: float,
+           owner_width: np.ndarray | None = None) -> np.ndarray:
     """Values (E, K, C) at physical pixel ``start + offsets`` of each element (offsets (E, K)).
 
     Offsets outside the element clamp to its edge, or with ``overflow`` read the neighbour's pixel
     when it is an element of the same width (same image depth), and the backlight elsewhere.
+    ``owner_width`` (rows, n) is the width of the element holding each column (needed with overflow).
     """
     n = phys.shape[1]
     w = el.width[:, None]
@@ -187,20 +176,6 @@ def gather(phys: np.ndarray, el: Elements, offsets: np.ndarray, overflow: bool, 
     colc = np.clip(cols, 0, n - 1)
     vals = phys[el.row[:, None], colc]
     # width of the element holding each column of the same scanline
-    owner_w = _owner_widths(el, n, phys.shape[0])[el.row[:, None], colc]
+    owner_w = owner_width[el.row[:, None], colc]
     same = inside | (valid & (owner_w == w))
     return np.where(same[..., None], vals, leak_value)
-
-
-_OWNER_CACHE: dict[int, np.ndarray] = {}
-
-
-def _owner_widths(el: Elements, n: int, rows: int) -> np.ndarray:
-    key = id(el)
-    if key not in _OWNER_CACHE:
-        out = np.zeros((rows, n), dtype=np.int64)
-        for r, s, w in zip(el.row, el.start, el.width):
-            out[r, s : s + w] = w
-        _OWNER_CACHE.clear()
-        _OWNER_CACHE[key] = out
-    return _OWNER_CACHE[key]

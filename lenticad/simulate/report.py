@@ -135,7 +135,7 @@ def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regu
 
 def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None) -> dict[str, Any]:
     """Simulate ``scene`` for the layout (and, given the input grid, the best regular lenticular) and write everything."""
-    from ..cad.export import lens_designs
+    from ..solver.lenses import lens_designs
     from ..solver.distribution import regular_layout
     from .simulator import choose_effects, metrics, reference_views, simulate_views
     from .effects import elements_of

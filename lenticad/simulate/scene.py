@@ -18,7 +18,7 @@ rotated = false              # lenses tilted towards a viewer at distance_mm (pa
 simulate = "auto"            # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels"]
 rays_per_pixel = 16
 indices_rgb = [1.465, 1.470, 1.478]   # dispersion: one index per colour channel
-auto_psnr_db = 35.0          # auto keeps an effect when a probe with and without it differs more (lower PSNR)
+auto_psnr_db = 40.0          # auto keeps an effect when a probe with and without it differs more (lower PSNR)
 auto_shift_px = 0.05         # auto simulates dispersion when the lateral colour shift exceeds this
 ```
 """
@@ -53,7 +53,7 @@ class Scene:
     simulate: Any = "auto"  # "auto" or tuple of effect names
     rays_per_pixel: int = 16
     indices_rgb: tuple[float, ...] = (1.465, 1.470, 1.478)
-    auto_psnr_db: float = 35.0
+    auto_psnr_db: float = 40.0
     auto_shift_px: float = 0.05
     source: str = field(default="(defaults)", compare=False)
 

@@ -13,8 +13,11 @@ import numpy as np
 
 from ..layout import NO_LENS_WIDTH, Layout, psnr_db
 from ..lightfield import linear_to_srgb, srgb_to_linear
-from .effects import Elements, Stages, elements_of, element_angles, gather, landing_table, physical_pixels
+from .effects import Elements, Stages, element_angles, elements_of, gather, landing_table, physical_pixels
 from .scene import EFFECTS, Scene
+
+
+PROBE_ROWS = 8
 
 
 def _lin(v, enc):
@@ -25,14 +28,16 @@ def _enc(v, enc):
     return linear_to_srgb(v) if enc == "srgb" else v
 
 
-def layout_rows(layout: Layout, r0: int, r1: int) -> Layout:
-    """The scanlines ``r0 .. r1-1`` of a layout as a layout of their own (for cheap probes)."""
+def layout_rows(layout: Layout, rows) -> Layout:
+    """The given scanlines of a layout as a layout of their own (for cheap probes)."""
     from dataclasses import replace
 
+    rows = np.asarray(rows, dtype=np.int64)
     o = layout.row_offsets
-    return replace(layout, sampling=replace(layout.sampling, rows=r1 - r0), widths=layout.widths[o[r0] : o[r1]],
-                   row_offsets=o[r0 : r1 + 1] - o[r0], pixels=layout.pixels[r0:r1], row_error=layout.row_error[r0:r1],
-                   row_objective=layout.row_objective[r0:r1])
+    widths = np.concatenate([layout.widths[o[r] : o[r + 1]] for r in rows])
+    offsets = np.concatenate(([0], np.cumsum(o[rows + 1] - o[rows])))
+    return replace(layout, sampling=replace(layout.sampling, rows=int(rows.size)), widths=widths, row_offsets=offsets,
+                   pixels=layout.pixels[rows], row_error=layout.row_error[rows], row_objective=layout.row_objective[rows])
 
 
 def _probe_psnr(layout, profile, scene, designs, on: set[str], extra: str) -> float:
@@ -51,7 +56,8 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     With ``simulate = "auto"``: ``fov_overflow`` when some viewer angle leaves a lens's field;
     ``gray`` for the printed appearance; ``baffles`` when the steepest vertical angle shifts the image
     by more than 1 % of a scanline; ``rotation`` when the print has rotated lenses; ``lenses``,
-    and ``voxels`` when a probe (the middle scanlines, simulated with and without the effect) differs
+    and ``voxels`` when a probe (``PROBE_ROWS`` scanlines spread over the print, simulated with and
+    without the effect) differs
     by more than ``auto_psnr_db`` (PSNR between the two results below it); ``dispersion`` when the
     closed-form lateral colour shift at the field's edge exceeds ``auto_shift_px``.
     """
@@ -73,8 +79,7 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
         return [{"effect": e, "on": e in scene.simulate, "reason": "requested" if e in scene.simulate else "not requested"}
                 for e in EFFECTS]
     base = {e for e, (on, _) in rules.items() if on}
-    mid = layout.rows // 2
-    probe = layout_rows(layout, max(0, mid - 2), min(layout.rows, mid + 2))
+    probe = layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
     thr = scene.auto_psnr_db
     lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
     if lens_widths:
@@ -116,7 +121,7 @@ class Simulation:
 
 def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None = None, decisions=None) -> Simulation:
     """Views of the print from every scene position, running only the chosen effects."""
-    from ..cad.export import lens_designs
+    from ..solver.lenses import lens_designs
 
     t_start = time.perf_counter()
     if designs is None:
@@ -152,27 +157,29 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
             for ci, n_c in enumerate(indices):
                 tables[(w, ci)] = landing_table(designs[w], n_c, scene.rays_per_pixel, vox)
         t0 = st.tick("lenses", t0)
-    col_owner = np.empty((layout.rows, layout.sampling.columns), dtype=np.int64)
-    for i, (r, s, w) in enumerate(zip(el.row, el.start, el.width)):
-        col_owner[r, s : s + w] = i
+    col_owner = np.repeat(np.arange(el.width.size), el.width).reshape(layout.rows, layout.sampling.columns)
+    owner_width = el.width[col_owner]
     positions = scene.positions_mm()
-    out = np.empty((positions.size, layout.rows, layout.sampling.columns, C))
+    # views are display values: float32 is plenty and halves the largest array of the simulation
+    out = np.empty((positions.size, layout.rows, layout.sampling.columns, C), dtype=np.float32)
+    groups = []
+    for w in widths_used:
+        sel = np.flatnonzero(el.width == w)
+        if sel.size:
+            groups.append((w, sel, Elements(el.row[sel], el.start[sel], el.width[sel], el.x_centre_mm[sel],
+                                            el.y_centre_mm[sel], el.depth_mm[sel])))
+    bare = el.width == NO_LENS_WIDTH
+    bare_values = phys[el.row[bare], el.start[bare]]
     overflow = "fov_overflow" in st.on
     for vi, xv in enumerate(positions):
         theta = element_angles(el, xv, scene.viewer_distance_mm, "rotation" in st.on)
         seen = np.empty((el.row.size, C))
-        bare = el.width == NO_LENS_WIDTH
-        seen[bare] = phys[el.row[bare], el.start[bare]]
-        for w in widths_used:
-            sel = np.flatnonzero(el.width == w)
-            if not sel.size:
-                continue
-            sub = Elements(el.row[sel], el.start[sel], el.width[sel], el.x_centre_mm[sel], el.y_centre_mm[sel], el.depth_mm[sel])
-            sub_key = ("sub", w)
+        seen[bare] = bare_values
+        for w, sel, sub in groups:
             if "lenses" in st.on:
                 t0 = time.perf_counter()
                 offs = np.broadcast_to(np.arange(3 * w) - w, (sel.size, 3 * w))
-                vals = gather(phys, sub, offs, overflow, leak) if overflow else gather(phys, sub, np.clip(offs, 0, w - 1), False, leak)
+                vals = gather(phys, sub, offs if overflow else np.clip(offs, 0, w - 1), overflow, leak, owner_width)
                 for c in range(C):
                     table = tables.get((w, c), tables[(w, 0)])
                     frac = table.lookup(theta[sel])
@@ -182,9 +189,8 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
                 t0 = time.perf_counter()
                 j = np.floor((theta[sel] + F / 2) / F * w).astype(np.int64)
                 offs = (w - 1 - j)[:, None]
-                seen[sel] = gather(phys, sub, offs, overflow, leak)[:, 0]
+                seen[sel] = gather(phys, sub, offs, overflow, leak, owner_width)[:, 0]
                 st.tick("pinhole", t0)
-            del sub_key
         if "baffles" in st.on:
             t0 = time.perf_counter()
             phi = np.arctan2(scene.vertical_offset_mm - el.y_centre_mm, scene.viewer_distance_mm)
@@ -193,7 +199,7 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
             f = np.clip(1.0 - np.abs(shift) / slab, 0.0, 1.0)[:, None]
             seen = _enc(_lin(seen, enc) * f, enc)
             st.tick("baffles", t0)
-        out[vi] = seen[col_owner]
+        out[vi] = seen.astype(np.float32)[col_owner]
     return Simulation(out, positions, decisions, st.timings_s)
 
 

@@ -35,6 +35,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..exceptions import LenticadError, ParameterError
+from ..layout import NO_LENS_WIDTH, Layout
 from ..optics.raytrace import MISS, OK, Placed, intersect, intersect_plane_z, refract
 from ..optics.surfaces import EvenAsphere, EvenPolynomial, Polyline
 
@@ -547,3 +548,17 @@ def require_manufacturable(design: LensDesign, profile) -> None:
     problems = manufacturing_violations(design, profile)
     if problems:
         raise ManufacturingError("; ".join(problems))
+
+
+def lens_designs(layout: Layout, profile, *, model: str = "aspheric", image_surface: str = "planar") -> dict:
+    """One LensDesign per lens width (pixels) the layout uses, checked against the profile's limits."""
+    designs = {}
+    problems = []
+    for w in sorted({int(v) for v in np.unique(layout.widths)} - {NO_LENS_WIDTH}):
+        spec = DesignSpec(profile.fov_deg, profile.clear_refractive_index, w, model, image_surface)
+        d = design_lens(spec, w * profile.pixel_pitch_mm)
+        problems += manufacturing_violations(d, profile)
+        designs[w] = d
+    if problems:
+        raise ManufacturingError("; ".join(problems))
+    return designs

@@ -17,12 +17,12 @@ from lenticad.simulate.scene import EFFECTS, Scene, SceneError, load_scene, vali
 from lenticad.simulate.simulator import choose_effects, simulate_views
 
 
-@pytest.fixture(scope="module")
-def solved():
+@pytest.fixture(scope="module", params=["wall_and_discs", "layered_planes"])
+def solved(request):
     profile = load_profile()
-    lf = load_lightfield(SAMPLES / "wall_and_discs")
+    lf = load_lightfield(SAMPLES / request.param)
     layout, grid = optimize(lf, profile, progress=False, width_mm=48.0)
-    from lenticad.cad.export import lens_designs
+    from lenticad.solver.lenses import lens_designs
 
     return layout, grid, profile, lens_designs(layout, profile)
 

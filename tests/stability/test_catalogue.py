@@ -115,7 +115,7 @@ def test_degenerate_prints_give_valid_solids(rows, fill):
 # --- simulation ------------------------------------------------------------------------------
 
 def test_viewer_at_a_grazing_position_stays_finite():
-    from lenticad.cad.export import lens_designs
+    from lenticad.solver.lenses import lens_designs
     from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
     from lenticad.simulate.simulator import simulate_views
 
