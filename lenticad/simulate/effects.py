@@ -168,13 +168,14 @@ def gather(phys: np.ndarray, el: Elements, offsets: np.ndarray, overflow: bool, 
     n = phys.shape[1]
     w = el.width[:, None]
     inside = (offsets >= 0) & (offsets < w)
+    flat = phys.reshape(-1, phys.shape[2])
     if not overflow:
         cols = el.start[:, None] + np.clip(offsets, 0, w - 1)
-        return phys[el.row[:, None], cols]
+        return flat[el.row[:, None] * n + cols]
     cols = el.start[:, None] + offsets
     valid = (cols >= 0) & (cols < n)
     colc = np.clip(cols, 0, n - 1)
-    vals = phys[el.row[:, None], colc]
+    vals = flat[el.row[:, None] * n + colc]
     # width of the element holding each column of the same scanline
     owner_w = owner_width[el.row[:, None], colc]
     same = inside | (valid & (owner_w == w))

@@ -199,7 +199,7 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
             f = np.clip(1.0 - np.abs(shift) / slab, 0.0, 1.0)[:, None]
             seen = _enc(_lin(seen, enc) * f, enc)
             st.tick("baffles", t0)
-        out[vi] = seen.astype(np.float32)[col_owner]
+        np.take(seen.astype(np.float32), col_owner, axis=0, out=out[vi])
     return Simulation(out, positions, decisions, st.timings_s)
 
 
