@@ -130,10 +130,28 @@ def optimize_cmd(
     reverse: bool = ReverseOpt,
     linear: bool = LinearOpt,
     filter: str = FilterOpt,
+    block_rows: Optional[int] = typer.Option(None, "--block-rows", help="Stream: read, resample and solve this many scanlines at a time (bounded memory, resumable)."),
+    work: Optional[Path] = typer.Option(None, "--work", help="With --block-rows: folder for the solved blocks (default: OUT.blocks); rerun to resume."),
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
     from .layout import save_layout
 
+    if block_rows is not None:
+        from .profiles import load_profile
+        from .streaming import optimize_streaming
+
+        if grid is not None:
+            raise ParameterError("--block-rows: streaming reads a folder of views or a .npy file, not a --grid image")
+        if window < 0:
+            raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
+        work_dir = work or out.with_name(out.name + ".blocks")
+        layout = optimize_streaming(lightfield, load_profile(profile), work_dir, widths=parse_widths(widths), weight=weight,
+                                    window=window, width_mm=width_mm, height_mm=height_mm, filter=filter,
+                                    block_rows=block_rows, linear=linear, reverse=reverse)
+        with staged_output(out) as tmp:
+            save_layout(layout, tmp)
+        console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
+        return
     layout, _ = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter)
     with staged_output(out) as tmp:
         save_layout(layout, tmp)

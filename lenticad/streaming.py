@@ -1,0 +1,278 @@
+"""Solving prints larger than memory: light fields read lazily in blocks of scanlines, resampled,
+solved and written block by block, resumable.
+
+Peak memory is bounded by ``block_rows``: a block holds the input rows its output scanlines need
+(every view), their resampled grid, and one block of error tables. Each block's result is written
+atomically to ``<work>/blocks/block_NNNNN.npz`` and recorded in ``<work>/progress.json``; a run that
+was interrupted resumes with the blocks that are missing. The assembled layout is the same, byte
+for byte, as solving the whole light field in memory: every scanline's arithmetic is independent of
+the blocking (the vertical resampling of a block uses the same matrix rows, a window's neighbours
+come along as a halo).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .exceptions import LightFieldError, ParameterError
+from .layout import Layout, Sampling
+from .lightfield import (
+    IMAGE_SUFFIXES,
+    _INT_SCALE,
+    _validate_values,
+    print_size,
+    resample_axis,
+    resampling_matrix,
+    srgb_to_linear,
+    view_files,
+)
+from .profiles import PrintProfile
+from .solver.distribution import _run_block, _tables, check_tileable, regular_widths
+
+
+@dataclass
+class LazyViews:
+    """A folder of views (or a .npy) read a range of rows at a time. Shape (V, H, W, C)."""
+
+    files: list[Path]
+    height: int
+    width: int
+    channels: int
+    integer: bool
+    linear: bool = False
+    reverse: bool = False
+    array: np.ndarray | None = None  # memory-mapped .npy
+
+    @property
+    def num_views(self) -> int:
+        return self.array.shape[0] if self.array is not None else len(self.files)
+
+    @property
+    def encoding(self) -> str:
+        return "linear" if (self.linear or not self.integer) else "srgb"
+
+    def read_rows(self, y0: int, y1: int) -> np.ndarray:
+        """(V, y1-y0, W, C) float64 rows of every view, validated."""
+        if self.array is not None:
+            block = np.asarray(self.array[:, y0:y1], dtype=np.float64)
+            if block.ndim == 3:
+                block = block[..., None]
+            block = block / _INT_SCALE.get(self.array.dtype, 1.0) if self.integer else block
+            _validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}")
+        else:
+            import OpenImageIO as oiio
+
+            views = []
+            for f in self.files:
+                inp = oiio.ImageInput.open(str(f))
+                if inp is None:
+                    raise LightFieldError(f"{f}: cannot read image ({oiio.geterror().strip()})")
+                try:
+                    spec = inp.spec()
+                    data = inp.read_scanlines(0, 0, y0, y1, 0, 0, spec.nchannels, "unknown")
+                    if data is None:
+                        raise LightFieldError(f"{f}: corrupt or truncated image ({inp.geterror().strip()})")
+                    alpha = spec.alpha_channel
+                finally:
+                    inp.close()
+                data = np.asarray(data)
+                if data.ndim == 2:
+                    data = data[:, :, None]
+                px = data.astype(np.float64) / _INT_SCALE.get(data.dtype, 1.0) if data.dtype.kind in "ui" else data.astype(np.float64)
+                if px.shape[2] in (2, 4) or 0 <= alpha < px.shape[2]:
+                    drop = alpha if alpha >= 0 else px.shape[2] - 1
+                    px = px[:, :, [c for c in range(px.shape[2]) if c != drop]]
+                _validate_values(px, f"{f} rows {y0}..{y1 - 1}")
+                views.append(px)
+            block = np.stack(views)
+        if self.linear and self.integer:
+            block = srgb_to_linear(block)
+        return block[::-1] if self.reverse else block
+
+
+def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False) -> LazyViews:
+    """Open a folder of views or a .npy file without reading its pixels."""
+    path = Path(source)
+    if path.is_dir():
+        import OpenImageIO as oiio
+
+        files = view_files(path)
+        if len(files) < 2:
+            raise LightFieldError(f"{path}: {len(files)} view image(s); a light field needs at least 2 "
+                                  f"(files ending in {', '.join(sorted(IMAGE_SUFFIXES))})")
+        shapes, kinds = set(), set()
+        for f in files:
+            inp = oiio.ImageInput.open(str(f))
+            if inp is None:
+                raise LightFieldError(f"{f}: cannot read image ({oiio.geterror().strip() or 'unknown format'})")
+            spec = inp.spec()
+            inp.close()
+            ch = spec.nchannels - (1 if spec.nchannels in (2, 4) or spec.alpha_channel >= 0 else 0)
+            shapes.add((spec.height, spec.width, ch))
+            kinds.add(spec.format.basetype in (oiio.UINT8, oiio.UINT16, oiio.UINT32, oiio.INT8, oiio.INT16, oiio.INT32))
+            if len(shapes) > 1:
+                raise LightFieldError(f"{f}: view size or channels differ from {files[0].name}")
+        if len(kinds) > 1:
+            raise LightFieldError(f"{path}: mixes integer and floating-point images; expected one kind")
+        h, w, c = shapes.pop()
+        return LazyViews(files, h, w, c, kinds.pop(), linear, reverse)
+    if path.suffix.lower() == ".npy":
+        try:
+            arr = np.load(path, mmap_mode="r", allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise LightFieldError(f"{path}: not a readable NumPy file ({exc})") from None
+        if arr.ndim not in (3, 4) or arr.shape[0] < 2:
+            raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views >= 2, height, width[, channels])")
+        c = arr.shape[3] if arr.ndim == 4 else 1
+        return LazyViews([path], arr.shape[1], arr.shape[2], c, arr.dtype in _INT_SCALE, linear, reverse, array=arr)
+    raise LightFieldError(f"{path}: streaming reads a folder of views or a .npy file")
+
+
+def _atomic_save(path: Path, **arrays) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _block_task(job: dict) -> str:
+    """Read, resample and solve one block of output scanlines; write its npz. Returns the path."""
+    views: LazyViews = job["views"]
+    r0, r1, k = job["r0"], job["r1"], job["window"]
+    rows, cols, U = job["rows"], job["columns"], job["U"]
+    h0, h1 = max(0, r0 - k), min(rows, r1 + k)  # the window's halo comes along
+    if views.height != rows:
+        m = resampling_matrix(views.height, rows, job["filter"])[h0:h1]
+        used = np.unique(m.indices)
+        y0, y1 = int(used.min()), int(used.max()) + 1
+        # the same order as the in-memory path (views, rows, columns), so the sums round alike
+        block = resample_axis(views.read_rows(y0, y1), 0, U, job["filter"])
+        sub = m[:, y0:y1]
+        moved = np.moveaxis(block, 1, 0)
+        block = np.moveaxis(np.asarray(sub @ moved.reshape(moved.shape[0], -1)).reshape((h1 - h0,) + moved.shape[1:]), 0, 1)
+        block = resample_axis(block, 2, cols, job["filter"])
+    else:
+        block = views.read_rows(h0, h1)
+        block = resample_axis(block, 0, U, job["filter"])
+        block = resample_axis(block, 2, cols, job["filter"])
+    grid = np.ascontiguousarray(block, dtype=np.float64)
+    tables, dp_mask, regular_k, one_k = _tables(job["widths"], job["regular"], U)
+    res = _run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job["weight"], regular_k, one_k)
+    counts = np.array([w.size for w in res.widths], dtype=np.int64)
+    out = Path(job["path"])
+    _atomic_save(out, widths=np.concatenate(res.widths).astype(np.int32), counts=counts, objective=res.objective,
+                 exact_error=res.exact_error, regular_error=res.regular_error, pixels=res.pixels,
+                 peak_rss_mb=np.float64(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
+    return str(out)
+
+
+def optimize_streaming(
+    source: str | Path, profile: PrintProfile, work_dir: str | Path, *, widths=None, weight: float | None = None,
+    window: int = 0, width_mm: float | None = None, height_mm: float | None = None, filter: str = "cubic",
+    block_rows: int = 64, linear: bool = False, reverse: bool = False,
+    map_blocks: Callable | None = None, progress: Callable[[int, int], None] | None = None,
+) -> Layout:
+    """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
+
+    ``map_blocks(func, jobs)`` runs the block tasks (default: one after the other in this process,
+    each using every core through numba); it may run them anywhere that sees ``work_dir``.
+    """
+    if block_rows < 1:
+        raise ParameterError(f"--block-rows: expected >= 1, got {block_rows}")
+    views = open_lazy(source, linear=linear, reverse=reverse)
+    cands = tuple(sorted(set(int(w) for w in (widths if widths is not None else profile.candidate_widths_px))))
+
+    class _Shape:  # print_size only needs width and height
+        width, height = views.width, views.height
+
+    columns, rows = print_size(_Shape, profile.pixel_pitch_mm, profile.scanline_height_mm, width_mm, height_mm)  # type: ignore[arg-type]
+    U = min(max(cands), views.num_views)
+    check_tileable(cands, columns)
+    regular = regular_widths(cands, columns)
+    work = Path(work_dir)
+    (work / "blocks").mkdir(parents=True, exist_ok=True)
+    settings = {"source": str(source), "rows": rows, "columns": columns, "U": U, "widths": list(cands), "weight": weight,
+                "window": int(window), "filter": filter, "block_rows": int(block_rows), "linear": linear, "reverse": reverse}
+    progress_path = work / "progress.json"
+    if progress_path.is_file():
+        old = json.loads(progress_path.read_text())
+        if old.get("settings") != settings:
+            raise ParameterError(f"{work}: holds blocks of a different solve; use another folder or delete it")
+    jobs = []
+    for b, r0 in enumerate(range(0, rows, block_rows)):
+        path = work / "blocks" / f"block_{b:05d}.npz"
+        if path.is_file():
+            continue
+        jobs.append({"views": views, "r0": r0, "r1": min(rows, r0 + block_rows), "window": int(window), "rows": rows,
+                     "columns": columns, "U": U, "filter": filter, "widths": cands, "regular": regular,
+                     "weight": weight, "path": str(path)})
+    done = []
+
+    def record(path: str) -> None:
+        done.append(path)
+        state = {"settings": settings, "blocks_done": sorted(p.name for p in (work / "blocks").glob("block_*.npz"))}
+        tmp = progress_path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(state, indent=1))
+        os.replace(tmp, progress_path)
+        if progress:
+            progress(len(list((work / "blocks").glob("block_*.npz"))), -(-rows // block_rows))
+
+    record_state = {"settings": settings, "blocks_done": sorted(p.name for p in (work / "blocks").glob("block_*.npz"))}
+    progress_path.write_text(json.dumps(record_state, indent=1))
+    if map_blocks is None:
+        for job in jobs:
+            record(_block_task(job))
+    else:
+        for path in map_blocks(_block_task, jobs):
+            record(path)
+    return assemble(work, settings, profile, views.encoding, views.channels)
+
+
+def assemble(work: Path, settings: dict, profile: PrintProfile, encoding: str, channels: int) -> Layout:
+    """The Layout from every block file of a streaming solve."""
+    import math
+
+    rows, columns = settings["rows"], settings["columns"]
+    nblocks = -(-rows // settings["block_rows"])
+    widths, counts, objective, exact, regular, pixels = [], [], [], [], [], []
+    peak = 0.0
+    for b in range(nblocks):
+        path = work / "blocks" / f"block_{b:05d}.npz"
+        if not path.is_file():
+            raise ParameterError(f"{work}: block {b} is missing; run again to finish the solve")
+        with np.load(path) as z:
+            widths.append(z["widths"])
+            counts.append(z["counts"])
+            objective.append(z["objective"])
+            exact.append(z["exact_error"])
+            regular.append(z["regular_error"])
+            pixels.append(z["pixels"])
+            peak = max(peak, float(z["peak_rss_mb"]))
+    cands = tuple(settings["widths"])
+    reg_widths = regular_widths(cands, columns)
+    reg = np.concatenate(regular)
+    sampling = Sampling(columns=columns, rows=rows, angular_samples=settings["U"], channels=channels,
+                        pixel_pitch_mm=profile.pixel_pitch_mm, scanline_height_mm=profile.scanline_height_mm,
+                        fov_deg=profile.fov_deg)
+    layout = Layout(
+        sampling=sampling, widths=np.concatenate(widths).astype(np.int32),
+        row_offsets=np.concatenate(([0], np.cumsum(np.concatenate(counts)))).astype(np.int64),
+        pixels=np.concatenate(pixels), row_error=np.concatenate(exact), row_objective=np.concatenate(objective),
+        candidate_widths=cands, regular_error={w: math.fsum(reg[:, i]) for i, w in enumerate(reg_widths)},
+        weight=settings["weight"], window=settings["window"], values=encoding, profile=profile.to_dict(),
+        source=settings["source"],
+    )
+    (work / "peak_memory.json").write_text(json.dumps({"largest_block_process_peak_rss_mb": peak}))
+    return layout

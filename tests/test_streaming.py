@@ -1,0 +1,74 @@
+"""Streaming solves: the same layout as in memory, byte for byte, in bounded blocks, and resumable."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from helpers import SAMPLES
+from lenticad import load_lightfield, load_profile, optimize
+from lenticad import streaming
+from lenticad.streaming import open_lazy, optimize_streaming
+
+
+@pytest.mark.parametrize("window,height_mm", [(0, None), (1, None), (2, 40.0)])
+def test_streaming_equals_in_memory(tmp_path, window, height_mm):
+    profile = load_profile()
+    lf = load_lightfield(SAMPLES / "layered_planes")
+    ref, _ = optimize(lf, profile, window=window, height_mm=height_mm, width_mm=60.0, progress=False)
+    got = optimize_streaming(SAMPLES / "layered_planes", profile, tmp_path / "work", window=window, height_mm=height_mm,
+                             width_mm=60.0, block_rows=5)
+    np.testing.assert_array_equal(got.widths, ref.widths)
+    np.testing.assert_array_equal(got.row_offsets, ref.row_offsets)
+    assert got.pixels.tobytes() == ref.pixels.tobytes()
+    assert got.row_error.tobytes() == ref.row_error.tobytes()
+    assert got.regular_error == ref.regular_error
+    assert len(list((tmp_path / "work" / "blocks").glob("*.npz"))) == -(-ref.rows // 5)
+
+
+def test_lazy_rows_match_eager_loading():
+    lazy = open_lazy(SAMPLES / "wall_and_discs")
+    eager = load_lightfield(SAMPLES / "wall_and_discs")
+    np.testing.assert_array_equal(lazy.read_rows(10, 17), eager.views[:, 10:17])
+    assert (lazy.num_views, lazy.height, lazy.width, lazy.channels) == eager.views.shape
+
+
+def test_resume_writes_only_the_missing_blocks(tmp_path, monkeypatch):
+    profile = load_profile()
+    work = tmp_path / "work"
+    calls = []
+    real = streaming._block_task
+
+    def failing(job):
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # the user stops the run
+        calls.append(job["r0"])
+        return real(job)
+
+    monkeypatch.setattr(streaming, "_block_task", failing)
+    with pytest.raises(KeyboardInterrupt):
+        optimize_streaming(SAMPLES / "wall_and_discs", profile, work, block_rows=4)
+    assert len(list((work / "blocks").glob("*.npz"))) == 3
+    assert len(json.loads((work / "progress.json").read_text())["blocks_done"]) == 3
+    resumed = []
+    monkeypatch.setattr(streaming, "_block_task", lambda job: (resumed.append(job["r0"]), real(job))[1])
+    layout = optimize_streaming(SAMPLES / "wall_and_discs", profile, work, block_rows=4)
+    assert not set(resumed) & set(calls) and len(resumed) + 3 == -(-layout.rows // 4)
+    ref, _ = optimize(load_lightfield(SAMPLES / "wall_and_discs"), profile, progress=False)
+    assert layout.pixels.tobytes() == ref.pixels.tobytes()
+    with pytest.raises(Exception, match="different solve"):
+        optimize_streaming(SAMPLES / "wall_and_discs", profile, work, block_rows=8)
+
+
+def test_cli_streaming(tmp_path, capsys):
+    from lenticad.cli import main
+    from lenticad.layout import load_layout
+
+    out = tmp_path / "solve"
+    assert main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(out), "--block-rows", "8"]) == 0
+    assert (tmp_path / "solve.blocks" / "progress.json").is_file()
+    ref, _ = optimize(load_lightfield(SAMPLES / "wall_and_discs"), load_profile(), progress=False)
+    assert load_layout(out / "layout.json").pixels.tobytes() == ref.pixels.tobytes()
+    assert main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(tmp_path / "x"), "--block-rows", "0"]) == 2
