@@ -112,6 +112,21 @@ ReverseOpt = typer.Option(False, "--reverse", help="Reverse the view order (rigs
 LinearOpt = typer.Option(False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored.")
 FilterOpt = typer.Option("cubic", "--filter", help="Resampling filter: cubic, linear, box, lanczos3.")
 OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
+DaskOpt = typer.Option(None, "--dask", help="Run the tasks on dask.distributed: a scheduler address, or 'local' for a 2-worker LocalCluster.")
+
+
+@contextlib.contextmanager
+def _executor(dask: Optional[str]):
+    """None: the default local executor; else a dask.distributed cluster for the duration."""
+    if dask is None:
+        yield None
+        return
+    from .executors import DaskCluster
+
+    with DaskCluster(dask) as cluster:
+        yield cluster
+
+
 ExportProfileOpt = typer.Option(None, "--profile", help="Shipped profile name or .toml path (default: the one the layout was solved with).")
 
 
@@ -132,10 +147,13 @@ def optimize_cmd(
     filter: str = FilterOpt,
     block_rows: Optional[int] = typer.Option(None, "--block-rows", help="Stream: read, resample and solve this many scanlines at a time (bounded memory, resumable)."),
     work: Optional[Path] = typer.Option(None, "--work", help="With --block-rows: folder for the solved blocks (default: OUT.blocks); rerun to resume."),
+    dask: Optional[str] = DaskOpt,
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
     from .layout import save_layout
 
+    if dask is not None and block_rows is None:
+        raise ParameterError("--dask: give --block-rows too (the blocks are the tasks the cluster runs)")
     if block_rows is not None:
         from .profiles import load_profile
         from .streaming import optimize_streaming
@@ -145,9 +163,10 @@ def optimize_cmd(
         if window < 0:
             raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
         work_dir = work or out.with_name(out.name + ".blocks")
-        layout = optimize_streaming(lightfield, load_profile(profile), work_dir, widths=parse_widths(widths), weight=weight,
-                                    window=window, width_mm=width_mm, height_mm=height_mm, filter=filter,
-                                    block_rows=block_rows, linear=linear, reverse=reverse)
+        with _executor(dask) as map_blocks:
+            layout = optimize_streaming(lightfield, load_profile(profile), work_dir, widths=parse_widths(widths), weight=weight,
+                                        window=window, width_mm=width_mm, height_mm=height_mm, filter=filter,
+                                        block_rows=block_rows, linear=linear, reverse=reverse, map_blocks=map_blocks)
         with staged_output(out) as tmp:
             save_layout(layout, tmp)
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
@@ -307,7 +326,7 @@ def lenses_cmd(
 
 
 def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bool, assembly: bool, jobs: Optional[int],
-            model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool) -> dict:
+            model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool, map_tasks=None) -> dict:
     import warnings
 
     from rich.progress import Progress
@@ -320,7 +339,7 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
         manifest = export_print(
             layout, prof, tmp, name=name, tolerance_mm=tolerance_mm, pcurves=pcurves, assembly=assembly, jobs=jobs,
             model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
-            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            progress=lambda done, total: bar.update(task, completed=done, total=total), map_tasks=map_tasks,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -361,13 +380,15 @@ def export_cmd(
     gray: str = typer.Option("color2gray", "--gray", help="Colour to gray: color2gray or luminance."),
     max_black_mm: Optional[float] = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's)."),
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
+    dask: Optional[str] = DaskOpt,
 ) -> None:
     """Write STEP (per material, assembly), 3MF, STL, inspect.scad, backlight and manifest.json per strip."""
     from .layout import load_layout
 
     layout = load_layout(layout_path)
-    _export(layout, _profile_for(layout, profile), out, name, tolerance_mm, pcurves, assembly, jobs, model,
-            image_surface, gray, max_black_mm, tiling)
+    with _executor(dask) as map_tasks:
+        _export(layout, _profile_for(layout, profile), out, name, tolerance_mm, pcurves, assembly, jobs, model,
+                image_surface, gray, max_black_mm, tiling, map_tasks)
     console.print(f"wrote print files into {out}")
 
 

@@ -18,9 +18,7 @@ import json
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Callable
 
@@ -33,6 +31,7 @@ from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry, margin_boxes
 from .tiles import Strip, plan_strips
 
 COLOURS = {CLEAR: (0.80, 0.90, 1.00, 0.45), BLACK: (0.08, 0.08, 0.08, 1.0)}
+STEP_TIMESTAMP = "2000-01-01T00:00:00"  # fixed, so exports are byte-for-byte reproducible
 
 
 @dataclass
@@ -123,9 +122,14 @@ def write_3mf(path: Path, meshes: dict[str, tuple[np.ndarray, np.ndarray]], name
     """Write meshes as objects of one 3MF (or STL) file, each with a base material named after its resin."""
     import lib3mf
 
+    import uuid
+
     w = lib3mf.get_wrapper()
     model = w.CreateModel()
     model.SetUnit(lib3mf.ModelUnit.MilliMeter)
+    # deterministic UUIDs (lib3mf draws random ones): the same inputs give the same bytes
+    ident = lambda *parts: str(uuid.uuid5(uuid.NAMESPACE_URL, "lenticad:" + ":".join(parts)))  # noqa: E731
+    model.SetBuildUUID(ident(path.name, "build"))
     group = model.AddBaseMaterialGroup()
     for mat, (verts, tris) in meshes.items():
         r, g, b, a = COLOURS[mat]
@@ -134,7 +138,9 @@ def write_3mf(path: Path, meshes: dict[str, tuple[np.ndarray, np.ndarray]], name
         obj.SetName(names[mat])
         _set_mesh(w, obj, verts, tris)
         obj.SetObjectLevelProperty(group.GetResourceID(), idx)
-        model.AddBuildItem(obj, w.GetIdentityTransform())
+        obj.SetUUID(ident(path.name, mat))
+        item = model.AddBuildItem(obj, w.GetIdentityTransform())
+        item.SetUUID(ident(path.name, mat, "item"))
     tmp = path.with_suffix(path.suffix + ".tmp")
     model.QueryWriter(fmt).WriteToFile(str(tmp))
     os.replace(tmp, path)
@@ -154,10 +160,16 @@ def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
 
     for printer in Message.DefaultMessenger_s().Printers():  # OCCT's translation statistics stay off stdout
         printer.SetTraceLevel(Message_Gravity.Message_Fail)
+    from OCP.APIHeaderSection import APIHeaderSection_MakeHeader
+    from OCP.TCollection import TCollection_HAsciiString
+
     writer = STEPControl_Writer()
     Interface_Static.SetIVal_s("write.surfacecurve.mode", int(pcurves))
     Interface_Static.SetCVal_s("write.step.unit", "MM")
     writer.Transfer(Compound(solids).wrapped, STEPControl_StepModelType.STEPControl_AsIs)
+    header = APIHeaderSection_MakeHeader(writer.Model())
+    header.SetName(TCollection_HAsciiString(path.stem))
+    header.SetTimeStamp(TCollection_HAsciiString(STEP_TIMESTAMP))  # the same inputs give the same bytes
     tmp = path.with_suffix(".tmp.step")
     if int(writer.Write(str(tmp))) != 1:  # IFSelect_RetDone
         raise OSError(f"cannot write {path}")
@@ -170,7 +182,7 @@ def write_step_assembly(path: Path, solids: dict, names: dict, stem: str, *, pcu
 
     parts = [Compound(solids[m], label=names[m], color=Color(*COLOURS[m])) for m in (CLEAR, BLACK)]
     tmp = path.with_suffix(".tmp.step")
-    export_step(Compound(children=parts, label=stem), str(tmp), write_pcurves=pcurves, timestamp="2000-01-01T00:00:00")
+    export_step(Compound(children=parts, label=stem), str(tmp), write_pcurves=pcurves, timestamp=STEP_TIMESTAMP)
     os.replace(tmp, path)
 
 
@@ -223,6 +235,11 @@ def export_part(job: dict) -> dict:
     return result
 
 
+def indexed_export_part(job: dict) -> tuple[int, dict]:
+    """:func:`export_part` tagged with the task's index (executors may return results in any order)."""
+    return job["_index"], export_part(job)
+
+
 def _merge(strip: Strip, pieces: list[dict]) -> dict:
     entry: dict[str, Any] = {"index": strip.index, "rows": [strip.row_start, strip.row_end], "y_mm": [strip.y0, strip.y1],
                              "files": {}, "timings_s": {}}
@@ -254,9 +271,13 @@ def export_print(
     layout: Layout, profile, out_dir: str | Path, *, name: str = "print", tolerance_mm: float = 1e-3,
     pcurves: bool = False, step: bool = True, assembly: bool = True, jobs: int | None = None, model: str = "aspheric",
     image_surface: str = "planar", gray: str = "color2gray", max_black_mm: float | None = None, tiling: bool = True,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[int, int], None] | None = None, map_tasks: Callable | None = None,
 ) -> dict:
-    """Write every file of a print into ``out_dir``; returns the manifest."""
+    """Write every file of a print into ``out_dir``; returns the manifest.
+
+    ``map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
+    processes; see :mod:`lenticad.executors` for dask.distributed).
+    """
     if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
         raise ParameterError(f"--tolerance-mm: expected a positive chordal tolerance, got {tolerance_mm}")
     t_start = time.perf_counter()
@@ -277,22 +298,18 @@ def export_print(
         for part in parts:
             tasks.append({**base, "geometry": sub, "strip": strip, "part": part})
     order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step")  # longest first
-    jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
-    results: dict[int, dict] = {}
-    if jobs == 1:
-        for done, i in enumerate(order, start=1):
-            results[i] = export_part(tasks[i])
-            if progress:
-                progress(done, len(tasks))
-    else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(export_part, tasks[i]): i for i in order}
-            from concurrent.futures import as_completed
+    for i in order:
+        tasks[i]["_index"] = i
+    if map_tasks is None:
+        from ..executors import ProcessPool, in_process
 
-            for done, fut in enumerate(as_completed(futures), start=1):
-                results[futures[fut]] = fut.result()
-                if progress:
-                    progress(done, len(tasks))
+        jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
+        map_tasks = in_process if jobs == 1 else ProcessPool(jobs)
+    results: dict[int, dict] = {}
+    for done, (i, result) in enumerate(map_tasks(indexed_export_part, [tasks[i] for i in order]), start=1):
+        results[i] = result
+        if progress:
+            progress(done, len(tasks))
     entries = []
     for k, strip in enumerate(fab.strips):
         entries.append(_merge(strip, [results[k * len(parts) + j] for j in range(len(parts))]))

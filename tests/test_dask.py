@@ -1,0 +1,70 @@
+"""The same tasks on dask.distributed: identical layouts and files, also when a worker dies mid-run."""
+
+from __future__ import annotations
+
+import os
+import sys
+from functools import partial
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("distributed", reason="dask.distributed is not installed (pip install 'lenticad[dask]')")
+
+import cloudpickle  # noqa: E402  (comes with distributed)
+
+from helpers import SAMPLES, make_layout  # noqa: E402
+from lenticad.executors import DaskCluster  # noqa: E402
+from lenticad.profiles import load_profile  # noqa: E402
+from lenticad.streaming import optimize_streaming  # noqa: E402
+
+cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers cannot import the test module
+
+
+def die_once(marker: str, func, job):
+    """Kill the worker running the first task (a hard crash, mid-task); later runs proceed."""
+    if not Path(marker).exists():
+        Path(marker).touch()
+        os._exit(1)
+    return func(job)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with DaskCluster("local", workers=2) as c:
+        yield c
+
+
+def test_streaming_on_a_cluster_matches_local(tmp_path, cluster):
+    profile = load_profile()
+    local = optimize_streaming(SAMPLES / "wall_and_discs", profile, tmp_path / "local", block_rows=4, window=1)
+    dask = optimize_streaming(SAMPLES / "wall_and_discs", profile, tmp_path / "dask", block_rows=4, window=1,
+                              map_blocks=cluster)
+    assert dask.pixels.tobytes() == local.pixels.tobytes() and (dask.widths == local.widths).all()
+    for a, b in zip(sorted((tmp_path / "local" / "blocks").glob("*.npz")), sorted((tmp_path / "dask" / "blocks").glob("*.npz"))):
+        assert a.read_bytes() != b"" and a.name == b.name
+
+
+def test_a_dying_worker_still_gives_identical_output(tmp_path, cluster):
+    profile = load_profile()
+    local = optimize_streaming(SAMPLES / "layered_planes", profile, tmp_path / "local", block_rows=3)
+    marker = str(tmp_path / "died")
+
+    def flaky(func, jobs):
+        return cluster(partial(die_once, marker, func), jobs)
+
+    dask = optimize_streaming(SAMPLES / "layered_planes", profile, tmp_path / "dask", block_rows=3, map_blocks=flaky)
+    assert Path(marker).exists()  # a worker really died
+    assert dask.pixels.tobytes() == local.pixels.tobytes() and dask.row_error.tobytes() == local.row_error.tobytes()
+
+
+def test_export_on_a_cluster_writes_the_same_files(tmp_path, cluster):
+    from lenticad.cad.export import export_print
+
+    layout = make_layout([[1, 2, 5, 2], [5, 5]], seed=4)
+    profile = load_profile()
+    a = export_print(layout, profile, tmp_path / "local", jobs=1, gray="luminance")
+    b = export_print(layout, profile, tmp_path / "dask", gray="luminance", map_tasks=cluster)
+    files_a = {k: v["sha256"] for s in a["strips"] for k, v in s["files"].items()}
+    files_b = {k: v["sha256"] for s in b["strips"] for k, v in s["files"].items()}
+    assert files_a == files_b
