@@ -166,6 +166,8 @@ def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
     writer = STEPControl_Writer()
     Interface_Static.SetIVal_s("write.surfacecurve.mode", int(pcurves))
     Interface_Static.SetCVal_s("write.step.unit", "MM")
+    # OCCT names the product after a per-session counter unless told: name it after the file
+    Interface_Static.SetCVal_s("write.step.product.name", path.stem)
     writer.Transfer(Compound(solids).wrapped, STEPControl_StepModelType.STEPControl_AsIs)
     header = APIHeaderSection_MakeHeader(writer.Model())
     header.SetName(TCollection_HAsciiString(path.stem))
