@@ -49,11 +49,12 @@ class LazyViews:
     integer: bool
     linear: bool = False
     reverse: bool = False
-    array: np.ndarray | None = None  # memory-mapped .npy
+    npy_dtype: str | None = None  # set for a .npy source (mapped afresh for each block, never pickled)
+    views: int = 0
 
     @property
     def num_views(self) -> int:
-        return self.array.shape[0] if self.array is not None else len(self.files)
+        return self.views if self.npy_dtype is not None else len(self.files)
 
     @property
     def encoding(self) -> str:
@@ -61,11 +62,15 @@ class LazyViews:
 
     def read_rows(self, y0: int, y1: int) -> np.ndarray:
         """(V, y1-y0, W, C) float64 rows of every view, validated."""
-        if self.array is not None:
-            block = np.asarray(self.array[:, y0:y1], dtype=np.float64)
+        if self.npy_dtype is not None:
+            # map the file afresh for every block: pages of earlier blocks are unmapped again, so the
+            # resident set stays at one block however large the file
+            arr = np.load(self.files[0], mmap_mode="r", allow_pickle=False)
+            block = np.asarray(arr[:, y0:y1], dtype=np.float64)
+            del arr
             if block.ndim == 3:
                 block = block[..., None]
-            block = block / _INT_SCALE.get(self.array.dtype, 1.0) if self.integer else block
+            block = block / _INT_SCALE.get(np.dtype(self.npy_dtype), 1.0) if self.integer else block
             _validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}")
         else:
             import OpenImageIO as oiio
@@ -132,7 +137,8 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
         if arr.ndim not in (3, 4) or arr.shape[0] < 2:
             raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views >= 2, height, width[, channels])")
         c = arr.shape[3] if arr.ndim == 4 else 1
-        return LazyViews([path], arr.shape[1], arr.shape[2], c, arr.dtype in _INT_SCALE, linear, reverse, array=arr)
+        return LazyViews([path], arr.shape[1], arr.shape[2], c, arr.dtype in _INT_SCALE, linear, reverse,
+                         npy_dtype=str(arr.dtype), views=int(arr.shape[0]))
     raise LightFieldError(f"{path}: streaming reads a folder of views or a .npy file")
 
 

@@ -72,3 +72,15 @@ def test_cli_streaming(tmp_path, capsys):
     ref, _ = optimize(load_lightfield(SAMPLES / "wall_and_discs"), load_profile(), progress=False)
     assert load_layout(out / "layout.json").pixels.tobytes() == ref.pixels.tobytes()
     assert main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(tmp_path / "x"), "--block-rows", "0"]) == 2
+
+
+def test_streaming_a_memory_mapped_npy(tmp_path):
+    lf = load_lightfield(SAMPLES / "wall_and_discs")
+    np.save(tmp_path / "lf.npy", np.rint(lf.views * 255).astype(np.uint8))
+    profile = load_profile()
+    ref, _ = optimize(load_lightfield(tmp_path / "lf.npy"), profile, progress=False)
+    got = optimize_streaming(tmp_path / "lf.npy", profile, tmp_path / "work", block_rows=7)
+    assert got.pixels.tobytes() == ref.pixels.tobytes()
+    import pickle
+
+    assert len(pickle.dumps(open_lazy(tmp_path / "lf.npy"))) < 10_000  # tasks carry the path, never the pixels
