@@ -33,12 +33,13 @@ def calibration_layout(profile, *, steps: int = 11, columns: int = 100, wedge_ro
             pixels[r, cols, 0] = linear_to_srgb(np.array(math.exp(-profile.black_attenuation_per_mm * t)))
         widths += [1] * columns
         offsets.append(len(widths))
+    darkest = float(linear_to_srgb(np.array(math.exp(-profile.black_attenuation_per_mm * t_max))))
     for i, w in enumerate(lens_px):
         r = wedge_rows + i
         count = columns // w
         for k in range(count):
             pixels[r, k * w : k * w + w // 2, 0] = 1.0
-            pixels[r, k * w + w // 2 : (k + 1) * w, 0] = 0.0
+            pixels[r, k * w + w // 2 : (k + 1) * w, 0] = darkest  # the darkest printable gray, not beyond it
         widths += [w] * count + [1] * (columns - count * w)
         offsets.append(len(widths))
     sampling = Sampling(columns=columns, rows=rows, angular_samples=max(lens_px), channels=1,
