@@ -22,7 +22,6 @@ pixels it shows.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 

@@ -137,8 +137,7 @@ def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None
     """Simulate ``scene`` for the layout (and, given the input grid, the best regular lenticular) and write everything."""
     from ..solver.lenses import lens_designs
     from ..solver.distribution import regular_layout
-    from .simulator import choose_effects, metrics, reference_views, simulate_views
-    from .effects import elements_of
+    from .simulator import metrics, reference_views, simulate_views
 
     designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
     sim = simulate_views(layout, profile, scene, designs)
@@ -153,9 +152,7 @@ def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None
             best = min(layout.regular_error, key=layout.regular_error.get)
             reg = regular_layout(grid, best, sampling=layout.sampling, values=layout.values, profile=layout.profile)
             reg_designs = lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
-            reg_el = elements_of(reg, reg_designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm)
             reg_decisions = [dict(d) for d in sim.decisions]  # the same effects, for a fair comparison
-            del reg_el
             reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=reg_decisions)
             metrics_all["regular"] = metrics(reg_sim.views, ref)
             metrics_all["regular_width"] = int(best)

@@ -27,7 +27,7 @@ import json
 import math
 import os
 import tempfile
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -36,7 +36,7 @@ from scipy.optimize import least_squares
 
 from ..exceptions import LenticadError, ParameterError
 from ..layout import NO_LENS_WIDTH, Layout
-from ..optics.raytrace import MISS, OK, Placed, intersect, intersect_plane_z, refract
+from ..optics.raytrace import MISS, OK, Placed, intersect, refract
 from ..optics.surfaces import EvenAsphere, EvenPolynomial, Polyline
 
 MODELS = ("spherical", "aspheric")

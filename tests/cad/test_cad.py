@@ -14,9 +14,8 @@ from helpers import make_layout
 from lenticad.cad.brep import arc_poles, check_valid, eval_rational, strip_solids
 from lenticad.cad.export import export_print, prepare
 from lenticad.cad.geometry import Arc, margin_boxes
-from lenticad.cad.mesh import mesh_arrays, sample_arc, strip_meshes
-from lenticad.cad.tiles import plan_strips
-from lenticad.solver.lenses import DesignSpec, EvenAsphere, LensDesign, ManufacturingError, design_lens
+from lenticad.cad.mesh import sample_arc, strip_meshes
+from lenticad.solver.lenses import DesignSpec, ManufacturingError, design_lens
 
 
 @pytest.mark.parametrize("coeffs", [(), (-5e-5, -1.2e-6), (1e-4, -2e-6, 3e-8, -1e-9, 2e-11)])

@@ -14,7 +14,7 @@ from lenticad.cli import main
 from lenticad.layout import psnr_db, save_layout
 from lenticad.simulate import effects
 from lenticad.simulate.scene import EFFECTS, Scene, SceneError, load_scene, validate_scene
-from lenticad.simulate.simulator import choose_effects, simulate_views
+from lenticad.simulate.simulator import simulate_views
 
 
 @pytest.fixture(scope="module", params=["wall_and_discs", "layered_planes"])
