@@ -326,20 +326,24 @@ def lenses_cmd(
 
 
 def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bool, assembly: bool, jobs: Optional[int],
-            model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool, map_tasks=None) -> dict:
+            model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool, map_tasks=None,
+            resume: bool = False) -> dict:
     import warnings
 
     from rich.progress import Progress
 
     from .cad.export import export_print
 
-    with staged_output(out) as tmp, Progress(console=console, transient=True) as bar, warnings.catch_warnings(record=True) as caught:
+    staging = contextlib.nullcontext(out) if resume else staged_output(out)
+    if resume:
+        out.mkdir(parents=True, exist_ok=True)
+    with staging as tmp, Progress(console=console, transient=True) as bar, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         task = bar.add_task("exporting strips", total=None)
         manifest = export_print(
             layout, prof, tmp, name=name, tolerance_mm=tolerance_mm, pcurves=pcurves, assembly=assembly, jobs=jobs,
             model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
-            progress=lambda done, total: bar.update(task, completed=done, total=total), map_tasks=map_tasks,
+            progress=lambda done, total: bar.update(task, completed=done, total=total), map_tasks=map_tasks, resume=resume,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -381,6 +385,7 @@ def export_cmd(
     max_black_mm: Optional[float] = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's)."),
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
     dask: Optional[str] = DaskOpt,
+    resume: bool = typer.Option(False, "--resume", help="Write straight into OUT and skip the strip files an interrupted export already finished (manifest.json is written last)."),
 ) -> None:
     """Write STEP (per material, assembly), 3MF, STL, inspect.scad, backlight and manifest.json per strip."""
     from .layout import load_layout
@@ -388,7 +393,7 @@ def export_cmd(
     layout = load_layout(layout_path)
     with _executor(dask) as map_tasks:
         _export(layout, _profile_for(layout, profile), out, name, tolerance_mm, pcurves, assembly, jobs, model,
-                image_surface, gray, max_black_mm, tiling, map_tasks)
+                image_surface, gray, max_black_mm, tiling, map_tasks, resume)
     console.print(f"wrote print files into {out}")
 
 

@@ -65,10 +65,10 @@ def test_export_on_a_cluster_writes_the_same_files(tmp_path, cluster):
     profile = load_profile()
     a = export_print(layout, profile, tmp_path / "local", jobs=1, gray="luminance")
     b = export_print(layout, profile, tmp_path / "dask", gray="luminance", map_tasks=cluster)
-    # meshes byte for byte; STEP files carry OCCT's per-process translation counters in product and
-    # assembly-occurrence names, so they are compared by their solids
-    files_a = {k: v["sha256"] for s in a["strips"] for k, v in s["files"].items() if not k.startswith("step")}
-    files_b = {k: v["sha256"] for s in b["strips"] for k, v in s["files"].items() if not k.startswith("step")}
+    # every file byte for byte but the assembly STEP, whose occurrence names carry OCCT's
+    # per-process counters; it is compared by its solids
+    files_a = {k: v["sha256"] for s in a["strips"] for k, v in s["files"].items() if k != "step_assembly"}
+    files_b = {k: v["sha256"] for s in b["strips"] for k, v in s["files"].items() if k != "step_assembly"}
     assert files_a == files_b
     for sa, sb in zip(a["strips"], b["strips"]):
         for mat in ("clear", "black"):

@@ -166,7 +166,9 @@ def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
     writer = STEPControl_Writer()
     Interface_Static.SetIVal_s("write.surfacecurve.mode", int(pcurves))
     Interface_Static.SetCVal_s("write.step.unit", "MM")
-    # OCCT names the product after a per-session counter unless told: name it after the file
+    # one product holding every solid (not a sub-assembly per solid, which OCCT would name after a
+    # per-process counter), named after the file
+    Interface_Static.SetIVal_s("write.step.assembly", 0)
     Interface_Static.SetCVal_s("write.step.product.name", path.stem)
     writer.Transfer(Compound(solids).wrapped, STEPControl_StepModelType.STEPControl_AsIs)
     header = APIHeaderSection_MakeHeader(writer.Model())
@@ -175,7 +177,27 @@ def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
     tmp = path.with_suffix(".tmp.step")
     if int(writer.Write(str(tmp))) != 1:  # IFSelect_RetDone
         raise OSError(f"cannot write {path}")
+    _drop_session_counter(tmp, path.stem)
     os.replace(tmp, path)
+
+
+def _drop_session_counter(path: Path, stem: str) -> None:
+    """OCCT appends a per-process translation counter to the product name ('stem 3'); remove it so
+    the same solids give the same bytes in any process. Only the file's head is rewritten."""
+    import re
+    import shutil as _shutil
+
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+        pattern = re.compile(rb"PRODUCT\('" + re.escape(stem.encode()) + rb" \d+','" + re.escape(stem.encode()) + rb" \d+'")
+        fixed = pattern.sub(b"PRODUCT('" + stem.encode() + b"','" + stem.encode() + b"'", head, count=1)
+        if fixed == head:
+            return
+        out = path.with_suffix(".fix")
+        with open(out, "wb") as dst:
+            dst.write(fixed)
+            _shutil.copyfileobj(fh, dst, 1 << 22)
+    os.replace(out, path)
 
 
 def write_step_assembly(path: Path, solids: dict, names: dict, stem: str, *, pcurves: bool) -> None:
@@ -234,6 +256,28 @@ def export_part(job: dict) -> dict:
             write_step_assembly(files["step_assembly"], solids, names, stem, pcurves=job["pcurves"])
         result["timings_s"]["step_s"] = time.perf_counter() - t0
     result["files"] = {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()}
+    # the record that this task is done (written last, atomically): a resumed export skips it
+    done = out / ".parts" / f"{stem}_{part}.json"
+    done.parent.mkdir(exist_ok=True)
+    tmp = done.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result))
+    os.replace(tmp, done)
+    return result
+
+
+def finished_part(out: Path, name: str, strip_index: int, part: str) -> dict | None:
+    """The recorded result of a task a previous (interrupted) export finished, if its files are intact."""
+    done = out / ".parts" / f"{name}_t{strip_index:02d}_{part}.json"
+    if not done.is_file():
+        return None
+    try:
+        result = json.loads(done.read_text())
+    except (OSError, ValueError):
+        return None
+    for f in result.get("files", {}).values():
+        path = out / f["path"]
+        if not path.is_file() or path.stat().st_size != f["bytes"]:
+            return None
     return result
 
 
@@ -273,12 +317,13 @@ def export_print(
     layout: Layout, profile, out_dir: str | Path, *, name: str = "print", tolerance_mm: float = 1e-3,
     pcurves: bool = False, step: bool = True, assembly: bool = True, jobs: int | None = None, model: str = "aspheric",
     image_surface: str = "planar", gray: str = "color2gray", max_black_mm: float | None = None, tiling: bool = True,
-    progress: Callable[[int, int], None] | None = None, map_tasks: Callable | None = None,
+    progress: Callable[[int, int], None] | None = None, map_tasks: Callable | None = None, resume: bool = False,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
     ``map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
-    processes; see :mod:`lenticad.executors` for dask.distributed).
+    processes; see :mod:`lenticad.executors` for dask.distributed). With ``resume``, tasks that an
+    interrupted export into the same folder finished (recorded in ``.parts/``) are not run again.
     """
     if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
         raise ParameterError(f"--tolerance-mm: expected a positive chordal tolerance, got {tolerance_mm}")
@@ -308,7 +353,13 @@ def export_print(
         jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
         map_tasks = in_process if jobs == 1 else ProcessPool(jobs)
     results: dict[int, dict] = {}
-    for done, (i, result) in enumerate(map_tasks(indexed_export_part, [tasks[i] for i in order]), start=1):
+    if resume:
+        for i in order:
+            prior = finished_part(out, name, tasks[i]["strip"].index, tasks[i]["part"])
+            if prior is not None:
+                results[i] = prior
+    todo = [tasks[i] for i in order if i not in results]
+    for done, (i, result) in enumerate(map_tasks(indexed_export_part, todo), start=len(results) + 1):
         results[i] = result
         if progress:
             progress(done, len(tasks))

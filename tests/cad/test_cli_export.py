@@ -59,3 +59,33 @@ def test_calibrate(tmp_path, capsys):
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["name"] == "calibration" and (out / "layout.json").is_file()
     assert len(manifest["lenses"]) == len(prof.lens_widths_px)
+
+
+def test_export_resume_skips_finished_strips(tmp_path, monkeypatch):
+    import dataclasses
+
+    from lenticad.cad import export as ex
+    from lenticad.profiles import load_profile
+
+    layout = make_layout([[5, 5]] * 20, seed=7)
+    profile = dataclasses.replace(load_profile(), max_strip_height_mm=20.0)
+    reference = ex.export_print(layout, profile, tmp_path / "ref", jobs=1, gray="luminance", assembly=False)
+    calls = []
+    real = ex.export_part
+
+    def interrupted(job):
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        calls.append((job["strip"].index, job["part"]))
+        return real(job)
+
+    monkeypatch.setattr(ex, "export_part", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ex.export_print(layout, profile, tmp_path / "out", jobs=1, gray="luminance", assembly=False, resume=True)
+    assert not (tmp_path / "out" / "manifest.json").exists()
+    again = []
+    monkeypatch.setattr(ex, "export_part", lambda job: (again.append((job["strip"].index, job["part"])), real(job))[1])
+    manifest = ex.export_print(layout, profile, tmp_path / "out", jobs=1, gray="luminance", assembly=False, resume=True)
+    assert not set(again) & set(calls) and len(again) + 2 == 2 * len(reference["strips"])
+    for a, b in zip(reference["strips"], manifest["strips"]):  # identical files, STEP included
+        assert {k: v["sha256"] for k, v in a["files"].items()} == {k: v["sha256"] for k, v in b["files"].items()}
