@@ -92,8 +92,8 @@ def linear_to_srgb(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, x * 12.92, 1.055 * x ** (1 / 2.4) - 0.055)
 
 
-def read_image(path: Path) -> tuple[np.ndarray, bool]:
-    """Read one image with OpenImageIO.
+def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndarray, bool]:
+    """Read one image with OpenImageIO (only the scanlines ``rows = (y0, y1)`` when given).
 
     Returns
     -------
@@ -108,7 +108,10 @@ def read_image(path: Path) -> tuple[np.ndarray, bool]:
         raise LightFieldError(f"{path}: cannot read image ({oiio.geterror().strip() or 'unknown format'})")
     try:
         spec = inp.spec()
-        data = inp.read_image(0, 0, 0, spec.nchannels, "unknown")
+        if rows is None:
+            data = inp.read_image(0, 0, 0, spec.nchannels, "unknown")
+        else:
+            data = inp.read_scanlines(0, 0, rows[0], rows[1], 0, 0, spec.nchannels, "unknown")
         if data is None:
             raise LightFieldError(f"{path}: corrupt or truncated image ({inp.geterror().strip()})")
         alpha = spec.alpha_channel

@@ -29,6 +29,7 @@ from .lightfield import (
     _INT_SCALE,
     _validate_values,
     print_size,
+    read_image,
     resample_axis,
     resampling_matrix,
     srgb_to_linear,
@@ -73,28 +74,9 @@ class LazyViews:
             block = block / _INT_SCALE.get(np.dtype(self.npy_dtype), 1.0) if self.integer else block
             _validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}")
         else:
-            import OpenImageIO as oiio
-
             views = []
             for f in self.files:
-                inp = oiio.ImageInput.open(str(f))
-                if inp is None:
-                    raise LightFieldError(f"{f}: cannot read image ({oiio.geterror().strip()})")
-                try:
-                    spec = inp.spec()
-                    data = inp.read_scanlines(0, 0, y0, y1, 0, 0, spec.nchannels, "unknown")
-                    if data is None:
-                        raise LightFieldError(f"{f}: corrupt or truncated image ({inp.geterror().strip()})")
-                    alpha = spec.alpha_channel
-                finally:
-                    inp.close()
-                data = np.asarray(data)
-                if data.ndim == 2:
-                    data = data[:, :, None]
-                px = data.astype(np.float64) / _INT_SCALE.get(data.dtype, 1.0) if data.dtype.kind in "ui" else data.astype(np.float64)
-                if px.shape[2] in (2, 4) or 0 <= alpha < px.shape[2]:
-                    drop = alpha if alpha >= 0 else px.shape[2] - 1
-                    px = px[:, :, [c for c in range(px.shape[2]) if c != drop]]
+                px, _ = read_image(f, rows=(y0, y1))
                 _validate_values(px, f"{f} rows {y0}..{y1 - 1}")
                 views.append(px)
             block = np.stack(views)

@@ -128,6 +128,22 @@ def energy_prefix(xc, out):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
+def bin_sums(xc, c, e_lo, e_hi, bin_u, bin_wt, acc):  # pragma: no cover - compiled
+    """``acc[col]`` (n,) = overlap-weighted sum of channel ``c`` over one bin's samples (entries
+    ``e_lo .. e_hi-1`` of the bin table), for every column at once (vectorised over columns)."""
+    n = acc.shape[0]
+    wt0 = bin_wt[e_lo]
+    src = xc[c, bin_u[e_lo]]
+    for col in range(n):
+        acc[col] = wt0 * src[col]
+    for e in range(e_lo + 1, e_hi):
+        wt = bin_wt[e]
+        src = xc[c, bin_u[e]]
+        for col in range(n):
+            acc[col] += wt * src[col]
+
+
+@numba.njit(cache=True, nogil=True)
 def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  # pragma: no cover
     """Exact box error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
 
@@ -147,17 +163,7 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
         m = n - w + 1
         for b in range(width_ptr[k], width_ptr[k + 1]):
             for c in range(C):
-                # bin sum of every column (vectorised over columns), then its prefix
-                e0 = bin_ptr[b]
-                wt0 = bin_wt[e0]
-                src = xc[c, bin_u[e0]]
-                for col in range(n):
-                    acc[col] = wt0 * src[col]
-                for e in range(e0 + 1, bin_ptr[b + 1]):
-                    wt = bin_wt[e]
-                    src = xc[c, bin_u[e]]
-                    for col in range(n):
-                        acc[col] += wt * src[col]
+                bin_sums(xc, c, bin_ptr[b], bin_ptr[b + 1], bin_u, bin_wt, acc)  # then its prefix
                 prefix[0] = 0.0
                 run = 0.0
                 for col in range(n):
@@ -212,16 +218,7 @@ def weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spat
             pg[col + 1] = 0.0
         for b in range(width_ptr[k], width_ptr[k + 1]):
             for c in range(C):
-                e0 = bin_ptr[b]
-                wt0 = bin_wt[e0]
-                src = xc[c, bin_u[e0]]
-                for col in range(n):
-                    acc[col] = wt0 * src[col]
-                for e in range(e0 + 1, bin_ptr[b + 1]):
-                    wt = bin_wt[e]
-                    src = xc[c, bin_u[e]]
-                    for col in range(n):
-                        acc[col] += wt * src[col]
+                bin_sums(xc, c, bin_ptr[b], bin_ptr[b + 1], bin_u, bin_wt, acc)
                 for col in range(n):
                     pg[col + 1] += acc[col] * acc[col]
         pg[0] = 0.0
