@@ -327,7 +327,7 @@ def lenses_cmd(
 
 def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bool, assembly: bool, jobs: Optional[int],
             model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool, map_tasks=None,
-            resume: bool = False) -> dict:
+            resume: bool = False, rotation=None) -> dict:
     import warnings
 
     from rich.progress import Progress
@@ -339,11 +339,13 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
         out.mkdir(parents=True, exist_ok=True)
     with staging as tmp, Progress(console=console, transient=True) as bar, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        lens_task = bar.add_task("designing rotated lenses", total=None, visible=rotation is not None)
         task = bar.add_task("exporting strips", total=None)
         manifest = export_print(
             layout, prof, tmp, name=name, tolerance_mm=tolerance_mm, pcurves=pcurves, assembly=assembly, jobs=jobs,
             model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
             progress=lambda done, total: bar.update(task, completed=done, total=total), map_tasks=map_tasks, resume=resume,
+            rotation=rotation, design_progress=lambda done, total: bar.update(lens_task, completed=done, total=total),
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -386,14 +388,18 @@ def export_cmd(
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
     dask: Optional[str] = DaskOpt,
     resume: bool = typer.Option(False, "--resume", help="Write straight into OUT and skip the strip files an interrupted export already finished (manifest.json is written last)."),
+    rotate_to_mm: Optional[float] = typer.Option(None, "--rotate-to-viewer-mm", help="Turn every lens towards a viewer this far in front of the print centre (paper 'Lens Rotation'); default: upright lenses."),
+    rotation_step_deg: float = typer.Option(1.0, "--rotation-step-deg", help="Lens tilts are rounded to this step (one design per width and step; see benchmarks/RESULTS.md)."),
 ) -> None:
     """Write STEP (per material, assembly), 3MF, STL, inspect.scad, backlight and manifest.json per strip."""
     from .layout import load_layout
+    from .solver.lenses import LensRotation
 
+    rotation = None if rotate_to_mm is None else LensRotation(rotate_to_mm, rotation_step_deg)
     layout = load_layout(layout_path)
     with _executor(dask) as map_tasks:
         _export(layout, _profile_for(layout, profile), out, name, tolerance_mm, pcurves, assembly, jobs, model,
-                image_surface, gray, max_black_mm, tiling, map_tasks, resume)
+                image_surface, gray, max_black_mm, tiling, map_tasks, resume, rotation)
     console.print(f"wrote print files into {out}")
 
 

@@ -44,16 +44,19 @@ class Fabrication:
     thickness_bins: np.ndarray
     thickness_report: Any
     gray: np.ndarray
+    rotation: Any = None
 
 
 def prepare(
     layout: Layout, profile, *, model: str = "aspheric", image_surface: str = "planar", gray: str = "color2gray",
-    max_black_mm: float | None = None, tiling: bool = True,
+    max_black_mm: float | None = None, tiling: bool = True, rotation=None, progress: Callable[[int, int], None] | None = None,
 ) -> Fabrication:
     """Check that the profile can make the layout, then compute gray, thickness, designs, geometry, strips.
 
     Raises a clear error before any geometry is built when a lens is narrower than the printer's
-    minimum, black would be thicker than allowed, or the print does not fit the tray.
+    minimum, black would be thicker than allowed, or the print does not fit the tray. With
+    ``rotation`` (a :class:`~lenticad.solver.lenses.LensRotation`) every lens is designed for its
+    tilt towards the viewer; ``progress(done, total)`` follows those designs.
     """
     from ..fabricate.gray import color2gray, luminance, thickness_mm
 
@@ -90,9 +93,10 @@ def prepare(
     t, report = thickness_mm(g, attenuation_per_mm=profile.black_attenuation_per_mm, max_thickness_mm=black_max,
                              layer_mm=profile.layer_mm, encoding=layout.values)
     designs = lens_designs(layout, profile, model=model, image_surface=image_surface)
-    geom = build_geometry(layout, designs, t, profile, max_black_mm=report.max_thickness_mm)
+    geom = build_geometry(layout, designs, t, profile, max_black_mm=report.max_thickness_mm, rotation=rotation,
+                          progress=progress)
     strips = plan_strips(geom, profile, tiling=tiling)
-    return Fabrication(geom, strips, designs, t, report, g)
+    return Fabrication(geom, strips, designs, t, report, g, rotation)
 
 
 # --------------------------------------------------------------------------- writers
@@ -318,6 +322,7 @@ def export_print(
     pcurves: bool = False, step: bool = True, assembly: bool = True, jobs: int | None = None, model: str = "aspheric",
     image_surface: str = "planar", gray: str = "color2gray", max_black_mm: float | None = None, tiling: bool = True,
     progress: Callable[[int, int], None] | None = None, map_tasks: Callable | None = None, resume: bool = False,
+    rotation=None, design_progress: Callable[[int, int], None] | None = None,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
@@ -328,7 +333,8 @@ def export_print(
     if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
         raise ParameterError(f"--tolerance-mm: expected a positive chordal tolerance, got {tolerance_mm}")
     t_start = time.perf_counter()
-    fab = prepare(layout, profile, model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling)
+    fab = prepare(layout, profile, model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
+                  rotation=rotation, progress=design_progress)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
@@ -379,6 +385,10 @@ def export_print(
         "tolerances": {"chordal_mm": tolerance_mm, "step_pcurves": pcurves, "lens_arcs": "exact rational Bezier in STEP"},
         "lenses": {str(w): {"width_mm": d.width_mm, "model": d.spec.model, "image_surface": d.image.kind,
                             "rms_focus_error_px": d.rms_px} for w, d in fab.designs.items()},
+        "lens_rotation": None if rotation is None else {
+            "viewer_distance_mm": rotation.viewer_distance_mm, "step_deg": rotation.step_deg,
+            "note": "each lens is designed for its tilt towards the viewer, rounded to the step; "
+                    "'lenses' lists the upright designs"},
         "gray": {"method": gray if layout.sampling.channels == 3 else "as stored", "max_black_mm": rep.max_thickness_mm,
                  "layers": rep.levels, "darkest_transmittance": rep.min_transmittance,
                  "darkest_gray": rep.min_gray, "clipped_fraction": rep.clipped_fraction},

@@ -41,7 +41,11 @@ class Line:
 
 @dataclass(frozen=True)
 class Arc:
-    """Lens surface ``z = z_top - sag(x - x_centre)`` from ``x_start`` to ``x_end``."""
+    """Lens surface ``z = z_top - sag(x - x_centre)`` from ``x_start`` to ``x_end``.
+
+    ``x_centre`` is the lens vertex: the cell's centre, moved by the decentre of a rotated lens;
+    ``sag`` is the design's surface about its vertex.
+    """
 
     design: LensDesign
     x_centre: float
@@ -50,7 +54,7 @@ class Arc:
     x_end: float
 
     def z(self, x):
-        return self.z_top - self.design.surface.sag(np.asarray(x, dtype=np.float64) - self.x_centre)
+        return self.z_top - self.design.base_surface.sag(np.asarray(x, dtype=np.float64) - self.x_centre)
 
     @property
     def p0(self) -> tuple[float, float]:
@@ -193,7 +197,7 @@ def _top_profile(elements, z_top: float) -> list[Segment]:
         if design is None:
             seg: Segment = Line((x1, z_top), (x0, z_top))
         else:
-            seg = Arc(design, 0.5 * (x0 + x1), z_top, x1, x0)
+            seg = Arc(design, 0.5 * (x0 + x1) + design.decentre_mm, z_top, x1, x0)
         if segs and abs(segs[-1].p1[1] - seg.p0[1]) > 1e-12:
             segs.append(Line(segs[-1].p1, seg.p0))
         segs.append(seg)
@@ -251,13 +255,16 @@ def scanline_faces(
     for w, d in merged:
         bounds.append((col, col + w))
         col += w
-    rims = [z_top if d is None else z_top - d.sag_mm for _, _, d in cells]
+    def rim(cell, side: int) -> float:  # z of a cell's top at its left (0) or right (1) edge
+        x0, x1, d = cell
+        return z_top if d is None else z_top - float(d.surface.sag(np.array((x1 - x0) / 2 * (2 * side - 1))))
+
     for e in range(len(cells)):
         last = e == len(cells) - 1
         if not last:
             c_end = bounds[e][1]
             lo = max(top_r[c_end - 1], top_l[c_end])
-            hi = min(rims[e], rims[e + 1])
+            hi = min(rim(cells[e], 1), rim(cells[e + 1], 0))
             if hi - lo > 1e-9:
                 continue
         c0, c1 = bounds[group_start][0], bounds[e][1]
@@ -296,11 +303,36 @@ def physical_thickness(layout: Layout, thickness_bins: np.ndarray) -> np.ndarray
     return physical_pixels(layout, thickness_bins[..., None])[..., 0]
 
 
+def element_designs(layout: Layout, designs: dict[int, LensDesign], pitch_mm: float, rotation=None,
+                    progress=None, profile=None) -> list[list[LensDesign | None]]:
+    """Per scanline, the design of each element (None for a bare pixel).
+
+    Upright: ``designs[width]``. With a :class:`~lenticad.solver.lenses.LensRotation`, each lens gets
+    the design for its tilt towards the viewer (from its centre's distance to the print centre).
+    """
+    rows = [layout.scanline_widths(r) for r in range(layout.rows)]
+    if rotation is None:
+        return [[None if int(w) == NO_LENS_WIDTH else designs[int(w)] for w in ws] for ws in rows]
+    from ..solver.lenses import rotated_designs
+
+    n = layout.sampling.columns
+    centres = [(np.cumsum(ws) - ws / 2 - n / 2) * pitch_mm for ws in (np.asarray(w, dtype=np.float64) for w in rows)]
+    steered = rotated_designs(designs, layout.widths, np.concatenate(centres) if centres else np.zeros(0), rotation, progress,
+                              profile)
+    out = []
+    for ws, xc in zip(rows, centres):
+        tilts = rotation.tilt_deg(xc)
+        out.append([None if int(w) == NO_LENS_WIDTH else steered[(int(w), float(t))] for w, t in zip(ws, tilts)])
+    return out
+
+
 def build_geometry(
     layout: Layout, designs: dict[int, LensDesign], thickness_bins: np.ndarray, profile, *, max_black_mm: float | None = None,
+    rotation=None, progress=None,
 ) -> PrintGeometry:
     """The print's profiles from a Layout, one LensDesign per lens width (pixels) and the black
-    thickness of every pixel in bin order, shaped (rows, n)."""
+    thickness of every pixel in bin order, shaped (rows, n). With ``rotation`` (a
+    :class:`~lenticad.solver.lenses.LensRotation`) every lens is built as designed for its tilt."""
     s = layout.sampling
     pitch = profile.pixel_pitch_mm
     h = profile.scanline_height_mm
@@ -315,10 +347,11 @@ def build_geometry(
     base = profile.base_mm
     t_max = float(np.max(thickness_bins)) if max_black_mm is None else max_black_mm
     skin = profile.no_lens_skin_mm
-    used = {int(w) for w in np.unique(layout.widths)}
-    deepest = max([skin] + [designs[w].thickness_mm for w in used if w != NO_LENS_WIDTH])
+    per_element = element_designs(layout, designs, pitch, rotation, progress, profile)
+    used = list({id(d): d for row in per_element for d in row if d is not None}.values())
+    deepest = max([skin] + [d.thickness_mm for d in used])
     z_top = float(np.round((base + deepest + t_max) / GRID_MM) * GRID_MM)
-    tallest_sag = max([0.0] + [designs[w].sag_mm for w in used if w != NO_LENS_WIDTH])
+    tallest_sag = max([0.0] + [d.sag_mm for d in used])
     z_baffle = z_top - tallest_sag - profile.min_feature_mm
     thick = physical_thickness(layout, thickness_bins)
     x_pix = m
@@ -328,7 +361,7 @@ def build_geometry(
     for r in range(s.rows):
         y0 = m + r * h
         content_end = y0 + h - (profile.baffle_mm if r < s.rows - 1 else 0.0)
-        elements = [(int(w), None if int(w) == NO_LENS_WIDTH else designs[int(w)]) for w in layout.scanline_widths(r)]
+        elements = [(int(w), d) for w, d in zip(layout.scanline_widths(r), per_element[r])]
         faces = scanline_faces(x_pix, pitch, elements, thick[r], z_top, skin)
         slabs = [Slab(y0, content_end, tuple(faces))]
         if r < s.rows - 1:  # baffle slab: lens tops over a black wall over the clear base

@@ -23,7 +23,7 @@ def sample_arc(arc: Arc, tol_mm: float) -> tuple[np.ndarray, float]:
     lo, hi = sorted((arc.x_start, arc.x_end))
     span = hi - lo
     probe = np.linspace(lo, hi, 257) - arc.x_centre
-    curv = float(np.max(np.abs(d.surface.sag_dd(probe)))) if span > 0 else 0.0
+    curv = float(np.max(np.abs(d.base_surface.sag_dd(probe)))) if span > 0 else 0.0
     n = max(1, int(np.ceil(span / np.sqrt(8 * tol_mm / curv)))) if curv > 0 else 1
     while True:
         xs = np.linspace(arc.x_start, arc.x_end, n + 1)

@@ -1,9 +1,9 @@
 """Plain 2-D geometry: surface profiles and ray tracing. Imports nothing else of lenticad."""
 
 from .raytrace import MISS, OK, TIR, Placed, intersect, intersect_plane_z, refract
-from .surfaces import Conic, EvenAsphere, EvenPolynomial, Plane, Polyline, Surface
+from .surfaces import Conic, Decentred, EvenAsphere, EvenPolynomial, Plane, Polyline, Surface
 
 __all__ = [
-    "MISS", "OK", "TIR", "Conic", "EvenAsphere", "EvenPolynomial", "Placed", "Plane", "Polyline",
+    "MISS", "OK", "TIR", "Conic", "Decentred", "EvenAsphere", "EvenPolynomial", "Placed", "Plane", "Polyline",
     "Surface", "intersect", "intersect_plane_z", "refract",
 ]

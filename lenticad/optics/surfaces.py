@@ -9,6 +9,7 @@ exact closed forms; nothing here is sampled.
 * :class:`EvenAsphere`:  conic + a4 x⁴ + a6 x⁶ + ... + a12 x¹²
 * :class:`EvenPolynomial`: b0 + b2 x² + b4 x⁴ + ... (a parametric image curve)
 * :class:`Polyline`:     piecewise linear through vertices (tilted facets)
+* :class:`Decentred`:    another surface with its vertex moved to ``x = shift`` (a steered lens)
 
 Numerics: the conic sag is written in the form above, which has no cancellation anywhere (the
 textbook ``R - sqrt(R² - x²)`` loses all digits when x << R).
@@ -195,3 +196,28 @@ class Polyline(Surface):
 
     def sag_dd(self, x):
         return np.zeros_like(np.asarray(x, dtype=np.float64))
+
+
+@dataclass(frozen=True)
+class Decentred(Surface):
+    """``base`` with its vertex at ``x = shift``: sag(x) = base.sag(x - shift).
+
+    A lens decentred over its aperture steers its field of view; for a sphere this is exactly the
+    sphere turned about its centre, so it is how a lens "rotated towards the viewer" is printed
+    without moving its pixels out of their column.
+    """
+
+    base: Surface
+    shift: float
+
+    def sag(self, x):
+        return self.base.sag(np.asarray(x, dtype=np.float64) - self.shift)
+
+    def slope(self, x):
+        return self.base.slope(np.asarray(x, dtype=np.float64) - self.shift)
+
+    def sag_dd(self, x):
+        return self.base.sag_dd(np.asarray(x, dtype=np.float64) - self.shift)
+
+    def is_graph_over(self, half_width: float) -> bool:
+        return self.base.is_graph_over(half_width + abs(self.shift))

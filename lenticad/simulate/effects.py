@@ -15,7 +15,8 @@ pixels it shows.
   the backlight (white or the approximated-colour backlight).
 * ``baffles``: a viewer above or below sees each scanline's image surface shifted by
   ``d tan(φ_resin)``; the part that leaves the scanline's slab meets the black baffle.
-* ``rotation``: lenses tilted towards a viewer at the scene's distance (angles become local).
+* ``rotation``: lenses turned towards a viewer at the scene's distance: each lens is the design
+  for its tilt (rounded to the scene's step, as exported), its angles are taken from that tilt.
 * ``dispersion``: one refractive index per colour channel (the paper used one).
 * ``voxels``: the lens surface quantised to the printer's layers and lateral voxels.
 """
@@ -30,7 +31,7 @@ import numpy as np
 from ..layout import NO_LENS_WIDTH, Layout, physical_pixels  # noqa: F401  (re-exported)
 from ..optics.surfaces import Polyline
 from ..optics.raytrace import OK
-from ..solver.lenses import LensDesign, axis_tilt_deg, trace_lens
+from ..solver.lenses import LensDesign, LensRotation, trace_lens
 
 ANGLE_STEPS = 481
 
@@ -110,7 +111,7 @@ _TABLES: dict[tuple, "LandingTable"] = {}
 
 
 def landing_table(design: LensDesign, index: float, rays: int, voxels: tuple[float, float] | None = None) -> LandingTable:
-    """Trace bundles from -F..F (local) through ``design`` and histogram where they land (memoised)."""
+    """Trace bundles from -F..F about the design's axis through ``design`` and histogram where they land (memoised)."""
     key = (design.spec.key(), design.width_mm, float(index), int(rays), voxels)
     if key not in _TABLES:
         if len(_TABLES) > 256:
@@ -124,7 +125,8 @@ def _landing_table(design: LensDesign, index: float, rays: int, voxels: tuple[fl
     F = design.spec.fov_deg
     angles = np.linspace(-F, F, ANGLE_STEPS)
     surface = design.surface if voxels is None else voxel_surface(design, *voxels)
-    tr = trace_lens(surface, design.image, design.half_width_mm, index, angles, rays, image_graph=image_graph(design))
+    tr = trace_lens(surface, design.image, design.half_width_mm, index, angles + design.rotation_deg, rays,
+                    image_graph=image_graph(design))
     p = design.pixel_mm
     # the bundle continues past the aperture edge into the neighbours: extrapolate along x
     k = np.floor((tr.x_image + design.half_width_mm) / p).astype(int) + w
@@ -148,11 +150,12 @@ class Stages:
         return now
 
 
-def element_angles(el: Elements, viewer_x_mm: float, distance_mm: float, rotated: bool) -> np.ndarray:
-    """(E,) local angle (degrees) from each element to the viewer."""
+def element_angles(el: Elements, viewer_x_mm: float, distance_mm: float, rotation: LensRotation | None) -> np.ndarray:
+    """(E,) angle (degrees) from each element to the viewer, measured from the element's axis
+    (its tilt towards the rotation's viewer, when the lenses are rotated)."""
     theta = np.degrees(np.arctan2(viewer_x_mm - el.x_centre_mm, distance_mm))
-    if rotated:
-        theta = theta - axis_tilt_deg(el.x_centre_mm, distance_mm)
+    if rotation is not None:
+        theta = theta - rotation.tilt_deg(el.x_centre_mm)
     return theta
 
 

@@ -13,6 +13,7 @@ backlight = "white"          # "white" or "colour" (the approximated-colour back
 model = "aspheric"           # lens designs to ray trace
 image_surface = "planar"
 rotated = false              # lenses tilted towards a viewer at distance_mm (paper "Lens Rotation")
+rotation_step_deg = 1.0      # rotated lenses are designed for their tilt rounded to this step (as exported)
 
 [effects]
 simulate = "auto"            # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels"]
@@ -50,6 +51,7 @@ class Scene:
     model: str = "aspheric"
     image_surface: str = "planar"
     rotated: bool = False
+    rotation_step_deg: float = 1.0
     simulate: Any = "auto"  # "auto" or tuple of effect names
     rays_per_pixel: int = 16
     indices_rgb: tuple[float, ...] = (1.465, 1.470, 1.478)
@@ -65,7 +67,8 @@ class Scene:
 
 _FIELDS = {
     "viewer": {"distance_mm": "viewer_distance_mm", "path_mm": "path_mm", "vertical_offset_mm": "vertical_offset_mm", "views": "views"},
-    "print": {"appearance": "appearance", "backlight": "backlight", "model": "model", "image_surface": "image_surface", "rotated": "rotated"},
+    "print": {"appearance": "appearance", "backlight": "backlight", "model": "model", "image_surface": "image_surface", "rotated": "rotated",
+              "rotation_step_deg": "rotation_step_deg"},
     "effects": {"simulate": "simulate", "rays_per_pixel": "rays_per_pixel", "indices_rgb": "indices_rgb",
                 "auto_psnr_db": "auto_psnr_db", "auto_shift_px": "auto_shift_px"},
 }
@@ -112,6 +115,7 @@ def validate_scene(s: Scene) -> Scene:
         raise SceneError(f"{src}: [print] backlight must be 'white' or 'colour', got {s.backlight!r}")
     if not isinstance(s.rotated, bool):
         raise SceneError(f"{src}: [print] rotated must be true or false")
+    step = _num(src, "[print] rotation_step_deg", s.rotation_step_deg, 0, 10)
     sim = s.simulate
     if sim != "auto":
         if not isinstance(sim, (list, tuple)) or any(e not in EFFECTS for e in sim):
@@ -125,7 +129,7 @@ def validate_scene(s: Scene) -> Scene:
     shift = _num(src, "[effects] auto_shift_px", s.auto_shift_px, 0)
     from dataclasses import replace
 
-    return replace(s, viewer_distance_mm=d, path_mm=path, views=views, vertical_offset_mm=vert, simulate=sim,
+    return replace(s, viewer_distance_mm=d, rotation_step_deg=step, path_mm=path, views=views, vertical_offset_mm=vert, simulate=sim,
                    rays_per_pixel=rays, indices_rgb=idx, auto_psnr_db=thr, auto_shift_px=shift)
 
 

@@ -13,6 +13,7 @@ from ..layout import NO_LENS_WIDTH, Layout, psnr_db
 from ..lightfield import linear_to_srgb, srgb_to_linear
 from .effects import Elements, Stages, element_angles, elements_of, gather, landing_table, physical_pixels
 from .scene import EFFECTS, Scene
+from ..solver.lenses import rotated_designs
 
 
 PROBE_ROWS = 8
@@ -61,7 +62,8 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     """
     F = profile.fov_deg
     pos = scene.positions_mm()
-    worst_angle = max(float(np.max(np.abs(element_angles(el, x, scene.viewer_distance_mm, scene.rotated)))) for x in pos)
+    rot = _rotation(scene, scene.rotated)
+    worst_angle = max(float(np.max(np.abs(element_angles(el, x, scene.viewer_distance_mm, rot)))) for x in pos)
     n = profile.clear_refractive_index
     vert = abs(scene.vertical_offset_mm) + layout.rows * profile.scanline_height_mm / 2
     phi = math.atan2(vert, scene.viewer_distance_mm)
@@ -109,6 +111,12 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
 
 
+def _rotation(scene: Scene, on: bool):
+    from ..solver.lenses import LensRotation
+
+    return LensRotation(scene.viewer_distance_mm, scene.rotation_step_deg) if on else None
+
+
 @dataclass
 class Simulation:
     views: np.ndarray  # (V, rows, n, C) in the layout's encoding
@@ -127,6 +135,16 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     el = elements_of(layout, designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm)
     decisions = decisions or choose_effects(scene, layout, designs, profile, el)
     st = Stages({d["effect"] for d in decisions if d["on"]})
+    rotation = _rotation(scene, "rotation" in st.on)
+    # the design of every element: per width, or per (width, tilt) when the lenses are rotated
+    tilt = np.zeros(el.width.size) if rotation is None else rotation.tilt_deg(el.x_centre_mm)
+    tilt[el.width == NO_LENS_WIDTH] = 0.0
+    if rotation is None:
+        design_of = {(w, 0.0): d for w, d in designs.items()}
+    else:
+        design_of = rotated_designs(designs, el.width, el.x_centre_mm, rotation)
+        lens = el.width != NO_LENS_WIDTH
+        el.depth_mm[lens] = [design_of[(int(w), float(t))].thickness_mm for w, t in zip(el.width[lens], tilt[lens])]
     st.timings_s["setup"] = time.perf_counter() - t_start
     enc = layout.values
     values = layout.pixels
@@ -147,13 +165,14 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     C = phys.shape[2]
     F = profile.fov_deg
     widths_used = sorted({int(w) for w in np.unique(el.width)} - {NO_LENS_WIDTH})
-    tables: dict[tuple[int, int], Any] = {}
+    kinds = sorted({(int(w), float(t)) for w, t in zip(el.width.tolist(), tilt.tolist()) if w != NO_LENS_WIDTH})
+    tables: dict[tuple[int, float, int], Any] = {}
     if "lenses" in st.on:
         indices = list(scene.indices_rgb) if ("dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3) else [profile.clear_refractive_index]
         vox = (profile.layer_mm, profile.voxel_xy_mm) if "voxels" in st.on else None
-        for w in widths_used:
+        for w, tl in kinds:
             for ci, n_c in enumerate(indices):
-                tables[(w, ci)] = landing_table(designs[w], n_c, scene.rays_per_pixel, vox)
+                tables[(w, tl, ci)] = landing_table(design_of[(w, tl)], n_c, scene.rays_per_pixel, vox)
         t0 = st.tick("lenses", t0)
     col_owner = np.repeat(np.arange(el.width.size), el.width).reshape(layout.rows, layout.sampling.columns)
     owner_width = el.width[col_owner]
@@ -161,25 +180,25 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     # views are display values: float32 is plenty and halves the largest array of the simulation
     out = np.empty((positions.size, layout.rows, layout.sampling.columns, C), dtype=np.float32)
     groups = []
-    for w in widths_used:
-        sel = np.flatnonzero(el.width == w)
+    for w, tl in (kinds if "lenses" in st.on else [(w, None) for w in widths_used]):
+        sel = np.flatnonzero((el.width == w) & ((tilt == tl) if tl is not None else True))
         if sel.size:
-            groups.append((w, sel, Elements(el.row[sel], el.start[sel], el.width[sel], el.x_centre_mm[sel],
-                                            el.y_centre_mm[sel], el.depth_mm[sel])))
+            groups.append((w, tl, sel, Elements(el.row[sel], el.start[sel], el.width[sel], el.x_centre_mm[sel],
+                                                el.y_centre_mm[sel], el.depth_mm[sel])))
     bare = el.width == NO_LENS_WIDTH
     bare_values = phys[el.row[bare], el.start[bare]]
     overflow = "fov_overflow" in st.on
     for vi, xv in enumerate(positions):
-        theta = element_angles(el, xv, scene.viewer_distance_mm, "rotation" in st.on)
+        theta = element_angles(el, xv, scene.viewer_distance_mm, rotation)
         seen = np.empty((el.row.size, C))
         seen[bare] = bare_values
-        for w, sel, sub in groups:
+        for w, tl, sel, sub in groups:
             if "lenses" in st.on:
                 t0 = time.perf_counter()
                 offs = np.broadcast_to(np.arange(3 * w) - w, (sel.size, 3 * w))
                 vals = gather(phys, sub, offs if overflow else np.clip(offs, 0, w - 1), overflow, leak, owner_width)
                 for c in range(C):
-                    table = tables.get((w, c), tables[(w, 0)])
+                    table = tables.get((w, tl, c), tables[(w, tl, 0)])
                     frac = table.lookup(theta[sel])
                     seen[sel, c] = np.einsum("ek,ek->e", frac, vals[:, :, c])
                 st.tick("lenses", t0)

@@ -26,7 +26,7 @@ def plot_ray_diagram(design: LensDesign, path: Path, rays_shown: int = 11) -> No
     spec = design.spec
     r = design.half_width_mm
     trace = trace_lens(design.surface, design.image, r, spec.index, view_angles_deg(spec.fov_deg, spec.views) + design.rotation_deg,
-                       rays_shown, design.rotation_deg)
+                       rays_shown)
     fig, ax = plt.subplots(figsize=(5.0, 6.0), dpi=130)
     x = np.linspace(-r, r, 400)
     depth = design.image.depth(x, r)

@@ -37,12 +37,14 @@ from scipy.optimize import least_squares
 from ..exceptions import LenticadError, ParameterError
 from ..layout import NO_LENS_WIDTH, Layout
 from ..optics.raytrace import MISS, OK, Placed, intersect, refract
-from ..optics.surfaces import EvenAsphere, EvenPolynomial, Polyline
+from ..optics.surfaces import Decentred, EvenAsphere, EvenPolynomial, Polyline
 
 MODELS = ("spherical", "aspheric")
 IMAGE_SURFACES = ("planar", "patches", "facets", "curve")
 DESIGN_VERSION = 2
 _GRAPH_MARGIN = 1e-6  # (1+k) c² r² stays below 1 - margin
+MAX_RAY_ANGLE_DEG = 75.0  # the outermost view of a rotated lens arrives at most this far from the normal
+_MAX_DECENTRE = 2.0  # a steered lens's vertex stays within two widths of its aperture centre
 
 
 class LensDesignError(LenticadError):
@@ -64,6 +66,7 @@ class DesignSpec:
     image_surface: str = "planar"
     rays_per_view: int = 33
     asphere_terms: int = 2  # a4, a6; 3 adds a8, up to 5 (a12)
+    rotation_deg: float = 0.0  # axis turned towards +x by this much (lens rotation); 0: upright
 
     def validate(self) -> "DesignSpec":
         if not 0 < self.fov_deg < 180:
@@ -80,10 +83,18 @@ class DesignSpec:
             raise ParameterError(f"rays per view: expected >= 2, got {self.rays_per_view}")
         if not 1 <= self.asphere_terms <= 5:
             raise ParameterError(f"asphere terms: expected 1..5 (a4 .. a12), got {self.asphere_terms}")
+        if not (math.isfinite(self.rotation_deg) and abs(self.rotation_deg) + self.fov_deg / 2 < MAX_RAY_ANGLE_DEG):
+            raise ParameterError(
+                f"lens rotation {self.rotation_deg:g} deg: with a {self.fov_deg:g} deg field of view the outermost view "
+                f"would arrive beyond {MAX_RAY_ANGLE_DEG:g} deg; place the viewer further away"
+            )
         return self
 
     def key(self) -> str:
-        text = json.dumps({"v": DESIGN_VERSION, **asdict(self)}, sort_keys=True)
+        fields = asdict(self)
+        if fields["rotation_deg"] == 0.0:  # upright designs keep the keys they had before rotation existed
+            del fields["rotation_deg"]
+        text = json.dumps({"v": DESIGN_VERSION, **fields}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
@@ -128,8 +139,13 @@ class LensDesign:
 
     ``c`` (1/mm), ``k`` and ``coeffs`` (a4, a6, ... in mm^(1-2i)) give the lens surface sag; the
     image surface is given as depths below the vertex. ``per_view_rms_px`` is the rms focus error
-    of each view's bundle in pixel widths (view order: θ from -F/2 to +F/2). ``rotation_deg`` tilts
-    the optical axis (positive towards +x).
+    of each view's bundle in pixel widths (view order: θ from -F/2 to +F/2, plus the rotation).
+
+    A rotated lens (``spec.rotation_deg`` φ, towards +x) serves views centred on φ while its pixels
+    stay in its own column: its surface is the asphere with its vertex moved ``decentre_mm`` from the
+    aperture centre, designed for the turned bundles (a decentred sphere is exactly a sphere turned
+    about its centre). Turning a whole cell rigidly would carry its pixels ``d sin φ`` into the
+    neighbour's column, which cannot be printed.
     """
 
     spec: DesignSpec
@@ -142,8 +158,8 @@ class LensDesign:
     mse_px2: float
     start_mse_px2: float
     failed_rays: int = 0
-    rotation_deg: float = 0.0
     nfev: int = 0
+    decentre_mm: float = 0.0
 
     @property
     def half_width_mm(self) -> float:
@@ -158,13 +174,25 @@ class LensDesign:
         return math.sqrt(self.mse_px2)
 
     @property
-    def surface(self) -> EvenAsphere:
+    def rotation_deg(self) -> float:
+        return self.spec.rotation_deg
+
+    @property
+    def base_surface(self) -> EvenAsphere:
+        """The lens surface about its own vertex."""
         return EvenAsphere(self.c, self.k, self.coeffs)
 
     @property
+    def surface(self):
+        """The lens surface over its aperture (x from the aperture centre): decentred when rotated."""
+        base = self.base_surface
+        return Decentred(base, self.decentre_mm) if self.decentre_mm else base
+
+    @property
     def sag_mm(self) -> float:
-        """Lens height: sag at the rim."""
-        return float(self.surface.sag(np.array([self.half_width_mm]))[0])
+        """Lens height: sag at the lower rim below the vertex."""
+        r = self.half_width_mm
+        return float(np.max(self.surface.sag(np.array([-r, r]))))
 
     @property
     def thickness_mm(self) -> float:
@@ -176,10 +204,19 @@ class LensDesign:
         """The same design at another width (every length scales, pixel errors do not)."""
         f = width_mm / self.width_mm
         coeffs = tuple(a / f ** (3 + 2 * i) for i, a in enumerate(self.coeffs))
-        return replace(self, width_mm=float(width_mm), c=self.c / f, coeffs=coeffs, image=self.image.scaled(f))
+        return replace(self, width_mm=float(width_mm), c=self.c / f, coeffs=coeffs, image=self.image.scaled(f),
+                       decentre_mm=self.decentre_mm * f)
 
-    def rotated(self, rotation_deg: float) -> "LensDesign":
-        return replace(self, rotation_deg=float(rotation_deg))
+    def rotated(self, rotation_deg: float, *, use_cache: bool = True) -> "LensDesign":
+        """The design of this lens with its axis turned by ``rotation_deg`` (designed, or from the cache)."""
+        return design_lens(replace(self.spec, rotation_deg=float(rotation_deg)), self.width_mm, use_cache=use_cache)
+
+    def mirrored(self) -> "LensDesign":
+        """The design reflected in x = 0: rotation, decentre and the image surface change side."""
+        img = self.image
+        params = img.params[::-1] if img.kind in ("patches", "facets") else img.params
+        return replace(self, spec=replace(self.spec, rotation_deg=-self.spec.rotation_deg), decentre_mm=-self.decentre_mm,
+                       image=ImageSurface(img.kind, params), per_view_rms_px=self.per_view_rms_px[::-1])
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -191,6 +228,7 @@ class LensDesign:
             "thickness_mm": self.thickness_mm,
             "pixel_mm": self.pixel_mm,
             "rotation_deg": self.rotation_deg,
+            "decentre_mm": self.decentre_mm,
             "per_view_rms_px": list(self.per_view_rms_px),
             "rms_px": self.rms_px,
             "mse_px2": self.mse_px2,
@@ -207,7 +245,7 @@ class LensDesign:
             spec=DesignSpec(**d["spec"]), width_mm=d["width_mm"], c=d["lens"]["c_per_mm"], k=d["lens"]["k"],
             coeffs=tuple(d["lens"]["coeffs_mm"].values()), image=ImageSurface(img["kind"], tuple(params)),
             per_view_rms_px=tuple(d["per_view_rms_px"]), mse_px2=d["mse_px2"], start_mse_px2=d["start_mse_px2"],
-            failed_rays=d.get("failed_rays", 0), rotation_deg=d.get("rotation_deg", 0.0), nfev=d.get("nfev", 0),
+            failed_rays=d.get("failed_rays", 0), nfev=d.get("nfev", 0), decentre_mm=d.get("decentre_mm", 0.0),
         )
 
 
@@ -246,19 +284,22 @@ def trace_lens(
     index: float,
     angles_deg: np.ndarray,
     rays_per_view: int,
-    rotation_deg: float = 0.0,
     image_graph=None,
+    column_only: bool = True,
 ) -> Trace:
     """Trace orthographic bundles arriving from ``angles_deg`` (world frame) through a lens.
 
     Bundles are sampled across the whole aperture (ray ``k`` aimed at ``x_k``, the midpoints of N
     equal parts of the aperture, on the lens surface); a ray shadowed by another part of the
-    surface, or leaving through the side, has status MISS. ``rotation_deg`` tilts the lens: rays
-    are turned into the lens frame, where everything else happens. ``image_graph`` (a Surface whose
+    surface, or leaving through the side, has status MISS. ``surface`` is given over the aperture
+    (x from its centre; a rotated lens passes its decentred surface). ``image_graph`` (a Surface whose
     sag is the depth below the vertex) replaces the design's image surface for every bundle alike:
-    the simulator's way to meet a stepped surface with rays from any angle.
+    the simulator's way to meet a stepped surface with rays from any angle. With ``column_only``
+    a ray landing beyond the lens's own column is a MISS; without, it lands on the image surface
+    continued past the column and is scored by its distance (how rotated lenses are designed: their
+    outer views graze the column's edge, and a fixed penalty for a ray 0.1 px outside would dominate).
     """
-    angles = np.deg2rad(np.asarray(angles_deg, dtype=np.float64) - rotation_deg)
+    angles = np.deg2rad(np.asarray(angles_deg, dtype=np.float64))
     v = angles.size
     N = int(rays_per_view)
     r = half_width
@@ -297,10 +338,10 @@ def trace_lens(
             surf = Polyline(tuple(np.linspace(-r, r, len(image.params))), tuple(image.params))
         else:
             surf = EvenPolynomial(tuple(image.params))
-        placed = Placed(surf, half_width=r)
+        placed = Placed(surf, half_width=r if column_only else 3 * r)
         _, ix, iz, st3 = intersect(placed, hx, hz, rx, rz)
         st = np.where(st == OK, st3, st)
-    if image_graph is None:
+    if image_graph is None and column_only:
         st = np.where((st == OK) & (np.abs(ix) > r * (1 + 1e-12)), MISS, st).astype(np.int8)
     failed = (st != OK) | ~np.isfinite(ix) | ~np.isfinite(iz)
     ix, iz = np.where(failed, hx, ix), np.where(failed, hz, iz)  # failed rays stop where they are
@@ -345,25 +386,45 @@ def _image_count(spec: DesignSpec) -> int:
     return {"planar": 1, "patches": spec.views, "facets": spec.views + 1, "curve": 3}[spec.image_surface]
 
 
-def _unpack(spec: DesignSpec, p: np.ndarray, r: float) -> tuple[EvenAsphere, ImageSurface]:
+def _n_lens(spec: DesignSpec) -> int:
+    """Parameters of the lens surface, the decentre of a rotated lens included."""
+    return 1 + (1 + spec.asphere_terms if spec.model == "aspheric" else 0) + (spec.rotation_deg != 0.0)
+
+
+def _unpack(spec: DesignSpec, p: np.ndarray, r: float) -> tuple[EvenAsphere, float, ImageSurface]:
+    """(surface about its vertex, decentre, image surface) of a parameter vector.
+
+    Upright: ``c [, q, a4, ...], image``. Rotated: ``u | c, q, a4 ..., s, image`` where ``s`` is the
+    decentre and the graph bound covers the whole reach ``r + |s|`` from the vertex:
+    spherical ``c = u / (r + |s|)`` with ``u < 1``, aspheric ``q = (1 + k) c² (r + |s|)² < 1``.
+    """
+    steered = spec.rotation_deg != 0.0
+    m = _n_lens(spec)
+    s = float(p[m - 1]) if steered else 0.0
+    reach = r + abs(s)
     c = float(p[0])
-    i = 1
     if spec.model == "aspheric":
-        q = float(p[1])  # (1 + k) c² r², bounded below 1
-        k = q / (c * c * r * r) - 1.0
+        q = float(p[1])
+        k = q / (c * c * reach * reach) - 1.0
         coeffs = tuple(float(a) for a in p[2 : 2 + spec.asphere_terms])
-        i = 2 + spec.asphere_terms
     else:
+        c = c / reach if steered else c
         k, coeffs = 0.0, ()
-    image = ImageSurface(spec.image_surface, tuple(float(a) for a in p[i:]))
-    return EvenAsphere(c, k, coeffs), image
+    image = ImageSurface(spec.image_surface, tuple(float(a) for a in p[m:]))
+    return EvenAsphere(c, k, coeffs), s, image
 
 
 def _bounds(spec: DesignSpec, r: float) -> tuple[np.ndarray, np.ndarray]:
+    steered = spec.rotation_deg != 0.0
     lo, hi = [1e-6], [(1 - _GRAPH_MARGIN) / r]
     if spec.model == "aspheric":
         lo += [-50.0] + [-1e3] * spec.asphere_terms
         hi += [1 - _GRAPH_MARGIN] + [1e3] * spec.asphere_terms
+    elif steered:
+        hi = [1 - _GRAPH_MARGIN]  # u = c (r + |s|)
+    if steered:
+        lo += [-_MAX_DECENTRE * 2 * r]
+        hi += [_MAX_DECENTRE * 2 * r]
     m = _image_count(spec)
     if spec.image_surface == "curve":
         lo += [1e-4, -1e3, -1e4]
@@ -376,8 +437,10 @@ def _bounds(spec: DesignSpec, r: float) -> tuple[np.ndarray, np.ndarray]:
 
 def _evaluate(spec: DesignSpec, p: np.ndarray, width: float = 1.0) -> tuple[np.ndarray, Trace]:
     r = width / 2
-    surface, image = _unpack(spec, p, r)
-    trace = trace_lens(surface, image, r, spec.index, view_angles_deg(spec.fov_deg, spec.views), spec.rays_per_view)
+    base, s, image = _unpack(spec, p, r)
+    surface = Decentred(base, s) if s else base
+    trace = trace_lens(surface, image, r, spec.index, view_angles_deg(spec.fov_deg, spec.views) + spec.rotation_deg,
+                       spec.rays_per_view, column_only=spec.rotation_deg == 0.0)
     res = focus_residuals_px(trace, width, spec.views, float(spec.views), image)
     return res, trace
 
@@ -421,6 +484,8 @@ def _image_start(spec: DesignSpec, d: float) -> list[float]:
 
 
 def _design_normalised(spec: DesignSpec) -> LensDesign:
+    if spec.rotation_deg != 0.0:
+        return _design_rotated(spec)
     r = 0.5
     c0, d0 = _paraxial_start(spec)
     planar = replace(spec, image_surface="planar")
@@ -439,6 +504,39 @@ def _design_normalised(spec: DesignSpec) -> LensDesign:
         nfev += sum(f[1] for f in fits)
         best = min((f[0] for f in fits), key=lambda p: _mse(planar, p))
         best_spec = planar
+    return _finish(spec, best_spec, best, start_mse, nfev)
+
+
+def _design_rotated(spec: DesignSpec) -> LensDesign:
+    """A lens whose views are centred on ``spec.rotation_deg``, its pixels kept in its column.
+
+    Starts from the upright planar design turned rigidly about its vertex and moved back over its
+    pixels: for a sphere of radius R over an image at depth d that is a decentre (d - R) sin φ and a
+    depth d cos φ + R (1 - cos φ) below the new top; then lens, decentre and depth are refitted for
+    the turned bundles (and the image surface, when shaped). (A second start with no decentre
+    converged to the same designs in every case tried, at twice the time, so it is not made.)
+    """
+    r = 0.5
+    planar = replace(spec, image_surface="planar")
+    up = design_lens(replace(planar, rotation_deg=0.0), 1.0)
+    phi = math.radians(spec.rotation_deg)
+    R, d = 1.0 / up.c, float(up.image.params[0])
+    s0, d0 = (d - R) * math.sin(phi), d * math.cos(phi) + R * (1 - math.cos(phi))
+    reach = r + abs(s0)
+    if spec.model == "aspheric":
+        q0 = (1 + up.k) * up.c**2 * reach**2
+        p0 = np.array([up.c, min(q0, 1 - 10 * _GRAPH_MARGIN), *up.coeffs, s0, d0])
+    else:
+        p0 = np.array([min(up.c * reach, 1 - 10 * _GRAPH_MARGIN), s0, d0])
+    lo, hi = _bounds(planar, r)
+    p0 = np.clip(p0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+    best, nfev = _fit(planar, p0)
+    return _finish(spec, planar, best, _mse(planar, p0), nfev)
+
+
+def _finish(spec: DesignSpec, best_spec: DesignSpec, best: np.ndarray, start_mse: float, nfev: int) -> LensDesign:
+    """Fit the shaped image surface (if any) on top of the planar design ``best``; check; build the design."""
+    r = 0.5
     if spec.image_surface != "planar":
         lens_part = best[:-1]
         p_img, n2 = _fit(spec, np.concatenate([lens_part, _image_start(spec, float(best[-1]))]), depth=float(best[-1]))
@@ -449,13 +547,14 @@ def _design_normalised(spec: DesignSpec) -> LensDesign:
     if not math.isfinite(mse) or mse > start_mse * (1 + 1e-12):
         raise LensDesignError(
             f"lens design for F={spec.fov_deg} deg, n={spec.index}, {spec.views} views ({spec.model}, "
-            f"{spec.image_surface}): the optimiser ended worse than its start (mse {mse:g} > {start_mse:g})"
+            f"{spec.image_surface}, rotated {spec.rotation_deg:g} deg): the optimiser ended worse than its start "
+            f"(mse {mse:g} > {start_mse:g})"
         )
-    surface, image = _unpack(best_spec, best, r)
+    surface, decentre, image = _unpack(best_spec, best, r)
     return LensDesign(
         spec=spec, width_mm=1.0, c=surface.c, k=surface.k, coeffs=surface.coeffs, image=image,
         per_view_rms_px=tuple(float(v) for v in _per_view_rms(res)), mse_px2=mse,
-        start_mse_px2=start_mse, failed_rays=int(np.sum(trace.status != OK)), nfev=nfev,
+        start_mse_px2=start_mse, failed_rays=int(np.sum(trace.status != OK)), nfev=nfev, decentre_mm=decentre,
     )
 
 
@@ -473,6 +572,7 @@ def cache_dir() -> Path:
 def clear_cache() -> int:
     """Delete every cached design; returns how many files were removed."""
     folder = cache_dir()
+    _MEMO.clear()
     removed = 0
     if folder.is_dir():
         for f in folder.glob("*.json"):
@@ -482,13 +582,18 @@ def clear_cache() -> int:
 
 
 def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = True) -> LensDesign:
-    """Design (or fetch from the cache) the lens of ``spec`` and scale it to ``width_mm``."""
+    """Design (or fetch from the cache) the lens of ``spec`` and scale it to ``width_mm``.
+
+    A lens rotated by -φ is the mirror image of the one rotated by +φ; only the latter is designed.
+    """
     spec = spec.validate()
     if not (math.isfinite(width_mm) and width_mm > 0):
         raise ParameterError(f"--width-mm: expected a positive lens width, got {width_mm}")
+    if spec.rotation_deg < 0:
+        return design_lens(replace(spec, rotation_deg=-spec.rotation_deg), width_mm, use_cache=use_cache).mirrored()
     path = cache_dir() / f"{spec.key()}.json"
-    design = None
-    if use_cache and path.is_file():
+    design = _MEMO.get(str(path)) if use_cache else None
+    if design is None and use_cache and path.is_file():
         try:
             design = LensDesign.from_dict(json.loads(path.read_text()))
         except (OSError, ValueError, KeyError, TypeError):
@@ -504,7 +609,64 @@ def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = Tr
                 os.replace(tmp, path)
             except OSError:
                 pass  # an unwritable cache only costs time
+    if use_cache:
+        if len(_MEMO) > 4096:
+            _MEMO.clear()
+        _MEMO[str(path)] = design
     return design.scaled(width_mm)
+
+
+_MEMO: dict[str, LensDesign] = {}  # designs read or made in this process, by cache file
+
+
+@dataclass(frozen=True)
+class LensRotation:
+    """Lens axes turned towards a viewer ``viewer_distance_mm`` in front of the print centre.
+
+    Every lens is designed for its tilt rounded to ``step_deg`` (designs are cached per tilt; a
+    coarser step means fewer designs and an axis up to ``step_deg / 2`` off the viewer).
+    """
+
+    viewer_distance_mm: float
+    step_deg: float = 1.0
+
+    def __post_init__(self):
+        if not (math.isfinite(self.viewer_distance_mm) and self.viewer_distance_mm > 0):
+            raise ParameterError(f"lens rotation (--rotate-to-viewer-mm, scene [viewer] distance_mm): expected a viewer distance > 0 mm, got {self.viewer_distance_mm}")
+        if not (math.isfinite(self.step_deg) and 0 < self.step_deg <= 10):
+            raise ParameterError(f"lens rotation step (--rotation-step-deg, scene [print] rotation_step_deg): expected 0 < step <= 10 degrees, got {self.step_deg}")
+
+    def tilt_deg(self, x_centre_mm: float | np.ndarray) -> np.ndarray:
+        """Tilt (degrees, towards +x) of lenses centred ``x_centre_mm`` from the print centre, rounded to the step."""
+        exact = axis_tilt_deg(x_centre_mm, self.viewer_distance_mm)
+        return np.round(np.asarray(exact) / self.step_deg) * self.step_deg + 0.0  # + 0.0: no -0.0
+
+
+def rotated_designs(designs: dict, widths: np.ndarray, x_centre_mm: np.ndarray, rotation: LensRotation,
+                    progress=None, profile=None) -> dict[tuple[int, float], LensDesign]:
+    """The design of every (lens width in pixels, tilt) a print's elements need.
+
+    ``widths`` and ``x_centre_mm`` (E,) describe the elements (bare pixels are skipped); ``designs``
+    holds the upright design per width. ``progress(done, total)`` is called after each design.
+    With ``profile``, a rotated lens that breaks one of its limits (a turned lens sits deeper) raises
+    :class:`ManufacturingError`.
+    """
+    w = np.asarray(widths, dtype=np.int64)
+    lens = w != NO_LENS_WIDTH
+    tilts = rotation.tilt_deg(np.asarray(x_centre_mm, dtype=np.float64)[lens])
+    pairs = sorted({(int(a), float(b)) for a, b in zip(w[lens].tolist(), tilts.tolist())})
+    out = {}
+    problems: list[str] = []
+    for i, (width, tilt) in enumerate(pairs):
+        d = designs[width] if tilt == 0.0 else designs[width].rotated(tilt)
+        out[(width, tilt)] = d
+        if profile is not None and tilt != 0.0:
+            problems += [f"{p} (turned {tilt:g} deg)" for p in manufacturing_violations(d, profile)]
+        if progress is not None:
+            progress(i + 1, len(pairs))
+    if problems:
+        raise ManufacturingError("; ".join(dict.fromkeys(problems)))
+    return out
 
 
 def axis_tilt_deg(x_centre_mm: float | np.ndarray, viewer_distance_mm: float) -> float | np.ndarray:
@@ -517,12 +679,13 @@ def axis_tilt_deg(x_centre_mm: float | np.ndarray, viewer_distance_mm: float) ->
 def evaluate_design(design: LensDesign, angles_deg: Sequence[float] | None = None, rays_per_view: int | None = None) -> np.ndarray:
     """(len(angles),) rms focus error in pixels of bundles from world ``angles_deg`` (default: the views).
 
-    Honours ``design.rotation_deg``. Bundle ``j`` is scored against the pixel of view ``j``.
+    A rotated design is traced as printed (decentred surface, pixels in the column); its default
+    angles are its views, centred on its rotation. Bundle ``j`` is scored against the pixel of view ``j``.
     """
     spec = design.spec
     angles = view_angles_deg(spec.fov_deg, spec.views) + design.rotation_deg if angles_deg is None else np.asarray(angles_deg)
     trace = trace_lens(design.surface, design.image, design.half_width_mm, spec.index, angles,
-                       rays_per_view or spec.rays_per_view, design.rotation_deg)
+                       rays_per_view or spec.rays_per_view, column_only=design.rotation_deg == 0.0)
     res = focus_residuals_px(trace, design.width_mm, spec.views, float(spec.views), design.image)
     return _per_view_rms(res)
 

@@ -178,3 +178,44 @@ def test_openscad_renders_inspect(tmp_path, small_layout, profile):
                           capture_output=True, text=True, timeout=300, cwd=tmp_path, env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "render.stl").stat().st_size > 1000
+
+
+def test_rotated_lenses_are_built_as_designed(small_layout, profile):
+    """Lens rotation reaches the CAD: each lens is the design for its tilt towards the viewer, its
+    vertex decentred over pixels that stay in its own column, and the solids stay valid."""
+    from lenticad.cad.geometry import Arc
+    from lenticad.solver.lenses import LensRotation
+
+    rotation = LensRotation(40.0, 1.0)  # close viewer: tilts up to ~9 deg over this 13 mm print
+    fab = _fab(small_layout, profile, model="spherical", rotation=rotation)
+    upright = _fab(small_layout, profile, model="spherical")
+    g = fab.geometry
+    centre = g.x_pixels + small_layout.sampling.columns * profile.pixel_pitch_mm / 2
+    arcs = [seg for sl in g.scanlines for face in sl.slabs[0].faces for seg in face.segments if isinstance(seg, Arc)]
+    assert arcs
+    tilts = set()
+    for arc in arcs:
+        x0, x1 = sorted((arc.x_start, arc.x_end))
+        cell_centre = 0.5 * (x0 + x1)
+        d = arc.design
+        assert d.width_mm == pytest.approx(x1 - x0)
+        assert d.rotation_deg == float(rotation.tilt_deg(cell_centre - centre))
+        assert arc.x_centre - cell_centre == pytest.approx(d.decentre_mm)
+        if d.rotation_deg:
+            assert np.sign(d.decentre_mm) == np.sign(d.rotation_deg)
+        tilts.add(d.rotation_deg)
+    assert len(tilts) >= 4 and min(tilts) < 0 < max(tilts)
+    # the black pixels are the same columns as in the upright print: pixels never leave their column
+    for sl_r, sl_u in zip(g.scanlines, upright.geometry.scanlines):
+        xs_r = sorted({p[0] for f in sl_r.slabs[0].faces if f.material == "black" for s in f.segments for p in (s.p0, s.p1)})
+        xs_u = sorted({p[0] for f in sl_u.slabs[0].faces if f.material == "black" for s in f.segments for p in (s.p0, s.p1)})
+        assert xs_r == xs_u
+    strip = fab.strips[0]
+    boxes = margin_boxes(g, strip.y0, strip.y1, strip.first, strip.last)
+    solids = strip_solids(g, strip, boxes)
+    for mat in ("clear", "black"):
+        assert solids[mat] and check_valid(solids[mat]) == []
+    mesh = strip_meshes(g, strip, boxes, 1e-3)
+    for mat in ("clear", "black"):
+        assert mesh.manifolds[mat].volume() == pytest.approx(sum(s.volume for s in solids[mat]), rel=1e-4)
+    assert (mesh.manifolds["clear"] ^ mesh.manifolds["black"]).volume() < 1e-9 * mesh.manifolds["clear"].volume()

@@ -25,12 +25,34 @@ def test_export_command(tmp_path, capsys):
     assert all((out / f["path"]).is_file() for f in files.values())
     assert (out / "demo_t00_clear.step").is_file() and (out / "inspect.scad").is_file()
     assert manifest["gray"]["method"] == "luminance" and manifest["tolerances"]["chordal_mm"] == 1e-3
+    assert manifest["lens_rotation"] is None
+
+
+def test_export_rotated_lenses(tmp_path, capsys):
+    layout = make_layout([[1, 2, 5, 2, 5, 5]], seed=4)  # one scanline: no baffle, whose height follows the lenses
+    save_layout(layout, tmp_path / "solve")
+    out = tmp_path / "files"
+    upright = tmp_path / "upright"
+    common = ["--gray", "luminance", "--no-assembly", "--jobs", "1", "--model", "spherical"]
+    assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(upright), *common]) == 0
+    assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), *common,
+                 "--rotate-to-viewer-mm", "30", "--rotation-step-deg", "0.5"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["lens_rotation"] == {**manifest["lens_rotation"], "viewer_distance_mm": 30.0, "step_deg": 0.5}
+    rot = manifest["strips"][0]["materials"]
+    up = json.loads((upright / "manifest.json").read_text())["strips"][0]["materials"]
+    # the same black pixels (same columns, same gray), differently shaped lenses
+    assert rot["black"]["mesh_volume_mm3"] == pytest.approx(up["black"]["mesh_volume_mm3"], rel=1e-7)  # heights snap to a 1 nm grid
+    assert rot["clear"]["mesh_volume_mm3"] != pytest.approx(up["clear"]["mesh_volume_mm3"], rel=1e-4)
 
 
 @pytest.mark.parametrize(
     "extra,message",
     [(["--max-black-mm", "5"], "thicker than the profile allows"), (["--tolerance-mm", "0"], "chordal tolerance"),
-     (["--image-surface", "curve"], "supports planar, patches and facets"), (["--gray", "sepia"], "--gray")],
+     (["--image-surface", "curve"], "supports planar, patches and facets"), (["--gray", "sepia"], "--gray"),
+     (["--rotate-to-viewer-mm", "-5"], "--rotate-to-viewer-mm"),
+     (["--rotate-to-viewer-mm", "300", "--rotation-step-deg", "0"], "--rotation-step-deg"),
+     (["--rotate-to-viewer-mm", "0.5"], "lens rotation")],
 )
 def test_export_mistakes(tmp_path, capsys, extra, message):
     layout = make_layout([[1, 2, 5, 2]], seed=5)

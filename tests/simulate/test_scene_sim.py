@@ -116,3 +116,36 @@ def test_cli_scene_report(tmp_path, capsys, solved):
     bad.write_text("[viewer]\nviews = 0\n")
     assert main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", str(bad), "-o", str(tmp_path / "x")]) == 2
     assert "views" in capsys.readouterr().err and not (tmp_path / "x").exists()
+
+
+def test_rotated_lenses_show_the_viewer_its_views(solved):
+    """A viewer close to a wide print sees the outer lenses beyond their field; with lenses rotated
+    towards it (the designs the CAD builds) every lens is seen within its field, and the ray-traced
+    print shows what the layout meant that viewer to see, not its neighbours' pixels."""
+    from dataclasses import replace
+
+    layout, grid, profile, _ = solved
+    from lenticad.solver.lenses import lens_designs
+    from lenticad.simulate.simulator import choose_effects
+
+    designs = lens_designs(layout, profile, model="spherical")
+    upright = validate_scene(Scene(viewer_distance_mm=80.0, path_mm=(0.0, 0.0), views=1, appearance="ideal",
+                                   model="spherical", rotation_step_deg=2.0))
+    rotated = replace(upright, rotated=True)
+    el = effects.elements_of(layout, designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm)
+    on = {d["effect"]: d["on"] for d in choose_effects(upright, layout, designs, profile, el)}
+    assert on["fov_overflow"] and not on["rotation"]
+    on = {d["effect"]: d["on"] for d in choose_effects(rotated, layout, designs, profile, el)}
+    assert not on["fov_overflow"] and on["rotation"]
+    meant = simulate_views(layout, profile, rotated, designs, decisions({"rotation"})).views  # each lens's central view
+    physical = {"lenses", "fov_overflow"}
+    seen_rot = simulate_views(layout, profile, rotated, designs, decisions(physical | {"rotation"})).views
+    seen_up = simulate_views(layout, profile, upright, designs, decisions(physical)).views
+    assert np.all(np.isfinite(seen_rot))
+
+    def psnr(a, b):
+        return psnr_db(float(np.mean((np.clip(a, 0, 1) - np.clip(b, 0, 1)) ** 2)))
+
+    assert psnr(seen_rot, meant) > psnr(seen_up, meant) + 5.0
+    # the rotated print's landing tables were traced through rotated designs
+    assert any(k[0] != designs[w].spec.key() for k in effects._TABLES for w in designs if designs[w].width_mm == k[1])

@@ -93,8 +93,45 @@ def test_rotation_points_the_axis_at_the_viewer():
     assert tilt == pytest.approx(-np.degrees(np.arctan(200 / 600)))
     seen = L.view_angles_deg(30.0, 5) + tilt  # the views around the direction to the viewer
     rotated = d.rotated(tilt)
-    np.testing.assert_allclose(evaluate_design(rotated, seen), d.per_view_rms_px, rtol=1e-9, atol=1e-12)
-    assert evaluate_design(d, seen).mean() > 5 * np.mean(d.per_view_rms_px)  # unrotated: far worse
+    assert rotated.rotation_deg == tilt and rotated.width_mm == 5.0
+    # traced as printed (decentred surface, pixels in the lens's own column), by default at its views
+    np.testing.assert_allclose(evaluate_design(rotated), rotated.per_view_rms_px, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(evaluate_design(rotated, seen), rotated.per_view_rms_px, rtol=1e-9, atol=1e-12)
+    upright_seen = evaluate_design(d, seen)
+    assert np.all(np.isfinite(upright_seen))
+    assert upright_seen.mean() > 5 * np.mean(rotated.per_view_rms_px)  # upright lens, seen from the viewer: far worse
+    assert rotated.decentre_mm < 0  # turned towards -x: the vertex moves to -x over the pixels
+    # each view still lands on its own pixel in the lens's own column (a few rim rays of the outer
+    # views graze past the column's edge: status MISS when traced column-only)
+    tr = trace_lens(rotated.surface, rotated.image, 2.5, 1.47, seen, 65)
+    assert np.mean(tr.status != OK) < 0.05
+    hit = np.where(tr.status == OK, tr.x_image, np.nan)
+    np.testing.assert_allclose(np.nanmean(hit, axis=1), L.pixel_targets_mm(5.0, 5), atol=0.2 * 1.0)
+    # a lens turned the other way is its mirror image, and designing it costs nothing more
+    other = d.rotated(-tilt)
+    assert other.decentre_mm == pytest.approx(-rotated.decentre_mm)
+    np.testing.assert_allclose(other.per_view_rms_px, rotated.per_view_rms_px[::-1])
+    np.testing.assert_allclose(evaluate_design(other), other.per_view_rms_px, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("model", ["spherical", "aspheric"])
+@pytest.mark.parametrize("views,tilt", [(2, 25.0), (10, 3.0), (25, 22.0)])
+def test_rotated_designs_stay_stable_and_improve_on_their_start(model, views, tilt):
+    d = design_lens(DesignSpec(30.0, 1.47, views, model, rotation_deg=tilt), 1.0)
+    assert np.isfinite(d.mse_px2) and d.mse_px2 <= d.start_mse_px2 * (1 + 1e-12)
+    assert d.surface.is_graph_over(0.5)
+    assert all(np.isfinite(v) for v in (d.c, d.k, d.decentre_mm, *d.coeffs, *d.image.params))
+    scaled = d.scaled(7.0)  # still exact under scaling
+    np.testing.assert_allclose(evaluate_design(scaled), d.per_view_rms_px, rtol=1e-7, atol=1e-10)
+
+
+def test_rotation_beyond_the_last_usable_angle_is_refused():
+    with pytest.raises(L.ParameterError, match="lens rotation 70 deg"):
+        design_lens(DesignSpec(30.0, 1.47, 5, "spherical", rotation_deg=70.0), 1.0)
+    with pytest.raises(L.ParameterError, match="--rotate-to-viewer-mm"):
+        L.LensRotation(0.0)
+    r = L.LensRotation(600.0, 1.0)
+    np.testing.assert_array_equal(r.tilt_deg(np.array([-200.0, 0.0, 3.0, 200.0])), [18.0, 0.0, 0.0, -18.0])
 
 
 def test_cache_round_trip_and_clear(monkeypatch):
