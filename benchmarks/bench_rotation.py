@@ -71,8 +71,8 @@ def main() -> None:
                      f"{rot.decentre_mm:.3f} | {up.thickness_mm:.2f} / {rot.thickness_mm:.2f} | {dt:.2f} |")
     lines += ["", "### Tilt step: designs, time, accuracy", "",
               "| step (deg) | designs for all 12 widths | design time for 2, 10, 25 views (s) | worst axis error (deg) | "
-              "rms, rounded tilt (px) | rms, exact tilt (px) | worst increase (px) |",
-              "|---:|---:|---:|---:|---:|---:|---:|"]
+              "worst axis miss at the viewer (mm) | rms, rounded tilt (px) | rms, exact tilt (px) | worst increase (px) |",
+              "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     pitch = prof.pixel_pitch_mm
     probe_widths = (2, 10, 25)
     positions = np.linspace(-PRINT_MM / 2 + 7, PRINT_MM / 2 - 7, 12)
@@ -108,14 +108,18 @@ def main() -> None:
             rounded_rms.append(r)
             exact_rms.append(rms(ex))
             worst = max(worst, r - rms(ex))
-        lines.append(f"| {step:g} | {count} | {dt:.1f} | {step / 2:g} | {np.mean(rounded_rms):.3f} | {np.mean(exact_rms):.3f} | "
-                     f"{worst:.3f} |")
+        miss = DISTANCE_MM * np.tan(np.radians(step / 2))
+        lines.append(f"| {step:g} | {count} | {dt:.1f} | {step / 2:g} | {miss:.1f} | {np.mean(rounded_rms):.4f} | "
+                     f"{np.mean(exact_rms):.4f} | {worst:.4f} |")
     lines += [
         "",
         "Reading: the upright edge lens seen from the viewer is many pixels out of focus (its views lie 22 deg off "
         "its axis); the rotated lens brings that down to a fraction of a pixel, at the price of being several times "
         "less sharp than an upright lens at its own views (its pixels stay in their column, so its outer views arrive "
-        "steeply). The default step of 1 deg keeps the axis within 0.5 deg of the viewer.",
+        "steeply). The tilt step barely changes the focus error (a lens designed 1 deg off still focuses); what it "
+        "costs is where the axes meet: the worst axis misses the viewer by the distance in the table, against views "
+        f"{DISTANCE_MM * np.tan(np.radians(F / 25)):.0f} mm apart at the viewer for the widest lens (25 views). The "
+        "default step of 1 deg keeps that miss below half a view spacing at the price of about twice the designs of 2 deg.",
         "",
         f"Rerun: `python benchmarks/bench_rotation.py` (measured {time.strftime('%Y-%m-%d')}).",
     ]

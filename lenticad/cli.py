@@ -327,7 +327,7 @@ def lenses_cmd(
 
 def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bool, assembly: bool, jobs: Optional[int],
             model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool, map_tasks=None,
-            resume: bool = False, rotation=None) -> dict:
+            resume: bool = False, rotation=None, assembly_colours: bool = False) -> dict:
     import warnings
 
     from rich.progress import Progress
@@ -346,6 +346,7 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
             model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
             progress=lambda done, total: bar.update(task, completed=done, total=total), map_tasks=map_tasks, resume=resume,
             rotation=rotation, design_progress=lambda done, total: bar.update(lens_task, completed=done, total=total),
+            assembly_colours=assembly_colours,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -379,7 +380,8 @@ def export_cmd(
     name: str = typer.Option("print", "--name", help="File name stem."),
     tolerance_mm: float = typer.Option(1e-3, "--tolerance-mm", help="Chordal tolerance of the meshes (3MF, STL)."),
     pcurves: bool = typer.Option(False, "--pcurves/--no-pcurves", help="Write parametric curves into STEP (bigger, slower)."),
-    assembly: bool = typer.Option(True, "--assembly/--no-assembly", help="Also write the coloured assembly STEP per strip."),
+    assembly: bool = typer.Option(True, "--assembly/--no-assembly", help="Also write the assembly STEP (both materials as named parts) per strip."),
+    assembly_colours: bool = typer.Option(False, "--assembly-colours", help="Colour the assembly's parts (OCCT then writes its styles in a run-dependent order: same model, not the same bytes)."),
     jobs: Optional[int] = typer.Option(None, "--jobs", help="Parallel processes (default: one per core)."),
     model: str = typer.Option("aspheric", "--model", help="Lens model: spherical or aspheric."),
     image_surface: str = typer.Option("planar", "--image-surface", help="planar, patches or facets."),
@@ -399,7 +401,7 @@ def export_cmd(
     layout = load_layout(layout_path)
     with _executor(dask) as map_tasks:
         _export(layout, _profile_for(layout, profile), out, name, tolerance_mm, pcurves, assembly, jobs, model,
-                image_surface, gray, max_black_mm, tiling, map_tasks, resume, rotation)
+                image_surface, gray, max_black_mm, tiling, map_tasks, resume, rotation, assembly_colours)
     console.print(f"wrote print files into {out}")
 
 

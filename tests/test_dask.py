@@ -65,11 +65,10 @@ def test_export_on_a_cluster_writes_the_same_files(tmp_path, cluster):
     profile = load_profile()
     a = export_print(layout, profile, tmp_path / "local", jobs=1, gray="luminance")
     b = export_print(layout, profile, tmp_path / "dask", gray="luminance", map_tasks=cluster)
-    # every file byte for byte but the assembly STEP, whose occurrence names carry OCCT's
-    # per-process counters; it is compared by its solids
-    files_a = {k: v["sha256"] for s in a["strips"] for k, v in s["files"].items() if k != "step_assembly"}
-    files_b = {k: v["sha256"] for s in b["strips"] for k, v in s["files"].items() if k != "step_assembly"}
-    assert files_a == files_b
+    # every file byte for byte, the assembly STEP included
+    files_a = {(s["index"], k): v["sha256"] for s in a["strips"] for k, v in s["files"].items()}
+    files_b = {(s["index"], k): v["sha256"] for s in b["strips"] for k, v in s["files"].items()}
+    assert files_a == files_b and any(k == "step_assembly" for _, k in files_a)
     for sa, sb in zip(a["strips"], b["strips"]):
         for mat in ("clear", "black"):
             assert sa["materials"][mat]["step_volume_mm3"] == sb["materials"][mat]["step_volume_mm3"]

@@ -1,7 +1,7 @@
 """Files for the printer and for inspection, per strip, plus a manifest.
 
 Per strip ``NN``: ``<name>_tNN_clear.step`` and ``<name>_tNN_black.step`` (exact B-rep, one solid per
-face-extrusion, abutting exactly), ``<name>_tNN_assembly.step`` (both, as named and coloured parts,
+face-extrusion, abutting exactly), ``<name>_tNN_assembly.step`` (both, as named parts (coloured with ``assembly_colours``),
 for FreeCAD), ``<name>_tNN.3mf`` (two mesh objects with base materials named after the resins, for
 the printer software), and ``<name>_tNN_clear.stl`` / ``<name>_tNN_black.stl`` (one object each, for
 OpenSCAD, which unions the objects of a multi-object 3MF and would merge the materials). Then
@@ -204,13 +204,71 @@ def _drop_session_counter(path: Path, stem: str) -> None:
     os.replace(out, path)
 
 
-def write_step_assembly(path: Path, solids: dict, names: dict, stem: str, *, pcurves: bool) -> None:
-    """Both materials as named, coloured parts of one assembly STEP (build123d's XDE writer)."""
+def _init_step_controllers() -> None:
+    """Initialise OCCT's STEP controllers before any writer exists. build123d initialises them only
+    after creating its writer, so the first assembly a process writes would carry its colours in a
+    different structure from every later one (same model, other bytes)."""
+    from OCP.IGESControl import IGESControl_Controller
+    from OCP.STEPCAFControl import STEPCAFControl_Controller
+    from OCP.STEPControl import STEPControl_Controller
+
+    STEPCAFControl_Controller.Init_s()
+    STEPControl_Controller.Init_s()
+    IGESControl_Controller.Init_s()
+
+
+def _renumber_occurrences(src: Path, dst: Path) -> None:
+    """Copy a STEP file, numbering its NEXT_ASSEMBLY_USAGE_OCCURRENCE ids 1, 2, ... in file order.
+
+    OCCT takes those ids from a counter that lives as long as the process, so the same assembly
+    written by another process (or after other assemblies) would differ in them, and in where
+    OCCT wrapped those records' lines (a longer id moves the break). Each such record is written
+    back on one line. Streamed in chunks cut after whole records, so memory stays small.
+    """
+    import re
+
+    pattern = re.compile(rb"NEXT_ASSEMBLY_USAGE_OCCURRENCE\('\d+'([^;]*);", re.DOTALL)
+    count = 0
+
+    def number(match) -> bytes:
+        nonlocal count
+        count += 1
+        rest = re.sub(rb"\r?\n[ \t]*", b"", match.group(1))
+        return b"NEXT_ASSEMBLY_USAGE_OCCURRENCE('%d'" % count + rest + b";"
+
+    with open(src, "rb") as fin, open(dst, "wb") as fout:
+        rest = b""
+        while True:
+            chunk = fin.read(1 << 22)
+            if not chunk:
+                fout.write(pattern.sub(number, rest))
+                break
+            chunk = rest + chunk
+            cut = chunk.rfind(b";\n") + 2
+            if cut == 1:  # no record ends in this chunk yet
+                rest = chunk
+                continue
+            fout.write(pattern.sub(number, chunk[:cut]))
+            rest = chunk[cut:]
+
+
+def write_step_assembly(path: Path, solids: dict, names: dict, stem: str, *, pcurves: bool, colours: bool = False) -> None:
+    """Both materials as named parts of one assembly STEP (build123d's XDE writer).
+
+    Without ``colours`` the bytes depend only on the solids: not on the process, nor on what it
+    wrote before. With them, OCCT writes the colour styles in the order of a hash map keyed by
+    memory addresses, so the same model comes out in a different entity order from run to run
+    (same content, other bytes); the per-material files and the 3MF carry the materials anyway.
+    """
     from build123d import Color, Compound, export_step
 
-    parts = [Compound(solids[m], label=names[m], color=Color(*COLOURS[m])) for m in (CLEAR, BLACK)]
+    _init_step_controllers()
+    parts = [Compound(solids[m], label=names[m], color=Color(*COLOURS[m]) if colours else None) for m in (CLEAR, BLACK)]
+    raw = path.with_suffix(".raw.step")
     tmp = path.with_suffix(".tmp.step")
-    export_step(Compound(children=parts, label=stem), str(tmp), write_pcurves=pcurves, timestamp=STEP_TIMESTAMP)
+    export_step(Compound(children=parts, label=stem), str(raw), write_pcurves=pcurves, timestamp=STEP_TIMESTAMP)
+    _renumber_occurrences(raw, tmp)
+    raw.unlink()
     os.replace(tmp, path)
 
 
@@ -257,7 +315,8 @@ def export_part(job: dict) -> dict:
         result["step_volume_mm3"] = {mat: float(sum(x.volume for x in solids[mat])) for mat in (CLEAR, BLACK)}
         if job["assembly"]:
             files["step_assembly"] = out / f"{stem}_assembly.step"
-            write_step_assembly(files["step_assembly"], solids, names, stem, pcurves=job["pcurves"])
+            write_step_assembly(files["step_assembly"], solids, names, stem, pcurves=job["pcurves"],
+                                colours=job.get("assembly_colours", False))
         result["timings_s"]["step_s"] = time.perf_counter() - t0
     result["files"] = {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()}
     # the record that this task is done (written last, atomically): a resumed export skips it
@@ -322,7 +381,7 @@ def export_print(
     pcurves: bool = False, step: bool = True, assembly: bool = True, jobs: int | None = None, model: str = "aspheric",
     image_surface: str = "planar", gray: str = "color2gray", max_black_mm: float | None = None, tiling: bool = True,
     progress: Callable[[int, int], None] | None = None, map_tasks: Callable | None = None, resume: bool = False,
-    rotation=None, design_progress: Callable[[int, int], None] | None = None,
+    rotation=None, design_progress: Callable[[int, int], None] | None = None, assembly_colours: bool = False,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
@@ -339,7 +398,7 @@ def export_print(
     out.mkdir(parents=True, exist_ok=True)
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
     base = dict(geometry=fab.geometry, out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm,
-                pcurves=pcurves, step=step, assembly=assembly)
+                pcurves=pcurves, step=step, assembly=assembly, assembly_colours=assembly_colours)
     # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
     # two cores stay busy on one strip too; each task gets only its strip's scanlines
     parts = ["mesh"] + (["step"] if step else [])

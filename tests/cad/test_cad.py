@@ -219,3 +219,24 @@ def test_rotated_lenses_are_built_as_designed(small_layout, profile):
     for mat in ("clear", "black"):
         assert mesh.manifolds[mat].volume() == pytest.approx(sum(s.volume for s in solids[mat]), rel=1e-4)
     assert (mesh.manifolds["clear"] ^ mesh.manifolds["black"]).volume() < 1e-9 * mesh.manifolds["clear"].volume()
+
+
+def test_assembly_bytes_do_not_depend_on_the_process_history(tmp_path, small_layout, profile):
+    """OCCT numbers assembly occurrences from a process-wide counter and initialises its STEP
+    controllers lazily; the same solids written twice in one process give the same bytes."""
+    from lenticad.cad.export import write_step_assembly
+
+    fab = _fab(small_layout, profile, model="spherical", gray="luminance")
+    strip = fab.strips[0]
+    boxes = margin_boxes(fab.geometry, strip.y0, strip.y1, strip.first, strip.last)
+    names = {"clear": profile.clear_name, "black": profile.black_name}
+    paths = []
+    for i in range(3):
+        p = tmp_path / f"a{i}.step"
+        write_step_assembly(p, strip_solids(fab.geometry, strip, boxes), names, "demo", pcurves=False)
+        paths.append(p.read_bytes())
+    assert paths[0] == paths[1] == paths[2]
+    assert b"NEXT_ASSEMBLY_USAGE_OCCURRENCE('1'" in paths[0] and b"COLOUR_RGB" not in paths[0]
+    coloured = tmp_path / "c.step"
+    write_step_assembly(coloured, strip_solids(fab.geometry, strip, boxes), names, "demo", pcurves=False, colours=True)
+    assert b"COLOUR_RGB" in coloured.read_bytes()
