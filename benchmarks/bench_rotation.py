@@ -12,7 +12,7 @@ front of the print centre, with its pixels kept in its column (a decentred surfa
 * Tilt step: lenses are designed per (width, tilt rounded to the step). For a 490 mm print the
   table gives the number of designs all 12 profile widths need, the measured design time for three
   of them (2, 10 and 25 views), and the rms focus error of the rounded design seen from the
-  viewer's exact views at 12 positions across the print, against the exact design's.
+  viewer's exact views at 12 random (fixed seed) positions across the print, against the exact design's.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def main() -> None:
               "|---:|---:|---:|---:|---:|---:|---:|---:|"]
     pitch = prof.pixel_pitch_mm
     probe_widths = (2, 10, 25)
-    positions = np.linspace(-PRINT_MM / 2 + 7, PRINT_MM / 2 - 7, 12)
+    positions = np.random.default_rng(3).uniform(-PRINT_MM / 2 + 7, PRINT_MM / 2 - 7, 12)  # tilts off any grid
     fresh_cache()
     exact = {}
     for w_px in probe_widths:

@@ -183,7 +183,7 @@ def box_brep(box: Box):
 def strip_solids(geom: PrintGeometry, strip: Strip, boxes: list[Box], materials=("clear", "black")) -> dict[str, list]:
     """{material: [Solid, ...]} of one strip (only the ``materials`` asked for)."""
     out: dict[str, list] = {m: [] for m in materials}
-    for line in geom.scanlines[strip.row_start : strip.row_end]:
+    for line in geom.strip_scanlines(strip):
         for slab in line.slabs:
             for face in slab.faces:
                 if face.material in out:

@@ -78,8 +78,9 @@ def prepare(
             f"--max-black-mm {black_max:g}: black thicker than the profile allows ({profile.black_max_thickness_mm:g} mm)"
         )
     width = 2 * profile.margin_mm + s.columns * profile.pixel_pitch_mm
-    if width > profile.tray_mm[0] + 1e-9:
-        raise ManufacturingError(f"print is {width:g} mm wide, the tray holds {profile.tray_mm[0]:g} mm (profile [printer] tray_mm)")
+    if not tiling and width > profile.tray_mm[0] + 1e-9:
+        raise ManufacturingError(f"print is {width:g} mm wide, the tray holds {profile.tray_mm[0]:g} mm (profile [printer] tray_mm); "
+                                 "enable tiling to print it in tiles")
     depth = 2 * profile.margin_mm + s.rows * profile.scanline_height_mm
     if not tiling and depth > profile.tray_mm[1] + 1e-9:
         raise ManufacturingError(f"print is {depth:g} mm long, the tray holds {profile.tray_mm[1]:g} mm; enable tiling to print it in strips")
@@ -284,7 +285,7 @@ def export_part(job: dict) -> dict:
     out = Path(job["out_dir"])
     stem = f"{job['name']}_t{strip.index:02d}"
     names = job["names"]
-    boxes = margin_boxes(geom, strip.y0, strip.y1, strip.first, strip.last)
+    boxes = margin_boxes(geom, strip)
     files: dict[str, Path] = {}
     result: dict[str, Any] = {"timings_s": {}}
     t0 = time.perf_counter()
@@ -351,7 +352,7 @@ def indexed_export_part(job: dict) -> tuple[int, dict]:
 
 def _merge(strip: Strip, pieces: list[dict]) -> dict:
     entry: dict[str, Any] = {"index": strip.index, "rows": [strip.row_start, strip.row_end], "y_mm": [strip.y0, strip.y1],
-                             "files": {}, "timings_s": {}}
+                             "column": strip.column, "row_strip": strip.row_strip, "files": {}, "timings_s": {}}
     for piece in pieces:
         entry["files"].update(piece["files"])
         for k, v in piece["timings_s"].items():
@@ -404,9 +405,7 @@ def export_print(
     parts = ["mesh"] + (["step"] if step else [])
     tasks = []
     for strip in fab.strips:
-        g = fab.geometry
-        sub = PrintGeometry(g.width_mm, g.depth_mm, g.z_top, g.base_mm, g.margin_mm, g.x_pixels, g.scanline_mm,
-                            [None] * strip.row_start + g.scanlines[strip.row_start : strip.row_end])  # type: ignore[list-item]
+        sub = fab.geometry.for_strip(strip)
         for part in parts:
             tasks.append({**base, "geometry": sub, "strip": strip, "part": part})
     order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step")  # longest first

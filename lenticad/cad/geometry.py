@@ -13,14 +13,20 @@ the image surfaces), one *lower* clear face (build plate up to the black bottoms
 per run of adjacent inked pixels whose columns overlap.
 The last ``baffle_mm`` of every scanline but the last is a baffle slab: a black wall from the base
 up to just under the lowest lens rim, clear lens tops above it and clear base below. Margins are
-clear boxes. Faces are loops of :class:`Line` and :class:`Arc` segments, exact: the CAD module
+clear boxes.
+
+A print wider than the tray is cut across x into tile columns; each scanline is cut at the element
+boundary at or before each nominal cut, so no lens is ever split and neighbouring tiles interlock
+along a stepped edge (one step per scanline). Profiles are built on demand, per scanline and tile
+column, from a compact :class:`ScanlineSource` (element widths, design indices, thicknesses):
+a worker given a few rows builds only those, so memory does not grow with the print. Faces are loops of :class:`Line` and :class:`Arc` segments, exact: the CAD module
 turns arcs into rational Béziers, the mesh module samples them to a chordal tolerance.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Union
+from dataclasses import dataclass, field, replace
+from typing import Iterator, Union
 
 import numpy as np
 
@@ -101,8 +107,102 @@ class ScanlineGeometry:
 
 
 @dataclass
+class ScanlineSource:
+    """What the profiles of scanlines ``row0 ..`` are built from (picklable, small).
+
+    Arrays: ``widths`` (E,) element widths in pixels and ``design_index`` (E,) into ``designs``
+    (-1 for a bare pixel), scanline ``i`` holding elements ``row_offsets[i] .. row_offsets[i+1]``;
+    ``thickness`` (rows, n) black thickness per physical column (mm); ``cuts`` (rows, K+1) the
+    pixel column where each tile column starts, per scanline (first 0, last n).
+    """
+
+    row0: int
+    total_rows: int
+    widths: np.ndarray
+    design_index: np.ndarray
+    row_offsets: np.ndarray
+    thickness: np.ndarray
+    cuts: np.ndarray
+    designs: list
+    pitch_mm: float
+    scanline_mm: float
+    baffle_mm: float
+    skin_mm: float
+    x_pixels: float
+    margin_mm: float
+    z_top: float
+    z_baffle: float
+    base_mm: float
+
+    @property
+    def rows(self) -> int:
+        return int(self.row_offsets.size - 1)
+
+    @property
+    def columns(self) -> int:
+        return int(self.cuts.shape[1] - 1)
+
+    def elements(self, row: int) -> list[tuple[int, LensDesign | None]]:
+        i = row - self.row0
+        a, b = int(self.row_offsets[i]), int(self.row_offsets[i + 1])
+        return [(int(w), None if k < 0 else self.designs[k]) for w, k in zip(self.widths[a:b], self.design_index[a:b])]
+
+    def x_range(self, row: int, column: int) -> tuple[float, float]:
+        """x (mm) where scanline ``row``'s part of tile column ``column`` starts and ends."""
+        c = self.cuts[row - self.row0]
+        return self.x_pixels + int(c[column]) * self.pitch_mm, self.x_pixels + int(c[column + 1]) * self.pitch_mm
+
+    def build(self, row: int, column: int) -> ScanlineGeometry:
+        """The slabs of scanline ``row`` inside tile column ``column``."""
+        i = row - self.row0
+        c0, c1 = int(self.cuts[i, column]), int(self.cuts[i, column + 1])
+        elements, col = [], 0
+        for w, d in self.elements(row):
+            if c0 <= col < c1:
+                elements.append((w, d))
+            col += w
+        x0 = self.x_pixels + c0 * self.pitch_mm
+        y0 = self.margin_mm + row * self.scanline_mm
+        h = self.scanline_mm
+        last = row == self.total_rows - 1
+        content_end = y0 + h - (0.0 if last else self.baffle_mm)
+        faces = scanline_faces(x0, self.pitch_mm, elements, self.thickness[i, c0:c1], self.z_top, self.skin_mm)
+        slabs = [Slab(y0, content_end, tuple(faces))]
+        if not last:  # baffle slab: lens tops over a black wall over the clear base
+            x_end = self.x_pixels + c1 * self.pitch_mm
+            cells, col = [], c0
+            for w, d in elements:
+                cells.append((self.x_pixels + col * self.pitch_mm, self.x_pixels + (col + w) * self.pitch_mm, d))
+                col += w
+            top = _top_profile(cells, self.z_top)
+            zb, base = self.z_baffle, self.base_mm
+            slab_faces = (
+                _loop(CLEAR, [(x0, zb), (x_end, zb)], top),
+                polyline_loop(BLACK, [(x0, base), (x_end, base), (x_end, zb), (x0, zb)]),
+                polyline_loop(CLEAR, [(x0, 0.0), (x_end, 0.0), (x_end, base), (x0, base)]),
+            )
+            slabs.append(Slab(content_end, y0 + h, slab_faces))
+        return ScanlineGeometry(row, slabs)
+
+    def subset(self, row_start: int, row_end: int) -> "ScanlineSource":
+        """The source of scanlines ``row_start .. row_end - 1`` only."""
+        a, b = row_start - self.row0, row_end - self.row0
+        e0, e1 = int(self.row_offsets[a]), int(self.row_offsets[b])
+        used = np.unique(self.design_index[e0:e1])
+        used = used[used >= 0]
+        remap = np.full(len(self.designs), -1, dtype=np.int64)
+        remap[used] = np.arange(used.size)
+        di = self.design_index[e0:e1]
+        return replace(
+            self, row0=row_start, widths=self.widths[e0:e1].copy(), design_index=np.where(di >= 0, remap[np.maximum(di, 0)], -1),
+            row_offsets=self.row_offsets[a : b + 1] - e0, thickness=self.thickness[a:b].copy(), cuts=self.cuts[a:b].copy(),
+            designs=[self.designs[k] for k in used],
+        )
+
+
+@dataclass
 class PrintGeometry:
-    """Everything printed, in one frame. Sizes in mm."""
+    """Everything printed, in one frame. Sizes in mm. Scanline profiles are built on demand."""
 
     width_mm: float
     depth_mm: float  # along y
@@ -111,11 +211,41 @@ class PrintGeometry:
     margin_mm: float
     x_pixels: float  # x of the first pixel column
     scanline_mm: float
-    scanlines: list[ScanlineGeometry]
+    source: ScanlineSource
     margins: list[Box] = field(default_factory=list)
 
     def y_of_row(self, row: int) -> float:
         return self.margin_mm + row * self.scanline_mm
+
+    @property
+    def rows(self) -> int:
+        return self.source.total_rows
+
+    @property
+    def columns(self) -> int:
+        """Tile columns across x (1 when the print fits the tray's width)."""
+        return self.source.columns
+
+    def scanline(self, row: int, column: int) -> ScanlineGeometry:
+        return self.source.build(row, column)
+
+    @property
+    def scanlines(self) -> list[ScanlineGeometry]:
+        """Every scanline, all tile columns' slabs together (built now: for small prints and tests)."""
+        out = []
+        for r in range(self.source.row0, self.source.row0 + self.source.rows):
+            slabs = [slab for k in range(self.columns) for slab in self.source.build(r, k).slabs]
+            out.append(ScanlineGeometry(r, slabs))
+        return out
+
+    def strip_scanlines(self, strip) -> "Iterator[ScanlineGeometry]":
+        """The scanlines of one strip (its rows, its tile column), built one at a time."""
+        for r in range(strip.row_start, strip.row_end):
+            yield self.source.build(r, strip.column)
+
+    def for_strip(self, strip) -> "PrintGeometry":
+        """A copy holding only the data of ``strip``'s rows (what a worker needs)."""
+        return replace(self, source=self.source.subset(strip.row_start, strip.row_end))
 
 
 def _clean(points: list[tuple[float, float]], closed: bool) -> list[tuple[float, float]]:
@@ -354,41 +484,37 @@ def build_geometry(
     tallest_sag = max([0.0] + [d.sag_mm for d in used])
     z_baffle = z_top - tallest_sag - profile.min_feature_mm
     thick = physical_thickness(layout, thickness_bins)
-    x_pix = m
     width = 2 * m + s.columns * pitch
     depth = 2 * m + s.rows * h
-    scanlines = []
-    for r in range(s.rows):
-        y0 = m + r * h
-        content_end = y0 + h - (profile.baffle_mm if r < s.rows - 1 else 0.0)
-        elements = [(int(w), d) for w, d in zip(layout.scanline_widths(r), per_element[r])]
-        faces = scanline_faces(x_pix, pitch, elements, thick[r], z_top, skin)
-        slabs = [Slab(y0, content_end, tuple(faces))]
-        if r < s.rows - 1:  # baffle slab: lens tops over a black wall over the clear base
-            x_end = x_pix + s.columns * pitch
-            cells = []
-            col = 0
-            for w, d in elements:
-                cells.append((x_pix + col * pitch, x_pix + (col + w) * pitch, d))
-                col += w
-            top = _top_profile(cells, z_top)
-            slab_faces = (
-                _loop(CLEAR, [(x_pix, z_baffle), (x_end, z_baffle)], top),
-                polyline_loop(BLACK, [(x_pix, base), (x_end, base), (x_end, z_baffle), (x_pix, z_baffle)]),
-                polyline_loop(CLEAR, [(x_pix, 0.0), (x_end, 0.0), (x_end, base), (x_pix, base)]),
-            )
-            slabs.append(Slab(content_end, y0 + h, slab_faces))
-        scanlines.append(ScanlineGeometry(r, slabs))
-    geom = PrintGeometry(width, depth, z_top, base, m, x_pix, h, scanlines)
-    return geom
+    index_of = {id(d): i for i, d in enumerate(used)}
+    design_index = np.array([-1 if d is None else index_of[id(d)] for row in per_element for d in row], dtype=np.int64)
+    from .tiles import plan_columns
+
+    cuts = plan_columns(layout, pitch, m, profile.tray_mm[0])
+    source = ScanlineSource(
+        row0=0, total_rows=s.rows, widths=layout.widths.astype(np.int64), design_index=design_index,
+        row_offsets=layout.row_offsets.astype(np.int64), thickness=thick, cuts=cuts, designs=used, pitch_mm=pitch,
+        scanline_mm=h, baffle_mm=profile.baffle_mm, skin_mm=skin, x_pixels=m, margin_mm=m, z_top=z_top,
+        z_baffle=z_baffle, base_mm=base,
+    )
+    return PrintGeometry(width, depth, z_top, base, m, m, h, source)
 
 
-def margin_boxes(geom: PrintGeometry, y0: float, y1: float, first: bool, last: bool) -> list[Box]:
-    """Clear margin boxes of a strip covering ``y0 .. y1`` (the first and last strips carry the end margins)."""
+def margin_boxes(geom: PrintGeometry, strip) -> list[Box]:
+    """Clear margin boxes of a strip: the side margins on the first and last tile columns, the end
+    margins (front on the first row strip, back on the last) across the strip's own x range."""
     m, W, z = geom.margin_mm, geom.width_mm, geom.z_top
-    boxes = [Box(CLEAR, (0.0, y0, 0.0), (m, y1, z)), Box(CLEAR, (W - m, y0, 0.0), (W, y1, z))]
-    if first:
-        boxes.append(Box(CLEAR, (m, 0.0, 0.0), (W - m, m, z)))
-    if last:
-        boxes.append(Box(CLEAR, (m, geom.depth_mm - m, 0.0), (W - m, geom.depth_mm, z)))
+    y0, y1 = strip.y0, strip.y1
+    k, K = strip.column, geom.columns
+    boxes = []
+    if k == 0:
+        boxes.append(Box(CLEAR, (0.0, y0, 0.0), (m, y1, z)))
+    if k == K - 1:
+        boxes.append(Box(CLEAR, (W - m, y0, 0.0), (W, y1, z)))
+    if strip.first:
+        xa, xb = geom.source.x_range(strip.row_start, k)
+        boxes.append(Box(CLEAR, (xa, 0.0, 0.0), (xb, m, z)))
+    if strip.last:
+        xa, xb = geom.source.x_range(strip.row_end - 1, k)
+        boxes.append(Box(CLEAR, (xa, geom.depth_mm - m, 0.0), (xb, geom.depth_mm, z)))
     return boxes

@@ -71,7 +71,7 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
 
     parts: dict[str, list] = {"clear": [], "black": []}
     worst = 0.0
-    for line in geom.scanlines[strip.row_start : strip.row_end]:
+    for line in geom.strip_scanlines(strip):
         for slab in line.slabs:
             polys: dict[str, list[np.ndarray]] = {"clear": [], "black": []}
             for face in slab.faces:

@@ -1,16 +1,20 @@
-"""Splitting a print into strips the tray and the printer software accept.
+"""Splitting a print into tiles the tray and the printer software accept.
 
-Strips run across the whole print width and hold whole scanlines; they abut exactly, all in the
-print's one coordinate frame (strip ``k`` covers ``y0 .. y1``, the next starts at that ``y1``). The
-first strip carries the front margin, the last the back margin.
+Along y a print is cut into strips of whole scanlines (strip ``k`` covers ``y0 .. y1``, the next
+starts at that ``y1``; the first carries the front margin, the last the back margin). A print wider
+than the tray is also cut across x into tile columns: each scanline at the element boundary at or
+before each nominal cut (no lens is split), so neighbouring columns interlock along a stepped
+edge. Every tile is one :class:`Strip` (a row range in one tile column); all share the print's
+one coordinate frame and abut exactly.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..solver.lenses import ManufacturingError
-from .geometry import PrintGeometry
 
 
 @dataclass(frozen=True)
@@ -22,21 +26,61 @@ class Strip:
     y1: float
     first: bool
     last: bool
+    column: int = 0  # tile column across x
+    row_strip: int = 0  # strip index along y
 
 
-def plan_strips(geom: PrintGeometry, profile, *, tiling: bool = True) -> list[Strip]:
-    """Strips no longer than ``min(tray y, max_strip_height_mm)``; refuses a print the tray cannot hold.
+def _tile_widths_mm(cuts: np.ndarray, n: int, pitch_mm: float, margin_mm: float) -> np.ndarray:
+    """(K,) widest extent over scanlines of each tile column, margins included."""
+    w = (cuts[:, 1:] - cuts[:, :-1]).max(axis=0) * pitch_mm
+    w[0] += margin_mm
+    w[-1] += margin_mm
+    return w
 
-    Raises :class:`~lenticad.solver.lenses.ManufacturingError` when the print is wider or taller than the
-    tray (x, z), or longer than one strip with tiling off.
+
+def plan_columns(layout, pitch_mm: float, margin_mm: float, tray_x_mm: float) -> np.ndarray:
+    """(rows, K+1) pixel column where each tile column starts, per scanline (first 0, last n).
+
+    K = 1 when the print fits the tray's width; else the fewest columns of nominally equal width
+    whose stepped cuts (each scanline cut at its last element boundary at or before the nominal
+    cut) keep every tile within the tray.
+    """
+    n, rows = layout.sampling.columns, layout.rows
+    if 2 * margin_mm + n * pitch_mm <= tray_x_mm + 1e-9:
+        return np.tile(np.array([0, n], dtype=np.int64), (rows, 1))
+    bounds = [np.concatenate(([0], np.cumsum(layout.scanline_widths(r).astype(np.int64)))) for r in range(rows)]
+    widest = int(max(layout.widths.max(), 1))
+    if widest * pitch_mm + 2 * margin_mm > tray_x_mm:
+        raise ManufacturingError(f"a {widest * pitch_mm:g} mm lens and the margins do not fit the {tray_x_mm:g} mm tray")
+    K = max(2, int(np.ceil((n * pitch_mm + 2 * margin_mm) / tray_x_mm)))
+    while K <= n:
+        nominal = np.rint(np.arange(1, K) * n / K).astype(np.int64)
+        cuts = np.empty((rows, K + 1), dtype=np.int64)
+        cuts[:, 0], cuts[:, -1] = 0, n
+        for r, b in enumerate(bounds):
+            cuts[r, 1:-1] = b[np.searchsorted(b, nominal, side="right") - 1]
+        if np.all(np.diff(cuts, axis=1) > 0) and np.all(_tile_widths_mm(cuts, n, pitch_mm, margin_mm) <= tray_x_mm + 1e-9):
+            return cuts
+        K += 1
+    raise ManufacturingError(f"cannot cut the print into tile columns that fit the {tray_x_mm:g} mm tray")
+
+
+def plan_strips(geom, profile, *, tiling: bool = True) -> list[Strip]:
+    """Tiles: strips no longer than ``min(tray y, max_strip_height_mm)`` in every tile column.
+
+    Raises :class:`~lenticad.solver.lenses.ManufacturingError` when the print is taller than the
+    tray (z), or, with tiling off, wider or longer than the tray.
     """
     tray_x, tray_y, tray_z = profile.tray_mm
-    if geom.width_mm > tray_x + 1e-9:
-        raise ManufacturingError(f"print is {geom.width_mm:g} mm wide, the tray holds {tray_x:g} mm (profile [printer] tray_mm)")
+    if not tiling and geom.width_mm > tray_x + 1e-9:
+        raise ManufacturingError(
+            f"print is {geom.width_mm:g} mm wide, the tray holds {tray_x:g} mm (profile [printer] tray_mm); "
+            "enable tiling to print it in tiles"
+        )
     if geom.z_top > tray_z + 1e-9:
         raise ManufacturingError(f"print is {geom.z_top:g} mm thick, the tray holds {tray_z:g} mm")
     limit = min(tray_y, profile.max_strip_height_mm)
-    rows = len(geom.scanlines)
+    rows = geom.rows
     m, h = geom.margin_mm, geom.scanline_mm
     if not tiling:
         if geom.depth_mm > tray_y + 1e-9:
@@ -44,7 +88,7 @@ def plan_strips(geom: PrintGeometry, profile, *, tiling: bool = True) -> list[St
                 f"print is {geom.depth_mm:g} mm long, the tray holds {tray_y:g} mm; enable tiling to print it in strips"
             )
         return [Strip(0, 0, rows, 0.0, geom.depth_mm, True, True)]
-    strips: list[Strip] = []
+    strips: list[Strip] = []  # one tile column first; copied to the others below
     r0 = 0
     while r0 < rows:
         first = r0 == 0
@@ -72,6 +116,9 @@ def plan_strips(geom: PrintGeometry, profile, *, tiling: bool = True) -> list[St
         last = r1 == rows
         y0 = 0.0 if first else m + r0 * h
         y1 = geom.depth_mm if last else m + r1 * h
-        strips.append(Strip(len(strips), r0, r1, y0, y1, first, last))
+        strips.append(Strip(len(strips), r0, r1, y0, y1, first, last, 0, len(strips)))
         r0 = r1
-    return strips
+    if geom.columns == 1:
+        return strips
+    return [Strip(i * geom.columns + k, s.row_start, s.row_end, s.y0, s.y1, s.first, s.last, k, i)
+            for i, s in enumerate(strips) for k in range(geom.columns)]

@@ -62,7 +62,7 @@ def _fab(layout, profile, **kw):
 def test_brep_valid_and_mesh_volumes_agree(small_layout, profile, surface):
     fab = _fab(small_layout, profile, image_surface=surface)
     strip = fab.strips[0]
-    boxes = margin_boxes(fab.geometry, strip.y0, strip.y1, strip.first, strip.last)
+    boxes = margin_boxes(fab.geometry, strip)
     solids = strip_solids(fab.geometry, strip, boxes)
     for mat in ("clear", "black"):
         assert solids[mat] and check_valid(solids[mat]) == []
@@ -145,9 +145,9 @@ def test_strips_tile_without_gap_or_overlap(profile):
     for a, b in zip(strips, strips[1:]):
         assert a.y1 == b.y0 and a.row_end == b.row_start
     assert all(s.y1 - s.y0 <= 20.0 + 1e-9 for s in strips)
-    meshes = [strip_meshes(fab.geometry, s, margin_boxes(fab.geometry, s.y0, s.y1, s.first, s.last), 1e-2) for s in strips]
-    whole = strip_meshes(fab.geometry, dataclasses.replace(strips[0], row_end=strips[-1].row_end, y1=strips[-1].y1, last=True),
-                         margin_boxes(fab.geometry, 0.0, fab.geometry.depth_mm, True, True), 1e-2)
+    meshes = [strip_meshes(fab.geometry, s, margin_boxes(fab.geometry, s), 1e-2) for s in strips]
+    whole_strip = dataclasses.replace(strips[0], row_end=strips[-1].row_end, y1=strips[-1].y1, last=True)
+    whole = strip_meshes(fab.geometry, whole_strip, margin_boxes(fab.geometry, whole_strip), 1e-2)
     for mat in ("clear", "black"):
         parts = [m.manifolds[mat] for m in meshes]
         assert sum(p.volume() for p in parts) == pytest.approx(whole.manifolds[mat].volume(), rel=1e-9)
@@ -159,8 +159,8 @@ def test_impossible_prints_fail_before_geometry(small_layout, profile):
     with pytest.raises(ManufacturingError, match="minimum lens width"):
         prepare(small_layout, dataclasses.replace(profile, min_lens_width_mm=2.0))
     wide = make_layout([[10] * 100], seed=1)
-    with pytest.raises(ManufacturingError, match="wide, the tray holds 490"):
-        prepare(wide, profile)
+    with pytest.raises(ManufacturingError, match="wide, the tray holds 490 mm .* enable tiling"):
+        prepare(wide, profile, tiling=False)
     long = make_layout([[5, 5]] * 200, seed=2)
     with pytest.raises(ManufacturingError, match="enable tiling"):
         prepare(long, profile, tiling=False)
@@ -211,7 +211,7 @@ def test_rotated_lenses_are_built_as_designed(small_layout, profile):
         xs_u = sorted({p[0] for f in sl_u.slabs[0].faces if f.material == "black" for s in f.segments for p in (s.p0, s.p1)})
         assert xs_r == xs_u
     strip = fab.strips[0]
-    boxes = margin_boxes(g, strip.y0, strip.y1, strip.first, strip.last)
+    boxes = margin_boxes(g, strip)
     solids = strip_solids(g, strip, boxes)
     for mat in ("clear", "black"):
         assert solids[mat] and check_valid(solids[mat]) == []
@@ -228,7 +228,7 @@ def test_assembly_bytes_do_not_depend_on_the_process_history(tmp_path, small_lay
 
     fab = _fab(small_layout, profile, model="spherical", gray="luminance")
     strip = fab.strips[0]
-    boxes = margin_boxes(fab.geometry, strip.y0, strip.y1, strip.first, strip.last)
+    boxes = margin_boxes(fab.geometry, strip)
     names = {"clear": profile.clear_name, "black": profile.black_name}
     paths = []
     for i in range(3):
@@ -240,3 +240,54 @@ def test_assembly_bytes_do_not_depend_on_the_process_history(tmp_path, small_lay
     coloured = tmp_path / "c.step"
     write_step_assembly(coloured, strip_solids(fab.geometry, strip, boxes), names, "demo", pcurves=False, colours=True)
     assert b"COLOUR_RGB" in coloured.read_bytes()
+
+
+def _random_rows(rows: int, columns: int, seed: int) -> list[list[int]]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(rows):
+        row, left = [], columns
+        while left:
+            w = int(rng.choice([1, 2, 5, 10]))
+            w = w if w <= left else 1
+            row.append(w)
+            left -= w
+        out.append(row)
+    return out
+
+
+def test_prints_wider_than_the_tray_are_cut_into_interlocking_tiles(profile):
+    """Across x a print is cut at element boundaries (no lens split, a stepped edge per scanline);
+    the tiles fit the tray, abut without gap or overlap and add up to the uncut print."""
+    layout = make_layout(_random_rows(3, 300, seed=7), seed=7)  # 150 mm of pixels
+    small = dataclasses.replace(profile, tray_mm=(60.0, 390.0, 200.0))
+    fab = _fab(layout, small, gray="luminance", model="spherical")
+    g = fab.geometry
+    assert g.columns == 3 and len(fab.strips) == 3 and [s.column for s in fab.strips] == [0, 1, 2]
+    cuts = g.source.cuts
+    assert not np.all(cuts[:, 1] == cuts[0, 1])  # stepped: the scanlines are cut at their own element boundaries
+    for r in range(layout.rows):
+        bounds = np.concatenate(([0], np.cumsum(layout.scanline_widths(r))))
+        assert set(cuts[r]) <= set(bounds)
+    whole = _fab(layout, dataclasses.replace(profile, tray_mm=(400.0, 390.0, 200.0)), gray="luminance", model="spherical")
+    assert whole.geometry.columns == 1 and whole.geometry.z_top == g.z_top
+    tiles = [strip_meshes(g, s, margin_boxes(g, s), 1e-2) for s in fab.strips]
+    ref = strip_meshes(whole.geometry, whole.strips[0], margin_boxes(whole.geometry, whole.strips[0]), 1e-2)
+    for mat in ("clear", "black"):
+        parts = [t.manifolds[mat] for t in tiles]
+        assert sum(p.volume() for p in parts) == pytest.approx(ref.manifolds[mat].volume(), rel=1e-9)
+        for i in range(len(parts)):
+            lo, hi = parts[i].bounding_box()[0], parts[i].bounding_box()[3]
+            assert hi - lo <= 60.0 + 1e-9  # fits the tray
+            for j in range(i + 1, len(parts)):
+                assert (parts[i] ^ parts[j]).volume() < 1e-9
+    # every lens arc in a tile is a whole lens
+    for s in fab.strips:
+        for line in g.strip_scanlines(s):
+            for face in line.slabs[0].faces:
+                for seg in face.segments:
+                    if isinstance(seg, Arc):
+                        assert abs(seg.x_end - seg.x_start) == pytest.approx(seg.design.width_mm)
+    # the B-rep of a middle tile is valid too
+    solids = strip_solids(g, fab.strips[1], margin_boxes(g, fab.strips[1]))
+    assert solids["clear"] and check_valid(solids["clear"]) == [] and check_valid(solids["black"]) == []

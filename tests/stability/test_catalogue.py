@@ -103,7 +103,7 @@ def test_degenerate_prints_give_valid_solids(rows, fill):
         warnings.simplefilter("ignore")
         fab = prepare(layout, load_profile(), gray="luminance")
     strip = fab.strips[0]
-    boxes = margin_boxes(fab.geometry, strip.y0, strip.y1, True, True)
+    boxes = margin_boxes(fab.geometry, strip)
     solids = strip_solids(fab.geometry, strip, boxes)
     assert check_valid(solids["clear"]) == [] and check_valid(solids["black"]) == []
     mesh = strip_meshes(fab.geometry, strip, boxes, 1e-3)
