@@ -327,7 +327,7 @@ def lenses_cmd(
 
 def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bool, assembly: bool, jobs: Optional[int],
             model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool, map_tasks=None,
-            resume: bool = False, rotation=None, assembly_colours: bool = False) -> dict:
+            resume: bool = False, rotation=None, assembly_colours: bool = False, tiles=None) -> dict:
     import warnings
 
     from rich.progress import Progress
@@ -346,20 +346,39 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
             model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
             progress=lambda done, total: bar.update(task, completed=done, total=total), map_tasks=map_tasks, resume=resume,
             rotation=rotation, design_progress=lambda done, total: bar.update(lens_task, completed=done, total=total),
-            assembly_colours=assembly_colours,
+            assembly_colours=assembly_colours, tiles=tiles,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
-    t = Table(title=f"{name}: {len(manifest['strips'])} strip(s), {manifest['wall_time_s']:.1f} s")
-    for col in ("strip", "rows", "clear (cm3)", "black (cm3)", "triangles", "files (MB)"):
+    tl = manifest["tiles"]
+    shown = f"{len(manifest['strips'])} of {tl['total']}" if tl["partial"] else str(tl["total"])
+    t = Table(title=f"{name}: {shown} tile(s) ({tl['row_strips']} strip(s) x {tl['columns']} column(s)), {manifest['wall_time_s']:.1f} s")
+    for col in ("tile", "column", "rows", "clear (cm3)", "black (cm3)", "triangles", "files (MB)"):
         t.add_column(col, justify="right")
     for st in manifest["strips"]:
         mats = st["materials"]
-        t.add_row(str(st["index"]), f"{st['rows'][0]}-{st['rows'][1] - 1}", f"{mats['clear']['mesh_volume_mm3'] / 1e3:.2f}",
+        t.add_row(str(st["index"]), str(st["column"]), f"{st['rows'][0]}-{st['rows'][1] - 1}", f"{mats['clear']['mesh_volume_mm3'] / 1e3:.2f}",
                   f"{mats['black']['mesh_volume_mm3'] / 1e3:.2f}", str(mats["clear"]["triangles"] + mats["black"]["triangles"]),
                   f"{sum(f['bytes'] for f in st['files'].values()) / 1e6:.1f}")
     stdout.print(t)
     return manifest
+
+
+def _tile_set(spec: Optional[str]) -> Optional[set[int]]:
+    """'0-3,7' -> {0, 1, 2, 3, 7}."""
+    if spec is None:
+        return None
+    out: set[int] = set()
+    try:
+        for part in spec.split(","):
+            a, _, b = part.strip().partition("-")
+            lo, hi = int(a), int(b) if b else int(a)
+            if lo < 0 or hi < lo:
+                raise ValueError
+            out.update(range(lo, hi + 1))
+    except ValueError:
+        raise ParameterError(f"--tiles: expected tile numbers and ranges like '0-3,7', got {spec!r}") from None
+    return out
 
 
 def _profile_for(layout, profile: Optional[str]):
@@ -392,6 +411,7 @@ def export_cmd(
     resume: bool = typer.Option(False, "--resume", help="Write straight into OUT and skip the strip files an interrupted export already finished (manifest.json is written last)."),
     rotate_to_mm: Optional[float] = typer.Option(None, "--rotate-to-viewer-mm", help="Turn every lens towards a viewer this far in front of the print centre (paper 'Lens Rotation'); default: upright lenses."),
     rotation_step_deg: float = typer.Option(1.0, "--rotation-step-deg", help="Lens tilts are rounded to this step (one design per width and step; see benchmarks/RESULTS.md)."),
+    tiles: Optional[str] = typer.Option(None, "--tiles", help="Export only these tiles, e.g. '0-3,7' (to share a print between machines; the manifest says it is partial)."),
 ) -> None:
     """Write STEP (per material, assembly), 3MF, STL, inspect.scad, backlight and manifest.json per strip."""
     from .layout import load_layout
@@ -401,7 +421,7 @@ def export_cmd(
     layout = load_layout(layout_path)
     with _executor(dask) as map_tasks:
         _export(layout, _profile_for(layout, profile), out, name, tolerance_mm, pcurves, assembly, jobs, model,
-                image_surface, gray, max_black_mm, tiling, map_tasks, resume, rotation, assembly_colours)
+                image_surface, gray, max_black_mm, tiling, map_tasks, resume, rotation, assembly_colours, _tile_set(tiles))
     console.print(f"wrote print files into {out}")
 
 

@@ -383,18 +383,27 @@ def export_print(
     image_surface: str = "planar", gray: str = "color2gray", max_black_mm: float | None = None, tiling: bool = True,
     progress: Callable[[int, int], None] | None = None, map_tasks: Callable | None = None, resume: bool = False,
     rotation=None, design_progress: Callable[[int, int], None] | None = None, assembly_colours: bool = False,
+    tiles: set[int] | None = None,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
     ``map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
     processes; see :mod:`lenticad.executors` for dask.distributed). With ``resume``, tasks that an
     interrupted export into the same folder finished (recorded in ``.parts/``) are not run again.
+    ``tiles`` exports only those tiles (strip indices; the manifest says the export is partial): a
+    way to share one print's tiles between machines, or to check a few before the whole run.
     """
     if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
         raise ParameterError(f"--tolerance-mm: expected a positive chordal tolerance, got {tolerance_mm}")
     t_start = time.perf_counter()
     fab = prepare(layout, profile, model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
                   rotation=rotation, progress=design_progress)
+    all_strips = fab.strips
+    if tiles is not None:
+        unknown = sorted(set(tiles) - {s.index for s in all_strips})
+        if unknown:
+            raise ParameterError(f"--tiles: the print has tiles 0..{len(all_strips) - 1}, not {unknown}")
+        fab.strips = [s for s in all_strips if s.index in tiles]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
@@ -428,7 +437,7 @@ def export_print(
         if progress:
             progress(done, len(tasks))
     entries = []
-    for k, strip in enumerate(fab.strips):
+    for k, strip in enumerate(fab.strips):  # tasks were made strip by strip, parts in order
         entries.append(_merge(strip, [results[k * len(parts) + j] for j in range(len(parts))]))
     from ..fabricate.backlight import write_backlight
 
@@ -450,6 +459,8 @@ def export_print(
         "gray": {"method": gray if layout.sampling.channels == 3 else "as stored", "max_black_mm": rep.max_thickness_mm,
                  "layers": rep.levels, "darkest_transmittance": rep.min_transmittance,
                  "darkest_gray": rep.min_gray, "clipped_fraction": rep.clipped_fraction},
+        "tiles": {"columns": fab.geometry.columns, "row_strips": 1 + max(s.row_strip for s in all_strips),
+                  "total": len(all_strips), "exported": [s.index for s in fab.strips], "partial": len(fab.strips) < len(all_strips)},
         "strips": entries,
         "other_files": {p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight, scad]},
         "wall_time_s": time.perf_counter() - t_start,

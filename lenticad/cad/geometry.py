@@ -112,8 +112,8 @@ class ScanlineSource:
 
     Arrays: ``widths`` (E,) element widths in pixels and ``design_index`` (E,) into ``designs``
     (-1 for a bare pixel), scanline ``i`` holding elements ``row_offsets[i] .. row_offsets[i+1]``;
-    ``thickness`` (rows, n) black thickness per physical column (mm); ``cuts`` (rows, K+1) the
-    pixel column where each tile column starts, per scanline (first 0, last n).
+    ``thickness`` (rows, m) black thickness per physical column ``col0 .. col0 + m - 1`` (mm);
+    ``cuts`` (rows, K+1) the pixel column where each tile column starts, per scanline (first 0, last n).
     """
 
     row0: int
@@ -133,6 +133,7 @@ class ScanlineSource:
     z_top: float
     z_baffle: float
     base_mm: float
+    col0: int = 0
 
     @property
     def rows(self) -> int:
@@ -166,7 +167,8 @@ class ScanlineSource:
         h = self.scanline_mm
         last = row == self.total_rows - 1
         content_end = y0 + h - (0.0 if last else self.baffle_mm)
-        faces = scanline_faces(x0, self.pitch_mm, elements, self.thickness[i, c0:c1], self.z_top, self.skin_mm)
+        faces = scanline_faces(x0, self.pitch_mm, elements, self.thickness[i, c0 - self.col0 : c1 - self.col0], self.z_top,
+                               self.skin_mm)
         slabs = [Slab(y0, content_end, tuple(faces))]
         if not last:  # baffle slab: lens tops over a black wall over the clear base
             x_end = self.x_pixels + c1 * self.pitch_mm
@@ -184,9 +186,12 @@ class ScanlineSource:
             slabs.append(Slab(content_end, y0 + h, slab_faces))
         return ScanlineGeometry(row, slabs)
 
-    def subset(self, row_start: int, row_end: int) -> "ScanlineSource":
-        """The source of scanlines ``row_start .. row_end - 1`` only."""
+    def subset(self, row_start: int, row_end: int, column: int | None = None) -> "ScanlineSource":
+        """The source of scanlines ``row_start .. row_end - 1`` only (and of one tile column's pixels)."""
         a, b = row_start - self.row0, row_end - self.row0
+        cuts = self.cuts[a:b]
+        lo, hi = (self.col0, self.col0 + self.thickness.shape[1]) if column is None else (
+            int(cuts[:, column].min()), int(cuts[:, column + 1].max()))
         e0, e1 = int(self.row_offsets[a]), int(self.row_offsets[b])
         used = np.unique(self.design_index[e0:e1])
         used = used[used >= 0]
@@ -195,8 +200,8 @@ class ScanlineSource:
         di = self.design_index[e0:e1]
         return replace(
             self, row0=row_start, widths=self.widths[e0:e1].copy(), design_index=np.where(di >= 0, remap[np.maximum(di, 0)], -1),
-            row_offsets=self.row_offsets[a : b + 1] - e0, thickness=self.thickness[a:b].copy(), cuts=self.cuts[a:b].copy(),
-            designs=[self.designs[k] for k in used],
+            row_offsets=self.row_offsets[a : b + 1] - e0, thickness=self.thickness[a:b, lo - self.col0 : hi - self.col0].copy(),
+            cuts=cuts.copy(), designs=[self.designs[k] for k in used], col0=lo,
         )
 
 
@@ -245,7 +250,7 @@ class PrintGeometry:
 
     def for_strip(self, strip) -> "PrintGeometry":
         """A copy holding only the data of ``strip``'s rows (what a worker needs)."""
-        return replace(self, source=self.source.subset(strip.row_start, strip.row_end))
+        return replace(self, source=self.source.subset(strip.row_start, strip.row_end, strip.column))
 
 
 def _clean(points: list[tuple[float, float]], closed: bool) -> list[tuple[float, float]]:

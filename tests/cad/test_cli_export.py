@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -111,3 +112,33 @@ def test_export_resume_skips_finished_strips(tmp_path, monkeypatch):
     assert not set(again) & set(calls) and len(again) + 2 == 2 * len(reference["strips"])
     for a, b in zip(reference["strips"], manifest["strips"]):  # identical files, STEP included
         assert {k: v["sha256"] for k, v in a["files"].items()} == {k: v["sha256"] for k, v in b["files"].items()}
+
+
+def test_export_wide_print_in_tiles_and_only_some(tmp_path, capsys):
+    """A print wider than the tray comes out in tile columns; --tiles exports a chosen few."""
+    from lenticad.profiles import resolve_profile_path
+
+    text = resolve_profile_path("objet500_connex").read_text()
+    small = tmp_path / "small_tray.toml"
+    small.write_text(text.replace("tray_mm = [490.0, 390.0, 200.0]", "tray_mm = [25.0, 390.0, 200.0]")
+                     .replace('name = "objet500_connex"', 'name = "small_tray"'))
+    layout = make_layout([[5] * 20, [2] * 50], seed=6)  # 50 mm of pixels
+    save_layout(layout, tmp_path / "solve")
+    args = ["export", str(tmp_path / "solve" / "layout.json"), "--profile", str(small), "--gray", "luminance",
+            "--no-assembly", "--jobs", "1", "--model", "spherical"]
+    out = tmp_path / "files"
+    assert main([*args, "-o", str(out), "--tiles", "1-2"]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    tiles = manifest["tiles"]
+    assert tiles["columns"] >= 3 and tiles["partial"] and tiles["exported"] == [1, 2]
+    assert [s["index"] for s in manifest["strips"]] == [1, 2]
+    assert (out / "print_t01.3mf").is_file() and not (out / "print_t00.3mf").exists()
+    for st in manifest["strips"]:
+        lo, hi = st["materials"]["clear"]["bounding_box_mm"]
+        assert hi[0] - lo[0] <= 25.0 + 1e-9
+    capsys.readouterr()
+    for bad, message in (("9", "not [9]"), ("a-b", "--tiles")):
+        assert main([*args, "-o", str(tmp_path / f"bad{bad}"), "--tiles", bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0]
+        assert not (tmp_path / f"bad{bad}").exists()
