@@ -72,3 +72,38 @@ def test_export_on_a_cluster_writes_the_same_files(tmp_path, cluster):
     for sa, sb in zip(a["strips"], b["strips"]):
         for mat in ("clear", "black"):
             assert sa["materials"][mat]["step_volume_mm3"] == sb["materials"][mat]["step_volume_mm3"]
+
+
+def die_midway_once(marker: str, func, job):
+    """Kill the worker of the first export task after it has left half-written files behind."""
+    if not Path(marker).exists():
+        Path(marker).touch()
+        out = Path(job["out_dir"])
+        (out / "print_t00.3mf").write_bytes(b"half a file")
+        (out / "print_t00_clear.tmp.step").write_bytes(b"ISO-10303-21;\nHEADER;")
+        os._exit(1)
+    return func(job)
+
+
+def test_export_survives_a_dying_worker(tmp_path, cluster):
+    from lenticad.cad.export import export_print
+
+    layout = make_layout([[1, 2, 5, 2], [5, 5]], seed=4)
+    profile = load_profile()
+    a = export_print(layout, profile, tmp_path / "local", jobs=1, gray="luminance")
+    marker = str(tmp_path / "died")
+
+    def flaky(func, jobs):
+        return cluster(partial(die_midway_once, marker, func), jobs)
+
+    b = export_print(layout, profile, tmp_path / "dask", gray="luminance", map_tasks=flaky)
+    assert Path(marker).exists()  # a worker really died, mid-export
+    files_a = {(s["index"], k): v["sha256"] for s in a["strips"] for k, v in s["files"].items()}
+    files_b = {(s["index"], k): v["sha256"] for s in b["strips"] for k, v in s["files"].items()}
+    assert files_a == files_b
+    for s in b["strips"]:
+        for f in s["files"].values():
+            import hashlib
+
+            assert hashlib.sha256((tmp_path / "dask" / f["path"]).read_bytes()).hexdigest() == f["sha256"]
+    assert not list((tmp_path / "dask").glob("*.tmp*"))  # the dead attempt's leftovers were replaced
