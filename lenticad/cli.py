@@ -7,6 +7,7 @@ output folder and moves the files into place only when it has succeeded.
 
 from __future__ import annotations
 
+import json
 import contextlib
 import shutil
 import sys
@@ -147,14 +148,15 @@ def optimize_cmd(
     filter: str = FilterOpt,
     block_rows: Optional[int] = typer.Option(None, "--block-rows", help="Stream: read, resample and solve this many scanlines at a time (bounded memory, resumable)."),
     work: Optional[Path] = typer.Option(None, "--work", help="With --block-rows: folder for the solved blocks (default: OUT.blocks); rerun to resume."),
+    memory_gb: Optional[float] = typer.Option(None, "--memory-gb", help="Stream within this memory per block process: the block size is chosen to fit (instead of --block-rows)."),
     dask: Optional[str] = DaskOpt,
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
     from .layout import save_layout
 
-    if dask is not None and block_rows is None:
-        raise ParameterError("--dask: give --block-rows too (the blocks are the tasks the cluster runs)")
-    if block_rows is not None:
+    if dask is not None and block_rows is None and memory_gb is None:
+        raise ParameterError("--dask: give --block-rows or --memory-gb too (the blocks are the tasks the cluster runs)")
+    if block_rows is not None or memory_gb is not None:
         from .profiles import load_profile
         from .streaming import optimize_streaming
 
@@ -166,9 +168,14 @@ def optimize_cmd(
         with _executor(dask) as map_blocks:
             layout = optimize_streaming(lightfield, load_profile(profile), work_dir, widths=parse_widths(widths), weight=weight,
                                         window=window, width_mm=width_mm, height_mm=height_mm, filter=filter,
-                                        block_rows=block_rows, linear=linear, reverse=reverse, map_blocks=map_blocks)
+                                        block_rows=block_rows, linear=linear, reverse=reverse, map_blocks=map_blocks,
+                                        memory_gb=memory_gb)
         with staged_output(out) as tmp:
             save_layout(layout, tmp)
+        mem = json.loads((work_dir / "peak_memory.json").read_text())
+        est = mem.get("estimated_block_process_gb")
+        console.print(f"blocks of {mem['block_rows']} scanlines: largest block process peaked at "
+                      f"{mem['largest_block_process_peak_rss_mb'] / 1e3:.2f} GB" + (f" (estimated {est:.2f} GB)" if est else ""))
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
         return
     layout, _ = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter)

@@ -2,7 +2,9 @@
 solved and written block by block, resumable.
 
 Peak memory is bounded by ``block_rows``: a block holds the input rows its output scanlines need
-(every view), their resampled grid, and one block of error tables. Each block's result is written
+(every view), their resampled grid, and one block of error tables. Or give a memory budget
+(``memory_gb``): the block size is then chosen from :func:`block_bytes_per_row`, so memory stays
+flat however large the print (wider prints get shorter blocks). Each block's result is written
 atomically to ``<work>/blocks/block_NNNNN.npz`` and recorded in ``<work>/progress.json``; a run that
 was interrupted resumes with the blocks that are missing. The assembled layout is the same, byte
 for byte, as solving the whole light field in memory: every scanline's arithmetic is independent of
@@ -124,6 +126,34 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
     raise LightFieldError(f"{path}: streaming reads a folder of views or a .npy file")
 
 
+PROCESS_BASE_BYTES = 300e6  # a block process before its first block: Python, numpy, numba, OpenImageIO
+
+
+def block_bytes_per_row(views: LazyViews, rows: int, columns: int, U: int, n_widths: int) -> float:
+    """Upper estimate of the memory one output scanline adds to a block (bytes).
+
+    Every view's input rows in float64, their resampling to ``U`` views (two arrays alive at once),
+    the grid at print resolution (twice: resampled and contiguous), and the error tables.
+    Measured against the real peak in ``benchmarks/bench_scale.py``.
+    """
+    in_rows = max(1.0, views.height / rows)
+    per_input = 8.0 * views.channels * views.width * in_rows * (views.num_views + 2 * U)
+    per_grid = 8.0 * views.channels * columns * 2 * U
+    return per_input + per_grid + 8.0 * columns * n_widths * 4
+
+
+def block_rows_for(memory_gb: float, views: LazyViews, rows: int, columns: int, U: int, n_widths: int) -> int:
+    """The most scanlines per block that keep a block process within ``memory_gb``."""
+    if not (np.isfinite(memory_gb) and memory_gb > 0):
+        raise ParameterError(f"--memory-gb: expected a positive budget in GB, got {memory_gb}")
+    per_row = block_bytes_per_row(views, rows, columns, U, n_widths)
+    fit = int((memory_gb * 1e9 - PROCESS_BASE_BYTES) // per_row)
+    if fit < 1:
+        need = (PROCESS_BASE_BYTES + per_row) / 1e9
+        raise ParameterError(f"--memory-gb {memory_gb:g}: one scanline of this light field needs about {need:.2f} GB; give more")
+    return min(rows, fit)
+
+
 def _atomic_save(path: Path, **arrays) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
     os.close(fd)
@@ -169,15 +199,19 @@ def _block_task(job: dict) -> str:
 def optimize_streaming(
     source: str | Path, profile: PrintProfile, work_dir: str | Path, *, widths=None, weight: float | None = None,
     window: int = 0, width_mm: float | None = None, height_mm: float | None = None, filter: str = "cubic",
-    block_rows: int = 64, linear: bool = False, reverse: bool = False,
-    map_blocks: Callable | None = None, progress: Callable[[int, int], None] | None = None,
+    block_rows: int | None = 64, linear: bool = False, reverse: bool = False,
+    map_blocks: Callable | None = None, progress: Callable[[int, int], None] | None = None, memory_gb: float | None = None,
 ) -> Layout:
     """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
 
     ``map_blocks(func, jobs)`` runs the block tasks (default: one after the other in this process,
-    each using every core through numba); it may run them anywhere that sees ``work_dir``.
+    each using every core through numba); it may run them anywhere that sees ``work_dir``. With
+    ``memory_gb`` the block size is chosen to keep each block process within that budget (then
+    ``block_rows`` must be None); the choice is in ``<work>/peak_memory.json`` beside the measured peak.
     """
-    if block_rows < 1:
+    if memory_gb is not None and block_rows is not None:
+        raise ParameterError("--memory-gb and --block-rows: give one of them (the budget chooses the block size)")
+    if memory_gb is None and (block_rows is None or block_rows < 1):
         raise ParameterError(f"--block-rows: expected >= 1, got {block_rows}")
     views = open_lazy(source, linear=linear, reverse=reverse)
     cands = tuple(sorted(set(int(w) for w in (widths if widths is not None else profile.candidate_widths_px))))
@@ -189,6 +223,10 @@ def optimize_streaming(
     U = min(max(cands), views.num_views)
     check_tileable(cands, columns)
     regular = regular_widths(cands, columns)
+    if memory_gb is not None:
+        block_rows = block_rows_for(memory_gb, views, rows, columns, U, len(cands))
+    assert block_rows is not None
+    estimate_gb = (PROCESS_BASE_BYTES + block_rows * block_bytes_per_row(views, rows, columns, U, len(cands))) / 1e9
     work = Path(work_dir)
     (work / "blocks").mkdir(parents=True, exist_ok=True)
     settings = {"source": str(source), "rows": rows, "columns": columns, "U": U, "widths": list(cands), "weight": weight,
@@ -225,10 +263,11 @@ def optimize_streaming(
     else:
         for path in map_blocks(_block_task, jobs):
             record(path)
-    return assemble(work, settings, profile, views.encoding, views.channels)
+    return assemble(work, settings, profile, views.encoding, views.channels, estimate_gb)
 
 
-def assemble(work: Path, settings: dict, profile: PrintProfile, encoding: str, channels: int) -> Layout:
+def assemble(work: Path, settings: dict, profile: PrintProfile, encoding: str, channels: int,
+             estimate_gb: float | None = None) -> Layout:
     """The Layout from every block file of a streaming solve."""
     import math
 
@@ -262,5 +301,7 @@ def assemble(work: Path, settings: dict, profile: PrintProfile, encoding: str, c
         weight=settings["weight"], window=settings["window"], values=encoding, profile=profile.to_dict(),
         source=settings["source"],
     )
-    (work / "peak_memory.json").write_text(json.dumps({"largest_block_process_peak_rss_mb": peak}))
+    (work / "peak_memory.json").write_text(json.dumps({
+        "largest_block_process_peak_rss_mb": peak, "block_rows": settings["block_rows"],
+        "estimated_block_process_gb": estimate_gb}))
     return layout

@@ -84,3 +84,32 @@ def test_streaming_a_memory_mapped_npy(tmp_path):
     import pickle
 
     assert len(pickle.dumps(open_lazy(tmp_path / "lf.npy"))) < 10_000  # tasks carry the path, never the pixels
+
+
+def test_a_memory_budget_chooses_the_block_size(tmp_path, capsys):
+    """--memory-gb picks the largest block that fits; wider prints get shorter blocks; the layout
+    is the same as in memory; a budget too small for one scanline is refused by name."""
+    from lenticad.cli import main
+
+    profile = load_profile()
+    views = open_lazy(SAMPLES / "wall_and_discs")
+    U = min(max(profile.candidate_widths_px), views.num_views)
+    narrow = streaming.block_rows_for(0.32, views, 100, 100, U, 13)
+    wide = streaming.block_rows_for(0.32, views, 100, 400, U, 13)
+    assert 1 <= wide < narrow
+    per_row = streaming.block_bytes_per_row(views, 100, 100, U, 13)
+    assert streaming.PROCESS_BASE_BYTES + narrow * per_row <= 0.32e9 < streaming.PROCESS_BASE_BYTES + (narrow + 1) * per_row
+    with pytest.raises(Exception, match="--memory-gb 0.3: one scanline"):
+        streaming.block_rows_for(0.3, views, 100, 100, U, 13)
+    with pytest.raises(Exception, match="give one of them"):
+        optimize_streaming(SAMPLES / "wall_and_discs", profile, tmp_path / "w", block_rows=4, memory_gb=1.0)
+    out = tmp_path / "solve"
+    assert main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(out), "--memory-gb", "0.302"]) == 0
+    mem = json.loads((tmp_path / "solve.blocks" / "peak_memory.json").read_text())
+    assert mem["block_rows"] >= 1 and mem["estimated_block_process_gb"] <= 0.302
+    assert "blocks of" in capsys.readouterr().err
+    from lenticad.layout import load_layout
+
+    ref, _ = optimize(load_lightfield(SAMPLES / "wall_and_discs"), profile, progress=False)
+    assert load_layout(out / "layout.json").pixels.tobytes() == ref.pixels.tobytes()
+    assert main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(tmp_path / "x"), "--memory-gb", "-1"]) == 2
