@@ -16,6 +16,24 @@ from typing import Any, Callable, Iterable, Iterator
 from .exceptions import ParameterError
 
 
+def peak_rss_mb() -> float:
+    """This process's peak resident memory (MB): Linux's VmHWM, which starts afresh at exec.
+
+    (``getrusage``'s ``ru_maxrss`` survives fork and exec, so a worker spawned by a large process
+    would report its parent's size.)
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def in_process(func: Callable, jobs: Iterable[Any]) -> Iterator[Any]:
     """Run the tasks one after the other here (each may use every core itself, e.g. through numba)."""
     for job in jobs:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Callable
 import numpy as np
 
 from .exceptions import LightFieldError, ParameterError
+from .executors import peak_rss_mb
 from .layout import Layout, Sampling
 from .lightfield import (
     IMAGE_SUFFIXES,
@@ -192,7 +192,7 @@ def _block_task(job: dict) -> str:
     out = Path(job["path"])
     _atomic_save(out, widths=np.concatenate(res.widths).astype(np.int32), counts=counts, objective=res.objective,
                  exact_error=res.exact_error, regular_error=res.regular_error, pixels=res.pixels,
-                 peak_rss_mb=np.float64(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
+                 peak_rss_mb=np.float64(peak_rss_mb()))
     return str(out)
 
 

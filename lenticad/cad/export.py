@@ -320,6 +320,9 @@ def export_part(job: dict) -> dict:
                                 colours=job.get("assembly_colours", False))
         result["timings_s"]["step_s"] = time.perf_counter() - t0
     result["files"] = {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()}
+    from ..executors import peak_rss_mb
+
+    result["peak_rss_mb"] = peak_rss_mb()  # of the process that ran it
     # the record that this task is done (written last, atomically): a resumed export skips it
     done = out / ".parts" / f"{stem}_{part}.json"
     done.parent.mkdir(exist_ok=True)
@@ -398,6 +401,7 @@ def export_print(
     t_start = time.perf_counter()
     fab = prepare(layout, profile, model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
                   rotation=rotation, progress=design_progress)
+    prepare_s = time.perf_counter() - t_start
     all_strips = fab.strips
     if tiles is not None:
         unknown = sorted(set(tiles) - {s.index for s in all_strips})
@@ -464,6 +468,8 @@ def export_print(
         "strips": entries,
         "other_files": {p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight, scad]},
         "wall_time_s": time.perf_counter() - t_start,
+        "prepare_s": prepare_s,
+        "largest_task_process_peak_rss_mb": max(r.get("peak_rss_mb", 0.0) for r in results.values()) if results else 0.0,
     }
     tmp = out / "manifest.json.tmp"
     tmp.write_text(json.dumps(manifest, indent=1) + "\n")

@@ -642,14 +642,20 @@ class LensRotation:
         return np.round(np.asarray(exact) / self.step_deg) * self.step_deg + 0.0  # + 0.0: no -0.0
 
 
+def _rotated_task(job: tuple) -> tuple:
+    spec, key = job
+    return key, design_lens(spec, 1.0)
+
+
 def rotated_designs(designs: dict, widths: np.ndarray, x_centre_mm: np.ndarray, rotation: LensRotation,
-                    progress=None, profile=None) -> dict[tuple[int, float], LensDesign]:
+                    progress=None, profile=None, jobs: int | None = None) -> dict[tuple[int, float], LensDesign]:
     """The design of every (lens width in pixels, tilt) a print's elements need.
 
     ``widths`` and ``x_centre_mm`` (E,) describe the elements (bare pixels are skipped); ``designs``
     holds the upright design per width. ``progress(done, total)`` is called after each design.
     With ``profile``, a rotated lens that breaks one of its limits (a turned lens sits deeper) raises
-    :class:`ManufacturingError`.
+    :class:`ManufacturingError`. Designs missing from the cache are made in ``jobs`` processes
+    (default: one per core); each is a pure function of its spec, so where it ran does not matter.
     """
     w = np.asarray(widths, dtype=np.int64)
     lens = w != NO_LENS_WIDTH
@@ -657,13 +663,29 @@ def rotated_designs(designs: dict, widths: np.ndarray, x_centre_mm: np.ndarray, 
     pairs = sorted({(int(a), float(b)) for a, b in zip(w[lens].tolist(), tilts.tolist())})
     out = {}
     problems: list[str] = []
+    # the designs to make (|tilt|: -tilt is the mirror image), in parallel when there are several
+    todo = {}
+    for width, tilt in pairs:
+        spec = replace(designs[width].spec, rotation_deg=abs(tilt))
+        if tilt != 0.0 and str(cache_dir() / f"{spec.key()}.json") not in _MEMO and not (cache_dir() / f"{spec.key()}.json").is_file():
+            todo[spec.key()] = spec
+    workers = max(1, min(len(todo), jobs or os.cpu_count() or 1))
+    made = 0
+    if workers > 1:
+        from ..executors import ProcessPool
+
+        for key, d in ProcessPool(workers)(_rotated_task, [(spec, key) for key, spec in todo.items()]):
+            _MEMO[str(cache_dir() / f"{key}.json")] = d  # also when the cache cannot be written
+            made += 1
+            if progress is not None:
+                progress(made, len(pairs))
     for i, (width, tilt) in enumerate(pairs):
         d = designs[width] if tilt == 0.0 else designs[width].rotated(tilt)
         out[(width, tilt)] = d
         if profile is not None and tilt != 0.0:
             problems += [f"{p} (turned {tilt:g} deg)" for p in manufacturing_violations(d, profile)]
         if progress is not None:
-            progress(i + 1, len(pairs))
+            progress(max(made, i + 1), len(pairs))
     if problems:
         raise ManufacturingError("; ".join(dict.fromkeys(problems)))
     return out

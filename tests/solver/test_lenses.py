@@ -206,3 +206,26 @@ def test_light_leaving_the_resin_at_grazing_angles_reflects_totally():
     nx, nz = lens.normal(x)
     _, _, out = refract(np.sin(angles), np.cos(angles), nx, nz, 1.47, 1.0)
     assert out[0] == OK and out[1] == OK and out[-1] == TIR and out[-2] == TIR
+
+
+def test_rotated_designs_in_parallel_processes_are_the_same(tmp_path, monkeypatch):
+    """The designs a rotated print needs, made in two processes, equal those made here; a lens
+    turned either way is made once (the mirror image serves the other side)."""
+    upright = {w: design_lens(DesignSpec(30.0, 1.47, w, "spherical"), w * 0.5) for w in (2, 5)}
+    widths = np.array([2, 5, 2, 5, 1, 2])
+    x = np.array([-60.0, -20.0, 0.0, 20.0, 40.0, 61.0])
+    rot = L.LensRotation(300.0, 2.0)
+    monkeypatch.setenv("LENTICAD_CACHE_DIR", str(tmp_path / "a"))
+    L._MEMO.clear()
+    seen = []
+    here = L.rotated_designs(upright, widths, x, rot, progress=lambda d, t: seen.append((d, t)), jobs=1)
+    monkeypatch.setenv("LENTICAD_CACHE_DIR", str(tmp_path / "b"))
+    L._MEMO.clear()
+    there = L.rotated_designs(upright, widths, x, rot, jobs=2)
+    assert set(here) == set(there) == {(2, 12.0), (5, 4.0), (2, 0.0), (5, -4.0), (2, -12.0)}
+    for key in here:
+        assert here[key] == there[key]
+    assert here[(5, -4.0)] == here[(5, 4.0)].mirrored()
+    tilts = sorted(json.loads(f.read_text())["rotation_deg"] for f in (tmp_path / "b").glob("*.json"))
+    assert tilts == [0.0, 0.0, 4.0, 12.0]  # the upright starts, +4 and +12 deg: no design for -4 or -12
+    assert seen[-1] == (5, 5)
