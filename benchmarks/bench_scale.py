@@ -141,9 +141,12 @@ def export_part(quick: bool) -> None:
                          f"**{extrapolated / 3600:.1f} h extrapolated** | {extrapolated / area:.0f} (extrapolated) | "
                          f"{r['prepare_s']:.1f} | {r['main_peak_mb']:.0f} | {r['task_peak_mb']:.0f} | "
                          f"{r['bytes'] / 1e6:.0f} (2 tiles) | - |")
-    lines += ["", "Reading: export time grows with the number of tiles, i.e. linearly with area; the task processes' "
-              "memory depends on the tile (at most one tray), not on the print; the main process holds the print's "
-              "layout and plan only.", "",
+    lines += ["", "Reading: once there are more tiles than cores, export time grows with the number of tiles, i.e. "
+              "linearly with area (one tile's STEP task is the long pole, so 1 and 2 tiles take about as long on 2 "
+              "cores). A task process's memory follows its tile's size (bounded by the tray and the strip length: "
+              "the billboard's tiles are 45 x 857 pixels, the 972-column prints' 24 x 972), not the print's area. "
+              "The main process holds the layout, the whole-print Color2Gray solve and the tile plan; it grows with "
+              "the print (the lower bound of what a whole-print colour-to-gray needs), not with the geometry.", "",
               f"Rerun: `python benchmarks/bench_scale.py --export` (measured {time.strftime('%Y-%m-%d')})."]
     text = "\n".join(lines)
     print(text)

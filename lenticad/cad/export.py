@@ -1,6 +1,7 @@
 """Files for the printer and for inspection, per strip, plus a manifest.
 
-Per strip ``NN``: ``<name>_tNN_clear.step`` and ``<name>_tNN_black.step`` (exact B-rep, one solid per
+Per tile ``NN`` (a strip along y, or with a print wider than the tray a strip of one tile column):
+``<name>_tNN_clear.step`` and ``<name>_tNN_black.step`` (exact B-rep, one solid per
 face-extrusion, abutting exactly), ``<name>_tNN_assembly.step`` (both, as named parts (coloured with ``assembly_colours``),
 for FreeCAD), ``<name>_tNN.3mf`` (two mesh objects with base materials named after the resins, for
 the printer software), and ``<name>_tNN_clear.stl`` / ``<name>_tNN_black.stl`` (one object each, for

@@ -36,25 +36,31 @@ def backlight_image(layout: Layout, *, floor: float = 1e-4) -> np.ndarray:
     return np.where(peak > floor, out / np.maximum(peak, floor), 1.0)
 
 
-def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight") -> list[Path]:
+def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight", *, rows_per_chunk: int = 64) -> list[Path]:
     """Write the backlight as ``stem.png`` (sRGB, 8-bit) and ``stem.exr`` (linear, half) with OpenImageIO,
-    scanlines repeated to their physical aspect."""
+    scanlines repeated to their physical aspect. Written in chunks of scanlines, so a billboard's
+    image (6000 x 4000 pixels) never exists at full size in memory."""
     import OpenImageIO as oiio
 
     from ..lightfield import linear_to_srgb
 
     img = backlight_image(layout)
     s = layout.sampling
-    if s.pixel_pitch_mm and s.scanline_height_mm:
-        img = np.repeat(img, max(1, int(round(s.scanline_height_mm / s.pixel_pitch_mm))), axis=0)
+    rep = max(1, int(round(s.scanline_height_mm / s.pixel_pitch_mm))) if s.pixel_pitch_mm and s.scanline_height_mm else 1
+    height, width = img.shape[0] * rep, img.shape[1]
+    encoders = ((".png", "uint8", lambda b: np.rint(linear_to_srgb(b) * 255).astype(np.uint8)),
+                (".exr", "half", lambda b: b.astype(np.float32)))
     paths = []
-    for suffix, data, fmt in ((".png", np.rint(linear_to_srgb(img) * 255).astype(np.uint8), "uint8"),
-                              (".exr", img.astype(np.float32), "half")):
+    for suffix, fmt, encode in encoders:
         path = Path(out_dir) / f"{stem}{suffix}"
         out = oiio.ImageOutput.create(str(path))
-        if out is None or not out.open(str(path), oiio.ImageSpec(data.shape[1], data.shape[0], 3, fmt)):
+        if out is None or not out.open(str(path), oiio.ImageSpec(width, height, 3, fmt)):
             raise OSError(f"cannot write {path}: {oiio.geterror()}")
-        out.write_image(np.ascontiguousarray(data))
+        for r0 in range(0, img.shape[0], rows_per_chunk):
+            r1 = min(img.shape[0], r0 + rows_per_chunk)
+            block = np.ascontiguousarray(encode(np.repeat(img[r0:r1], rep, axis=0)))
+            if not out.write_scanlines(r0 * rep, r1 * rep, 0, block):
+                raise OSError(f"cannot write {path}: {out.geterror()}")
         out.close()
         paths.append(path)
     return paths

@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
+from helpers import make_layout
 from lenticad.fabricate import backlight_image, color2gray, luminance, thickness_mm
 from lenticad.fabricate.gray import rgb_to_lab
 from lenticad.solver import distribute
@@ -64,3 +65,23 @@ def test_backlight_is_element_colour_at_full_intensity():
         for lens in layout.lenses(r):
             block = light[r, lens.start : lens.start + lens.width]
             np.testing.assert_allclose(block, np.repeat(block[:1], lens.width, axis=0))
+
+
+def test_backlight_files_written_in_chunks_are_the_whole_image(tmp_path):
+    import OpenImageIO as oiio
+
+    from lenticad.fabricate.backlight import write_backlight
+    from lenticad.lightfield import linear_to_srgb
+
+    layout = make_layout([[1, 2, 5, 2], [5, 5], [2, 2, 2, 2, 2], [10]], seed=9)
+    paths = write_backlight(layout, tmp_path, rows_per_chunk=3)  # chunks that split the scanlines unevenly
+    rep = int(round(layout.sampling.scanline_height_mm / layout.sampling.pixel_pitch_mm))
+    whole = np.repeat(backlight_image(layout), rep, axis=0)
+    png = oiio.ImageInput.open(str(paths[0]))
+    got = png.read_image(0, 0, 0, 3, "uint8")
+    png.close()
+    np.testing.assert_array_equal(got, np.rint(linear_to_srgb(whole) * 255).astype(np.uint8))
+    exr = oiio.ImageInput.open(str(paths[1]))
+    half = exr.read_image(0, 0, 0, 3, "float")
+    exr.close()
+    np.testing.assert_allclose(half, whole, rtol=1e-3)
