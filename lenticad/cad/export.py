@@ -45,7 +45,6 @@ class Fabrication:
     thickness_bins: np.ndarray
     thickness_report: Any
     gray: np.ndarray
-    rotation: Any = None
 
 
 def prepare(
@@ -98,7 +97,7 @@ def prepare(
     geom = build_geometry(layout, designs, t, profile, max_black_mm=report.max_thickness_mm, rotation=rotation,
                           progress=progress)
     strips = plan_strips(geom, profile, tiling=tiling)
-    return Fabrication(geom, strips, designs, t, report, g, rotation)
+    return Fabrication(geom, strips, designs, t, report, g)
 
 
 # --------------------------------------------------------------------------- writers
@@ -412,7 +411,7 @@ def export_print(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
-    base = dict(geometry=fab.geometry, out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm,
+    base = dict(out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm,
                 pcurves=pcurves, step=step, assembly=assembly, assembly_colours=assembly_colours)
     # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
     # two cores stay busy on one strip too; each task gets only its strip's scanlines

@@ -25,7 +25,7 @@ turns arcs into rational Béziers, the mesh module samples them to a chordal tol
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Iterator, Union
 
 import numpy as np
@@ -211,16 +211,25 @@ class PrintGeometry:
 
     width_mm: float
     depth_mm: float  # along y
-    z_top: float
-    base_mm: float
-    margin_mm: float
-    x_pixels: float  # x of the first pixel column
-    scanline_mm: float
     source: ScanlineSource
-    margins: list[Box] = field(default_factory=list)
 
-    def y_of_row(self, row: int) -> float:
-        return self.margin_mm + row * self.scanline_mm
+    @property
+    def z_top(self) -> float:
+        """The plane of the lens vertices (the print's height)."""
+        return self.source.z_top
+
+    @property
+    def margin_mm(self) -> float:
+        return self.source.margin_mm
+
+    @property
+    def x_pixels(self) -> float:
+        """x of the first pixel column."""
+        return self.source.x_pixels
+
+    @property
+    def scanline_mm(self) -> float:
+        return self.source.scanline_mm
 
     @property
     def rows(self) -> int:
@@ -230,9 +239,6 @@ class PrintGeometry:
     def columns(self) -> int:
         """Tile columns across x (1 when the print fits the tray's width)."""
         return self.source.columns
-
-    def scanline(self, row: int, column: int) -> ScanlineGeometry:
-        return self.source.build(row, column)
 
     @property
     def scanlines(self) -> list[ScanlineGeometry]:
@@ -502,7 +508,7 @@ def build_geometry(
         scanline_mm=h, baffle_mm=profile.baffle_mm, skin_mm=skin, x_pixels=m, margin_mm=m, z_top=z_top,
         z_baffle=z_baffle, base_mm=base,
     )
-    return PrintGeometry(width, depth, z_top, base, m, m, h, source)
+    return PrintGeometry(width, depth, source)
 
 
 def margin_boxes(geom: PrintGeometry, strip) -> list[Box]:

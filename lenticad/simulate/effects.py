@@ -31,7 +31,7 @@ import numpy as np
 from ..layout import NO_LENS_WIDTH, Layout, physical_pixels  # noqa: F401  (re-exported)
 from ..optics.surfaces import Polyline
 from ..optics.raytrace import OK
-from ..solver.lenses import LensDesign, LensRotation, trace_lens
+from ..solver.lenses import LensDesign, trace_lens
 
 ANGLE_STEPS = 481
 
@@ -150,13 +150,11 @@ class Stages:
         return now
 
 
-def element_angles(el: Elements, viewer_x_mm: float, distance_mm: float, rotation: LensRotation | None) -> np.ndarray:
-    """(E,) angle (degrees) from each element to the viewer, measured from the element's axis
-    (its tilt towards the rotation's viewer, when the lenses are rotated)."""
+def element_angles(el: Elements, viewer_x_mm: float, distance_mm: float, tilt_deg: np.ndarray | None = None) -> np.ndarray:
+    """(E,) angle (degrees) from each element to the viewer, measured from the element's axis:
+    ``tilt_deg`` (E,) when the lenses are rotated (:meth:`LensRotation.tilt_deg`), else upright."""
     theta = np.degrees(np.arctan2(viewer_x_mm - el.x_centre_mm, distance_mm))
-    if rotation is not None:
-        theta = theta - rotation.tilt_deg(el.x_centre_mm)
-    return theta
+    return theta if tilt_deg is None else theta - tilt_deg
 
 
 def gather(phys: np.ndarray, el: Elements, offsets: np.ndarray, overflow: bool, leak_value: float,

@@ -13,7 +13,7 @@ from ..layout import NO_LENS_WIDTH, Layout, psnr_db
 from ..lightfield import linear_to_srgb, srgb_to_linear
 from .effects import Elements, Stages, element_angles, elements_of, gather, landing_table, physical_pixels
 from .scene import EFFECTS, Scene
-from ..solver.lenses import rotated_designs
+from ..solver.lenses import LensRotation, rotated_designs
 
 
 PROBE_ROWS = 8
@@ -63,7 +63,8 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     F = profile.fov_deg
     pos = scene.positions_mm()
     rot = _rotation(scene, scene.rotated)
-    worst_angle = max(float(np.max(np.abs(element_angles(el, x, scene.viewer_distance_mm, rot)))) for x in pos)
+    tilt = None if rot is None else rot.tilt_deg(el.x_centre_mm)
+    worst_angle = max(float(np.max(np.abs(element_angles(el, x, scene.viewer_distance_mm, tilt)))) for x in pos)
     n = profile.clear_refractive_index
     vert = abs(scene.vertical_offset_mm) + layout.rows * profile.scanline_height_mm / 2
     phi = math.atan2(vert, scene.viewer_distance_mm)
@@ -111,9 +112,7 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
 
 
-def _rotation(scene: Scene, on: bool):
-    from ..solver.lenses import LensRotation
-
+def _rotation(scene: Scene, on: bool) -> LensRotation | None:
     return LensRotation(scene.viewer_distance_mm, scene.rotation_step_deg) if on else None
 
 
@@ -141,6 +140,8 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     tilt[el.width == NO_LENS_WIDTH] = 0.0
     if rotation is None:
         design_of = {(w, 0.0): d for w, d in designs.items()}
+    elif not {"lenses", "baffles"} & st.on:
+        design_of = {}  # only those stages look at the lenses' shapes: the pinhole needs no designs
     else:
         design_of = rotated_designs(designs, el.width, el.x_centre_mm, rotation)
         lens = el.width != NO_LENS_WIDTH
@@ -189,7 +190,7 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     bare_values = phys[el.row[bare], el.start[bare]]
     overflow = "fov_overflow" in st.on
     for vi, xv in enumerate(positions):
-        theta = element_angles(el, xv, scene.viewer_distance_mm, rotation)
+        theta = element_angles(el, xv, scene.viewer_distance_mm, None if rotation is None else tilt)
         seen = np.empty((el.row.size, C))
         seen[bare] = bare_values
         for w, tl, sel, sub in groups:

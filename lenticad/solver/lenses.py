@@ -591,7 +591,7 @@ def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = Tr
         raise ParameterError(f"--width-mm: expected a positive lens width, got {width_mm}")
     if spec.rotation_deg < 0:
         return design_lens(replace(spec, rotation_deg=-spec.rotation_deg), width_mm, use_cache=use_cache).mirrored()
-    path = cache_dir() / f"{spec.key()}.json"
+    path = _cache_path(spec)
     design = _MEMO.get(str(path)) if use_cache else None
     if design is None and use_cache and path.is_file():
         try:
@@ -619,6 +619,15 @@ def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = Tr
 _MEMO: dict[str, LensDesign] = {}  # designs read or made in this process, by cache file
 
 
+def _cache_path(spec: DesignSpec) -> Path:
+    return cache_dir() / f"{spec.key()}.json"
+
+
+def _is_cached(spec: DesignSpec) -> bool:
+    path = _cache_path(spec)
+    return str(path) in _MEMO or path.is_file()
+
+
 @dataclass(frozen=True)
 class LensRotation:
     """Lens axes turned towards a viewer ``viewer_distance_mm`` in front of the print centre.
@@ -642,9 +651,8 @@ class LensRotation:
         return np.round(np.asarray(exact) / self.step_deg) * self.step_deg + 0.0  # + 0.0: no -0.0
 
 
-def _rotated_task(job: tuple) -> tuple:
-    spec, key = job
-    return key, design_lens(spec, 1.0)
+def _rotated_task(spec: DesignSpec) -> tuple:
+    return spec, design_lens(spec, 1.0)
 
 
 def rotated_designs(designs: dict, widths: np.ndarray, x_centre_mm: np.ndarray, rotation: LensRotation,
@@ -664,18 +672,15 @@ def rotated_designs(designs: dict, widths: np.ndarray, x_centre_mm: np.ndarray, 
     out = {}
     problems: list[str] = []
     # the designs to make (|tilt|: -tilt is the mirror image), in parallel when there are several
-    todo = {}
-    for width, tilt in pairs:
-        spec = replace(designs[width].spec, rotation_deg=abs(tilt))
-        if tilt != 0.0 and str(cache_dir() / f"{spec.key()}.json") not in _MEMO and not (cache_dir() / f"{spec.key()}.json").is_file():
-            todo[spec.key()] = spec
+    todo = list(dict.fromkeys(replace(designs[width].spec, rotation_deg=abs(tilt)) for width, tilt in pairs if tilt != 0.0))
+    todo = [spec for spec in todo if not _is_cached(spec)]
     workers = max(1, min(len(todo), jobs or os.cpu_count() or 1))
     made = 0
     if workers > 1:
         from ..executors import ProcessPool
 
-        for key, d in ProcessPool(workers)(_rotated_task, [(spec, key) for key, spec in todo.items()]):
-            _MEMO[str(cache_dir() / f"{key}.json")] = d  # also when the cache cannot be written
+        for spec, d in ProcessPool(workers)(_rotated_task, todo):
+            _MEMO[str(_cache_path(spec))] = d  # also when the cache cannot be written
             made += 1
             if progress is not None:
                 progress(made, len(pairs))

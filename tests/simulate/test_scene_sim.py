@@ -139,7 +139,9 @@ def test_rotated_lenses_show_the_viewer_its_views(solved):
     assert not on["fov_overflow"] and on["rotation"]
     meant = simulate_views(layout, profile, rotated, designs, decisions({"rotation"})).views  # each lens's central view
     physical = {"lenses", "fov_overflow"}
+    effects._TABLES.clear()
     seen_rot = simulate_views(layout, profile, rotated, designs, decisions(physical | {"rotation"})).views
+    rotated_keys = {k[0] for k in effects._TABLES}
     seen_up = simulate_views(layout, profile, upright, designs, decisions(physical)).views
     assert np.all(np.isfinite(seen_rot))
 
@@ -147,5 +149,6 @@ def test_rotated_lenses_show_the_viewer_its_views(solved):
         return psnr_db(float(np.mean((np.clip(a, 0, 1) - np.clip(b, 0, 1)) ** 2)))
 
     assert psnr(seen_rot, meant) > psnr(seen_up, meant) + 5.0
-    # the rotated print's landing tables were traced through rotated designs
-    assert any(k[0] != designs[w].spec.key() for k in effects._TABLES for w in designs if designs[w].width_mm == k[1])
+    # the rotated print's landing tables were traced through rotated designs, not the upright ones
+    upright_keys = {d.spec.key() for d in designs.values()}
+    assert rotated_keys - upright_keys
