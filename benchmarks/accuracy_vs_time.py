@@ -112,7 +112,7 @@ def main() -> None:
         finally:
             shutil.rmtree(out, ignore_errors=True)
 
-    from lenticad.simulate import effects
+    from lenticad.solver import landing
     from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
     from lenticad.simulate.simulator import metrics, reference_views, simulate_views
 
@@ -121,7 +121,7 @@ def main() -> None:
     ref = reference_views(prob.grid, layout, profile, scene, gray=False)
 
     def sim_row(label, on, rays=16):
-        effects._TABLES.clear()
+        landing._TABLES.clear()
         sc = replace(scene, rays_per_pixel=rays)
         dec = [{"effect": e, "on": e in on, "reason": "benchmark"} for e in EFFECTS]
         s, dt, mb = measure(lambda: simulate_views(layout, profile, sc, designs, dec))
@@ -137,7 +137,7 @@ def main() -> None:
     sim_row("lenses + dispersion", {"lenses", "dispersion"})
     sim_row("lenses + voxels", {"lenses", "voxels"})
     sim_row("every effect", {"lenses", "fov_overflow", "baffles", "dispersion", "voxels"})
-    effects._TABLES.clear()
+    landing._TABLES.clear()
     sc = replace(scene, simulate="auto")
     s, dt, mb = measure(lambda: simulate_views(layout, profile, sc, designs))
     ps = [p for p in metrics(s.views, ref)["psnr_db"] if p is not None]

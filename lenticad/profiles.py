@@ -27,6 +27,8 @@ _SCHEMA: dict[str, dict[str, tuple[type, bool]]] = {
         "layer_mm": (float, True),
         "min_feature_mm": (float, True),
         "voxel_xy_mm": (float, True),
+        "surface_smoothing_mm": (float, False),
+        "surface_roughness_rms_mm": (float, False),
     },
     "display": {
         "pixel_pitch_mm": (float, True),
@@ -90,6 +92,10 @@ class PrintProfile:
     no_lens_skin_mm: float
     max_strip_height_mm: float
     source: str = ""
+    #: levelling length of the printed lens surface (:mod:`lenticad.optics.printed`); an assumption
+    #: of one lateral voxel unless the profile measured it
+    surface_smoothing_mm: float = 0.042
+    surface_roughness_rms_mm: float = 0.0
 
     @property
     def lens_widths_px(self) -> tuple[int, ...]:
@@ -207,6 +213,9 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
     for key in ("layer_mm", "min_feature_mm", "pixel_pitch_mm", "scanline_height_mm", "black_max_thickness_mm",
                 "voxel_xy_mm", "black_attenuation_per_mm", "base_mm", "margin_mm", "max_strip_height_mm"):
         _positive(where, key, values[key])
+    for key in ("surface_smoothing_mm", "surface_roughness_rms_mm"):
+        if key in values and not (math.isfinite(values[key]) and values[key] >= 0):
+            raise ProfileError(f"{where} [printer]: field {key} must be a length >= 0 mm, got {values[key]}")
     if not values["no_lens_skin_mm"] > 0:
         raise ProfileError(f"{where} [fabrication]: field no_lens_skin_mm must be > 0, got {values['no_lens_skin_mm']}")
     if values["baffle_mm"] < values["min_feature_mm"]:
@@ -273,6 +282,8 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         no_lens_skin_mm=values["no_lens_skin_mm"],
         max_strip_height_mm=values["max_strip_height_mm"],
         source=source,
+        surface_smoothing_mm=values.get("surface_smoothing_mm", values["voxel_xy_mm"]),
+        surface_roughness_rms_mm=values.get("surface_roughness_rms_mm", 0.0),
     )
 
 

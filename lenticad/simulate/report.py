@@ -44,7 +44,7 @@ def write_animation(frames: list[np.ndarray], path: Path, fps: float = 6.0) -> N
 
 def crosstalk_figures(designs: dict, widths: list[int], index: float, rays: int, out: Path) -> dict[str, Any]:
     """ISO 19263-1-style crosstalk per view and relative luminance against angle, from ray traces."""
-    from .effects import landing_table
+    from ..solver.landing import landing_table
 
     plt = _plt()
     fig1, ax1 = plt.subplots(figsize=(5, 3.2), dpi=120)

@@ -13,6 +13,7 @@ from ..layout import NO_LENS_WIDTH, Layout, psnr_db
 from ..lightfield import linear_to_srgb, srgb_to_linear
 from .effects import Elements, Stages, element_angles, elements_of, gather, landing_table, physical_pixels
 from .scene import EFFECTS, Scene
+from ..optics.printed import PrintedSurfaceModel
 from ..solver.lenses import LensRotation, rotated_designs
 
 
@@ -170,7 +171,7 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     tables: dict[tuple[int, float, int], Any] = {}
     if "lenses" in st.on:
         indices = list(scene.indices_rgb) if ("dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3) else [profile.clear_refractive_index]
-        vox = (profile.layer_mm, profile.voxel_xy_mm) if "voxels" in st.on else None
+        vox = PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None
         for w, tl in kinds:
             for ci, n_c in enumerate(indices):
                 tables[(w, tl, ci)] = landing_table(design_of[(w, tl)], n_c, scene.rays_per_pixel, vox)

@@ -13,6 +13,7 @@ from lenticad import load_lightfield, load_profile, optimize
 from lenticad.cli import main
 from lenticad.layout import psnr_db, save_layout
 from lenticad.simulate import effects
+from lenticad.solver import landing
 from lenticad.simulate.scene import EFFECTS, Scene, SceneError, load_scene, validate_scene
 from lenticad.simulate.simulator import simulate_views
 
@@ -82,12 +83,12 @@ def test_effects_change_what_they_claim(solved):
 def test_auto_is_close_to_all_effects_and_cheaper(solved):
     layout, grid, profile, designs = solved
     scene = validate_scene(Scene(viewer_distance_mm=600.0, path_mm=(-40.0, 40.0), views=5, appearance="ideal"))
-    effects._TABLES.clear()
+    landing._TABLES.clear()
     t = time.perf_counter()
     auto = simulate_views(layout, profile, scene, designs)
     t_auto = time.perf_counter() - t
     every = ["lenses", "fov_overflow", "baffles", "dispersion", "voxels"]  # all physical effects of an ideal-colour print
-    effects._TABLES.clear()
+    landing._TABLES.clear()
     t = time.perf_counter()
     full = simulate_views(layout, profile, scene, designs, decisions(set(every)))
     t_full = time.perf_counter() - t
@@ -139,9 +140,9 @@ def test_rotated_lenses_show_the_viewer_its_views(solved):
     assert not on["fov_overflow"] and on["rotation"]
     meant = simulate_views(layout, profile, rotated, designs, decisions({"rotation"})).views  # each lens's central view
     physical = {"lenses", "fov_overflow"}
-    effects._TABLES.clear()
+    landing._TABLES.clear()
     seen_rot = simulate_views(layout, profile, rotated, designs, decisions(physical | {"rotation"})).views
-    rotated_keys = {k[0] for k in effects._TABLES}
+    rotated_keys = {k[0] for k in landing._TABLES}
     seen_up = simulate_views(layout, profile, upright, designs, decisions(physical)).views
     assert np.all(np.isfinite(seen_rot))
 

@@ -1,0 +1,130 @@
+"""What a lens does to light: where each emitted direction of a lens comes from.
+
+One definition shared by the optics-aware solver (:mod:`lenticad.solver.optics_model`), the scene
+simulator and the reports. A bundle leaving the lens towards angle ``θ`` (world frame, degrees,
+positive towards +x) is traced backwards through the lens as built (designed or printed surface)
+onto its image surface, and the fraction of its rays landing on each physical pixel is counted:
+pixel offset ``k - w`` from the lens's left edge for ``k = 0 .. 3w - 1`` (its own pixels are
+``k = w .. 2w - 1``, the others its neighbours'). Rays lost at the rim (missing the lens, total
+internal reflection) land nowhere, so a row can sum to less than one.
+
+This module sits in ``solver`` rather than ``optics`` because it needs the lens designs; the solver
+never imports ``simulate``, and ``simulate`` imports this.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..optics.printed import PrintedSurfaceModel, printed_surface
+from ..optics.raytrace import OK
+from ..optics.surfaces import EvenPolynomial, Polyline, Surface
+from .lenses import LensDesign, trace_lens
+
+#: Angles of the simulator's landing tables over -F .. F (F the full field of view).
+ANGLE_STEPS = 481
+
+
+def image_graph(design: LensDesign) -> Surface:
+    """The design's image surface as a graph (sag = depth below the vertex) any ray can meet."""
+    r = design.half_width_mm
+    img = design.image
+    v = design.spec.views
+    if img.kind == "planar":
+        return Polyline((-r, r), (img.params[0], img.params[0]))
+    if img.kind == "facets":
+        return Polyline(tuple(np.linspace(-r, r, len(img.params))), tuple(img.params))
+    if img.kind == "patches":
+        edges = np.linspace(-r, r, v + 1)
+        eps = 1e-7 * design.width_mm
+        xs, zs = [], []
+        for i, dpt in enumerate(img.params):
+            xs += [edges[i] + (eps if i else 0.0), edges[i + 1] - (eps if i < v - 1 else 0.0)]
+            zs += [dpt, dpt]
+        return Polyline(tuple(xs), tuple(zs))
+    return EvenPolynomial(tuple(img.params))
+
+
+def lens_surface(design: LensDesign, printed: PrintedSurfaceModel | None) -> Surface:
+    """The lens surface light meets: the design's, or as ``printed`` builds it."""
+    return design.surface if printed is None else printed_surface(design.surface, design.half_width_mm, printed)
+
+
+def landing_fractions(design: LensDesign, index: float, rays: int, angles_deg: np.ndarray,
+                      printed: PrintedSurfaceModel | None = None) -> np.ndarray:
+    """(A, 3w) fraction of the bundle emitted towards each angle (about the lens's own axis) that
+    comes from physical pixel offset ``k - w``; ``rays`` rays per bundle across the aperture."""
+    w = design.spec.views
+    angles = np.asarray(angles_deg, dtype=np.float64)
+    tr = trace_lens(lens_surface(design, printed), design.image, design.half_width_mm, index,
+                    angles + design.rotation_deg, rays, image_graph=image_graph(design))
+    p = design.pixel_mm
+    # the bundle continues past the aperture edge into the neighbours: extrapolate along x
+    k = np.floor((tr.x_image + design.half_width_mm) / p).astype(np.int64) + w
+    ok = (tr.status == OK) & (k >= 0) & (k < 3 * w)
+    rows = np.broadcast_to(np.arange(angles.size)[:, None], k.shape)
+    frac = np.zeros((angles.size, 3 * w))
+    np.add.at(frac, (rows[ok], k[ok]), 1.0)
+    return frac / rays
+
+
+@dataclass
+class LandingTable:
+    """Fractions of a bundle landing on physical pixel offset k - w (k = 0 .. 3w-1), per angle."""
+
+    angles_deg: np.ndarray  # (A,)
+    fractions: np.ndarray  # (A, 3w)
+    width: int
+
+    def lookup(self, angles_deg: np.ndarray) -> np.ndarray:
+        """(len(angles), 3w) rows of the nearest tabulated angle."""
+        step = self.angles_deg[1] - self.angles_deg[0]
+        i = np.clip(np.rint((angles_deg - self.angles_deg[0]) / step).astype(int), 0, self.angles_deg.size - 1)
+        return self.fractions[i]
+
+
+_TABLES: dict[tuple, LandingTable] = {}
+
+
+def landing_table(design: LensDesign, index: float, rays: int, printed: PrintedSurfaceModel | None = None,
+                  angle_steps: int = ANGLE_STEPS) -> LandingTable:
+    """Landing fractions of ``design`` on ``angle_steps`` angles over -F .. F about its axis (memoised)."""
+    key = (design.spec.key(), design.width_mm, float(index), int(rays), None if printed is None else printed.key(),
+           int(angle_steps))
+    if key not in _TABLES:
+        if len(_TABLES) > 256:
+            _TABLES.clear()
+        F = design.spec.fov_deg
+        angles = np.linspace(-F, F, int(angle_steps))
+        _TABLES[key] = LandingTable(angles, landing_fractions(design, index, rays, angles, printed), design.spec.views)
+    return _TABLES[key]
+
+
+def clear_tables() -> None:
+    """Forget every memoised landing table."""
+    _TABLES.clear()
+
+
+def transfer_matrix(design: LensDesign, angular_samples: int, index: float, rays: int,
+                    printed: PrintedSurfaceModel | None = None, sub_angles: int = 8) -> np.ndarray:
+    """(U, w) transfer of a lens in bin order: entry ``[u, j]`` is the fraction of the light a viewer
+    in angular sample ``u`` (of ``U`` equal samples of the field, ``u = 0`` at ``-F/2``) receives from
+    the pixel holding bin ``j`` (physical pixel ``w - 1 - j``, the mirrored order of
+    :func:`lenticad.layout.physical_pixels`).
+
+    Each sample is the mean of ``sub_angles`` bundles spread evenly over it. Light landing beyond
+    the lens's own pixels is counted on its nearest own pixel (the simulator's view without field-of-
+    view overflow; what a neighbour would show depends on the neighbour); light lost at the rim is lost.
+    """
+    w = design.spec.views
+    U = int(angular_samples)
+    F = design.spec.fov_deg
+    q = (np.arange(U)[:, None] + (np.arange(sub_angles)[None, :] + 0.5) / sub_angles) / U
+    angles = (-F / 2 + q * F).ravel()
+    frac = landing_fractions(design, index, rays, angles, printed).reshape(U, sub_angles, 3 * w).mean(axis=1)
+    own = frac[:, w : 2 * w].copy()
+    own[:, 0] += frac[:, :w].sum(axis=1)
+    own[:, -1] += frac[:, 2 * w :].sum(axis=1)
+    return own[:, ::-1].copy()  # physical offset k holds bin w - 1 - k
