@@ -72,16 +72,21 @@ def parse_widths(text: Optional[str]) -> Optional[list[int]]:
 
 
 def _print_psnr(table: dict) -> None:
-    t = Table(title="PSNR against the input light field (pinhole)")
+    solved = table.get("error_model", "pinhole")
+    models = [m for m in ("optics", "pinhole") if m in table] or [solved]
+    t = Table(title=f"PSNR against the input light field (layout optimised for the {solved} model)")
     t.add_column("lenticular")
-    t.add_column("PSNR (dB)", justify="right")
-    t.add_row("adaptive", f"{table['adaptive_db']:.2f}")
-    for w, v in table["regular_db"].items():
-        t.add_row(f"regular, {w} px", f"{v:.2f}")
+    for m in models:
+        t.add_column(f"{m} model (dB)", justify="right")
+    sections = [table.get(m, table) for m in models]
+    t.add_row("adaptive", *(f"{sec['adaptive_db']:.2f}" for sec in sections))
+    for w in table["regular_db"]:
+        t.add_row(f"regular, {w} px", *(f"{sec['regular_db'][w]:.2f}" for sec in sections))
     stdout.print(t)
 
 
-def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter):
+def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
+              error_model="optics"):
     from . import load_lightfield, load_profile, optimize
 
     if window < 0:
@@ -91,12 +96,12 @@ def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, 
     t0 = time.perf_counter()
     layout, display_grid = optimize(
         lf, prof, widths=parse_widths(widths), weight=weight, window=window,
-        width_mm=width_mm, height_mm=height_mm, filter=filter,
+        width_mm=width_mm, height_mm=height_mm, filter=filter, error_model=error_model,
     )
     s = layout.sampling
     console.print(
         f"solved {s.rows} scanlines x {s.columns} columns, U={s.angular_samples}, "
-        f"{len(layout.candidate_widths)} candidate widths in {time.perf_counter() - t0:.2f} s"
+        f"{len(layout.candidate_widths)} candidate widths ({error_model} error model) in {time.perf_counter() - t0:.2f} s"
     )
     return layout, display_grid
 
@@ -113,7 +118,17 @@ ReverseOpt = typer.Option(False, "--reverse", help="Reverse the view order (rigs
 LinearOpt = typer.Option(False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored.")
 FilterOpt = typer.Option("cubic", "--filter", help="Resampling filter: cubic, linear, box, lanczos3.")
 OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
+ErrorModelOpt = typer.Option(
+    "optics", "--error-model",
+    help="What the solver minimises: 'optics' (what a viewer sees through the printed lenses, default) or "
+    "'pinhole' (the paper's model: each lens bin shows the mean of its rays).",
+)
 DaskOpt = typer.Option(None, "--dask", help="Run the tasks on dask.distributed: a scheduler address, or 'local' for a 2-worker LocalCluster.")
+
+
+def _check_error_model(error_model: str) -> None:
+    if error_model not in ("optics", "pinhole"):
+        raise ParameterError(f"--error-model: expected 'optics' or 'pinhole', got {error_model!r}")
 
 
 @contextlib.contextmanager
@@ -150,8 +165,10 @@ def optimize_cmd(
     work: Optional[Path] = typer.Option(None, "--work", help="With --block-rows: folder for the solved blocks (default: OUT.blocks); rerun to resume."),
     memory_gb: Optional[float] = typer.Option(None, "--memory-gb", help="Stream within this memory per block process: the block size is chosen to fit (instead of --block-rows)."),
     dask: Optional[str] = DaskOpt,
+    error_model: str = ErrorModelOpt,
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
+    _check_error_model(error_model)
     from .layout import save_layout
 
     if dask is not None and block_rows is None and memory_gb is None:
@@ -169,7 +186,7 @@ def optimize_cmd(
             layout = optimize_streaming(lightfield, load_profile(profile), work_dir, widths=parse_widths(widths), weight=weight,
                                         window=window, width_mm=width_mm, height_mm=height_mm, filter=filter,
                                         block_rows=block_rows, linear=linear, reverse=reverse, map_blocks=map_blocks,
-                                        memory_gb=memory_gb)
+                                        memory_gb=memory_gb, error_model=error_model)
         with staged_output(out) as tmp:
             save_layout(layout, tmp)
         mem = json.loads((work_dir / "peak_memory.json").read_text())
@@ -178,7 +195,8 @@ def optimize_cmd(
                       f"{mem['largest_block_process_peak_rss_mb'] / 1e3:.2f} GB" + (f" (estimated {est:.2f} GB)" if est else ""))
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
         return
-    layout, _ = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter)
+    layout, _ = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
+                          error_model)
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
     console.print(f"wrote {out / 'layout.json'}")
@@ -243,15 +261,21 @@ def run_cmd(
     linear: bool = LinearOpt,
     filter: str = FilterOpt,
     export: bool = typer.Option(True, "--export/--no-export", help="Also write the print files (STEP, 3MF, STL, scad)."),
+    error_model: str = ErrorModelOpt,
 ) -> None:
     """Optimize, simulate and export: layout, views, EPIs, PSNR table and print files in one go."""
     from .layout import save_layout
+    from .pipeline import other_model_errors
+    from .profiles import load_profile as _load_profile
     from .simulate import simulate_pinhole
 
-    layout, display_grid = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter)
+    _check_error_model(error_model)
+    layout, display_grid = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
+                                     error_model)
+    other = other_model_errors(layout, display_grid, _load_profile(profile))
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
-        table = simulate_pinhole(layout, tmp, grid=display_grid)
+        table = simulate_pinhole(layout, tmp, grid=display_grid, other=other)
         if export:
             from .profiles import load_profile
 

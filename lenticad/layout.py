@@ -121,6 +121,9 @@ class Layout:
         Spatial/angular weighting factor, None for the exact error.
     window : int
         Multi-scanline window half-width k.
+    error_model : str
+        ``pinhole`` (the paper's box error) or ``optics`` (the error through the built lenses); the
+        errors above and the pixels are those of this model.
     """
 
     sampling: Sampling
@@ -133,6 +136,7 @@ class Layout:
     regular_error: dict[int, float] = field(default_factory=dict)
     weight: float | None = None
     window: int = 0
+    error_model: str = "pinhole"
     values: str = "encoded"
     profile: dict[str, Any] | None = None
     source: str = ""
@@ -248,6 +252,7 @@ def layout_to_json(layout: Layout) -> dict[str, Any]:
             "no_lens_width_px": NO_LENS_WIDTH,
             "weight": layout.weight,
             "window": layout.window,
+            "error_model": layout.error_model,
             "total_error": layout.error,
             "regular_error": {str(k): v for k, v in sorted(layout.regular_error.items())},
         },
@@ -334,6 +339,7 @@ def load_layout(path: str | Path) -> Layout:
             regular_error={int(k): float(v) for k, v in solver.get("regular_error", {}).items()},
             weight=solver.get("weight"),
             window=int(solver.get("window", 0)),
+            error_model=str(solver.get("error_model", "pinhole")),
             values=str(meta.get("values", "encoded")),
             profile=meta.get("profile"),
             source=str(meta.get("source", "")),
@@ -357,6 +363,8 @@ def validate_layout(layout: Layout, where: str = "layout") -> None:
         raise LayoutError(f"{where}: row offsets do not index the widths")
     if np.any(layout.widths < 1):
         raise LayoutError(f"{where}: element widths must be >= 1 pixel")
+    if layout.error_model not in ("pinhole", "optics"):
+        raise LayoutError(f"{where}: solver.error_model must be 'pinhole' or 'optics', got {layout.error_model!r}")
     sums = np.add.reduceat(layout.widths.astype(np.int64), layout.row_offsets[:-1]) if s.rows else np.zeros(0)
     if s.rows and np.any(np.diff(layout.row_offsets) == 0) or np.any(sums != s.columns):
         raise LayoutError(f"{where}: every scanline's widths must sum to {s.columns} columns")

@@ -66,12 +66,55 @@ def optimize(
     height_mm: float | None = None,
     filter: str = "cubic",
     progress: Callable[[int, int], None] | bool = True,
+    error_model: str = "optics",
+    model: str = "aspheric",
+    image_surface: str = "planar",
+    printed_surface: bool = True,
 ) -> tuple[Layout, np.ndarray]:
     """Optimal content-adaptive layout of ``lightfield`` printed with ``profile``.
 
-    Returns the Layout and the display grid (U, rows, n, C) it was solved on.
+    Parameters
+    ----------
+    lightfield : LightField
+        The views (one row), as :func:`lenticad.load_lightfield` reads them.
+    profile : PrintProfile
+        Printer and display numbers (pixel pitch, scanline height, field of view, lens set).
+    widths : sequence of int, optional
+        Candidate element widths in pixels (default: the profile's; 1 = a bare pixel).
+    weight : float in [0, 1], optional
+        Spatial/angular weighting factor (0.5 = the paper's equal weighting); None: the plain error.
+    window : int
+        Multi-scanline window half-width: a lens's error is summed over +-window scanlines.
+    width_mm, height_mm : float, optional
+        Print size (default: one column per input column, the views' aspect ratio).
+    filter : str
+        Resampling filter: cubic, linear, box or lanczos3.
+    progress : bool or callable(done, total)
+        Progress bar (True), a callback, or nothing.
+    error_model : "optics" or "pinhole"
+        ``optics`` (default): each lens's error is what a viewer sees through the lens the export builds
+        (its design ``model``/``image_surface`` ray traced, through the printed surface when
+        ``printed_surface``); ``pinhole``: the paper's box error, bit for bit as before.
+    model, image_surface : str
+        The lens designs the optics model traces (as ``lenticad export --model/--image-surface``).
+    printed_surface : bool
+        Trace the lenses as printed (:mod:`lenticad.optics.printed`) rather than as designed.
+
+    Returns
+    -------
+    (Layout, (U, rows, n, C) float array)
+        The layout and the display grid it was solved on.
     """
     problem = prepare(lightfield, profile, widths=widths, width_mm=width_mm, height_mm=height_mm, filter=filter)
+    transfer = None
+    if error_model == "optics":
+        from .solver import regular_widths
+        from .solver.landing import profile_transfer
+
+        # the regular baselines are built with the same kind of lenses: like for like
+        needed = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
+        transfer = profile_transfer(profile, needed, problem.sampling.angular_samples, model=model,
+                                    image_surface=image_surface, printed=printed_surface)
     layout = distribute(
         problem.grid,
         problem.widths,
@@ -79,8 +122,27 @@ def optimize(
         window=window,
         sampling=problem.sampling,
         progress=progress,
+        error_model=error_model,
+        transfer=transfer,
         profile=profile.to_dict(),
         values=lightfield.encoding,
         source=lightfield.source,
     )
     return layout, problem.grid
+
+
+def other_model_errors(layout: Layout, grid: np.ndarray, profile: PrintProfile, *, model: str = "aspheric",
+                       image_surface: str = "planar", printed_surface: bool = True) -> dict[str, tuple[float, dict]]:
+    """The layout and its regular baselines scored under the error model it was *not* solved with:
+    ``{name: (adaptive error, {width: regular error})}`` for :func:`lenticad.simulate.psnr_table`."""
+    from .solver.distribution import layout_model_error
+
+    other = "pinhole" if layout.error_model == "optics" else "optics"
+    transfer = None
+    if other == "optics":
+        from .solver.landing import profile_transfer
+
+        widths = set(int(w) for w in np.unique(layout.widths)) | set(layout.regular_error)
+        transfer = profile_transfer(profile, widths, layout.sampling.angular_samples, model=model,
+                                    image_surface=image_surface, printed=printed_surface)
+    return {other: layout_model_error(grid, layout, error_model=other, transfer=transfer)}

@@ -38,7 +38,7 @@ from .lightfield import (
     view_files,
 )
 from .profiles import PrintProfile
-from .solver.distribution import _run_block, _tables, check_tileable, regular_widths
+from .solver.distribution import _run_block, _tables, check_error_model, check_tileable, regular_widths, transfer_tables
 
 
 @dataclass
@@ -187,7 +187,8 @@ def _block_task(job: dict) -> str:
         block = resample_axis(block, 2, cols, job["filter"])
     grid = np.ascontiguousarray(block, dtype=np.float64)
     tables, dp_mask, regular_k, one_k = _tables(job["widths"], job["regular"], U)
-    res = _run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job["weight"], regular_k, one_k)
+    tt = transfer_tables(tables[0], U, job.get("error_model", "pinhole"), job.get("transfer"))
+    res = _run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job["weight"], regular_k, one_k, tt)
     counts = np.array([w.size for w in res.widths], dtype=np.int64)
     out = Path(job["path"])
     _atomic_save(out, widths=np.concatenate(res.widths).astype(np.int32), counts=counts, objective=res.objective,
@@ -201,6 +202,7 @@ def optimize_streaming(
     window: int = 0, width_mm: float | None = None, height_mm: float | None = None, filter: str = "cubic",
     block_rows: int | None = 64, linear: bool = False, reverse: bool = False,
     map_blocks: Callable | None = None, progress: Callable[[int, int], None] | None = None, memory_gb: float | None = None,
+    error_model: str = "optics",
 ) -> Layout:
     """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
 
@@ -223,6 +225,12 @@ def optimize_streaming(
     U = min(max(cands), views.num_views)
     check_tileable(cands, columns)
     regular = regular_widths(cands, columns)
+    check_error_model(error_model, None)
+    transfer = None
+    if error_model == "optics":
+        from .solver.landing import profile_transfer
+
+        transfer = profile_transfer(profile, set(cands) | set(regular), U)
     if memory_gb is not None:
         block_rows = block_rows_for(memory_gb, views, rows, columns, U, len(cands))
     assert block_rows is not None
@@ -230,7 +238,8 @@ def optimize_streaming(
     work = Path(work_dir)
     (work / "blocks").mkdir(parents=True, exist_ok=True)
     settings = {"source": str(source), "rows": rows, "columns": columns, "U": U, "widths": list(cands), "weight": weight,
-                "window": int(window), "filter": filter, "block_rows": int(block_rows), "linear": linear, "reverse": reverse}
+                "window": int(window), "filter": filter, "block_rows": int(block_rows), "linear": linear, "reverse": reverse,
+                "error_model": error_model}
     progress_path = work / "progress.json"
     if progress_path.is_file():
         old = json.loads(progress_path.read_text())
@@ -243,7 +252,7 @@ def optimize_streaming(
             continue
         jobs.append({"views": views, "r0": r0, "r1": min(rows, r0 + block_rows), "window": int(window), "rows": rows,
                      "columns": columns, "U": U, "filter": filter, "widths": cands, "regular": regular,
-                     "weight": weight, "path": str(path)})
+                     "weight": weight, "path": str(path), "error_model": error_model, "transfer": transfer})
     done = []
 
     def record(path: str) -> None:
@@ -298,7 +307,8 @@ def assemble(work: Path, settings: dict, profile: PrintProfile, encoding: str, c
         row_offsets=np.concatenate(([0], np.cumsum(np.concatenate(counts)))).astype(np.int64),
         pixels=np.concatenate(pixels), row_error=np.concatenate(exact), row_objective=np.concatenate(objective),
         candidate_widths=cands, regular_error={w: math.fsum(reg[:, i]) for i, w in enumerate(reg_widths)},
-        weight=settings["weight"], window=settings["window"], values=encoding, profile=profile.to_dict(),
+        weight=settings["weight"], window=settings["window"], error_model=settings.get("error_model", "pinhole"),
+        values=encoding, profile=profile.to_dict(),
         source=settings["source"],
     )
     (work / "peak_memory.json").write_text(json.dumps({

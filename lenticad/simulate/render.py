@@ -50,21 +50,34 @@ def emitted_lightfield(layout: Layout, rows: slice | None = None) -> np.ndarray:
     return out
 
 
-def psnr_table(layout: Layout) -> dict[str, Any]:
-    """``{"adaptive_db": float, "regular_db": {"<width px>": float}}`` from the layout's errors.
+def psnr_table(layout: Layout, other: dict[str, tuple[float, dict[int, float]]] | None = None) -> dict[str, Any]:
+    """``{"adaptive_db": float, "regular_db": {"<width px>": float}, "error_model": str, <model>: {...}}``.
 
+    ``adaptive_db``/``regular_db`` are for the error model the layout was solved with; a section per
+    error model (``pinhole``, ``optics``) holds the same pair, from the layout's errors for its own
+    model and from ``other[model] = (adaptive error, {width: regular error})`` for the others
+    (:func:`lenticad.solver.distribution.layout_model_error`).
     PSNR = 10 log10(1 / MSE) with MSE = total error / (U · n · rows · C), peak 1.
     """
-    return {
-        "adaptive_db": psnr_db(layout.mse()),
-        "regular_db": {str(w): psnr_db(layout.mse(e)) for w, e in sorted(layout.regular_error.items())},
-    }
+    def section(adaptive: float, regular: dict[int, float]) -> dict[str, Any]:
+        return {"adaptive_db": psnr_db(layout.mse(adaptive)),
+                "regular_db": {str(w): psnr_db(layout.mse(e)) for w, e in sorted(regular.items())}}
+
+    own = section(layout.error, layout.regular_error)
+    table: dict[str, Any] = {**own, "error_model": layout.error_model, layout.error_model: own}
+    for name, (adaptive, regular) in (other or {}).items():
+        if name != layout.error_model:
+            table[name] = section(adaptive, regular)
+    return table
 
 
-def _json_safe(table: dict[str, Any]) -> dict[str, Any]:
+def _json_safe(table: Any) -> Any:
     """PSNR table for JSON: a perfect reproduction (infinite PSNR) is written as null."""
-    fix = lambda v: v if math.isfinite(v) else None  # noqa: E731
-    return {"adaptive_db": fix(table["adaptive_db"]), "regular_db": {k: fix(v) for k, v in table["regular_db"].items()}}
+    if isinstance(table, dict):
+        return {k: _json_safe(v) for k, v in table.items()}
+    if isinstance(table, float) and not math.isfinite(table):
+        return None
+    return table
 
 
 def _display(values: np.ndarray, encoding: str) -> np.ndarray:
@@ -114,7 +127,7 @@ def plot_psnr(table: dict[str, Any], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(max(4.0, 0.55 * len(labels) + 1.5), 3.2), dpi=120)
     ax.bar(labels, finite, color=["tab:red"] + ["tab:gray"] * (len(labels) - 1))
     ax.set_ylabel("PSNR (dB)")
-    ax.set_title("Pinhole PSNR: adaptive vs regular lenticulars")
+    ax.set_title(f"PSNR ({table.get('error_model', 'pinhole')} model): adaptive vs regular lenticulars")
     lo = min(finite) - 3.0
     ax.set_ylim(bottom=max(0.0, lo))
     ax.tick_params(axis="x", rotation=45)
@@ -131,7 +144,8 @@ def _epi_image(epi: np.ndarray, encoding: str, scale: int) -> np.ndarray:
     return np.repeat(img, scale, axis=0)
 
 
-def simulate_pinhole(layout: Layout, out_dir: str | Path, grid: np.ndarray | None = None) -> dict[str, Any]:
+def simulate_pinhole(layout: Layout, out_dir: str | Path, grid: np.ndarray | None = None,
+                     other: dict[str, tuple[float, dict[int, float]]] | None = None) -> dict[str, Any]:
     """Simulate the ideal print and write views, EPIs, ``psnr.json`` and ``psnr.png`` into ``out_dir``.
 
     ``grid`` (U, rows, n, C), the solver's input, adds input-vs-output EPI comparisons.
@@ -151,7 +165,7 @@ def simulate_pinhole(layout: Layout, out_dir: str | Path, grid: np.ndarray | Non
         epi_in = _epi_image(grid[:, mid], layout.values, scale)
         gap = np.ones((4, epi_in.shape[1], 3))
         write_png(out / "epi_input_vs_output.png", np.concatenate([epi_in, gap, epi_out], axis=0))
-    table = psnr_table(layout)
+    table = psnr_table(layout, other)
     (out / "psnr.json").write_text(json.dumps(_json_safe(table), indent=1) + "\n", encoding="utf-8")
     plot_psnr(table, out / "psnr.png")
     return table

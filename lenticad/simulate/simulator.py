@@ -101,9 +101,19 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
                 rules[extra] = (shift_px > scene.auto_shift_px,
                                 f"lateral colour shift {shift_px:.3f} px at the field's edge (threshold {scene.auto_shift_px:g} px)")
                 continue
-            # judged against ray-traced lenses: both only exist in a ray trace
-            p = _probe_psnr(probe, profile, scene, designs, base | {"lenses"}, extra)
-            rules[extra] = (p < thr, f"probe: with and without {extra} differ at {p:.1f} dB PSNR (threshold {thr:g} dB)")
+            # the printed surface only exists in a ray trace: judged against the ray-traced lenses when
+            # those run anyway, else against what would run (pinhole), so two small effects cannot hide
+            if rules["lenses"][0]:
+                p = _probe_psnr(probe, profile, scene, designs, base | {"lenses"}, extra)
+                what = f"with and without {extra}"
+            else:
+                a = simulate_views(probe, profile, scene, designs, [{"effect": e, "on": e in base, "reason": "probe"}
+                                                                   for e in EFFECTS]).views
+                b = simulate_views(probe, profile, scene, designs, [{"effect": e, "on": e in base | {"lenses", extra},
+                                                                    "reason": "probe"} for e in EFFECTS]).views
+                p = psnr_db(float(np.mean((np.clip(a, 0, 1) - np.clip(b, 0, 1)) ** 2)))
+                what = f"pinhole vs printed lenses ({extra})"
+            rules[extra] = (p < thr, f"probe: {what} differ at {p:.1f} dB PSNR (threshold {thr:g} dB)")
         if (rules["dispersion"][0] or rules["voxels"][0]) and not rules["lenses"][0]:
             rules["lenses"] = (True, rules["lenses"][1] + "; needed by " + " and ".join(
                 e for e in ("dispersion", "voxels") if rules[e][0]))

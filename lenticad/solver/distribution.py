@@ -30,6 +30,17 @@ from numba import prange
 from ..exceptions import ParameterError
 from ..layout import Layout, Sampling, ScanlineLayout
 from .errors import angular_bins, centre_scanline, energy_prefix, exact_error_table, lens_pixels, weighted_error_table
+from .optics_model import (
+    TransferTables,
+    build_tables,
+    column_prefix,
+    empty_tables,
+    optics_error_table,
+    optics_lens_pixels,
+)
+
+#: Error models the solver knows: the paper's pinhole box error, and what the built lenses show.
+ERROR_MODELS = ("pinhole", "optics")
 
 #: Regular lenticulars the paper compares against (Table 1): 2, 5, 10 and 20 views per lens.
 PAPER_REGULAR_VIEWS = (2, 5, 10, 20)
@@ -40,9 +51,14 @@ def _solve_block(
     grid, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weighted, spatial_weight, window,
     target_lo, target_hi, regular_k, one_k,
     elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, threads,
+    optics, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H,
 ):  # pragma: no cover - compiled
     U, rows, n, C = grid.shape
     K = widths.shape[0]
+    max_w = 1
+    for k in range(K):
+        if widths[k] > max_w:
+            max_w = widths[k]
     exact = np.empty((rows, K, n))
     wtab = np.empty((rows if weighted else 0, K, n))
     # Scanlines are dealt to a fixed number of chunks (row i goes to chunk i % chunks) and each
@@ -54,12 +70,19 @@ def _solve_block(
         xc = np.empty((C, U, n))
         ref = np.empty(C)
         pe = np.empty(n + 1)
-        pu = np.empty((C, U, n + 1) if weighted else (0, 0, 0))
+        pu = np.empty((C, U, n + 1) if (weighted or optics) else (0, 0, 0))
         acc = np.empty(n)
         pg = np.empty(n + 1)
+        xbar = np.empty((C, U))
+        pv = np.empty((C, max_w))
+        gv = np.empty(max_w)
         for r in range(ch, rows, chunks):
             finite[r] = centre_scanline(grid, r, xc, ref)
             energy_prefix(xc, pe)
+            if optics:
+                optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, pe, pu, xbar, pv, gv,
+                                   exact[r], weighted, spatial_weight, wtab[r] if weighted else exact[r])
+                continue
             exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r])
             if weighted:
                 weighted_error_table(
@@ -75,6 +98,10 @@ def _solve_block(
         cost = np.empty(n + 1)
         choice = np.empty(n + 1, dtype=np.int64)
         back = np.empty(n, dtype=np.int64)
+        pu2 = np.empty((C, U, n + 1) if optics else (0, 0, 0))
+        xbar2 = np.empty((C, U))
+        pv2 = np.empty((C, max_w))
+        gv2 = np.empty(max_w)
         for t in range(ch, targets, chunks):
             r = target_lo + t
             if not finite[r]:
@@ -120,6 +147,8 @@ def _solve_block(
                 e -= widths[k]
             elem_count[t] = m
             centre_scanline(grid, r, xc, ref)
+            if optics:
+                column_prefix(xc, pu2)
             total = 0.0
             s = 0
             for i in range(m):
@@ -127,7 +156,11 @@ def _solve_block(
                 w = widths[k]
                 elem_w[t, i] = w
                 total += exact[r, k, s]
-                lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
+                if optics:
+                    optics_lens_pixels(pu2, ref, s, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, xbar2, pv2, gv2,
+                                       pixels[t])
+                else:
+                    lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
                 s += w
             exact_error[t] = total
             for i in range(regular_k.shape[0]):
@@ -202,6 +235,25 @@ def _check_weight(weight: float | None) -> float | None:
     return w
 
 
+def check_error_model(error_model: str, transfer) -> str:
+    """Validate the ``error_model`` keyword (and that ``transfer`` goes with the optics model)."""
+    if error_model not in ERROR_MODELS:
+        raise ParameterError(f"error_model: expected one of {', '.join(ERROR_MODELS)}, got {error_model!r}")
+    if error_model == "pinhole" and transfer is not None:
+        raise ParameterError("transfer: transfer matrices apply to error_model='optics' only")
+    return error_model
+
+
+def transfer_tables(all_widths: np.ndarray, U: int, error_model: str, transfer) -> TransferTables | None:
+    """The optics model's tables for the DP's widths (None for the pinhole model)."""
+    if error_model == "pinhole":
+        return None
+    try:
+        return build_tables(all_widths, U, transfer)
+    except ValueError as exc:
+        raise ParameterError(f"transfer: {exc}") from None
+
+
 @dataclass
 class _BlockResult:
     widths: list[np.ndarray]
@@ -211,7 +263,9 @@ class _BlockResult:
     pixels: np.ndarray
 
 
-def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k) -> _BlockResult:
+def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k,
+               transfer: TransferTables | None = None) -> _BlockResult:
+    """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model."""
     rows = grid.shape[1]
     halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
     # a contiguous copy of the block: one compiled layout for every call, and faster access
@@ -230,6 +284,7 @@ def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k) 
         block, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None,
         0.5 if weight is None else weight, window, lo - halo_lo, hi - halo_lo, regular_k, one_k,
         elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, numba.get_num_threads(),
+        transfer is not None, *(transfer if transfer is not None else empty_tables()),
     )
     if not finite.all():
         bad = halo_lo + int(np.argmin(finite))
@@ -254,8 +309,9 @@ def _tables(candidates: tuple[int, ...], regular: tuple[int, ...], U: int):
     return (all_widths, width_ptr, bin_ptr, bin_u, bin_wt), dp_mask, regular_k, index[1]
 
 
-def distribute_scanline(epi: np.ndarray, widths: Sequence[int]) -> ScanlineLayout:
-    """Optimal elements of one scanline under the exact box error.
+def distribute_scanline(epi: np.ndarray, widths: Sequence[int], *, error_model: str = "pinhole",
+                        transfer: dict[int, np.ndarray] | None = None) -> ScanlineLayout:
+    """Optimal elements of one scanline under the exact box error (or the optics model).
 
     Parameters
     ----------
@@ -263,6 +319,11 @@ def distribute_scanline(epi: np.ndarray, widths: Sequence[int]) -> ScanlineLayou
         One scanline's EPI: U angular samples, n columns, C channels (a 2-D (U, n) array is one channel).
     widths : sequence of int
         Candidate element widths in pixels.
+    error_model : "pinhole" or "optics"
+        The paper's box error, or the error through each width's transfer matrix
+        (:mod:`lenticad.solver.optics_model`).
+    transfer : dict int -> (U, w) array, optional
+        With ``optics``: the transfer matrix of each lens width (a perfect lens where absent).
 
     Returns
     -------
@@ -277,10 +338,12 @@ def distribute_scanline(epi: np.ndarray, widths: Sequence[int]) -> ScanlineLayou
         raise ParameterError(f"epi: expected an array shaped (U, n, C), got shape {epi.shape}")
     grid = _check_grid(epi[:, None], "epi")
     candidates = _check_widths(widths)
+    check_error_model(error_model, transfer)
     n = grid.shape[2]
     check_tileable(candidates, n)
     tables, dp_mask, regular_k, one_k = _tables(candidates, (), grid.shape[0])
-    res = _run_block(grid, 0, 1, 0, tables, dp_mask, None, regular_k, one_k)
+    tt = transfer_tables(tables[0], grid.shape[0], error_model, transfer)
+    res = _run_block(grid, 0, 1, 0, tables, dp_mask, None, regular_k, one_k, tt)
     w = res.widths[0].astype(np.int64)
     starts = np.concatenate(([0], np.cumsum(w)[:-1]))
     pixels = [res.pixels[0, s : s + wi].copy() for s, wi in zip(starts, w)]
@@ -296,6 +359,8 @@ def distribute(
     sampling: Sampling | None = None,
     block_rows: int = 32,
     progress: Callable[[int, int], None] | bool = True,
+    error_model: str = "pinhole",
+    transfer: dict[int, np.ndarray] | None = None,
     **layout_fields,
 ) -> Layout:
     """Optimal layout of every scanline of a display grid.
@@ -317,6 +382,14 @@ def distribute(
         Scanlines solved per block; bounds the memory of the error tables.
     progress : bool or callable(done, total)
         True shows a Rich progress bar, a callable is told after each block.
+    error_model : "pinhole" or "optics"
+        ``pinhole``: the paper's box error (each bin shows the mean of its rays). ``optics``: the error
+        of the bounded pixel solve through each width's transfer matrix (``transfer``; a perfect lens
+        where absent), see :mod:`lenticad.solver.optics_model`. :func:`lenticad.optimize` defaults to
+        ``optics`` with the designed lenses of the profile; this low-level function has no profile and
+        defaults to ``pinhole``.
+    transfer : dict int -> (U, w) array, optional
+        Transfer matrix of each lens width, for ``optics``.
     **layout_fields
         Passed to :class:`~lenticad.layout.Layout` (``profile``, ``values``, ``source``).
     """
@@ -326,12 +399,14 @@ def distribute(
     if int(window) != window or window < 0:
         raise ParameterError(f"window: expected a whole number >= 0, got {window}")
     window = int(window)
+    check_error_model(error_model, transfer)
     if block_rows < 1:
         raise ParameterError(f"block_rows: expected >= 1, got {block_rows}")
     U, rows, n, C = grid.shape
     check_tileable(candidates, n)
     regular = regular_widths(candidates, n)
     tables, dp_mask, regular_k, one_k = _tables(candidates, regular, U)
+    tt = transfer_tables(tables[0], U, error_model, transfer)
 
     all_widths: list[np.ndarray] = []
     objective = np.empty(rows)
@@ -342,7 +417,7 @@ def distribute(
     def run(report: Callable[[int], None]) -> None:
         for lo in range(0, rows, block_rows):
             hi = min(rows, lo + block_rows)
-            res = _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k)
+            res = _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt)
             all_widths.extend(res.widths)
             objective[lo:hi] = res.objective
             exact_error[lo:hi] = res.exact_error
@@ -378,20 +453,25 @@ def distribute(
         regular_error=regular_error,
         weight=weight,
         window=window,
+        error_model=error_model,
         **layout_fields,
     )
 
 
-def regular_layout(grid: np.ndarray, width: int, **layout_fields) -> Layout:
+def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole",
+                   transfer: dict[int, np.ndarray] | None = None, **layout_fields) -> Layout:
     """The regular lenticular of ``width`` (see :func:`regular_widths`) of a grid, as a Layout with
-    its exact box-mean pixels and errors (``grid`` (U, rows, n, C))."""
+    its pixels and errors under ``error_model`` (``grid`` (U, rows, n, C); box means for the pinhole
+    model, the bounded optics solve for ``optics``)."""
     grid = _check_grid(grid)
+    check_error_model(error_model, transfer)
     U, rows, n, C = grid.shape
     if not 1 <= width <= n:
         raise ParameterError(f"regular width: expected 1..{n}, got {width}")
     line = [width] * (n // width) + [1] * (n % width)
     tables, dp_mask, regular_k, one_k = _tables((1, width), (), U)
     all_widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
+    tt = transfer_tables(all_widths, U, error_model, transfer)
     index = {int(w): i for i, w in enumerate(all_widths)}
     pixels = np.empty((rows, n, C))
     errors = np.empty(rows)
@@ -399,20 +479,67 @@ def regular_layout(grid: np.ndarray, width: int, **layout_fields) -> Layout:
     ref = np.empty(C)
     pe = np.empty(n + 1)
     table = np.empty((all_widths.size, n))
+    if tt is not None:
+        max_w = int(all_widths.max())
+        pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w)
     for r in range(rows):
         block = np.ascontiguousarray(grid[:, r : r + 1])
         centre_scanline(block, 0, xc, ref)
         energy_prefix(xc, pe)
-        exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
+        if tt is None:
+            exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
+        else:
+            optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table)
         s, total = 0, 0.0
         for w in line:
             k = index[w]
             total += table[k, s]
-            lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
+            if tt is None:
+                lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
+            else:
+                optics_lens_pixels(pu, ref, s, w, k, *tt, xbar, pv, gv, pixels[r])
             s += w
         errors[r] = total
     widths = np.tile(np.asarray(line, dtype=np.int32), rows)
     offsets = np.arange(rows + 1, dtype=np.int64) * len(line)
     sampling = layout_fields.pop("sampling", None) or Sampling(columns=n, rows=rows, angular_samples=U, channels=C)
     return Layout(sampling=sampling, widths=widths, row_offsets=offsets, pixels=pixels, row_error=errors,
-                  row_objective=errors.copy(), candidate_widths=(1, width), **layout_fields)
+                  row_objective=errors.copy(), candidate_widths=(1, width), error_model=error_model, **layout_fields)
+
+
+def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "pinhole",
+                       transfer: dict[int, np.ndarray] | None = None) -> tuple[float, dict[int, float]]:
+    """Total error of ``layout``'s elements and of each regular lenticular of ``layout.regular_error``
+    under ``error_model`` (each element's pixels solved by that model), on ``grid`` (U, rows, n, C).
+
+    How a layout solved with one model scores under the other (``psnr.json`` reports both).
+    """
+    grid = _check_grid(grid)
+    check_error_model(error_model, transfer)
+    U, rows, n, C = grid.shape
+    regular = tuple(sorted(layout.regular_error))
+    widths_used = {int(w) for w in np.unique(layout.widths)}
+    tables, _, _, _ = _tables(tuple(sorted(widths_used | {1})), regular, U)
+    all_widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
+    tt = transfer_tables(all_widths, U, error_model, transfer)
+    index = {int(w): i for i, w in enumerate(all_widths)}
+    xc, ref, pe = np.empty((C, U, n)), np.empty(C), np.empty(n + 1)
+    table = np.empty((all_widths.size, n))
+    max_w = int(all_widths.max())
+    pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w)
+    adaptive = np.zeros(rows)
+    reg = np.zeros((rows, len(regular)))
+    for r in range(rows):
+        centre_scanline(np.ascontiguousarray(grid[:, r : r + 1]), 0, xc, ref)
+        energy_prefix(xc, pe)
+        if tt is None:
+            exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
+        else:
+            optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table)
+        w_row = layout.scanline_widths(r).astype(np.int64)
+        starts = np.concatenate(([0], np.cumsum(w_row)[:-1]))
+        adaptive[r] = math.fsum(table[[index[int(w)] for w in w_row], starts])
+        for i, w in enumerate(regular):
+            s = np.arange(0, (n // w) * w, w)
+            reg[r, i] = math.fsum(table[index[w], s]) + math.fsum(table[index[1], np.arange((n // w) * w, n)])
+    return math.fsum(adaptive), {w: math.fsum(reg[:, i]) for i, w in enumerate(regular)}

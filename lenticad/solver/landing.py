@@ -128,3 +128,25 @@ def transfer_matrix(design: LensDesign, angular_samples: int, index: float, rays
     own[:, 0] += frac[:, :w].sum(axis=1)
     own[:, -1] += frac[:, 2 * w :].sum(axis=1)
     return own[:, ::-1].copy()  # physical offset k holds bin w - 1 - k
+
+
+#: Rays per bundle and bundles per angular sample of the optics model's transfer matrices.
+TRANSFER_RAYS = 64
+TRANSFER_SUB_ANGLES = 8
+
+
+def profile_transfer(profile, widths, angular_samples: int, *, model: str = "aspheric", image_surface: str = "planar",
+                     printed: bool = True, rays: int = TRANSFER_RAYS) -> dict[int, np.ndarray]:
+    """Transfer matrix (U, w) of the lens the export builds for each lens width of ``widths`` (pixels):
+    the profile's design, traced through its printed surface (``[printer] surface_smoothing_mm``)
+    when ``printed``. Bare pixels (width 1) need none."""
+    from ..layout import NO_LENS_WIDTH
+    from .lenses import DesignSpec, design_lens
+
+    model_p = PrintedSurfaceModel.from_profile(profile) if printed else None
+    out = {}
+    for w in sorted({int(v) for v in widths} - {NO_LENS_WIDTH}):
+        spec = DesignSpec(profile.fov_deg, profile.clear_refractive_index, w, model, image_surface)
+        d = design_lens(spec, w * profile.pixel_pitch_mm)
+        out[w] = transfer_matrix(d, angular_samples, profile.clear_refractive_index, rays, model_p, TRANSFER_SUB_ANGLES)
+    return out

@@ -1,0 +1,236 @@
+"""The optics-aware error of a lens: what a viewer sees through the lens that will be built.
+
+The paper's (pinhole) model lets bin ``j`` of a lens show exactly the mean of its rays. A real lens
+blurs: a viewer in angular sample ``u`` receives from the lens the blend ``(M p)[u]`` of its pixel
+values ``p`` (bin order), with ``M`` the lens's transfer matrix (U × w) traced by
+:func:`lenticad.solver.landing.transfer_matrix` (aberrations, crosstalk between the views inside the
+lens, light lost at the rim, and with a printer model the printed surface). The error of a lens
+over columns ``[s, s+w)`` of an EPI ``x`` (U × n × C) is that of the pixels that will be printed:
+
+    err(s, w) = sum_col sum_u sum_c (x[u, col, c] - (M p_c)[u])**2
+              = spatial(s, w) + w * sum_u sum_c (xbar[u, c] - (M p_c)[u])**2
+
+with ``xbar`` the mean over the lens's columns and ``spatial`` the spread of the rays about it (the
+part no pixel value can remove). The pixels ``p`` minimise
+
+    ||xbar_c - M p_c||**2 + lam * ||p_c - m_c||**2     subject to 0 <= p <= 1
+
+(``m`` the pinhole bin means, ``lam = regularisation * trace(MᵀM) / w``): a small pull towards the
+pinhole values keeps the solve well posed where two views land almost identically, and the bound
+is the printable range. Where the unconstrained minimiser ``A xbar`` (``A`` precomputed per width)
+lies inside the box it is the answer; otherwise a projected Gauss–Seidel solve of the box QP finds
+the bounded minimiser. The DP cost is the error (without the regulariser) of exactly these pixels,
+so the layout's reported error equals the sum of the DP's costs and the DP stays exactly optimal
+for the printed pixels.
+
+With a perfect lens and bins aligned to the samples (``U`` a multiple of ``w``) ``M`` is the bin
+indicator, ``p = m`` and the error equals the pinhole error. With fractional bins the pinhole model
+charges each sample by its overlap with each bin, while here a sample straddling two pixels sees
+their blend: the errors differ by design.
+
+A bare ("no lens") pixel has ``M = 1``: it shows its value at every angle, as in the pinhole model.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from .errors import angular_bins
+
+#: Default pull of the pixel solve towards the pinhole bin means (relative to the lens's light).
+REGULARISATION = 1e-3
+#: Projected Gauss–Seidel: sweeps at most, and the step below which a solve has converged.
+MAX_SWEEPS = 500
+SWEEP_TOL = 1e-13
+
+
+class TransferTables(NamedTuple):
+    """Per-width matrices of the optics model, flattened row-major (width index ``k`` as in the DP).
+
+    ``M[mat_ptr[k]:mat_ptr[k+1]]`` is M_k (U, w); ``A`` and ``G`` hold (w, U) matrices at the same
+    offsets (unconstrained solve ``p = A xbar``, gradient ``g = G xbar``); ``H[sq_ptr[k]:sq_ptr[k+1]]``
+    is the (w, w) Hessian ``MᵀM + lam I``.
+    """
+
+    mat_ptr: np.ndarray
+    M: np.ndarray
+    A: np.ndarray
+    G: np.ndarray
+    sq_ptr: np.ndarray
+    H: np.ndarray
+
+
+def ideal_transfer(angular_samples: int, width: int) -> np.ndarray:
+    """(U, w) transfer of a perfect lens: sample ``u`` sees bin ``j`` in proportion to their overlap."""
+    _, bin_ptr, bin_u, bin_wt = angular_bins(angular_samples, np.asarray([width]))
+    M = np.zeros((angular_samples, width))
+    for j in range(width):
+        for e in range(bin_ptr[j], bin_ptr[j + 1]):
+            M[bin_u[e], j] = bin_wt[e]  # overlap in samples, already a fraction of one sample
+    return M
+
+
+def _bin_means(angular_samples: int, width: int) -> np.ndarray:
+    """(w, U) matrix of the pinhole bin means: ``m = B xbar``."""
+    return ideal_transfer(angular_samples, width).T * (width / angular_samples)
+
+
+def build_tables(widths: np.ndarray, angular_samples: int, transfer: dict[int, np.ndarray] | None,
+                 regularisation: float = REGULARISATION) -> TransferTables:
+    """Tables for every width of ``widths``: ``transfer[w]`` (U, w), the ideal lens where absent
+    (and ``ones((U, 1))`` for the bare pixel, width 1)."""
+    from scipy.linalg import cho_factor, cho_solve
+
+    U = int(angular_samples)
+    mats, As, Gs, Hs = [], [], [], []
+    mat_ptr, sq_ptr = [0], [0]
+    for w in (int(v) for v in widths):
+        if transfer is not None and w in transfer:
+            M = np.asarray(transfer[w], dtype=np.float64)
+        elif w == 1:
+            M = np.ones((U, 1))
+        else:
+            M = ideal_transfer(U, w)
+        if M.shape != (U, w) or not np.all(np.isfinite(M)) or np.any(M < 0):
+            raise ValueError(f"transfer matrix of width {w}: expected finite non-negative ({U}, {w}), got {M.shape}")
+        MtM = M.T @ M
+        lam = regularisation * max(float(np.trace(MtM)) / w, 1e-12)
+        H = MtM + lam * np.eye(w)
+        G = M.T + lam * _bin_means(U, w)
+        A = cho_solve(cho_factor(H), G)
+        mats.append(M.ravel())
+        As.append(A.ravel())
+        Gs.append(G.ravel())
+        Hs.append(H.ravel())
+        mat_ptr.append(mat_ptr[-1] + U * w)
+        sq_ptr.append(sq_ptr[-1] + w * w)
+    cat = lambda xs: np.ascontiguousarray(np.concatenate(xs)) if xs else np.zeros(0)  # noqa: E731
+    return TransferTables(np.asarray(mat_ptr, np.int64), cat(mats), cat(As), cat(Gs), np.asarray(sq_ptr, np.int64),
+                          cat(Hs))
+
+
+def empty_tables() -> TransferTables:
+    """Placeholder tables for the pinhole model (the compiled solver takes the arguments either way)."""
+    z = np.zeros(1)
+    return TransferTables(np.zeros(1, np.int64), z, z, z, np.zeros(1, np.int64), z)
+
+
+@numba.njit(cache=True, nogil=True)
+def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g):  # pragma: no cover - compiled
+    """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U); returns
+    ``sum_c sum_u (xbar - M p)**2`` (the angular residual of one column). ``g`` (>= w,) is scratch."""
+    C, U = xbar.shape
+    m0 = tt_mat_ptr[k]
+    h0 = tt_sq_ptr[k]
+    total = 0.0
+    for c in range(C):
+        inside = True
+        for j in range(w):
+            acc = 0.0
+            row = m0 + j * U
+            for u in range(U):
+                acc += tt_A[row + u] * xbar[c, u]
+            p[c, j] = acc
+            if not (0.0 <= acc <= 1.0):
+                inside = False
+        if not inside:
+            # projected Gauss-Seidel on 1/2 pᵀHp - gᵀp over the box [0, 1]^w, from the clipped solution
+            for j in range(w):
+                acc = 0.0
+                row = m0 + j * U
+                for u in range(U):
+                    acc += tt_G[row + u] * xbar[c, u]
+                g[j] = acc
+                v = p[c, j]
+                p[c, j] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else (v if v == v else 0.5))
+            for _ in range(MAX_SWEEPS):
+                change = 0.0
+                for j in range(w):
+                    hj = h0 + j * w
+                    r = g[j]
+                    for i in range(w):
+                        if i != j:
+                            r -= tt_H[hj + i] * p[c, i]
+                    v = r / tt_H[hj + j]
+                    v = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+                    d = abs(v - p[c, j])
+                    if d > change:
+                        change = d
+                    p[c, j] = v
+                if change <= SWEEP_TOL:
+                    break
+        for u in range(U):
+            acc = xbar[c, u]
+            row = m0 + u * w
+            for j in range(w):
+                acc -= tt_M[row + j] * p[c, j]
+            total += acc * acc
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, pe, pu, xbar, p, g, out,
+                       weighted, spatial_weight, wout):  # pragma: no cover - compiled
+    """Optics-model error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
+
+    ``xc`` (C, U, n) is the centred scanline and ``ref`` (C,) its centring values; ``pe`` its
+    :func:`~lenticad.solver.errors.energy_prefix`. Scratch: ``pu`` (C, U, n+1), ``xbar`` (C, U),
+    ``p`` (C, max w), ``g`` (max w,). With ``weighted`` also ``wout`` (K, n) =
+    ``2a * spatial + 2(1 - a) * angular`` (``a = 0.5`` is the plain error).
+    """
+    C, U, n = xc.shape
+    column_prefix(xc, pu)
+    for k in range(widths.shape[0]):
+        w = widths[k]
+        row = out[k]
+        for s in range(n):
+            row[s] = np.inf
+            if weighted:
+                wout[k, s] = np.inf
+        if w > n:
+            continue
+        inv_w = 1.0 / w
+        for s in range(n - w + 1):
+            spatial = pe[s + w] - pe[s]
+            for c in range(C):
+                for u in range(U):
+                    S = pu[c, u, s + w] - pu[c, u, s]
+                    spatial -= S * S * inv_w
+                    xbar[c, u] = S * inv_w + ref[c]
+            if spatial < 0.0:
+                spatial = 0.0
+            angular = w * lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g)
+            row[s] = spatial + angular
+            if weighted:
+                wout[k, s] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
+
+
+@numba.njit(cache=True, nogil=True)
+def column_prefix(xc, pu):  # pragma: no cover - compiled
+    """``pu[c, u, i]`` (C, U, n+1) = sum of ``xc[c, u, :i]`` (the centred scanline (C, U, n))."""
+    C, U, n = xc.shape
+    for c in range(C):
+        for u in range(U):
+            run = 0.0
+            pu[c, u, 0] = 0.0
+            for col in range(n):
+                run += xc[c, u, col]
+                pu[c, u, col + 1] = run
+
+
+@numba.njit(cache=True, nogil=True)
+def optics_lens_pixels(pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, xbar, p, g, out):  # pragma: no cover
+    """Bounded pixel values of the lens ``[start, start+w)`` into ``out[start + j, c]`` (bin order),
+    from the column prefix ``pu`` (:func:`column_prefix`): the same arithmetic as the error table."""
+    C, U = xbar.shape
+    inv_w = 1.0 / w
+    for c in range(C):
+        for u in range(U):
+            xbar[c, u] = (pu[c, u, start + w] - pu[c, u, start]) * inv_w + ref[c]
+    lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g)
+    for j in range(w):
+        for c in range(C):
+            out[start + j, c] = p[c, j]
