@@ -26,10 +26,10 @@ def machine_line() -> str:
 def update_section(name: str, text: str) -> None:
     begin, end = f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
     block = f"{begin}\n{text}\n{end}"
-    old = RESULTS.read_text() if RESULTS.exists() else HEADER
+    old = RESULTS.read_text(encoding="utf-8") if RESULTS.exists() else HEADER
     if begin in old:
         head, rest = old.split(begin, 1)
         new = head + block + rest.split(end, 1)[1]
     else:
         new = old.rstrip() + "\n\n" + block + "\n"
-    RESULTS.write_text(new)
+    RESULTS.write_text(new, encoding="utf-8")

@@ -128,32 +128,65 @@ def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regu
             ps = [p for p in metrics_all[key]["psnr_db"] if p is not None]
             lines.append(f"| {key}{' (' + str(metrics_all['regular_width']) + ' px)' if key == 'regular' else ''} | "
                          f"{np.mean(ps) if ps else math.inf:.2f} | {np.mean(metrics_all[key]['ssim']):.4f} |")
+    if "regular_by_width" in metrics_all:
+        lines += ["", f"## Every regular lenticular under the same scene (pixels solved with the {metrics_all['error_model']} model)",
+                  "", "| regular width (px) | mean PSNR (dB) | mean SSIM |", "|---:|---:|---:|"]
+        for w, m in metrics_all["regular_by_width"].items():
+            star = " (best)" if int(w) == metrics_all["regular_width"] else ""
+            lines.append(f"| {w}{star} | {_mean(m['psnr_db']):.2f} | {np.mean(m['ssim']):.4f} |")
     lines += ["", "Figures: `scene_views/`, `parallax.gif`, `scene_epi.png`, `scene_psnr.png`, `crosstalk.png`, `viewing_angle.png`."]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return result
 
 
-def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None) -> dict[str, Any]:
-    """Simulate ``scene`` for the layout (and, given the input grid, the best regular lenticular) and write everything."""
-    from ..solver.lenses import lens_designs
+def regular_scene_metrics(layout: Layout, profile, scene, grid: np.ndarray, ref: np.ndarray, decisions: list,
+                          progress=None) -> dict[str, Any]:
+    """``{"<w>": {"psnr_db": [...], "ssim": [...]}}``: every regular lenticular of the layout's baselines, its
+    pixels solved with the layout's error model, simulated under the same scene, effects and input."""
     from ..solver.distribution import regular_layout
+    from ..solver.landing import profile_transfer
+    from ..solver.lenses import lens_designs
+    from .simulator import metrics, simulate_views
+
+    widths = sorted(layout.regular_error)
+    transfer = None
+    if layout.error_model == "optics":
+        transfer = profile_transfer(profile, widths, layout.sampling.angular_samples, model=scene.model,
+                                    image_surface=scene.image_surface)
+    out: dict[str, Any] = {}
+    for w in widths:
+        reg = regular_layout(grid, w, error_model=layout.error_model, transfer=transfer, sampling=layout.sampling,
+                             values=layout.values, profile=layout.profile)
+        reg_designs = lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
+        reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=[dict(d) for d in decisions])
+        out[str(w)] = metrics(reg_sim.views, ref)
+        if progress:
+            progress()
+    return out
+
+
+def _mean(values) -> float:
+    vals = [v for v in values if v is not None]
+    return float(np.mean(vals)) if vals else math.inf
+
+
+def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None) -> dict[str, Any]:
+    """Simulate ``scene`` for the layout (and, given the input grid, every regular lenticular) and write everything."""
+    from ..solver.lenses import lens_designs
     from .simulator import metrics, reference_views, simulate_views
 
     designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
     sim = simulate_views(layout, profile, scene, designs)
     metrics_all: dict[str, Any] = {}
-    reg_sim = None
-    ref = None
     if grid is not None:
         gray = any(d["effect"] == "gray" and d["on"] for d in sim.decisions)
         ref = reference_views(grid, layout, profile, scene, gray)
         metrics_all["adaptive"] = metrics(sim.views, ref)
+        metrics_all["error_model"] = layout.error_model
         if layout.regular_error:
-            best = min(layout.regular_error, key=layout.regular_error.get)
-            reg = regular_layout(grid, best, sampling=layout.sampling, values=layout.values, profile=layout.profile)
-            reg_designs = lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
-            reg_decisions = [dict(d) for d in sim.decisions]  # the same effects, for a fair comparison
-            reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=reg_decisions)
-            metrics_all["regular"] = metrics(reg_sim.views, ref)
+            by_width = regular_scene_metrics(layout, profile, scene, grid, ref, sim.decisions)
+            metrics_all["regular_by_width"] = by_width
+            best = max(by_width, key=lambda w: _mean(by_width[w]["psnr_db"]))
+            metrics_all["regular"] = by_width[best]
             metrics_all["regular_width"] = int(best)
-    return write_scene_report(out, layout, profile, scene, sim, ref, reg_sim, metrics_all, designs)
+    return write_scene_report(out, layout, profile, scene, sim, None, None, metrics_all, designs)

@@ -1,0 +1,118 @@
+"""What the viewer sees: adaptive (optics-aware) vs every regular lenticular vs adaptive (pinhole-optimised).
+
+Each light field is printed 100 mm wide with the shipped profile and simulated as a viewer sees it:
+600 mm away, moving over the scene's path, ideal colour pixels, ray-traced printed lenses (the
+profile's printed-surface model) with field-of-view overflow. Every print's pixels are solved with
+the model named; regular lenticulars use the same model as the adaptive print they are compared to.
+
+    python benchmarks/bench_viewer_gain.py            # samples + ../shared/lightfields (when present)
+    python benchmarks/bench_viewer_gain.py --quick    # the two samples, one scene
+    python benchmarks/bench_viewer_gain.py --smoothing-sweep   # also: gain against surface_smoothing_mm
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import machine_line, update_section  # noqa: E402
+from lenticad import load_lightfield, load_profile  # noqa: E402
+from lenticad.pipeline import optimize  # noqa: E402
+from lenticad.simulate.report import regular_scene_metrics  # noqa: E402
+from lenticad.simulate.scene import Scene, validate_scene  # noqa: E402
+from lenticad.simulate.simulator import metrics, reference_views, simulate_views  # noqa: E402
+from lenticad.solver.lenses import lens_designs  # noqa: E402
+
+EFFECTS = ("lenses", "fov_overflow", "voxels")
+SCENES = {
+    "to 15.8 deg": (-120.0, 120.0),  # the realistic scene: the edge of a 100 mm print seen at 15.8 deg
+    "inside the field of view": (-100.0, 100.0),  # edge angle 14.0 deg
+}
+
+
+def _mean(v) -> float:
+    v = [x for x in v if x is not None]
+    return float(np.mean(v)) if v else float("inf")
+
+
+def sources(quick: bool) -> list[tuple[str, Path]]:
+    out = [(p.name, p) for p in sorted((ROOT / "samples").iterdir()) if p.is_dir()]
+    shared = ROOT.parent / "shared" / "lightfields"
+    if not quick and shared.is_dir():
+        out += [(p.name, p) for p in sorted(shared.iterdir()) if p.is_dir()]
+    return out
+
+
+def evaluate(profile, lf, path_mm, width_mm: float = 100.0) -> dict:
+    scene = validate_scene(Scene(viewer_distance_mm=600.0, path_mm=path_mm, views=9, appearance="ideal",
+                                 simulate=EFFECTS))
+    decisions = [{"effect": e, "on": e in EFFECTS, "reason": "benchmark"} for e in
+                 ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels")]
+    row = {}
+    for model in ("optics", "pinhole"):
+        t0 = time.perf_counter()
+        layout, grid = optimize(lf, profile, width_mm=width_mm, progress=False, error_model=model)
+        solve_s = time.perf_counter() - t0
+        designs = lens_designs(layout, profile)
+        sim = simulate_views(layout, profile, scene, designs, decisions=decisions)
+        ref = reference_views(grid, layout, profile, scene, False)
+        m = metrics(sim.views, ref)
+        row[model] = {"psnr": _mean(m["psnr_db"]), "ssim": float(np.mean(m["ssim"])), "solve_s": solve_s}
+        if model == "optics":
+            reg = regular_scene_metrics(layout, profile, scene, grid, ref, decisions)
+            best = max(reg, key=lambda w: _mean(reg[w]["psnr_db"]))
+            row["regular"] = {"width": int(best), "psnr": _mean(reg[best]["psnr_db"]),
+                              "ssim": float(np.mean(reg[best]["ssim"]))}
+            row["shape"] = (layout.sampling.columns, layout.rows, layout.sampling.angular_samples)
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--smoothing-sweep", action="store_true")
+    ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
+    args = ap.parse_args()
+    profile = load_profile()
+    lines = [machine_line(), "", "Command: `python benchmarks/bench_viewer_gain.py`. Printed 100 mm wide with "
+             f"`objet500_connex` (surface_smoothing_mm = {profile.surface_smoothing_mm:g}); viewer 600 mm away, "
+             "9 positions; `appearance = \"ideal\"`, `simulate = [\"lenses\", \"fov_overflow\", \"voxels\"]`. "
+             "Mean PSNR (dB) / SSIM of the simulated views against the input light field.", ""]
+    lines += ["| light field | scene | print (cols × rows, U) | adaptive, optics | best regular (optics) | "
+              "adaptive, pinhole-optimised | optics gain over best regular |", "|---|---|---|---:|---:|---:|---:|"]
+    for name, path in sources(args.quick):
+        lf = load_lightfield(path)
+        for scene_name, p in list(SCENES.items())[: 1 if args.quick else None]:
+            r = evaluate(profile, lf, p)
+            c, rows, U = r["shape"]
+            line = (f"| {name} | {scene_name} | {c} × {rows}, {U} | {r['optics']['psnr']:.2f} / {r['optics']['ssim']:.3f} | "
+                    f"{r['regular']['psnr']:.2f} / {r['regular']['ssim']:.3f} ({r['regular']['width']} px) | "
+                    f"{r['pinhole']['psnr']:.2f} / {r['pinhole']['ssim']:.3f} | {r['optics']['psnr'] - r['regular']['psnr']:+.2f} dB |")
+            print(line, flush=True)
+            lines.append(line)
+    if args.smoothing_sweep:
+        lines += ["", "### Gain against the printed surface's levelling length", "",
+                  "`python benchmarks/bench_viewer_gain.py --smoothing-sweep` (wall_and_discs, scene to 15.8 deg)", "",
+                  "| surface_smoothing_mm | adaptive, optics | best regular | adaptive, pinhole-optimised |",
+                  "|---:|---:|---:|---:|"]
+        lf = load_lightfield(ROOT / "samples" / "wall_and_discs")
+        for s in (0.0, 0.01, 0.042, 0.1, 0.3):
+            prof = dataclasses.replace(profile, surface_smoothing_mm=s)
+            r = evaluate(prof, lf, SCENES["to 15.8 deg"])
+            line = (f"| {s:g} | {r['optics']['psnr']:.2f} | {r['regular']['psnr']:.2f} ({r['regular']['width']} px) | "
+                    f"{r['pinhole']['psnr']:.2f} |")
+            print(line, flush=True)
+            lines.append(line)
+    if not args.no_write:
+        update_section("viewer_gain", "## What the viewer sees (`benchmarks/bench_viewer_gain.py`)\n\n" + "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

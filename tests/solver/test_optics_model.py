@@ -1,0 +1,207 @@
+"""The optics-aware error model: brute force, the pinhole limit, bounded pixels, hard cases, pinhole unchanged."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import lsq_linear
+
+from lenticad.exceptions import ParameterError
+from lenticad.solver import distribute, distribute_scanline
+from lenticad.solver.distribution import layout_model_error, regular_layout
+from lenticad.solver.optics_model import REGULARISATION, _bin_means, ideal_transfer
+
+
+def blur_transfer(U: int, w: int, rng, loss: float = 0.1) -> np.ndarray:
+    """A blurring, lossy transfer: the ideal lens mixed with random neighbours."""
+    M = 0.6 * ideal_transfer(U, w) + 0.4 * rng.random((U, w)) / w
+    return M * (1 - loss * rng.random((U, 1)))
+
+
+def lens_error_reference(L: np.ndarray, M: np.ndarray) -> tuple[float, np.ndarray]:
+    """Independent error of one lens: L (U, w_cols, C) through M (U, w), pixels from scipy's bounded
+    least squares of the regularised problem; the error is that of these pixels (no regulariser)."""
+    U, w = M.shape
+    xbar = L.mean(axis=1)  # (U, C)
+    lam = REGULARISATION * max(np.trace(M.T @ M) / w, 1e-12)
+    B = _bin_means(U, w) if w > 1 else np.full((1, U), 1.0 / U)
+    P = np.empty((w, L.shape[2]))
+    for c in range(L.shape[2]):
+        A = np.vstack([M, np.sqrt(lam) * np.eye(w)])
+        b = np.concatenate([xbar[:, c], np.sqrt(lam) * (B @ xbar[:, c])])
+        P[:, c] = lsq_linear(A, b, bounds=(0.0, 1.0), tol=1e-14, lsmr_tol="auto", max_iter=10000).x
+    seen = M @ P  # (U, C)
+    return float(np.sum((L - seen[:, None, :]) ** 2)), P
+
+
+def brute_force(epi: np.ndarray, widths, transfer) -> float:
+    U, n, _ = epi.shape
+    best = np.inf
+    for count in range(1, n + 1):
+        for combo in itertools.product(widths, repeat=count):
+            if sum(combo) != n:
+                continue
+            s, total = 0, 0.0
+            for w in combo:
+                M = np.ones((U, 1)) if w == 1 else transfer[w]
+                total += lens_error_reference(epi[:, s : s + w], M)[0]
+                s += w
+            best = min(best, total)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_dp_equals_brute_force_through_its_own_transfer_matrices(seed):
+    rng = np.random.default_rng(seed)
+    U, n = 6, 7
+    epi = rng.random((U, n, 2))
+    widths = (1, 2, 3)
+    transfer = {w: blur_transfer(U, w, rng) for w in (2, 3)}
+    res = distribute_scanline(epi, widths, error_model="optics", transfer=transfer)
+    assert res.error == pytest.approx(brute_force(epi, widths, transfer), rel=1e-7, abs=1e-10)
+
+
+def test_aligned_perfect_lens_equals_the_pinhole_model():
+    rng = np.random.default_rng(3)
+    grid = rng.random((12, 5, 50, 3))  # U = 12: every width below divides it
+    widths = (1, 2, 3, 4, 6, 12)
+    a = distribute(grid, widths, progress=False)
+    b = distribute(grid, widths, progress=False, error_model="optics")  # no transfer: perfect lenses
+    assert np.array_equal(a.widths, b.widths)
+    assert np.allclose(a.row_error, b.row_error, rtol=1e-12, atol=1e-12)
+    assert np.allclose(a.pixels, b.pixels, rtol=0, atol=1e-12)
+    aligned = [w for w in a.regular_error if 12 % w == 0]  # the paper's 5, 10 and 20 px baselines straddle
+    assert aligned and all(a.regular_error[w] == pytest.approx(b.regular_error[w], rel=1e-12) for w in aligned)
+
+
+def test_fractional_bins_differ_from_the_pinhole_model_by_a_bounded_amount():
+    """U = 15 and w = 2: the middle sample straddles both bins. The pinhole model charges it by its
+    overlap with each bin mean; the optics model lets the viewer see the blend of both pixels and solves
+    the pixels for that, so its error is never larger here and differs by a few percent."""
+    rng = np.random.default_rng(5)
+    grid = rng.random((15, 4, 60, 3))
+    for w in (2, 4):
+        pin = regular_layout(grid, w).error
+        opt = regular_layout(grid, w, error_model="optics").error
+        assert opt <= pin
+        assert (pin - opt) / pin < 0.05
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.floats(0.0, 0.5))
+def test_pixels_stay_printable_and_the_dp_cost_is_their_error(seed, loss):
+    rng = np.random.default_rng(seed)
+    U = 5
+    grid = np.clip(rng.normal(0.5, 0.45, (U, 2, 13, 3)), 0, 1)
+    transfer = {w: blur_transfer(U, w, rng, loss) for w in (2, 3, 5)}
+    lay = distribute(grid, (1, 2, 3, 5), progress=False, error_model="optics", transfer=transfer)
+    assert np.all(lay.pixels >= 0.0) and np.all(lay.pixels <= 1.0)
+    # the reported error, recomputed from the layout's printed pixels (bin order) through M
+    total = 0.0
+    for r in range(lay.rows):
+        s = 0
+        for w in lay.scanline_widths(r):
+            M = np.ones((U, 1)) if w == 1 else transfer[int(w)]
+            seen = M @ lay.pixels[r, s : s + w]  # (U, C)
+            total += float(np.sum((grid[:, r, s : s + w] - seen[:, None, :]) ** 2))
+            s += w
+    assert total == pytest.approx(lay.error, rel=1e-9, abs=1e-12)
+
+
+def test_bounded_pixels_are_scipy_bounded_least_squares():
+    rng = np.random.default_rng(11)
+    U, w = 8, 4
+    M = blur_transfer(U, w, rng, loss=0.4)  # lossy: bright content needs pixels above 1
+    L = np.clip(rng.normal(0.8, 0.3, (U, w, 1)), 0, 1)
+    lay = regular_layout(L[:, None], w, error_model="optics", transfer={w: M})
+    err, P = lens_error_reference(L, M)
+    assert np.allclose(lay.pixels[0, :w, 0], P[:, 0], atol=1e-7)
+    assert lay.error == pytest.approx(err, rel=1e-8)
+    assert np.any(lay.pixels == 1.0)  # the bound is active
+
+
+def test_layout_model_error_scores_a_layout_under_the_other_model():
+    rng = np.random.default_rng(2)
+    grid = rng.random((10, 3, 40, 3))
+    transfer = {w: blur_transfer(10, w, rng) for w in (2, 5, 10, 20)}
+    opt = distribute(grid, (1, 2, 5), progress=False, error_model="optics", transfer=transfer)
+    pin = distribute(grid, (1, 2, 5), progress=False)
+    # the pinhole score of the pinhole layout is its own error; the optics layout is worse there, better here
+    assert layout_model_error(grid, pin)[0] == pytest.approx(pin.error, rel=1e-12)
+    assert layout_model_error(grid, opt)[0] >= pin.error - 1e-9
+    pin_in_optics, regular = layout_model_error(grid, pin, error_model="optics", transfer=transfer)
+    assert pin_in_optics >= opt.error - 1e-9
+    assert all(regular[w] == pytest.approx(opt.regular_error[w], rel=1e-12) for w in regular)
+
+
+# --- hard cases ---------------------------------------------------------------------------------------
+
+
+def test_constant_field_is_reproduced_exactly_by_perfect_lenses_and_finitely_by_lossy_ones():
+    grid = np.full((6, 3, 30, 3), 0.37)
+    lay = distribute(grid, (1, 2, 3, 6), progress=False, error_model="optics")
+    assert lay.error < 1e-20 and np.allclose(lay.pixels, 0.37, atol=1e-13)
+    rng = np.random.default_rng(0)
+    transfer = {w: blur_transfer(6, w, rng, loss=0.3) for w in (2, 3, 6)}
+    lossy = distribute(grid, (1, 2, 3, 6), progress=False, error_model="optics", transfer=transfer)
+    assert np.isfinite(lossy.error) and np.all((lossy.pixels >= 0) & (lossy.pixels <= 1))
+
+
+def test_nearly_dependent_columns_stay_stable():
+    """Two views landing almost identically: the regularised solve stays finite, bounded, deterministic."""
+    rng = np.random.default_rng(4)
+    U, w = 8, 4
+    M = ideal_transfer(U, w)
+    M[:, 2] = M[:, 1] * (1 + 1e-12)
+    M[:, 1] *= 1 - 1e-12
+    grid = rng.random((U, 3, 24, 3))
+    runs = [distribute(grid, (1, 4), progress=False, error_model="optics", transfer={4: M}) for _ in range(2)]
+    assert np.array_equal(runs[0].pixels, runs[1].pixels) and runs[0].error == runs[1].error
+    assert np.all(np.isfinite(runs[0].pixels)) and np.all((runs[0].pixels >= 0) & (runs[0].pixels <= 1))
+
+
+def test_float32_input_matches_float64():
+    rng = np.random.default_rng(8)
+    grid = rng.random((9, 3, 36, 3))
+    transfer = {w: blur_transfer(9, w, rng) for w in (3, 9, 2, 5, 10, 20)}
+    a = distribute(grid, (1, 3, 9), progress=False, error_model="optics", transfer=transfer)
+    b = distribute(grid.astype(np.float32), (1, 3, 9), progress=False, error_model="optics", transfer=transfer)
+    assert np.array_equal(a.widths, b.widths)
+    assert b.error == pytest.approx(a.error, rel=1e-5)
+
+
+def test_one_view():
+    grid = np.random.default_rng(1).random((1, 2, 10, 3))
+    lay = distribute(grid, (1, 2), progress=False, error_model="optics")
+    assert np.isfinite(lay.error) and lay.error >= 0
+
+
+def test_bad_transfer_and_model_are_refused():
+    grid = np.random.default_rng(1).random((4, 2, 10, 1))
+    with pytest.raises(ParameterError, match="error_model"):
+        distribute(grid, (1, 2), progress=False, error_model="lens")
+    with pytest.raises(ParameterError, match="transfer"):
+        distribute(grid, (1, 2), progress=False, transfer={2: np.ones((4, 2))})
+    with pytest.raises(ParameterError, match="transfer"):
+        distribute(grid, (1, 2), progress=False, error_model="optics", transfer={2: np.full((4, 2), np.nan)})
+    with pytest.raises(ParameterError, match="transfer"):
+        distribute(grid, (1, 2), progress=False, error_model="optics", transfer={2: np.ones((3, 2))})
+
+
+def test_pinhole_outputs_are_unchanged_bit_for_bit():
+    """Hashes recorded with the solver before the optics model existed (commit 482f0b5)."""
+    expected = ["28b0aec3008e2681bcc7e3cb9daa230a8234f58774de6d7b3cd0f20211518ef2",
+                "64cb279963fd2f0d1d5027d5c3476becf31a3e72f6a9d65152cd368ae5afb1dd"]
+    for (seed, kw), want in zip(((0, {}), (1, {"weight": 0.3, "window": 1})), expected, strict=True):
+        g = np.random.default_rng(seed).random((7, 6, 40, 3))
+        lay = distribute(g, (1, 2, 3, 5, 7), progress=False, error_model="pinhole", **kw)
+        h = hashlib.sha256()
+        for a in (lay.widths, lay.row_offsets, lay.pixels, lay.row_error, lay.row_objective):
+            h.update(np.ascontiguousarray(a).tobytes())
+        h.update(repr(sorted(lay.regular_error.items())).encode())
+        assert h.hexdigest() == want
