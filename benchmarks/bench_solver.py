@@ -59,6 +59,13 @@ def main() -> None:
 
     distribute(synthetic_grid(U, 4, 64), widths, progress=False)  # JIT warm-up (cached afterwards)
     distribute(synthetic_grid(U, 4, 64), widths, weight=0.5, window=1, progress=False)
+    distribute(synthetic_grid(U, 4, 64), widths, progress=False, error_model="optics")
+    from lenticad.solver import regular_widths
+    from lenticad.solver.landing import profile_transfer
+
+    t0 = time.perf_counter()
+    transfer = profile_transfer(load_profile(), set(widths) | set(regular_widths(widths, cols)), U)
+    t_transfer = time.perf_counter() - t0
     t0 = time.perf_counter()
     grid = synthetic_grid(U, rows, cols)
     t_gen = time.perf_counter() - t0
@@ -73,8 +80,10 @@ def main() -> None:
         rows_out.append((label, dt, layout))
         return dt, layout
 
-    t_main, layout = timed("exact error (default)")
+    t_main, layout = timed("pinhole error (paper; `distribute`'s default)")
     peak_main = peak_rss_gb()
+    t_optics, _ = timed("optics error, printed lenses (`optimize`'s default)", error_model="optics", transfer=transfer)
+    peak_optics = peak_rss_gb()
     # what a pinhole-only simulation of the same print costs (issue: no more than its solve)
     from dataclasses import replace as _replace
 
@@ -98,7 +107,8 @@ def main() -> None:
     timed("weight a=0.5 (paper)", weight=0.5)
     before = numba.get_num_threads()
     numba.set_num_threads(1)
-    t_one, _ = timed("exact, 1 thread")
+    t_one, _ = timed("pinhole, 1 thread")
+    t_optics_one, _ = timed("optics, 1 thread", error_model="optics", transfer=transfer)
     numba.set_num_threads(before)
 
     # plainest correct implementation vs the fast one, on the same subset
@@ -135,7 +145,10 @@ def main() -> None:
         f"- Peak resident memory: {peak_before:.2f} GB with the input grid built, **{peak_main:.2f} GB** after the "
         f"default solve, {peak_rss_gb():.2f} GB after every row of the table (scanlines are solved in blocks of 32; "
         "only one block of error tables is held at a time).",
-        f"- Default solve: **{t_main:.2f} s** on 2 threads, {t_one:.2f} s on 1 thread (target: <= 2 s, <= 4 GB).",
+        f"- Pinhole solve: **{t_main:.2f} s** on 2 threads, {t_one:.2f} s on 1 thread (target: <= 1 s, moonshot 0.5 s).",
+        f"- Optics solve: **{t_optics:.2f} s** on 2 threads, {t_optics_one:.2f} s on 1 thread (target: <= 10 s), peak "
+        f"{peak_optics:.2f} GB; its transfer matrices (printed lenses, {len(transfer)} widths, 64 rays x 8 angles "
+        f"per sample; designs from the cache) took {t_transfer:.2f} s more.",
         f"- Pinhole-only simulation of the same print (`simulate_views`, no effects): {sim_times[1]:.2f} s for one "
         f"viewer position, {sim_times[9]:.2f} s for nine (the solve: {t_main:.2f} s).",
         f"- Plainest correct implementation (`naive_distribute_scanline`) on {sub_rows} scanlines x {sub_cols} "

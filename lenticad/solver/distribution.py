@@ -75,7 +75,7 @@ def _solve_block(
         pg = np.empty(n + 1)
         xbar = np.empty((C, U))
         pv = np.empty((C, max_w))
-        gv = np.empty(max_w)
+        gv = np.empty(max_w + U)
         for r in range(ch, rows, chunks):
             finite[r] = centre_scanline(grid, r, xc, ref)
             energy_prefix(xc, pe)
@@ -101,7 +101,7 @@ def _solve_block(
         pu2 = np.empty((C, U, n + 1) if optics else (0, 0, 0))
         xbar2 = np.empty((C, U))
         pv2 = np.empty((C, max_w))
-        gv2 = np.empty(max_w)
+        gv2 = np.empty(max_w + U)
         for t in range(ch, targets, chunks):
             r = target_lo + t
             if not finite[r]:
@@ -481,7 +481,7 @@ def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole"
     table = np.empty((all_widths.size, n))
     if tt is not None:
         max_w = int(all_widths.max())
-        pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w)
+        pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w + U)
     for r in range(rows):
         block = np.ascontiguousarray(grid[:, r : r + 1])
         centre_scanline(block, 0, xc, ref)
@@ -526,7 +526,7 @@ def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "
     xc, ref, pe = np.empty((C, U, n)), np.empty(C), np.empty(n + 1)
     table = np.empty((all_widths.size, n))
     max_w = int(all_widths.max())
-    pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w)
+    pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w + U)
     adaptive = np.zeros(rows)
     reg = np.zeros((rows, len(regular)))
     for r in range(rows):

@@ -50,9 +50,10 @@ SWEEP_TOL = 1e-13
 class TransferTables(NamedTuple):
     """Per-width matrices of the optics model, flattened row-major (width index ``k`` as in the DP).
 
-    ``M[mat_ptr[k]:mat_ptr[k+1]]`` is M_k (U, w); ``A`` and ``G`` hold (w, U) matrices at the same
-    offsets (unconstrained solve ``p = A xbar``, gradient ``g = G xbar``); ``H[sq_ptr[k]:sq_ptr[k+1]]``
-    is the (w, w) Hessian ``MᵀM + lam I``.
+    ``M[mat_ptr[k]:mat_ptr[k+1]]`` is M_kᵀ (w, U); ``A`` holds Aᵀ (U, w) at the same offsets
+    (unconstrained solve ``p = A xbar``) and ``G`` the (w, U) gradient matrix (``g = G xbar``); the
+    transposes make the compiled loops run along contiguous memory (axpy form, which vectorises).
+    ``H[sq_ptr[k]:sq_ptr[k+1]]`` is the (w, w) Hessian ``MᵀM + lam I``.
     """
 
     mat_ptr: np.ndarray
@@ -101,8 +102,8 @@ def build_tables(widths: np.ndarray, angular_samples: int, transfer: dict[int, n
         H = MtM + lam * np.eye(w)
         G = M.T + lam * _bin_means(U, w)
         A = cho_solve(cho_factor(H), G)
-        mats.append(M.ravel())
-        As.append(A.ravel())
+        mats.append(np.ascontiguousarray(M.T).ravel())
+        As.append(np.ascontiguousarray(A.T).ravel())
         Gs.append(G.ravel())
         Hs.append(H.ravel())
         mat_ptr.append(mat_ptr[-1] + U * w)
@@ -121,20 +122,22 @@ def empty_tables() -> TransferTables:
 @numba.njit(cache=True, nogil=True)
 def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g):  # pragma: no cover - compiled
     """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U); returns
-    ``sum_c sum_u (xbar - M p)**2`` (the angular residual of one column). ``g`` (>= w,) is scratch."""
+    ``sum_c sum_u (xbar - M p)**2`` (the angular residual of one column). ``g`` (>= w + U,) is scratch."""
     C, U = xbar.shape
     m0 = tt_mat_ptr[k]
     h0 = tt_sq_ptr[k]
     total = 0.0
     for c in range(C):
+        for j in range(w):
+            p[c, j] = 0.0
+        for u in range(U):  # p += Aᵀ[u] * xbar[u]  (axpy along contiguous rows of Aᵀ)
+            x = xbar[c, u]
+            row = m0 + u * w
+            for j in range(w):
+                p[c, j] += tt_A[row + j] * x
         inside = True
         for j in range(w):
-            acc = 0.0
-            row = m0 + j * U
-            for u in range(U):
-                acc += tt_A[row + u] * xbar[c, u]
-            p[c, j] = acc
-            if not (0.0 <= acc <= 1.0):
+            if not (0.0 <= p[c, j] <= 1.0):
                 inside = False
         if not inside:
             # projected Gauss-Seidel on 1/2 pᵀHp - gᵀp over the box [0, 1]^w, from the clipped solution
@@ -163,11 +166,14 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g):
                 if change <= SWEEP_TOL:
                     break
         for u in range(U):
-            acc = xbar[c, u]
-            row = m0 + u * w
-            for j in range(w):
-                acc -= tt_M[row + j] * p[c, j]
-            total += acc * acc
+            g[w + u] = xbar[c, u]
+        for j in range(w):  # r -= Mᵀ[j] * p[j]  (axpy along contiguous rows of Mᵀ)
+            pj = p[c, j]
+            row = m0 + j * U
+            for u in range(U):
+                g[w + u] -= tt_M[row + u] * pj
+        for u in range(U):
+            total += g[w + u] * g[w + u]
     return total
 
 
@@ -178,7 +184,7 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
 
     ``xc`` (C, U, n) is the centred scanline and ``ref`` (C,) its centring values; ``pe`` its
     :func:`~lenticad.solver.errors.energy_prefix`. Scratch: ``pu`` (C, U, n+1), ``xbar`` (C, U),
-    ``p`` (C, max w), ``g`` (max w,). With ``weighted`` also ``wout`` (K, n) =
+    ``p`` (C, max w), ``g`` (max w + U,). With ``weighted`` also ``wout`` (K, n) =
     ``2a * spatial + 2(1 - a) * angular`` (``a = 0.5`` is the plain error).
     """
     C, U, n = xc.shape
