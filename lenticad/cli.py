@@ -30,8 +30,15 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
-console = Console(stderr=True)
-stdout = Console()
+def _make_console(stderr: bool) -> Console:
+    """A terminal gets Rich's layout; a pipe or file gets long lines, never wrapped mid-number."""
+    stream = sys.stderr if stderr else sys.stdout
+    tty = bool(getattr(stream, "isatty", lambda: False)())
+    return Console(stderr=stderr, soft_wrap=not tty, width=None if tty else 200)
+
+
+console = _make_console(stderr=True)
+stdout = _make_console(stderr=False)
 
 LIGHTFIELD_HELP = "A folder of views, a grid image (with --grid), or a .npy/.npz array."
 

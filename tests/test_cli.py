@@ -27,7 +27,13 @@ def test_run_on_sample(tmp_path, capsys):
         assert (out / name).is_file(), name
     table = json.loads((out / "psnr.json").read_text())
     assert table["adaptive_db"] >= max(table["regular_db"].values())
-    assert "adaptive" in stdout
+    # both error models' tables, the solved one (optics, the default) as the top level
+    assert table["error_model"] == "optics"
+    assert table["optics"] == {"adaptive_db": table["adaptive_db"], "regular_db": table["regular_db"]}
+    assert set(table["pinhole"]) == {"adaptive_db", "regular_db"}
+    assert set(table["pinhole"]["regular_db"]) == set(table["regular_db"])
+    assert json.loads((out / "layout.json").read_text())["solver"]["error_model"] == "optics"
+    assert "adaptive" in stdout and "optimised for the optics model" in stdout and "pinhole model" in stdout
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
 
 
@@ -40,6 +46,25 @@ def test_optimize_then_simulate(tmp_path, capsys):
     assert meta["solver"]["weight"] == 0.5 and meta["solver"]["window"] == 1
     code, _, _ = run(["simulate", tmp_path / "a" / "layout.json", "-o", tmp_path / "b"], capsys)
     assert code == 0 and (tmp_path / "b" / "psnr.json").is_file()
+
+
+def test_pinhole_error_model_is_the_papers_solve(tmp_path, capsys):
+    """`--error-model pinhole` writes exactly what the paper's solver gives for the same grid."""
+    from lenticad import load_lightfield, load_profile
+    from lenticad.layout import load_layout
+    from lenticad.pipeline import prepare
+    from lenticad.solver import distribute
+
+    code, _, _ = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "p", "--width-mm", "40",
+                      "--error-model", "pinhole"], capsys)
+    assert code == 0
+    lay = load_layout(tmp_path / "p")
+    problem = prepare(load_lightfield(SAMPLES / "layered_planes"), load_profile(), width_mm=40.0)
+    ref = distribute(problem.grid, problem.widths, progress=False)
+    assert lay.error_model == "pinhole" and np.array_equal(lay.widths, ref.widths)
+    assert np.array_equal(lay.pixels, ref.pixels) and np.array_equal(lay.row_error, ref.row_error)
+    code, _, err = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "q", "--error-model", "lens"], capsys)
+    assert code == 2 and "--error-model" in err and not (tmp_path / "q").exists()
 
 
 @pytest.mark.parametrize("command", ["optimize", "simulate", "run"])

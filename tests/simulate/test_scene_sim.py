@@ -109,6 +109,16 @@ def test_cli_scene_report(tmp_path, capsys, solved):
     result = json.loads((out / "scene.json").read_text())
     assert {d["effect"] for d in result["effects"]} == set(EFFECTS)
     assert len(result["metrics"]["adaptive"]["psnr_db"]) == 4 and "regular" in result["metrics"]
+    # like for like: every regular width, its pixels solved with the layout's error model, same scene
+    m = result["metrics"]
+    by_width = m["regular_by_width"]
+    assert m["error_model"] == layout.error_model == "optics"
+    assert set(by_width) == {str(w) for w in layout.regular_error}
+    assert all(len(v["psnr_db"]) == 4 and len(v["ssim"]) == 4 for v in by_width.values())
+    best = max(by_width, key=lambda w: np.mean(by_width[w]["psnr_db"]))
+    assert m["regular_width"] == int(best) and m["regular"] == by_width[best]
+    report = (out / "report.md").read_text()
+    assert "Every regular lenticular under the same scene" in report and f"| {best} (best) |" in report
     for name in ("report.md", "parallax.gif", "scene_epi.png", "scene_psnr.png", "crosstalk.png", "viewing_angle.png"):
         assert (out / name).stat().st_size > 0, name
     assert len(list((out / "scene_views").glob("*.png"))) == 4
