@@ -92,9 +92,10 @@ def main() -> None:
         for scene_name, p in list(SCENES.items())[: 1 if args.quick else None]:
             r = evaluate(profile, lf, p)
             c, rows, U = r["shape"]
-            line = (f"| {name} | {scene_name} | {c} × {rows}, {U} | {r['optics']['psnr']:.2f} / {r['optics']['ssim']:.3f} | "
+            o, g, pin = r["optics"], r["regular"], r["pinhole"]
+            line = (f"| {name} | {scene_name} | {c} × {rows}, {U} | {o['psnr']:.2f} / {o['ssim']:.3f} | "
                     f"{r['regular']['psnr']:.2f} / {r['regular']['ssim']:.3f} ({r['regular']['width']} px) | "
-                    f"{r['pinhole']['psnr']:.2f} / {r['pinhole']['ssim']:.3f} | {r['optics']['psnr'] - r['regular']['psnr']:+.2f} dB |")
+                    f"{pin['psnr']:.2f} / {pin['ssim']:.3f} | {o['psnr'] - g['psnr']:+.2f} dB |")
             print(line, flush=True)
             lines.append(line)
     if args.smoothing_sweep:
@@ -111,7 +112,8 @@ def main() -> None:
             print(line, flush=True)
             lines.append(line)
     if not args.no_write:
-        update_section("viewer_gain", "## What the viewer sees (`benchmarks/bench_viewer_gain.py`)\n\n" + "\n".join(lines))
+        title = "## What the viewer sees (`benchmarks/bench_viewer_gain.py`)"
+        update_section("viewer_gain", title + "\n\n" + "\n".join(lines))
 
 
 if __name__ == "__main__":

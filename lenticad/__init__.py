@@ -9,7 +9,12 @@ from .simulate import simulate_pinhole as simulate
 from .solver.lenses import DesignSpec, LensDesign, design_lens as design_lenses
 from .cad.export import export_print as export
 
-__version__ = "0.1.0"
+try:
+    from importlib.metadata import PackageNotFoundError, version as _dist_version
+
+    __version__ = _dist_version("lenticad")
+except PackageNotFoundError:  # pragma: no cover - a source tree that was never installed
+    __version__ = "0.0.0+unknown"
 
 __all__ = [
     "DesignSpec",

@@ -29,7 +29,25 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
+    epilog="Exit codes: 0 done; 2 a user error (bad file or option; nothing written); 130 interrupted "
+    "(Ctrl-C); 1 an internal error (please report it with the command line).",
 )
+
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"lenticad {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+) -> None:
+    """Content-adaptive lenticular prints: optimal lens layouts from a light field."""
 def _make_console(stderr: bool) -> Console:
     """A terminal gets Rich's layout; a pipe or file gets long lines, never wrapped mid-number."""
     stream = sys.stderr if stderr else sys.stdout
@@ -487,7 +505,10 @@ def calibrate_cmd(
 def main(argv: Optional[list[str]] = None) -> int:
     """Entry point: run the app, turning user mistakes into one line and exit code 2."""
     try:
-        app(args=argv, prog_name="lenticad", standalone_mode=False)
+        rv = app(args=argv, prog_name="lenticad", standalone_mode=False)
+    except KeyboardInterrupt:
+        console.print("lenticad: interrupted", markup=False)
+        return 130
     except LenticadError as exc:
         console.print(f"lenticad: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return 2
@@ -499,7 +520,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         return 130
     except typer.Exit as exc:
         return exc.exit_code
-    return 0
+    # click returns the exit code instead of raising in this mode (130 after Ctrl-C): keep it
+    return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -140,3 +140,36 @@ def test_console_script_exit_code(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("lenticad: error:") and "Traceback" not in proc.stderr
+
+
+def test_version_short_help_and_python_m(capsys):
+    from lenticad import __version__
+
+    code, stdout, _ = run(["--version"], capsys)
+    assert code == 0 and stdout.strip() == f"lenticad {__version__}" and __version__ != "0.0.0+unknown"
+    code, stdout, _ = run(["-h"], capsys)
+    assert code == 0 and "Exit codes" in stdout and "130" in stdout
+    code, stdout, _ = run(["export", "-h"], capsys)
+    assert code == 0 and "Usage" in stdout
+    done = subprocess.run([sys.executable, "-m", "lenticad", "--version"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == f"lenticad {__version__}"
+
+
+def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "lenticad", "run", str(SAMPLES / "wall_and_discs"), "-o", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not any(p.name.startswith(".") for p in tmp_path.iterdir()):
+        time.sleep(0.1)  # wait until it stages output (the solve is done, the export under way)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert os.listdir(tmp_path) == []

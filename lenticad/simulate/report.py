@@ -129,7 +129,8 @@ def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regu
             lines.append(f"| {key}{' (' + str(metrics_all['regular_width']) + ' px)' if key == 'regular' else ''} | "
                          f"{np.mean(ps) if ps else math.inf:.2f} | {np.mean(metrics_all[key]['ssim']):.4f} |")
     if "regular_by_width" in metrics_all:
-        lines += ["", f"## Every regular lenticular under the same scene (pixels solved with the {metrics_all['error_model']} model)",
+        model = metrics_all["error_model"]
+        lines += ["", f"## Every regular lenticular under the same scene (pixels solved with the {model} model)",
                   "", "| regular width (px) | mean PSNR (dB) | mean SSIM |", "|---:|---:|---:|"]
         for w, m in metrics_all["regular_by_width"].items():
             star = " (best)" if int(w) == metrics_all["regular_width"] else ""

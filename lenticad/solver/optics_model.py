@@ -228,7 +228,9 @@ def column_prefix(xc, pu):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def optics_lens_pixels(pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, xbar, p, g, out):  # pragma: no cover
+def optics_lens_pixels(
+    pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, xbar, p, g, out
+):  # pragma: no cover - compiled
     """Bounded pixel values of the lens ``[start, start+w)`` into ``out[start + j, c]`` (bin order),
     from the column prefix ``pu`` (:func:`column_prefix`): the same arithmetic as the error table."""
     C, U = xbar.shape
