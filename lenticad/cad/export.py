@@ -58,7 +58,7 @@ def prepare(
     ``rotation`` (a :class:`~lenticad.solver.lenses.LensRotation`) every lens is designed for its
     tilt towards the viewer; ``progress(done, total)`` follows those designs.
     """
-    from ..fabricate.gray import color2gray, luminance, thickness_mm
+    from ..fabricate.gray import GRAY_METHODS, print_thickness_mm
 
     s = layout.sampling
     if s.pixel_pitch_mm is not None and abs(s.pixel_pitch_mm - profile.pixel_pitch_mm) > 1e-12:
@@ -84,15 +84,9 @@ def prepare(
     depth = 2 * profile.margin_mm + s.rows * profile.scanline_height_mm
     if not tiling and depth > profile.tray_mm[1] + 1e-9:
         raise ManufacturingError(f"print is {depth:g} mm long, the tray holds {profile.tray_mm[1]:g} mm; enable tiling to print it in strips")
-    if gray not in ("color2gray", "luminance"):
+    if gray not in GRAY_METHODS:
         raise ParameterError(f"--gray: expected color2gray or luminance, got {gray!r}")
-    px = layout.pixels
-    if px.shape[2] == 3 and gray == "color2gray":
-        g = color2gray(px, encoding=layout.values)
-    else:
-        g = luminance(px, layout.values) if px.shape[2] == 3 else px[..., 0]
-    t, report = thickness_mm(g, attenuation_per_mm=profile.black_attenuation_per_mm, max_thickness_mm=black_max,
-                             layer_mm=profile.layer_mm, encoding=layout.values)
+    g, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max)
     designs = lens_designs(layout, profile, model=model, image_surface=image_surface)
     geom = build_geometry(layout, designs, t, profile, max_black_mm=report.max_thickness_mm, rotation=rotation,
                           progress=progress)

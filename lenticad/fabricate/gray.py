@@ -205,3 +205,27 @@ def thickness_mm(
         min_gray=float(_from_linear(np.array(t_min_T), encoding)), clipped_fraction=fraction,
     )
     return t, report
+
+
+#: How colour pixels become one gray: Color2Gray (the export's default) or plain luminance.
+GRAY_METHODS = ("color2gray", "luminance")
+
+
+def print_gray(pixels: np.ndarray, encoding: str, method: str = "color2gray") -> np.ndarray:
+    """(rows, n) gray of the layout's pixels (rows, n, C) as the print makes it (one function for the
+    export and the simulator, so the simulated print is the exported one)."""
+    if method not in GRAY_METHODS:
+        raise ParameterError(f"gray: expected one of {', '.join(GRAY_METHODS)}, got {method!r}")
+    if pixels.shape[2] == 3:
+        return color2gray(pixels, encoding=encoding) if method == "color2gray" else luminance(pixels, encoding)
+    return np.asarray(pixels[..., 0], dtype=np.float64)
+
+
+def print_thickness_mm(pixels: np.ndarray, encoding: str, profile, *, method: str = "color2gray",
+                       max_thickness_mm: float | None = None) -> tuple[np.ndarray, np.ndarray, ThicknessReport]:
+    """Gray (rows, n), whole-layer black thickness in mm (rows, n) and its report, for the profile."""
+    g = print_gray(pixels, encoding, method)
+    black_max = profile.black_max_thickness_mm if max_thickness_mm is None else float(max_thickness_mm)
+    t, report = thickness_mm(g, attenuation_per_mm=profile.black_attenuation_per_mm, max_thickness_mm=black_max,
+                             layer_mm=profile.layer_mm, encoding=encoding)
+    return g, t, report

@@ -24,6 +24,7 @@ pixels it shows.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -55,7 +56,9 @@ def elements_of(layout: Layout, designs: dict[int, LensDesign], pitch: float, sc
     n, R = layout.sampling.columns, layout.rows
     xc = (start + width / 2) * pitch - n * pitch / 2
     yc = (row + 0.5) * scanline - R * scanline / 2
-    depth_of = {w: (skin if w == NO_LENS_WIDTH else designs[w].thickness_mm) for w in np.unique(width).tolist()}
+    # a lens's depth needs its design; without designs (a scene whose effects never look at depths) it is NaN
+    depth_of = {w: (skin if w == NO_LENS_WIDTH else (designs[w].thickness_mm if w in designs else math.nan))
+                for w in np.unique(width).tolist()}
     depth = np.vectorize(depth_of.get, otypes=[float])(width) if width.size else np.zeros(0)
     return Elements(row, start, width, xc, yc, depth)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -79,7 +80,13 @@ def crosstalk_figures(designs: dict, widths: list[int], index: float, rays: int,
 
 
 def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regular_sim, metrics_all: dict,
-                       designs: dict) -> dict[str, Any]:
+                       designs: dict, stages: dict[str, tuple[bool, float]] | None = None,
+                       t_start: float | None = None) -> dict[str, Any]:
+    """Write views, animation, EPI, PSNR plot, crosstalk figures (only when lenses were simulated),
+    ``scene.json`` and ``report.md``. ``stages`` (name -> (ran, seconds)) is completed with the figures'
+    time; with ``t_start`` the table accounts for the whole wall time since then."""
+    t_fig = time.perf_counter()
+    stages = dict(stages or {})
     out.mkdir(parents=True, exist_ok=True)
     (out / "scene_views").mkdir(exist_ok=True)
     frames = []
@@ -102,26 +109,45 @@ def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regu
             ax.plot(x, [p if p is not None else np.nan for p in metrics_all[key]["psnr_db"]], marker="o", label=label)
     ax.set_xlabel("viewer position (mm)")
     ax.set_ylabel("PSNR vs input (dB)")
-    ax.legend()
+    if "adaptive" in metrics_all:
+        ax.legend()
+    else:
+        ax.text(0.5, 0.5, "no input light field: no PSNR", ha="center", va="center", transform=ax.transAxes)
     fig.tight_layout()
     fig.savefig(out / "scene_psnr.png")
     plt.close(fig)
     lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
-    crosstalk = crosstalk_figures(designs, lens_widths, profile.clear_refractive_index, scene.rays_per_pixel, out) if lens_widths else {}
+    lenses_on = any(d["effect"] == "lenses" and d["on"] for d in sim.decisions)
+    stages["figures"] = (True, time.perf_counter() - t_fig)
+    crosstalk = {}
+    t0 = time.perf_counter()
+    if lenses_on and lens_widths:  # the figures come from ray traces: only when the lenses were traced
+        crosstalk = crosstalk_figures(designs, lens_widths, profile.clear_refractive_index, scene.rays_per_pixel, out)
+    stages["crosstalk figures"] = (bool(lenses_on and lens_widths), time.perf_counter() - t0)
+    wall_s = None
+    if t_start is not None:
+        wall_s = time.perf_counter() - t_start
+        accounted = sum(v for _, v in stages.values())
+        stages["other (bookkeeping between stages)"] = (True, max(0.0, wall_s - accounted))
     result = {
         "scene": {k: (list(v) if isinstance(v, tuple) else v) for k, v in scene.__dict__.items()},
         "effects": sim.decisions,
         "timings_s": sim.timings_s,
+        "stages": [{"stage": k, "ran": ran, "seconds": sec} for k, (ran, sec) in stages.items()],
         "metrics": metrics_all,
         "crosstalk": crosstalk,
     }
-    (out / "scene.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
+    if wall_s is not None:
+        result["wall_s"] = wall_s  # up to writing scene.json and report.md
+    (out / "scene.json").write_text(json.dumps(result, indent=1, default=float) + "\n", encoding="utf-8")
     lines = ["# Simulation report", "", f"Scene: {scene.source}; viewer at {scene.viewer_distance_mm:g} mm, "
              f"path {scene.path_mm[0]:g} .. {scene.path_mm[1]:g} mm, {scene.views} views.", "", "## Effects", "",
              "| effect | simulated | why |", "|---|---|---|"]
     lines += [f"| {d['effect']} | {'yes' if d['on'] else 'no'} | {d['reason']} |" for d in sim.decisions]
-    lines += ["", "## Time per stage", "", "| stage | seconds |", "|---|---:|"]
-    lines += [f"| {k} | {v:.3f} |" for k, v in sim.timings_s.items()]
+    lines += ["", "## Time per stage", "", "| stage | ran | seconds |", "|---|---|---:|"]
+    lines += [f"| {k} | {'yes' if ran else 'no'} | {sec:.3f} |" for k, (ran, sec) in stages.items()]
+    if "wall_s" in result:
+        lines.append(f"| **total (wall)** | | **{result['wall_s']:.3f}** |")
     lines += ["", "## Against the input light field", "", "| print | mean PSNR (dB) | mean SSIM |", "|---|---:|---:|"]
     for key in ("adaptive", "regular"):
         if key in metrics_all:
@@ -135,8 +161,11 @@ def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regu
         for w, m in metrics_all["regular_by_width"].items():
             star = " (best)" if int(w) == metrics_all["regular_width"] else ""
             lines.append(f"| {w}{star} | {_mean(m['psnr_db']):.2f} | {np.mean(m['ssim']):.4f} |")
-    lines += ["", "Figures: `scene_views/`, `parallax.gif`, `scene_epi.png`, `scene_psnr.png`, `crosstalk.png`, `viewing_angle.png`."]
-    (out / "report.md").write_text("\n".join(lines) + "\n")
+    figures = "`scene_views/`, `parallax.gif`, `scene_epi.png`, `scene_psnr.png`"
+    if crosstalk:
+        figures += ", `crosstalk.png`, `viewing_angle.png`"
+    lines += ["", f"Figures: {figures}."]
+    (out / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     return result
 
 
@@ -147,7 +176,7 @@ def regular_scene_metrics(layout: Layout, profile, scene, grid: np.ndarray, ref:
     from ..solver.distribution import regular_layout
     from ..solver.landing import profile_transfer
     from ..solver.lenses import lens_designs
-    from .simulator import metrics, simulate_views
+    from .simulator import metrics, needs_designs, simulate_views
 
     widths = sorted(layout.regular_error)
     transfer = None
@@ -158,7 +187,8 @@ def regular_scene_metrics(layout: Layout, profile, scene, grid: np.ndarray, ref:
     for w in widths:
         reg = regular_layout(grid, w, error_model=layout.error_model, transfer=transfer, sampling=layout.sampling,
                              values=layout.values, profile=layout.profile)
-        reg_designs = lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
+        reg_designs = (lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
+                       if needs_designs(decisions) else {})
         reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=[dict(d) for d in decisions])
         out[str(w)] = metrics(reg_sim.views, ref)
         if progress:
@@ -172,22 +202,39 @@ def _mean(values) -> float:
 
 
 def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None) -> dict[str, Any]:
-    """Simulate ``scene`` for the layout (and, given the input grid, every regular lenticular) and write everything."""
+    """Simulate ``scene`` for the layout (and, given the input grid, every regular lenticular) and write
+    everything; lens designs are made only when a chosen effect looks at the lenses."""
     from ..solver.lenses import lens_designs
-    from .simulator import metrics, reference_views, simulate_views
+    from .simulator import choose_effects, metrics, needs_designs, reference_views, simulate_views
 
-    designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
-    sim = simulate_views(layout, profile, scene, designs)
+    t_start = time.perf_counter()
+    stages: dict[str, tuple[bool, float]] = {}
+    decisions = choose_effects(scene, layout, {}, profile, None) if scene.simulate != "auto" else None
+    t0 = time.perf_counter()
+    designs = {}
+    if decisions is None or needs_designs(decisions):
+        designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
+    stages["lens designs"] = (bool(designs), time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    sim = simulate_views(layout, profile, scene, designs, decisions)
+    sim_s = time.perf_counter() - t0
+    for name, sec in sim.timings_s.items():
+        stages[f"simulation: {name}"] = (True, sec)
+    stages["simulation: effect choice and rest"] = (True, max(0.0, sim_s - sum(sim.timings_s.values())))
     metrics_all: dict[str, Any] = {}
     if grid is not None:
+        t0 = time.perf_counter()
         gray = any(d["effect"] == "gray" and d["on"] for d in sim.decisions)
         ref = reference_views(grid, layout, profile, scene, gray)
         metrics_all["adaptive"] = metrics(sim.views, ref)
         metrics_all["error_model"] = layout.error_model
+        stages["reference and metrics"] = (True, time.perf_counter() - t0)
+        t0 = time.perf_counter()
         if layout.regular_error:
             by_width = regular_scene_metrics(layout, profile, scene, grid, ref, sim.decisions)
             metrics_all["regular_by_width"] = by_width
             best = max(by_width, key=lambda w: _mean(by_width[w]["psnr_db"]))
             metrics_all["regular"] = by_width[best]
             metrics_all["regular_width"] = int(best)
-    return write_scene_report(out, layout, profile, scene, sim, None, None, metrics_all, designs)
+        stages["regular lenticulars (same scene)"] = (bool(layout.regular_error), time.perf_counter() - t0)
+    return write_scene_report(out, layout, profile, scene, sim, None, None, metrics_all, designs, stages, t_start)

@@ -10,6 +10,7 @@ views = 9                    # simulated positions along the path
 [print]
 appearance = "printed"       # "printed": black-resin gray over the backlight; "ideal": colour pixels
 backlight = "white"          # "white" or "colour" (the approximated-colour backlight of Section 5)
+gray = "color2gray"          # colour to gray as `lenticad export --gray` makes it: "color2gray" or "luminance"
 model = "aspheric"           # lens designs to ray trace
 image_surface = "planar"
 rotated = false              # lenses tilted towards a viewer at distance_mm (paper "Lens Rotation")
@@ -26,6 +27,7 @@ auto_shift_px = 0.05         # auto simulates dispersion when the lateral colour
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +50,7 @@ class Scene:
     views: int = 9
     appearance: str = "printed"
     backlight: str = "white"
+    gray: str = "color2gray"
     model: str = "aspheric"
     image_surface: str = "planar"
     rotated: bool = False
@@ -67,7 +70,7 @@ class Scene:
 
 _FIELDS = {
     "viewer": {"distance_mm": "viewer_distance_mm", "path_mm": "path_mm", "vertical_offset_mm": "vertical_offset_mm", "views": "views"},
-    "print": {"appearance": "appearance", "backlight": "backlight", "model": "model", "image_surface": "image_surface", "rotated": "rotated",
+    "print": {"appearance": "appearance", "backlight": "backlight", "gray": "gray", "model": "model", "image_surface": "image_surface", "rotated": "rotated",
               "rotation_step_deg": "rotation_step_deg"},
     "effects": {"simulate": "simulate", "rays_per_pixel": "rays_per_pixel", "indices_rgb": "indices_rgb",
                 "auto_psnr_db": "auto_psnr_db", "auto_shift_px": "auto_shift_px"},
@@ -94,8 +97,12 @@ def scene_from_dict(data: dict[str, Any], source: str) -> Scene:
 
 
 def _num(source, name, v, lo=None, hi=None, integer=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and int(v) != v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise SceneError(f"{source}: {name} must be a {'whole ' if integer else ''}number, got {v!r}")
+    if not math.isfinite(v):
+        raise SceneError(f"{source}: {name} must be a finite number, got {v!r}")
+    if integer and int(v) != v:
+        raise SceneError(f"{source}: {name} must be a whole number, got {v!r}")
     if (lo is not None and not v > lo) or (hi is not None and not v <= hi):
         raise SceneError(f"{source}: {name} must be in ({lo}, {hi}], got {v!r}")
     return int(v) if integer else float(v)
@@ -113,6 +120,8 @@ def validate_scene(s: Scene) -> Scene:
         raise SceneError(f"{src}: [print] appearance must be 'printed' or 'ideal', got {s.appearance!r}")
     if s.backlight not in ("white", "colour"):
         raise SceneError(f"{src}: [print] backlight must be 'white' or 'colour', got {s.backlight!r}")
+    if s.gray not in ("color2gray", "luminance"):
+        raise SceneError(f"{src}: [print] gray must be 'color2gray' or 'luminance', got {s.gray!r}")
     if not isinstance(s.rotated, bool):
         raise SceneError(f"{src}: [print] rotated must be true or false")
     step = _num(src, "[print] rotation_step_deg", s.rotation_step_deg, 0, 10)

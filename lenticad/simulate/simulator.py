@@ -61,6 +61,18 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     by more than ``auto_psnr_db`` (PSNR between the two results below it); ``dispersion`` when the
     closed-form lateral colour shift at the field's edge exceeds ``auto_shift_px``.
     """
+    if scene.simulate != "auto":
+        asked = set(scene.simulate)
+        needs = [e for e in ("dispersion", "voxels") if e in asked]  # both only exist in a ray trace
+        out = []
+        for e in EFFECTS:
+            if e in asked:
+                out.append({"effect": e, "on": True, "reason": "requested"})
+            elif e == "lenses" and needs:
+                out.append({"effect": e, "on": True, "reason": "needed by " + " and ".join(needs)})
+            else:
+                out.append({"effect": e, "on": False, "reason": "not requested"})
+        return out
     F = profile.fov_deg
     pos = scene.positions_mm()
     rot = _rotation(scene, scene.rotated)
@@ -77,9 +89,6 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
         "baffles": (shift > 0.01 * slab, f"image shift at the steepest vertical angle {shift:.3f} mm vs 1 % of the {slab:g} mm slab"),
         "rotation": (scene.rotated, "the scene's print has rotated lenses" if scene.rotated else "lenses are not rotated"),
     }
-    if scene.simulate != "auto":
-        return [{"effect": e, "on": e in scene.simulate, "reason": "requested" if e in scene.simulate else "not requested"}
-                for e in EFFECTS]
     base = {e for e, (on, _) in rules.items() if on}
     probe = layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
     thr = scene.auto_psnr_db
@@ -123,6 +132,15 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
 
 
+#: Effects that look at the lenses' shapes or depths: only they need lens designs.
+DESIGN_EFFECTS = ("lenses", "baffles", "dispersion", "voxels")
+
+
+def needs_designs(decisions: list[dict[str, Any]]) -> bool:
+    """Whether the chosen effects need lens designs (a pinhole, gray or overflow-only scene does not)."""
+    return any(d["on"] and d["effect"] in DESIGN_EFFECTS for d in decisions)
+
+
 def _rotation(scene: Scene, on: bool) -> LensRotation | None:
     return LensRotation(scene.viewer_distance_mm, scene.rotation_step_deg) if on else None
 
@@ -140,8 +158,11 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     from ..solver.lenses import lens_designs
 
     t_start = time.perf_counter()
-    if designs is None:
+    if decisions is None and scene.simulate != "auto":
+        decisions = choose_effects(scene, layout, {}, profile, None)
+    if designs is None and (decisions is None or needs_designs(decisions)):
         designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
+    designs = designs or {}
     el = elements_of(layout, designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm)
     decisions = decisions or choose_effects(scene, layout, designs, profile, el)
     st = Stages({d["effect"] for d in decisions if d["on"]})
@@ -164,11 +185,9 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     t0 = time.perf_counter()
     if "gray" in st.on:
         from ..fabricate.backlight import backlight_image
-        from ..fabricate.gray import luminance, thickness_mm
+        from ..fabricate.gray import print_thickness_mm
 
-        g = luminance(values, enc) if values.shape[2] == 3 else values[..., 0]
-        t, _ = thickness_mm(g, attenuation_per_mm=profile.black_attenuation_per_mm, max_thickness_mm=profile.black_max_thickness_mm,
-                            layer_mm=profile.layer_mm, encoding=enc)
+        _, t, _ = print_thickness_mm(values, enc, profile, method=scene.gray)  # the export's own conversion
         T = np.exp(-profile.black_attenuation_per_mm * t)[..., None]
         light = backlight_image(layout) if scene.backlight == "colour" else np.ones(values.shape[:2] + (3,))
         values = _enc(T * light, enc)

@@ -119,8 +119,13 @@ def test_cli_scene_report(tmp_path, capsys, solved):
     assert m["regular_width"] == int(best) and m["regular"] == by_width[best]
     report = (out / "report.md").read_text()
     assert "Every regular lenticular under the same scene" in report and f"| {best} (best) |" in report
-    for name in ("report.md", "parallax.gif", "scene_epi.png", "scene_psnr.png", "crosstalk.png", "viewing_angle.png"):
+    for name in ("report.md", "parallax.gif", "scene_epi.png", "scene_psnr.png"):
         assert (out / name).stat().st_size > 0, name
+    lenses_on = {d["effect"]: d["on"] for d in result["effects"]}["lenses"]
+    assert (out / "crosstalk.png").exists() == lenses_on == (out / "viewing_angle.png").exists()
+    stages = {st["stage"]: st for st in result["stages"]}
+    assert stages["crosstalk figures"]["ran"] == lenses_on
+    assert sum(st["seconds"] for st in result["stages"]) == pytest.approx(result["wall_s"], rel=1e-6)
     assert len(list((out / "scene_views").glob("*.png"))) == 4
     capsys.readouterr()
     bad = tmp_path / "bad.toml"
@@ -163,3 +168,100 @@ def test_rotated_lenses_show_the_viewer_its_views(solved):
     # the rotated print's landing tables were traced through rotated designs, not the upright ones
     upright_keys = {d.spec.key() for d in designs.values()}
     assert rotated_keys - upright_keys
+
+
+@pytest.mark.parametrize("text", [
+    "[viewer]\nvertical_offset_mm = nan\n",
+    "[viewer]\ndistance_mm = inf\npath_mm = [nan, nan]\n",
+    "[viewer]\npath_mm = [-inf, inf]\n",
+    "[effects]\nindices_rgb = [inf, 1.47, 1.48]\n",
+    "[print]\nrotation_step_deg = nan\n",
+    "[effects]\nauto_psnr_db = inf\n",
+])
+def test_non_finite_scene_fields_are_one_line_and_exit_2(tmp_path, capsys, text, solved):
+    layout = solved[0]
+    save_layout(layout, tmp_path / "solve")
+    scene = tmp_path / "scene.toml"
+    scene.write_text(text)
+    out = tmp_path / "sim"
+    code = main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", str(scene), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "finite" in err and str(scene) in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("gray", ["color2gray", "luminance"])
+def test_simulated_gray_is_the_exported_gray(solved, gray):
+    """The printed appearance is exp(-a t) of exactly the thickness the export builds (same conversion)."""
+    from lenticad.cad.export import prepare
+    from lenticad.layout import physical_pixels
+
+    layout, _, profile, designs = solved
+    scene = validate_scene(Scene(path_mm=(0.0, 0.0), views=1, appearance="printed", gray=gray))
+    sim = simulate_views(layout, profile, scene, designs, decisions({"gray"}))
+    fab = prepare(layout, profile, gray=gray)
+    T = np.exp(-profile.black_attenuation_per_mm * fab.thickness_bins)[..., None]
+    from lenticad.lightfield import linear_to_srgb
+
+    expect = linear_to_srgb(np.repeat(T, 3, axis=2)) if layout.values == "srgb" else np.repeat(T, 3, axis=2)
+    # a viewer straight in front of the print centre sees, per element, one of its bins; compare per element
+    shown = sim.views[0]
+    phys = physical_pixels(layout, expect)
+    from lenticad.layout import owners
+
+    idx, start, width = owners(layout)
+    bare = width == 1
+    assert np.allclose(shown[bare], phys[bare], atol=1e-6)
+    for r in range(layout.rows):  # every value shown is one of its scanline's printed pixels
+        assert np.abs(shown[r, :, 0][:, None] - phys[r, :, 0][None, :]).min(axis=1).max() < 1e-6
+
+
+@pytest.mark.parametrize("asked", [(), ("gray",), ("fov_overflow",), ("rotation",), ("baffles",), ("lenses",),
+                                   ("dispersion",), ("voxels",)])
+def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_path, monkeypatch, solved, asked):
+    """Counted from outside: lens designs, ray-traced landing tables and crosstalk figures run only for the
+    effects that need them; dispersion and voxels alone imply the ray-traced lenses and change the views."""
+    from lenticad.simulate import report, simulator
+    from lenticad.solver import landing as landing_mod
+    from lenticad.solver import lenses as lenses_mod
+
+    layout, grid, profile, _ = solved
+    calls = {"lens_designs": 0, "landing": [], "crosstalk": 0}
+    real_designs, real_landing, real_cross = lenses_mod.lens_designs, landing_mod.landing_fractions, report.crosstalk_figures
+
+    def count_designs(*a, **k):
+        calls["lens_designs"] += 1
+        return real_designs(*a, **k)
+
+    def count_landing(design, index, rays, angles, printed=None):
+        calls["landing"].append((index, printed))
+        return real_landing(design, index, rays, angles, printed)
+
+    def count_cross(*a, **k):
+        calls["crosstalk"] += 1
+        return real_cross(*a, **k)
+
+    monkeypatch.setattr(lenses_mod, "lens_designs", count_designs)
+    monkeypatch.setattr(landing_mod, "landing_fractions", count_landing)
+    monkeypatch.setattr(report, "crosstalk_figures", count_cross)
+    landing._TABLES.clear()
+    scene = validate_scene(Scene(path_mm=(-30.0, 30.0), views=3, appearance="printed" if "gray" in asked else "ideal",
+                                 simulate=asked, rotated="rotation" in asked))
+    result = report.run_scene(layout, profile, scene, tmp_path / "sim", None)
+    on = {d["effect"]: d for d in result["effects"]}
+    ray_traced = bool({"lenses", "dispersion", "voxels"} & set(asked))
+    assert on["lenses"]["on"] == ray_traced
+    if asked in (("dispersion",), ("voxels",)):
+        assert on["lenses"]["reason"] == f"needed by {asked[0]}"
+    assert (calls["lens_designs"] > 0) == bool({"lenses", "baffles", "dispersion", "voxels"} & set(asked))
+    assert (len(calls["landing"]) > 0) == ray_traced
+    assert calls["crosstalk"] == int(ray_traced) and (tmp_path / "sim" / "crosstalk.png").exists() == ray_traced
+    if asked == ("voxels",):
+        assert all(printed is not None for _, printed in calls["landing"][: len(calls["landing"]) - 0]
+                   if printed is not None) and any(printed is not None for _, printed in calls["landing"])
+    if asked == ("dispersion",) and layout.sampling.channels == 3:
+        assert {round(i, 4) for i, _ in calls["landing"]} >= set(scene.indices_rgb)
+    if asked in (("dispersion",), ("voxels",)):
+        plain = simulator.simulate_views(layout, profile, validate_scene(Scene(path_mm=(-30.0, 30.0), views=3,
+                                         appearance="ideal", simulate=("lenses",))))
+        assert not np.array_equal(plain.views, simulator.simulate_views(layout, profile, scene).views)
