@@ -46,12 +46,75 @@ ERROR_MODELS = ("pinhole", "optics")
 PAPER_REGULAR_VIEWS = (2, 5, 10, 20)
 
 
+@numba.njit(cache=True, nogil=True)
+def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back):  # pragma: no cover - compiled
+    """The DP with the last element's width as state: a step between elements of different widths (and
+    each print edge) adds ``rt`` of the element before it and ``lt`` of the element after it.
+
+    ``best`` (n+1, K), ``bk`` (n+1, K) int64 scratch; ``back`` (n,) receives the width indices right to
+    left, ``-1`` after the last. Returns the minimum total (inf when untileable). Ties go to the
+    narrowest element, as in the plain DP.
+    """
+    K = widths.shape[0]
+    for e in range(n + 1):
+        for k in range(K):
+            best[e, k] = np.inf
+            bk[e, k] = -2
+    for e in range(1, n + 1):
+        for k in range(K):
+            if not dp_mask[k]:
+                continue
+            w = widths[k]
+            if w > e:
+                continue
+            e0 = e - w
+            if e0 == 0:
+                c = obj[k, 0] + lt[k, 0]
+                arg = -1
+            else:
+                c = best[e0, k]  # same width before: no step
+                arg = k
+                for k2 in range(K):
+                    if k2 == k or not best[e0, k2] < np.inf:
+                        continue
+                    v = best[e0, k2] + rt[k2, e0 - widths[k2]] + lt[k, e0]
+                    if v < c:
+                        c = v
+                        arg = k2
+                c += obj[k, e0]
+            if c < best[e, k]:
+                best[e, k] = c
+                bk[e, k] = arg
+    final = np.inf
+    kf = -1
+    for k in range(K):
+        if best[n, k] < np.inf:
+            v = best[n, k] + rt[k, n - widths[k]]
+            if v < final:
+                final = v
+                kf = k
+    for i in range(n):
+        back[i] = -1
+    if kf < 0:
+        return final
+    e = n
+    k = kf
+    m = 0
+    while e > 0:
+        back[m] = k
+        m += 1
+        prev = bk[e, k]
+        e -= widths[k]
+        k = prev
+    return final
+
+
 @numba.njit(parallel=True, cache=True)
 def _solve_block(
     grid, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weighted, spatial_weight, window,
     target_lo, target_hi, regular_k, one_k,
     elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, threads,
-    optics, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H,
+    optics, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps,
 ):  # pragma: no cover - compiled
     U, rows, n, C = grid.shape
     K = widths.shape[0]
@@ -61,6 +124,9 @@ def _solve_block(
             max_w = widths[k]
     exact = np.empty((rows, K, n))
     wtab = np.empty((rows if weighted else 0, K, n))
+    steps = optics and tt_steps[0] != 0
+    ltab = np.zeros((rows if steps else 0, K, n))
+    rtab = np.zeros((rows if steps else 0, K, n))
     # Scanlines are dealt to a fixed number of chunks (row i goes to chunk i % chunks) and each
     # chunk allocates its scratch once: per-row allocation of megabyte buffers costs page faults
     # and serialises threads. Every row's arithmetic is independent of the chunking.
@@ -75,13 +141,15 @@ def _solve_block(
         pg = np.empty(n + 1)
         xbar = np.empty((C, U))
         pv = np.empty((C, max_w))
-        gv = np.empty(max_w + U)
+        gv = np.empty(max_w + 3 * U)
         for r in range(ch, rows, chunks):
             finite[r] = centre_scanline(grid, r, xc, ref)
             energy_prefix(xc, pe)
             if optics:
-                optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, pe, pu, xbar, pv, gv,
-                                   exact[r], weighted, spatial_weight, wtab[r] if weighted else exact[r])
+                optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps,
+                                   pe, pu, xbar, pv, gv, exact[r], weighted, spatial_weight,
+                                   wtab[r] if weighted else exact[r], ltab[r] if steps else exact[r],
+                                   rtab[r] if steps else exact[r])
                 continue
             exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r])
             if weighted:
@@ -101,7 +169,11 @@ def _solve_block(
         pu2 = np.empty((C, U, n + 1) if optics else (0, 0, 0))
         xbar2 = np.empty((C, U))
         pv2 = np.empty((C, max_w))
-        gv2 = np.empty(max_w + U)
+        gv2 = np.empty(max_w + 3 * U)
+        lsum = np.empty((K if (steps and window > 0) else 0, n))
+        rsum = np.empty((K if (steps and window > 0) else 0, n))
+        sbest = np.empty((n + 1, K if steps else 0))
+        sback = np.empty((n + 1, K if steps else 0), dtype=np.int64)
         for t in range(ch, targets, chunks):
             r = target_lo + t
             if not finite[r]:
@@ -118,33 +190,56 @@ def _solve_block(
                     for k in range(K):
                         for s in range(n):
                             obj[k, s] += src[k, s]
-            cost[0] = 0.0
-            for e in range(1, n + 1):
-                best = np.inf
-                arg = -1
-                for k in range(K):
-                    if not dp_mask[k]:
-                        continue
-                    w = widths[k]
-                    if w <= e:
-                        c = cost[e - w] + obj[k, e - w]
-                        if c < best:
-                            best = c
-                            arg = k
-                cost[e] = best
-                choice[e] = arg
-            objective[t] = cost[n]
-            if not cost[n] < np.inf:  # untileable or non-finite window neighbour: reported by the caller
-                elem_count[t] = 0
-                continue
-            # backtrack right to left, then store left to right
-            m = 0
-            e = n
-            while e > 0:
-                k = choice[e]
-                back[m] = k
-                m += 1
-                e -= widths[k]
+            if steps:
+                if window == 0:
+                    lt = ltab[r]
+                    rt = rtab[r]
+                else:
+                    lt = lsum
+                    rt = rsum
+                    lt[:, :] = 0.0
+                    rt[:, :] = 0.0
+                    for q in range(max(0, r - window), min(rows, r + window + 1)):
+                        for k in range(K):
+                            for s in range(n):
+                                lt[k, s] += ltab[q, k, s]
+                                rt[k, s] += rtab[q, k, s]
+                final = _dp_with_steps(obj, lt, rt, widths, dp_mask, n, sbest, sback, back)
+                objective[t] = final
+                if not final < np.inf:
+                    elem_count[t] = 0
+                    continue
+                m = 0
+                while m < n and back[m] >= 0:
+                    m += 1
+            else:
+                cost[0] = 0.0
+                for e in range(1, n + 1):
+                    best = np.inf
+                    arg = -1
+                    for k in range(K):
+                        if not dp_mask[k]:
+                            continue
+                        w = widths[k]
+                        if w <= e:
+                            c = cost[e - w] + obj[k, e - w]
+                            if c < best:
+                                best = c
+                                arg = k
+                    cost[e] = best
+                    choice[e] = arg
+                objective[t] = cost[n]
+                if not cost[n] < np.inf:  # untileable or non-finite window neighbour: reported by the caller
+                    elem_count[t] = 0
+                    continue
+                # backtrack right to left, then store left to right
+                m = 0
+                e = n
+                while e > 0:
+                    k = choice[e]
+                    back[m] = k
+                    m += 1
+                    e -= widths[k]
             elem_count[t] = m
             centre_scanline(grid, r, xc, ref)
             if optics:
@@ -156,9 +251,14 @@ def _solve_block(
                 w = widths[k]
                 elem_w[t, i] = w
                 total += exact[r, k, s]
+                if steps:  # the backlight at width steps and the print's edges
+                    if i == 0 or back[m - i] != k:
+                        total += ltab[r, k, s]
+                    if i == m - 1 or back[m - 2 - i] != k:
+                        total += rtab[r, k, s]
                 if optics:
-                    optics_lens_pixels(pu2, ref, s, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, xbar2, pv2, gv2,
-                                       pixels[t])
+                    optics_lens_pixels(pu2, ref, s, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR,
+                                       tt_steps, xbar2, pv2, gv2, pixels[t])
                 else:
                     lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
                 s += w
@@ -170,6 +270,11 @@ def _solve_block(
                 s = 0
                 while s + w <= n:
                     acc += exact[r, k, s]
+                    if steps:
+                        if s == 0:
+                            acc += ltab[r, k, s]
+                        if s + 2 * w > n:  # the last lens: the print's edge or a bare pixel beside it
+                            acc += rtab[r, k, s]
                     s += w
                 while s < n:
                     acc += exact[r, one_k, s]
@@ -479,9 +584,12 @@ def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole"
     ref = np.empty(C)
     pe = np.empty(n + 1)
     table = np.empty((all_widths.size, n))
+    lt, rt = np.zeros_like(table), np.zeros_like(table)
     if tt is not None:
         max_w = int(all_widths.max())
-        pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w + U)
+        pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w + 3 * U)
+    ks = [index[w] for w in line]
+    starts = np.concatenate(([0], np.cumsum(line)[:-1])).astype(np.int64)
     for r in range(rows):
         block = np.ascontiguousarray(grid[:, r : r + 1])
         centre_scanline(block, 0, xc, ref)
@@ -489,22 +597,31 @@ def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole"
         if tt is None:
             exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
         else:
-            optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table)
-        s, total = 0, 0.0
-        for w in line:
-            k = index[w]
-            total += table[k, s]
+            optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table, lt, rt)
+        for w, k, s in zip(line, ks, starts):
             if tt is None:
                 lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
             else:
                 optics_lens_pixels(pu, ref, s, w, k, *tt, xbar, pv, gv, pixels[r])
-            s += w
-        errors[r] = total
+        errors[r] = sequence_error(table, lt, rt, ks, starts, tt is not None and bool(tt.steps[0]))
     widths = np.tile(np.asarray(line, dtype=np.int32), rows)
     offsets = np.arange(rows + 1, dtype=np.int64) * len(line)
     sampling = layout_fields.pop("sampling", None) or Sampling(columns=n, rows=rows, angular_samples=U, channels=C)
     return Layout(sampling=sampling, widths=widths, row_offsets=offsets, pixels=pixels, row_error=errors,
                   row_objective=errors.copy(), candidate_widths=(1, width), error_model=error_model, **layout_fields)
+
+
+def sequence_error(table: np.ndarray, lt: np.ndarray, rt: np.ndarray, ks, starts, steps: bool) -> float:
+    """Error of one scanline's elements (width indices ``ks`` at ``starts``) from its tables (K, n): each
+    element's own error, plus with ``steps`` ``rt``/``lt`` at every width step and at the print's edges."""
+    terms = [table[k, s] for k, s in zip(ks, starts)]
+    if steps:
+        for i, (k, s) in enumerate(zip(ks, starts)):
+            if i == 0 or ks[i - 1] != k:
+                terms.append(lt[k, s])
+            if i == len(ks) - 1 or ks[i + 1] != k:
+                terms.append(rt[k, s])
+    return math.fsum(terms)
 
 
 def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "pinhole",
@@ -526,7 +643,9 @@ def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "
     xc, ref, pe = np.empty((C, U, n)), np.empty(C), np.empty(n + 1)
     table = np.empty((all_widths.size, n))
     max_w = int(all_widths.max())
-    pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w + U)
+    pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w + 3 * U)
+    lt, rt = np.zeros_like(table), np.zeros_like(table)
+    steps = tt is not None and bool(tt.steps[0])
     adaptive = np.zeros(rows)
     reg = np.zeros((rows, len(regular)))
     for r in range(rows):
@@ -535,11 +654,12 @@ def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "
         if tt is None:
             exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
         else:
-            optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table)
+            optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table, lt, rt)
         w_row = layout.scanline_widths(r).astype(np.int64)
         starts = np.concatenate(([0], np.cumsum(w_row)[:-1]))
-        adaptive[r] = math.fsum(table[[index[int(w)] for w in w_row], starts])
+        adaptive[r] = sequence_error(table, lt, rt, [index[int(w)] for w in w_row], starts, steps)
         for i, w in enumerate(regular):
-            s = np.arange(0, (n // w) * w, w)
-            reg[r, i] = math.fsum(table[index[w], s]) + math.fsum(table[index[1], np.arange((n // w) * w, n)])
+            line = [w] * (n // w) + [1] * (n % w)
+            reg[r, i] = sequence_error(table, lt, rt, [index[v] for v in line],
+                                       np.concatenate(([0], np.cumsum(line)[:-1])), steps)
     return math.fsum(adaptive), {w: math.fsum(reg[:, i]) for i, w in enumerate(regular)}

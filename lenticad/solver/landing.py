@@ -15,6 +15,7 @@ never imports ``simulate``, and ``simulate`` imports this.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -107,16 +108,28 @@ def clear_tables() -> None:
     _TABLES.clear()
 
 
-def transfer_matrix(design: LensDesign, angular_samples: int, index: float, rays: int,
-                    printed: PrintedSurfaceModel | None = None, sub_angles: int = 8) -> np.ndarray:
-    """(U, w) transfer of a lens in bin order: entry ``[u, j]`` is the fraction of the light a viewer
-    in angular sample ``u`` (of ``U`` equal samples of the field, ``u = 0`` at ``-F/2``) receives from
-    the pixel holding bin ``j`` (physical pixel ``w - 1 - j``, the mirrored order of
-    :func:`lenticad.layout.physical_pixels`).
+class LensTransfer(NamedTuple):
+    """What a lens of ``w`` pixels shows a viewer in each of ``U`` angular samples, in bin order.
 
-    Each sample is the mean of ``sub_angles`` bundles spread evenly over it. Light landing beyond
-    the lens's own pixels is counted on its nearest own pixel (the simulator's view without field-of-
-    view overflow; what a neighbour would show depends on the neighbour); light lost at the rim is lost.
+    ``periodic`` (U, w): the fraction of the light from each of its own pixels, plus what lands on a
+    same-width neighbour's pixels counted as if the neighbour held the same values (a regular array).
+    ``left`` / ``right`` (U, w): the parts of ``periodic`` that actually land on the left / right
+    neighbour's pixels; where that neighbour has another width (another image depth) or is the print's
+    edge, that light is the backlight instead (:mod:`lenticad.simulate.effects`, ``fov_overflow``).
+    """
+
+    periodic: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+
+
+def transfer_matrix(design: LensDesign, angular_samples: int, index: float, rays: int,
+                    printed: PrintedSurfaceModel | None = None, sub_angles: int = 8) -> LensTransfer:
+    """The lens's :class:`LensTransfer` for ``U = angular_samples`` equal samples of its field
+    (``u = 0`` at ``-F/2``). Entry ``[u, j]`` is the fraction of the light a viewer in sample ``u``
+    receives from the pixel holding bin ``j`` (physical pixel ``w - 1 - j``, the mirrored order of
+    :func:`lenticad.layout.physical_pixels`). Each sample is the mean of ``sub_angles`` bundles spread
+    evenly over it; light lost at the rim is lost (rows may sum to less than one).
     """
     w = design.spec.views
     U = int(angular_samples)
@@ -124,10 +137,9 @@ def transfer_matrix(design: LensDesign, angular_samples: int, index: float, rays
     q = (np.arange(U)[:, None] + (np.arange(sub_angles)[None, :] + 0.5) / sub_angles) / U
     angles = (-F / 2 + q * F).ravel()
     frac = landing_fractions(design, index, rays, angles, printed).reshape(U, sub_angles, 3 * w).mean(axis=1)
-    own = frac[:, w : 2 * w].copy()
-    own[:, 0] += frac[:, :w].sum(axis=1)
-    own[:, -1] += frac[:, 2 * w :].sum(axis=1)
-    return own[:, ::-1].copy()  # physical offset k holds bin w - 1 - k
+    left, own, right = frac[:, :w], frac[:, w : 2 * w], frac[:, 2 * w :]
+    # physical offset k holds bin w - 1 - k, on the lens and (periodically) on its neighbours
+    return LensTransfer((left + own + right)[:, ::-1].copy(), left[:, ::-1].copy(), right[:, ::-1].copy())
 
 
 #: Rays per bundle and bundles per angular sample of the optics model's transfer matrices.
@@ -136,8 +148,8 @@ TRANSFER_SUB_ANGLES = 8
 
 
 def profile_transfer(profile, widths, angular_samples: int, *, model: str = "aspheric", image_surface: str = "planar",
-                     printed: bool = True, rays: int = TRANSFER_RAYS) -> dict[int, np.ndarray]:
-    """Transfer matrix (U, w) of the lens the export builds for each lens width of ``widths`` (pixels):
+                     printed: bool = True, rays: int = TRANSFER_RAYS) -> dict[int, LensTransfer]:
+    """:class:`LensTransfer` of the lens the export builds for each lens width of ``widths`` (pixels):
     the profile's design, traced through its printed surface (``[printer] surface_smoothing_mm``)
     when ``printed``. Bare pixels (width 1) need none."""
     from ..layout import NO_LENS_WIDTH

@@ -53,7 +53,9 @@ class TransferTables(NamedTuple):
     ``M[mat_ptr[k]:mat_ptr[k+1]]`` is M_kᵀ (w, U); ``A`` holds Aᵀ (U, w) at the same offsets
     (unconstrained solve ``p = A xbar``) and ``G`` the (w, U) gradient matrix (``g = G xbar``); the
     transposes make the compiled loops run along contiguous memory (axpy form, which vectorises).
-    ``H[sq_ptr[k]:sq_ptr[k+1]]`` is the (w, w) Hessian ``MᵀM + lam I``.
+    ``H[sq_ptr[k]:sq_ptr[k+1]]`` is the (w, w) Hessian ``MᵀM + lam I``. ``SL`` and ``SR`` hold the
+    (w, U) transposes of the parts of M landing on the left / right neighbour (zero without spill
+    information); ``steps`` is 1 when some lens spills, so the DP charges width steps.
     """
 
     mat_ptr: np.ndarray
@@ -62,6 +64,9 @@ class TransferTables(NamedTuple):
     G: np.ndarray
     sq_ptr: np.ndarray
     H: np.ndarray
+    SL: np.ndarray
+    SR: np.ndarray
+    steps: np.ndarray  # (1,) int64
 
 
 def ideal_transfer(angular_samples: int, width: int) -> np.ndarray:
@@ -86,47 +91,66 @@ def build_tables(widths: np.ndarray, angular_samples: int, transfer: dict[int, n
     from scipy.linalg import cho_factor, cho_solve
 
     U = int(angular_samples)
-    mats, As, Gs, Hs = [], [], [], []
+    mats, As, Gs, Hs, SLs, SRs = [], [], [], [], [], []
     mat_ptr, sq_ptr = [0], [0]
     for w in (int(v) for v in widths):
+        SL = SR = np.zeros((U, w))
         if transfer is not None and w in transfer:
-            M = np.asarray(transfer[w], dtype=np.float64)
+            t = transfer[w]
+            if hasattr(t, "periodic"):  # a LensTransfer: the spill onto the neighbours too
+                M, SL, SR = (np.asarray(a, dtype=np.float64) for a in (t.periodic, t.left, t.right))
+            else:
+                M = np.asarray(t, dtype=np.float64)
         elif w == 1:
             M = np.ones((U, 1))
         else:
             M = ideal_transfer(U, w)
-        if M.shape != (U, w) or not np.all(np.isfinite(M)) or np.any(M < 0):
-            raise ValueError(f"transfer matrix of width {w}: expected finite non-negative ({U}, {w}), got {M.shape}")
+        for name, a in (("transfer", M), ("left spill", SL), ("right spill", SR)):
+            if a.shape != (U, w) or not np.all(np.isfinite(a)) or np.any(a < 0):
+                raise ValueError(f"{name} matrix of width {w}: expected finite non-negative ({U}, {w}), got {a.shape}")
         MtM = M.T @ M
         lam = regularisation * max(float(np.trace(MtM)) / w, 1e-12)
         H = MtM + lam * np.eye(w)
         G = M.T + lam * _bin_means(U, w)
         A = cho_solve(cho_factor(H), G)
         mats.append(np.ascontiguousarray(M.T).ravel())
+        SLs.append(np.ascontiguousarray(SL.T).ravel())
+        SRs.append(np.ascontiguousarray(SR.T).ravel())
         As.append(np.ascontiguousarray(A.T).ravel())
         Gs.append(G.ravel())
         Hs.append(H.ravel())
         mat_ptr.append(mat_ptr[-1] + U * w)
         sq_ptr.append(sq_ptr[-1] + w * w)
     cat = lambda xs: np.ascontiguousarray(np.concatenate(xs)) if xs else np.zeros(0)  # noqa: E731
+    steps = int(any(np.any(a > 0) for a in SLs + SRs))
     return TransferTables(np.asarray(mat_ptr, np.int64), cat(mats), cat(As), cat(Gs), np.asarray(sq_ptr, np.int64),
-                          cat(Hs))
+                          cat(Hs), cat(SLs), cat(SRs), np.asarray([steps], np.int64))
 
 
 def empty_tables() -> TransferTables:
     """Placeholder tables for the pinhole model (the compiled solver takes the arguments either way)."""
     z = np.zeros(1)
-    return TransferTables(np.zeros(1, np.int64), z, z, z, np.zeros(1, np.int64), z)
+    return TransferTables(np.zeros(1, np.int64), z, z, z, np.zeros(1, np.int64), z, z, z, np.zeros(1, np.int64))
 
 
 @numba.njit(cache=True, nogil=True)
-def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g):  # pragma: no cover - compiled
-    """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U); returns
-    ``sum_c sum_u (xbar - M p)**2`` (the angular residual of one column). ``g`` (>= w + U,) is scratch."""
+def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, p, g):  # pragma: no cover
+    """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U).
+
+    Returns ``(residual, left, right)``: ``sum_c sum_u (xbar - M p)**2`` (the angular residual of one
+    column) and, with spill tables, how much it grows when the light landing on the left / right
+    neighbour is the backlight (1) instead of a same-width neighbour's copy of these pixels.
+    ``g`` (>= w + 3U,) is scratch.
+    """
     C, U = xbar.shape
     m0 = tt_mat_ptr[k]
     h0 = tt_sq_ptr[k]
     total = 0.0
+    left = 0.0
+    right = 0.0
+    r0 = w
+    l0 = w + U
+    q0 = w + 2 * U
     for c in range(C):
         for j in range(w):
             p[c, j] = 0.0
@@ -166,26 +190,44 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g):
                 if change <= SWEEP_TOL:
                     break
         for u in range(U):
-            g[w + u] = xbar[c, u]
+            g[r0 + u] = xbar[c, u]
         for j in range(w):  # r -= Mᵀ[j] * p[j]  (axpy along contiguous rows of Mᵀ)
             pj = p[c, j]
             row = m0 + j * U
             for u in range(U):
-                g[w + u] -= tt_M[row + u] * pj
+                g[r0 + u] -= tt_M[row + u] * pj
         for u in range(U):
-            total += g[w + u] * g[w + u]
-    return total
+            total += g[r0 + u] * g[r0 + u]
+        if tt_steps[0]:
+            for u in range(U):
+                g[l0 + u] = 0.0
+                g[q0 + u] = 0.0
+            for j in range(w):  # the periodic copies' light on each side: SL p, SR p
+                pj = p[c, j]
+                row = m0 + j * U
+                for u in range(U):
+                    g[l0 + u] += tt_SL[row + u] * (pj - 1.0)
+                    g[q0 + u] += tt_SR[row + u] * (pj - 1.0)
+            for u in range(U):
+                # the backlight replaces the copy: seen - S p + S 1, residual r + S (p - 1)
+                a = g[r0 + u] + g[l0 + u]
+                b = g[r0 + u] + g[q0 + u]
+                left += a * a - g[r0 + u] * g[r0 + u]
+                right += b * b - g[r0 + u] * g[r0 + u]
+    return total, left, right
 
 
 @numba.njit(cache=True, nogil=True)
-def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, pe, pu, xbar, p, g, out,
-                       weighted, spatial_weight, wout):  # pragma: no cover - compiled
+def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps,
+                       pe, pu, xbar, p, g, out, weighted, spatial_weight, wout, lout, rout):  # pragma: no cover
     """Optics-model error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
 
     ``xc`` (C, U, n) is the centred scanline and ``ref`` (C,) its centring values; ``pe`` its
     :func:`~lenticad.solver.errors.energy_prefix`. Scratch: ``pu`` (C, U, n+1), ``xbar`` (C, U),
-    ``p`` (C, max w), ``g`` (max w + U,). With ``weighted`` also ``wout`` (K, n) =
-    ``2a * spatial + 2(1 - a) * angular`` (``a = 0.5`` is the plain error).
+    ``p`` (C, max w), ``g`` (max w + 3U,). With ``weighted`` also ``wout`` (K, n) =
+    ``2a * spatial + 2(1 - a) * angular`` (``a = 0.5`` is the plain error). With spill tables ``lout`` /
+    ``rout`` (K, n) receive what the lens's error grows by when its left / right neighbour has another
+    width or is the print's edge (:func:`lens_solve`; zero for bare pixels).
     """
     C, U, n = xc.shape
     column_prefix(xc, pu)
@@ -196,6 +238,9 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
             row[s] = np.inf
             if weighted:
                 wout[k, s] = np.inf
+            if tt_steps[0]:
+                lout[k, s] = 0.0
+                rout[k, s] = 0.0
         if w > n:
             continue
         inv_w = 1.0 / w
@@ -208,8 +253,13 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
                     xbar[c, u] = S * inv_w + ref[c]
             if spatial < 0.0:
                 spatial = 0.0
-            angular = w * lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g)
+            res, dl, dr = lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps,
+                                     p, g)
+            angular = w * res
             row[s] = spatial + angular
+            if tt_steps[0]:
+                lout[k, s] = w * dl
+                rout[k, s] = w * dr
             if weighted:
                 wout[k, s] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
 
@@ -229,7 +279,7 @@ def column_prefix(xc, pu):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def optics_lens_pixels(
-    pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, xbar, p, g, out
+    pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, xbar, p, g, out
 ):  # pragma: no cover - compiled
     """Bounded pixel values of the lens ``[start, start+w)`` into ``out[start + j, c]`` (bin order),
     from the column prefix ``pu`` (:func:`column_prefix`): the same arithmetic as the error table."""
@@ -238,7 +288,7 @@ def optics_lens_pixels(
     for c in range(C):
         for u in range(U):
             xbar[c, u] = (pu[c, u, start + w] - pu[c, u, start]) * inv_w + ref[c]
-    lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, p, g)
+    lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, p, g)
     for j in range(w):
         for c in range(C):
             out[start + j, c] = p[c, j]
