@@ -37,6 +37,7 @@ from .optics_model import (
     empty_tables,
     optics_error_table,
     optics_lens_pixels,
+    scratch_size,
 )
 
 #: Error models the solver knows: the paper's pinhole box error, and what the built lenses show.
@@ -114,7 +115,7 @@ def _solve_block(
     grid, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weighted, spatial_weight, window,
     target_lo, target_hi, regular_k, one_k,
     elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, threads,
-    optics, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps,
+    optics, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
 ):  # pragma: no cover - compiled
     U, rows, n, C = grid.shape
     K = widths.shape[0]
@@ -141,12 +142,12 @@ def _solve_block(
         pg = np.empty(n + 1)
         xbar = np.empty((C, U))
         pv = np.empty((C, max_w))
-        gv = np.empty(max_w + 3 * U)
+        gv = np.empty(scratch_size(max_w, U))
         for r in range(ch, rows, chunks):
             finite[r] = centre_scanline(grid, r, xc, ref)
             energy_prefix(xc, pe)
             if optics:
-                optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps,
+                optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
                                    pe, pu, xbar, pv, gv, exact[r], weighted, spatial_weight,
                                    wtab[r] if weighted else exact[r], ltab[r] if steps else exact[r],
                                    rtab[r] if steps else exact[r])
@@ -169,7 +170,7 @@ def _solve_block(
         pu2 = np.empty((C, U, n + 1) if optics else (0, 0, 0))
         xbar2 = np.empty((C, U))
         pv2 = np.empty((C, max_w))
-        gv2 = np.empty(max_w + 3 * U)
+        gv2 = np.empty(scratch_size(max_w, U))
         lsum = np.empty((K if (steps and window > 0) else 0, n))
         rsum = np.empty((K if (steps and window > 0) else 0, n))
         sbest = np.empty((n + 1, K if steps else 0))
@@ -258,7 +259,8 @@ def _solve_block(
                         total += rtab[r, k, s]
                 if optics:
                     optics_lens_pixels(pu2, ref, s, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR,
-                                       tt_steps, xbar2, pv2, gv2, pixels[t])
+                                       tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, xbar2, pv2, gv2,
+                                       pixels[t])
                 else:
                     lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
                 s += w
@@ -587,7 +589,7 @@ def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole"
     lt, rt = np.zeros_like(table), np.zeros_like(table)
     if tt is not None:
         max_w = int(all_widths.max())
-        pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w + 3 * U)
+        pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(scratch_size(max_w, U))
     ks = [index[w] for w in line]
     starts = np.concatenate(([0], np.cumsum(line)[:-1])).astype(np.int64)
     for r in range(rows):
@@ -643,7 +645,7 @@ def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "
     xc, ref, pe = np.empty((C, U, n)), np.empty(C), np.empty(n + 1)
     table = np.empty((all_widths.size, n))
     max_w = int(all_widths.max())
-    pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(max_w + 3 * U)
+    pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(scratch_size(max_w, U))
     lt, rt = np.zeros_like(table), np.zeros_like(table)
     steps = tt is not None and bool(tt.steps[0])
     adaptive = np.zeros(rows)

@@ -18,8 +18,8 @@ part no pixel value can remove). The pixels ``p`` minimise
 (``m`` the pinhole bin means, ``lam = regularisation * trace(MᵀM) / w``): a small pull towards the
 pinhole values keeps the solve well posed where two views land almost identically, and the bound
 is the printable range. Where the unconstrained minimiser ``A xbar`` (``A`` precomputed per width)
-lies inside the box it is the answer; otherwise a projected Gauss–Seidel solve of the box QP finds
-the bounded minimiser. The DP cost is the error (without the regulariser) of exactly these pixels,
+lies inside the box it is the answer; otherwise a primal active-set solve of the box QP
+(:func:`box_qp`) finds the bounded minimiser exactly. The DP cost is the error (without the regulariser) of exactly these pixels,
 so the layout's reported error equals the sum of the DP's costs and the DP stays exactly optimal
 for the printed pixels.
 
@@ -41,10 +41,7 @@ import numpy as np
 from .errors import angular_bins
 
 #: Default pull of the pixel solve towards the pinhole bin means (relative to the lens's light).
-REGULARISATION = 1e-3
-#: Projected Gauss–Seidel: sweeps at most, and the step below which a solve has converged.
-MAX_SWEEPS = 500
-SWEEP_TOL = 1e-13
+REGULARISATION = 1e-2
 
 
 class TransferTables(NamedTuple):
@@ -55,7 +52,9 @@ class TransferTables(NamedTuple):
     transposes make the compiled loops run along contiguous memory (axpy form, which vectorises).
     ``H[sq_ptr[k]:sq_ptr[k+1]]`` is the (w, w) Hessian ``MᵀM + lam I``. ``SL`` and ``SR`` hold the
     (w, U) transposes of the parts of M landing on the left / right neighbour (zero without spill
-    information); ``steps`` is 1 when some lens spills, so the DP charges width steps.
+    information); ``steps`` is 1 when some lens spills, so the DP charges width steps. The spill is
+    also kept sparse (``sp_*``: light reaches a neighbour only near the field's edges), which is what
+    the compiled code reads.
     """
 
     mat_ptr: np.ndarray
@@ -67,6 +66,11 @@ class TransferTables(NamedTuple):
     SL: np.ndarray
     SR: np.ndarray
     steps: np.ndarray  # (1,) int64
+    sp_ptr: np.ndarray  # (K+1,) spill entries of width k: sp_ptr[k] .. sp_ptr[k+1]-1
+    sp_u: np.ndarray  # angular sample of each entry
+    sp_j: np.ndarray  # bin of each entry
+    sp_l: np.ndarray  # left-neighbour fraction
+    sp_r: np.ndarray  # right-neighbour fraction
 
 
 def ideal_transfer(angular_samples: int, width: int) -> np.ndarray:
@@ -123,24 +127,169 @@ def build_tables(widths: np.ndarray, angular_samples: int, transfer: dict[int, n
         sq_ptr.append(sq_ptr[-1] + w * w)
     cat = lambda xs: np.ascontiguousarray(np.concatenate(xs)) if xs else np.zeros(0)  # noqa: E731
     steps = int(any(np.any(a > 0) for a in SLs + SRs))
+    sp_ptr, sp_u, sp_j, sp_l, sp_r = [0], [], [], [], []
+    for SLt, SRt, w in zip(SLs, SRs, (int(v) for v in widths)):
+        a, b = SLt.reshape(w, U), SRt.reshape(w, U)
+        jj, uu = np.nonzero((a > 0) | (b > 0))
+        order = np.lexsort((jj, uu))
+        sp_u += uu[order].tolist()
+        sp_j += jj[order].tolist()
+        sp_l += a[jj[order], uu[order]].tolist()
+        sp_r += b[jj[order], uu[order]].tolist()
+        sp_ptr.append(len(sp_u))
+    arr = lambda xs, dt: np.asarray(xs, dtype=dt) if xs else np.zeros(1, dt)  # noqa: E731
     return TransferTables(np.asarray(mat_ptr, np.int64), cat(mats), cat(As), cat(Gs), np.asarray(sq_ptr, np.int64),
-                          cat(Hs), cat(SLs), cat(SRs), np.asarray([steps], np.int64))
+                          cat(Hs), cat(SLs), cat(SRs), np.asarray([steps], np.int64), np.asarray(sp_ptr, np.int64),
+                          arr(sp_u, np.int64), arr(sp_j, np.int64), arr(sp_l, np.float64), arr(sp_r, np.float64))
 
 
 def empty_tables() -> TransferTables:
     """Placeholder tables for the pinhole model (the compiled solver takes the arguments either way)."""
     z = np.zeros(1)
-    return TransferTables(np.zeros(1, np.int64), z, z, z, np.zeros(1, np.int64), z, z, z, np.zeros(1, np.int64))
+    zi = np.zeros(1, np.int64)
+    return TransferTables(zi, z, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z)
+
+
+@numba.njit(cache=True)
+def scratch_size(max_width: int, angular_samples: int) -> int:
+    """Length of the float scratch :func:`lens_solve` needs."""
+    return max_width + 3 * angular_samples + max_width * max_width + 4 * max_width
 
 
 @numba.njit(cache=True, nogil=True)
-def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, p, g):  # pragma: no cover
+def box_qp(H, h0, w, g, p, work, warm, use_warm):  # pragma: no cover - compiled
+    """Minimise ``1/2 pᵀHp - gᵀp`` over ``0 <= p <= 1`` (H = ``H[h0:h0+w*w]`` (w, w) SPD) in place.
+
+    Primal active-set method: from the clipped start, solve for the free variables with the bound
+    ones fixed (Cholesky); step to the first bound the solution crosses and fix it there, or, inside
+    the box, free the bound variable whose multiplier has the wrong sign; stop at the KKT point
+    (finite for a strictly convex QP; capped, then a few projected Gauss-Seidel sweeps). ``work``
+    holds at least ``w*w + 4w`` floats. With ``use_warm`` the variables bound in ``warm`` (w,) (the
+    active set of the lens one column to the left, -1/0/+1) start at their bounds; ``warm`` receives
+    the final active set. The result depends only on the final active set, not on the start.
+    """
+    L = work[: w * w]
+    rhs = work[w * w : w * w + w]
+    z = work[w * w + w : w * w + 2 * w]
+    state = work[w * w + 2 * w : w * w + 3 * w]  # -1 at 0, +1 at 1, 0 free
+    free = work[w * w + 3 * w : w * w + 4 * w]
+    for j in range(w):
+        v = p[j]
+        if use_warm and warm[j] != 0.0:
+            state[j] = warm[j]
+            p[j] = 0.0 if warm[j] < 0.0 else 1.0
+        elif not (v > 0.0):  # also NaN
+            p[j] = 0.0
+            state[j] = -1.0
+        elif v >= 1.0:
+            p[j] = 1.0
+            state[j] = 1.0
+        else:
+            state[j] = 0.0
+    for _ in range(4 * w + 10):
+        nf = 0
+        for j in range(w):
+            if state[j] == 0.0:
+                free[nf] = j
+                nf += 1
+        if nf > 0:
+            # rhs = g_F - H_FB p_B, and the Cholesky factor of H_FF
+            for a in range(nf):
+                ja = int(free[a])
+                acc = g[ja]
+                for j in range(w):
+                    if state[j] != 0.0:
+                        acc -= H[h0 + ja * w + j] * p[j]
+                rhs[a] = acc
+            for a in range(nf):
+                ja = int(free[a])
+                for b in range(a + 1):
+                    jb = int(free[b])
+                    acc = H[h0 + ja * w + jb]
+                    for q in range(b):
+                        acc -= L[a * w + q] * L[b * w + q]
+                    if a == b:
+                        L[a * w + a] = np.sqrt(acc if acc > 1e-300 else 1e-300)
+                    else:
+                        L[a * w + b] = acc / L[b * w + b]
+            for a in range(nf):  # forward, then back substitution
+                acc = rhs[a]
+                for q in range(a):
+                    acc -= L[a * w + q] * z[q]
+                z[a] = acc / L[a * w + a]
+            for a in range(nf - 1, -1, -1):
+                acc = z[a]
+                for q in range(a + 1, nf):
+                    acc -= L[q * w + a] * z[q]
+                z[a] = acc / L[a * w + a]
+            alpha = 1.0
+            hit = -1
+            for a in range(nf):
+                ja = int(free[a])
+                if z[a] < 0.0:
+                    t = p[ja] / (p[ja] - z[a])
+                    if t < alpha:
+                        alpha, hit = t, a
+                elif z[a] > 1.0:
+                    t = (1.0 - p[ja]) / (z[a] - p[ja])
+                    if t < alpha:
+                        alpha, hit = t, a
+            if hit < 0:  # the free system's solution itself: the result depends on the final set only
+                for a in range(nf):
+                    p[int(free[a])] = z[a]
+            else:
+                for a in range(nf):
+                    ja = int(free[a])
+                    p[ja] += alpha * (z[a] - p[ja])
+            if hit >= 0:
+                jh = int(free[hit])
+                if z[hit] < 0.0:
+                    p[jh] = 0.0
+                    state[jh] = -1.0
+                else:
+                    p[jh] = 1.0
+                    state[jh] = 1.0
+                continue
+        # inside the box for the free set: release the bound variable with the most wrong multiplier
+        worst = 0.0
+        jw = -1
+        for j in range(w):
+            if state[j] == 0.0:
+                continue
+            grad = -g[j]
+            for i in range(w):
+                grad += H[h0 + j * w + i] * p[i]
+            wrong = -grad if state[j] < 0.0 else grad  # at 0 the gradient must be >= 0, at 1 <= 0
+            if wrong > worst * (1.0 + 1e-12) + 1e-15:
+                worst = wrong
+                jw = j
+        if jw < 0:
+            for j in range(w):
+                warm[j] = state[j]
+            return
+        state[jw] = 0.0
+    for _ in range(50):  # not reached for a strictly convex QP; a safe finish all the same
+        for j in range(w):
+            r = g[j]
+            for i in range(w):
+                if i != j:
+                    r -= H[h0 + j * w + i] * p[i]
+            v = r / H[h0 + j * w + j]
+            p[j] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+    for j in range(w):
+        warm[j] = 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, p, g,
+               warm, use_warm):  # pragma: no cover - compiled
     """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U).
 
     Returns ``(residual, left, right)``: ``sum_c sum_u (xbar - M p)**2`` (the angular residual of one
     column) and, with spill tables, how much it grows when the light landing on the left / right
     neighbour is the backlight (1) instead of a same-width neighbour's copy of these pixels.
-    ``g`` (>= w + 3U,) is scratch.
+    ``g`` (:func:`scratch_size`) is scratch; ``warm`` (C, >= w) the active sets carried from the
+    previous lens of this width (:func:`box_qp`), used when ``use_warm``.
     """
     C, U = xbar.shape
     m0 = tt_mat_ptr[k]
@@ -149,82 +298,68 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL,
     left = 0.0
     right = 0.0
     r0 = w
-    l0 = w + U
-    q0 = w + 2 * U
     for c in range(C):
-        for j in range(w):
-            p[c, j] = 0.0
+        # slices indexed by range() variables: no wrap-around checks, so LLVM can vectorise the axpys
+        pc = p[c, :w]
+        xc_ = xbar[c]
+        pc[:] = 0.0
         for u in range(U):  # p += Aᵀ[u] * xbar[u]  (axpy along contiguous rows of Aᵀ)
-            x = xbar[c, u]
-            row = m0 + u * w
+            x = xc_[u]
+            arow = tt_A[m0 + u * w : m0 + (u + 1) * w]
             for j in range(w):
-                p[c, j] += tt_A[row + j] * x
+                pc[j] += arow[j] * x
         inside = True
         for j in range(w):
             if not (0.0 <= p[c, j] <= 1.0):
                 inside = False
         if not inside:
-            # projected Gauss-Seidel on 1/2 pᵀHp - gᵀp over the box [0, 1]^w, from the clipped solution
-            for j in range(w):
+            for j in range(w):  # g = G xbar: the linear term of 1/2 pᵀHp - gᵀp
                 acc = 0.0
                 row = m0 + j * U
                 for u in range(U):
                     acc += tt_G[row + u] * xbar[c, u]
                 g[j] = acc
-                v = p[c, j]
-                p[c, j] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else (v if v == v else 0.5))
-            for _ in range(MAX_SWEEPS):
-                change = 0.0
-                for j in range(w):
-                    hj = h0 + j * w
-                    r = g[j]
-                    for i in range(w):
-                        if i != j:
-                            r -= tt_H[hj + i] * p[c, i]
-                    v = r / tt_H[hj + j]
-                    v = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
-                    d = abs(v - p[c, j])
-                    if d > change:
-                        change = d
-                    p[c, j] = v
-                if change <= SWEEP_TOL:
-                    break
+            box_qp(tt_H, h0, w, g, p[c], g[w + 3 * U :], warm[c], use_warm)
+        res = g[r0 : r0 + U]
         for u in range(U):
-            g[r0 + u] = xbar[c, u]
+            res[u] = xc_[u]
         for j in range(w):  # r -= Mᵀ[j] * p[j]  (axpy along contiguous rows of Mᵀ)
-            pj = p[c, j]
-            row = m0 + j * U
+            pj = pc[j]
+            mrow = tt_M[m0 + j * U : m0 + (j + 1) * U]
             for u in range(U):
-                g[r0 + u] -= tt_M[row + u] * pj
+                res[u] -= mrow[u] * pj
         for u in range(U):
-            total += g[r0 + u] * g[r0 + u]
+            total += res[u] * res[u]
         if tt_steps[0]:
-            for u in range(U):
-                g[l0 + u] = 0.0
-                g[q0 + u] = 0.0
-            for j in range(w):  # the periodic copies' light on each side: SL p, SR p
-                pj = p[c, j]
-                row = m0 + j * U
-                for u in range(U):
-                    g[l0 + u] += tt_SL[row + u] * (pj - 1.0)
-                    g[q0 + u] += tt_SR[row + u] * (pj - 1.0)
-            for u in range(U):
-                # the backlight replaces the copy: seen - S p + S 1, residual r + S (p - 1)
-                a = g[r0 + u] + g[l0 + u]
-                b = g[r0 + u] + g[q0 + u]
-                left += a * a - g[r0 + u] * g[r0 + u]
-                right += b * b - g[r0 + u] * g[r0 + u]
+            # the backlight replaces the periodic copy on one side: residual r + S (p - 1) on the samples
+            # where light reaches that neighbour (sparse: near the field's edges)
+            e = tt_sp_ptr[k]
+            end = tt_sp_ptr[k + 1]
+            while e < end:
+                u = tt_sp_u[e]
+                a = g[r0 + u]
+                b = a
+                while e < end and tt_sp_u[e] == u:
+                    pj = p[c, tt_sp_j[e]] - 1.0
+                    a += tt_sp_l[e] * pj
+                    b += tt_sp_r[e] * pj
+                    e += 1
+                ru = g[r0 + u]
+                left += a * a - ru * ru
+                right += b * b - ru * ru
     return total, left, right
 
 
 @numba.njit(cache=True, nogil=True)
-def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps,
+def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
                        pe, pu, xbar, p, g, out, weighted, spatial_weight, wout, lout, rout):  # pragma: no cover
+    C = xc.shape[0]
+    warm = np.zeros((C, p.shape[1]))
     """Optics-model error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
 
     ``xc`` (C, U, n) is the centred scanline and ``ref`` (C,) its centring values; ``pe`` its
     :func:`~lenticad.solver.errors.energy_prefix`. Scratch: ``pu`` (C, U, n+1), ``xbar`` (C, U),
-    ``p`` (C, max w), ``g`` (max w + 3U,). With ``weighted`` also ``wout`` (K, n) =
+    ``p`` (C, max w), ``g`` (:func:`scratch_size`). With ``weighted`` also ``wout`` (K, n) =
     ``2a * spatial + 2(1 - a) * angular`` (``a = 0.5`` is the plain error). With spill tables ``lout`` /
     ``rout`` (K, n) receive what the lens's error grows by when its left / right neighbour has another
     width or is the print's edge (:func:`lens_solve`; zero for bare pixels).
@@ -244,6 +379,7 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
         if w > n:
             continue
         inv_w = 1.0 / w
+        warm[:, :] = 0.0
         for s in range(n - w + 1):
             spatial = pe[s + w] - pe[s]
             for c in range(C):
@@ -253,8 +389,8 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
                     xbar[c, u] = S * inv_w + ref[c]
             if spatial < 0.0:
                 spatial = 0.0
-            res, dl, dr = lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps,
-                                     p, g)
+            res, dl, dr = lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
+                                     p, g, warm, True)
             angular = w * res
             row[s] = spatial + angular
             if tt_steps[0]:
@@ -279,7 +415,7 @@ def column_prefix(xc, pu):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def optics_lens_pixels(
-    pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, xbar, p, g, out
+    pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, xbar, p, g, out
 ):  # pragma: no cover - compiled
     """Bounded pixel values of the lens ``[start, start+w)`` into ``out[start + j, c]`` (bin order),
     from the column prefix ``pu`` (:func:`column_prefix`): the same arithmetic as the error table."""
@@ -288,7 +424,8 @@ def optics_lens_pixels(
     for c in range(C):
         for u in range(U):
             xbar[c, u] = (pu[c, u, start + w] - pu[c, u, start]) * inv_w + ref[c]
-    lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, p, g)
+    warm = np.zeros((C, w))
+    lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, p, g, warm, False)
     for j in range(w):
         for c in range(C):
             out[start + j, c] = p[c, j]

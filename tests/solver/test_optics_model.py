@@ -205,3 +205,71 @@ def test_pinhole_outputs_are_unchanged_bit_for_bit():
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr(sorted(lay.regular_error.items())).encode())
         assert h.hexdigest() == want
+
+
+def spill_transfer(U: int, w: int, rng):
+    """A LensTransfer whose light reaches the right neighbour in sample 0 and the left one in sample U-1."""
+    from lenticad.solver.landing import LensTransfer
+
+    own = blur_transfer(U, w, rng, loss=0.05)
+    left, right = np.zeros((U, w)), np.zeros((U, w))
+    left[U - 1] = 0.3 * rng.random(w) / w
+    right[0] = 0.3 * rng.random(w) / w
+    return LensTransfer(own + left + right, left, right)
+
+
+def tiling_error_with_steps(epi, combo, transfer) -> float:
+    """Independent error of one tiling: each lens's bounded pixels (scipy) through its periodic transfer, and
+    where a neighbour has another width (or is the print's edge) the light that reaches it is the backlight."""
+    U = epi.shape[0]
+    total, s = 0.0, 0
+    for i, w in enumerate(combo):
+        L = epi[:, s : s + w]
+        if w == 1:
+            total += lens_error_reference(L, np.ones((U, 1)))[0]
+            s += w
+            continue
+        t = transfer[w]
+        _, P = lens_error_reference(L, t.periodic)
+        seen = t.periodic @ P  # (U, C)
+        if i == 0 or combo[i - 1] != w:
+            seen = seen - t.left @ P + t.left.sum(axis=1, keepdims=True)
+        if i == len(combo) - 1 or combo[i + 1] != w:
+            seen = seen - t.right @ P + t.right.sum(axis=1, keepdims=True)
+        total += float(np.sum((L - seen[:, None, :]) ** 2))
+        s += w
+    return total
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_step_aware_dp_equals_brute_force_with_the_backlight_at_steps(seed):
+    rng = np.random.default_rng(100 + seed)
+    U, n = 6, 7
+    epi = rng.random((U, n, 2))
+    widths = (1, 2, 3)
+    transfer = {w: spill_transfer(U, w, rng) for w in (2, 3)}
+    best = np.inf
+    for count in range(1, n + 1):
+        for combo in itertools.product(widths, repeat=count):
+            if sum(combo) == n:
+                best = min(best, tiling_error_with_steps(epi, combo, transfer))
+    res = distribute_scanline(epi, widths, error_model="optics", transfer=transfer)
+    assert res.error == pytest.approx(best, rel=1e-7, abs=1e-10)
+    assert res.error == pytest.approx(tiling_error_with_steps(epi, tuple(int(w) for w in res.widths), transfer),
+                                      rel=1e-7, abs=1e-10)
+
+
+def test_regular_and_layout_errors_charge_the_same_steps():
+    rng = np.random.default_rng(7)
+    U = 6
+    grid = rng.random((U, 2, 11, 3))
+    transfer = {w: spill_transfer(U, w, rng) for w in (2, 3, 5, 10)}
+    lay = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer=transfer)
+    for w in (2, 3):
+        reg = regular_layout(grid, w, error_model="optics", transfer=transfer)
+        expect = sum(tiling_error_with_steps(grid[:, r], tuple([w] * (11 // w) + [1] * (11 % w)), transfer)
+                     for r in range(2))
+        assert reg.error == pytest.approx(expect, rel=1e-7)
+        assert lay.regular_error[w] == pytest.approx(expect, rel=1e-7)
+    again = layout_model_error(grid, lay, error_model="optics", transfer=transfer)[0]
+    assert again == pytest.approx(lay.error, rel=1e-9)
