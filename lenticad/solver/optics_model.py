@@ -40,6 +40,8 @@ import numpy as np
 
 from .errors import angular_bins
 
+#: Lens positions solved together by :func:`optics_error_table` (the vectorised inner length).
+BATCH = 4  # the unrolled register accumulators of optics_error_table assume 4
 #: Default pull of the pixel solve towards the pinhole bin means (relative to the lens's light).
 REGULARISATION = 1e-2
 
@@ -280,7 +282,7 @@ def box_qp(H, h0, w, g, p, work, warm, use_warm):  # pragma: no cover - compiled
         warm[j] = 0.0
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
 def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, p, g,
                warm, use_warm):  # pragma: no cover - compiled
     """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U).
@@ -350,11 +352,9 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL,
     return total, left, right
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
 def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
                        pe, pu, xbar, p, g, out, weighted, spatial_weight, wout, lout, rout):  # pragma: no cover
-    C = xc.shape[0]
-    warm = np.zeros((C, p.shape[1]))
     """Optics-model error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
 
     ``xc`` (C, U, n) is the centred scanline and ``ref`` (C,) its centring values; ``pe`` its
@@ -365,6 +365,20 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
     width or is the print's edge (:func:`lens_solve`; zero for bare pixels).
     """
     C, U, n = xc.shape
+    max_w = p.shape[1]
+    warm = np.zeros((C, max_w))
+    xb = np.empty((C, U, BATCH))
+    pb = np.empty((C, max_w, BATCH))
+    rb = np.empty((C, U, BATCH))
+    spat = np.empty(BATCH)
+    ang = np.empty(BATCH)
+    dlb = np.empty(BATCH)
+    drb = np.empty(BATCH)
+    al = np.empty(BATCH)
+    ar = np.empty(BATCH)
+    gcol = np.empty(max_w)
+    pcol = np.empty(max_w)
+    work = np.empty(max_w * max_w + 4 * max_w)
     column_prefix(xc, pu)
     for k in range(widths.shape[0]):
         w = widths[k]
@@ -380,24 +394,113 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
             continue
         inv_w = 1.0 / w
         warm[:, :] = 0.0
-        for s in range(n - w + 1):
-            spatial = pe[s + w] - pe[s]
+        m0 = tt_mat_ptr[k]
+        h0 = tt_sq_ptr[k]
+        m = n - w + 1
+        # BATCH consecutive positions at a time: the innermost loops run over the batch (a fixed length,
+        # contiguous), which the compiler turns into vector instructions
+        for s0 in range(0, m, BATCH):
+            nb = min(BATCH, m - s0)
+            for bb in range(BATCH):
+                spat[bb] = pe[s0 + bb + w] - pe[s0 + bb] if bb < nb else 0.0
             for c in range(C):
                 for u in range(U):
-                    S = pu[c, u, s + w] - pu[c, u, s]
-                    spatial -= S * S * inv_w
-                    xbar[c, u] = S * inv_w + ref[c]
-            if spatial < 0.0:
-                spatial = 0.0
-            res, dl, dr = lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
-                                     p, g, warm, True)
-            angular = w * res
-            row[s] = spatial + angular
-            if tt_steps[0]:
-                lout[k, s] = w * dl
-                rout[k, s] = w * dr
-            if weighted:
-                wout[k, s] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
+                    hi = pu[c, u, s0 + w : s0 + w + nb]
+                    lo = pu[c, u, s0 : s0 + nb]
+                    xu = xb[c, u]
+                    for bb in range(nb):
+                        S = hi[bb] - lo[bb]
+                        spat[bb] -= S * S * inv_w
+                        xu[bb] = S * inv_w + ref[c]
+                    for bb in range(nb, BATCH):
+                        xu[bb] = ref[c]
+            for bb in range(BATCH):
+                ang[bb] = 0.0
+                dlb[bb] = 0.0
+                drb[bb] = 0.0
+            for c in range(C):
+                pcb = pb[c]
+                xcb = xb[c]
+                for j in range(w):  # p[j] = A[j] . xbar, four positions at a time in registers
+                    a0 = 0.0
+                    a1 = 0.0
+                    a2 = 0.0
+                    a3 = 0.0
+                    for u in range(U):
+                        av = tt_A[m0 + u * w + j]
+                        a0 += av * xcb[u, 0]
+                        a1 += av * xcb[u, 1]
+                        a2 += av * xcb[u, 2]
+                        a3 += av * xcb[u, 3]
+                    pcb[j, 0] = a0
+                    pcb[j, 1] = a1
+                    pcb[j, 2] = a2
+                    pcb[j, 3] = a3
+                for bb in range(nb):
+                    inside = True
+                    for j in range(w):
+                        v = pcb[j, bb]
+                        if not (0.0 <= v <= 1.0):
+                            inside = False
+                    if not inside:  # the exact bounded solve for this position
+                        for j in range(w):
+                            acc = 0.0
+                            grow = tt_G[m0 + j * U : m0 + (j + 1) * U]
+                            for u in range(U):
+                                acc += grow[u] * xb[c, u, bb]
+                            gcol[j] = acc
+                            pcol[j] = pcb[j, bb]
+                        box_qp(tt_H, h0, w, gcol, pcol, work, warm[c], True)
+                        for j in range(w):
+                            pcb[j, bb] = pcol[j]
+                rcb = rb[c]
+                for u in range(U):
+                    ru = rcb[u]
+                    xu = xb[c, u]
+                    for bb in range(BATCH):
+                        ru[bb] = xu[bb]
+                for j in range(w):  # r -= Mᵀ[j] * p[j]
+                    base = m0 + j * U
+                    for u in range(U):
+                        mv = tt_M[base + u]
+                        if mv != 0.0:  # most of a lens's light comes from a few pixels per direction
+                            for bb in range(BATCH):
+                                rcb[u, bb] -= mv * pcb[j, bb]
+                for u in range(U):
+                    ru = rcb[u]
+                    for bb in range(BATCH):
+                        ang[bb] += ru[bb] * ru[bb]
+                if tt_steps[0]:
+                    e = tt_sp_ptr[k]
+                    end = tt_sp_ptr[k + 1]
+                    while e < end:
+                        u = tt_sp_u[e]
+                        ru = rcb[u]
+                        for bb in range(BATCH):
+                            al[bb] = ru[bb]
+                            ar[bb] = ru[bb]
+                        while e < end and tt_sp_u[e] == u:
+                            pj = pcb[tt_sp_j[e]]
+                            lv = tt_sp_l[e]
+                            rv = tt_sp_r[e]
+                            for bb in range(BATCH):
+                                al[bb] += lv * (pj[bb] - 1.0)
+                                ar[bb] += rv * (pj[bb] - 1.0)
+                            e += 1
+                        for bb in range(BATCH):
+                            r2 = ru[bb] * ru[bb]
+                            dlb[bb] += al[bb] * al[bb] - r2
+                            drb[bb] += ar[bb] * ar[bb] - r2
+            for bb in range(nb):
+                s = s0 + bb
+                spatial = spat[bb] if spat[bb] > 0.0 else 0.0
+                angular = w * ang[bb]
+                row[s] = spatial + angular
+                if tt_steps[0]:
+                    lout[k, s] = w * dlb[bb]
+                    rout[k, s] = w * drb[bb]
+                if weighted:
+                    wout[k, s] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
 
 
 @numba.njit(cache=True, nogil=True)
