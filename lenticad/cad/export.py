@@ -32,6 +32,8 @@ from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry, margin_boxes
 from .tiles import Strip, plan_strips
 
 COLOURS = {CLEAR: (0.80, 0.90, 1.00, 0.45), BLACK: (0.08, 0.08, 0.08, 1.0)}
+#: 2: every lens design in full (``lens_designs``) and the backlight's physical size (``backlight``); no run times.
+MANIFEST_SCHEMA_VERSION = 2
 STEP_TIMESTAMP = "2000-01-01T00:00:00"  # fixed, so exports are byte-for-byte reproducible
 
 
@@ -437,19 +439,22 @@ def export_print(
     entries = []
     for k, strip in enumerate(fab.strips):  # tasks were made strip by strip, parts in order
         entries.append(_merge(strip, [results[k * len(parts) + j] for j in range(len(parts))]))
-    from ..fabricate.backlight import write_backlight
+    from ..fabricate.backlight import backlight_geometry, write_backlight
 
     backlight = write_backlight(layout, out)
     scad = write_inspect_scad(out, entries)
     rep = fab.thickness_report
     manifest = {
-        "schema": "lenticad.manifest", "schema_version": 1, "name": name, "profile": profile.name,
+        "schema": "lenticad.manifest", "schema_version": MANIFEST_SCHEMA_VERSION, "name": name, "profile": profile.name,
         "frame": "x across the print, y along it (scanline r at y = margin + r * scanline height), z up; mm",
         "print_mm": {"width": fab.geometry.width_mm, "depth": fab.geometry.depth_mm, "height": fab.geometry.z_top},
         "materials": {CLEAR: profile.clear_name, BLACK: profile.black_name},
         "tolerances": {"chordal_mm": tolerance_mm, "step_pcurves": pcurves, "lens_arcs": "exact rational Bezier in STEP"},
         "lenses": {str(w): {"width_mm": d.width_mm, "model": d.spec.model, "image_surface": d.image.kind,
                             "rms_focus_error_px": d.rms_px} for w, d in fab.designs.items()},
+        # every design the geometry uses, complete (coefficients in mm, image surface, spec and cache key):
+        # a reader can check the lens faces without lenticad
+        "lens_designs": [{"design_key": d.spec.key(), **d.to_dict()} for d in fab.geometry.source.designs],
         "lens_rotation": None if rotation is None else {
             "viewer_distance_mm": rotation.viewer_distance_mm, "step_deg": rotation.step_deg,
             "note": "each lens is designed for its tilt towards the viewer, rounded to the step; "
@@ -460,12 +465,20 @@ def export_print(
         "tiles": {"columns": fab.geometry.columns, "row_strips": 1 + max(s.row_strip for s in all_strips),
                   "total": len(all_strips), "exported": [s.index for s in fab.strips], "partial": len(fab.strips) < len(all_strips)},
         "strips": entries,
+        "backlight": backlight_geometry(layout),
         "other_files": {p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight, scad]},
-        "wall_time_s": time.perf_counter() - t_start,
-        "prepare_s": prepare_s,
-        "largest_task_process_peak_rss_mb": max(r.get("peak_rss_mb", 0.0) for r in results.values()) if results else 0.0,
     }
+    measured = ("timings_s", "peak_rss_mb")  # per strip: what this run measured, not what it made
+    on_disk = {**manifest, "strips": [{k: v for k, v in e.items() if k not in measured} for e in entries]}
     tmp = out / "manifest.json.tmp"
-    tmp.write_text(json.dumps(manifest, indent=1) + "\n")
+    tmp.write_text(json.dumps(on_disk, indent=1) + "\n", encoding="utf-8")  # no times in it: reruns are identical
     os.replace(tmp, out / "manifest.json")
+    import shutil
+
+    shutil.rmtree(out / ".parts", ignore_errors=True)  # the export is complete: nothing left to resume
+    # what this run measured: returned (and printed by the CLI), not written, so every file is reproducible
+    manifest["wall_time_s"] = time.perf_counter() - t_start
+    manifest["prepare_s"] = prepare_s
+    manifest["largest_task_process_peak_rss_mb"] = (max(r.get("peak_rss_mb", 0.0) for r in results.values())
+                                                    if results else 0.0)
     return manifest

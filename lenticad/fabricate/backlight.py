@@ -36,6 +36,19 @@ def backlight_image(layout: Layout, *, floor: float = 1e-4) -> np.ndarray:
     return np.where(peak > floor, out / np.maximum(peak, floor), 1.0)
 
 
+def backlight_geometry(layout: Layout) -> dict:
+    """The backlight image's size in pixels, each pixel's physical size (mm) and resolution (DPI)."""
+    s = layout.sampling
+    rep = max(1, int(round(s.scanline_height_mm / s.pixel_pitch_mm))) if s.pixel_pitch_mm and s.scanline_height_mm else 1
+    width, height = s.columns, s.rows * rep
+    out = {"pixels": [width, height], "scanline_repeat": rep}
+    if s.pixel_pitch_mm and s.scanline_height_mm:
+        px, py = s.pixel_pitch_mm, s.scanline_height_mm / rep
+        out.update({"pixel_mm": [px, py], "dpi": [25.4 / px, 25.4 / py], "size_mm": [width * px, height * py],
+                    "placement": "behind the print, aligned with its pixel area (inside the clear margin)"})
+    return out
+
+
 def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight", *, rows_per_chunk: int = 64) -> list[Path]:
     """Write the backlight as ``stem.png`` (sRGB, 8-bit) and ``stem.exr`` (linear, half) with OpenImageIO,
     scanlines repeated to their physical aspect. Written in chunks of scanlines, so a billboard's
@@ -45,8 +58,8 @@ def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight", *, r
     from ..lightfield import linear_to_srgb
 
     img = backlight_image(layout)
-    s = layout.sampling
-    rep = max(1, int(round(s.scanline_height_mm / s.pixel_pitch_mm))) if s.pixel_pitch_mm and s.scanline_height_mm else 1
+    geo = backlight_geometry(layout)
+    rep = geo["scanline_repeat"]
     height, width = img.shape[0] * rep, img.shape[1]
     encoders = ((".png", "uint8", lambda b: np.rint(linear_to_srgb(b) * 255).astype(np.uint8)),
                 (".exr", "half", lambda b: b.astype(np.float32)))
@@ -54,7 +67,13 @@ def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight", *, r
     for suffix, fmt, encode in encoders:
         path = Path(out_dir) / f"{stem}{suffix}"
         out = oiio.ImageOutput.create(str(path))
-        if out is None or not out.open(str(path), oiio.ImageSpec(width, height, 3, fmt)):
+        spec = oiio.ImageSpec(width, height, 3, fmt)
+        spec.attribute("DateTime", "")  # OpenImageIO stamps the time otherwise: reruns must be identical
+        if "dpi" in geo:  # physical size for printing software (PNG pHYs; EXR attributes)
+            spec.attribute("XResolution", float(geo["dpi"][0]))
+            spec.attribute("YResolution", float(geo["dpi"][1]))
+            spec.attribute("ResolutionUnit", "in")
+        if out is None or not out.open(str(path), spec):
             raise OSError(f"cannot write {path}: {oiio.geterror()}")
         for r0 in range(0, img.shape[0], rows_per_chunk):
             r1 = min(img.shape[0], r0 + rows_per_chunk)

@@ -141,3 +141,46 @@ def test_export_wide_print_in_tiles_and_only_some(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0]
         assert not (tmp_path / f"bad{bad}").exists()
+
+
+def test_every_file_is_identical_across_exports_and_the_manifest_is_self_contained(tmp_path, capsys):
+    """Two exports of one layout, a second apart: every file byte for byte (EXR and manifest included); the
+    manifest holds every lens design in full and the backlight's physical size, also in the image files."""
+    import hashlib
+    import time
+
+    import OpenImageIO as oiio
+
+    from lenticad.solver.lenses import LensDesign
+
+    layout = make_layout([[1, 2, 5, 2], [5, 5]], seed=4)
+    save_layout(layout, tmp_path / "solve")
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"files{i}"
+        assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--no-assembly",
+                     "--jobs", "1"]) == 0
+        outs.append(out)
+        time.sleep(1.1)  # a timestamp in any file would differ
+    files = sorted(p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(outs[1]) for p in outs[1].rglob("*") if p.is_file())
+    for rel in files:
+        a, b = (hashlib.sha256((o / rel).read_bytes()).hexdigest() for o in outs)
+        assert a == b, rel
+    manifest = json.loads((outs[0] / "manifest.json").read_text())
+    assert manifest["schema_version"] == 2 and "wall_time_s" not in manifest
+    designs = manifest["lens_designs"]
+    assert {round(d["width_mm"], 9) for d in designs} == {1.0, 2.5}  # the 2 px and 5 px lenses at 0.5 mm pitch
+    for d in designs:
+        back = LensDesign.from_dict(d)
+        assert back.spec.key() == d["design_key"] and back.width_mm == d["width_mm"]
+        assert set(d["lens"]) >= {"c_per_mm", "k", "coeffs_mm"} and d["image_surface"]["kind"] == "planar"
+    bl = manifest["backlight"]
+    assert bl["pixel_mm"] == [0.5, 0.5] and bl["dpi"] == [pytest.approx(50.8), pytest.approx(50.8)]
+    for suffix in (".png", ".exr"):
+        inp = oiio.ImageInput.open(str(outs[0] / f"backlight{suffix}"))
+        spec = inp.spec()
+        inp.close()
+        assert [spec.width, spec.height] == bl["pixels"]
+        assert spec.get_float_attribute("XResolution") == pytest.approx(50.8, rel=1e-3)
+        assert spec.get_string_attribute("DateTime") == ""
