@@ -110,8 +110,19 @@ def _print_psnr(table: dict) -> None:
     stdout.print(t)
 
 
+def parse_path(text: Optional[str]) -> Optional[tuple[float, float]]:
+    """``"-120,120"`` -> (-120.0, 120.0)."""
+    if text is None:
+        return None
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ParameterError(f"--viewer-path-mm: expected FROM,TO in mm such as -120,120, got {text!r}") from None
+    return a, b
+
+
 def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
-              error_model="optics"):
+              error_model="optics", viewer_distance_mm=None, viewer_path_mm=None):
     from . import load_lightfield, load_profile, optimize
 
     if window < 0:
@@ -122,6 +133,7 @@ def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, 
     layout, display_grid = optimize(
         lf, prof, widths=parse_widths(widths), weight=weight, window=window,
         width_mm=width_mm, height_mm=height_mm, filter=filter, error_model=error_model,
+        viewer_distance_mm=viewer_distance_mm, viewer_path_mm=parse_path(viewer_path_mm),
     )
     s = layout.sampling
     console.print(
@@ -143,6 +155,12 @@ ReverseOpt = typer.Option(False, "--reverse", help="Reverse the view order (rigs
 LinearOpt = typer.Option(False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored.")
 FilterOpt = typer.Option("cubic", "--filter", help="Resampling filter: cubic, linear, box, lanczos3.")
 OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
+ViewerDistanceOpt = typer.Option(
+    None, "--viewer-distance-mm",
+    help="With --error-model optics: where the viewer will be, in front of the print centre (with --viewer-path-mm). "
+    "The backlight that width steps show past a lens's field is then weighted by how much of the path sees it.",
+)
+ViewerPathOpt = typer.Option(None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm.")
 ErrorModelOpt = typer.Option(
     "optics", "--error-model",
     help="What the solver minimises: 'optics' (what a viewer sees through the printed lenses, default) or "
@@ -191,9 +209,13 @@ def optimize_cmd(
     memory_gb: Optional[float] = typer.Option(None, "--memory-gb", help="Stream within this memory per block process: the block size is chosen to fit (instead of --block-rows)."),
     dask: Optional[str] = DaskOpt,
     error_model: str = ErrorModelOpt,
+    viewer_distance_mm: Optional[float] = ViewerDistanceOpt,
+    viewer_path_mm: Optional[str] = ViewerPathOpt,
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
     _check_error_model(error_model)
+    if (viewer_distance_mm is not None or viewer_path_mm is not None) and (block_rows is not None or memory_gb is not None):
+        raise ParameterError("--viewer-distance-mm: not available with streaming (--block-rows/--memory-gb) yet")
     from .layout import save_layout
 
     if dask is not None and block_rows is None and memory_gb is None:
@@ -221,7 +243,7 @@ def optimize_cmd(
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
         return
     layout, _ = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
-                          error_model)
+                          error_model, viewer_distance_mm, viewer_path_mm)
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
     console.print(f"wrote {out / 'layout.json'}")
@@ -287,6 +309,8 @@ def run_cmd(
     filter: str = FilterOpt,
     export: bool = typer.Option(True, "--export/--no-export", help="Also write the print files (STEP, 3MF, STL, scad)."),
     error_model: str = ErrorModelOpt,
+    viewer_distance_mm: Optional[float] = ViewerDistanceOpt,
+    viewer_path_mm: Optional[str] = ViewerPathOpt,
 ) -> None:
     """Optimize, simulate and export: layout, views, EPIs, PSNR table and print files in one go."""
     from .layout import save_layout
@@ -296,7 +320,7 @@ def run_cmd(
 
     _check_error_model(error_model)
     layout, display_grid = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
-                                     error_model)
+                                     error_model, viewer_distance_mm, viewer_path_mm)
     other = other_model_errors(layout, display_grid, _load_profile(profile))
     with staged_output(out) as tmp:
         save_layout(layout, tmp)

@@ -124,6 +124,9 @@ class Layout:
     error_model : str
         ``pinhole`` (the paper's box error) or ``optics`` (the error through the built lenses); the
         errors above and the pixels are those of this model.
+    viewing : dict or None
+        ``{"distance_mm", "path_mm"}`` the optics model weighted the backlight at width steps by
+        (:class:`lenticad.solver.optics_model.Viewing`), or None.
     """
 
     sampling: Sampling
@@ -137,6 +140,7 @@ class Layout:
     weight: float | None = None
     window: int = 0
     error_model: str = "pinhole"
+    viewing: dict[str, Any] | None = None
     values: str = "encoded"
     profile: dict[str, Any] | None = None
     source: str = ""
@@ -253,6 +257,7 @@ def layout_to_json(layout: Layout) -> dict[str, Any]:
             "weight": layout.weight,
             "window": layout.window,
             "error_model": layout.error_model,
+            "viewing": layout.viewing,
             "total_error": layout.error,
             "regular_error": {str(k): v for k, v in sorted(layout.regular_error.items())},
         },
@@ -340,6 +345,7 @@ def load_layout(path: str | Path) -> Layout:
             weight=solver.get("weight"),
             window=int(solver.get("window", 0)),
             error_model=str(solver.get("error_model", "pinhole")),
+            viewing=solver.get("viewing"),
             values=str(meta.get("values", "encoded")),
             profile=meta.get("profile"),
             source=str(meta.get("source", "")),

@@ -12,6 +12,7 @@ from .layout import Layout, Sampling
 from .lightfield import LightField, print_size, to_display_grid
 from .profiles import PrintProfile
 from .solver import distribute
+from .solver.optics_model import viewing_for
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,8 @@ def optimize(
     model: str = "aspheric",
     image_surface: str = "planar",
     printed_surface: bool = True,
+    viewer_distance_mm: float | None = None,
+    viewer_path_mm: tuple[float, float] | None = None,
 ) -> tuple[Layout, np.ndarray]:
     """Optimal content-adaptive layout of ``lightfield`` printed with ``profile``.
 
@@ -99,12 +102,19 @@ def optimize(
         The lens designs the optics model traces (as ``lenticad export --model/--image-surface``).
     printed_surface : bool
         Trace the lenses as printed (:mod:`lenticad.optics.printed`) rather than as designed.
+    viewer_distance_mm, viewer_path_mm : float, (float, float), optional
+        Where the viewer will be (``optics`` only): the backlight that width steps show past a lens's
+        field is weighted by how much of this path sees it (:class:`~lenticad.solver.optics_model.Viewing`).
+        Without them every direction of the field counts alike.
 
     Returns
     -------
     (Layout, (U, rows, n, C) float array)
         The layout and the display grid it was solved on.
     """
+    if error_model == "pinhole" and (viewer_distance_mm is not None or viewer_path_mm is not None):
+        raise ParameterError("--viewer-distance-mm/--viewer-path-mm: they weight the optics model; "
+                             "not used with --error-model pinhole")
     problem = prepare(lightfield, profile, widths=widths, width_mm=width_mm, height_mm=height_mm, filter=filter)
     transfer = None
     if error_model == "optics":
@@ -115,6 +125,7 @@ def optimize(
         needed = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
         transfer = profile_transfer(profile, needed, problem.sampling.angular_samples, model=model,
                                     image_surface=image_surface, printed=printed_surface)
+    viewing = viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm) if transfer is not None else None
     layout = distribute(
         problem.grid,
         problem.widths,
@@ -124,6 +135,7 @@ def optimize(
         progress=progress,
         error_model=error_model,
         transfer=transfer,
+        viewing=viewing,
         profile=profile.to_dict(),
         values=lightfield.encoding,
         source=lightfield.source,
@@ -138,11 +150,13 @@ def other_model_errors(layout: Layout, grid: np.ndarray, profile: PrintProfile, 
     from .solver.distribution import layout_model_error
 
     other = "pinhole" if layout.error_model == "optics" else "optics"
-    transfer = None
+    transfer = viewing = None
     if other == "optics":
         from .solver.landing import profile_transfer
 
         widths = set(int(w) for w in np.unique(layout.widths)) | set(layout.regular_error)
         transfer = profile_transfer(profile, widths, layout.sampling.angular_samples, model=model,
                                     image_surface=image_surface, printed=printed_surface)
-    return {other: layout_model_error(grid, layout, error_model=other, transfer=transfer)}
+        v = layout.viewing or {}
+        viewing = viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
+    return {other: layout_model_error(grid, layout, error_model=other, transfer=transfer, viewing=viewing)}

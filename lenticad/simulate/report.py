@@ -179,13 +179,18 @@ def regular_scene_metrics(layout: Layout, profile, scene, grid: np.ndarray, ref:
     from .simulator import metrics, needs_designs, simulate_views
 
     widths = sorted(layout.regular_error)
-    transfer = None
+    transfer = viewing = None
     if layout.error_model == "optics":
+        from ..solver.optics_model import viewing_for
+
         transfer = profile_transfer(profile, widths, layout.sampling.angular_samples, model=scene.model,
                                     image_surface=scene.image_surface)
+        v = layout.viewing or {}
+        viewing = viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
     out: dict[str, Any] = {}
     for w in widths:
-        reg = regular_layout(grid, w, error_model=layout.error_model, transfer=transfer, sampling=layout.sampling,
+        reg = regular_layout(grid, w, error_model=layout.error_model, transfer=transfer, viewing=viewing,
+                             sampling=layout.sampling,
                              values=layout.values, profile=layout.profile)
         reg_designs = (lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
                        if needs_designs(decisions) else {})

@@ -115,7 +115,7 @@ def _solve_block(
     grid, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weighted, spatial_weight, window,
     target_lo, target_hi, regular_k, one_k,
     elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, threads,
-    optics, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
+    optics, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view,
 ):  # pragma: no cover - compiled
     U, rows, n, C = grid.shape
     K = widths.shape[0]
@@ -147,7 +147,7 @@ def _solve_block(
             finite[r] = centre_scanline(grid, r, xc, ref)
             energy_prefix(xc, pe)
             if optics:
-                optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
+                optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view,
                                    pe, pu, xbar, pv, gv, exact[r], weighted, spatial_weight,
                                    wtab[r] if weighted else exact[r], ltab[r] if steps else exact[r],
                                    rtab[r] if steps else exact[r])
@@ -259,7 +259,7 @@ def _solve_block(
                         total += rtab[r, k, s]
                 if optics:
                     optics_lens_pixels(pu2, ref, s, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR,
-                                       tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, xbar2, pv2, gv2,
+                                       tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view, xbar2, pv2, gv2,
                                        pixels[t])
                 else:
                     lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
@@ -351,12 +351,12 @@ def check_error_model(error_model: str, transfer) -> str:
     return error_model
 
 
-def transfer_tables(all_widths: np.ndarray, U: int, error_model: str, transfer) -> TransferTables | None:
+def transfer_tables(all_widths: np.ndarray, U: int, error_model: str, transfer, viewing=None) -> TransferTables | None:
     """The optics model's tables for the DP's widths (None for the pinhole model)."""
     if error_model == "pinhole":
         return None
     try:
-        return build_tables(all_widths, U, transfer)
+        return build_tables(all_widths, U, transfer, viewing=viewing)
     except ValueError as exc:
         raise ParameterError(f"transfer: {exc}") from None
 
@@ -468,6 +468,7 @@ def distribute(
     progress: Callable[[int, int], None] | bool = True,
     error_model: str = "pinhole",
     transfer: dict[int, np.ndarray] | None = None,
+    viewing=None,
     **layout_fields,
 ) -> Layout:
     """Optimal layout of every scanline of a display grid.
@@ -495,8 +496,12 @@ def distribute(
         where absent), see :mod:`lenticad.solver.optics_model`. :func:`lenticad.optimize` defaults to
         ``optics`` with the designed lenses of the profile; this low-level function has no profile and
         defaults to ``pinhole``.
-    transfer : dict int -> (U, w) array, optional
-        Transfer matrix of each lens width, for ``optics``.
+    transfer : dict int -> (U, w) array or LensTransfer, optional
+        Transfer matrix of each lens width, for ``optics``; a :class:`~lenticad.solver.landing.LensTransfer`
+        also says which light reaches the neighbours, so width steps are charged the backlight they show.
+    viewing : Viewing, optional
+        Where the viewer will be (:class:`~lenticad.solver.optics_model.Viewing`): weights that backlight
+        by how much of the viewer's path sees it. None: every direction of the field alike.
     **layout_fields
         Passed to :class:`~lenticad.layout.Layout` (``profile``, ``values``, ``source``).
     """
@@ -513,7 +518,7 @@ def distribute(
     check_tileable(candidates, n)
     regular = regular_widths(candidates, n)
     tables, dp_mask, regular_k, one_k = _tables(candidates, regular, U)
-    tt = transfer_tables(tables[0], U, error_model, transfer)
+    tt = transfer_tables(tables[0], U, error_model, transfer, viewing)
 
     all_widths: list[np.ndarray] = []
     objective = np.empty(rows)
@@ -561,12 +566,13 @@ def distribute(
         weight=weight,
         window=window,
         error_model=error_model,
+        viewing=None if viewing is None else {"distance_mm": viewing.distance_mm, "path_mm": list(viewing.path_mm)},
         **layout_fields,
     )
 
 
 def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole",
-                   transfer: dict[int, np.ndarray] | None = None, **layout_fields) -> Layout:
+                   transfer: dict[int, np.ndarray] | None = None, viewing=None, **layout_fields) -> Layout:
     """The regular lenticular of ``width`` (see :func:`regular_widths`) of a grid, as a Layout with
     its pixels and errors under ``error_model`` (``grid`` (U, rows, n, C); box means for the pinhole
     model, the bounded optics solve for ``optics``)."""
@@ -578,7 +584,7 @@ def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole"
     line = [width] * (n // width) + [1] * (n % width)
     tables, dp_mask, regular_k, one_k = _tables((1, width), (), U)
     all_widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
-    tt = transfer_tables(all_widths, U, error_model, transfer)
+    tt = transfer_tables(all_widths, U, error_model, transfer, viewing)
     index = {int(w): i for i, w in enumerate(all_widths)}
     pixels = np.empty((rows, n, C))
     errors = np.empty(rows)
@@ -627,7 +633,7 @@ def sequence_error(table: np.ndarray, lt: np.ndarray, rt: np.ndarray, ks, starts
 
 
 def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "pinhole",
-                       transfer: dict[int, np.ndarray] | None = None) -> tuple[float, dict[int, float]]:
+                       transfer: dict[int, np.ndarray] | None = None, viewing=None) -> tuple[float, dict[int, float]]:
     """Total error of ``layout``'s elements and of each regular lenticular of ``layout.regular_error``
     under ``error_model`` (each element's pixels solved by that model), on ``grid`` (U, rows, n, C).
 
@@ -640,7 +646,7 @@ def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "
     widths_used = {int(w) for w in np.unique(layout.widths)}
     tables, _, _, _ = _tables(tuple(sorted(widths_used | {1})), regular, U)
     all_widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
-    tt = transfer_tables(all_widths, U, error_model, transfer)
+    tt = transfer_tables(all_widths, U, error_model, transfer, viewing)
     index = {int(w): i for i, w in enumerate(all_widths)}
     xc, ref, pe = np.empty((C, U, n)), np.empty(C), np.empty(n + 1)
     table = np.empty((all_widths.size, n))

@@ -33,6 +33,8 @@ A bare ("no lens") pixel has ``M = 1``: it shows its value at every angle, as in
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numba
@@ -44,6 +46,73 @@ from .errors import angular_bins
 BATCH = 4  # the unrolled register accumulators of optics_error_table assume 4
 #: Default pull of the pixel solve towards the pinhole bin means (relative to the lens's light).
 REGULARISATION = 1e-2
+
+
+@dataclass(frozen=True)
+class Viewing:
+    """Where the viewer will be: ``distance_mm`` in front of the print centre, moving evenly over
+    ``path_mm`` (from, to) across it. The print is ``columns`` pixels of ``pitch_mm``, field ``fov_deg``.
+
+    Without it every direction in a lens's field counts alike (the light reaching a neighbour at the
+    field's edges included); with it, the backlight a width step shows is weighted by how much of the
+    path sees each lens at those directions (viewers past the field of view count on the edge
+    samples), so steps where nobody looks past the field cost nothing.
+    """
+
+    distance_mm: float
+    path_mm: tuple[float, float]
+    columns: int
+    pitch_mm: float
+    fov_deg: float
+
+    def __post_init__(self):
+        vals = (self.distance_mm, *self.path_mm, self.pitch_mm, self.fov_deg)
+        if not all(math.isfinite(v) for v in vals) or not self.distance_mm > 0 or self.path_mm[1] < self.path_mm[0]:
+            raise ValueError(f"viewing: expected a finite distance > 0 and a path from <= to, got {self}")
+
+    def as_array(self) -> np.ndarray:
+        return np.asarray([1.0, self.distance_mm, self.path_mm[0], self.path_mm[1],
+                           -self.columns * self.pitch_mm / 2, self.pitch_mm, self.fov_deg])
+
+
+def viewing_for(sampling, profile, distance_mm: float | None, path_mm) -> Viewing | None:
+    """The :class:`Viewing` of a print's ``sampling`` and ``profile``; None without a distance and path."""
+    from ..exceptions import ParameterError
+
+    if distance_mm is None and path_mm is None:
+        return None
+    if distance_mm is None or path_mm is None:
+        raise ParameterError("viewer: give both the distance (--viewer-distance-mm) and the path (--viewer-path-mm)")
+    try:
+        return Viewing(float(distance_mm), (float(path_mm[0]), float(path_mm[1])), int(sampling.columns),
+                       float(profile.pixel_pitch_mm), float(profile.fov_deg))
+    except (TypeError, ValueError, IndexError) as exc:
+        raise ParameterError(f"viewer: {exc}") from None
+
+
+@numba.njit(cache=True, nogil=True)
+def sample_weight(view, U, u, x_mm):  # pragma: no cover - compiled
+    """How much angular sample ``u`` of a lens centred at ``x_mm`` is looked at along the viewer's path,
+    relative to even viewing of all ``U`` samples (1); the edge samples also take the viewers past the
+    field. ``view`` as :meth:`Viewing.as_array` (weight 1 when ``view[0] == 0``)."""
+    if view[0] == 0.0:
+        return 1.0
+    d = view[1]
+    a = view[2]
+    b = view[3]
+    F = view[6]
+    lo = -F / 2 + u * F / U
+    hi = lo + F / U
+    if u == 0:
+        lo = -89.99
+    if u == U - 1:
+        hi = 89.99
+    x_lo = x_mm + d * math.tan(math.radians(lo))
+    x_hi = x_mm + d * math.tan(math.radians(hi))
+    if b > a:
+        overlap = min(b, x_hi) - max(a, x_lo)
+        return U * overlap / (b - a) if overlap > 0.0 else 0.0
+    return float(U) if x_lo <= a < x_hi else 0.0
 
 
 class TransferTables(NamedTuple):
@@ -73,6 +142,7 @@ class TransferTables(NamedTuple):
     sp_j: np.ndarray  # bin of each entry
     sp_l: np.ndarray  # left-neighbour fraction
     sp_r: np.ndarray  # right-neighbour fraction
+    view: np.ndarray  # (7,) [on, distance_mm, path_from_mm, path_to_mm, x of column 0 (mm), pitch_mm, fov_deg]
 
 
 def ideal_transfer(angular_samples: int, width: int) -> np.ndarray:
@@ -91,9 +161,10 @@ def _bin_means(angular_samples: int, width: int) -> np.ndarray:
 
 
 def build_tables(widths: np.ndarray, angular_samples: int, transfer: dict[int, np.ndarray] | None,
-                 regularisation: float = REGULARISATION) -> TransferTables:
+                 regularisation: float = REGULARISATION, viewing: "Viewing | None" = None) -> TransferTables:
     """Tables for every width of ``widths``: ``transfer[w]`` (U, w), the ideal lens where absent
-    (and ``ones((U, 1))`` for the bare pixel, width 1)."""
+    (and ``ones((U, 1))`` for the bare pixel, width 1). ``viewing`` weights the light reaching the
+    neighbours by where the viewer will be (:class:`Viewing`)."""
     from scipy.linalg import cho_factor, cho_solve
 
     U = int(angular_samples)
@@ -140,16 +211,17 @@ def build_tables(widths: np.ndarray, angular_samples: int, transfer: dict[int, n
         sp_r += b[jj[order], uu[order]].tolist()
         sp_ptr.append(len(sp_u))
     arr = lambda xs, dt: np.asarray(xs, dtype=dt) if xs else np.zeros(1, dt)  # noqa: E731
+    view = np.zeros(7) if viewing is None else viewing.as_array()
     return TransferTables(np.asarray(mat_ptr, np.int64), cat(mats), cat(As), cat(Gs), np.asarray(sq_ptr, np.int64),
                           cat(Hs), cat(SLs), cat(SRs), np.asarray([steps], np.int64), np.asarray(sp_ptr, np.int64),
-                          arr(sp_u, np.int64), arr(sp_j, np.int64), arr(sp_l, np.float64), arr(sp_r, np.float64))
+                          arr(sp_u, np.int64), arr(sp_j, np.int64), arr(sp_l, np.float64), arr(sp_r, np.float64), view)
 
 
 def empty_tables() -> TransferTables:
     """Placeholder tables for the pinhole model (the compiled solver takes the arguments either way)."""
     z = np.zeros(1)
     zi = np.zeros(1, np.int64)
-    return TransferTables(zi, z, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z)
+    return TransferTables(zi, z, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z, np.zeros(7))
 
 
 @numba.njit(cache=True)
@@ -283,7 +355,7 @@ def box_qp(H, h0, w, g, p, work, warm, use_warm):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract"})
-def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, p, g,
+def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view, p, g,
                warm, use_warm):  # pragma: no cover - compiled
     """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U).
 
@@ -353,7 +425,7 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL,
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract"})
-def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r,
+def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view,
                        pe, pu, xbar, p, g, out, weighted, spatial_weight, wout, lout, rout):  # pragma: no cover
     """Optics-model error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
 
@@ -489,8 +561,11 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
                             e += 1
                         for bb in range(BATCH):
                             r2 = ru[bb] * ru[bb]
-                            dlb[bb] += al[bb] * al[bb] - r2
-                            drb[bb] += ar[bb] * ar[bb] - r2
+                            wt = 1.0
+                            if tt_view[0] != 0.0:
+                                wt = sample_weight(tt_view, U, u, tt_view[4] + (s0 + bb + 0.5 * w) * tt_view[5])
+                            dlb[bb] += wt * (al[bb] * al[bb] - r2)
+                            drb[bb] += wt * (ar[bb] * ar[bb] - r2)
             for bb in range(nb):
                 s = s0 + bb
                 spatial = spat[bb] if spat[bb] > 0.0 else 0.0
@@ -518,7 +593,7 @@ def column_prefix(xc, pu):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def optics_lens_pixels(
-    pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, xbar, p, g, out
+    pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view, xbar, p, g, out
 ):  # pragma: no cover - compiled
     """Bounded pixel values of the lens ``[start, start+w)`` into ``out[start + j, c]`` (bin order),
     from the column prefix ``pu`` (:func:`column_prefix`): the same arithmetic as the error table."""
@@ -528,7 +603,7 @@ def optics_lens_pixels(
         for u in range(U):
             xbar[c, u] = (pu[c, u, start + w] - pu[c, u, start]) * inv_w + ref[c]
     warm = np.zeros((C, w))
-    lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, p, g, warm, False)
+    lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view, p, g, warm, False)
     for j in range(w):
         for c in range(C):
             out[start + j, c] = p[c, j]

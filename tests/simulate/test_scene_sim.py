@@ -22,7 +22,9 @@ from lenticad.simulate.simulator import simulate_views
 def solved(request):
     profile = load_profile()
     lf = load_lightfield(SAMPLES / request.param)
-    layout, grid = optimize(lf, profile, progress=False, width_mm=48.0)
+    # the paper's solve: a layout with lenses up to 5 px, whose ray trace differs from the pinhole (the simulator
+    # is under test here, not the solver)
+    layout, grid = optimize(lf, profile, progress=False, width_mm=48.0, error_model="pinhole")
     from lenticad.solver.lenses import lens_designs
 
     return layout, grid, profile, lens_designs(layout, profile)
@@ -112,7 +114,7 @@ def test_cli_scene_report(tmp_path, capsys, solved):
     # like for like: every regular width, its pixels solved with the layout's error model, same scene
     m = result["metrics"]
     by_width = m["regular_by_width"]
-    assert m["error_model"] == layout.error_model == "optics"
+    assert m["error_model"] == layout.error_model
     assert set(by_width) == {str(w) for w in layout.regular_error}
     assert all(len(v["psnr_db"]) == 4 and len(v["ssim"]) == 4 for v in by_width.values())
     best = max(by_width, key=lambda w: np.mean(by_width[w]["psnr_db"]))

@@ -273,3 +273,27 @@ def test_regular_and_layout_errors_charge_the_same_steps():
         assert lay.regular_error[w] == pytest.approx(expect, rel=1e-7)
     again = layout_model_error(grid, lay, error_model="optics", transfer=transfer)[0]
     assert again == pytest.approx(lay.error, rel=1e-9)
+
+
+def test_viewer_weights_cover_the_path_and_switch_off_unseen_steps():
+    from lenticad.solver.optics_model import Viewing, sample_weight
+
+    U = 9
+    view = Viewing(600.0, (-120.0, 120.0), 200, 0.5, 30.0).as_array()
+    for x in (-50.0, 0.0, 37.0, 50.0):  # every viewer position is seen in exactly one sample (edges take the rest)
+        assert sum(sample_weight(view, U, u, x) for u in range(U)) == pytest.approx(U, rel=1e-12)
+    assert sample_weight(np.zeros(7), U, 0, 0.0) == 1.0
+    # a viewer far away straight ahead sees every lens at its middle sample: nobody sees a width step's
+    # backlight, so the solve equals the one that never charges steps
+    rng = np.random.default_rng(12)
+    U = 6
+    grid = rng.random((U, 2, 15, 3))
+    transfer = {w: spill_transfer(U, w, rng) for w in (2, 3, 5, 10)}
+    far = Viewing(1e6, (0.0, 0.0), 15, 0.5, 30.0)
+    a = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer=transfer, viewing=far)
+    b = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer={w: t.periodic for w, t in transfer.items()})
+    assert np.array_equal(a.widths, b.widths) and a.error == pytest.approx(b.error, rel=1e-12)
+    assert a.viewing == {"distance_mm": 1e6, "path_mm": [0.0, 0.0]}
+    near = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer=transfer,
+                      viewing=Viewing(100.0, (-200.0, 200.0), 15, 0.5, 30.0))
+    assert near.error > b.error  # steps seen from steep angles cost backlight
