@@ -59,11 +59,78 @@ class StripMesh:
     deviation_mm: float
 
 
-def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):
+def _prism(polys: list[np.ndarray], y0: float, y1: float):
+    """The solid over ``y0 .. y1`` whose (x, z) cross-section is ``polys`` (CCW outer loops, CW holes),
+    built with exact vertex coordinates: x and z exactly the profile's, y exactly ``y0`` or ``y1``.
+
+    (Extruding along z and rotating by 90 degrees moves every vertex by rounding, so faces that should meet
+    an exact neighbour, such as the margin frame at the print's top height, miss it by an ulp and leave
+    slivers and edges used four times.)
+    """
     import manifold3d as m3d
 
-    cs = m3d.CrossSection([np.ascontiguousarray(p) for p in polys], m3d.FillRule.NonZero)
-    return cs.extrude(y1 - y0).rotate((90.0, 0.0, 0.0)).translate((0.0, y1, 0.0))
+    polys = [np.asarray(p, dtype=np.float64) for p in polys if len(p) >= 3]
+    if not polys:
+        return m3d.Manifold()
+    pts = np.concatenate(polys, axis=0)
+    tri = np.asarray(m3d.triangulate(polys), dtype=np.int64)
+    n = pts.shape[0]
+    verts = np.empty((2 * n, 3))
+    verts[:n, 0], verts[:n, 1], verts[:n, 2] = pts[:, 0], y0, pts[:, 1]
+    verts[n:, 0], verts[n:, 1], verts[n:, 2] = pts[:, 0], y1, pts[:, 1]
+    # a CCW loop in (x, z) has its normal along x × z = -y: as given it faces y0, reversed it faces y1
+    faces = [tri, tri[:, ::-1] + n]
+    start = 0
+    for p in polys:
+        k = np.arange(len(p)) + start
+        k1 = np.roll(k, -1)
+        faces.append(np.stack([k, k1 + n, k1], axis=1))
+        faces.append(np.stack([k, k + n, k1 + n], axis=1))
+        start += len(p)
+    return _manifold64(verts, np.concatenate(faces))
+
+
+def _manifold64(verts: np.ndarray, tris: np.ndarray):
+    """A manifold from exact float64 vertices (V, 3) and triangles (T, 3)."""
+    import manifold3d as m3d
+
+    mesh = m3d.Mesh64(vert_properties=np.ascontiguousarray(verts, dtype=np.float64),
+                      tri_verts=np.ascontiguousarray(tris, dtype=np.uint64))
+    return m3d.Manifold(mesh)
+
+
+def _box(lo, hi):
+    """An axis-aligned box with its corners exactly ``lo`` and ``hi`` (no translation rounding)."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], dtype=np.float64)
+    t = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                  [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+    return _manifold64(v, t)
+
+
+def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):
+    """One material's faces of a slab merged in 2-D (Clipper2), extruded over ``y0 .. y1``.
+
+    Clipper2 works on a fixed-point grid, so its output vertices are the input vertices rounded (by up to
+    ~1e-10 mm): each is put back exactly on the input vertex it came from, so that heights shared with the
+    margin frame (the print's top plane) stay exactly equal and the union leaves no slivers.
+    """
+    import manifold3d as m3d
+    from scipy.spatial import cKDTree
+
+    src = [np.ascontiguousarray(p, dtype=np.float64) for p in polys]
+    cs = m3d.CrossSection(src, m3d.FillRule.NonZero)
+    merged = [np.asarray(p, dtype=np.float64) for p in cs.to_polygons()]
+    if merged:
+        exact = np.concatenate(src, axis=0)
+        tree = cKDTree(exact)
+        scale = max(1.0, float(np.max(np.abs(exact))))
+        for p in merged:
+            dist, idx = tree.query(p)
+            near = dist <= 1e-7 * scale
+            p[near] = exact[idx[near]]
+    return _prism(merged, y0, y1)
 
 
 def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: float) -> StripMesh:
@@ -82,8 +149,7 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
                 if ps:
                     parts[mat].append(_slab_manifold(ps, slab.y0, slab.y1))
     for box in boxes:
-        (x0, y0, z0), (x1, y1, z1) = box.lo, box.hi
-        parts[box.material].append(m3d.Manifold.cube((x1 - x0, y1 - y0, z1 - z0)).translate((x0, y0, z0)))
+        parts[box.material].append(_box(box.lo, box.hi))
     out = {mat: m3d.Manifold.batch_boolean(ps, m3d.OpType.Add) if ps else m3d.Manifold() for mat, ps in parts.items()}
     return StripMesh(out, worst)
 

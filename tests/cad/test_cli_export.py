@@ -184,3 +184,51 @@ def test_every_file_is_identical_across_exports_and_the_manifest_is_self_contain
         assert [spec.width, spec.height] == bl["pixels"]
         assert spec.get_float_attribute("XResolution") == pytest.approx(50.8, rel=1e-3)
         assert spec.get_string_attribute("DateTime") == ""
+
+
+def _edge_check(path):
+    """Independent of lenticad: read a binary STL with struct, merge equal vertices, count edge uses."""
+    import struct
+
+    data = path.read_bytes()
+    n = struct.unpack("<I", data[80:84])[0]
+    rec = np.frombuffer(data[84 : 84 + 50 * n], dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]))
+    v = rec["v"].reshape(-1, 3).astype(np.float64)
+    uniq, inv = np.unique(v, axis=0, return_inverse=True)
+    t = inv.reshape(-1, 3)
+    a, b, c = uniq[t[:, 0]], uniq[t[:, 1]], uniq[t[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    _, uses = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+    _, once = np.unique(directed, axis=0, return_counts=True)
+    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6)
+    return int((uses != 2).sum()), int((once != 1).sum()), int((area < 1e-10).sum()), volume
+
+
+@pytest.mark.parametrize("sample, width_mm", [("wall_and_discs", None), ("layered_planes", None),
+                                              ("wall_and_discs", 560.0)])  # wider than the tray: two tiles
+def test_meshes_are_closed_two_manifolds_as_written(tmp_path, capsys, sample, width_mm):
+    """Every edge of every written STL in exactly two triangles, consistently wound, no triangle below
+    1e-10 mm² in float32, at the samples' default size and on a print tiled across the tray."""
+    from helpers import SAMPLES
+    from lenticad import load_lightfield, load_profile, optimize
+
+    layout, _ = optimize(load_lightfield(SAMPLES / sample), load_profile(), progress=False, width_mm=width_mm,
+                         height_mm=10.0 if width_mm else None)
+    save_layout(layout, tmp_path / "solve")
+    out = tmp_path / "files"
+    assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--no-assembly"]) == 0
+    stls = sorted(out.glob("*.stl"))
+    assert len(stls) >= (4 if width_mm else 2)
+    manifest = json.loads((out / "manifest.json").read_text())
+    volumes = {}
+    for path in stls:
+        bad_edges, bad_winding, slivers, volume = _edge_check(path)
+        assert (bad_edges, bad_winding, slivers) == (0, 0, 0), path.name
+        assert volume > 0
+        volumes[path.name] = volume
+    for strip in manifest["strips"]:
+        for mat in ("clear", "black"):
+            name = strip["files"][f"stl_{mat}"]["path"]
+            # float32 coordinates (STL) against the float64 mesh: within their rounding
+            assert volumes[name] == pytest.approx(strip["materials"][mat]["mesh_volume_mm3"], rel=1e-5)
