@@ -48,6 +48,8 @@ def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
 ) -> None:
     """Content-adaptive lenticular prints: optimal lens layouts from a light field."""
+
+
 def _make_console(stderr: bool) -> Console:
     """A terminal gets Rich's layout; a pipe or file gets long lines, never wrapped mid-number."""
     stream = sys.stderr if stderr else sys.stdout
@@ -58,29 +60,9 @@ def _make_console(stderr: bool) -> Console:
 console = _make_console(stderr=True)
 stdout = _make_console(stderr=False)
 
+from .output import check_name, staged_output  # noqa: E402  (the one owner of output files)
+
 LIGHTFIELD_HELP = "A folder of views, a grid image (with --grid), or a .npy/.npz array."
-
-
-@contextlib.contextmanager
-def staged_output(out_dir: Path) -> Iterator[Path]:
-    """Yield a temporary folder; on success move its contents into ``out_dir``, else delete it."""
-    out_dir = out_dir.resolve()
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    out_dir.mkdir(exist_ok=True)
-    for item in sorted(tmp.rglob("*")):
-        target = out_dir / item.relative_to(tmp)
-        if item.is_dir():
-            target.mkdir(exist_ok=True)
-        else:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            item.replace(target)
-    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def parse_widths(text: Optional[str]) -> Optional[list[int]]:
@@ -414,6 +396,7 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
 
     from .cad.export import export_print
 
+    check_name(name)  # before anything is staged: a stem with a path separator would leave -o
     staging = contextlib.nullcontext(out) if resume else staged_output(out)
     if resume:
         out.mkdir(parents=True, exist_ok=True)

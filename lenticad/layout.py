@@ -215,14 +215,9 @@ def psnr_db(mse: float, peak: float = 1.0) -> float:
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    from .output import atomic_write_bytes
+
+    atomic_write_bytes(path, data)
 
 
 def _json_float(x: float | None) -> float | str | None:

@@ -31,7 +31,7 @@ from ..solver.lenses import ManufacturingError, lens_designs
 from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry, margin_boxes
 from .tiles import Strip, plan_strips
 
-COLOURS = {CLEAR: (0.80, 0.90, 1.00, 0.45), BLACK: (0.08, 0.08, 0.08, 1.0)}
+COLOURS = {CLEAR: (0.80, 0.90, 1.00, 0.45), BLACK: (0.08, 0.08, 0.08, 1.0), "print": (0.6, 0.6, 0.6, 1.0)}
 #: 2: every lens design in full (``lens_designs``) and the backlight's physical size (``backlight``); no run times.
 MANIFEST_SCHEMA_VERSION = 2
 STEP_TIMESTAMP = "2000-01-01T00:00:00"  # fixed, so exports are byte-for-byte reproducible
@@ -295,6 +295,13 @@ def export_part(job: dict) -> dict:
         for mat in (CLEAR, BLACK):
             files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
             write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
+        # both materials as one solid, for inspection only (OpenSCAD's F6 cannot union the two touching
+        # meshes itself: CGAL fails on them); its volume is the sum of the two
+        import manifold3d as m3d
+
+        whole = m3d.Manifold.batch_boolean([mesh.manifolds[CLEAR], mesh.manifolds[BLACK]], m3d.OpType.Add)
+        files["stl_print"] = out / f"{stem}_print.stl"
+        write_3mf(files["stl_print"], {"print": mesh_arrays(whole)}, {**names, "print": "print (inspection)"}, fmt="stl")
         result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
         result["materials"] = {
             mat: {"name": names[mat], "mesh_volume_mm3": float(mesh.manifolds[mat].volume()),
@@ -365,14 +372,48 @@ def _merge(strip: Strip, pieces: list[dict]) -> dict:
     return entry
 
 
-def write_inspect_scad(out_dir: Path, strips: list[dict]) -> Path:
-    lines = ["// lenticad print: open in OpenSCAD (F6 renders). Clear resin translucent, black resin dark.", ""]
+def write_inspect_scad(out_dir: Path, strips: list[dict], geometry: PrintGeometry, profile) -> Path:
+    """``inspect.scad``: the print in OpenSCAD, black first (visible under the translucent clear in the
+    preview), one solid per tile for rendering, and an optional section through one scanline."""
+    W, D, H = geometry.width_mm, geometry.depth_mm, geometry.z_top
+    rows = geometry.rows
+    m, sh = profile.margin_mm, profile.scanline_height_mm
+    rgba = {k: "[" + ", ".join(f"{c:g}" for c in v) + "]" for k, v in COLOURS.items()}
+    lines = [
+        f"// lenticad print: {W:g} x {D:g} x {H:.3f} mm (x across, y along the scanlines, z up), {len(strips)} tile(s).",
+        "// F5 (preview): the black resin (pixel columns of their gray's thickness, and the baffles between",
+        "//   scanlines) is drawn first, dark and opaque, so it shows through the translucent clear resin",
+        "//   (lenses on top, clear base underneath, clear frame around).",
+        "// F6 (render), or `openscad -o print.stl inspect.scad`: each tile as one solid, both materials together",
+        "//   (<name>_tNN_print.stl; its volume is clear + black). The printer takes the per-material files",
+        "//   (<name>_tNN.3mf or the _clear/_black STL or STEP files), not this one.",
+        "// cut = true shows a slice through scanline cut_row (1 mm thin across x): lens profiles over their",
+        "//   pixel columns.",
+        "cut = false;",
+        f"cut_row = {rows // 2};  // 0 .. {rows - 1}",
+        "",
+        "module section() {",
+        "    if (cut)",
+        "        intersection() {",
+        "            children();",
+        f"            translate([-1, {m:g} + cut_row * {sh:g} + {sh / 2 - 0.5:g}, -1]) cube([{W + 2:g}, 1, {H + 2:g}]);",
+        "        }",
+        "    else",
+        "        children();",
+        "}",
+        "",
+        "if ($preview) {",
+    ]
     for s in strips:
-        for mat in (CLEAR, BLACK):
-            r, g, b, a = COLOURS[mat]
-            lines.append(f'color([{r}, {g}, {b}, {a}]) import("{s["files"][f"stl_{mat}"]["path"]}");')
+        lines.append(f'    section() color({rgba[BLACK]}) import("{s["files"]["stl_black"]["path"]}");')
+    for s in strips:
+        lines.append(f'    section() color({rgba[CLEAR]}) import("{s["files"]["stl_clear"]["path"]}");')
+    lines.append("} else {")
+    for s in strips:
+        lines.append(f'    section() import("{s["files"]["stl_print"]["path"]}");')
+    lines.append("}")
     path = out_dir / "inspect.scad"
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
 
 
@@ -394,6 +435,9 @@ def export_print(
     """
     if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
         raise ParameterError(f"--tolerance-mm: expected a positive chordal tolerance, got {tolerance_mm}")
+    from ..output import check_name
+
+    check_name(name, "name")
     t_start = time.perf_counter()
     fab = prepare(layout, profile, model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
                   rotation=rotation, progress=design_progress)
@@ -442,7 +486,7 @@ def export_print(
     from ..fabricate.backlight import backlight_geometry, write_backlight
 
     backlight = write_backlight(layout, out)
-    scad = write_inspect_scad(out, entries)
+    scad = write_inspect_scad(out, entries, fab.geometry, profile)
     rep = fab.thickness_report
     manifest = {
         "schema": "lenticad.manifest", "schema_version": MANIFEST_SCHEMA_VERSION, "name": name, "profile": profile.name,

@@ -1,0 +1,109 @@
+"""The one owner of output: refusals before work, nothing outside -o, modes from the umask, no stale staging."""
+
+from __future__ import annotations
+
+import os
+import stat
+import time
+
+import pytest
+
+from helpers import make_layout
+from lenticad.cli import main
+from lenticad.layout import save_layout
+from lenticad.output import STALE_STAGING_S, atomic_write_bytes, check_name, staged_output
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    return code, capsys.readouterr()
+
+
+def _listing(root):
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+@pytest.mark.parametrize("name", ["a/b", "../x", "..", ".hidden", ""])
+def test_export_names_with_path_separators_are_refused_and_nothing_leaves_o(tmp_path, capsys, name):
+    layout = make_layout([[1, 2, 5, 2]], seed=1)
+    save_layout(layout, tmp_path / "solve")
+    before = _listing(tmp_path)
+    code, out = run(["export", tmp_path / "solve" / "layout.json", "-o", tmp_path / "o", "--name", name], capsys)
+    assert code == 2 and "--name" in out.err and len(out.err.strip().splitlines()) == 1 and "Traceback" not in out.err
+    assert _listing(tmp_path) == before  # no -o, no staging, no file beside it
+
+
+@pytest.mark.parametrize("case", ["is_file", "under_file", "not_writable"])
+def test_unusable_output_folders_are_one_line_and_exit_2(tmp_path, capsys, case):
+    layout = make_layout([[1, 2, 5, 2]], seed=1)
+    save_layout(layout, tmp_path / "solve")
+    if case == "is_file":
+        out = tmp_path / "taken"
+        out.write_text("a user's file")
+    elif case == "under_file":
+        (tmp_path / "f").write_text("x")
+        out = tmp_path / "f" / "sub"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root can write into read-only folders")
+        out = tmp_path / "ro"
+        out.mkdir()
+        out.chmod(0o500)
+    before = _listing(tmp_path)
+    code, res = run(["simulate", tmp_path / "solve" / "layout.json", "-o", out], capsys)
+    assert code == 2 and "output folder" in res.err and len(res.err.strip().splitlines()) == 1
+    assert _listing(tmp_path) == before
+    if case == "is_file":
+        assert out.read_text() == "a user's file"
+
+
+def test_written_files_get_the_umask_mode(tmp_path):
+    old = os.umask(0o022)
+    try:
+        layout = make_layout([[1, 2, 5, 2]], seed=1)
+        save_layout(layout, tmp_path)
+        for name in ("layout.json", "layout.npz"):
+            assert stat.S_IMODE((tmp_path / name).stat().st_mode) == 0o644, name
+        os.umask(0o027)
+        atomic_write_bytes(tmp_path / "x.bin", b"1")
+        assert stat.S_IMODE((tmp_path / "x.bin").stat().st_mode) == 0o640
+    finally:
+        os.umask(old)
+
+
+def test_staging_is_removed_on_failure_and_stale_staging_from_a_killed_run_next_time(tmp_path):
+    out = tmp_path / "o"
+    with pytest.raises(RuntimeError):
+        with staged_output(out) as tmp:
+            (tmp / "half.bin").write_bytes(b"x")
+            raise RuntimeError("boom")
+    assert _listing(tmp_path) == []
+    stale = tmp_path / ".o.killed.tmp"  # what a SIGKILLed run leaves
+    stale.mkdir()
+    (stale / "big.bin").write_bytes(b"x" * 1000)
+    old = time.time() - STALE_STAGING_S - 60
+    os.utime(stale, (old, old))
+    fresh = tmp_path / ".o.running.tmp"  # another run still at work: left alone
+    fresh.mkdir()
+    with staged_output(out) as tmp:
+        (tmp / "ok.txt").write_text("done")
+    assert not stale.exists() and fresh.exists() and (out / "ok.txt").read_text() == "done"
+
+
+def test_a_symlink_planted_in_the_output_folder_is_replaced_not_followed(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "report.txt").symlink_to(victim)
+    with staged_output(out) as tmp:
+        (tmp / "report.txt").write_text("new")
+    assert victim.read_text() == "keep me"
+    assert not (out / "report.txt").is_symlink() and (out / "report.txt").read_text() == "new"
+
+
+def test_check_name():
+    assert check_name("print") == "print"
+    for bad in ("a/b", "a\\b", "..", ".x", ""):
+        with pytest.raises(Exception, match="--name"):
+            check_name(bad)
