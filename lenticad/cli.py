@@ -7,8 +7,9 @@ output folder and moves the files into place only when it has succeeded.
 
 from __future__ import annotations
 
-import json
 import contextlib
+import enum
+import json
 import shutil
 import sys
 import tempfile
@@ -62,6 +63,40 @@ stdout = _make_console(stderr=False)
 
 from .output import check_name, staged_output  # noqa: E402  (the one owner of output files)
 
+
+def _v(x):
+    """An option's plain value (choices arrive as enum members)."""
+    return x.value if isinstance(x, enum.Enum) else x
+
+
+class FilterChoice(str, enum.Enum):
+    cubic = "cubic"
+    linear = "linear"
+    box = "box"
+    lanczos3 = "lanczos3"
+
+
+class ModelChoice(str, enum.Enum):
+    spherical = "spherical"
+    aspheric = "aspheric"
+
+
+class ImageSurfaceChoice(str, enum.Enum):
+    planar = "planar"
+    patches = "patches"
+    facets = "facets"
+    curve = "curve"
+
+
+class GrayChoice(str, enum.Enum):
+    color2gray = "color2gray"
+    luminance = "luminance"
+
+
+class ErrorModelChoice(str, enum.Enum):
+    optics = "optics"
+    pinhole = "pinhole"
+
 LIGHTFIELD_HELP = "A folder of views, a grid image (with --grid), or a .npy/.npz array."
 
 
@@ -105,6 +140,7 @@ def parse_path(text: Optional[str]) -> Optional[tuple[float, float]]:
 
 def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
               error_model="optics", viewer_distance_mm=None, viewer_path_mm=None):
+    filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
 
     if window < 0:
@@ -135,7 +171,7 @@ GridOpt = typer.Option(None, "--grid", help="LIGHTFIELD is one image holding ROW
 GridRowOpt = typer.Option(None, "--grid-row", help="Row of the grid to use, from the top, from 0 (default: middle).")
 ReverseOpt = typer.Option(False, "--reverse", help="Reverse the view order (rigs that move right to left).")
 LinearOpt = typer.Option(False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored.")
-FilterOpt = typer.Option("cubic", "--filter", help="Resampling filter: cubic, linear, box, lanczos3.")
+FilterOpt = typer.Option(FilterChoice.cubic, "--filter", help="Resampling filter.")
 OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
 ViewerDistanceOpt = typer.Option(
     None, "--viewer-distance-mm",
@@ -144,7 +180,7 @@ ViewerDistanceOpt = typer.Option(
 )
 ViewerPathOpt = typer.Option(None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm.")
 ErrorModelOpt = typer.Option(
-    "optics", "--error-model",
+    ErrorModelChoice.optics, "--error-model",
     help="What the solver minimises: 'optics' (what a viewer sees through the printed lenses, default) or "
     "'pinhole' (the paper's model: each lens bin shows the mean of its rays).",
 )
@@ -185,12 +221,12 @@ def optimize_cmd(
     grid_row: Optional[int] = GridRowOpt,
     reverse: bool = ReverseOpt,
     linear: bool = LinearOpt,
-    filter: str = FilterOpt,
+    filter: FilterChoice = FilterOpt,
     block_rows: Optional[int] = typer.Option(None, "--block-rows", help="Stream: read, resample and solve this many scanlines at a time (bounded memory, resumable)."),
     work: Optional[Path] = typer.Option(None, "--work", help="With --block-rows: folder for the solved blocks (default: OUT.blocks); rerun to resume."),
     memory_gb: Optional[float] = typer.Option(None, "--memory-gb", help="Stream within this memory per block process: the block size is chosen to fit (instead of --block-rows)."),
     dask: Optional[str] = DaskOpt,
-    error_model: str = ErrorModelOpt,
+    error_model: ErrorModelChoice = ErrorModelOpt,
     viewer_distance_mm: Optional[float] = ViewerDistanceOpt,
     viewer_path_mm: Optional[str] = ViewerPathOpt,
 ) -> None:
@@ -288,9 +324,9 @@ def run_cmd(
     grid_row: Optional[int] = GridRowOpt,
     reverse: bool = ReverseOpt,
     linear: bool = LinearOpt,
-    filter: str = FilterOpt,
+    filter: FilterChoice = FilterOpt,
     export: bool = typer.Option(True, "--export/--no-export", help="Also write the print files (STEP, 3MF, STL, scad)."),
-    error_model: str = ErrorModelOpt,
+    error_model: ErrorModelChoice = ErrorModelOpt,
     viewer_distance_mm: Optional[float] = ViewerDistanceOpt,
     viewer_path_mm: Optional[str] = ViewerPathOpt,
 ) -> None:
@@ -318,11 +354,11 @@ def run_cmd(
 
 @app.command("lenses")
 def lenses_cmd(
-    out: Path = OutOpt,
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder (not needed with --clear-cache alone)."),
     profile: str = ProfileOpt,
     width_mm: Optional[float] = typer.Option(None, "--width-mm", help="Design this lens width (default: every width of the profile)."),
-    model: str = typer.Option("aspheric", "--model", help="spherical or aspheric."),
-    image_surface: str = typer.Option("planar", "--image-surface", help="planar, patches, facets or curve."),
+    model: ModelChoice = typer.Option(ModelChoice.aspheric, "--model", help="Lens model."),
+    image_surface: ImageSurfaceChoice = typer.Option(ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape."),
     rays: int = typer.Option(33, "--rays", help="Rays per view across the aperture."),
     asphere_terms: int = typer.Option(2, "--asphere-terms", help="Even terms beyond the conic: 2 = a4, a6; up to 5 (a12)."),
     viewer_distance_mm: Optional[float] = typer.Option(None, "--viewer-distance-mm", help="Tilt the edge lens of the print towards a viewer this far away, and report its errors."),
@@ -336,9 +372,14 @@ def lenses_cmd(
     from .solver.lens_report import comparison, plot_ray_diagram, write_comparison
     from .solver.lenses import DesignSpec, axis_tilt_deg, cache_dir, clear_cache, design_lens, evaluate_design, require_manufacturable
 
+    model, image_surface = _v(model), _v(image_surface)
     prof = load_profile(profile)
     if clear_cache_:
         console.print(f"removed {clear_cache()} cached design(s) from {cache_dir()}")
+        if out is None:
+            return
+    if out is None:
+        raise ParameterError("-o/--out: give the folder for the designs (only --clear-cache needs none)")
     widths = [width_mm] if width_mm is not None else list(prof.lens_widths_mm)
     designs = []
     for w in widths:
@@ -397,6 +438,7 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
     from .cad.export import export_print
 
     check_name(name)  # before anything is staged: a stem with a path separator would leave -o
+    model, image_surface, gray = _v(model), _v(image_surface), _v(gray)
     staging = contextlib.nullcontext(out) if resume else staged_output(out)
     if resume:
         out.mkdir(parents=True, exist_ok=True)
@@ -465,9 +507,9 @@ def export_cmd(
     assembly: bool = typer.Option(True, "--assembly/--no-assembly", help="Also write the assembly STEP (both materials as named parts) per strip."),
     assembly_colours: bool = typer.Option(False, "--assembly-colours", help="Colour the assembly's parts (OCCT then writes its styles in a run-dependent order: same model, not the same bytes)."),
     jobs: Optional[int] = typer.Option(None, "--jobs", help="Parallel processes (default: one per core)."),
-    model: str = typer.Option("aspheric", "--model", help="Lens model: spherical or aspheric."),
-    image_surface: str = typer.Option("planar", "--image-surface", help="planar, patches or facets."),
-    gray: str = typer.Option("color2gray", "--gray", help="Colour to gray: color2gray or luminance."),
+    model: ModelChoice = typer.Option(ModelChoice.aspheric, "--model", help="Lens model."),
+    image_surface: ImageSurfaceChoice = typer.Option(ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape (curve is not exported)."),
+    gray: GrayChoice = typer.Option(GrayChoice.color2gray, "--gray", help="Colour to gray."),
     max_black_mm: Optional[float] = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's)."),
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
     dask: Optional[str] = DaskOpt,

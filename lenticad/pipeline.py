@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -24,6 +25,33 @@ class Problem:
     widths: tuple[int, ...]
 
 
+def _total_memory_bytes() -> int:
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - platforms without sysconf
+        return 1 << 62
+
+
+def check_print_size(columns: int, rows: int, widths, profile: PrintProfile, views: int, channels: int) -> None:
+    """Refuse, with the numbers, before any large allocation: a print narrower than its smallest lens, or
+    one whose in-memory solve (the display grid in float64, twice over while resampling) exceeds this
+    machine's memory."""
+    lenses = [w for w in widths if w > 1]
+    pitch, line = profile.pixel_pitch_mm, profile.scanline_height_mm
+    if lenses and columns < min(lenses):
+        raise ParameterError(
+            f"--width-mm: the print would be {columns} pixel(s) = {columns * pitch:g} mm wide, narrower than its "
+            f"smallest lens ({min(lenses)} px = {min(lenses) * pitch:g} mm); give at least {min(lenses) * pitch:g} mm")
+    U = min(max(widths), views)
+    need = 2 * 8 * U * rows * columns * channels
+    have = _total_memory_bytes()
+    if need > have:
+        raise ParameterError(
+            f"--width-mm/--height-mm: the print would be {columns} x {rows} pixels ({columns * pitch / 1000:g} x "
+            f"{rows * line / 1000:g} m); solving it in memory needs about {need / 1e9:.1f} GB, this machine has "
+            f"{have / 1e9:.1f} GB: solve it in blocks (optimize --memory-gb) or check the size")
+
+
 def prepare(
     lightfield: LightField,
     profile: PrintProfile,
@@ -42,6 +70,7 @@ def prepare(
     if not cands or min(cands) < 1:
         raise ParameterError(f"--widths: expected whole pixel widths >= 1, got {list(cands)}")
     columns, rows = print_size(lightfield, profile.pixel_pitch_mm, profile.scanline_height_mm, width_mm, height_mm)
+    check_print_size(columns, rows, cands, profile, lightfield.num_views, lightfield.channels)
     U = min(max(cands), lightfield.num_views)
     grid = to_display_grid(lightfield, U, rows, columns, filter)
     sampling = Sampling(

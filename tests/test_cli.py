@@ -173,3 +173,32 @@ def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
     assert "Traceback" not in err
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("command, option, choices", [
+    ("optimize", "--filter", "<cubic|linear|box|lanczos3>"),
+    ("optimize", "--error-model", "<optics|pinhole>"),
+    ("export", "--model", "<spherical|aspheric>"),
+    ("export", "--gray", "<color2gray|luminance>"),
+    ("lenses", "--image-surface", "<planar|patches|facets|curve>"),
+])
+def test_fixed_choices_are_shown_in_help(capsys, command, option, choices):
+    code, stdout, _ = run([command, "--help"], capsys)
+    assert code == 0 and f"{option} {choices}" in stdout
+
+
+def test_lenses_clear_cache_needs_no_output_folder(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("LENTICAD_CACHE_DIR", str(tmp_path / "cache"))
+    (tmp_path / "cache").mkdir()
+    (tmp_path / "cache" / "old.json").write_text("{}")
+    code, _, err = run(["lenses", "--clear-cache"], capsys)
+    assert code == 0 and "removed 1 cached design" in err and not (tmp_path / "cache" / "old.json").exists()
+    code, _, err = run(["lenses"], capsys)
+    assert code == 2 and "-o/--out" in err
+
+
+@pytest.mark.parametrize("width, message", [("0.3", "narrower than its smallest lens"),
+                                            ("100000", "needs about")])
+def test_prints_too_small_or_too_large_are_refused_up_front(tmp_path, capsys, width, message):
+    code, _, err = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "o", "--width-mm", width], capsys)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
