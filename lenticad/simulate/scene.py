@@ -143,9 +143,9 @@ def validate_scene(s: Scene) -> Scene:
 
 
 def load_scene(path: str | Path | None) -> Scene:
-    """Read and validate a scene file; ``None`` gives the defaults."""
-    if path is None:
-        return validate_scene(Scene())
+    """Read and validate a scene file; ``None`` or ``"auto"`` give the defaults (``simulate = "auto"``)."""
+    if path is None or str(path) == "auto":
+        return validate_scene(Scene(source="auto (defaults)"))
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))

@@ -267,3 +267,23 @@ def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_pa
         plain = simulator.simulate_views(layout, profile, validate_scene(Scene(path_mm=(-30.0, 30.0), views=3,
                                          appearance="ideal", simulate=("lenses",))))
         assert not np.array_equal(plain.views, simulator.simulate_views(layout, profile, scene).views)
+
+
+
+
+@pytest.mark.parametrize("name", ["gallery", "close_outside_fov", "colour_backlit", "dispersion", "auto"])
+def test_shipped_example_scenes_run(tmp_path, capsys, solved, name):
+    """Each scene in samples/scenes (and --scene auto) loads, simulates only what it asks and writes its report."""
+    layout = solved[0]
+    save_layout(layout, tmp_path / "solve")
+    scene = "auto" if name == "auto" else str(SAMPLES / "scenes" / f"{name}.toml")
+    out = tmp_path / "sim"
+    assert main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", scene,
+                 "--lightfield", str(SAMPLES / "wall_and_discs"), "-o", str(out)]) == 0
+    result = json.loads((out / "scene.json").read_text())
+    on = {d["effect"]: d["on"] for d in result["effects"]}
+    sc = load_scene(None if name == "auto" else scene)
+    if sc.simulate != "auto":
+        asked = set(sc.simulate) | ({"lenses"} if {"dispersion", "voxels"} & set(sc.simulate) else set())
+        assert {e for e, v in on.items() if v} == asked
+    assert (out / "report.md").is_file() and len(result["metrics"]["adaptive"]["psnr_db"]) == sc.views
