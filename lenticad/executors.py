@@ -75,8 +75,9 @@ class DaskCluster:
         else:
             try:
                 self.client = Client(address, timeout=30)
-            except (OSError, TimeoutError) as exc:
-                raise ParameterError(f"--dask: cannot reach the scheduler at {address} ({exc})") from None
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ParameterError(f"--dask: cannot reach the scheduler at {address!r} ({exc}); "
+                                     "give an address such as tcp://host:8786, or 'local'") from None
 
     def __call__(self, func: Callable, jobs: Iterable[Any]) -> Iterator[Any]:
         from distributed import as_completed as dask_completed

@@ -246,12 +246,19 @@ def load_array(path: Path, *, linear: bool = False, reverse: bool = False) -> Li
         raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views, height, width[, channels])")
     if arr.dtype.kind not in "uif":
         raise LightFieldError(f"{path}: array of {arr.dtype}; expected integer or floating-point values")
+    check_channels(arr.shape[3], str(path))
     integer = arr.dtype.kind in "ui"
     views = arr.astype(np.float64) / _INT_SCALE.get(arr.dtype, 1.0) if integer else arr.astype(np.float64)
     if min(views.shape[1:]) < 1:
         raise LightFieldError(f"{path}: array shaped {arr.shape} has an empty axis")
     _validate_values(views, str(path))
     return _finish(views, integer and arr.dtype in _INT_SCALE, linear, reverse, str(path))
+
+
+def check_channels(channels: int, where: str) -> None:
+    """A print is gray or colour: refuse arrays with another number of channels, naming the input."""
+    if channels not in (1, 3):
+        raise LightFieldError(f"{where}: {channels} channels; expected 1 (gray) or 3 (RGB) per pixel")
 
 
 def load_lightfield(

@@ -124,9 +124,19 @@ class PrintProfile:
             d = dict(d)
             d["tray_mm"] = tuple(d["tray_mm"])
             d["lens_widths_mm"] = tuple(d["lens_widths_mm"])
-            return cls(**d)
+            profile = cls(**d)
         except (TypeError, KeyError) as exc:
             raise ProfileError(f"embedded print profile is invalid: {exc}") from None
+        # the same checks as a profile file (a layout's embedded profile may have been edited by hand)
+        flat = {"model": "printer_model", "widths_mm": "lens_widths_mm", "min_width_mm": "min_lens_width_mm"}
+        data: dict[str, Any] = {"schema_version": SCHEMA_VERSION, "name": profile.name, "description": profile.description}
+        for section, keys in _SCHEMA.items():
+            data[section] = {}
+            for key in keys:
+                value = getattr(profile, flat.get(key, key))
+                data[section][key] = list(value) if isinstance(value, tuple) else value
+        checked = parse_profile(data, f"embedded print profile {profile.name!r}")
+        return cls(**{**asdict(checked), "source": profile.source})
 
 
 def _builtin_dir() -> Path | None:

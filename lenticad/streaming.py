@@ -29,6 +29,7 @@ from .layout import Layout, Sampling
 from .lightfield import (
     IMAGE_SUFFIXES,
     _INT_SCALE,
+    check_channels,
     _validate_values,
     print_size,
     read_image,
@@ -121,6 +122,9 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
         if arr.ndim not in (3, 4) or arr.shape[0] < 2:
             raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views >= 2, height, width[, channels])")
         c = arr.shape[3] if arr.ndim == 4 else 1
+        if arr.dtype.kind not in "uif":  # the same checks as the in-memory path (lightfield.load_array)
+            raise LightFieldError(f"{path}: array of {arr.dtype}; expected integer or floating-point values")
+        check_channels(c, str(path))
         return LazyViews([path], arr.shape[1], arr.shape[2], c, arr.dtype in _INT_SCALE, linear, reverse,
                          npy_dtype=str(arr.dtype), views=int(arr.shape[0]))
     raise LightFieldError(f"{path}: streaming reads a folder of views or a .npy file")
