@@ -332,8 +332,9 @@ def resampling_matrix(old: int, new: int, filter: str = "cubic") -> scipy.sparse
     """(new, old) sparse matrix resampling one axis, pixel-area aligned, antialiased when shrinking.
 
     Follows Matlab's ``imresize``: output sample ``i`` sits at input coordinate
-    ``(i + 0.5) * old / new - 0.5``; when shrinking the kernel is widened by ``old / new``; edges
-    replicate; each row sums to one.
+    ``(i + 0.5) * old / new - 0.5``; when shrinking the kernel is widened by ``old / new``; beyond the
+    edges the signal is mirrored with the edge sample repeated (Matlab's ``[1:N, N:-1:1]`` index
+    extension, NumPy's ``pad(mode="symmetric")``); each row sums to one.
     """
     kernel, support = _kernel(filter)
     scale = new / old
@@ -344,7 +345,9 @@ def resampling_matrix(old: int, new: int, filter: str = "cubic") -> scipy.sparse
     taps = int(np.ceil(2 * half)) + 2
     idx = first[:, None] + np.arange(taps)[None, :]
     wts = kernel((centre[:, None] - idx) / widen)
-    idx = np.clip(idx, 0, old - 1)
+    period = 2 * old  # mirror: index ... 1 0 | 0 1 ... N-1 | N-1 N-2 ...
+    folded = np.mod(idx, period)
+    idx = np.where(folded < old, folded, period - 1 - folded)
     wts = wts / wts.sum(axis=1, keepdims=True)
     m = scipy.sparse.csr_matrix((wts.ravel(), (np.repeat(np.arange(new), taps), idx.ravel())), shape=(new, old))
     m.sum_duplicates()

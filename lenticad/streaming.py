@@ -191,7 +191,7 @@ def _block_task(job: dict) -> str:
         block = resample_axis(block, 2, cols, job["filter"])
     grid = np.ascontiguousarray(block, dtype=np.float64)
     tables, dp_mask, regular_k, one_k = _tables(job["widths"], job["regular"], U)
-    tt = transfer_tables(tables[0], U, job.get("error_model", "pinhole"), job.get("transfer"))
+    tt = job.get("tt")  # built once by the caller: LAPACK in a worker (other thread count) may round otherwise
     res = _run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job["weight"], regular_k, one_k, tt)
     counts = np.array([w.size for w in res.widths], dtype=np.int64)
     out = Path(job["path"])
@@ -235,6 +235,7 @@ def optimize_streaming(
         from .solver.landing import profile_transfer
 
         transfer = profile_transfer(profile, set(cands) | set(regular), U)
+    tt = transfer_tables(_tables(cands, regular, U)[0][0], U, error_model, transfer)
     if memory_gb is not None:
         block_rows = block_rows_for(memory_gb, views, rows, columns, U, len(cands))
     assert block_rows is not None
@@ -256,7 +257,7 @@ def optimize_streaming(
             continue
         jobs.append({"views": views, "r0": r0, "r1": min(rows, r0 + block_rows), "window": int(window), "rows": rows,
                      "columns": columns, "U": U, "filter": filter, "widths": cands, "regular": regular,
-                     "weight": weight, "path": str(path), "error_model": error_model, "transfer": transfer})
+                     "weight": weight, "path": str(path), "error_model": error_model, "tt": tt})
     done = []
 
     def record(path: str) -> None:

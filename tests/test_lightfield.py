@@ -184,3 +184,25 @@ def test_resampling_shape_and_unknown_filter():
     assert grid.shape == (5, 4, 60, 3)
     with pytest.raises(ParameterError, match="filter"):
         to_display_grid(lf, 5, 4, 60, "bogus")
+
+
+@pytest.mark.parametrize("old, new", [(10, 4), (7, 13), (5, 2), (3, 11)])
+@pytest.mark.parametrize("filter", ["cubic", "linear", "lanczos3"])
+def test_resampling_mirrors_the_edges_like_matlab_imresize(old, new, filter):
+    """Independent of the sparse matrix: pad the signal symmetrically (Matlab's index extension), then
+    evaluate the (widened) kernel at every output position directly."""
+    from lenticad.lightfield import _kernel, resampling_matrix
+
+    x = np.random.default_rng(old * 31 + new).random(old)
+    kernel, support = _kernel(filter)
+    scale = new / old
+    widen = 1 / scale if scale < 1 else 1.0
+    pad = int(np.ceil(support * widen)) + 2 + old
+    padded = np.pad(x, pad, mode="symmetric")
+    pos = np.arange(-pad, old + pad)
+    out = np.empty(new)
+    for i in range(new):
+        c = (i + 0.5) / scale - 0.5
+        w = kernel((c - pos) / widen)
+        out[i] = np.sum(w * padded) / np.sum(w)
+    assert np.allclose(resampling_matrix(old, new, filter) @ x, out, atol=1e-12)

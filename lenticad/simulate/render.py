@@ -115,24 +115,63 @@ def _physical_aspect(image: np.ndarray, layout: Layout) -> np.ndarray:
 
 
 def plot_psnr(table: dict[str, Any], path: Path) -> None:
-    """Bar chart of the PSNR of the adaptive layout and of each regular lenticular."""
+    """Bar chart of the PSNR of the adaptive layout and of each regular lenticular: bars from 0 dB with
+    their values printed, one group per error model in the table (the solved one first)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    solved = table.get("error_model", "pinhole")
+    models = [solved] + [m for m in ("optics", "pinhole") if m in table and m != solved]
     labels = ["adaptive"] + [f"{w} px" for w in table["regular_db"]]
-    values = [table["adaptive_db"]] + list(table["regular_db"].values())
-    finite = [v if math.isfinite(v) else 0.0 for v in values]
-    fig, ax = plt.subplots(figsize=(max(4.0, 0.55 * len(labels) + 1.5), 3.2), dpi=120)
-    ax.bar(labels, finite, color=["tab:red"] + ["tab:gray"] * (len(labels) - 1))
-    ax.set_ylabel("PSNR (dB)")
-    ax.set_title(f"PSNR ({table.get('error_model', 'pinhole')} model): adaptive vs regular lenticulars")
-    lo = min(finite) - 3.0
-    ax.set_ylim(bottom=max(0.0, lo))
-    ax.tick_params(axis="x", rotation=45)
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.8 * len(labels) + 2.0), 3.6), dpi=120)
+    width = 0.8 / len(models)
+    top = 0.0
+    for i, m in enumerate(models):
+        sec = table.get(m, table)
+        values = [sec["adaptive_db"]] + [sec["regular_db"][w] for w in table["regular_db"]]
+        finite = [v if math.isfinite(v) else 0.0 for v in values]
+        top = max(top, max(finite))
+        xs = np.arange(len(labels)) + (i - (len(models) - 1) / 2) * width
+        colours = ["tab:red" if j == 0 else "tab:gray" for j in range(len(labels))]
+        bars = ax.bar(xs, finite, width * 0.95, color=colours, alpha=1.0 if i == 0 else 0.45,
+                      label=f"{m} model" + (" (optimised)" if m == solved else ""))
+        for b, v in zip(bars, values):
+            ax.text(b.get_x() + b.get_width() / 2, b.get_height(), "inf" if not math.isfinite(v) else f"{v:.1f}",
+                    ha="center", va="bottom", fontsize=6, rotation=90)
+    ax.set_xticks(np.arange(len(labels)), labels, rotation=45)
+    ax.set_ylim(0, top * 1.18 + 1e-9)  # from 0: the gaps are not exaggerated
+    ax.set_ylabel("PSNR vs input (dB), higher is better")
+    ax.set_title("Adaptive (red) vs regular lenticulars of each lens width (gray)", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, metadata={"Description": "PSNR of the adaptive print and of every regular lenticular, "
+                                               f"error models: {', '.join(models)}; bars start at 0 dB"})
+    plt.close(fig)
+
+
+def plot_epis(epi_in: np.ndarray | None, epi_out: np.ndarray, row: int, path: Path) -> None:
+    """Labelled EPIs of scanline ``row``: the input light field above, what the print emits below
+    (images (U*scale, n, 3) in [0, 1]); x is the print's column, y the viewing direction."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [("input light field (resampled to the print)", epi_in)] if epi_in is not None else []
+    panels.append(("print (pinhole simulation of the layout)", epi_out))
+    h, w = epi_out.shape[:2]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(max(4.0, w / 60), 1.2 + 1.6 * len(panels)), dpi=120, squeeze=False)
+    for ax, (title, img) in zip(axes[:, 0], panels):
+        ax.imshow(np.clip(img, 0, 1), aspect="auto", interpolation="nearest", extent=(0, w, img.shape[0], 0))
+        ax.set_title(f"{title}, scanline {row}", fontsize=8)
+        ax.set_ylabel("viewing direction\n(angular sample)", fontsize=7)
+        ax.set_yticks([])
+    axes[-1, 0].set_xlabel("print column (pixel)", fontsize=7)
+    fig.tight_layout()
+    desc = ("EPI of scanline %d: " % row) + ("input above, print below" if epi_in is not None else "print only")
+    fig.savefig(path, metadata={"Description": desc})
     plt.close(fig)
 
 
@@ -163,8 +202,7 @@ def simulate_pinhole(layout: Layout, out_dir: str | Path, grid: np.ndarray | Non
     write_png(out / "epi_output.png", epi_out)
     if grid is not None:
         epi_in = _epi_image(grid[:, mid], layout.values, scale)
-        gap = np.ones((4, epi_in.shape[1], 3))
-        write_png(out / "epi_input_vs_output.png", np.concatenate([epi_in, gap, epi_out], axis=0))
+        plot_epis(epi_in, epi_out, mid, out / "epi_input_vs_output.png")
     table = psnr_table(layout, other)
     (out / "psnr.json").write_text(json.dumps(_json_safe(table), indent=1) + "\n", encoding="utf-8")
     plot_psnr(table, out / "psnr.png")

@@ -59,6 +59,13 @@ def test_outputs(tmp_path):
         assert (tmp_path / name).stat().st_size > 0
     import OpenImageIO as oiio
 
+    # the figures say what they show (PNG description, read back by another library)
+    for name, words in (("epi_input_vs_output.png", "input above, print below"), ("psnr.png", "start at 0 dB")):
+        inp = oiio.ImageInput.open(str(tmp_path / name))
+        desc = inp.spec().get_string_attribute("ImageDescription")
+        inp.close()
+        assert words in desc, (name, desc)
+
     spec = oiio.ImageInput.open(str(tmp_path / "views" / "view_000.png")).spec()
     assert (spec.width, spec.height) == (24, 4 * 5)  # scanlines shown at their physical 2.5 / 0.5 aspect
 

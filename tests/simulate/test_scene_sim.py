@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -82,21 +81,24 @@ def test_effects_change_what_they_claim(solved):
     assert np.all(baffled <= ideal + 1e-12)  # baffles only remove light
 
 
-def test_auto_is_close_to_all_effects_and_cheaper(solved):
+def test_auto_is_close_to_all_effects_and_skips_what_does_not_matter(solved):
+    """auto's views are within its stated 40 dB of the all-effects views while it traces fewer landing tables
+    (counted, not timed: timings belong in benchmarks/)."""
     layout, grid, profile, designs = solved
     scene = validate_scene(Scene(viewer_distance_mm=600.0, path_mm=(-40.0, 40.0), views=5, appearance="ideal"))
-    landing._TABLES.clear()
-    t = time.perf_counter()
     auto = simulate_views(layout, profile, scene, designs)
-    t_auto = time.perf_counter() - t
+    chosen = {d["effect"] for d in auto.decisions if d["on"]}
     every = ["lenses", "fov_overflow", "baffles", "dispersion", "voxels"]  # all physical effects of an ideal-colour print
     landing._TABLES.clear()
-    t = time.perf_counter()
+    again = simulate_views(layout, profile, scene, designs, decisions(chosen))  # auto's own simulation, no probes
+    tables_auto = len(landing._TABLES)
+    landing._TABLES.clear()
     full = simulate_views(layout, profile, scene, designs, decisions(set(every)))
-    t_full = time.perf_counter() - t
+    tables_full = len(landing._TABLES)
+    assert np.array_equal(again.views, auto.views)
     agreement = psnr_db(float(np.mean((np.clip(auto.views, 0, 1) - np.clip(full.views, 0, 1)) ** 2)))
     assert agreement >= 40.0  # the stated tolerance: auto's views within 40 dB PSNR of the all-effects views
-    assert t_auto < t_full
+    assert chosen < set(every) and tables_auto < tables_full
     assert all(d["reason"] for d in auto.decisions)
 
 
