@@ -10,12 +10,10 @@ from __future__ import annotations
 import contextlib
 import enum
 import json
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
-from typing import Iterator, Optional
+from typing import Optional
 
 import typer
 from rich.console import Console
@@ -404,10 +402,15 @@ def lenses_cmd(
                 from .solver.lenses import view_angles_deg
 
                 seen = view_angles_deg(d.spec.fov_deg, d.spec.views) + tilt
+                from .solver.lenses import evaluate_design_split
+
                 record["edge_lens"] = {
                     "x_mm": edge_x, "viewer_distance_mm": viewer_distance_mm, "tilt_deg": tilt,
+                    "rotated_design": rotated.to_dict(),  # coefficients in mm, decentre, image surface
                     "per_view_rms_px_rotated": evaluate_design(rotated, seen).tolist(),
-                    "per_view_rms_px_unrotated": evaluate_design(d, seen).tolist(),
+                    # the upright lens seen from the viewer: how much light misses its column, and how
+                    # sharp the rest is (a miss is not a focus error, so the two are reported apart)
+                    "unrotated": evaluate_design_split(d, seen),
                 }
             (tmp / f"{name}.json").write_text(_json.dumps(record, indent=1) + "\n")
             plot_ray_diagram(d, tmp / f"{name}.png")

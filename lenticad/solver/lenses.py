@@ -717,6 +717,22 @@ def evaluate_design(design: LensDesign, angles_deg: Sequence[float] | None = Non
     return _per_view_rms(res)
 
 
+def evaluate_design_split(design: LensDesign, angles_deg: Sequence[float]) -> dict[str, list[float]]:
+    """Per bundle from world ``angles_deg``: the fraction of its rays that miss the lens's own pixel
+    column (or the lens), and the rms focus error in pixels of the rays that land — the two things
+    :func:`evaluate_design` folds into one number by charging a miss a fixed penalty."""
+    spec = design.spec
+    trace = trace_lens(design.surface, design.image, design.half_width_mm, spec.index, np.asarray(angles_deg),
+                       spec.rays_per_view, column_only=True)
+    res = focus_residuals_px(trace, design.width_mm, spec.views, np.nan, design.image)
+    landed = np.isfinite(res[..., 0])
+    sq = np.where(landed, res[..., 0] ** 2 + res[..., 1] ** 2, 0.0)
+    n = landed.sum(axis=1)
+    rms = np.where(n > 0, np.sqrt(sq.sum(axis=1) / np.maximum(n, 1)), np.nan)
+    return {"fraction_missed": (1.0 - n / landed.shape[1]).tolist(),
+            "rms_px_of_landed_rays": [None if not np.isfinite(v) else float(v) for v in rms]}
+
+
 def manufacturing_violations(design: LensDesign, profile) -> list[str]:
     """Every limit of ``profile`` this lens breaks (empty when it can be printed)."""
     out = []

@@ -171,7 +171,14 @@ def test_cli_lenses(tmp_path, capsys):
     assert record["spec"]["views"] == 5 and len(record["per_view_rms_px"]) == 5
     assert record["image_surface"]["kind"] == "patches" and len(record["image_surface"]["depths_mm"]) == 5
     assert record["edge_lens"]["tilt_deg"] < 0
-    assert np.mean(record["edge_lens"]["per_view_rms_px_rotated"]) < np.mean(record["edge_lens"]["per_view_rms_px_unrotated"])
+    edge = record["edge_lens"]
+    # the rotated design in full, as exported, and the upright lens's misses apart from its focus error
+    back = L.LensDesign.from_dict(edge["rotated_design"])
+    assert back.rotation_deg == pytest.approx(edge["tilt_deg"], abs=1.0) and back.decentre_mm != 0.0
+    unrot = edge["unrotated"]
+    assert len(unrot["fraction_missed"]) == 5 and all(0.0 <= f <= 1.0 for f in unrot["fraction_missed"])
+    assert max(unrot["fraction_missed"]) > 0.0  # seen from the viewer, the upright lens loses light
+    assert np.mean(edge["per_view_rms_px_rotated"]) < 1.0
     assert (out / "lens_2.5mm.png").stat().st_size > 0
     capsys.readouterr()
     assert main(["lenses", "--width-mm", "0.5", "-o", str(tmp_path / "bad")]) == 2
