@@ -43,7 +43,7 @@ def _mean(v) -> float:
 
 
 def sources(quick: bool) -> list[tuple[str, Path]]:
-    out = [(p.name, p) for p in sorted((ROOT / "samples").iterdir()) if p.is_dir()]
+    out = [(p.name, p) for p in sorted((ROOT / "samples").iterdir()) if p.is_dir() and p.name != "scenes"]
     shared = ROOT.parent / "shared" / "lightfields"
     if not quick and shared.is_dir():
         out += [(p.name, p) for p in sorted(shared.iterdir()) if p.is_dir()]
