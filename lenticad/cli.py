@@ -442,6 +442,7 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
 
     check_name(name)  # before anything is staged: a stem with a path separator would leave -o
     model, image_surface, gray = _v(model), _v(image_surface), _v(gray)
+    previous = _manifest_files(out)  # what an earlier export into -o wrote (never a user's own file)
     staging = contextlib.nullcontext(out) if resume else staged_output(out)
     if resume:
         out.mkdir(parents=True, exist_ok=True)
@@ -458,6 +459,12 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
+    stale = sorted(previous - _manifest_files(out))
+    for rel in stale:  # an earlier export's files this one did not write again (fewer tiles, another name)
+        (out / rel).unlink(missing_ok=True)
+    if stale:
+        console.print(f"removed {len(stale)} file(s) of the previous export in {out}: {', '.join(stale[:4])}"
+                      + (" ..." if len(stale) > 4 else ""), markup=False, highlight=False)
     tl = manifest["tiles"]
     shown = f"{len(manifest['strips'])} of {tl['total']}" if tl["partial"] else str(tl["total"])
     t = Table(title=f"{name}: {shown} tile(s) ({tl['row_strips']} strip(s) x {tl['columns']} column(s)), {manifest['wall_time_s']:.1f} s")
@@ -470,6 +477,19 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
                   f"{sum(f['bytes'] for f in st['files'].values()) / 1e6:.1f}")
     stdout.print(t)
     return manifest
+
+
+def _manifest_files(out: Path) -> set[str]:
+    """The files a lenticad manifest in ``out`` lists (plain names inside ``out``), or none."""
+    try:
+        m = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return set()
+    if not isinstance(m, dict) or m.get("schema") != "lenticad.manifest":
+        return set()
+    names = {f.get("path") for st in m.get("strips", []) for f in st.get("files", {}).values()}
+    names |= set(m.get("other_files", {}))
+    return {n for n in names if isinstance(n, str) and n and "/" not in n and "\\" not in n and n != ".."}
 
 
 def _tile_set(spec: Optional[str]) -> Optional[set[int]]:

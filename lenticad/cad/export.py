@@ -327,6 +327,7 @@ def export_part(job: dict) -> dict:
 
     result["peak_rss_mb"] = peak_rss_mb()  # of the process that ran it
     # the record that this task is done (written last, atomically): a resumed export skips it
+    result["fingerprint"] = job.get("fingerprint")
     done = out / ".parts" / f"{stem}_{part}.json"
     done.parent.mkdir(exist_ok=True)
     tmp = done.with_suffix(".tmp")
@@ -335,18 +336,40 @@ def export_part(job: dict) -> dict:
     return result
 
 
-def finished_part(out: Path, name: str, strip_index: int, part: str) -> dict | None:
-    """The recorded result of a task a previous (interrupted) export finished, if its files are intact."""
+def export_fingerprint(layout: Layout, profile, options: dict) -> str:
+    """sha256 of everything an export's files depend on: the layout's arrays, the profile and the options."""
+    h = hashlib.sha256()
+    for a in (layout.widths, layout.row_offsets, layout.pixels):
+        arr = np.ascontiguousarray(a)
+        h.update(str((arr.dtype.str, arr.shape)).encode())
+        h.update(arr.tobytes())
+    h.update(json.dumps({"values": layout.values, "profile": profile.to_dict(), "options": options},
+                        sort_keys=True, default=str).encode())
+    return h.hexdigest()
+
+
+def finished_part(out: Path, name: str, strip_index: int, part: str, fingerprint: str | None = None) -> dict | None:
+    """The recorded result of a task a previous (interrupted) export finished, if it was made from the same
+    layout, profile and options (``fingerprint``) and its files are intact (size and sha256); else None,
+    with a warning saying why it is redone."""
+    import warnings
+
     done = out / ".parts" / f"{name}_t{strip_index:02d}_{part}.json"
-    if not done.is_file():
+    if not done.is_file() or done.is_symlink():
         return None
     try:
         result = json.loads(done.read_text())
     except (OSError, ValueError):
         return None
+    label = f"tile {strip_index} ({part})"
+    if fingerprint is not None and result.get("fingerprint") != fingerprint:
+        warnings.warn(f"--resume: {label} in {out} was made from another layout, profile or options; redoing it",
+                      stacklevel=2)
+        return None
     for f in result.get("files", {}).values():
         path = out / f["path"]
-        if not path.is_file() or path.stat().st_size != f["bytes"]:
+        if path.is_symlink() or not path.is_file() or path.stat().st_size != f["bytes"] or _sha256(path) != f["sha256"]:
+            warnings.warn(f"--resume: {label}: {f['path']} is missing or changed; redoing it", stacklevel=2)
             return None
     return result
 
@@ -451,7 +474,12 @@ def export_print(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
-    base = dict(out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm,
+    options = dict(name=name, tolerance_mm=tolerance_mm, pcurves=pcurves, step=step, assembly=assembly,
+                   assembly_colours=assembly_colours, model=model, image_surface=image_surface, gray=gray,
+                   max_black_mm=max_black_mm, tiling=tiling,
+                   rotation=None if rotation is None else [rotation.viewer_distance_mm, rotation.step_deg])
+    fingerprint = export_fingerprint(layout, profile, options)
+    base = dict(out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm, fingerprint=fingerprint,
                 pcurves=pcurves, step=step, assembly=assembly, assembly_colours=assembly_colours)
     # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
     # two cores stay busy on one strip too; each task gets only its strip's scanlines
@@ -472,7 +500,7 @@ def export_print(
     results: dict[int, dict] = {}
     if resume:
         for i in order:
-            prior = finished_part(out, name, tasks[i]["strip"].index, tasks[i]["part"])
+            prior = finished_part(out, name, tasks[i]["strip"].index, tasks[i]["part"], fingerprint)
             if prior is not None:
                 results[i] = prior
     todo = [tasks[i] for i in order if i not in results]

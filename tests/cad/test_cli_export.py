@@ -233,3 +233,62 @@ def test_meshes_are_closed_two_manifolds_as_written(tmp_path, capsys, sample, wi
             name = strip["files"][f"stl_{mat}"]["path"]
             # float32 coordinates (STL) against the float64 mesh: within their rounding
             assert volumes[name] == pytest.approx(strip["materials"][mat]["mesh_volume_mm3"], rel=1e-5)
+
+
+def test_resume_with_another_layout_or_options_redoes_the_parts_it_cannot_use(tmp_path, monkeypatch):
+    """A .parts record made from layout A is not mixed into an export of layout B (nor one with other options),
+    nor is a part whose file was changed since: each is redone, with a warning, and the files equal B's."""
+    import dataclasses
+    import warnings
+
+    from lenticad.cad import export as ex
+    from lenticad.profiles import load_profile
+
+    profile = dataclasses.replace(load_profile(), max_strip_height_mm=20.0)
+    a = make_layout([[5, 5]] * 12, seed=7)
+    b = make_layout([[5, 5]] * 12, seed=8)  # same shape, other pixels
+    reference = ex.export_print(b, profile, tmp_path / "ref", jobs=1, gray="luminance", assembly=False)
+    real = ex.export_part
+    calls = []
+
+    def interrupted(job):
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        calls.append(1)
+        return real(job)
+
+    monkeypatch.setattr(ex, "export_part", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ex.export_print(a, profile, tmp_path / "out", jobs=1, gray="luminance", assembly=False, resume=True)
+    monkeypatch.setattr(ex, "export_part", real)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        manifest = ex.export_print(b, profile, tmp_path / "out", jobs=1, gray="luminance", assembly=False, resume=True)
+    assert sum("another layout" in str(w.message) for w in caught) == 3
+    for x, y in zip(reference["strips"], manifest["strips"]):
+        assert {k: v["sha256"] for k, v in x["files"].items()} == {k: v["sha256"] for k, v in y["files"].items()}
+
+
+def test_an_export_removes_the_files_of_the_previous_export_it_replaces(tmp_path, capsys):
+    import dataclasses
+
+    from lenticad.profiles import load_profile, resolve_profile_path
+
+    two = make_layout([[5, 5]] * 12, seed=1)
+    src = resolve_profile_path("objet500_connex").read_text()
+    short = tmp_path / "short.toml"
+    short.write_text(src.replace("max_strip_height_mm = 120.0", "max_strip_height_mm = 20.0"))
+    save_layout(dataclasses.replace(two, profile=load_profile(short).to_dict()), tmp_path / "two")
+    out = tmp_path / "files"
+    assert main(["export", str(tmp_path / "two" / "layout.json"), "-o", str(out), "--no-assembly"]) == 0
+    assert (out / "print_t01_clear.stl").is_file()
+    (out / "notes.txt").write_text("a user's own file")
+    one = make_layout([[5, 5]] * 2, seed=2)
+    save_layout(one, tmp_path / "one")
+    capsys.readouterr()
+    assert main(["export", str(tmp_path / "one" / "layout.json"), "-o", str(out), "--no-assembly"]) == 0
+    assert "removed" in capsys.readouterr().err
+    assert not list(out.glob("print_t01*")) and (out / "print_t00_clear.stl").is_file()
+    assert (out / "notes.txt").read_text() == "a user's own file"
+    listed = {f["path"] for st in json.loads((out / "manifest.json").read_text())["strips"] for f in st["files"].values()}
+    assert {p.name for p in out.glob("print_t*")} == listed
