@@ -245,11 +245,16 @@ def optimize_cmd(
         if window < 0:
             raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
         work_dir = work or out.with_name(out.name + ".blocks")
-        with _executor(dask) as map_blocks:
+        import warnings
+
+        with _executor(dask) as map_blocks, warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             layout = optimize_streaming(lightfield, load_profile(profile), work_dir, widths=parse_widths(widths), weight=weight,
                                         window=window, width_mm=width_mm, height_mm=height_mm, filter=filter,
                                         block_rows=block_rows, linear=linear, reverse=reverse, map_blocks=map_blocks,
                                         memory_gb=memory_gb, error_model=error_model)
+        for w in caught:
+            console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
         with staged_output(out) as tmp:
             save_layout(layout, tmp)
         mem = json.loads((work_dir / "peak_memory.json").read_text())

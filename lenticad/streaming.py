@@ -201,6 +201,19 @@ def _block_task(job: dict) -> str:
     return str(out)
 
 
+def source_fingerprint(source: str | Path) -> str:
+    """sha256 over the input's files (names, sizes, modification times): changed views change it."""
+    import hashlib
+
+    path = Path(source)
+    files = [path] if path.is_file() else sorted(p for p in path.iterdir() if p.is_file())
+    h = hashlib.sha256()
+    for f in files:
+        st = f.stat()
+        h.update(f"{f.name}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
+    return h.hexdigest()
+
+
 def optimize_streaming(
     source: str | Path, profile: PrintProfile, work_dir: str | Path, *, widths=None, weight: float | None = None,
     window: int = 0, width_mm: float | None = None, height_mm: float | None = None, filter: str = "cubic",
@@ -244,12 +257,24 @@ def optimize_streaming(
     (work / "blocks").mkdir(parents=True, exist_ok=True)
     settings = {"source": str(source), "rows": rows, "columns": columns, "U": U, "widths": list(cands), "weight": weight,
                 "window": int(window), "filter": filter, "block_rows": int(block_rows), "linear": linear, "reverse": reverse,
-                "error_model": error_model}
+                "error_model": error_model, "source_fingerprint": source_fingerprint(source),
+                "profile": profile.to_dict()}
     progress_path = work / "progress.json"
     if progress_path.is_file():
-        old = json.loads(progress_path.read_text())
+        try:
+            old = json.loads(progress_path.read_text())
+        except (OSError, ValueError):
+            old = {}
         if old.get("settings") != settings:
-            raise ParameterError(f"{work}: holds blocks of a different solve; use another folder or delete it")
+            # blocks of another input, profile or option: never mixed in; this folder is ours (progress.json)
+            import shutil
+            import warnings
+
+            warnings.warn(f"{work}: its blocks were solved from other views, profile or options; solving again",
+                          stacklevel=2)
+            shutil.rmtree(work / "blocks", ignore_errors=True)
+            progress_path.unlink(missing_ok=True)
+            (work / "blocks").mkdir(parents=True, exist_ok=True)
     jobs = []
     for b, r0 in enumerate(range(0, rows, block_rows)):
         path = work / "blocks" / f"block_{b:05d}.npz"

@@ -58,8 +58,9 @@ def test_resume_writes_only_the_missing_blocks(tmp_path, monkeypatch):
     assert not set(resumed) & set(calls) and len(resumed) + 3 == -(-layout.rows // 4)
     ref, _ = optimize(load_lightfield(SAMPLES / "wall_and_discs"), profile, progress=False)
     assert layout.pixels.tobytes() == ref.pixels.tobytes()
-    with pytest.raises(Exception, match="different solve"):
-        optimize_streaming(SAMPLES / "wall_and_discs", profile, work, block_rows=8)
+    with pytest.warns(UserWarning, match="solving again"):  # other options: never mixed in, solved again
+        other = optimize_streaming(SAMPLES / "wall_and_discs", profile, work, block_rows=8)
+    assert other.pixels.tobytes() == ref.pixels.tobytes()
 
 
 def test_cli_streaming(tmp_path, capsys):
@@ -113,3 +114,28 @@ def test_a_memory_budget_chooses_the_block_size(tmp_path, capsys):
     ref, _ = optimize(load_lightfield(SAMPLES / "wall_and_discs"), profile, progress=False)
     assert load_layout(out / "layout.json").pixels.tobytes() == ref.pixels.tobytes()
     assert main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(tmp_path / "x"), "--memory-gb", "-1"]) == 2
+
+
+def test_changed_views_are_solved_again_not_mixed_with_old_blocks(tmp_path, capsys):
+    """`optimize --block-rows`, change the views, rerun: a warning, and the layout of the new views."""
+    import shutil
+    import time as _time
+
+    from lenticad.cli import main
+    from lenticad.layout import load_layout
+
+    views = tmp_path / "views"
+    shutil.copytree(SAMPLES / "layered_planes", views)
+    args = ["optimize", str(views), "--block-rows", "8", "--width-mm", "30", "--error-model", "pinhole"]
+    assert main([*args, "-o", str(tmp_path / "o")]) == 0
+    first = load_layout(tmp_path / "o")
+    _time.sleep(0.01)
+    src = sorted(views.glob("*.png"))
+    shutil.copy(src[0], src[-1])  # the last view replaced: other content
+    capsys.readouterr()
+    assert main([*args, "-o", str(tmp_path / "o")]) == 0
+    assert "solved from other views" in capsys.readouterr().err
+    again = load_layout(tmp_path / "o")
+    assert main([*args, "-o", str(tmp_path / "fresh"), "--work", str(tmp_path / "fresh.blocks")]) == 0
+    fresh = load_layout(tmp_path / "fresh")
+    assert np.array_equal(again.pixels, fresh.pixels) and not np.array_equal(again.pixels, first.pixels)
