@@ -175,6 +175,8 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
         for s in range(n - w + 1):
             if row[s] < 0.0:
                 row[s] = 0.0
+            if w == 1 and U == 1:  # one sample shown by one pixel: exactly zero (the prefix form rounds)
+                row[s] = 0.0
 
 
 @numba.njit(cache=True, nogil=True)

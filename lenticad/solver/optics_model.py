@@ -568,8 +568,8 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
                             drb[bb] += wt * (ar[bb] * ar[bb] - r2)
             for bb in range(nb):
                 s = s0 + bb
-                spatial = spat[bb] if spat[bb] > 0.0 else 0.0
-                angular = w * ang[bb]
+                spatial = spat[bb] if spat[bb] > 0.0 and w > 1 else 0.0  # one column has no spatial spread
+                angular = w * ang[bb] if (w > 1 or U > 1) else 0.0  # one sample, one pixel: shown exactly
                 row[s] = spatial + angular
                 if tt_steps[0]:
                     lout[k, s] = w * dlb[bb]
