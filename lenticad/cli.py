@@ -45,8 +45,17 @@ def _version(value: bool) -> None:
 @app.callback()
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    quiet: bool = typer.Option(False, "-q", "--quiet", help="No progress or messages on stderr; errors and result tables only."),
+    verbose: bool = typer.Option(False, "-v", "--verbose", help="Progress bars and messages even when stderr is not a terminal."),
 ) -> None:
     """Content-adaptive lenticular prints: optimal lens layouts from a light field."""
+    global console
+    if quiet and verbose:
+        raise ParameterError("-q/--quiet and -v/--verbose: give one of them")
+    if quiet:
+        console = Console(stderr=True, quiet=True)
+    elif verbose:
+        console = Console(stderr=True, force_terminal=True, soft_wrap=True)
 
 
 def _make_console(stderr: bool) -> Console:
@@ -581,19 +590,22 @@ def calibrate_cmd(
 
 def main(argv: Optional[list[str]] = None) -> int:
     """Entry point: run the app, turning user mistakes into one line and exit code 2."""
+    global console
+    console = _make_console(stderr=True)  # -q/-v of an earlier call in this process do not carry over
+    errors = _make_console(stderr=True)  # never quiet
     try:
         rv = app(args=argv, prog_name="lenticad", standalone_mode=False)
     except KeyboardInterrupt:
-        console.print("lenticad: interrupted", markup=False)
+        errors.print("lenticad: interrupted", markup=False)
         return 130
     except LenticadError as exc:
-        console.print(f"lenticad: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        errors.print(f"lenticad: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return 2
     except typer.TyperException as exc:  # usage errors: unknown option, missing argument, bad value
-        console.print(f"lenticad: error: {exc.format_message()}", markup=False, highlight=False, soft_wrap=True)
+        errors.print(f"lenticad: error: {exc.format_message()}", markup=False, highlight=False, soft_wrap=True)
         return 2
     except typer.Abort:
-        console.print("lenticad: aborted", markup=False)
+        errors.print("lenticad: aborted", markup=False)
         return 130
     except typer.Exit as exc:
         return exc.exit_code

@@ -202,3 +202,15 @@ def test_lenses_clear_cache_needs_no_output_folder(tmp_path, capsys, monkeypatch
 def test_prints_too_small_or_too_large_are_refused_up_front(tmp_path, capsys, width, message):
     code, _, err = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "o", "--width-mm", width], capsys)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
+def test_quiet_prints_no_messages_and_verbose_is_accepted(tmp_path, capsys):
+    code, stdout, err = run(["-q", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "q", "--width-mm", "20"],
+                            capsys)
+    assert code == 0 and err.strip() == "" and (tmp_path / "q" / "layout.json").is_file()
+    code, _, err = run(["-q", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "x", "--width-mm", "0.3"], capsys)
+    assert code == 2 and "narrower than its smallest lens" in err  # errors are never quiet
+    code, _, err = run(["-v", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "v", "--width-mm", "20"], capsys)
+    assert code == 0 and "wrote" in err
+    code, _, err = run(["-q", "-v", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "b"], capsys)
+    assert code == 2 and "give one of them" in err
