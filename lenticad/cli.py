@@ -298,13 +298,17 @@ def simulate_cmd(
         from .simulate.scene import load_scene
 
         sc = load_scene(scene)
-        source = lightfield or (Path(layout.source) if layout.source and Path(layout.source).exists() else None)
-        if source is not None:
-            from .lightfield import load_lightfield, to_display_grid
+    source = lightfield or _find_source(layout.source, layout_path)
+    if source is None and layout.source:
+        console.print(f"lenticad: warning: the layout's input {layout.source} is not found from here or beside "
+                      f"{layout_path}: no input EPI and no PSNR against it; give --lightfield", markup=False,
+                      highlight=False)
+    if source is not None:  # the input, whenever it can be found: input-vs-output EPI and the scene's metrics
+        from .lightfield import load_lightfield, to_display_grid
 
-            lf = load_lightfield(source, linear=layout.values == "linear")
-            s = layout.sampling
-            grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
+        lf = load_lightfield(source, linear=layout.values == "linear")
+        s = layout.sampling
+        grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
     with staged_output(out) as tmp:
         table = simulate_pinhole(layout, tmp, grid=grid)
         if sc is not None:
@@ -491,6 +495,15 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
                   f"{sum(f['bytes'] for f in st['files'].values()) / 1e6:.1f}")
     stdout.print(t)
     return manifest
+
+
+def _find_source(source: str, layout_path: Path) -> Optional[Path]:
+    """The layout's recorded input: as recorded (absolute, or relative to here), or relative to the layout's folder."""
+    if not source:
+        return None
+    p = Path(source)
+    candidates = [p] if p.is_absolute() else [p, Path(layout_path).resolve().parent / p]
+    return next((c for c in candidates if c.exists()), None)
 
 
 def _manifest_files(out: Path) -> set[str]:

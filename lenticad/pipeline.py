@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
@@ -167,7 +168,9 @@ def optimize(
         viewing=viewing,
         profile=profile.to_dict(),
         values=lightfield.encoding,
-        source=lightfield.source,
+        # resolved, so `lenticad simulate` finds the input from any folder
+        source=str(Path(lightfield.source).resolve()) if lightfield.source and Path(lightfield.source).exists()
+        else lightfield.source,
     )
     return layout, problem.grid
 

@@ -255,7 +255,7 @@ def optimize_streaming(
     estimate_gb = (PROCESS_BASE_BYTES + block_rows * block_bytes_per_row(views, rows, columns, U, len(cands))) / 1e9
     work = Path(work_dir)
     (work / "blocks").mkdir(parents=True, exist_ok=True)
-    settings = {"source": str(source), "rows": rows, "columns": columns, "U": U, "widths": list(cands), "weight": weight,
+    settings = {"source": str(Path(source).resolve()), "rows": rows, "columns": columns, "U": U, "widths": list(cands), "weight": weight,
                 "window": int(window), "filter": filter, "block_rows": int(block_rows), "linear": linear, "reverse": reverse,
                 "error_model": error_model, "source_fingerprint": source_fingerprint(source),
                 "profile": profile.to_dict()}

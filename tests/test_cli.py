@@ -214,3 +214,23 @@ def test_quiet_prints_no_messages_and_verbose_is_accepted(tmp_path, capsys):
     assert code == 0 and "wrote" in err
     code, _, err = run(["-q", "-v", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "b"], capsys)
     assert code == 2 and "give one of them" in err
+
+
+def test_simulate_finds_the_input_from_any_folder_and_says_when_it_cannot(tmp_path, capsys, monkeypatch):
+    import shutil
+
+    views = tmp_path / "shop" / "views"
+    shutil.copytree(SAMPLES / "layered_planes", views)
+    monkeypatch.chdir(tmp_path / "shop")
+    code, _, _ = run(["optimize", "views", "-o", "solve", "--width-mm", "20"], capsys)  # a relative input
+    assert code == 0
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    code, _, err = run(["simulate", tmp_path / "shop" / "solve" / "layout.json", "-o", "sim"], capsys)
+    assert code == 0 and "warning" not in err
+    assert (elsewhere / "sim" / "epi_input_vs_output.png").is_file()  # the input was found, without --scene
+    shutil.rmtree(views)
+    code, _, err = run(["simulate", tmp_path / "shop" / "solve" / "layout.json", "-o", "sim2"], capsys)
+    assert code == 0 and "not found" in err and "--lightfield" in err
+    assert not (elsewhere / "sim2" / "epi_input_vs_output.png").exists()
