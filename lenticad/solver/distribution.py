@@ -29,11 +29,18 @@ from numba import prange
 
 from ..exceptions import ParameterError
 from ..layout import Layout, Sampling, ScanlineLayout
-from .errors import angular_bins, centre_scanline, energy_prefix, exact_error_table, lens_pixels, weighted_error_table
+from .errors import (
+    angular_bins,
+    centre_scanline,
+    column_prefix,
+    energy_prefix,
+    exact_error_table,
+    lens_pixels,
+    weighted_error_table,
+)
 from .optics_model import (
     TransferTables,
     build_tables,
-    column_prefix,
     empty_tables,
     optics_error_table,
     optics_lens_pixels,

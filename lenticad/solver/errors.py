@@ -180,14 +180,9 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
 
 
 @numba.njit(cache=True, nogil=True)
-def weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, out, pu, acc, pg):  # pragma: no cover
-    """Spatial/angular weighted error ``a*e_spatial + (1-a)*e_angular`` into ``out`` (K, n).
-
-    Scratch: ``pu`` (C, U, n+1), ``acc`` (n,), ``pg`` (n+1,) float64, allocated by the caller.
-    """
+def column_prefix(xc, pu):  # pragma: no cover - compiled
+    """``pu[c, u, i]`` (C, U, n+1) = sum of ``xc[c, u, :i]`` (the centred scanline (C, U, n))."""
     C, U, n = xc.shape
-    inv_u = 1.0 / U
-    # prefix along columns of every (c, u) row: the spatial 1-D boxes
     for c in range(C):
         for u in range(U):
             run = 0.0
@@ -195,6 +190,17 @@ def weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spat
             for col in range(n):
                 run += xc[c, u, col]
                 pu[c, u, col + 1] = run
+
+
+@numba.njit(cache=True, nogil=True)
+def weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, out, pu, acc, pg):  # pragma: no cover
+    """Spatial/angular weighted error ``a*e_spatial + (1-a)*e_angular`` into ``out`` (K, n).
+
+    Scratch: ``pu`` (C, U, n+1), ``acc`` (n,), ``pg`` (n+1,) float64, allocated by the caller.
+    """
+    C, U, n = xc.shape
+    inv_u = 1.0 / U
+    column_prefix(xc, pu)  # prefix along columns of every (c, u) row: the spatial 1-D boxes
     for k in range(widths.shape[0]):
         w = widths[k]
         row = out[k]

@@ -103,11 +103,6 @@ def landing_table(design: LensDesign, index: float, rays: int, printed: PrintedS
     return _TABLES[key]
 
 
-def clear_tables() -> None:
-    """Forget every memoised landing table."""
-    _TABLES.clear()
-
-
 class LensTransfer(NamedTuple):
     """What a lens of ``w`` pixels shows a viewer in each of ``U`` angular samples, in bin order.
 

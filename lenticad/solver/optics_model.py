@@ -40,7 +40,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .errors import angular_bins
+from .errors import angular_bins, column_prefix
 
 #: Lens positions solved together by :func:`optics_error_table` (the vectorised inner length).
 BATCH = 4  # the unrolled register accumulators of optics_error_table assume 4
@@ -359,9 +359,8 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL,
                warm, use_warm):  # pragma: no cover - compiled
     """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U).
 
-    Returns ``(residual, left, right)``: ``sum_c sum_u (xbar - M p)**2`` (the angular residual of one
-    column) and, with spill tables, how much it grows when the light landing on the left / right
-    neighbour is the backlight (1) instead of a same-width neighbour's copy of these pixels.
+    Returns ``sum_c sum_u (xbar - M p)**2``, the angular residual of one column (the pixel path; the error
+    tables, step costs included, are :func:`optics_error_table`'s batched form of the same arithmetic).
     ``g`` (:func:`scratch_size`) is scratch; ``warm`` (C, >= w) the active sets carried from the
     previous lens of this width (:func:`box_qp`), used when ``use_warm``.
     """
@@ -369,8 +368,6 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL,
     m0 = tt_mat_ptr[k]
     h0 = tt_sq_ptr[k]
     total = 0.0
-    left = 0.0
-    right = 0.0
     r0 = w
     for c in range(C):
         # slices indexed by range() variables: no wrap-around checks, so LLVM can vectorise the axpys
@@ -404,24 +401,7 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL,
                 res[u] -= mrow[u] * pj
         for u in range(U):
             total += res[u] * res[u]
-        if tt_steps[0]:
-            # the backlight replaces the periodic copy on one side: residual r + S (p - 1) on the samples
-            # where light reaches that neighbour (sparse: near the field's edges)
-            e = tt_sp_ptr[k]
-            end = tt_sp_ptr[k + 1]
-            while e < end:
-                u = tt_sp_u[e]
-                a = g[r0 + u]
-                b = a
-                while e < end and tt_sp_u[e] == u:
-                    pj = p[c, tt_sp_j[e]] - 1.0
-                    a += tt_sp_l[e] * pj
-                    b += tt_sp_r[e] * pj
-                    e += 1
-                ru = g[r0 + u]
-                left += a * a - ru * ru
-                right += b * b - ru * ru
-    return total, left, right
+    return total
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract"})
@@ -576,19 +556,6 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
                     rout[k, s] = w * drb[bb]
                 if weighted:
                     wout[k, s] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
-
-
-@numba.njit(cache=True, nogil=True)
-def column_prefix(xc, pu):  # pragma: no cover - compiled
-    """``pu[c, u, i]`` (C, U, n+1) = sum of ``xc[c, u, :i]`` (the centred scanline (C, U, n))."""
-    C, U, n = xc.shape
-    for c in range(C):
-        for u in range(U):
-            run = 0.0
-            pu[c, u, 0] = 0.0
-            for col in range(n):
-                run += xc[c, u, col]
-                pu[c, u, col + 1] = run
 
 
 @numba.njit(cache=True, nogil=True)
