@@ -136,7 +136,7 @@ def test_parameter_mistakes(tmp_path, capsys, argv, message):
 def test_console_script_exit_code(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "lenticad.cli", "optimize", str(tmp_path / "missing"), "-o", str(tmp_path / "o")],
-        capture_output=True, text=True,
+        capture_output=True, encoding="utf-8", errors="replace",
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("lenticad: error:") and "Traceback" not in proc.stderr
@@ -151,7 +151,7 @@ def test_version_short_help_and_python_m(capsys):
     assert code == 0 and "Exit codes" in stdout and "130" in stdout
     code, stdout, _ = run(["export", "-h"], capsys)
     assert code == 0 and "Usage" in stdout
-    done = subprocess.run([sys.executable, "-m", "lenticad", "--version"], capture_output=True, text=True, timeout=120)
+    done = subprocess.run([sys.executable, "-m", "lenticad", "--version"], capture_output=True, encoding="utf-8", errors="replace", timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == f"lenticad {__version__}"
 
 
@@ -161,12 +161,16 @@ def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
     import time
 
     out = tmp_path / "out"
+    # CI may run the suite as a background job, where SIGINT is ignored and a child inherits that
+    # (Python then installs no KeyboardInterrupt handler): give the child the terminal's default
     proc = subprocess.Popen([sys.executable, "-m", "lenticad", "run", str(SAMPLES / "wall_and_discs"), "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not any(p.name.startswith(".") for p in tmp_path.iterdir()):
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, encoding="utf-8", errors="replace",
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.time() + 600  # a cold lens-design cache takes minutes
+    while time.time() < deadline and proc.poll() is None and not any(p.name.startswith(".") for p in tmp_path.iterdir()):
         time.sleep(0.1)  # wait until it stages output (the solve is done, the export under way)
     time.sleep(1.0)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err

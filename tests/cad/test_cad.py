@@ -186,7 +186,7 @@ def _openscad(exe, args, cwd, display=False):
     cmd = [exe, *args]
     if display:
         cmd = [shutil.which("xvfb-run"), "-a", *cmd]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=cwd,
+    return subprocess.run(cmd, capture_output=True, encoding="utf-8", errors="replace", timeout=300, cwd=cwd,
                           env={"PATH": "/usr/bin:/bin", "HOME": str(cwd)})
 
 
