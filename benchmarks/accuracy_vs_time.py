@@ -24,6 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
+
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.layout import psnr_db  # noqa: E402
 from lenticad.pipeline import prepare  # noqa: E402
@@ -65,17 +66,21 @@ def main() -> None:
         lay, dt, mb = measure(lambda: solve(grid, **kw))
         rows.append(("solver", label, f"PSNR {psnr_db(lay.mse()):.2f} dB", dt, mb))
     for filt in ("cubic", "linear", "box", "lanczos3"):
+
         def job():
             p = prepare(lf, profile, width_mm=96.0, filter=filt)
             return p, solve(p.grid)
+
         (p, lay), dt, mb = measure(job)
-        rows.append(("solver", f"resampling filter {filt} (resample + solve)", f"PSNR {psnr_db(lay.mse()):.2f} dB", dt, mb))
+        rows.append(
+            ("solver", f"resampling filter {filt} (resample + solve)", f"PSNR {psnr_db(lay.mse()):.2f} dB", dt, mb)
+        )
+
+    import os
 
     from bench_lenses import run as lens_run
 
     from lenticad.solver.lenses import DesignSpec
-
-    import os
 
     os.environ["LENTICAD_CACHE_DIR"] = tempfile.mkdtemp(prefix="lenticad-avt-")
     for label, spec in [
@@ -98,11 +103,13 @@ def main() -> None:
     from lenticad.solver.lenses import lens_designs
 
     lens_designs(layout, profile)  # cache the designs outside the CAD rows
-    for label, kw in [("chordal 0.1 mm, meshes only", {"tolerance_mm": 0.1, "step": False}),
-                      ("chordal 0.01 mm, meshes only", {"tolerance_mm": 0.01, "step": False}),
-                      ("chordal 0.001 mm, meshes only", {"tolerance_mm": 0.001, "step": False}),
-                      ("STEP without pcurves (default), assembly", {}),
-                      ("STEP with pcurves, assembly", {"pcurves": True})]:
+    for label, kw in [
+        ("chordal 0.1 mm, meshes only", {"tolerance_mm": 0.1, "step": False}),
+        ("chordal 0.01 mm, meshes only", {"tolerance_mm": 0.01, "step": False}),
+        ("chordal 0.001 mm, meshes only", {"tolerance_mm": 0.001, "step": False}),
+        ("STEP without pcurves (default), assembly", {}),
+        ("STEP with pcurves, assembly", {"pcurves": True}),
+    ]:
         out = Path(tempfile.mkdtemp(prefix="lenticad-avt-"))
         try:
             m, dt, mb = measure(lambda: export_print(layout, profile, out, jobs=1, gray="luminance", **kw))
@@ -112,12 +119,14 @@ def main() -> None:
         finally:
             shutil.rmtree(out, ignore_errors=True)
 
-    from lenticad.solver import landing
     from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
     from lenticad.simulate.simulator import metrics, reference_views, simulate_views
+    from lenticad.solver import landing
 
     designs = lens_designs(layout, profile)
-    scene = validate_scene(Scene(viewer_distance_mm=400.0, path_mm=(-120.0, 120.0), views=7, vertical_offset_mm=60.0, appearance="ideal"))
+    scene = validate_scene(
+        Scene(viewer_distance_mm=400.0, path_mm=(-120.0, 120.0), views=7, vertical_offset_mm=60.0, appearance="ideal")
+    )
     ref = reference_views(prob.grid, layout, profile, scene, gray=False)
 
     def sim_row(label, on, rays=16):
@@ -130,8 +139,10 @@ def main() -> None:
 
     sim_row("pinhole only", set())
     for e in ("fov_overflow", "baffles", "gray", "lenses"):
-        sim_row(f"pinhole + {e}" + (" (a gray print against the colour input)" if e == "gray" else ""),
-                {e} | ({"lenses"} if e == "lenses" else set()))
+        sim_row(
+            f"pinhole + {e}" + (" (a gray print against the colour input)" if e == "gray" else ""),
+            {e} | ({"lenses"} if e == "lenses" else set()),
+        )
     for rays in (4, 16, 64):
         sim_row(f"lenses, {rays} rays per pixel", {"lenses"}, rays)
     sim_row("lenses + dispersion", {"lenses", "dispersion"})
@@ -145,10 +156,16 @@ def main() -> None:
     rows.append(("simulation", f"auto (chose: {chosen})", f"PSNR {np.mean(ps):.2f} dB", dt, mb))
 
     s = layout.sampling
-    lines = ["## Accuracy against time (`benchmarks/accuracy_vs_time.py`)", "", machine_line(),
-             f"Sample `wall_and_discs` printed 96 mm wide: {s.columns} x {s.rows} pixels, U = {s.angular_samples}. "
-             "Simulation scene: viewer 400 mm away and 60 mm above centre, moving -120 .. 120 mm, 7 views, colour pixels.", "",
-             "| stage | setting | accuracy | time (s) | peak traced memory (MB) |", "|---|---|---|---:|---:|"]
+    lines = [
+        "## Accuracy against time (`benchmarks/accuracy_vs_time.py`)",
+        "",
+        machine_line(),
+        f"Sample `wall_and_discs` printed 96 mm wide: {s.columns} x {s.rows} pixels, U = {s.angular_samples}. "
+        "Simulation scene: viewer 400 mm away and 60 mm above centre, moving -120 .. 120 mm, 7 views, colour pixels.",
+        "",
+        "| stage | setting | accuracy | time (s) | peak traced memory (MB) |",
+        "|---|---|---|---:|---:|",
+    ]
     lines += [f"| {a} | {b} | {c} | {d:.3f} | {e:.1f} |" for a, b, c, d, e in rows]
     lines += ["", f"Rerun: `python benchmarks/accuracy_vs_time.py` (measured {time.strftime('%Y-%m-%d')})."]
     lines.insert(-2, "")

@@ -24,6 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
+
 from lenticad.cad.export import export_print  # noqa: E402
 from lenticad.layout import Layout, Sampling  # noqa: E402
 from lenticad.profiles import load_profile  # noqa: E402
@@ -52,11 +53,26 @@ def train_layout(profile, width_mm: float, height_mm: float, seed: int = 0) -> L
 
     pixels = ndimage.gaussian_filter(rng.random((rows, n, 3)), (1, 4, 0))
     pixels = (pixels - pixels.min()) / (pixels.max() - pixels.min())
-    s = Sampling(columns=n, rows=rows, angular_samples=25, channels=3, pixel_pitch_mm=profile.pixel_pitch_mm,
-                 scanline_height_mm=profile.scanline_height_mm, fov_deg=profile.fov_deg)
+    s = Sampling(
+        columns=n,
+        rows=rows,
+        angular_samples=25,
+        channels=3,
+        pixel_pitch_mm=profile.pixel_pitch_mm,
+        scanline_height_mm=profile.scanline_height_mm,
+        fov_deg=profile.fov_deg,
+    )
     z = np.zeros(rows)
-    return Layout(sampling=s, widths=np.asarray(widths, np.int32), row_offsets=np.asarray(offsets, np.int64), pixels=pixels,
-                  row_error=z, row_objective=z, candidate_widths=tuple(int(c) for c in cands), values="srgb")
+    return Layout(
+        sampling=s,
+        widths=np.asarray(widths, np.int32),
+        row_offsets=np.asarray(offsets, np.int64),
+        pixels=pixels,
+        row_error=z,
+        row_objective=z,
+        candidate_widths=tuple(int(c) for c in cands),
+        values="srgb",
+    )
 
 
 def peak_gb() -> float:
@@ -100,20 +116,32 @@ def main() -> None:
     dt, man = run(layout, profile)
     rows.append(("default: STEP (no pcurves) + assembly, 3MF + STL at 0.001 mm", dt, man, peak_gb()))
     lines = [
-        "## Export (`benchmarks/bench_export.py`)", "", machine_line(),
+        "## Export (`benchmarks/bench_export.py`)",
+        "",
+        machine_line(),
         f"Print: 490 x {height:g} mm with margins, {layout.sampling.columns} x {layout.rows} pixels of 0.5 x 2.5 mm, "
         f"{elements:.0f} elements per scanline (synthetic layout), {len(man['strips'])} strip(s), 2 worker processes. "
-        f"Lens designs (12 widths, cached afterwards): {t_design:.1f} s, not counted below.", "",
+        f"Lens designs (12 widths, cached afterwards): {t_design:.1f} s, not counted below.",
+        "",
     ]
     strips = man["strips"]
     tm = {k: sum(s["timings_s"].get(k, 0.0) for s in strips) for k in ("mesh_s", "3mf_stl_s", "brep_s", "step_s")}
-    lines += [f"Default export: **{dt:.1f} s** wall, peak resident memory **{rows[0][3]:.2f} GB** "
-              f"(target: <= 120 s, <= 4 GB). Work summed over strips: meshes {tm['mesh_s']:.1f} s, 3MF+STL "
-              f"{tm['3mf_stl_s']:.1f} s, B-rep {tm['brep_s']:.1f} s, STEP writing {tm['step_s']:.1f} s.", "",
-              "| file kind | total size (MB) |", "|---|---:|"]
+    lines += [
+        f"Default export: **{dt:.1f} s** wall, peak resident memory **{rows[0][3]:.2f} GB** "
+        f"(target: <= 120 s, <= 4 GB). Work summed over strips: meshes {tm['mesh_s']:.1f} s, 3MF+STL "
+        f"{tm['3mf_stl_s']:.1f} s, B-rep {tm['brep_s']:.1f} s, STEP writing {tm['step_s']:.1f} s.",
+        "",
+        "| file kind | total size (MB) |",
+        "|---|---:|",
+    ]
     lines += [f"| {k} | {v / 1e6:.1f} |" for k, v in sorted(man["_sizes"].items())]
-    lines += ["", "### What accuracy costs", "", "| setting | wall time (s) | 3MF (MB) | STEP per material (MB) | triangles | measured chordal deviation (mm) |",
-              "|---|---:|---:|---:|---:|---:|"]
+    lines += [
+        "",
+        "### What accuracy costs",
+        "",
+        "| setting | wall time (s) | 3MF (MB) | STEP per material (MB) | triangles | measured chordal deviation (mm) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
 
     def row(label, dt, m):
         tri = sum(s["materials"][mat]["triangles"] for s in m["strips"] for mat in ("clear", "black"))

@@ -18,6 +18,7 @@ from scipy import ndimage
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
+
 from lenticad.fabricate.gray import color2gray, luminance, rgb_to_lab  # noqa: E402
 
 
@@ -33,10 +34,16 @@ def main() -> None:
     t = time.perf_counter()
     luminance(img)
     t_lum = time.perf_counter() - t
-    lines = ["## Color2Gray (`benchmarks/bench_gray.py`)", "", machine_line(),
-             "Image: 1916 x 1272, smooth random colours.", "",
-             "| setting | time (s) | max lightness error vs converged (L*) |", "|---|---:|---:|",
-             f"| plain luminance | {t_lum:.2f} | (not Color2Gray) |"]
+    lines = [
+        "## Color2Gray (`benchmarks/bench_gray.py`)",
+        "",
+        machine_line(),
+        "Image: 1916 x 1272, smooth random colours.",
+        "",
+        "| setting | time (s) | max lightness error vs converged (L*) |",
+        "|---|---:|---:|",
+        f"| plain luminance | {t_lum:.2f} | (not Color2Gray) |",
+    ]
     for mu in (2, 4, 8):
         ref = color2gray(img, mu=mu, tol=1e-8, max_iter=2000)
         for tol in (1e-3, 1e-4):

@@ -18,6 +18,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
+
 from lenticad.solver.lens_report import comparison, comparison_markdown  # noqa: E402
 from lenticad.solver.lenses import DesignSpec, design_lens, evaluate_design  # noqa: E402
 
@@ -33,7 +34,12 @@ def run(spec: DesignSpec) -> tuple[float, float, float]:
 
 
 def table(title: str, label: str, rows: list[tuple[str, float, float, float]]) -> list[str]:
-    out = [f"### {title}", "", f"| {label} | design rms (px) | checked rms, {CHECK_RAYS} rays (px) | time (s) |", "|---|---:|---:|---:|"]
+    out = [
+        f"### {title}",
+        "",
+        f"| {label} | design rms (px) | checked rms, {CHECK_RAYS} rays (px) | time (s) |",
+        "|---|---:|---:|---:|",
+    ]
     out += [f"| {name} | {a:.4f} | {b:.4f} | {t:.2f} |" for name, a, b, t in rows]
     return out + [""]
 
@@ -43,8 +49,13 @@ def main() -> None:
     import tempfile
 
     os.environ["LENTICAD_CACHE_DIR"] = tempfile.mkdtemp(prefix="lenticad-bench-")  # every design afresh
-    lines = ["## Lens design (`benchmarks/bench_lenses.py`)", "", machine_line(),
-             "F = 30 deg, n = 1.47 (the Objet500 profile) unless a row says otherwise.", ""]
+    lines = [
+        "## Lens design (`benchmarks/bench_lenses.py`)",
+        "",
+        machine_line(),
+        "F = 30 deg, n = 1.47 (the Objet500 profile) unless a row says otherwise.",
+        "",
+    ]
     rows = []
     for rays in (5, 9, 17, 33, 65, 129):
         rows.append((str(rays), *run(DesignSpec(30.0, 1.47, 10, "aspheric", "planar", rays_per_view=rays))))
@@ -63,8 +74,15 @@ def main() -> None:
     for views in (5, 10):
         t = time.perf_counter()
         cmp_rows = comparison(30.0, 1.47, views, 5.0)
-        lines += [comparison_markdown(cmp_rows, f"Image surfaces against the paper: W = 5 mm, F = 30 deg, n = 1.47, {views} views"), "",
-                  f"({time.perf_counter() - t:.1f} s for the eight designs; reduction = 1 - rms / rms of the same model's planar design.)", ""]
+        lines += [
+            comparison_markdown(
+                cmp_rows, f"Image surfaces against the paper: W = 5 mm, F = 30 deg, n = 1.47, {views} views"
+            ),
+            "",
+            f"({time.perf_counter() - t:.1f} s for the eight designs; reduction = 1 - rms / rms of the same "
+            f"model's planar design.)",
+            "",
+        ]
     lines += [
         "Defaults chosen from these tables: 33 rays per view (the checked error has converged to within a few percent "
         "of 129 rays, at a fraction of the time; 5 rays overfit badly); a4 and a6 (with a planar image surface the "

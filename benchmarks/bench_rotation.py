@@ -28,8 +28,16 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
+
 from lenticad.profiles import load_profile  # noqa: E402
-from lenticad.solver.lenses import DesignSpec, LensRotation, axis_tilt_deg, design_lens, evaluate_design, view_angles_deg  # noqa: E402
+from lenticad.solver.lenses import (
+    DesignSpec,
+    LensRotation,
+    axis_tilt_deg,
+    design_lens,
+    evaluate_design,
+    view_angles_deg,
+)  # noqa: E402
 
 DISTANCE_MM = 600.0
 PRINT_MM = 490.0
@@ -49,13 +57,22 @@ def rms(v: np.ndarray) -> float:
 def main() -> None:
     prof = load_profile()
     F, n = prof.fov_deg, prof.clear_refractive_index
-    lines = ["## Lens rotation (`benchmarks/bench_rotation.py`)", "", machine_line(),
-             f"F = {F:g} deg, n = {n:g}, aspheric lenses, planar image surface, viewer {DISTANCE_MM:g} mm in front of a "
-             f"{PRINT_MM:g} mm wide print.", ""]
-    lines += ["### The edge lens, seen from the viewer", "",
-              "| width (mm) | views | tilt (deg) | upright rms (px) | rotated rms (px) | upright design rms at its own views (px) | "
-              "decentre (mm) | depth upright / rotated (mm) | design time (s) |",
-              "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "## Lens rotation (`benchmarks/bench_rotation.py`)",
+        "",
+        machine_line(),
+        f"F = {F:g} deg, n = {n:g}, aspheric lenses, planar image surface, viewer {DISTANCE_MM:g} mm in front of a "
+        f"{PRINT_MM:g} mm wide print.",
+        "",
+    ]
+    lines += [
+        "### The edge lens, seen from the viewer",
+        "",
+        "| width (mm) | views | tilt (deg) | upright rms (px) | rotated rms (px) | upright design rms at its "
+        "own views (px) | "
+        "decentre (mm) | depth upright / rotated (mm) | design time (s) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     fresh_cache()
     for w_px in prof.lens_widths_px:
         if w_px < 2:
@@ -67,12 +84,19 @@ def main() -> None:
         t = time.perf_counter()
         rot = up.rotated(tilt)
         dt = time.perf_counter() - t
-        lines.append(f"| {w:g} | {w_px} | {tilt:.2f} | {rms(evaluate_design(up, seen)):.3f} | {rot.rms_px:.3f} | {up.rms_px:.3f} | "
-                     f"{rot.decentre_mm:.3f} | {up.thickness_mm:.2f} / {rot.thickness_mm:.2f} | {dt:.2f} |")
-    lines += ["", "### Tilt step: designs, time, accuracy", "",
-              "| step (deg) | designs for all 12 widths | design time for 2, 10, 25 views (s) | worst axis error (deg) | "
-              "worst axis miss at the viewer (mm) | rms, rounded tilt (px) | rms, exact tilt (px) | worst increase (px) |",
-              "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        lines.append(
+            f"| {w:g} | {w_px} | {tilt:.2f} | {rms(evaluate_design(up, seen)):.3f} | {rot.rms_px:.3f} | "
+            f"{up.rms_px:.3f} | "
+            f"{rot.decentre_mm:.3f} | {up.thickness_mm:.2f} / {rot.thickness_mm:.2f} | {dt:.2f} |"
+        )
+    lines += [
+        "",
+        "### Tilt step: designs, time, accuracy",
+        "",
+        "| step (deg) | designs for all 12 widths | design time for 2, 10, 25 views (s) | worst axis error (deg) | "
+        "worst axis miss at the viewer (mm) | rms, rounded tilt (px) | rms, exact tilt (px) | worst increase (px) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     pitch = prof.pixel_pitch_mm
     probe_widths = (2, 10, 25)
     positions = np.random.default_rng(3).uniform(-PRINT_MM / 2 + 7, PRINT_MM / 2 - 7, 12)  # tilts off any grid
@@ -89,7 +113,9 @@ def main() -> None:
         for w_px in prof.lens_widths_px:
             if w_px < 2:
                 continue
-            xs = np.arange(-PRINT_MM / 2 + w_px * pitch / 2, PRINT_MM / 2, w_px * pitch)  # a regular array of that width
+            xs = np.arange(
+                -PRINT_MM / 2 + w_px * pitch / 2, PRINT_MM / 2, w_px * pitch
+            )  # a regular array of that width
             count += np.unique(np.abs(rot.tilt_deg(xs))).size  # -tilt is the mirror image: no extra design
         fresh_cache()
         t = time.perf_counter()
@@ -109,8 +135,10 @@ def main() -> None:
             exact_rms.append(rms(ex))
             worst = max(worst, r - rms(ex))
         miss = DISTANCE_MM * np.tan(np.radians(step / 2))
-        lines.append(f"| {step:g} | {count} | {dt:.1f} | {step / 2:g} | {miss:.1f} | {np.mean(rounded_rms):.4f} | "
-                     f"{np.mean(exact_rms):.4f} | {worst:.4f} |")
+        lines.append(
+            f"| {step:g} | {count} | {dt:.1f} | {step / 2:g} | {miss:.1f} | {np.mean(rounded_rms):.4f} | "
+            f"{np.mean(exact_rms):.4f} | {worst:.4f} |"
+        )
     lines += [
         "",
         "Reading: the upright edge lens seen from the viewer is many pixels out of focus (its views lie 22 deg off "
@@ -119,7 +147,8 @@ def main() -> None:
         "steeply). The tilt step barely changes the focus error (a lens designed 1 deg off still focuses); what it "
         "costs is where the axes meet: the worst axis misses the viewer by the distance in the table, against views "
         f"{DISTANCE_MM * np.tan(np.radians(F / 25)):.0f} mm apart at the viewer for the widest lens (25 views). The "
-        "default step of 1 deg keeps that miss below half a view spacing at the price of about twice the designs of 2 deg.",
+        "default step of 1 deg keeps that miss below half a view spacing at the price of about twice the "
+        "designs of 2 deg.",
         "",
         f"Rerun: `python benchmarks/bench_rotation.py` (measured {time.strftime('%Y-%m-%d')}).",
     ]

@@ -35,6 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
+
 from lenticad.profiles import load_profile  # noqa: E402
 from lenticad.streaming import optimize_streaming  # noqa: E402
 
@@ -62,12 +63,15 @@ BILLBOARD = (6000, 800)
 def export_one(spec: dict) -> dict:
     """Run in a fresh subprocess: export one synthetic layout, report times and memory."""
     from bench_export import train_layout
-    from lenticad.executors import peak_rss_mb
+
     from lenticad.cad.export import export_print
+    from lenticad.executors import peak_rss_mb
 
     profile = load_profile()
     m = profile.margin_mm
-    layout = train_layout(profile, spec["cols"] * profile.pixel_pitch_mm + 2 * m, spec["rows"] * profile.scanline_height_mm + 2 * m)
+    layout = train_layout(
+        profile, spec["cols"] * profile.pixel_pitch_mm + 2 * m, spec["rows"] * profile.scanline_height_mm + 2 * m
+    )
     out = Path(spec["out"])
     tiles = set(spec["tiles"]) if spec.get("tiles") is not None else None
     t = time.perf_counter()
@@ -81,11 +85,15 @@ def export_one(spec: dict) -> dict:
         manifest = export_print(layout, profile, out, jobs=2, tiles=tiles)
     dt = time.perf_counter() - t
     files = {k: v["sha256"] for st in manifest["strips"] for k, v in st["files"].items()}
-    return {"wall_s": dt, "prepare_s": manifest["prepare_s"], "tiles": manifest["tiles"],
-            "main_peak_mb": peak_rss_mb(),
-            "task_peak_mb": manifest["largest_task_process_peak_rss_mb"],
-            "bytes": sum(v["bytes"] for st in manifest["strips"] for v in st["files"].values()),
-            "sha": hashlib.sha256(json.dumps(sorted(files.items())).encode()).hexdigest()}
+    return {
+        "wall_s": dt,
+        "prepare_s": manifest["prepare_s"],
+        "tiles": manifest["tiles"],
+        "main_peak_mb": peak_rss_mb(),
+        "task_peak_mb": manifest["largest_task_process_peak_rss_mb"],
+        "bytes": sum(v["bytes"] for st in manifest["strips"] for v in st["files"].values()),
+        "sha": hashlib.sha256(json.dumps(sorted(files.items())).encode()).hexdigest(),
+    }
 
 
 def run_export(spec: dict) -> dict:
@@ -108,46 +116,79 @@ def export_part(quick: bool) -> None:
             area = cols * profile.pixel_pitch_mm * nrows * profile.scanline_height_mm / 1e6
             got = {}
             for ex in ("local", "dask"):
-                got[ex] = run_export({"cols": cols, "rows": nrows, "executor": ex, "out": str(root / f"{cols}_{nrows}_{ex}")})
+                got[ex] = run_export(
+                    {"cols": cols, "rows": nrows, "executor": ex, "out": str(root / f"{cols}_{nrows}_{ex}")}
+                )
                 print(cols, nrows, ex, got[ex], flush=True)
             for ex, r in got.items():
-                rows.append((f"{cols} x {nrows}", area, "local (2 processes)" if ex == "local" else "dask (2 workers)", r,
-                             r["sha"] == got["local"]["sha"], None))
+                rows.append(
+                    (
+                        f"{cols} x {nrows}",
+                        area,
+                        "local (2 processes)" if ex == "local" else "dask (2 workers)",
+                        r,
+                        r["sha"] == got["local"]["sha"],
+                        None,
+                    )
+                )
         if not quick:
             cols, nrows = BILLBOARD
             area = cols * profile.pixel_pitch_mm * nrows * profile.scanline_height_mm / 1e6
-            r = run_export({"cols": cols, "rows": nrows, "executor": "local", "tiles": [0, 1], "out": str(root / "billboard")})
+            r = run_export(
+                {"cols": cols, "rows": nrows, "executor": "local", "tiles": [0, 1], "out": str(root / "billboard")}
+            )
             print("billboard", r, flush=True)
             per_tile = (r["wall_s"] - r["prepare_s"]) / 2
-            rows.append((f"{cols} x {nrows} (billboard), tiles 0-1 of {r['tiles']['total']}", area, "local (2 processes)", r, None,
-                         r["prepare_s"] + per_tile * r["tiles"]["total"]))
+            rows.append(
+                (
+                    f"{cols} x {nrows} (billboard), tiles 0-1 of {r['tiles']['total']}",
+                    area,
+                    "local (2 processes)",
+                    r,
+                    None,
+                    r["prepare_s"] + per_tile * r["tiles"]["total"],
+                )
+            )
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    lines = ["## Large prints, export (`benchmarks/bench_scale.py --export`)", "", machine_line(),
-             "Full export: STEP per material and assembly, 3MF, STLs at 1 um. Each run in a fresh subprocess; "
-             "tiles fit the 490 x 390 mm tray (strips of at most 120 mm).", "",
-             "| print (columns x scanlines) | area (m²) | tiles (strips x columns) | executor | export (s) | s per m² | "
-             "of which planning (s) | peak main process (MB) | peak task process (MB) | files (MB) | identical to local |",
-             "|---|---:|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    lines = [
+        "## Large prints, export (`benchmarks/bench_scale.py --export`)",
+        "",
+        machine_line(),
+        "Full export: STEP per material and assembly, 3MF, STLs at 1 um. Each run in a fresh subprocess; "
+        "tiles fit the 490 x 390 mm tray (strips of at most 120 mm).",
+        "",
+        "| print (columns x scanlines) | area (m²) | tiles (strips x columns) | executor | export (s) | s per m² | "
+        "of which planning (s) | peak main process (MB) | peak task process (MB) | files (MB) | identical to local |",
+        "|---|---:|---|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
     for size, area, label, r, same, extrapolated in rows:
         tl = r["tiles"]
         tiles = f"{tl['total']} ({tl['row_strips']} x {tl['columns']})"
         if extrapolated is None:
-            lines.append(f"| {size} | {area:.3f} | {tiles} | {label} | {r['wall_s']:.1f} | {r['wall_s'] / area:.0f} | "
-                         f"{r['prepare_s']:.1f} | {r['main_peak_mb']:.0f} | {r['task_peak_mb']:.0f} | {r['bytes'] / 1e6:.0f} | "
-                         f"{'yes' if same else 'NO'} |")
+            lines.append(
+                f"| {size} | {area:.3f} | {tiles} | {label} | {r['wall_s']:.1f} | {r['wall_s'] / area:.0f} | "
+                f"{r['prepare_s']:.1f} | {r['main_peak_mb']:.0f} | {r['task_peak_mb']:.0f} | {r['bytes'] / 1e6:.0f} | "
+                f"{'yes' if same else 'NO'} |"
+            )
         else:
-            lines.append(f"| {size} | {area:.3f} | {tiles} | {label} | {r['wall_s']:.1f} for 2 tiles; whole print "
-                         f"**{extrapolated / 3600:.1f} h extrapolated** | {extrapolated / area:.0f} (extrapolated) | "
-                         f"{r['prepare_s']:.1f} | {r['main_peak_mb']:.0f} | {r['task_peak_mb']:.0f} | "
-                         f"{r['bytes'] / 1e6:.0f} (2 tiles) | - |")
-    lines += ["", "Reading: once there are more tiles than cores, export time grows with the number of tiles, i.e. "
-              "linearly with area (one tile's STEP task is the long pole, so 1 and 2 tiles take about as long on 2 "
-              "cores). A task process's memory follows its tile's size (bounded by the tray and the strip length: "
-              "the billboard's tiles are 45 x 857 pixels, the 972-column prints' 24 x 972), not the print's area. "
-              "The main process holds the layout, the whole-print Color2Gray solve and the tile plan; it grows with "
-              "the print (the lower bound of what a whole-print colour-to-gray needs), not with the geometry.", "",
-              f"Rerun: `python benchmarks/bench_scale.py --export` (measured {time.strftime('%Y-%m-%d')})."]
+            lines.append(
+                f"| {size} | {area:.3f} | {tiles} | {label} | {r['wall_s']:.1f} for 2 tiles; whole print "
+                f"**{extrapolated / 3600:.1f} h extrapolated** | {extrapolated / area:.0f} (extrapolated) | "
+                f"{r['prepare_s']:.1f} | {r['main_peak_mb']:.0f} | {r['task_peak_mb']:.0f} | "
+                f"{r['bytes'] / 1e6:.0f} (2 tiles) | - |"
+            )
+    lines += [
+        "",
+        "Reading: once there are more tiles than cores, export time grows with the number of tiles, i.e. "
+        "linearly with area (one tile's STEP task is the long pole, so 1 and 2 tiles take about as long on 2 "
+        "cores). A task process's memory follows its tile's size (bounded by the tray and the strip length: "
+        "the billboard's tiles are 45 x 857 pixels, the 972-column prints' 24 x 972), not the print's area. "
+        "The main process holds the layout, the whole-print Color2Gray solve and the tile plan; it grows with "
+        "the print (the lower bound of what a whole-print colour-to-gray needs), not with the geometry.",
+        "",
+        f"Rerun: `python benchmarks/bench_scale.py --export` (measured {time.strftime('%Y-%m-%d')}).",
+    ]
     text = "\n".join(lines)
     print(text)
     if not quick:
@@ -182,8 +223,12 @@ def solve_part(quick: bool) -> None:
             for cols, rows in sizes:
                 src = root / f"lf_{cols}x{rows}.npy"
                 write_lightfield(src, rows, cols)
-                kw = dict(width_mm=cols * profile.pixel_pitch_mm, height_mm=rows * profile.scanline_height_mm, block_rows=None,
-                          memory_gb=MEMORY_GB)
+                kw = dict(
+                    width_mm=cols * profile.pixel_pitch_mm,
+                    height_mm=rows * profile.scanline_height_mm,
+                    block_rows=None,
+                    memory_gb=MEMORY_GB,
+                )
                 results = {}
                 for label, mapper in (("local", None), ("dask (2 workers)", cluster)):
                     work = root / f"work_{cols}_{label[:4]}"
@@ -199,18 +244,29 @@ def solve_part(quick: bool) -> None:
                 src.unlink()
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    lines = ["## Large prints, streaming (`benchmarks/bench_scale.py`)", "", machine_line(),
-             f"Synthetic light fields of {VIEWS} views (uint8, memory-mapped), memory budget {MEMORY_GB:g} GB per block "
-             "process (the block size follows from it), U = 25, 13 widths.", "",
-             "| print (columns x scanlines) | area (m²) | executor | scanlines per block | solve (s) | s per m² | "
-             "peak RSS of a block process (MB) | input on disk (GB) | identical to local |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---|"]
+    lines = [
+        "## Large prints, streaming (`benchmarks/bench_scale.py`)",
+        "",
+        machine_line(),
+        f"Synthetic light fields of {VIEWS} views (uint8, memory-mapped), memory budget {MEMORY_GB:g} GB per block "
+        "process (the block size follows from it), U = 25, 13 widths.",
+        "",
+        "| print (columns x scanlines) | area (m²) | executor | scanlines per block | solve (s) | s per m² | "
+        "peak RSS of a block process (MB) | input on disk (GB) | identical to local |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---|",
+    ]
     for size, area, label, dt, peak, gb, same, br in rows_out:
-        lines.append(f"| {size} | {area:.2f} | {label} | {br} | {dt:.1f} | {dt / area:.1f} | {peak:.0f} | {gb:.2f} | "
-                     f"{'yes' if same else 'NO'} |")
-    lines += ["", "For the local executor the block process is this benchmark's own process (its peak includes the "
-              "light-field generation's); Dask's are its workers.", "",
-              f"Rerun: `python benchmarks/bench_scale.py --solve` (measured {time.strftime('%Y-%m-%d')})."]
+        lines.append(
+            f"| {size} | {area:.2f} | {label} | {br} | {dt:.1f} | {dt / area:.1f} | {peak:.0f} | {gb:.2f} | "
+            f"{'yes' if same else 'NO'} |"
+        )
+    lines += [
+        "",
+        "For the local executor the block process is this benchmark's own process (its peak includes the "
+        "light-field generation's); Dask's are its workers.",
+        "",
+        f"Rerun: `python benchmarks/bench_scale.py --solve` (measured {time.strftime('%Y-%m-%d')}).",
+    ]
     text = "\n".join(lines)
     print(text)
     if not quick:

@@ -93,8 +93,11 @@ def main() -> None:
     from lenticad.solver.lenses import lens_designs
 
     profile = load_profile()
-    sim_layout = _replace(layout, sampling=Sampling(cols, rows, U, 3, profile.pixel_pitch_mm, profile.scanline_height_mm,
-                                                    profile.fov_deg), values="srgb")
+    sim_layout = _replace(
+        layout,
+        sampling=Sampling(cols, rows, U, 3, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.fov_deg),
+        values="srgb",
+    )
     designs = lens_designs(sim_layout, profile)
     off = [{"effect": e, "on": False, "reason": "benchmark"} for e in EFFECTS]
     sim_times = {}
@@ -145,7 +148,8 @@ def main() -> None:
         f"- Peak resident memory: {peak_before:.2f} GB with the input grid built, **{peak_main:.2f} GB** after the "
         f"default solve, {peak_rss_gb():.2f} GB after every row of the table (scanlines are solved in blocks of 32; "
         "only one block of error tables is held at a time).",
-        f"- Pinhole solve: **{t_main:.2f} s** on 2 threads, {t_one:.2f} s on 1 thread (target: <= 1 s, moonshot 0.5 s).",
+        f"- Pinhole solve: **{t_main:.2f} s** on 2 threads, {t_one:.2f} s on 1 thread (target: <= 1 s, moonshot "
+        f"0.5 s).",
         f"- Optics solve: **{t_optics:.2f} s** on 2 threads, {t_optics_one:.2f} s on 1 thread (target: <= 10 s), peak "
         f"{peak_optics:.2f} GB; its transfer matrices (printed lenses, {len(transfer)} widths, 64 rays x 8 angles "
         f"per sample; designs from the cache) took {t_transfer:.2f} s more.",

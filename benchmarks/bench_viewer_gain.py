@@ -23,6 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
+
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
 from lenticad.simulate.report import regular_scene_metrics  # noqa: E402
@@ -51,10 +52,13 @@ def sources(quick: bool) -> list[tuple[str, Path]]:
 
 
 def evaluate(profile, lf, path_mm, width_mm: float = 100.0) -> dict:
-    scene = validate_scene(Scene(viewer_distance_mm=600.0, path_mm=path_mm, views=9, appearance="ideal",
-                                 simulate=EFFECTS))
-    decisions = [{"effect": e, "on": e in EFFECTS, "reason": "benchmark"} for e in
-                 ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels")]
+    scene = validate_scene(
+        Scene(viewer_distance_mm=600.0, path_mm=path_mm, views=9, appearance="ideal", simulate=EFFECTS)
+    )
+    decisions = [
+        {"effect": e, "on": e in EFFECTS, "reason": "benchmark"}
+        for e in ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels")
+    ]
     row = {}
     where = dict(viewer_distance_mm=600.0, viewer_path_mm=path_mm)  # the scene's viewer, told to the solve
     for name, model, kw in (("optics", "optics", {}), ("aware", "optics", where), ("pinhole", "pinhole", {})):
@@ -69,8 +73,11 @@ def evaluate(profile, lf, path_mm, width_mm: float = 100.0) -> dict:
         if model == "optics":  # every regular lenticular, its pixels solved with this same model
             reg = regular_scene_metrics(layout, profile, scene, grid, ref, decisions)
             best = max(reg, key=lambda w: _mean(reg[w]["psnr_db"]))
-            row[f"regular_{name}"] = {"width": int(best), "psnr": _mean(reg[best]["psnr_db"]),
-                                      "ssim": float(np.mean(reg[best]["ssim"]))}
+            row[f"regular_{name}"] = {
+                "width": int(best),
+                "psnr": _mean(reg[best]["psnr_db"]),
+                "ssim": float(np.mean(reg[best]["ssim"])),
+            }
             row["shape"] = (layout.sampling.columns, layout.rows, layout.sampling.angular_samples)
     return row
 
@@ -86,18 +93,28 @@ def main() -> None:
     ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
     args = ap.parse_args()
     profile = load_profile()
-    lines = [machine_line(), "", "Command: `python benchmarks/bench_viewer_gain.py`. Printed 100 mm wide with "
-             f"`objet500_connex` (surface_smoothing_mm = {profile.surface_smoothing_mm:g}); viewer 600 mm away, "
-             "9 positions; `appearance = \"ideal\"`, `simulate = [\"lenses\", \"fov_overflow\", \"voxels\"]`. "
-             "Mean PSNR (dB) / SSIM of the simulated views against the input light field.", ""]
-    lines += ["Columns: **adaptive, optics** is the default solve (every direction of each lens's field alike); "
-              "**adaptive, optics + viewer** is told the scene's viewer (`--viewer-distance-mm 600 --viewer-path-mm "
-              "A,B`), which weights the backlight shown at width steps by how much of the path sees it; each is "
-              "compared with the best regular lenticular under its own model; **pinhole-optimised** is the paper's "
-              "solve.", ""]
-    lines += ["| light field | scene | print (cols × rows, U) | adaptive, optics | best regular (optics) | "
-              "adaptive, optics + viewer | best regular (optics + viewer) | adaptive, pinhole-optimised |",
-              "|---|---|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        machine_line(),
+        "",
+        "Command: `python benchmarks/bench_viewer_gain.py`. Printed 100 mm wide with "
+        f"`objet500_connex` (surface_smoothing_mm = {profile.surface_smoothing_mm:g}); viewer 600 mm away, "
+        '9 positions; `appearance = "ideal"`, `simulate = ["lenses", "fov_overflow", "voxels"]`. '
+        "Mean PSNR (dB) / SSIM of the simulated views against the input light field.",
+        "",
+    ]
+    lines += [
+        "Columns: **adaptive, optics** is the default solve (every direction of each lens's field alike); "
+        "**adaptive, optics + viewer** is told the scene's viewer (`--viewer-distance-mm 600 --viewer-path-mm "
+        "A,B`), which weights the backlight shown at width steps by how much of the path sees it; each is "
+        "compared with the best regular lenticular under its own model; **pinhole-optimised** is the paper's "
+        "solve.",
+        "",
+    ]
+    lines += [
+        "| light field | scene | print (cols × rows, U) | adaptive, optics | best regular (optics) | "
+        "adaptive, optics + viewer | best regular (optics + viewer) | adaptive, pinhole-optimised |",
+        "|---|---|---|---:|---:|---:|---:|---:|",
+    ]
     wins = {"optics": [0, 0], "aware": [0, 0]}
     total = 0
     for name, path in sources(args.quick):
@@ -105,28 +122,41 @@ def main() -> None:
         for scene_name, p in list(SCENES.items())[: 1 if args.quick else None]:
             r = evaluate(profile, lf, p)
             c, rows, U = r["shape"]
-            line = (f"| {name} | {scene_name} | {c} × {rows}, {U} | {_cell(r['optics'])} | {_cell(r['regular_optics'])} | "
-                    f"{_cell(r['aware'])} | {_cell(r['regular_aware'])} | {_cell(r['pinhole'])} |")
+            line = (
+                f"| {name} | {scene_name} | {c} × {rows}, {U} | {_cell(r['optics'])} | {_cell(r['regular_optics'])} | "
+                f"{_cell(r['aware'])} | {_cell(r['regular_aware'])} | {_cell(r['pinhole'])} |"
+            )
             print(line, flush=True)
             lines.append(line)
             total += 1
             for k in wins:
                 wins[k][0] += r[k]["psnr"] >= r[f"regular_{k}"]["psnr"]
                 wins[k][1] += r[k]["psnr"] >= r["pinhole"]["psnr"]
-    lines += ["", f"Mean PSNR of {total} prints: adaptive (optics) >= best regular in {wins['optics'][0]}, >= pinhole-"
-              f"optimised in {wins['optics'][1]}; adaptive (optics + viewer) >= best regular in {wins['aware'][0]}, "
-              f">= pinhole-optimised in {wins['aware'][1]}."]
+    lines += [
+        "",
+        f"Mean PSNR of {total} prints: adaptive (optics) >= best regular in {wins['optics'][0]}, >= pinhole-"
+        f"optimised in {wins['optics'][1]}; adaptive (optics + viewer) >= best regular in {wins['aware'][0]}, "
+        f">= pinhole-optimised in {wins['aware'][1]}.",
+    ]
     if args.smoothing_sweep:
-        lines += ["", "### Gain against the printed surface's levelling length", "",
-                  "`python benchmarks/bench_viewer_gain.py --smoothing-sweep` (wall_and_discs, scene to 15.8 deg)", "",
-                  "| surface_smoothing_mm | adaptive, optics | adaptive, optics + viewer | best regular (optics + viewer) "
-                  "| adaptive, pinhole-optimised |", "|---:|---:|---:|---:|---:|"]
+        lines += [
+            "",
+            "### Gain against the printed surface's levelling length",
+            "",
+            "`python benchmarks/bench_viewer_gain.py --smoothing-sweep` (wall_and_discs, scene to 15.8 deg)",
+            "",
+            "| surface_smoothing_mm | adaptive, optics | adaptive, optics + viewer | best regular (optics + viewer) "
+            "| adaptive, pinhole-optimised |",
+            "|---:|---:|---:|---:|---:|",
+        ]
         lf = load_lightfield(ROOT / "samples" / "wall_and_discs")
         for s in (0.0, 0.01, 0.042, 0.1, 0.3):
             prof = dataclasses.replace(profile, surface_smoothing_mm=s)
             r = evaluate(prof, lf, SCENES["to 15.8 deg"])
-            line = (f"| {s:g} | {r['optics']['psnr']:.2f} | {r['aware']['psnr']:.2f} | "
-                    f"{r['regular_aware']['psnr']:.2f} ({r['regular_aware']['width']} px) | {r['pinhole']['psnr']:.2f} |")
+            line = (
+                f"| {s:g} | {r['optics']['psnr']:.2f} | {r['aware']['psnr']:.2f} | "
+                f"{r['regular_aware']['psnr']:.2f} ({r['regular_aware']['width']} px) | {r['pinhole']['psnr']:.2f} |"
+            )
             print(line, flush=True)
             lines.append(line)
     if not args.no_write:

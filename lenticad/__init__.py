@@ -1,16 +1,18 @@
 """lenticad: content-adaptive lenticular prints (Tompkin et al.), from light field to printable files."""
 
+from .cad.export import export_print as export
 from .exceptions import LayoutError, LenticadError, LightFieldError, ParameterError, ProfileError
 from .layout import Layout, Lens, Sampling, ScanlineLayout, load_layout, save_layout
 from .lightfield import LightField, load_lightfield
 from .pipeline import optimize, prepare
 from .profiles import PrintProfile, load_profile
 from .simulate import simulate_pinhole as simulate
-from .solver.lenses import DesignSpec, LensDesign, design_lens as design_lenses
-from .cad.export import export_print as export
+from .solver.lenses import DesignSpec, LensDesign
+from .solver.lenses import design_lens as design_lenses
 
 try:
-    from importlib.metadata import PackageNotFoundError, version as _dist_version
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as _dist_version
 
     __version__ = _dist_version("lenticad")
 except PackageNotFoundError:  # pragma: no cover - a source tree that was never installed

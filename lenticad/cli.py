@@ -13,7 +13,6 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Optional
 
 import typer
 from rich.console import Console
@@ -44,9 +43,15 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
-    quiet: bool = typer.Option(False, "-q", "--quiet", help="No progress or messages on stderr; errors and result tables only."),
-    verbose: bool = typer.Option(False, "-v", "--verbose", help="Progress bars and messages even when stderr is not a terminal."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
+    quiet: bool = typer.Option(
+        False, "-q", "--quiet", help="No progress or messages on stderr; errors and result tables only."
+    ),
+    verbose: bool = typer.Option(
+        False, "-v", "--verbose", help="Progress bars and messages even when stderr is not a terminal."
+    ),
 ) -> None:
     """Content-adaptive lenticular prints: optimal lens layouts from a light field."""
     global console
@@ -76,45 +81,48 @@ def _v(x):
     return x.value if isinstance(x, enum.Enum) else x
 
 
-class FilterChoice(str, enum.Enum):
+class FilterChoice(enum.StrEnum):
     cubic = "cubic"
     linear = "linear"
     box = "box"
     lanczos3 = "lanczos3"
 
 
-class ModelChoice(str, enum.Enum):
+class ModelChoice(enum.StrEnum):
     spherical = "spherical"
     aspheric = "aspheric"
 
 
-class ImageSurfaceChoice(str, enum.Enum):
+class ImageSurfaceChoice(enum.StrEnum):
     planar = "planar"
     patches = "patches"
     facets = "facets"
     curve = "curve"
 
 
-class GrayChoice(str, enum.Enum):
+class GrayChoice(enum.StrEnum):
     color2gray = "color2gray"
     luminance = "luminance"
 
 
-class ErrorModelChoice(str, enum.Enum):
+class ErrorModelChoice(enum.StrEnum):
     optics = "optics"
     pinhole = "pinhole"
+
 
 LIGHTFIELD_HELP = "A folder of views, a grid image (with --grid), or a .npy/.npz array."
 
 
-def parse_widths(text: Optional[str]) -> Optional[list[int]]:
+def parse_widths(text: str | None) -> list[int] | None:
     """``"1,2,5,10"`` -> [1, 2, 5, 10]."""
     if text is None:
         return None
     try:
         values = [int(v) for v in text.replace(" ", "").split(",") if v]
     except ValueError:
-        raise ParameterError(f"--widths: expected comma-separated whole pixel widths such as 1,2,5,10, got {text!r}") from None
+        raise ParameterError(
+            f"--widths: expected comma-separated whole pixel widths such as 1,2,5,10, got {text!r}"
+        ) from None
     if not values or min(values) < 1:
         raise ParameterError(f"--widths: expected whole pixel widths >= 1, got {text!r}")
     return values
@@ -134,7 +142,7 @@ def _print_psnr(table: dict) -> None:
     stdout.print(t)
 
 
-def parse_path(text: Optional[str]) -> Optional[tuple[float, float]]:
+def parse_path(text: str | None) -> tuple[float, float] | None:
     """``"-120,120"`` -> (-120.0, 120.0)."""
     if text is None:
         return None
@@ -145,8 +153,23 @@ def parse_path(text: Optional[str]) -> Optional[tuple[float, float]]:
     return a, b
 
 
-def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
-              error_model="optics", viewer_distance_mm=None, viewer_path_mm=None):
+def _optimize(
+    lightfield,
+    profile,
+    widths,
+    weight,
+    window,
+    width_mm,
+    height_mm,
+    grid,
+    grid_row,
+    reverse,
+    linear,
+    filter,
+    error_model="optics",
+    viewer_distance_mm=None,
+    viewer_path_mm=None,
+):
     filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
 
@@ -156,42 +179,65 @@ def _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, 
     lf = load_lightfield(lightfield, grid=grid, grid_row=grid_row, linear=linear, reverse=reverse)
     t0 = time.perf_counter()
     layout, display_grid = optimize(
-        lf, prof, widths=parse_widths(widths), weight=weight, window=window,
-        width_mm=width_mm, height_mm=height_mm, filter=filter, error_model=error_model,
-        viewer_distance_mm=viewer_distance_mm, viewer_path_mm=parse_path(viewer_path_mm),
+        lf,
+        prof,
+        widths=parse_widths(widths),
+        weight=weight,
+        window=window,
+        width_mm=width_mm,
+        height_mm=height_mm,
+        filter=filter,
+        error_model=error_model,
+        viewer_distance_mm=viewer_distance_mm,
+        viewer_path_mm=parse_path(viewer_path_mm),
     )
     s = layout.sampling
     console.print(
         f"solved {s.rows} scanlines x {s.columns} columns, U={s.angular_samples}, "
-        f"{len(layout.candidate_widths)} candidate widths ({error_model} error model) in {time.perf_counter() - t0:.2f} s"
+        f"{len(layout.candidate_widths)} candidate widths ({error_model} error model) in "
+        f"{time.perf_counter() - t0:.2f} s"
     )
     return layout, display_grid
 
 
 ProfileOpt = typer.Option("objet500_connex", "--profile", help="Shipped profile name or path to a .toml profile.")
-WidthsOpt = typer.Option(None, "--widths", help="Candidate widths in pixels, e.g. 1,2,5,10 (default: the profile's; 1 = no lens).")
-WeightOpt = typer.Option(None, "--weight", help="Spatial/angular weighting factor a in [0,1] (0.5 = paper); default: exact error.")
+WidthsOpt = typer.Option(
+    None, "--widths", help="Candidate widths in pixels, e.g. 1,2,5,10 (default: the profile's; 1 = no lens)."
+)
+WeightOpt = typer.Option(
+    None, "--weight", help="Spatial/angular weighting factor a in [0,1] (0.5 = paper); default: exact error."
+)
 WindowOpt = typer.Option(0, "--window", help="Multi-scanline window half-width k (sum lens errors over +-k scanlines).")
 WidthMmOpt = typer.Option(None, "--width-mm", help="Print width in mm (default: one column per input column).")
 HeightMmOpt = typer.Option(None, "--height-mm", help="Print height in mm (default: keep the views' aspect ratio).")
 GridOpt = typer.Option(None, "--grid", help="LIGHTFIELD is one image holding ROWSxCOLS views.")
 GridRowOpt = typer.Option(None, "--grid-row", help="Row of the grid to use, from the top, from 0 (default: middle).")
 ReverseOpt = typer.Option(False, "--reverse", help="Reverse the view order (rigs that move right to left).")
-LinearOpt = typer.Option(False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored.")
+LinearOpt = typer.Option(
+    False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored."
+)
 FilterOpt = typer.Option(FilterChoice.cubic, "--filter", help="Resampling filter.")
 OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
 ViewerDistanceOpt = typer.Option(
-    None, "--viewer-distance-mm",
+    None,
+    "--viewer-distance-mm",
     help="With --error-model optics: where the viewer will be, in front of the print centre (with --viewer-path-mm). "
     "The backlight that width steps show past a lens's field is then weighted by how much of the path sees it.",
 )
-ViewerPathOpt = typer.Option(None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm.")
+ViewerPathOpt = typer.Option(
+    None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm."
+)
 ErrorModelOpt = typer.Option(
-    ErrorModelChoice.optics, "--error-model",
+    ErrorModelChoice.optics,
+    "--error-model",
     help="What the solver minimises: 'optics' (what a viewer sees through the printed lenses, default) or "
     "'pinhole' (the paper's model: each lens bin shows the mean of its rays).",
 )
-DaskOpt = typer.Option(None, "--dask", help="Run the tasks on dask.distributed: a scheduler address, or 'local' for a 2-worker LocalCluster.")
+DaskOpt = typer.Option(
+    None,
+    "--dask",
+    help="Run the tasks on dask.distributed: a scheduler address, or 'local' for a 2-worker LocalCluster.",
+)
 
 
 def _check_error_model(error_model: str) -> None:
@@ -200,7 +246,7 @@ def _check_error_model(error_model: str) -> None:
 
 
 @contextlib.contextmanager
-def _executor(dask: Optional[str]):
+def _executor(dask: str | None):
     """None: the default local executor; else a dask.distributed cluster for the duration."""
     if dask is None:
         yield None
@@ -211,7 +257,9 @@ def _executor(dask: Optional[str]):
         yield cluster
 
 
-ExportProfileOpt = typer.Option(None, "--profile", help="Shipped profile name or .toml path (default: the one the layout was solved with).")
+ExportProfileOpt = typer.Option(
+    None, "--profile", help="Shipped profile name or .toml path (default: the one the layout was solved with)."
+)
 
 
 @app.command("optimize")
@@ -219,27 +267,39 @@ def optimize_cmd(
     lightfield: Path = typer.Argument(..., help=LIGHTFIELD_HELP),
     out: Path = OutOpt,
     profile: str = ProfileOpt,
-    widths: Optional[str] = WidthsOpt,
-    weight: Optional[float] = WeightOpt,
+    widths: str | None = WidthsOpt,
+    weight: float | None = WeightOpt,
     window: int = WindowOpt,
-    width_mm: Optional[float] = WidthMmOpt,
-    height_mm: Optional[float] = HeightMmOpt,
-    grid: Optional[str] = GridOpt,
-    grid_row: Optional[int] = GridRowOpt,
+    width_mm: float | None = WidthMmOpt,
+    height_mm: float | None = HeightMmOpt,
+    grid: str | None = GridOpt,
+    grid_row: int | None = GridRowOpt,
     reverse: bool = ReverseOpt,
     linear: bool = LinearOpt,
     filter: FilterChoice = FilterOpt,
-    block_rows: Optional[int] = typer.Option(None, "--block-rows", help="Stream: read, resample and solve this many scanlines at a time (bounded memory, resumable)."),
-    work: Optional[Path] = typer.Option(None, "--work", help="With --block-rows: folder for the solved blocks (default: OUT.blocks); rerun to resume."),
-    memory_gb: Optional[float] = typer.Option(None, "--memory-gb", help="Stream within this memory per block process: the block size is chosen to fit (instead of --block-rows)."),
-    dask: Optional[str] = DaskOpt,
+    block_rows: int | None = typer.Option(
+        None,
+        "--block-rows",
+        help="Stream: read, resample and solve this many scanlines at a time (bounded memory, resumable).",
+    ),
+    work: Path | None = typer.Option(
+        None, "--work", help="With --block-rows: folder for the solved blocks (default: OUT.blocks); rerun to resume."
+    ),
+    memory_gb: float | None = typer.Option(
+        None,
+        "--memory-gb",
+        help="Stream within this memory per block process: the block size is chosen to fit (instead of --block-rows).",
+    ),
+    dask: str | None = DaskOpt,
     error_model: ErrorModelChoice = ErrorModelOpt,
-    viewer_distance_mm: Optional[float] = ViewerDistanceOpt,
-    viewer_path_mm: Optional[str] = ViewerPathOpt,
+    viewer_distance_mm: float | None = ViewerDistanceOpt,
+    viewer_path_mm: str | None = ViewerPathOpt,
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
     _check_error_model(error_model)
-    if (viewer_distance_mm is not None or viewer_path_mm is not None) and (block_rows is not None or memory_gb is not None):
+    if (viewer_distance_mm is not None or viewer_path_mm is not None) and (
+        block_rows is not None or memory_gb is not None
+    ):
         raise ParameterError("--viewer-distance-mm: not available with streaming (--block-rows/--memory-gb) yet")
     from .layout import save_layout
 
@@ -258,22 +318,52 @@ def optimize_cmd(
 
         with _executor(dask) as map_blocks, warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            layout = optimize_streaming(lightfield, load_profile(profile), work_dir, widths=parse_widths(widths), weight=weight,
-                                        window=window, width_mm=width_mm, height_mm=height_mm, filter=filter,
-                                        block_rows=block_rows, linear=linear, reverse=reverse, map_blocks=map_blocks,
-                                        memory_gb=memory_gb, error_model=error_model)
+            layout = optimize_streaming(
+                lightfield,
+                load_profile(profile),
+                work_dir,
+                widths=parse_widths(widths),
+                weight=weight,
+                window=window,
+                width_mm=width_mm,
+                height_mm=height_mm,
+                filter=filter,
+                block_rows=block_rows,
+                linear=linear,
+                reverse=reverse,
+                map_blocks=map_blocks,
+                memory_gb=memory_gb,
+                error_model=error_model,
+            )
         for w in caught:
             console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
         with staged_output(out) as tmp:
             save_layout(layout, tmp)
         mem = json.loads((work_dir / "peak_memory.json").read_text())
         est = mem.get("estimated_block_process_gb")
-        console.print(f"blocks of {mem['block_rows']} scanlines: largest block process peaked at "
-                      f"{mem['largest_block_process_peak_rss_mb'] / 1e3:.2f} GB" + (f" (estimated {est:.2f} GB)" if est else ""))
+        console.print(
+            f"blocks of {mem['block_rows']} scanlines: largest block process peaked at "
+            f"{mem['largest_block_process_peak_rss_mb'] / 1e3:.2f} GB" + (f" (estimated {est:.2f} GB)" if est else "")
+        )
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
         return
-    layout, _ = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
-                          error_model, viewer_distance_mm, viewer_path_mm)
+    layout, _ = _optimize(
+        lightfield,
+        profile,
+        widths,
+        weight,
+        window,
+        width_mm,
+        height_mm,
+        grid,
+        grid_row,
+        reverse,
+        linear,
+        filter,
+        error_model,
+        viewer_distance_mm,
+        viewer_path_mm,
+    )
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
     console.print(f"wrote {out / 'layout.json'}")
@@ -283,9 +373,17 @@ def optimize_cmd(
 def simulate_cmd(
     layout_path: Path = typer.Argument(..., metavar="LAYOUT", help="A layout.json written by optimize."),
     out: Path = OutOpt,
-    scene: Optional[Path] = typer.Option(None, "--scene", help="Scene TOML: viewer path and effects (or 'auto'); adds the realistic simulation and report."),
-    lightfield: Optional[Path] = typer.Option(None, "--lightfield", help="The input light field, for PSNR/SSIM (default: the layout's source, if it still exists)."),
-    profile: Optional[str] = ExportProfileOpt,
+    scene: Path | None = typer.Option(
+        None,
+        "--scene",
+        help="Scene TOML: viewer path and effects (or 'auto'); adds the realistic simulation and report.",
+    ),
+    lightfield: Path | None = typer.Option(
+        None,
+        "--lightfield",
+        help="The input light field, for PSNR/SSIM (default: the layout's source, if it still exists).",
+    ),
+    profile: str | None = ExportProfileOpt,
 ) -> None:
     """Simulate the print: pinhole views, EPIs, psnr.json/png; with --scene the chosen physical effects and a report."""
     from .layout import load_layout
@@ -300,9 +398,12 @@ def simulate_cmd(
         sc = load_scene(scene)
     source = lightfield or _find_source(layout.source, layout_path)
     if source is None and layout.source:
-        console.print(f"lenticad: warning: the layout's input {layout.source} is not found from here or beside "
-                      f"{layout_path}: no input EPI and no PSNR against it; give --lightfield", markup=False,
-                      highlight=False)
+        console.print(
+            f"lenticad: warning: the layout's input {layout.source} is not found from here or beside "
+            f"{layout_path}: no input EPI and no PSNR against it; give --lightfield",
+            markup=False,
+            highlight=False,
+        )
     if source is not None:  # the input, whenever it can be found: input-vs-output EPI and the scene's metrics
         from .lightfield import load_lightfield, to_display_grid
 
@@ -331,20 +432,22 @@ def run_cmd(
     lightfield: Path = typer.Argument(..., help=LIGHTFIELD_HELP),
     out: Path = OutOpt,
     profile: str = ProfileOpt,
-    widths: Optional[str] = WidthsOpt,
-    weight: Optional[float] = WeightOpt,
+    widths: str | None = WidthsOpt,
+    weight: float | None = WeightOpt,
     window: int = WindowOpt,
-    width_mm: Optional[float] = WidthMmOpt,
-    height_mm: Optional[float] = HeightMmOpt,
-    grid: Optional[str] = GridOpt,
-    grid_row: Optional[int] = GridRowOpt,
+    width_mm: float | None = WidthMmOpt,
+    height_mm: float | None = HeightMmOpt,
+    grid: str | None = GridOpt,
+    grid_row: int | None = GridRowOpt,
     reverse: bool = ReverseOpt,
     linear: bool = LinearOpt,
     filter: FilterChoice = FilterOpt,
-    export: bool = typer.Option(True, "--export/--no-export", help="Also write the print files (STEP, 3MF, STL, scad)."),
+    export: bool = typer.Option(
+        True, "--export/--no-export", help="Also write the print files (STEP, 3MF, STL, scad)."
+    ),
     error_model: ErrorModelChoice = ErrorModelOpt,
-    viewer_distance_mm: Optional[float] = ViewerDistanceOpt,
-    viewer_path_mm: Optional[str] = ViewerPathOpt,
+    viewer_distance_mm: float | None = ViewerDistanceOpt,
+    viewer_path_mm: str | None = ViewerPathOpt,
 ) -> None:
     """Optimize, simulate and export: layout, views, EPIs, PSNR table and print files in one go."""
     from .layout import save_layout
@@ -353,8 +456,23 @@ def run_cmd(
     from .simulate import simulate_pinhole
 
     _check_error_model(error_model)
-    layout, display_grid = _optimize(lightfield, profile, widths, weight, window, width_mm, height_mm, grid, grid_row, reverse, linear, filter,
-                                     error_model, viewer_distance_mm, viewer_path_mm)
+    layout, display_grid = _optimize(
+        lightfield,
+        profile,
+        widths,
+        weight,
+        window,
+        width_mm,
+        height_mm,
+        grid,
+        grid_row,
+        reverse,
+        linear,
+        filter,
+        error_model,
+        viewer_distance_mm,
+        viewer_path_mm,
+    )
     other = other_model_errors(layout, display_grid, _load_profile(profile))
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
@@ -362,23 +480,48 @@ def run_cmd(
         if export:
             from .profiles import load_profile
 
-            _export(layout, load_profile(profile), tmp / "print", "print", 1e-3, False, True, None, "aspheric",
-                    "planar", "color2gray", None, True)
+            _export(
+                layout,
+                load_profile(profile),
+                tmp / "print",
+                "print",
+                1e-3,
+                False,
+                True,
+                None,
+                "aspheric",
+                "planar",
+                "color2gray",
+                None,
+                True,
+            )
     _print_psnr(table)
     console.print(f"wrote layout, simulation{' and print files' if export else ''} into {out}")
 
 
 @app.command("lenses")
 def lenses_cmd(
-    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder (not needed with --clear-cache alone)."),
+    out: Path | None = typer.Option(None, "-o", "--out", help="Output folder (not needed with --clear-cache alone)."),
     profile: str = ProfileOpt,
-    width_mm: Optional[float] = typer.Option(None, "--width-mm", help="Design this lens width (default: every width of the profile)."),
+    width_mm: float | None = typer.Option(
+        None, "--width-mm", help="Design this lens width (default: every width of the profile)."
+    ),
     model: ModelChoice = typer.Option(ModelChoice.aspheric, "--model", help="Lens model."),
-    image_surface: ImageSurfaceChoice = typer.Option(ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape."),
+    image_surface: ImageSurfaceChoice = typer.Option(
+        ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape."
+    ),
     rays: int = typer.Option(33, "--rays", help="Rays per view across the aperture."),
-    asphere_terms: int = typer.Option(2, "--asphere-terms", help="Even terms beyond the conic: 2 = a4, a6; up to 5 (a12)."),
-    viewer_distance_mm: Optional[float] = typer.Option(None, "--viewer-distance-mm", help="Tilt the edge lens of the print towards a viewer this far away, and report its errors."),
-    compare: bool = typer.Option(True, "--compare/--no-compare", help="Also tabulate every model x image surface at the first width."),
+    asphere_terms: int = typer.Option(
+        2, "--asphere-terms", help="Even terms beyond the conic: 2 = a4, a6; up to 5 (a12)."
+    ),
+    viewer_distance_mm: float | None = typer.Option(
+        None,
+        "--viewer-distance-mm",
+        help="Tilt the edge lens of the print towards a viewer this far away, and report its errors.",
+    ),
+    compare: bool = typer.Option(
+        True, "--compare/--no-compare", help="Also tabulate every model x image surface at the first width."
+    ),
     clear_cache_: bool = typer.Option(False, "--clear-cache", help="Delete the cached designs first."),
 ) -> None:
     """Design the lenslets by ray tracing: JSON per lens, Figure-4-style ray diagrams, comparison table."""
@@ -386,7 +529,15 @@ def lenses_cmd(
 
     from .profiles import load_profile
     from .solver.lens_report import comparison, plot_ray_diagram, write_comparison
-    from .solver.lenses import DesignSpec, axis_tilt_deg, cache_dir, clear_cache, design_lens, evaluate_design, require_manufacturable
+    from .solver.lenses import (
+        DesignSpec,
+        axis_tilt_deg,
+        cache_dir,
+        clear_cache,
+        design_lens,
+        evaluate_design,
+        require_manufacturable,
+    )
 
     model, image_surface = _v(model), _v(image_surface)
     prof = load_profile(profile)
@@ -423,7 +574,9 @@ def lenses_cmd(
                 from .solver.lenses import evaluate_design_split
 
                 record["edge_lens"] = {
-                    "x_mm": edge_x, "viewer_distance_mm": viewer_distance_mm, "tilt_deg": tilt,
+                    "x_mm": edge_x,
+                    "viewer_distance_mm": viewer_distance_mm,
+                    "tilt_deg": tilt,
                     "rotated_design": rotated.to_dict(),  # coefficients in mm, decentre, image surface
                     "per_view_rms_px_rotated": evaluate_design(rotated, seen).tolist(),
                     # the upright lens seen from the viewer: how much light misses its column, and how
@@ -435,9 +588,20 @@ def lenses_cmd(
             summary.append((d.width_mm, d.spec.views, d.rms_px, max(d.per_view_rms_px), d.sag_mm, d.thickness_mm))
         if compare:
             d0 = designs[0]
-            rows = comparison(prof.fov_deg, prof.clear_refractive_index, d0.spec.views, d0.width_mm,
-                              rays_per_view=rays, asphere_terms=asphere_terms)
-            write_comparison(rows, tmp, f"W = {d0.width_mm:g} mm, F = {prof.fov_deg:g} deg, n = {prof.clear_refractive_index:g}, {d0.spec.views} views")
+            rows = comparison(
+                prof.fov_deg,
+                prof.clear_refractive_index,
+                d0.spec.views,
+                d0.width_mm,
+                rays_per_view=rays,
+                asphere_terms=asphere_terms,
+            )
+            write_comparison(
+                rows,
+                tmp,
+                f"W = {d0.width_mm:g} mm, F = {prof.fov_deg:g} deg, n = {prof.clear_refractive_index:g}, "
+                f"{d0.spec.views} views",
+            )
     t = Table(title=f"{model} lenses, {image_surface} image surface")
     for col in ("width (mm)", "views", "rms (px)", "worst view (px)", "height (mm)", "depth (mm)"):
         t.add_column(col, justify="right")
@@ -447,11 +611,26 @@ def lenses_cmd(
     console.print(f"wrote {len(designs)} design(s) into {out}")
 
 
-
-
-def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bool, assembly: bool, jobs: Optional[int],
-            model: str, image_surface: str, gray: str, max_black_mm: Optional[float], tiling: bool, map_tasks=None,
-            resume: bool = False, rotation=None, assembly_colours: bool = False, tiles=None) -> dict:
+def _export(
+    layout,
+    prof,
+    out: Path,
+    name: str,
+    tolerance_mm: float,
+    pcurves: bool,
+    assembly: bool,
+    jobs: int | None,
+    model: str,
+    image_surface: str,
+    gray: str,
+    max_black_mm: float | None,
+    tiling: bool,
+    map_tasks=None,
+    resume: bool = False,
+    rotation=None,
+    assembly_colours: bool = False,
+    tiles=None,
+) -> dict:
     import warnings
 
     from rich.progress import Progress
@@ -464,16 +643,35 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
     staging = contextlib.nullcontext(out) if resume else staged_output(out)
     if resume:
         out.mkdir(parents=True, exist_ok=True)
-    with staging as tmp, Progress(console=console, transient=True) as bar, warnings.catch_warnings(record=True) as caught:
+    with (
+        staging as tmp,
+        Progress(console=console, transient=True) as bar,
+        warnings.catch_warnings(record=True) as caught,
+    ):
         warnings.simplefilter("always")
         lens_task = bar.add_task("designing rotated lenses", total=None, visible=rotation is not None)
         task = bar.add_task("exporting strips", total=None)
         manifest = export_print(
-            layout, prof, tmp, name=name, tolerance_mm=tolerance_mm, pcurves=pcurves, assembly=assembly, jobs=jobs,
-            model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
-            progress=lambda done, total: bar.update(task, completed=done, total=total), map_tasks=map_tasks, resume=resume,
-            rotation=rotation, design_progress=lambda done, total: bar.update(lens_task, completed=done, total=total),
-            assembly_colours=assembly_colours, tiles=tiles,
+            layout,
+            prof,
+            tmp,
+            name=name,
+            tolerance_mm=tolerance_mm,
+            pcurves=pcurves,
+            assembly=assembly,
+            jobs=jobs,
+            model=model,
+            image_surface=image_surface,
+            gray=gray,
+            max_black_mm=max_black_mm,
+            tiling=tiling,
+            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            map_tasks=map_tasks,
+            resume=resume,
+            rotation=rotation,
+            design_progress=lambda done, total: bar.update(lens_task, completed=done, total=total),
+            assembly_colours=assembly_colours,
+            tiles=tiles,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -481,23 +679,36 @@ def _export(layout, prof, out: Path, name: str, tolerance_mm: float, pcurves: bo
     for rel in stale:  # an earlier export's files this one did not write again (fewer tiles, another name)
         (out / rel).unlink(missing_ok=True)
     if stale:
-        console.print(f"removed {len(stale)} file(s) of the previous export in {out}: {', '.join(stale[:4])}"
-                      + (" ..." if len(stale) > 4 else ""), markup=False, highlight=False)
+        console.print(
+            f"removed {len(stale)} file(s) of the previous export in {out}: {', '.join(stale[:4])}"
+            + (" ..." if len(stale) > 4 else ""),
+            markup=False,
+            highlight=False,
+        )
     tl = manifest["tiles"]
     shown = f"{len(manifest['strips'])} of {tl['total']}" if tl["partial"] else str(tl["total"])
-    t = Table(title=f"{name}: {shown} tile(s) ({tl['row_strips']} strip(s) x {tl['columns']} column(s)), {manifest['wall_time_s']:.1f} s")
+    t = Table(
+        title=f"{name}: {shown} tile(s) ({tl['row_strips']} strip(s) x {tl['columns']} column(s)), "
+        f"{manifest['wall_time_s']:.1f} s"
+    )
     for col in ("tile", "column", "rows", "clear (cm3)", "black (cm3)", "triangles", "files (MB)"):
         t.add_column(col, justify="right")
     for st in manifest["strips"]:
         mats = st["materials"]
-        t.add_row(str(st["index"]), str(st["column"]), f"{st['rows'][0]}-{st['rows'][1] - 1}", f"{mats['clear']['mesh_volume_mm3'] / 1e3:.2f}",
-                  f"{mats['black']['mesh_volume_mm3'] / 1e3:.2f}", str(mats["clear"]["triangles"] + mats["black"]["triangles"]),
-                  f"{sum(f['bytes'] for f in st['files'].values()) / 1e6:.1f}")
+        t.add_row(
+            str(st["index"]),
+            str(st["column"]),
+            f"{st['rows'][0]}-{st['rows'][1] - 1}",
+            f"{mats['clear']['mesh_volume_mm3'] / 1e3:.2f}",
+            f"{mats['black']['mesh_volume_mm3'] / 1e3:.2f}",
+            str(mats["clear"]["triangles"] + mats["black"]["triangles"]),
+            f"{sum(f['bytes'] for f in st['files'].values()) / 1e6:.1f}",
+        )
     stdout.print(t)
     return manifest
 
 
-def _find_source(source: str, layout_path: Path) -> Optional[Path]:
+def _find_source(source: str, layout_path: Path) -> Path | None:
     """The layout's recorded input: as recorded (absolute, or relative to here), or relative to the layout's folder."""
     if not source:
         return None
@@ -519,7 +730,7 @@ def _manifest_files(out: Path) -> set[str]:
     return {n for n in names if isinstance(n, str) and n and "/" not in n and "\\" not in n and n != ".."}
 
 
-def _tile_set(spec: Optional[str]) -> Optional[set[int]]:
+def _tile_set(spec: str | None) -> set[int] | None:
     """'0-3,7' -> {0, 1, 2, 3, 7}."""
     if spec is None:
         return None
@@ -536,7 +747,7 @@ def _tile_set(spec: Optional[str]) -> Optional[set[int]]:
     return out
 
 
-def _profile_for(layout, profile: Optional[str]):
+def _profile_for(layout, profile: str | None):
     from .profiles import PrintProfile, load_profile
 
     if profile is not None:
@@ -550,23 +761,55 @@ def _profile_for(layout, profile: Optional[str]):
 def export_cmd(
     layout_path: Path = typer.Argument(..., metavar="LAYOUT", help="A layout.json written by optimize."),
     out: Path = OutOpt,
-    profile: Optional[str] = ExportProfileOpt,
+    profile: str | None = ExportProfileOpt,
     name: str = typer.Option("print", "--name", help="File name stem."),
     tolerance_mm: float = typer.Option(1e-3, "--tolerance-mm", help="Chordal tolerance of the meshes (3MF, STL)."),
-    pcurves: bool = typer.Option(False, "--pcurves/--no-pcurves", help="Write parametric curves into STEP (bigger, slower)."),
-    assembly: bool = typer.Option(True, "--assembly/--no-assembly", help="Also write the assembly STEP (both materials as named parts) per strip."),
-    assembly_colours: bool = typer.Option(False, "--assembly-colours", help="Colour the assembly's parts (OCCT then writes its styles in a run-dependent order: same model, not the same bytes)."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", help="Parallel processes (default: one per core)."),
+    pcurves: bool = typer.Option(
+        False, "--pcurves/--no-pcurves", help="Write parametric curves into STEP (bigger, slower)."
+    ),
+    assembly: bool = typer.Option(
+        True, "--assembly/--no-assembly", help="Also write the assembly STEP (both materials as named parts) per strip."
+    ),
+    assembly_colours: bool = typer.Option(
+        False,
+        "--assembly-colours",
+        help="Colour the assembly's parts (OCCT then writes its styles in a run-dependent order: same model, "
+        "not the same bytes).",
+    ),
+    jobs: int | None = typer.Option(None, "--jobs", help="Parallel processes (default: one per core)."),
     model: ModelChoice = typer.Option(ModelChoice.aspheric, "--model", help="Lens model."),
-    image_surface: ImageSurfaceChoice = typer.Option(ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape (curve is not exported)."),
+    image_surface: ImageSurfaceChoice = typer.Option(
+        ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape (curve is not exported)."
+    ),
     gray: GrayChoice = typer.Option(GrayChoice.color2gray, "--gray", help="Colour to gray."),
-    max_black_mm: Optional[float] = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's)."),
+    max_black_mm: float | None = typer.Option(
+        None, "--max-black-mm", help="Thickest black (default and limit: the profile's)."
+    ),
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
-    dask: Optional[str] = DaskOpt,
-    resume: bool = typer.Option(False, "--resume", help="Write straight into OUT and skip the strip files an interrupted export already finished (manifest.json is written last)."),
-    rotate_to_mm: Optional[float] = typer.Option(None, "--rotate-to-viewer-mm", help="Turn every lens towards a viewer this far in front of the print centre (paper 'Lens Rotation'); default: upright lenses."),
-    rotation_step_deg: float = typer.Option(1.0, "--rotation-step-deg", help="Lens tilts are rounded to this step (one design per width and step; see benchmarks/RESULTS.md)."),
-    tiles: Optional[str] = typer.Option(None, "--tiles", help="Export only these tiles, e.g. '0-3,7' (to share a print between machines; the manifest says it is partial)."),
+    dask: str | None = DaskOpt,
+    resume: bool = typer.Option(
+        False,
+        "--resume",
+        help="Write straight into OUT and skip the strip files an interrupted export already finished "
+        "(manifest.json is written last).",
+    ),
+    rotate_to_mm: float | None = typer.Option(
+        None,
+        "--rotate-to-viewer-mm",
+        help="Turn every lens towards a viewer this far in front of the print centre (paper 'Lens Rotation'); "
+        "default: upright lenses.",
+    ),
+    rotation_step_deg: float = typer.Option(
+        1.0,
+        "--rotation-step-deg",
+        help="Lens tilts are rounded to this step (one design per width and step; see benchmarks/RESULTS.md).",
+    ),
+    tiles: str | None = typer.Option(
+        None,
+        "--tiles",
+        help="Export only these tiles, e.g. '0-3,7' (to share a print between machines; the manifest says it is "
+        "partial).",
+    ),
 ) -> None:
     """Write STEP (per material, assembly), 3MF, STL, inspect.scad, backlight and manifest.json per strip."""
     from .layout import load_layout
@@ -575,8 +818,26 @@ def export_cmd(
     rotation = None if rotate_to_mm is None else LensRotation(rotate_to_mm, rotation_step_deg)
     layout = load_layout(layout_path)
     with _executor(dask) as map_tasks:
-        _export(layout, _profile_for(layout, profile), out, name, tolerance_mm, pcurves, assembly, jobs, model,
-                image_surface, gray, max_black_mm, tiling, map_tasks, resume, rotation, assembly_colours, _tile_set(tiles))
+        _export(
+            layout,
+            _profile_for(layout, profile),
+            out,
+            name,
+            tolerance_mm,
+            pcurves,
+            assembly,
+            jobs,
+            model,
+            image_surface,
+            gray,
+            max_black_mm,
+            tiling,
+            map_tasks,
+            resume,
+            rotation,
+            assembly_colours,
+            _tile_set(tiles),
+        )
     console.print(f"wrote print files into {out}")
 
 
@@ -601,7 +862,7 @@ def calibrate_cmd(
     console.print(f"wrote the calibration print into {out}")
 
 
-def main(argv: Optional[list[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning user mistakes into one line and exit code 2."""
     global console
     console = _make_console(stderr=True)  # -q/-v of an earlier call in this process do not carry over

@@ -9,9 +9,10 @@ where they ran.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any
 
 from .exceptions import ParameterError
 
@@ -70,14 +71,18 @@ class DaskCluster:
         self.retries = retries
         self._cluster = None
         if address == "local":
-            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+            self._cluster = LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+            )
             self.client = Client(self._cluster)
         else:
             try:
                 self.client = Client(address, timeout=30)
             except (OSError, TimeoutError, ValueError) as exc:
-                raise ParameterError(f"--dask: cannot reach the scheduler at {address!r} ({exc}); "
-                                     "give an address such as tcp://host:8786, or 'local'") from None
+                raise ParameterError(
+                    f"--dask: cannot reach the scheduler at {address!r} ({exc}); "
+                    "give an address such as tcp://host:8786, or 'local'"
+                ) from None
 
     def __call__(self, func: Callable, jobs: Iterable[Any]) -> Iterator[Any]:
         from distributed import as_completed as dask_completed
@@ -91,7 +96,7 @@ class DaskCluster:
         if self._cluster is not None:
             self._cluster.close()
 
-    def __enter__(self) -> "DaskCluster":
+    def __enter__(self) -> DaskCluster:
         return self
 
     def __exit__(self, *exc) -> None:

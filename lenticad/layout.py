@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -201,7 +202,6 @@ def physical_pixels(layout: Layout, values: np.ndarray) -> np.ndarray:
     return np.take_along_axis(values, src[..., None], axis=1)
 
 
-
 def psnr_db(mse: float, peak: float = 1.0) -> float:
     """10·log10(peak² / mse); ``inf`` for a perfect reproduction."""
     if mse <= 0.0:
@@ -358,7 +358,11 @@ def validate_layout(layout: Layout, where: str = "layout") -> None:
     s = layout.sampling
     if layout.pixels.shape != (s.rows, s.columns, s.channels):
         raise LayoutError(f"{where}: pixels shaped {layout.pixels.shape}, expected {(s.rows, s.columns, s.channels)}")
-    if layout.row_offsets.shape != (s.rows + 1,) or layout.row_offsets[0] != 0 or layout.row_offsets[-1] != layout.widths.size:
+    if (
+        layout.row_offsets.shape != (s.rows + 1,)
+        or layout.row_offsets[0] != 0
+        or layout.row_offsets[-1] != layout.widths.size
+    ):
         raise LayoutError(f"{where}: row offsets do not index the widths")
     if np.any(layout.widths < 1):
         raise LayoutError(f"{where}: element widths must be >= 1 pixel")

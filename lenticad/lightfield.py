@@ -69,7 +69,7 @@ class LightField:
     def channels(self) -> int:
         return self.views.shape[3]
 
-    def reversed(self) -> "LightField":
+    def reversed(self) -> LightField:
         """The same views in the opposite order (for rigs that move right to left)."""
         return replace(self, views=self.views[::-1].copy())
 
@@ -231,9 +231,7 @@ def load_array(path: Path, *, linear: bool = False, reverse: bool = False) -> Li
                 elif len(keys) == 1:
                     arr = z[keys[0]]
                 else:
-                    raise LightFieldError(
-                        f"{path}: holds arrays {keys}; expected one array, or one named 'lightfield'"
-                    )
+                    raise LightFieldError(f"{path}: holds arrays {keys}; expected one array, or one named 'lightfield'")
         else:
             arr = np.load(path, allow_pickle=False)
     except LightFieldError:
@@ -302,6 +300,7 @@ def load_lightfield(
 
 
 # --------------------------------------------------------------------------- resampling
+
 
 def _kernel(name: str):
     def cubic(x):  # Keys, a = -0.5 (Matlab's imresize "bicubic")
@@ -401,11 +400,11 @@ def print_size(
         if v is not None and not (np.isfinite(v) and v > 0):
             raise ParameterError(f"{name}: expected a positive size in mm, got {v}")
     if width_mm is None:
-        width_mm = lightfield.width * pixel_pitch_mm if height_mm is None else height_mm * lightfield.width / lightfield.height
+        width_mm = (
+            lightfield.width * pixel_pitch_mm if height_mm is None else height_mm * lightfield.width / lightfield.height
+        )
     if height_mm is None:
         height_mm = width_mm * lightfield.height / lightfield.width
     columns = max(1, int(round(width_mm / pixel_pitch_mm)))
     rows = max(1, int(round(height_mm / scanline_height_mm)))
     return columns, rows
-
-

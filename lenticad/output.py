@@ -16,8 +16,8 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 from .exceptions import LenticadError, ParameterError
 
@@ -71,7 +71,9 @@ def check_name(name: str, option: str = "--name") -> str:
     """``name`` as a file-name stem inside the output folder, or :class:`ParameterError`."""
     bad = not name or name in (".", "..") or any(c in name for c in ("/", "\\", "\0")) or name.startswith(".")
     if bad or os.sep in name or (os.altsep and os.altsep in name):
-        raise ParameterError(f"{option}: expected a plain file name stem (no path separators, not hidden), got {name!r}")
+        raise ParameterError(
+            f"{option}: expected a plain file name stem (no path separators, not hidden), got {name!r}"
+        )
     return name
 
 
@@ -125,7 +127,9 @@ def staged_output(out_dir: Path) -> Iterator[Path]:
                 target.unlink()
             if item.is_dir():
                 if target.exists() and not target.is_dir():
-                    raise OutputError(f"output folder {out_dir}: {target.name} is in the way (a file where a folder goes)")
+                    raise OutputError(
+                        f"output folder {out_dir}: {target.name} is in the way (a file where a folder goes)"
+                    )
                 target.mkdir(exist_ok=True)
             else:
                 if target.is_dir():

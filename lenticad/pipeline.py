@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -42,7 +42,8 @@ def check_print_size(columns: int, rows: int, widths, profile: PrintProfile, vie
     if lenses and columns < min(lenses):
         raise ParameterError(
             f"--width-mm: the print would be {columns} pixel(s) = {columns * pitch:g} mm wide, narrower than its "
-            f"smallest lens ({min(lenses)} px = {min(lenses) * pitch:g} mm); give at least {min(lenses) * pitch:g} mm")
+            f"smallest lens ({min(lenses)} px = {min(lenses) * pitch:g} mm); give at least {min(lenses) * pitch:g} mm"
+        )
     U = min(max(widths), views)
     need = 2 * 8 * U * rows * columns * channels
     have = _total_memory_bytes()
@@ -50,7 +51,8 @@ def check_print_size(columns: int, rows: int, widths, profile: PrintProfile, vie
         raise ParameterError(
             f"--width-mm/--height-mm: the print would be {columns} x {rows} pixels ({columns * pitch / 1000:g} x "
             f"{rows * line / 1000:g} m); solving it in memory needs about {need / 1e9:.1f} GB, this machine has "
-            f"{have / 1e9:.1f} GB: solve it in blocks (optimize --memory-gb) or check the size")
+            f"{have / 1e9:.1f} GB: solve it in blocks (optimize --memory-gb) or check the size"
+        )
 
 
 def prepare(
@@ -143,8 +145,9 @@ def optimize(
         The layout and the display grid it was solved on.
     """
     if error_model == "pinhole" and (viewer_distance_mm is not None or viewer_path_mm is not None):
-        raise ParameterError("--viewer-distance-mm/--viewer-path-mm: they weight the optics model; "
-                             "not used with --error-model pinhole")
+        raise ParameterError(
+            "--viewer-distance-mm/--viewer-path-mm: they weight the optics model; not used with --error-model pinhole"
+        )
     problem = prepare(lightfield, profile, widths=widths, width_mm=width_mm, height_mm=height_mm, filter=filter)
     transfer = None
     if error_model == "optics":
@@ -153,9 +156,17 @@ def optimize(
 
         # the regular baselines are built with the same kind of lenses: like for like
         needed = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
-        transfer = profile_transfer(profile, needed, problem.sampling.angular_samples, model=model,
-                                    image_surface=image_surface, printed=printed_surface)
-    viewing = viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm) if transfer is not None else None
+        transfer = profile_transfer(
+            profile,
+            needed,
+            problem.sampling.angular_samples,
+            model=model,
+            image_surface=image_surface,
+            printed=printed_surface,
+        )
+    viewing = (
+        viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm) if transfer is not None else None
+    )
     layout = distribute(
         problem.grid,
         problem.widths,
@@ -169,14 +180,22 @@ def optimize(
         profile=profile.to_dict(),
         values=lightfield.encoding,
         # resolved, so `lenticad simulate` finds the input from any folder
-        source=str(Path(lightfield.source).resolve()) if lightfield.source and Path(lightfield.source).exists()
+        source=str(Path(lightfield.source).resolve())
+        if lightfield.source and Path(lightfield.source).exists()
         else lightfield.source,
     )
     return layout, problem.grid
 
 
-def other_model_errors(layout: Layout, grid: np.ndarray, profile: PrintProfile, *, model: str = "aspheric",
-                       image_surface: str = "planar", printed_surface: bool = True) -> dict[str, tuple[float, dict]]:
+def other_model_errors(
+    layout: Layout,
+    grid: np.ndarray,
+    profile: PrintProfile,
+    *,
+    model: str = "aspheric",
+    image_surface: str = "planar",
+    printed_surface: bool = True,
+) -> dict[str, tuple[float, dict]]:
     """The layout and its regular baselines scored under the error model it was *not* solved with:
     ``{name: (adaptive error, {width: regular error})}`` for :func:`lenticad.simulate.psnr_table`."""
     from .solver.distribution import layout_model_error
@@ -187,8 +206,14 @@ def other_model_errors(layout: Layout, grid: np.ndarray, profile: PrintProfile, 
         from .solver.landing import profile_transfer
 
         widths = set(int(w) for w in np.unique(layout.widths)) | set(layout.regular_error)
-        transfer = profile_transfer(profile, widths, layout.sampling.angular_samples, model=model,
-                                    image_surface=image_surface, printed=printed_surface)
+        transfer = profile_transfer(
+            profile,
+            widths,
+            layout.sampling.angular_samples,
+            model=model,
+            image_surface=image_surface,
+            printed=printed_surface,
+        )
         v = layout.viewing or {}
         viewing = viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
     return {other: layout_model_error(grid, layout, error_model=other, transfer=transfer, viewing=viewing)}

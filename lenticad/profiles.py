@@ -118,7 +118,7 @@ class PrintProfile:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "PrintProfile":
+    def from_dict(cls, d: dict[str, Any]) -> PrintProfile:
         """Rebuild a profile saved with :meth:`to_dict` (e.g. inside a layout file)."""
         try:
             d = dict(d)
@@ -129,7 +129,11 @@ class PrintProfile:
             raise ProfileError(f"embedded print profile is invalid: {exc}") from None
         # the same checks as a profile file (a layout's embedded profile may have been edited by hand)
         flat = {"model": "printer_model", "widths_mm": "lens_widths_mm", "min_width_mm": "min_lens_width_mm"}
-        data: dict[str, Any] = {"schema_version": SCHEMA_VERSION, "name": profile.name, "description": profile.description}
+        data: dict[str, Any] = {
+            "schema_version": SCHEMA_VERSION,
+            "name": profile.name,
+            "description": profile.description,
+        }
         for section, keys in _SCHEMA.items():
             data[section] = {}
             for key in keys:
@@ -165,9 +169,7 @@ def resolve_profile_path(name_or_path: str | Path) -> Path:
     if folder is not None and (folder / f"{name_or_path}.toml").is_file():
         return folder / f"{name_or_path}.toml"
     known = ", ".join(available_profiles()) or "none"
-    raise ProfileError(
-        f"print profile {name_or_path!r}: not a .toml file and not a shipped profile (shipped: {known})"
-    )
+    raise ProfileError(f"print profile {name_or_path!r}: not a .toml file and not a shipped profile (shipped: {known})")
 
 
 def _field(where: str, table: dict[str, Any], key: str, kind: type) -> Any:
@@ -220,8 +222,18 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
     tray = values["tray_mm"]
     if len(tray) != 3 or any(isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0 for t in tray):
         raise ProfileError(f"{where} [printer]: field tray_mm must be three positive numbers, got {tray!r}")
-    for key in ("layer_mm", "min_feature_mm", "pixel_pitch_mm", "scanline_height_mm", "black_max_thickness_mm",
-                "voxel_xy_mm", "black_attenuation_per_mm", "base_mm", "margin_mm", "max_strip_height_mm"):
+    for key in (
+        "layer_mm",
+        "min_feature_mm",
+        "pixel_pitch_mm",
+        "scanline_height_mm",
+        "black_max_thickness_mm",
+        "voxel_xy_mm",
+        "black_attenuation_per_mm",
+        "base_mm",
+        "margin_mm",
+        "max_strip_height_mm",
+    ):
         _positive(where, key, values[key])
     for key in ("surface_smoothing_mm", "surface_roughness_rms_mm"):
         if key in values and not (math.isfinite(values[key]) and values[key] >= 0):
@@ -230,10 +242,13 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         raise ProfileError(f"{where} [fabrication]: field no_lens_skin_mm must be > 0, got {values['no_lens_skin_mm']}")
     if values["baffle_mm"] < values["min_feature_mm"]:
         raise ProfileError(
-            f"{where} [fabrication]: baffle_mm = {values['baffle_mm']} is thinner than min_feature_mm = {values['min_feature_mm']}"
+            f"{where} [fabrication]: baffle_mm = {values['baffle_mm']} is thinner than min_feature_mm = "
+            f"{values['min_feature_mm']}"
         )
     if values["baffle_mm"] >= values["scanline_height_mm"]:
-        raise ProfileError(f"{where} [fabrication]: baffle_mm must be thinner than a scanline ({values['scanline_height_mm']} mm)")
+        raise ProfileError(
+            f"{where} [fabrication]: baffle_mm must be thinner than a scanline ({values['scanline_height_mm']} mm)"
+        )
     if values["max_strip_height_mm"] < values["scanline_height_mm"] + 2 * values["margin_mm"]:
         raise ProfileError(f"{where} [tiling]: max_strip_height_mm cannot hold one scanline and its margins")
     for name in ("clear_name", "black_name"):
@@ -255,15 +270,14 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
             raise ProfileError(f"{where} [lenses]: widths_mm must hold positive numbers, got {w!r}")
         px = w / pitch
         if abs(px - round(px)) > 1e-9 * max(1.0, px):
-            raise ProfileError(
-                f"{where} [lenses]: lens width {w} mm is not a whole number of {pitch} mm pixels"
-            )
+            raise ProfileError(f"{where} [lenses]: lens width {w} mm is not a whole number of {pitch} mm pixels")
         checked.append(float(w))
     _positive(where, "min_width_mm", values["min_width_mm"])
     small = [w for w in checked if w < values["min_width_mm"] - 1e-12]
     if small:
         raise ProfileError(
-            f"{where} [lenses]: widths_mm {small} are below min_width_mm = {values['min_width_mm']} (the smallest printable lens)"
+            f"{where} [lenses]: widths_mm {small} are below min_width_mm = {values['min_width_mm']} (the "
+            f"smallest printable lens)"
         )
     if len(set(checked)) != len(checked):
         raise ProfileError(f"{where} [lenses]: widths_mm has duplicates")

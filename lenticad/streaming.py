@@ -17,9 +17,9 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -27,10 +27,10 @@ from .exceptions import LightFieldError, ParameterError
 from .executors import peak_rss_mb
 from .layout import Layout, Sampling
 from .lightfield import (
-    IMAGE_SUFFIXES,
     _INT_SCALE,
-    check_channels,
+    IMAGE_SUFFIXES,
     _validate_values,
+    check_channels,
     print_size,
     read_image,
     resample_axis,
@@ -96,8 +96,10 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
 
         files = view_files(path)
         if len(files) < 2:
-            raise LightFieldError(f"{path}: {len(files)} view image(s); a light field needs at least 2 "
-                                  f"(files ending in {', '.join(sorted(IMAGE_SUFFIXES))})")
+            raise LightFieldError(
+                f"{path}: {len(files)} view image(s); a light field needs at least 2 "
+                f"(files ending in {', '.join(sorted(IMAGE_SUFFIXES))})"
+            )
         shapes, kinds = set(), set()
         for f in files:
             inp = oiio.ImageInput.open(str(f))
@@ -125,8 +127,17 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
         if arr.dtype.kind not in "uif":  # the same checks as the in-memory path (lightfield.load_array)
             raise LightFieldError(f"{path}: array of {arr.dtype}; expected integer or floating-point values")
         check_channels(c, str(path))
-        return LazyViews([path], arr.shape[1], arr.shape[2], c, arr.dtype in _INT_SCALE, linear, reverse,
-                         npy_dtype=str(arr.dtype), views=int(arr.shape[0]))
+        return LazyViews(
+            [path],
+            arr.shape[1],
+            arr.shape[2],
+            c,
+            arr.dtype in _INT_SCALE,
+            linear,
+            reverse,
+            npy_dtype=str(arr.dtype),
+            views=int(arr.shape[0]),
+        )
     raise LightFieldError(f"{path}: streaming reads a folder of views or a .npy file")
 
 
@@ -154,7 +165,9 @@ def block_rows_for(memory_gb: float, views: LazyViews, rows: int, columns: int, 
     fit = int((memory_gb * 1e9 - PROCESS_BASE_BYTES) // per_row)
     if fit < 1:
         need = (PROCESS_BASE_BYTES + per_row) / 1e9
-        raise ParameterError(f"--memory-gb {memory_gb:g}: one scanline of this light field needs about {need:.2f} GB; give more")
+        raise ParameterError(
+            f"--memory-gb {memory_gb:g}: one scanline of this light field needs about {need:.2f} GB; give more"
+        )
     return min(rows, fit)
 
 
@@ -183,7 +196,9 @@ def _block_task(job: dict) -> str:
         block = resample_axis(views.read_rows(y0, y1), 0, U, job["filter"])
         sub = m[:, y0:y1]
         moved = np.moveaxis(block, 1, 0)
-        block = np.moveaxis(np.asarray(sub @ moved.reshape(moved.shape[0], -1)).reshape((h1 - h0,) + moved.shape[1:]), 0, 1)
+        block = np.moveaxis(
+            np.asarray(sub @ moved.reshape(moved.shape[0], -1)).reshape((h1 - h0,) + moved.shape[1:]), 0, 1
+        )
         block = resample_axis(block, 2, cols, job["filter"])
     else:
         block = views.read_rows(h0, h1)
@@ -195,9 +210,16 @@ def _block_task(job: dict) -> str:
     res = _run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job["weight"], regular_k, one_k, tt)
     counts = np.array([w.size for w in res.widths], dtype=np.int64)
     out = Path(job["path"])
-    _atomic_save(out, widths=np.concatenate(res.widths).astype(np.int32), counts=counts, objective=res.objective,
-                 exact_error=res.exact_error, regular_error=res.regular_error, pixels=res.pixels,
-                 peak_rss_mb=np.float64(peak_rss_mb()))
+    _atomic_save(
+        out,
+        widths=np.concatenate(res.widths).astype(np.int32),
+        counts=counts,
+        objective=res.objective,
+        exact_error=res.exact_error,
+        regular_error=res.regular_error,
+        pixels=res.pixels,
+        peak_rss_mb=np.float64(peak_rss_mb()),
+    )
     return str(out)
 
 
@@ -215,10 +237,22 @@ def source_fingerprint(source: str | Path) -> str:
 
 
 def optimize_streaming(
-    source: str | Path, profile: PrintProfile, work_dir: str | Path, *, widths=None, weight: float | None = None,
-    window: int = 0, width_mm: float | None = None, height_mm: float | None = None, filter: str = "cubic",
-    block_rows: int | None = 64, linear: bool = False, reverse: bool = False,
-    map_blocks: Callable | None = None, progress: Callable[[int, int], None] | None = None, memory_gb: float | None = None,
+    source: str | Path,
+    profile: PrintProfile,
+    work_dir: str | Path,
+    *,
+    widths=None,
+    weight: float | None = None,
+    window: int = 0,
+    width_mm: float | None = None,
+    height_mm: float | None = None,
+    filter: str = "cubic",
+    block_rows: int | None = 64,
+    linear: bool = False,
+    reverse: bool = False,
+    map_blocks: Callable | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    memory_gb: float | None = None,
     error_model: str = "optics",
 ) -> Layout:
     """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
@@ -255,10 +289,22 @@ def optimize_streaming(
     estimate_gb = (PROCESS_BASE_BYTES + block_rows * block_bytes_per_row(views, rows, columns, U, len(cands))) / 1e9
     work = Path(work_dir)
     (work / "blocks").mkdir(parents=True, exist_ok=True)
-    settings = {"source": str(Path(source).resolve()), "rows": rows, "columns": columns, "U": U, "widths": list(cands), "weight": weight,
-                "window": int(window), "filter": filter, "block_rows": int(block_rows), "linear": linear, "reverse": reverse,
-                "error_model": error_model, "source_fingerprint": source_fingerprint(source),
-                "profile": profile.to_dict()}
+    settings = {
+        "source": str(Path(source).resolve()),
+        "rows": rows,
+        "columns": columns,
+        "U": U,
+        "widths": list(cands),
+        "weight": weight,
+        "window": int(window),
+        "filter": filter,
+        "block_rows": int(block_rows),
+        "linear": linear,
+        "reverse": reverse,
+        "error_model": error_model,
+        "source_fingerprint": source_fingerprint(source),
+        "profile": profile.to_dict(),
+    }
     progress_path = work / "progress.json"
     if progress_path.is_file():
         try:
@@ -270,8 +316,9 @@ def optimize_streaming(
             import shutil
             import warnings
 
-            warnings.warn(f"{work}: its blocks were solved from other views, profile or options; solving again",
-                          stacklevel=2)
+            warnings.warn(
+                f"{work}: its blocks were solved from other views, profile or options; solving again", stacklevel=2
+            )
             shutil.rmtree(work / "blocks", ignore_errors=True)
             progress_path.unlink(missing_ok=True)
             (work / "blocks").mkdir(parents=True, exist_ok=True)
@@ -280,9 +327,24 @@ def optimize_streaming(
         path = work / "blocks" / f"block_{b:05d}.npz"
         if path.is_file():
             continue
-        jobs.append({"views": views, "r0": r0, "r1": min(rows, r0 + block_rows), "window": int(window), "rows": rows,
-                     "columns": columns, "U": U, "filter": filter, "widths": cands, "regular": regular,
-                     "weight": weight, "path": str(path), "error_model": error_model, "tt": tt})
+        jobs.append(
+            {
+                "views": views,
+                "r0": r0,
+                "r1": min(rows, r0 + block_rows),
+                "window": int(window),
+                "rows": rows,
+                "columns": columns,
+                "U": U,
+                "filter": filter,
+                "widths": cands,
+                "regular": regular,
+                "weight": weight,
+                "path": str(path),
+                "error_model": error_model,
+                "tt": tt,
+            }
+        )
     done = []
 
     def record(path: str) -> None:
@@ -305,8 +367,9 @@ def optimize_streaming(
     return assemble(work, settings, profile, views.encoding, views.channels, estimate_gb)
 
 
-def assemble(work: Path, settings: dict, profile: PrintProfile, encoding: str, channels: int,
-             estimate_gb: float | None = None) -> Layout:
+def assemble(
+    work: Path, settings: dict, profile: PrintProfile, encoding: str, channels: int, estimate_gb: float | None = None
+) -> Layout:
     """The Layout from every block file of a streaming solve."""
     import math
 
@@ -329,19 +392,38 @@ def assemble(work: Path, settings: dict, profile: PrintProfile, encoding: str, c
     cands = tuple(settings["widths"])
     reg_widths = regular_widths(cands, columns)
     reg = np.concatenate(regular)
-    sampling = Sampling(columns=columns, rows=rows, angular_samples=settings["U"], channels=channels,
-                        pixel_pitch_mm=profile.pixel_pitch_mm, scanline_height_mm=profile.scanline_height_mm,
-                        fov_deg=profile.fov_deg)
+    sampling = Sampling(
+        columns=columns,
+        rows=rows,
+        angular_samples=settings["U"],
+        channels=channels,
+        pixel_pitch_mm=profile.pixel_pitch_mm,
+        scanline_height_mm=profile.scanline_height_mm,
+        fov_deg=profile.fov_deg,
+    )
     layout = Layout(
-        sampling=sampling, widths=np.concatenate(widths).astype(np.int32),
+        sampling=sampling,
+        widths=np.concatenate(widths).astype(np.int32),
         row_offsets=np.concatenate(([0], np.cumsum(np.concatenate(counts)))).astype(np.int64),
-        pixels=np.concatenate(pixels), row_error=np.concatenate(exact), row_objective=np.concatenate(objective),
-        candidate_widths=cands, regular_error={w: math.fsum(reg[:, i]) for i, w in enumerate(reg_widths)},
-        weight=settings["weight"], window=settings["window"], error_model=settings.get("error_model", "pinhole"),
-        values=encoding, profile=profile.to_dict(),
+        pixels=np.concatenate(pixels),
+        row_error=np.concatenate(exact),
+        row_objective=np.concatenate(objective),
+        candidate_widths=cands,
+        regular_error={w: math.fsum(reg[:, i]) for i, w in enumerate(reg_widths)},
+        weight=settings["weight"],
+        window=settings["window"],
+        error_model=settings.get("error_model", "pinhole"),
+        values=encoding,
+        profile=profile.to_dict(),
         source=settings["source"],
     )
-    (work / "peak_memory.json").write_text(json.dumps({
-        "largest_block_process_peak_rss_mb": peak, "block_rows": settings["block_rows"],
-        "estimated_block_process_gb": estimate_gb}))
+    (work / "peak_memory.json").write_text(
+        json.dumps(
+            {
+                "largest_block_process_peak_rss_mb": peak,
+                "block_rows": settings["block_rows"],
+                "estimated_block_process_gb": estimate_gb,
+            }
+        )
+    )
     return layout

@@ -64,7 +64,10 @@ def wall_and_discs(views: int = 15, h: int = 128, w: int = 192) -> np.ndarray:
     """A brick wall on the display plane and two discs floating in front (the paper's Figure 3)."""
     rng = np.random.default_rng(3)
     H, W = h * SUPER, w * SUPER
-    wall = texture(rng, H, W, 2.0, (0.55, 0.25, 0.18), (0.85, 0.55, 0.35)) * bricks(H, W, 12 * SUPER, 24 * SUPER)[..., None]
+    wall = (
+        texture(rng, H, W, 2.0, (0.55, 0.25, 0.18), (0.85, 0.55, 0.35))
+        * bricks(H, W, 12 * SUPER, 24 * SUPER)[..., None]
+    )
     wall += (1 - bricks(H, W, 12 * SUPER, 24 * SUPER))[..., None] * 0.8
     red = texture(rng, H, W, 12.0, (0.75, 0.05, 0.05), (0.95, 0.35, 0.25))
     green = texture(rng, H, W, 12.0, (0.2, 0.55, 0.1), (0.55, 0.85, 0.3))

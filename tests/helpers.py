@@ -45,8 +45,24 @@ def make_layout(rows_widths: list[list[int]], seed: int = 0, channels: int = 3) 
     rows = len(rows_widths)
     pixels = np.random.default_rng(seed).uniform(0.05, 1.0, (rows, n, channels))
     pixels[0, :3] = 1.0  # some white pixels: no black there
-    s = Sampling(columns=n, rows=rows, angular_samples=25, channels=channels, pixel_pitch_mm=profile.pixel_pitch_mm,
-                 scanline_height_mm=profile.scanline_height_mm, fov_deg=profile.fov_deg)
+    s = Sampling(
+        columns=n,
+        rows=rows,
+        angular_samples=25,
+        channels=channels,
+        pixel_pitch_mm=profile.pixel_pitch_mm,
+        scanline_height_mm=profile.scanline_height_mm,
+        fov_deg=profile.fov_deg,
+    )
     z = np.zeros(rows)
-    return Layout(sampling=s, widths=widths, row_offsets=offsets.astype(np.int64), pixels=pixels, row_error=z,
-                  row_objective=z, candidate_widths=(1, 2, 5, 10), values="srgb", profile=profile.to_dict())
+    return Layout(
+        sampling=s,
+        widths=widths,
+        row_offsets=offsets.astype(np.int64),
+        pixels=pixels,
+        row_error=z,
+        row_objective=z,
+        candidate_widths=(1, 2, 5, 10),
+        values="srgb",
+        profile=profile.to_dict(),
+    )

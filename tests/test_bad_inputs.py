@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from helpers import SAMPLES, make_layout
+
 from lenticad.cli import main
 from lenticad.layout import save_layout
 
@@ -40,19 +40,38 @@ CASES = {
     "streaming: 5 channels": (lambda t: ["optimize", _npy(t, (4, 8, 10, 5)), "--block-rows", "2"], "5 channels"),
     "streaming: bool npy": (lambda t: ["optimize", _npy(t, (4, 8, 10, 3), bool), "--block-rows", "2"], "bool"),
     "export: embedded profile with layer_mm = 0": (
-        lambda t: ["export", _embedded_profile_edit(t, "layer_mm", 0.0)], "layer_mm"),
+        lambda t: ["export", _embedded_profile_edit(t, "layer_mm", 0.0)],
+        "layer_mm",
+    ),
     "export: embedded profile with a negative pitch": (
-        lambda t: ["export", _embedded_profile_edit(t, "pixel_pitch_mm", -0.5)], "pixel_pitch_mm"),
+        lambda t: ["export", _embedded_profile_edit(t, "pixel_pitch_mm", -0.5)],
+        "pixel_pitch_mm",
+    ),
     "dask: not an address": (
-        lambda t: ["optimize", SAMPLES / "layered_planes", "--block-rows", "4", "--dask", "not-a-scheduler"], "--dask"),
+        lambda t: ["optimize", SAMPLES / "layered_planes", "--block-rows", "4", "--dask", "not-a-scheduler"],
+        "--dask",
+    ),
     "viewer path without distance": (
-        lambda t: ["optimize", SAMPLES / "layered_planes", "--viewer-path-mm", "-100,100"], "--viewer-distance-mm"),
+        lambda t: ["optimize", SAMPLES / "layered_planes", "--viewer-path-mm", "-100,100"],
+        "--viewer-distance-mm",
+    ),
     "viewer path not two numbers": (
         lambda t: ["optimize", SAMPLES / "layered_planes", "--viewer-distance-mm", "600", "--viewer-path-mm", "a"],
-        "--viewer-path-mm"),
+        "--viewer-path-mm",
+    ),
     "viewer with the pinhole model": (
-        lambda t: ["optimize", SAMPLES / "layered_planes", "--error-model", "pinhole", "--viewer-distance-mm", "600",
-                   "--viewer-path-mm", "-100,100"], "pinhole"),
+        lambda t: [
+            "optimize",
+            SAMPLES / "layered_planes",
+            "--error-model",
+            "pinhole",
+            "--viewer-distance-mm",
+            "600",
+            "--viewer-path-mm",
+            "-100,100",
+        ],
+        "pinhole",
+    ),
 }
 
 

@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from helpers import SAMPLES, write_image
+
 from lenticad.cli import main
 
 
@@ -38,8 +38,23 @@ def test_run_on_sample(tmp_path, capsys):
 
 
 def test_optimize_then_simulate(tmp_path, capsys):
-    code, _, _ = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "a", "--widths", "1,2,5,10",
-                      "--weight", "0.5", "--window", "1", "--width-mm", "60"], capsys)
+    code, _, _ = run(
+        [
+            "optimize",
+            SAMPLES / "layered_planes",
+            "-o",
+            tmp_path / "a",
+            "--widths",
+            "1,2,5,10",
+            "--weight",
+            "0.5",
+            "--window",
+            "1",
+            "--width-mm",
+            "60",
+        ],
+        capsys,
+    )
     assert code == 0
     meta = json.loads((tmp_path / "a" / "layout.json").read_text())
     assert meta["sampling"]["columns"] == 120 and meta["solver"]["candidate_widths_px"] == [1, 2, 5, 10]
@@ -55,8 +70,10 @@ def test_pinhole_error_model_is_the_papers_solve(tmp_path, capsys):
     from lenticad.pipeline import prepare
     from lenticad.solver import distribute
 
-    code, _, _ = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "p", "--width-mm", "40",
-                      "--error-model", "pinhole"], capsys)
+    code, _, _ = run(
+        ["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "p", "--width-mm", "40", "--error-model", "pinhole"],
+        capsys,
+    )
     assert code == 0
     lay = load_layout(tmp_path / "p")
     problem = prepare(load_lightfield(SAMPLES / "layered_planes"), load_profile(), width_mm=40.0)
@@ -136,7 +153,9 @@ def test_parameter_mistakes(tmp_path, capsys, argv, message):
 def test_console_script_exit_code(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "lenticad.cli", "optimize", str(tmp_path / "missing"), "-o", str(tmp_path / "o")],
-        capture_output=True, encoding="utf-8", errors="replace",
+        capture_output=True,
+        encoding="utf-8",
+        errors="replace",
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("lenticad: error:") and "Traceback" not in proc.stderr
@@ -151,7 +170,13 @@ def test_version_short_help_and_python_m(capsys):
     assert code == 0 and "Exit codes" in stdout and "130" in stdout
     code, stdout, _ = run(["export", "-h"], capsys)
     assert code == 0 and "Usage" in stdout
-    done = subprocess.run([sys.executable, "-m", "lenticad", "--version"], capture_output=True, encoding="utf-8", errors="replace", timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-m", "lenticad", "--version"],
+        capture_output=True,
+        encoding="utf-8",
+        errors="replace",
+        timeout=120,
+    )
     assert done.returncode == 0 and done.stdout.strip() == f"lenticad {__version__}"
 
 
@@ -163,11 +188,18 @@ def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
     out = tmp_path / "out"
     # CI may run the suite as a background job, where SIGINT is ignored and a child inherits that
     # (Python then installs no KeyboardInterrupt handler): give the child the terminal's default
-    proc = subprocess.Popen([sys.executable, "-m", "lenticad", "run", str(SAMPLES / "wall_and_discs"), "-o", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, encoding="utf-8", errors="replace",
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "lenticad", "run", str(SAMPLES / "wall_and_discs"), "-o", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        encoding="utf-8",
+        errors="replace",
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.time() + 600  # a cold lens-design cache takes minutes
-    while time.time() < deadline and proc.poll() is None and not any(p.name.startswith(".") for p in tmp_path.iterdir()):
+    while (
+        time.time() < deadline and proc.poll() is None and not any(p.name.startswith(".") for p in tmp_path.iterdir())
+    ):
         time.sleep(0.1)  # wait until it stages output (the solve is done, the export under way)
     time.sleep(1.0)
     assert proc.poll() is None, "the run ended before it could be interrupted"
@@ -179,13 +211,16 @@ def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
-@pytest.mark.parametrize("command, option, choices", [
-    ("optimize", "--filter", "<cubic|linear|box|lanczos3>"),
-    ("optimize", "--error-model", "<optics|pinhole>"),
-    ("export", "--model", "<spherical|aspheric>"),
-    ("export", "--gray", "<color2gray|luminance>"),
-    ("lenses", "--image-surface", "<planar|patches|facets|curve>"),
-])
+@pytest.mark.parametrize(
+    "command, option, choices",
+    [
+        ("optimize", "--filter", "<cubic|linear|box|lanczos3>"),
+        ("optimize", "--error-model", "<optics|pinhole>"),
+        ("export", "--model", "<spherical|aspheric>"),
+        ("export", "--gray", "<color2gray|luminance>"),
+        ("lenses", "--image-surface", "<planar|patches|facets|curve>"),
+    ],
+)
 def test_fixed_choices_are_shown_in_help(capsys, command, option, choices):
     code, stdout, _ = run([command, "--help"], capsys)
     assert code == 0 and f"{option} {choices}" in stdout
@@ -201,18 +236,20 @@ def test_lenses_clear_cache_needs_no_output_folder(tmp_path, capsys, monkeypatch
     assert code == 2 and "-o/--out" in err
 
 
-@pytest.mark.parametrize("width, message", [("0.3", "narrower than its smallest lens"),
-                                            ("100000", "needs about")])
+@pytest.mark.parametrize("width, message", [("0.3", "narrower than its smallest lens"), ("100000", "needs about")])
 def test_prints_too_small_or_too_large_are_refused_up_front(tmp_path, capsys, width, message):
     code, _, err = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "o", "--width-mm", width], capsys)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
 
 
 def test_quiet_prints_no_messages_and_verbose_is_accepted(tmp_path, capsys):
-    code, stdout, err = run(["-q", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "q", "--width-mm", "20"],
-                            capsys)
+    code, stdout, err = run(
+        ["-q", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "q", "--width-mm", "20"], capsys
+    )
     assert code == 0 and err.strip() == "" and (tmp_path / "q" / "layout.json").is_file()
-    code, _, err = run(["-q", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "x", "--width-mm", "0.3"], capsys)
+    code, _, err = run(
+        ["-q", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "x", "--width-mm", "0.3"], capsys
+    )
     assert code == 2 and "narrower than its smallest lens" in err  # errors are never quiet
     code, _, err = run(["-v", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "v", "--width-mm", "20"], capsys)
     assert code == 0 and "wrote" in err

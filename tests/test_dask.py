@@ -12,8 +12,8 @@ import pytest
 pytest.importorskip("distributed", reason="dask.distributed is not installed (pip install 'lenticad[dask]')")
 
 import cloudpickle  # noqa: E402  (comes with distributed)
-
 from helpers import SAMPLES, make_layout  # noqa: E402
+
 from lenticad.executors import DaskCluster  # noqa: E402
 from lenticad.profiles import load_profile  # noqa: E402
 from lenticad.streaming import optimize_streaming  # noqa: E402
@@ -38,10 +38,13 @@ def cluster():
 def test_streaming_on_a_cluster_matches_local(tmp_path, cluster):
     profile = load_profile()
     local = optimize_streaming(SAMPLES / "wall_and_discs", profile, tmp_path / "local", block_rows=4, window=1)
-    dask = optimize_streaming(SAMPLES / "wall_and_discs", profile, tmp_path / "dask", block_rows=4, window=1,
-                              map_blocks=cluster)
+    dask = optimize_streaming(
+        SAMPLES / "wall_and_discs", profile, tmp_path / "dask", block_rows=4, window=1, map_blocks=cluster
+    )
     assert dask.pixels.tobytes() == local.pixels.tobytes() and (dask.widths == local.widths).all()
-    for a, b in zip(sorted((tmp_path / "local" / "blocks").glob("*.npz")), sorted((tmp_path / "dask" / "blocks").glob("*.npz"))):
+    for a, b in zip(
+        sorted((tmp_path / "local" / "blocks").glob("*.npz")), sorted((tmp_path / "dask" / "blocks").glob("*.npz"))
+    ):
         assert a.read_bytes() != b"" and a.name == b.name
 
 

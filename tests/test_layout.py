@@ -16,8 +16,12 @@ from lenticad.solver import distribute
 @pytest.fixture
 def layout():
     grid = np.random.default_rng(0).random((7, 5, 30, 3))
-    s = Sampling(columns=30, rows=5, angular_samples=7, channels=3, pixel_pitch_mm=0.5, scanline_height_mm=2.5, fov_deg=30.0)
-    return distribute(grid, [1, 2, 3, 5], sampling=s, progress=False, profile=load_profile().to_dict(), values="srgb", source="test")
+    s = Sampling(
+        columns=30, rows=5, angular_samples=7, channels=3, pixel_pitch_mm=0.5, scanline_height_mm=2.5, fov_deg=30.0
+    )
+    return distribute(
+        grid, [1, 2, 3, 5], sampling=s, progress=False, profile=load_profile().to_dict(), values="srgb", source="test"
+    )
 
 
 def test_round_trip(tmp_path, layout):

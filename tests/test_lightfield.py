@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from helpers import write_image
+
 from lenticad.exceptions import LightFieldError, ParameterError
 from lenticad.lightfield import (
     linear_to_srgb,
@@ -30,9 +30,14 @@ def test_natural_sort():
 @pytest.mark.parametrize(
     "suffix,fmt,tol",
     [
-        (".png", "uint8", 1 / 255), (".png", "uint16", 1 / 65535), (".jpg", "uint8", 0.2),
-        (".tif", "uint16", 1 / 65535), (".tif", "float", 1e-7), (".bmp", "uint8", 1 / 255),
-        (".exr", "half", 1e-3), (".exr", "float", 1e-7),
+        (".png", "uint8", 1 / 255),
+        (".png", "uint16", 1 / 65535),
+        (".jpg", "uint8", 0.2),
+        (".tif", "uint16", 1 / 65535),
+        (".tif", "float", 1e-7),
+        (".bmp", "uint8", 1 / 255),
+        (".exr", "half", 1e-3),
+        (".exr", "float", 1e-7),
     ],
 )
 def test_formats_load_in_natural_order(tmp_path, suffix, fmt, tol):

@@ -7,8 +7,8 @@ import stat
 import time
 
 import pytest
-
 from helpers import make_layout
+
 from lenticad.cli import main
 from lenticad.layout import save_layout
 from lenticad.output import STALE_STAGING_S, atomic_write_bytes, check_name, staged_output

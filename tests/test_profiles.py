@@ -31,10 +31,13 @@ GOOD = (resolve_profile_path("objet500_connex")).read_text()
     [
         (lambda t: t.replace("fov_deg = 30.0", "fov_deg = 200.0"), "fov_deg"),
         (lambda t: t.replace("pixel_pitch_mm = 0.5", "pixel_pitch_mm = -0.5"), "pixel_pitch_mm"),
-        (lambda t: t.replace("clear_refractive_index = 1.47", "clear_refractive_index = 0.9"), "clear_refractive_index"),
+        (
+            lambda t: t.replace("clear_refractive_index = 1.47", "clear_refractive_index = 0.9"),
+            "clear_refractive_index",
+        ),
         (lambda t: t.replace("1.0, 1.5,", "1.0, 1.7,"), "1.7 mm is not a whole number"),
         (lambda t: t.replace("layer_mm = 0.016", ""), "missing field layer_mm"),
-        (lambda t: t.replace("layer_mm = 0.016", "layer_mm = \"thin\""), "layer_mm must be a number"),
+        (lambda t: t.replace("layer_mm = 0.016", 'layer_mm = "thin"'), "layer_mm must be a number"),
         (lambda t: t.replace("[materials]", "[materials]\ncolour = 'red'"), "unknown field"),
         (lambda t: t.replace("schema_version = 1", "schema_version = 9"), "schema_version"),
         (lambda t: t.replace("tray_mm = [490.0, 390.0, 200.0]", "tray_mm = [490.0, 390.0]"), "tray_mm"),
@@ -43,7 +46,10 @@ GOOD = (resolve_profile_path("objet500_connex")).read_text()
         (lambda t: t.replace("baffle_mm = 0.2", "baffle_mm = 0.1"), "thinner than min_feature_mm"),
         (lambda t: t.replace('clear_name = "VeroClear RGD810"', ""), "missing field clear_name"),
         (lambda t: t.replace("[tiling]", "[tiles]"), "unknown field"),
-        (lambda t: t.replace("black_attenuation_per_mm = 2.19", "black_attenuation_per_mm = 0"), "black_attenuation_per_mm must be > 0"),
+        (
+            lambda t: t.replace("black_attenuation_per_mm = 2.19", "black_attenuation_per_mm = 0"),
+            "black_attenuation_per_mm must be > 0",
+        ),
     ],
 )
 def test_invalid_profiles_name_the_field(tmp_path, edit, message):

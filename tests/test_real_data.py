@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from helpers import sample_folders, shared_lightfields
+
 from lenticad import load_lightfield, load_profile, optimize
 
 SHARED = shared_lightfields()

@@ -6,10 +6,9 @@ import json
 
 import numpy as np
 import pytest
-
 from helpers import SAMPLES
-from lenticad import load_lightfield, load_profile, optimize
-from lenticad import streaming
+
+from lenticad import load_lightfield, load_profile, optimize, streaming
 from lenticad.streaming import open_lazy, optimize_streaming
 
 
@@ -18,8 +17,15 @@ def test_streaming_equals_in_memory(tmp_path, window, height_mm):
     profile = load_profile()
     lf = load_lightfield(SAMPLES / "layered_planes")
     ref, _ = optimize(lf, profile, window=window, height_mm=height_mm, width_mm=60.0, progress=False)
-    got = optimize_streaming(SAMPLES / "layered_planes", profile, tmp_path / "work", window=window, height_mm=height_mm,
-                             width_mm=60.0, block_rows=5)
+    got = optimize_streaming(
+        SAMPLES / "layered_planes",
+        profile,
+        tmp_path / "work",
+        window=window,
+        height_mm=height_mm,
+        width_mm=60.0,
+        block_rows=5,
+    )
     np.testing.assert_array_equal(got.widths, ref.widths)
     np.testing.assert_array_equal(got.row_offsets, ref.row_offsets)
     assert got.pixels.tobytes() == ref.pixels.tobytes()
@@ -99,7 +105,11 @@ def test_a_memory_budget_chooses_the_block_size(tmp_path, capsys):
     wide = streaming.block_rows_for(0.32, views, 100, 400, U, 13)
     assert 1 <= wide < narrow
     per_row = streaming.block_bytes_per_row(views, 100, 100, U, 13)
-    assert streaming.PROCESS_BASE_BYTES + narrow * per_row <= 0.32e9 < streaming.PROCESS_BASE_BYTES + (narrow + 1) * per_row
+    assert (
+        streaming.PROCESS_BASE_BYTES + narrow * per_row
+        <= 0.32e9
+        < streaming.PROCESS_BASE_BYTES + (narrow + 1) * per_row
+    )
     with pytest.raises(Exception, match="--memory-gb 0.3: one scanline"):
         streaming.block_rows_for(0.3, views, 100, 100, U, 13)
     with pytest.raises(Exception, match="give one of them"):

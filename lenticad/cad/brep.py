@@ -108,14 +108,17 @@ def eval_rational(points: np.ndarray, weights: np.ndarray, t: np.ndarray) -> np.
 def _edge(seg, y: float):
     """A build123d Edge of one segment in the plane y = ``y`` (used by tests and callers one edge at a time)."""
     from build123d import Edge
-
     from OCP.gp import gp_Pnt
 
     if isinstance(seg, Line):
         return Edge.make_line((seg.p0[0], y, seg.p0[1]), (seg.p1[0], y, seg.p1[1]))
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
 
-    return Edge(BRepBuilderAPI_MakeEdge(_bezier(seg, y), gp_Pnt(seg.p0[0], y, seg.p0[1]), gp_Pnt(seg.p1[0], y, seg.p1[1])).Edge())
+    return Edge(
+        BRepBuilderAPI_MakeEdge(
+            _bezier(seg, y), gp_Pnt(seg.p0[0], y, seg.p0[1]), gp_Pnt(seg.p1[0], y, seg.p1[1])
+        ).Edge()
+    )
 
 
 def _bezier(arc: Arc, y: float):
@@ -135,7 +138,12 @@ def _bezier(arc: Arc, y: float):
 
 def _topods_face(face: ProfileFace, y: float):
     """The planar TopoDS_Face of a profile loop: shared vertices, edges added in order (linear time)."""
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeVertex, BRepBuilderAPI_MakeWire
+    from OCP.BRepBuilderAPI import (
+        BRepBuilderAPI_MakeEdge,
+        BRepBuilderAPI_MakeFace,
+        BRepBuilderAPI_MakeVertex,
+        BRepBuilderAPI_MakeWire,
+    )
     from OCP.gp import gp_Pnt
 
     segs = face.segments
@@ -166,7 +174,6 @@ def face_brep(face: ProfileFace, y: float):
 def extrude_face(face: ProfileFace, y0: float, y1: float):
     """The solid swept by ``face`` from y0 to y1 (one prism)."""
     from build123d import Solid
-
     from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
     from OCP.gp import gp_Vec
 

@@ -42,10 +42,25 @@ def calibration_layout(profile, *, steps: int = 11, columns: int = 100, wedge_ro
             pixels[r, k * w + w // 2 : (k + 1) * w, 0] = darkest  # the darkest printable gray, not beyond it
         widths += [w] * count + [1] * (columns - count * w)
         offsets.append(len(widths))
-    sampling = Sampling(columns=columns, rows=rows, angular_samples=max(lens_px), channels=1,
-                        pixel_pitch_mm=profile.pixel_pitch_mm, scanline_height_mm=profile.scanline_height_mm,
-                        fov_deg=profile.fov_deg)
+    sampling = Sampling(
+        columns=columns,
+        rows=rows,
+        angular_samples=max(lens_px),
+        channels=1,
+        pixel_pitch_mm=profile.pixel_pitch_mm,
+        scanline_height_mm=profile.scanline_height_mm,
+        fov_deg=profile.fov_deg,
+    )
     zeros = np.zeros(rows)
-    return Layout(sampling=sampling, widths=np.asarray(widths, dtype=np.int32), row_offsets=np.asarray(offsets, dtype=np.int64),
-                  pixels=pixels, row_error=zeros, row_objective=zeros, candidate_widths=tuple(sorted(set(lens_px) | {1})),
-                  values="srgb", profile=profile.to_dict(), source="lenticad calibrate")
+    return Layout(
+        sampling=sampling,
+        widths=np.asarray(widths, dtype=np.int32),
+        row_offsets=np.asarray(offsets, dtype=np.int64),
+        pixels=pixels,
+        row_error=zeros,
+        row_objective=zeros,
+        candidate_widths=tuple(sorted(set(lens_px) | {1})),
+        values="srgb",
+        profile=profile.to_dict(),
+        source="lenticad calibrate",
+    )

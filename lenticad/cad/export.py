@@ -2,7 +2,8 @@
 
 Per tile ``NN`` (a strip along y, or with a print wider than the tray a strip of one tile column):
 ``<name>_tNN_clear.step`` and ``<name>_tNN_black.step`` (exact B-rep, one solid per
-face-extrusion, abutting exactly), ``<name>_tNN_assembly.step`` (both, as named parts (coloured with ``assembly_colours``),
+face-extrusion, abutting exactly), ``<name>_tNN_assembly.step`` (both, as named parts (coloured with
+``assembly_colours``),
 for FreeCAD), ``<name>_tNN.3mf`` (two mesh objects with base materials named after the resins, for
 the printer software), and ``<name>_tNN_clear.stl`` / ``<name>_tNN_black.stl`` (one object each, for
 OpenSCAD, which unions the objects of a multi-object 3MF and would merge the materials). Then
@@ -19,9 +20,10 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -50,8 +52,16 @@ class Fabrication:
 
 
 def prepare(
-    layout: Layout, profile, *, model: str = "aspheric", image_surface: str = "planar", gray: str = "color2gray",
-    max_black_mm: float | None = None, tiling: bool = True, rotation=None, progress: Callable[[int, int], None] | None = None,
+    layout: Layout,
+    profile,
+    *,
+    model: str = "aspheric",
+    image_surface: str = "planar",
+    gray: str = "color2gray",
+    max_black_mm: float | None = None,
+    tiling: bool = True,
+    rotation=None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Fabrication:
     """Check that the profile can make the layout, then compute gray, thickness, designs, geometry, strips.
 
@@ -64,9 +74,14 @@ def prepare(
 
     s = layout.sampling
     if s.pixel_pitch_mm is not None and abs(s.pixel_pitch_mm - profile.pixel_pitch_mm) > 1e-12:
-        raise ParameterError(f"layout pixels are {s.pixel_pitch_mm} mm, profile {profile.name} prints {profile.pixel_pitch_mm} mm")
+        raise ParameterError(
+            f"layout pixels are {s.pixel_pitch_mm} mm, profile {profile.name} prints {profile.pixel_pitch_mm} mm"
+        )
     if s.scanline_height_mm is not None and abs(s.scanline_height_mm - profile.scanline_height_mm) > 1e-12:
-        raise ParameterError(f"layout scanlines are {s.scanline_height_mm} mm, profile {profile.name} prints {profile.scanline_height_mm} mm")
+        raise ParameterError(
+            f"layout scanlines are {s.scanline_height_mm} mm, profile {profile.name} prints "
+            f"{profile.scanline_height_mm} mm"
+        )
     narrow = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
     too_small = [w for w in narrow if w * profile.pixel_pitch_mm < profile.min_lens_width_mm - 1e-12]
     if too_small:
@@ -77,21 +92,27 @@ def prepare(
     black_max = profile.black_max_thickness_mm if max_black_mm is None else float(max_black_mm)
     if not black_max > 0 or black_max > profile.black_max_thickness_mm + 1e-12:
         raise ManufacturingError(
-            f"--max-black-mm {black_max:g}: black thicker than the profile allows ({profile.black_max_thickness_mm:g} mm)"
+            f"--max-black-mm {black_max:g}: black thicker than the profile allows "
+            f"({profile.black_max_thickness_mm:g} mm)"
         )
     width = 2 * profile.margin_mm + s.columns * profile.pixel_pitch_mm
     if not tiling and width > profile.tray_mm[0] + 1e-9:
-        raise ManufacturingError(f"print is {width:g} mm wide, the tray holds {profile.tray_mm[0]:g} mm (profile [printer] tray_mm); "
-                                 "enable tiling to print it in tiles")
+        raise ManufacturingError(
+            f"print is {width:g} mm wide, the tray holds {profile.tray_mm[0]:g} mm (profile [printer] tray_mm); "
+            "enable tiling to print it in tiles"
+        )
     depth = 2 * profile.margin_mm + s.rows * profile.scanline_height_mm
     if not tiling and depth > profile.tray_mm[1] + 1e-9:
-        raise ManufacturingError(f"print is {depth:g} mm long, the tray holds {profile.tray_mm[1]:g} mm; enable tiling to print it in strips")
+        raise ManufacturingError(
+            f"print is {depth:g} mm long, the tray holds {profile.tray_mm[1]:g} mm; enable tiling to print it in strips"
+        )
     if gray not in GRAY_METHODS:
         raise ParameterError(f"--gray: expected color2gray or luminance, got {gray!r}")
     g, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max)
     designs = lens_designs(layout, profile, model=model, image_surface=image_surface)
-    geom = build_geometry(layout, designs, t, profile, max_black_mm=report.max_thickness_mm, rotation=rotation,
-                          progress=progress)
+    geom = build_geometry(
+        layout, designs, t, profile, max_black_mm=report.max_thickness_mm, rotation=rotation, progress=progress
+    )
     strips = plan_strips(geom, profile, tiling=tiling)
     return Fabrication(geom, strips, designs, t, report, g)
 
@@ -115,15 +136,21 @@ def _set_mesh(wrapper, obj, vertices: np.ndarray, triangles: np.ndarray) -> None
     t = np.ascontiguousarray(triangles, dtype=np.uint32)
     vbuf = (lib3mf.Position * len(v)).from_buffer(v)
     tbuf = (lib3mf.Triangle * len(t)).from_buffer(t)
-    wrapper.checkError(obj, wrapper.lib.lib3mf_meshobject_setgeometry(
-        obj._handle, ctypes.c_uint64(len(v)), vbuf, ctypes.c_uint64(len(t)), tbuf))
+    wrapper.checkError(
+        obj,
+        wrapper.lib.lib3mf_meshobject_setgeometry(
+            obj._handle, ctypes.c_uint64(len(v)), vbuf, ctypes.c_uint64(len(t)), tbuf
+        ),
+    )
 
 
-def write_3mf(path: Path, meshes: dict[str, tuple[np.ndarray, np.ndarray]], names: dict[str, str], fmt: str = "3mf") -> None:
+def write_3mf(
+    path: Path, meshes: dict[str, tuple[np.ndarray, np.ndarray]], names: dict[str, str], fmt: str = "3mf"
+) -> None:
     """Write meshes as objects of one 3MF (or STL) file, each with a base material named after its resin."""
-    import lib3mf
-
     import uuid
+
+    import lib3mf
 
     w = lib3mf.get_wrapper()
     model = w.CreateModel()
@@ -155,9 +182,8 @@ def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
     """One material's solids as a STEP file with OCCT's plain writer (no XDE document: faster)."""
     from build123d import Compound
     from OCP.Interface import Interface_Static
-    from OCP.STEPControl import STEPControl_StepModelType, STEPControl_Writer
-
     from OCP.Message import Message, Message_Gravity
+    from OCP.STEPControl import STEPControl_StepModelType, STEPControl_Writer
 
     for printer in Message.DefaultMessenger_s().Printers():  # OCCT's translation statistics stay off stdout
         printer.SetTraceLevel(Message_Gravity.Message_Fail)
@@ -190,7 +216,9 @@ def _drop_session_counter(path: Path, stem: str) -> None:
 
     with open(path, "rb") as fh:
         head = fh.read(1 << 16)
-        pattern = re.compile(rb"PRODUCT\('" + re.escape(stem.encode()) + rb" \d+','" + re.escape(stem.encode()) + rb" \d+'")
+        pattern = re.compile(
+            rb"PRODUCT\('" + re.escape(stem.encode()) + rb" \d+','" + re.escape(stem.encode()) + rb" \d+'"
+        )
         fixed = pattern.sub(b"PRODUCT('" + stem.encode() + b"','" + stem.encode() + b"'", head, count=1)
         if fixed == head:
             return
@@ -249,7 +277,9 @@ def _renumber_occurrences(src: Path, dst: Path) -> None:
             rest = chunk[cut:]
 
 
-def write_step_assembly(path: Path, solids: dict, names: dict, stem: str, *, pcurves: bool, colours: bool = False) -> None:
+def write_step_assembly(
+    path: Path, solids: dict, names: dict, stem: str, *, pcurves: bool, colours: bool = False
+) -> None:
     """Both materials as named parts of one assembly STEP (build123d's XDE writer).
 
     Without ``colours`` the bytes depend only on the solids: not on the process, nor on what it
@@ -301,11 +331,17 @@ def export_part(job: dict) -> dict:
 
         whole = m3d.Manifold.batch_boolean([mesh.manifolds[CLEAR], mesh.manifolds[BLACK]], m3d.OpType.Add)
         files["stl_print"] = out / f"{stem}_print.stl"
-        write_3mf(files["stl_print"], {"print": mesh_arrays(whole)}, {**names, "print": "print (inspection)"}, fmt="stl")
+        write_3mf(
+            files["stl_print"], {"print": mesh_arrays(whole)}, {**names, "print": "print (inspection)"}, fmt="stl"
+        )
         result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
         result["materials"] = {
-            mat: {"name": names[mat], "mesh_volume_mm3": float(mesh.manifolds[mat].volume()),
-                  "triangles": int(len(arrays[mat][1])), "bounding_box_mm": _bbox(arrays[mat][0])}
+            mat: {
+                "name": names[mat],
+                "mesh_volume_mm3": float(mesh.manifolds[mat].volume()),
+                "triangles": int(len(arrays[mat][1])),
+                "bounding_box_mm": _bbox(arrays[mat][0]),
+            }
             for mat in (CLEAR, BLACK)
         }
         result["chordal_deviation_mm"] = mesh.deviation_mm
@@ -319,8 +355,14 @@ def export_part(job: dict) -> dict:
         result["step_volume_mm3"] = {mat: float(sum(x.volume for x in solids[mat])) for mat in (CLEAR, BLACK)}
         if job["assembly"]:
             files["step_assembly"] = out / f"{stem}_assembly.step"
-            write_step_assembly(files["step_assembly"], solids, names, stem, pcurves=job["pcurves"],
-                                colours=job.get("assembly_colours", False))
+            write_step_assembly(
+                files["step_assembly"],
+                solids,
+                names,
+                stem,
+                pcurves=job["pcurves"],
+                colours=job.get("assembly_colours", False),
+            )
         result["timings_s"]["step_s"] = time.perf_counter() - t0
     result["files"] = {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()}
     from ..executors import peak_rss_mb
@@ -343,8 +385,11 @@ def export_fingerprint(layout: Layout, profile, options: dict) -> str:
         arr = np.ascontiguousarray(a)
         h.update(str((arr.dtype.str, arr.shape)).encode())
         h.update(arr.tobytes())
-    h.update(json.dumps({"values": layout.values, "profile": profile.to_dict(), "options": options},
-                        sort_keys=True, default=str).encode())
+    h.update(
+        json.dumps(
+            {"values": layout.values, "profile": profile.to_dict(), "options": options}, sort_keys=True, default=str
+        ).encode()
+    )
     return h.hexdigest()
 
 
@@ -363,8 +408,9 @@ def finished_part(out: Path, name: str, strip_index: int, part: str, fingerprint
         return None
     label = f"tile {strip_index} ({part})"
     if fingerprint is not None and result.get("fingerprint") != fingerprint:
-        warnings.warn(f"--resume: {label} in {out} was made from another layout, profile or options; redoing it",
-                      stacklevel=2)
+        warnings.warn(
+            f"--resume: {label} in {out} was made from another layout, profile or options; redoing it", stacklevel=2
+        )
         return None
     for f in result.get("files", {}).values():
         path = out / f["path"]
@@ -380,8 +426,15 @@ def indexed_export_part(job: dict) -> tuple[int, dict]:
 
 
 def _merge(strip: Strip, pieces: list[dict]) -> dict:
-    entry: dict[str, Any] = {"index": strip.index, "rows": [strip.row_start, strip.row_end], "y_mm": [strip.y0, strip.y1],
-                             "column": strip.column, "row_strip": strip.row_strip, "files": {}, "timings_s": {}}
+    entry: dict[str, Any] = {
+        "index": strip.index,
+        "rows": [strip.row_start, strip.row_end],
+        "y_mm": [strip.y0, strip.y1],
+        "column": strip.column,
+        "row_strip": strip.row_strip,
+        "files": {},
+        "timings_s": {},
+    }
     for piece in pieces:
         entry["files"].update(piece["files"])
         for k, v in piece["timings_s"].items():
@@ -403,7 +456,8 @@ def write_inspect_scad(out_dir: Path, strips: list[dict], geometry: PrintGeometr
     m, sh = profile.margin_mm, profile.scanline_height_mm
     rgba = {k: "[" + ", ".join(f"{c:g}" for c in v) + "]" for k, v in COLOURS.items()}
     lines = [
-        f"// lenticad print: {W:g} x {D:g} x {H:.3f} mm (x across, y along the scanlines, z up), {len(strips)} tile(s).",
+        f"// lenticad print: {W:g} x {D:g} x {H:.3f} mm (x across, y along the scanlines, z up), {len(strips)} "
+        f"tile(s).",
         "// F5 (preview): the black resin (pixel columns of their gray's thickness, and the baffles between",
         "//   scanlines) is drawn first, dark and opaque, so it shows through the translucent clear resin",
         "//   (lenses on top, clear base underneath, clear frame around).",
@@ -419,7 +473,8 @@ def write_inspect_scad(out_dir: Path, strips: list[dict], geometry: PrintGeometr
         "    if (cut)",
         "        intersection() {",
         "            children();",
-        f"            translate([-1, {m:g} + cut_row * {sh:g} + {sh / 2 - 0.5:g}, -1]) cube([{W + 2:g}, 1, {H + 2:g}]);",
+        f"            translate([-1, {m:g} + cut_row * {sh:g} + {sh / 2 - 0.5:g}, -1]) cube([{W + 2:g}, 1, "
+        f"{H + 2:g}]);",
         "        }",
         "    else",
         "        children();",
@@ -441,11 +496,27 @@ def write_inspect_scad(out_dir: Path, strips: list[dict], geometry: PrintGeometr
 
 
 def export_print(
-    layout: Layout, profile, out_dir: str | Path, *, name: str = "print", tolerance_mm: float = 1e-3,
-    pcurves: bool = False, step: bool = True, assembly: bool = True, jobs: int | None = None, model: str = "aspheric",
-    image_surface: str = "planar", gray: str = "color2gray", max_black_mm: float | None = None, tiling: bool = True,
-    progress: Callable[[int, int], None] | None = None, map_tasks: Callable | None = None, resume: bool = False,
-    rotation=None, design_progress: Callable[[int, int], None] | None = None, assembly_colours: bool = False,
+    layout: Layout,
+    profile,
+    out_dir: str | Path,
+    *,
+    name: str = "print",
+    tolerance_mm: float = 1e-3,
+    pcurves: bool = False,
+    step: bool = True,
+    assembly: bool = True,
+    jobs: int | None = None,
+    model: str = "aspheric",
+    image_surface: str = "planar",
+    gray: str = "color2gray",
+    max_black_mm: float | None = None,
+    tiling: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+    map_tasks: Callable | None = None,
+    resume: bool = False,
+    rotation=None,
+    design_progress: Callable[[int, int], None] | None = None,
+    assembly_colours: bool = False,
     tiles: set[int] | None = None,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
@@ -462,8 +533,17 @@ def export_print(
 
     check_name(name, "name")
     t_start = time.perf_counter()
-    fab = prepare(layout, profile, model=model, image_surface=image_surface, gray=gray, max_black_mm=max_black_mm, tiling=tiling,
-                  rotation=rotation, progress=design_progress)
+    fab = prepare(
+        layout,
+        profile,
+        model=model,
+        image_surface=image_surface,
+        gray=gray,
+        max_black_mm=max_black_mm,
+        tiling=tiling,
+        rotation=rotation,
+        progress=design_progress,
+    )
     prepare_s = time.perf_counter() - t_start
     all_strips = fab.strips
     if tiles is not None:
@@ -474,13 +554,32 @@ def export_print(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
-    options = dict(name=name, tolerance_mm=tolerance_mm, pcurves=pcurves, step=step, assembly=assembly,
-                   assembly_colours=assembly_colours, model=model, image_surface=image_surface, gray=gray,
-                   max_black_mm=max_black_mm, tiling=tiling,
-                   rotation=None if rotation is None else [rotation.viewer_distance_mm, rotation.step_deg])
+    options = dict(
+        name=name,
+        tolerance_mm=tolerance_mm,
+        pcurves=pcurves,
+        step=step,
+        assembly=assembly,
+        assembly_colours=assembly_colours,
+        model=model,
+        image_surface=image_surface,
+        gray=gray,
+        max_black_mm=max_black_mm,
+        tiling=tiling,
+        rotation=None if rotation is None else [rotation.viewer_distance_mm, rotation.step_deg],
+    )
     fingerprint = export_fingerprint(layout, profile, options)
-    base = dict(out_dir=str(out), name=name, names=names, tolerance_mm=tolerance_mm, fingerprint=fingerprint,
-                pcurves=pcurves, step=step, assembly=assembly, assembly_colours=assembly_colours)
+    base = dict(
+        out_dir=str(out),
+        name=name,
+        names=names,
+        tolerance_mm=tolerance_mm,
+        fingerprint=fingerprint,
+        pcurves=pcurves,
+        step=step,
+        assembly=assembly,
+        assembly_colours=assembly_colours,
+    )
     # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
     # two cores stay busy on one strip too; each task gets only its strip's scanlines
     parts = ["mesh"] + (["step"] if step else [])
@@ -517,25 +616,53 @@ def export_print(
     scad = write_inspect_scad(out, entries, fab.geometry, profile)
     rep = fab.thickness_report
     manifest = {
-        "schema": "lenticad.manifest", "schema_version": MANIFEST_SCHEMA_VERSION, "name": name, "profile": profile.name,
+        "schema": "lenticad.manifest",
+        "schema_version": MANIFEST_SCHEMA_VERSION,
+        "name": name,
+        "profile": profile.name,
         "frame": "x across the print, y along it (scanline r at y = margin + r * scanline height), z up; mm",
         "print_mm": {"width": fab.geometry.width_mm, "depth": fab.geometry.depth_mm, "height": fab.geometry.z_top},
         "materials": {CLEAR: profile.clear_name, BLACK: profile.black_name},
-        "tolerances": {"chordal_mm": tolerance_mm, "step_pcurves": pcurves, "lens_arcs": "exact rational Bezier in STEP"},
-        "lenses": {str(w): {"width_mm": d.width_mm, "model": d.spec.model, "image_surface": d.image.kind,
-                            "rms_focus_error_px": d.rms_px} for w, d in fab.designs.items()},
+        "tolerances": {
+            "chordal_mm": tolerance_mm,
+            "step_pcurves": pcurves,
+            "lens_arcs": "exact rational Bezier in STEP",
+        },
+        "lenses": {
+            str(w): {
+                "width_mm": d.width_mm,
+                "model": d.spec.model,
+                "image_surface": d.image.kind,
+                "rms_focus_error_px": d.rms_px,
+            }
+            for w, d in fab.designs.items()
+        },
         # every design the geometry uses, complete (coefficients in mm, image surface, spec and cache key):
         # a reader can check the lens faces without lenticad
         "lens_designs": [{"design_key": d.spec.key(), **d.to_dict()} for d in fab.geometry.source.designs],
-        "lens_rotation": None if rotation is None else {
-            "viewer_distance_mm": rotation.viewer_distance_mm, "step_deg": rotation.step_deg,
+        "lens_rotation": None
+        if rotation is None
+        else {
+            "viewer_distance_mm": rotation.viewer_distance_mm,
+            "step_deg": rotation.step_deg,
             "note": "each lens is designed for its tilt towards the viewer, rounded to the step; "
-                    "'lenses' lists the upright designs"},
-        "gray": {"method": gray if layout.sampling.channels == 3 else "as stored", "max_black_mm": rep.max_thickness_mm,
-                 "layers": rep.levels, "darkest_transmittance": rep.min_transmittance,
-                 "darkest_gray": rep.min_gray, "clipped_fraction": rep.clipped_fraction},
-        "tiles": {"columns": fab.geometry.columns, "row_strips": 1 + max(s.row_strip for s in all_strips),
-                  "total": len(all_strips), "exported": [s.index for s in fab.strips], "partial": len(fab.strips) < len(all_strips)},
+            "'lenses' lists the upright designs",
+        },
+        "gray": {
+            "method": gray if layout.sampling.channels == 3 else "as stored",
+            "max_black_mm": rep.max_thickness_mm,
+            "layers": rep.levels,
+            "darkest_transmittance": rep.min_transmittance,
+            "darkest_gray": rep.min_gray,
+            "clipped_fraction": rep.clipped_fraction,
+        },
+        "tiles": {
+            "columns": fab.geometry.columns,
+            "row_strips": 1 + max(s.row_strip for s in all_strips),
+            "total": len(all_strips),
+            "exported": [s.index for s in fab.strips],
+            "partial": len(fab.strips) < len(all_strips),
+        },
         "strips": entries,
         "backlight": backlight_geometry(layout),
         "other_files": {p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight, scad]},
@@ -551,6 +678,7 @@ def export_print(
     # what this run measured: returned (and printed by the CLI), not written, so every file is reproducible
     manifest["wall_time_s"] = time.perf_counter() - t_start
     manifest["prepare_s"] = prepare_s
-    manifest["largest_task_process_peak_rss_mb"] = (max(r.get("peak_rss_mb", 0.0) for r in results.values())
-                                                    if results else 0.0)
+    manifest["largest_task_process_peak_rss_mb"] = (
+        max(r.get("peak_rss_mb", 0.0) for r in results.values()) if results else 0.0
+    )
     return manifest

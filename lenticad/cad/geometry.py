@@ -19,14 +19,15 @@ A print wider than the tray is cut across x into tile columns; each scanline is 
 boundary at or before each nominal cut, so no lens is ever split and neighbouring tiles interlock
 along a stepped edge (one step per scanline). Profiles are built on demand, per scanline and tile
 column, from a compact :class:`ScanlineSource` (element widths, design indices, thicknesses):
-a worker given a few rows builds only those, so memory does not grow with the print. Faces are loops of :class:`Line` and :class:`Arc` segments, exact: the CAD module
+a worker given a few rows builds only those, so memory does not grow with the print. Faces are loops of
+:class:`Line` and :class:`Arc` segments, exact: the CAD module
 turns arcs into rational Béziers, the mesh module samples them to a chordal tolerance.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
-from typing import Iterator, Union
 
 import numpy as np
 
@@ -71,7 +72,7 @@ class Arc:
         return (self.x_end, float(self.z(self.x_end)))
 
 
-Segment = Union[Line, Arc]
+Segment = Line | Arc
 
 
 @dataclass(frozen=True)
@@ -167,8 +168,9 @@ class ScanlineSource:
         h = self.scanline_mm
         last = row == self.total_rows - 1
         content_end = y0 + h - (0.0 if last else self.baffle_mm)
-        faces = scanline_faces(x0, self.pitch_mm, elements, self.thickness[i, c0 - self.col0 : c1 - self.col0], self.z_top,
-                               self.skin_mm)
+        faces = scanline_faces(
+            x0, self.pitch_mm, elements, self.thickness[i, c0 - self.col0 : c1 - self.col0], self.z_top, self.skin_mm
+        )
         slabs = [Slab(y0, content_end, tuple(faces))]
         if not last:  # baffle slab: lens tops over a black wall over the clear base
             x_end = self.x_pixels + c1 * self.pitch_mm
@@ -186,12 +188,15 @@ class ScanlineSource:
             slabs.append(Slab(content_end, y0 + h, slab_faces))
         return ScanlineGeometry(row, slabs)
 
-    def subset(self, row_start: int, row_end: int, column: int | None = None) -> "ScanlineSource":
+    def subset(self, row_start: int, row_end: int, column: int | None = None) -> ScanlineSource:
         """The source of scanlines ``row_start .. row_end - 1`` only (and of one tile column's pixels)."""
         a, b = row_start - self.row0, row_end - self.row0
         cuts = self.cuts[a:b]
-        lo, hi = (self.col0, self.col0 + self.thickness.shape[1]) if column is None else (
-            int(cuts[:, column].min()), int(cuts[:, column + 1].max()))
+        lo, hi = (
+            (self.col0, self.col0 + self.thickness.shape[1])
+            if column is None
+            else (int(cuts[:, column].min()), int(cuts[:, column + 1].max()))
+        )
         e0, e1 = int(self.row_offsets[a]), int(self.row_offsets[b])
         used = np.unique(self.design_index[e0:e1])
         used = used[used >= 0]
@@ -199,9 +204,15 @@ class ScanlineSource:
         remap[used] = np.arange(used.size)
         di = self.design_index[e0:e1]
         return replace(
-            self, row0=row_start, widths=self.widths[e0:e1].copy(), design_index=np.where(di >= 0, remap[np.maximum(di, 0)], -1),
-            row_offsets=self.row_offsets[a : b + 1] - e0, thickness=self.thickness[a:b, lo - self.col0 : hi - self.col0].copy(),
-            cuts=cuts.copy(), designs=[self.designs[k] for k in used], col0=lo,
+            self,
+            row0=row_start,
+            widths=self.widths[e0:e1].copy(),
+            design_index=np.where(di >= 0, remap[np.maximum(di, 0)], -1),
+            row_offsets=self.row_offsets[a : b + 1] - e0,
+            thickness=self.thickness[a:b, lo - self.col0 : hi - self.col0].copy(),
+            cuts=cuts.copy(),
+            designs=[self.designs[k] for k in used],
+            col0=lo,
         )
 
 
@@ -249,12 +260,12 @@ class PrintGeometry:
             out.append(ScanlineGeometry(r, slabs))
         return out
 
-    def strip_scanlines(self, strip) -> "Iterator[ScanlineGeometry]":
+    def strip_scanlines(self, strip) -> Iterator[ScanlineGeometry]:
         """The scanlines of one strip (its rows, its tile column), built one at a time."""
         for r in range(strip.row_start, strip.row_end):
             yield self.source.build(r, strip.column)
 
-    def for_strip(self, strip) -> "PrintGeometry":
+    def for_strip(self, strip) -> PrintGeometry:
         """A copy holding only the data of ``strip``'s rows (what a worker needs)."""
         return replace(self, source=self.source.subset(strip.row_start, strip.row_end, strip.column))
 
@@ -358,8 +369,12 @@ def _loop(material: str, path: list[tuple[float, float]], top: list[Segment]) ->
 
 
 def scanline_faces(
-    x_start: float, pitch: float, elements: list[tuple[int, LensDesign | None]], thickness: np.ndarray,
-    z_top: float, skin: float,
+    x_start: float,
+    pitch: float,
+    elements: list[tuple[int, LensDesign | None]],
+    thickness: np.ndarray,
+    z_top: float,
+    skin: float,
 ) -> list[ProfileFace]:
     """The faces of one scanline's content slab.
 
@@ -379,12 +394,12 @@ def scanline_faces(
         else:
             merged.append((w, d))
     for w, d in merged:
-        l, r = _image_tops(d, pitch, w, z_top, skin)
-        top_l[col : col + w], top_r[col : col + w] = l, r
+        left, right = _image_tops(d, pitch, w, z_top, skin)
+        top_l[col : col + w], top_r[col : col + w] = left, right
         cells.append((float(xs[col]), float(xs[col + w]), d))
         if d is not None:
             rim = z_top - d.sag_mm
-            if max(l.max(), r.max()) >= rim - 1e-9:
+            if max(left.max(), right.max()) >= rim - 1e-9:
                 raise ParameterError(f"lens at x = {xs[col]:g} mm: its image surface reaches the lens surface")
         col += w
     # the upper clear region, one face per group of elements whose regions meet at their borders
@@ -393,9 +408,10 @@ def scanline_faces(
     group_start = 0
     col = 0
     bounds = []
-    for w, d in merged:
+    for w, _ in merged:
         bounds.append((col, col + w))
         col += w
+
     def rim(cell, side: int) -> float:  # z of a cell's top at its left (0) or right (1) edge
         x0, x1, d = cell
         return z_top if d is None else z_top - float(d.surface.sag(np.array((x1 - x0) / 2 * (2 * side - 1))))
@@ -409,7 +425,13 @@ def scanline_faces(
             if hi - lo > 1e-9:
                 continue
         c0, c1 = bounds[group_start][0], bounds[e][1]
-        faces.append(_loop(CLEAR, _terrain(xs[c0 : c1 + 1], top_l[c0:c1], top_r[c0:c1]), _top_profile(cells[group_start : e + 1], z_top)))
+        faces.append(
+            _loop(
+                CLEAR,
+                _terrain(xs[c0 : c1 + 1], top_l[c0:c1], top_r[c0:c1]),
+                _top_profile(cells[group_start : e + 1], z_top),
+            )
+        )
         group_start = e + 1
     t = np.asarray(thickness, dtype=np.float64)
     runs: list[list[int]] = []
@@ -444,8 +466,9 @@ def physical_thickness(layout: Layout, thickness_bins: np.ndarray) -> np.ndarray
     return physical_pixels(layout, thickness_bins[..., None])[..., 0]
 
 
-def element_designs(layout: Layout, designs: dict[int, LensDesign], pitch_mm: float, rotation=None,
-                    progress=None, profile=None) -> list[list[LensDesign | None]]:
+def element_designs(
+    layout: Layout, designs: dict[int, LensDesign], pitch_mm: float, rotation=None, progress=None, profile=None
+) -> list[list[LensDesign | None]]:
     """Per scanline, the design of each element (None for a bare pixel).
 
     Upright: ``designs[width]``. With a :class:`~lenticad.solver.lenses.LensRotation`, each lens gets
@@ -458,8 +481,9 @@ def element_designs(layout: Layout, designs: dict[int, LensDesign], pitch_mm: fl
 
     n = layout.sampling.columns
     centres = [(np.cumsum(ws) - ws / 2 - n / 2) * pitch_mm for ws in (np.asarray(w, dtype=np.float64) for w in rows)]
-    steered = rotated_designs(designs, layout.widths, np.concatenate(centres) if centres else np.zeros(0), rotation, progress,
-                              profile)
+    steered = rotated_designs(
+        designs, layout.widths, np.concatenate(centres) if centres else np.zeros(0), rotation, progress, profile
+    )
     out = []
     for ws, xc in zip(rows, centres):
         tilts = rotation.tilt_deg(xc)
@@ -468,8 +492,14 @@ def element_designs(layout: Layout, designs: dict[int, LensDesign], pitch_mm: fl
 
 
 def build_geometry(
-    layout: Layout, designs: dict[int, LensDesign], thickness_bins: np.ndarray, profile, *, max_black_mm: float | None = None,
-    rotation=None, progress=None,
+    layout: Layout,
+    designs: dict[int, LensDesign],
+    thickness_bins: np.ndarray,
+    profile,
+    *,
+    max_black_mm: float | None = None,
+    rotation=None,
+    progress=None,
 ) -> PrintGeometry:
     """The print's profiles from a Layout, one LensDesign per lens width (pixels) and the black
     thickness of every pixel in bin order, shaped (rows, n). With ``rotation`` (a
@@ -503,10 +533,23 @@ def build_geometry(
 
     cuts = plan_columns(layout, pitch, m, profile.tray_mm[0])
     source = ScanlineSource(
-        row0=0, total_rows=s.rows, widths=layout.widths.astype(np.int64), design_index=design_index,
-        row_offsets=layout.row_offsets.astype(np.int64), thickness=thick, cuts=cuts, designs=used, pitch_mm=pitch,
-        scanline_mm=h, baffle_mm=profile.baffle_mm, skin_mm=skin, x_pixels=m, margin_mm=m, z_top=z_top,
-        z_baffle=z_baffle, base_mm=base,
+        row0=0,
+        total_rows=s.rows,
+        widths=layout.widths.astype(np.int64),
+        design_index=design_index,
+        row_offsets=layout.row_offsets.astype(np.int64),
+        thickness=thick,
+        cuts=cuts,
+        designs=used,
+        pitch_mm=pitch,
+        scanline_mm=h,
+        baffle_mm=profile.baffle_mm,
+        skin_mm=skin,
+        x_pixels=m,
+        margin_mm=m,
+        z_top=z_top,
+        z_baffle=z_baffle,
+        base_mm=base,
     )
     return PrintGeometry(width, depth, source)
 

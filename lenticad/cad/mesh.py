@@ -94,18 +94,45 @@ def _manifold64(verts: np.ndarray, tris: np.ndarray):
     """A manifold from exact float64 vertices (V, 3) and triangles (T, 3)."""
     import manifold3d as m3d
 
-    mesh = m3d.Mesh64(vert_properties=np.ascontiguousarray(verts, dtype=np.float64),
-                      tri_verts=np.ascontiguousarray(tris, dtype=np.uint64))
+    mesh = m3d.Mesh64(
+        vert_properties=np.ascontiguousarray(verts, dtype=np.float64),
+        tri_verts=np.ascontiguousarray(tris, dtype=np.uint64),
+    )
     return m3d.Manifold(mesh)
 
 
 def _box(lo, hi):
     """An axis-aligned box with its corners exactly ``lo`` and ``hi`` (no translation rounding)."""
     (x0, y0, z0), (x1, y1, z1) = lo, hi
-    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], dtype=np.float64)
-    t = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
-                  [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+    v = np.array(
+        [
+            [x0, y0, z0],
+            [x1, y0, z0],
+            [x1, y1, z0],
+            [x0, y1, z0],
+            [x0, y0, z1],
+            [x1, y0, z1],
+            [x1, y1, z1],
+            [x0, y1, z1],
+        ],
+        dtype=np.float64,
+    )
+    t = np.array(
+        [
+            [0, 2, 1],
+            [0, 3, 2],
+            [4, 5, 6],
+            [4, 6, 7],
+            [0, 1, 5],
+            [0, 5, 4],
+            [1, 2, 6],
+            [1, 6, 5],
+            [2, 3, 7],
+            [2, 7, 6],
+            [3, 0, 4],
+            [3, 4, 7],
+        ]
+    )
     return _manifold64(v, t)
 
 

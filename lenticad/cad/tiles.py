@@ -51,7 +51,9 @@ def plan_columns(layout, pitch_mm: float, margin_mm: float, tray_x_mm: float) ->
     bounds = [np.concatenate(([0], np.cumsum(layout.scanline_widths(r).astype(np.int64)))) for r in range(rows)]
     widest = int(max(layout.widths.max(), 1))
     if widest * pitch_mm + 2 * margin_mm > tray_x_mm:
-        raise ManufacturingError(f"a {widest * pitch_mm:g} mm lens and the margins do not fit the {tray_x_mm:g} mm tray")
+        raise ManufacturingError(
+            f"a {widest * pitch_mm:g} mm lens and the margins do not fit the {tray_x_mm:g} mm tray"
+        )
     K = max(2, int(np.ceil((n * pitch_mm + 2 * margin_mm) / tray_x_mm)))
     while K <= n:
         nominal = np.rint(np.arange(1, K) * n / K).astype(np.int64)
@@ -59,7 +61,9 @@ def plan_columns(layout, pitch_mm: float, margin_mm: float, tray_x_mm: float) ->
         cuts[:, 0], cuts[:, -1] = 0, n
         for r, b in enumerate(bounds):
             cuts[r, 1:-1] = b[np.searchsorted(b, nominal, side="right") - 1]
-        if np.all(np.diff(cuts, axis=1) > 0) and np.all(_tile_widths_mm(cuts, n, pitch_mm, margin_mm) <= tray_x_mm + 1e-9):
+        if np.all(np.diff(cuts, axis=1) > 0) and np.all(
+            _tile_widths_mm(cuts, n, pitch_mm, margin_mm) <= tray_x_mm + 1e-9
+        ):
             return cuts
         K += 1
     raise ManufacturingError(f"cannot cut the print into tile columns that fit the {tray_x_mm:g} mm tray")
@@ -120,5 +124,8 @@ def plan_strips(geom, profile, *, tiling: bool = True) -> list[Strip]:
         r0 = r1
     if geom.columns == 1:
         return strips
-    return [Strip(i * geom.columns + k, s.row_start, s.row_end, s.y0, s.y1, s.first, s.last, k, i)
-            for i, s in enumerate(strips) for k in range(geom.columns)]
+    return [
+        Strip(i * geom.columns + k, s.row_start, s.row_end, s.y0, s.y1, s.first, s.last, k, i)
+        for i, s in enumerate(strips)
+        for k in range(geom.columns)
+    ]

@@ -39,13 +39,21 @@ def backlight_image(layout: Layout, *, floor: float = 1e-4) -> np.ndarray:
 def backlight_geometry(layout: Layout) -> dict:
     """The backlight image's size in pixels, each pixel's physical size (mm) and resolution (DPI)."""
     s = layout.sampling
-    rep = max(1, int(round(s.scanline_height_mm / s.pixel_pitch_mm))) if s.pixel_pitch_mm and s.scanline_height_mm else 1
+    rep = (
+        max(1, int(round(s.scanline_height_mm / s.pixel_pitch_mm))) if s.pixel_pitch_mm and s.scanline_height_mm else 1
+    )
     width, height = s.columns, s.rows * rep
     out = {"pixels": [width, height], "scanline_repeat": rep}
     if s.pixel_pitch_mm and s.scanline_height_mm:
         px, py = s.pixel_pitch_mm, s.scanline_height_mm / rep
-        out.update({"pixel_mm": [px, py], "dpi": [25.4 / px, 25.4 / py], "size_mm": [width * px, height * py],
-                    "placement": "behind the print, aligned with its pixel area (inside the clear margin)"})
+        out.update(
+            {
+                "pixel_mm": [px, py],
+                "dpi": [25.4 / px, 25.4 / py],
+                "size_mm": [width * px, height * py],
+                "placement": "behind the print, aligned with its pixel area (inside the clear margin)",
+            }
+        )
     return out
 
 
@@ -61,8 +69,10 @@ def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight", *, r
     geo = backlight_geometry(layout)
     rep = geo["scanline_repeat"]
     height, width = img.shape[0] * rep, img.shape[1]
-    encoders = ((".png", "uint8", lambda b: np.rint(linear_to_srgb(b) * 255).astype(np.uint8)),
-                (".exr", "half", lambda b: b.astype(np.float32)))
+    encoders = (
+        (".png", "uint8", lambda b: np.rint(linear_to_srgb(b) * 255).astype(np.uint8)),
+        (".exr", "half", lambda b: b.astype(np.float32)),
+    )
     paths = []
     for suffix, fmt, encode in encoders:
         path = Path(out_dir) / f"{stem}{suffix}"

@@ -37,12 +37,18 @@ from ..exceptions import ParameterError
 from ..lightfield import linear_to_srgb, srgb_to_linear
 
 _REC709 = np.array([0.2126, 0.7152, 0.0722])
-_XYZ = np.array([[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750], [0.0193339, 0.1191920, 0.9503041]])
+_XYZ = np.array(
+    [[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750], [0.0193339, 0.1191920, 0.9503041]]
+)
 _WHITE = _XYZ.sum(axis=1)
 
 
 def _to_linear(rgb: np.ndarray, encoding: str) -> np.ndarray:
-    return srgb_to_linear(np.clip(rgb, 0, 1)) if encoding == "srgb" else np.clip(np.asarray(rgb, dtype=np.float64), 0, None)
+    return (
+        srgb_to_linear(np.clip(rgb, 0, 1))
+        if encoding == "srgb"
+        else np.clip(np.asarray(rgb, dtype=np.float64), 0, None)
+    )
 
 
 def _from_linear(y: np.ndarray, encoding: str) -> np.ndarray:
@@ -105,8 +111,14 @@ def _target_divergence(lab, radius, alpha, vx, vy):  # pragma: no cover - compil
 
 
 def color2gray(
-    rgb: np.ndarray, *, theta_deg: float = 45.0, alpha: float = 10.0, mu: int = 4, encoding: str = "srgb",
-    tol: float = 1e-4, max_iter: int = 300,
+    rgb: np.ndarray,
+    *,
+    theta_deg: float = 45.0,
+    alpha: float = 10.0,
+    mu: int = 4,
+    encoding: str = "srgb",
+    tol: float = 1e-4,
+    max_iter: int = 300,
 ) -> np.ndarray:
     """Color2Gray of an (H, W, 3) image; returns (H, W) gray in ``encoding``.
 
@@ -170,7 +182,12 @@ class ThicknessReport:
 
 
 def thickness_mm(
-    gray: np.ndarray, *, attenuation_per_mm: float, max_thickness_mm: float, layer_mm: float, encoding: str = "srgb",
+    gray: np.ndarray,
+    *,
+    attenuation_per_mm: float,
+    max_thickness_mm: float,
+    layer_mm: float,
+    encoding: str = "srgb",
 ) -> tuple[np.ndarray, ThicknessReport]:
     """Black-resin thickness of each pixel by Beer–Lambert, quantised to layers.
 
@@ -201,8 +218,12 @@ def thickness_mm(
     t = np.clip(t, 0.0, t_max)
     t = np.rint(t / layer_mm) * layer_mm
     report = ThicknessReport(
-        max_thickness_mm=t_max, layer_mm=layer_mm, levels=levels, min_transmittance=t_min_T,
-        min_gray=float(_from_linear(np.array(t_min_T), encoding)), clipped_fraction=fraction,
+        max_thickness_mm=t_max,
+        layer_mm=layer_mm,
+        levels=levels,
+        min_transmittance=t_min_T,
+        min_gray=float(_from_linear(np.array(t_min_T), encoding)),
+        clipped_fraction=fraction,
     )
     return t, report
 
@@ -221,11 +242,17 @@ def print_gray(pixels: np.ndarray, encoding: str, method: str = "color2gray") ->
     return np.asarray(pixels[..., 0], dtype=np.float64)
 
 
-def print_thickness_mm(pixels: np.ndarray, encoding: str, profile, *, method: str = "color2gray",
-                       max_thickness_mm: float | None = None) -> tuple[np.ndarray, np.ndarray, ThicknessReport]:
+def print_thickness_mm(
+    pixels: np.ndarray, encoding: str, profile, *, method: str = "color2gray", max_thickness_mm: float | None = None
+) -> tuple[np.ndarray, np.ndarray, ThicknessReport]:
     """Gray (rows, n), whole-layer black thickness in mm (rows, n) and its report, for the profile."""
     g = print_gray(pixels, encoding, method)
     black_max = profile.black_max_thickness_mm if max_thickness_mm is None else float(max_thickness_mm)
-    t, report = thickness_mm(g, attenuation_per_mm=profile.black_attenuation_per_mm, max_thickness_mm=black_max,
-                             layer_mm=profile.layer_mm, encoding=encoding)
+    t, report = thickness_mm(
+        g,
+        attenuation_per_mm=profile.black_attenuation_per_mm,
+        max_thickness_mm=black_max,
+        layer_mm=profile.layer_mm,
+        encoding=encoding,
+    )
     return g, t, report

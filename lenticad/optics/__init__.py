@@ -4,6 +4,18 @@ from .raytrace import MISS, OK, TIR, Placed, intersect, intersect_plane_z, refra
 from .surfaces import Conic, Decentred, EvenAsphere, EvenPolynomial, Plane, Polyline, Surface
 
 __all__ = [
-    "MISS", "OK", "TIR", "Conic", "Decentred", "EvenAsphere", "EvenPolynomial", "Placed", "Plane", "Polyline",
-    "Surface", "intersect", "intersect_plane_z", "refract",
+    "MISS",
+    "OK",
+    "TIR",
+    "Conic",
+    "Decentred",
+    "EvenAsphere",
+    "EvenPolynomial",
+    "Placed",
+    "Plane",
+    "Polyline",
+    "Surface",
+    "intersect",
+    "intersect_plane_z",
+    "refract",
 ]

@@ -59,17 +59,19 @@ class PrintedSurfaceModel:
                 raise ValueError(f"{name}: expected a finite length >= 0 mm, got {v}")
 
     @classmethod
-    def from_profile(cls, profile) -> "PrintedSurfaceModel":
+    def from_profile(cls, profile) -> PrintedSurfaceModel:
         """The model of a :class:`~lenticad.profiles.PrintProfile` (``[printer]`` section)."""
-        return cls(profile.layer_mm, profile.voxel_xy_mm, profile.surface_smoothing_mm,
-                   profile.surface_roughness_rms_mm)
+        return cls(
+            profile.layer_mm, profile.voxel_xy_mm, profile.surface_smoothing_mm, profile.surface_roughness_rms_mm
+        )
 
     def key(self) -> tuple[float, float, float, float]:
         return (self.layer_mm, self.voxel_mm, self.smoothing_mm, self.roughness_rms_mm)
 
 
-def staircase_mm(sag: np.ndarray, x_mm: np.ndarray, half_width_mm: float, model: PrintedSurfaceModel,
-                 designed: Surface) -> np.ndarray:
+def staircase_mm(
+    sag: np.ndarray, x_mm: np.ndarray, half_width_mm: float, model: PrintedSurfaceModel, designed: Surface
+) -> np.ndarray:
     """(N,) raw printed height at ``x_mm``: the designed sag at the centre of each point's voxel
     column, rounded to whole layers (columns start at the aperture's left edge ``-half_width_mm``)."""
     v = model.voxel_mm

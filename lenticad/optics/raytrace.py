@@ -49,7 +49,13 @@ class Placed:
 
 
 def intersect(
-    placed: Placed, ox: np.ndarray, oz: np.ndarray, dx: np.ndarray, dz: np.ndarray, *, tol: float = 1e-13,
+    placed: Placed,
+    ox: np.ndarray,
+    oz: np.ndarray,
+    dx: np.ndarray,
+    dz: np.ndarray,
+    *,
+    tol: float = 1e-13,
     max_iter: int = 100,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """First crossing of each ray with a placed graph surface, by bracketed Newton on the sag.

@@ -57,8 +57,10 @@ def elements_of(layout: Layout, designs: dict[int, LensDesign], pitch: float, sc
     xc = (start + width / 2) * pitch - n * pitch / 2
     yc = (row + 0.5) * scanline - R * scanline / 2
     # a lens's depth needs its design; without designs (a scene whose effects never look at depths) it is NaN
-    depth_of = {w: (skin if w == NO_LENS_WIDTH else (designs[w].thickness_mm if w in designs else math.nan))
-                for w in np.unique(width).tolist()}
+    depth_of = {
+        w: (skin if w == NO_LENS_WIDTH else (designs[w].thickness_mm if w in designs else math.nan))
+        for w in np.unique(width).tolist()
+    }
     depth = np.vectorize(depth_of.get, otypes=[float])(width) if width.size else np.zeros(0)
     return Elements(row, start, width, xc, yc, depth)
 
@@ -76,15 +78,23 @@ class Stages:
         return now
 
 
-def element_angles(el: Elements, viewer_x_mm: float, distance_mm: float, tilt_deg: np.ndarray | None = None) -> np.ndarray:
+def element_angles(
+    el: Elements, viewer_x_mm: float, distance_mm: float, tilt_deg: np.ndarray | None = None
+) -> np.ndarray:
     """(E,) angle (degrees) from each element to the viewer, measured from the element's axis:
     ``tilt_deg`` (E,) when the lenses are rotated (:meth:`LensRotation.tilt_deg`), else upright."""
     theta = np.degrees(np.arctan2(viewer_x_mm - el.x_centre_mm, distance_mm))
     return theta if tilt_deg is None else theta - tilt_deg
 
 
-def gather(phys: np.ndarray, el: Elements, offsets: np.ndarray, overflow: bool, leak_value: float,
-           owner_width: np.ndarray | None = None) -> np.ndarray:
+def gather(
+    phys: np.ndarray,
+    el: Elements,
+    offsets: np.ndarray,
+    overflow: bool,
+    leak_value: float,
+    owner_width: np.ndarray | None = None,
+) -> np.ndarray:
     """Values (E, K, C) at physical pixel ``start + offsets`` of each element (offsets (E, K)).
 
     Offsets outside the element clamp to its edge, or with ``overflow`` read the neighbour's pixel

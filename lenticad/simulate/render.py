@@ -59,9 +59,12 @@ def psnr_table(layout: Layout, other: dict[str, tuple[float, dict[int, float]]] 
     (:func:`lenticad.solver.distribution.layout_model_error`).
     PSNR = 10 log10(1 / MSE) with MSE = total error / (U · n · rows · C), peak 1.
     """
+
     def section(adaptive: float, regular: dict[int, float]) -> dict[str, Any]:
-        return {"adaptive_db": psnr_db(layout.mse(adaptive)),
-                "regular_db": {str(w): psnr_db(layout.mse(e)) for w, e in sorted(regular.items())}}
+        return {
+            "adaptive_db": psnr_db(layout.mse(adaptive)),
+            "regular_db": {str(w): psnr_db(layout.mse(e)) for w, e in sorted(regular.items())},
+        }
 
     own = section(layout.error, layout.regular_error)
     table: dict[str, Any] = {**own, "error_model": layout.error_model, layout.error_model: own}
@@ -135,19 +138,37 @@ def plot_psnr(table: dict[str, Any], path: Path) -> None:
         top = max(top, max(finite))
         xs = np.arange(len(labels)) + (i - (len(models) - 1) / 2) * width
         colours = ["tab:red" if j == 0 else "tab:gray" for j in range(len(labels))]
-        bars = ax.bar(xs, finite, width * 0.95, color=colours, alpha=1.0 if i == 0 else 0.45,
-                      label=f"{m} model" + (" (optimised)" if m == solved else ""))
+        bars = ax.bar(
+            xs,
+            finite,
+            width * 0.95,
+            color=colours,
+            alpha=1.0 if i == 0 else 0.45,
+            label=f"{m} model" + (" (optimised)" if m == solved else ""),
+        )
         for b, v in zip(bars, values):
-            ax.text(b.get_x() + b.get_width() / 2, b.get_height(), "inf" if not math.isfinite(v) else f"{v:.1f}",
-                    ha="center", va="bottom", fontsize=6, rotation=90)
+            ax.text(
+                b.get_x() + b.get_width() / 2,
+                b.get_height(),
+                "inf" if not math.isfinite(v) else f"{v:.1f}",
+                ha="center",
+                va="bottom",
+                fontsize=6,
+                rotation=90,
+            )
     ax.set_xticks(np.arange(len(labels)), labels, rotation=45)
     ax.set_ylim(0, top * 1.18 + 1e-9)  # from 0: the gaps are not exaggerated
     ax.set_ylabel("PSNR vs input (dB), higher is better")
     ax.set_title("Adaptive (red) vs regular lenticulars of each lens width (gray)", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path, metadata={"Description": "PSNR of the adaptive print and of every regular lenticular, "
-                                               f"error models: {', '.join(models)}; bars start at 0 dB"})
+    fig.savefig(
+        path,
+        metadata={
+            "Description": "PSNR of the adaptive print and of every regular lenticular, "
+            f"error models: {', '.join(models)}; bars start at 0 dB"
+        },
+    )
     plt.close(fig)
 
 
@@ -162,7 +183,9 @@ def plot_epis(epi_in: np.ndarray | None, epi_out: np.ndarray, row: int, path: Pa
     panels = [("input light field (resampled to the print)", epi_in)] if epi_in is not None else []
     panels.append(("print (pinhole simulation of the layout)", epi_out))
     h, w = epi_out.shape[:2]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(max(4.0, w / 60), 1.2 + 1.6 * len(panels)), dpi=120, squeeze=False)
+    fig, axes = plt.subplots(
+        len(panels), 1, figsize=(max(4.0, w / 60), 1.2 + 1.6 * len(panels)), dpi=120, squeeze=False
+    )
     for ax, (title, img) in zip(axes[:, 0], panels):
         ax.imshow(np.clip(img, 0, 1), aspect="auto", interpolation="nearest", extent=(0, w, img.shape[0], 0))
         ax.set_title(f"{title}, scanline {row}", fontsize=8)
@@ -170,7 +193,7 @@ def plot_epis(epi_in: np.ndarray | None, epi_out: np.ndarray, row: int, path: Pa
         ax.set_yticks([])
     axes[-1, 0].set_xlabel("print column (pixel)", fontsize=7)
     fig.tight_layout()
-    desc = ("EPI of scanline %d: " % row) + ("input above, print below" if epi_in is not None else "print only")
+    desc = f"EPI of scanline {row}: " + ("input above, print below" if epi_in is not None else "print only")
     fig.savefig(path, metadata={"Description": desc})
     plt.close(fig)
 
@@ -183,8 +206,12 @@ def _epi_image(epi: np.ndarray, encoding: str, scale: int) -> np.ndarray:
     return np.repeat(img, scale, axis=0)
 
 
-def simulate_pinhole(layout: Layout, out_dir: str | Path, grid: np.ndarray | None = None,
-                     other: dict[str, tuple[float, dict[int, float]]] | None = None) -> dict[str, Any]:
+def simulate_pinhole(
+    layout: Layout,
+    out_dir: str | Path,
+    grid: np.ndarray | None = None,
+    other: dict[str, tuple[float, dict[int, float]]] | None = None,
+) -> dict[str, Any]:
     """Simulate the ideal print and write views, EPIs, ``psnr.json`` and ``psnr.png`` into ``out_dir``.
 
     ``grid`` (U, rows, n, C), the solver's input, adds input-vs-output EPI comparisons.

@@ -64,8 +64,10 @@ def crosstalk_figures(designs: dict, widths: list[int], index: float, rays: int,
         data[str(w)] = {"view_angles_deg": centres.tolist(), "crosstalk_percent": crosstalk.tolist()}
         ax1.plot(centres, crosstalk, marker="o", ms=3, label=f"{d.width_mm:g} mm")
         ax2.plot(tab.angles_deg, own, label=f"{d.width_mm:g} mm")
-    for ax, title, ylabel in ((ax1, "Crosstalk per view (unintended / intended light)", "crosstalk (%)"),
-                              (ax2, "Light reaching the lens's own pixels", "relative luminance")):
+    for ax, title, ylabel in (
+        (ax1, "Crosstalk per view (unintended / intended light)", "crosstalk (%)"),
+        (ax2, "Light reaching the lens's own pixels", "relative luminance"),
+    ):
         ax.set_xlabel("viewing angle (deg)")
         ax.set_ylabel(ylabel)
         ax.set_title(title, fontsize=9)
@@ -79,9 +81,19 @@ def crosstalk_figures(designs: dict, widths: list[int], index: float, rays: int,
     return data
 
 
-def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regular_sim, metrics_all: dict,
-                       designs: dict, stages: dict[str, tuple[bool, float]] | None = None,
-                       t_start: float | None = None) -> dict[str, Any]:
+def write_scene_report(
+    out: Path,
+    layout: Layout,
+    profile,
+    scene,
+    sim,
+    ref,
+    regular_sim,
+    metrics_all: dict,
+    designs: dict,
+    stages: dict[str, tuple[bool, float]] | None = None,
+    t_start: float | None = None,
+) -> dict[str, Any]:
     """Write views, animation, EPI, PSNR plot, crosstalk figures (only when lenses were simulated),
     ``scene.json`` and ``report.md``. ``stages`` (name -> (ran, seconds)) is completed with the figures'
     time; with ``t_start`` the table accounts for the whole wall time since then."""
@@ -140,9 +152,17 @@ def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regu
     if wall_s is not None:
         result["wall_s"] = wall_s  # up to writing scene.json and report.md
     (out / "scene.json").write_text(json.dumps(result, indent=1, default=float) + "\n", encoding="utf-8")
-    lines = ["# Simulation report", "", f"Scene: {scene.source}; viewer at {scene.viewer_distance_mm:g} mm, "
-             f"path {scene.path_mm[0]:g} .. {scene.path_mm[1]:g} mm, {scene.views} views.", "", "## Effects", "",
-             "| effect | simulated | why |", "|---|---|---|"]
+    lines = [
+        "# Simulation report",
+        "",
+        f"Scene: {scene.source}; viewer at {scene.viewer_distance_mm:g} mm, "
+        f"path {scene.path_mm[0]:g} .. {scene.path_mm[1]:g} mm, {scene.views} views.",
+        "",
+        "## Effects",
+        "",
+        "| effect | simulated | why |",
+        "|---|---|---|",
+    ]
     lines += [f"| {d['effect']} | {'yes' if d['on'] else 'no'} | {d['reason']} |" for d in sim.decisions]
     lines += ["", "## Time per stage", "", "| stage | ran | seconds |", "|---|---|---:|"]
     lines += [f"| {k} | {'yes' if ran else 'no'} | {sec:.3f} |" for k, (ran, sec) in stages.items()]
@@ -152,12 +172,19 @@ def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regu
     for key in ("adaptive", "regular"):
         if key in metrics_all:
             ps = [p for p in metrics_all[key]["psnr_db"] if p is not None]
-            lines.append(f"| {key}{' (' + str(metrics_all['regular_width']) + ' px)' if key == 'regular' else ''} | "
-                         f"{np.mean(ps) if ps else math.inf:.2f} | {np.mean(metrics_all[key]['ssim']):.4f} |")
+            lines.append(
+                f"| {key}{' (' + str(metrics_all['regular_width']) + ' px)' if key == 'regular' else ''} | "
+                f"{np.mean(ps) if ps else math.inf:.2f} | {np.mean(metrics_all[key]['ssim']):.4f} |"
+            )
     if "regular_by_width" in metrics_all:
         model = metrics_all["error_model"]
-        lines += ["", f"## Every regular lenticular under the same scene (pixels solved with the {model} model)",
-                  "", "| regular width (px) | mean PSNR (dB) | mean SSIM |", "|---:|---:|---:|"]
+        lines += [
+            "",
+            f"## Every regular lenticular under the same scene (pixels solved with the {model} model)",
+            "",
+            "| regular width (px) | mean PSNR (dB) | mean SSIM |",
+            "|---:|---:|---:|",
+        ]
         for w, m in metrics_all["regular_by_width"].items():
             star = " (best)" if int(w) == metrics_all["regular_width"] else ""
             lines.append(f"| {w}{star} | {_mean(m['psnr_db']):.2f} | {np.mean(m['ssim']):.4f} |")
@@ -169,8 +196,9 @@ def write_scene_report(out: Path, layout: Layout, profile, scene, sim, ref, regu
     return result
 
 
-def regular_scene_metrics(layout: Layout, profile, scene, grid: np.ndarray, ref: np.ndarray, decisions: list,
-                          progress=None) -> dict[str, Any]:
+def regular_scene_metrics(
+    layout: Layout, profile, scene, grid: np.ndarray, ref: np.ndarray, decisions: list, progress=None
+) -> dict[str, Any]:
     """``{"<w>": {"psnr_db": [...], "ssim": [...]}}``: every regular lenticular of the layout's baselines, its
     pixels solved with the layout's error model, simulated under the same scene, effects and input."""
     from ..solver.distribution import regular_layout
@@ -183,17 +211,28 @@ def regular_scene_metrics(layout: Layout, profile, scene, grid: np.ndarray, ref:
     if layout.error_model == "optics":
         from ..solver.optics_model import viewing_for
 
-        transfer = profile_transfer(profile, widths, layout.sampling.angular_samples, model=scene.model,
-                                    image_surface=scene.image_surface)
+        transfer = profile_transfer(
+            profile, widths, layout.sampling.angular_samples, model=scene.model, image_surface=scene.image_surface
+        )
         v = layout.viewing or {}
         viewing = viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
     out: dict[str, Any] = {}
     for w in widths:
-        reg = regular_layout(grid, w, error_model=layout.error_model, transfer=transfer, viewing=viewing,
-                             sampling=layout.sampling,
-                             values=layout.values, profile=layout.profile)
-        reg_designs = (lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
-                       if needs_designs(decisions) else {})
+        reg = regular_layout(
+            grid,
+            w,
+            error_model=layout.error_model,
+            transfer=transfer,
+            viewing=viewing,
+            sampling=layout.sampling,
+            values=layout.values,
+            profile=layout.profile,
+        )
+        reg_designs = (
+            lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
+            if needs_designs(decisions)
+            else {}
+        )
         reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=[dict(d) for d in decisions])
         out[str(w)] = metrics(reg_sim.views, ref)
         if progress:

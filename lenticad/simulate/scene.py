@@ -17,7 +17,7 @@ rotated = false              # lenses tilted towards a viewer at distance_mm (pa
 rotation_step_deg = 1.0      # rotated lenses are designed for their tilt rounded to this step (as exported)
 
 [effects]
-simulate = "auto"            # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels"]
+simulate = "auto"   # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels"]
 rays_per_pixel = 16
 indices_rgb = [1.465, 1.470, 1.478]   # dispersion: one index per colour channel
 auto_psnr_db = 40.0          # auto keeps an effect when a probe with and without it differs more (lower PSNR)
@@ -69,11 +69,28 @@ class Scene:
 
 
 _FIELDS = {
-    "viewer": {"distance_mm": "viewer_distance_mm", "path_mm": "path_mm", "vertical_offset_mm": "vertical_offset_mm", "views": "views"},
-    "print": {"appearance": "appearance", "backlight": "backlight", "gray": "gray", "model": "model", "image_surface": "image_surface", "rotated": "rotated",
-              "rotation_step_deg": "rotation_step_deg"},
-    "effects": {"simulate": "simulate", "rays_per_pixel": "rays_per_pixel", "indices_rgb": "indices_rgb",
-                "auto_psnr_db": "auto_psnr_db", "auto_shift_px": "auto_shift_px"},
+    "viewer": {
+        "distance_mm": "viewer_distance_mm",
+        "path_mm": "path_mm",
+        "vertical_offset_mm": "vertical_offset_mm",
+        "views": "views",
+    },
+    "print": {
+        "appearance": "appearance",
+        "backlight": "backlight",
+        "gray": "gray",
+        "model": "model",
+        "image_surface": "image_surface",
+        "rotated": "rotated",
+        "rotation_step_deg": "rotation_step_deg",
+    },
+    "effects": {
+        "simulate": "simulate",
+        "rays_per_pixel": "rays_per_pixel",
+        "indices_rgb": "indices_rgb",
+        "auto_psnr_db": "auto_psnr_db",
+        "auto_shift_px": "auto_shift_px",
+    },
 }
 
 
@@ -138,8 +155,19 @@ def validate_scene(s: Scene) -> Scene:
     shift = _num(src, "[effects] auto_shift_px", s.auto_shift_px, 0)
     from dataclasses import replace
 
-    return replace(s, viewer_distance_mm=d, rotation_step_deg=step, path_mm=path, views=views, vertical_offset_mm=vert, simulate=sim,
-                   rays_per_pixel=rays, indices_rgb=idx, auto_psnr_db=thr, auto_shift_px=shift)
+    return replace(
+        s,
+        viewer_distance_mm=d,
+        rotation_step_deg=step,
+        path_mm=path,
+        views=views,
+        vertical_offset_mm=vert,
+        simulate=sim,
+        rays_per_pixel=rays,
+        indices_rgb=idx,
+        auto_psnr_db=thr,
+        auto_shift_px=shift,
+    )
 
 
 def load_scene(path: str | Path | None) -> Scene:

@@ -11,11 +11,10 @@ import numpy as np
 
 from ..layout import NO_LENS_WIDTH, Layout, psnr_db
 from ..lightfield import linear_to_srgb, srgb_to_linear
-from .effects import Elements, Stages, element_angles, elements_of, gather, landing_table, physical_pixels
-from .scene import EFFECTS, Scene
 from ..optics.printed import PrintedSurfaceModel
 from ..solver.lenses import LensRotation, rotated_designs
-
+from .effects import Elements, Stages, element_angles, elements_of, gather, landing_table, physical_pixels
+from .scene import EFFECTS, Scene
 
 PROBE_ROWS = 8
 
@@ -36,12 +35,20 @@ def layout_rows(layout: Layout, rows) -> Layout:
     o = layout.row_offsets
     widths = np.concatenate([layout.widths[o[r] : o[r + 1]] for r in rows])
     offsets = np.concatenate(([0], np.cumsum(o[rows + 1] - o[rows])))
-    return replace(layout, sampling=replace(layout.sampling, rows=int(rows.size)), widths=widths, row_offsets=offsets,
-                   pixels=layout.pixels[rows], row_error=layout.row_error[rows], row_objective=layout.row_objective[rows])
+    return replace(
+        layout,
+        sampling=replace(layout.sampling, rows=int(rows.size)),
+        widths=widths,
+        row_offsets=offsets,
+        pixels=layout.pixels[rows],
+        row_error=layout.row_error[rows],
+        row_objective=layout.row_objective[rows],
+    )
 
 
 def _probe_psnr(layout, profile, scene, designs, on: set[str], extra: str) -> float:
     """PSNR between the views of a few middle scanlines simulated with and without ``extra``."""
+
     def decisions(effects):
         return [{"effect": e, "on": e in effects, "reason": "probe"} for e in EFFECTS]
 
@@ -84,10 +91,19 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     shift = float(np.max(el.depth_mm)) * math.tan(math.asin(math.sin(phi) / n))
     slab = profile.scanline_height_mm - profile.baffle_mm
     rules = {
-        "fov_overflow": (worst_angle > F / 2, f"widest viewing angle {worst_angle:.1f} deg vs field of view +-{F / 2:g} deg"),
+        "fov_overflow": (
+            worst_angle > F / 2,
+            f"widest viewing angle {worst_angle:.1f} deg vs field of view +-{F / 2:g} deg",
+        ),
         "gray": (scene.appearance == "printed", f"appearance is {scene.appearance!r}"),
-        "baffles": (shift > 0.01 * slab, f"image shift at the steepest vertical angle {shift:.3f} mm vs 1 % of the {slab:g} mm slab"),
-        "rotation": (scene.rotated, "the scene's print has rotated lenses" if scene.rotated else "lenses are not rotated"),
+        "baffles": (
+            shift > 0.01 * slab,
+            f"image shift at the steepest vertical angle {shift:.3f} mm vs 1 % of the {slab:g} mm slab",
+        ),
+        "rotation": (
+            scene.rotated,
+            "the scene's print has rotated lenses" if scene.rotated else "lenses are not rotated",
+        ),
     }
     base = {e for e, (on, _) in rules.items() if on}
     probe = layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
@@ -95,7 +111,10 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
     if lens_widths:
         p = _probe_psnr(probe, profile, scene, designs, base, "lenses")
-        rules["lenses"] = (p < thr, f"probe: pinhole vs ray-traced lenses differ at {p:.1f} dB PSNR (threshold {thr:g} dB)")
+        rules["lenses"] = (
+            p < thr,
+            f"probe: pinhole vs ray-traced lenses differ at {p:.1f} dB PSNR (threshold {thr:g} dB)",
+        )
         for extra in ("dispersion", "voxels"):
             if extra == "dispersion":
                 if not (len(scene.indices_rgb) == 3 and layout.sampling.channels == 3):
@@ -106,9 +125,14 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
                 th = math.radians(F / 2)
                 deep = max(designs[w].thickness_mm / designs[w].pixel_mm for w in lens_widths)
                 lo_n, hi_n = min(scene.indices_rgb), max(scene.indices_rgb)
-                shift_px = deep * abs(math.tan(math.asin(math.sin(th) / lo_n)) - math.tan(math.asin(math.sin(th) / hi_n)))
-                rules[extra] = (shift_px > scene.auto_shift_px,
-                                f"lateral colour shift {shift_px:.3f} px at the field's edge (threshold {scene.auto_shift_px:g} px)")
+                shift_px = deep * abs(
+                    math.tan(math.asin(math.sin(th) / lo_n)) - math.tan(math.asin(math.sin(th) / hi_n))
+                )
+                rules[extra] = (
+                    shift_px > scene.auto_shift_px,
+                    f"lateral colour shift {shift_px:.3f} px at the field's edge (threshold "
+                    f"{scene.auto_shift_px:g} px)",
+                )
                 continue
             # the printed surface only exists in a ray trace: judged against the ray-traced lenses when
             # those run anyway, else against what would run (pinhole), so two small effects cannot hide
@@ -116,16 +140,24 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
                 p = _probe_psnr(probe, profile, scene, designs, base | {"lenses"}, extra)
                 what = f"with and without {extra}"
             else:
-                a = simulate_views(probe, profile, scene, designs, [{"effect": e, "on": e in base, "reason": "probe"}
-                                                                   for e in EFFECTS]).views
-                b = simulate_views(probe, profile, scene, designs, [{"effect": e, "on": e in base | {"lenses", extra},
-                                                                    "reason": "probe"} for e in EFFECTS]).views
+                a = simulate_views(
+                    probe, profile, scene, designs, [{"effect": e, "on": e in base, "reason": "probe"} for e in EFFECTS]
+                ).views
+                b = simulate_views(
+                    probe,
+                    profile,
+                    scene,
+                    designs,
+                    [{"effect": e, "on": e in base | {"lenses", extra}, "reason": "probe"} for e in EFFECTS],
+                ).views
                 p = psnr_db(float(np.mean((np.clip(a, 0, 1) - np.clip(b, 0, 1)) ** 2)))
                 what = f"pinhole vs printed lenses ({extra})"
             rules[extra] = (p < thr, f"probe: {what} differ at {p:.1f} dB PSNR (threshold {thr:g} dB)")
         if (rules["dispersion"][0] or rules["voxels"][0]) and not rules["lenses"][0]:
-            rules["lenses"] = (True, rules["lenses"][1] + "; needed by " + " and ".join(
-                e for e in ("dispersion", "voxels") if rules[e][0]))
+            rules["lenses"] = (
+                True,
+                rules["lenses"][1] + "; needed by " + " and ".join(e for e in ("dispersion", "voxels") if rules[e][0]),
+            )
     else:
         for e in ("lenses", "dispersion", "voxels"):
             rules[e] = (False, "no lenses in the layout")
@@ -199,7 +231,11 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     kinds = sorted({(int(w), float(t)) for w, t in zip(el.width.tolist(), tilt.tolist()) if w != NO_LENS_WIDTH})
     tables: dict[tuple[int, float, int], Any] = {}
     if "lenses" in st.on:
-        indices = list(scene.indices_rgb) if ("dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3) else [profile.clear_refractive_index]
+        indices = (
+            list(scene.indices_rgb)
+            if ("dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3)
+            else [profile.clear_refractive_index]
+        )
         vox = PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None
         for w, tl in kinds:
             for ci, n_c in enumerate(indices):
@@ -211,11 +247,24 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     # views are display values: float32 is plenty and halves the largest array of the simulation
     out = np.empty((positions.size, layout.rows, layout.sampling.columns, C), dtype=np.float32)
     groups = []
-    for w, tl in (kinds if "lenses" in st.on else [(w, None) for w in widths_used]):
+    for w, tl in kinds if "lenses" in st.on else [(w, None) for w in widths_used]:
         sel = np.flatnonzero((el.width == w) & ((tilt == tl) if tl is not None else True))
         if sel.size:
-            groups.append((w, tl, sel, Elements(el.row[sel], el.start[sel], el.width[sel], el.x_centre_mm[sel],
-                                                el.y_centre_mm[sel], el.depth_mm[sel])))
+            groups.append(
+                (
+                    w,
+                    tl,
+                    sel,
+                    Elements(
+                        el.row[sel],
+                        el.start[sel],
+                        el.width[sel],
+                        el.x_centre_mm[sel],
+                        el.y_centre_mm[sel],
+                        el.depth_mm[sel],
+                    ),
+                )
+            )
     bare = el.width == NO_LENS_WIDTH
     bare_values = phys[el.row[bare], el.start[bare]]
     overflow = "fov_overflow" in st.on
@@ -273,19 +322,32 @@ def reference_views(grid: np.ndarray, layout: Layout, profile, scene: Scene, gra
 
 
 def ssim(a: np.ndarray, b: np.ndarray, peak: float = 1.0) -> float:
-    """Mean SSIM (Wang et al. 2004; Gaussian window σ = 1.5) of two (H, W, C) images."""
+    """Mean SSIM (Wang et al. 2004) of two (H, W, C) images, averaged over the channels.
+
+    Gaussian window σ = 1.5 truncated at 3.5 σ, population (co)variances, K1 = 0.01, K2 = 0.03 and the
+    mean taken away from the window's half-width at the border: the conventions of
+    ``skimage.metrics.structural_similarity(gaussian_weights=True, use_sample_covariance=False)``,
+    which the tests check it against. Computed in float64.
+    """
     from scipy.ndimage import gaussian_filter
 
+    sigma, truncate = 1.5, 3.5
+    pad = int(truncate * sigma + 0.5)
     c1, c2 = (0.01 * peak) ** 2, (0.03 * peak) ** 2
     vals = []
     for c in range(a.shape[2]):
-        x, y = a[..., c], b[..., c]
-        mx, my = gaussian_filter(x, 1.5), gaussian_filter(y, 1.5)
-        sxx = gaussian_filter(x * x, 1.5) - mx * mx
-        syy = gaussian_filter(y * y, 1.5) - my * my
-        sxy = gaussian_filter(x * y, 1.5) - mx * my
+        x, y = np.asarray(a[..., c], dtype=np.float64), np.asarray(b[..., c], dtype=np.float64)
+
+        def blur(img: np.ndarray) -> np.ndarray:
+            return gaussian_filter(img, sigma, truncate=truncate, mode="reflect")
+
+        mx, my = blur(x), blur(y)
+        sxx = blur(x * x) - mx * mx
+        syy = blur(y * y) - my * my
+        sxy = blur(x * y) - mx * my
         m = ((2 * mx * my + c1) * (2 * sxy + c2)) / ((mx * mx + my * my + c1) * (sxx + syy + c2))
-        vals.append(float(np.mean(m)))
+        inner = m[pad:-pad, pad:-pad] if min(m.shape) > 2 * pad else m
+        vals.append(float(np.mean(inner)))
     return float(np.mean(vals))
 
 
@@ -294,4 +356,7 @@ def metrics(views: np.ndarray, ref: np.ndarray) -> dict[str, list[float]]:
     if a.shape[-1] != b.shape[-1]:
         a = np.repeat(a, b.shape[-1], axis=-1) if a.shape[-1] == 1 else a
     psnr = [psnr_db(float(np.mean((a[i] - b[i]) ** 2))) for i in range(a.shape[0])]
-    return {"psnr_db": [p if math.isfinite(p) else None for p in psnr], "ssim": [ssim(a[i], b[i]) for i in range(a.shape[0])]}
+    return {
+        "psnr_db": [p if math.isfinite(p) else None for p in psnr],
+        "ssim": [ssim(a[i], b[i]) for i in range(a.shape[0])],
+    }

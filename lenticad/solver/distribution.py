@@ -20,8 +20,8 @@ parallel with numba; each scanline is independent, so results do not depend on t
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numba
 import numpy as np
@@ -119,10 +119,44 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back):  # pragma: 
 
 @numba.njit(parallel=True, cache=True)
 def _solve_block(
-    grid, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weighted, spatial_weight, window,
-    target_lo, target_hi, regular_k, one_k,
-    elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, threads,
-    optics, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view,
+    grid,
+    widths,
+    width_ptr,
+    bin_ptr,
+    bin_u,
+    bin_wt,
+    dp_mask,
+    weighted,
+    spatial_weight,
+    window,
+    target_lo,
+    target_hi,
+    regular_k,
+    one_k,
+    elem_w,
+    elem_count,
+    objective,
+    exact_error,
+    regular_error,
+    pixels,
+    finite,
+    threads,
+    optics,
+    tt_mat_ptr,
+    tt_M,
+    tt_A,
+    tt_G,
+    tt_sq_ptr,
+    tt_H,
+    tt_SL,
+    tt_SR,
+    tt_steps,
+    tt_sp_ptr,
+    tt_sp_u,
+    tt_sp_j,
+    tt_sp_l,
+    tt_sp_r,
+    tt_view,
 ):  # pragma: no cover - compiled
     U, rows, n, C = grid.shape
     K = widths.shape[0]
@@ -154,10 +188,37 @@ def _solve_block(
             finite[r] = centre_scanline(grid, r, xc, ref)
             energy_prefix(xc, pe)
             if optics:
-                optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view,
-                                   pe, pu, xbar, pv, gv, exact[r], weighted, spatial_weight,
-                                   wtab[r] if weighted else exact[r], ltab[r] if steps else exact[r],
-                                   rtab[r] if steps else exact[r])
+                optics_error_table(
+                    xc,
+                    ref,
+                    widths,
+                    tt_mat_ptr,
+                    tt_M,
+                    tt_A,
+                    tt_G,
+                    tt_sq_ptr,
+                    tt_H,
+                    tt_SL,
+                    tt_SR,
+                    tt_steps,
+                    tt_sp_ptr,
+                    tt_sp_u,
+                    tt_sp_j,
+                    tt_sp_l,
+                    tt_sp_r,
+                    tt_view,
+                    pe,
+                    pu,
+                    xbar,
+                    pv,
+                    gv,
+                    exact[r],
+                    weighted,
+                    spatial_weight,
+                    wtab[r] if weighted else exact[r],
+                    ltab[r] if steps else exact[r],
+                    rtab[r] if steps else exact[r],
+                )
                 continue
             exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r])
             if weighted:
@@ -265,9 +326,32 @@ def _solve_block(
                     if i == m - 1 or back[m - 2 - i] != k:
                         total += rtab[r, k, s]
                 if optics:
-                    optics_lens_pixels(pu2, ref, s, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR,
-                                       tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view, xbar2, pv2, gv2,
-                                       pixels[t])
+                    optics_lens_pixels(
+                        pu2,
+                        ref,
+                        s,
+                        w,
+                        k,
+                        tt_mat_ptr,
+                        tt_M,
+                        tt_A,
+                        tt_G,
+                        tt_sq_ptr,
+                        tt_H,
+                        tt_SL,
+                        tt_SR,
+                        tt_steps,
+                        tt_sp_ptr,
+                        tt_sp_u,
+                        tt_sp_j,
+                        tt_sp_l,
+                        tt_sp_r,
+                        tt_view,
+                        xbar2,
+                        pv2,
+                        gv2,
+                        pixels[t],
+                    )
                 else:
                     lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
                 s += w
@@ -377,8 +461,9 @@ class _BlockResult:
     pixels: np.ndarray
 
 
-def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k,
-               transfer: TransferTables | None = None) -> _BlockResult:
+def _run_block(
+    grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, transfer: TransferTables | None = None
+) -> _BlockResult:
     """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model."""
     rows = grid.shape[1]
     halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
@@ -395,10 +480,30 @@ def _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k,
     pixels = np.zeros((t, n, C))
     finite = np.ones(halo_hi - halo_lo, dtype=np.bool_)
     _solve_block(
-        block, widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None,
-        0.5 if weight is None else weight, window, lo - halo_lo, hi - halo_lo, regular_k, one_k,
-        elem_w, elem_count, objective, exact_error, regular_error, pixels, finite, numba.get_num_threads(),
-        transfer is not None, *(transfer if transfer is not None else empty_tables()),
+        block,
+        widths,
+        width_ptr,
+        bin_ptr,
+        bin_u,
+        bin_wt,
+        dp_mask,
+        weight is not None,
+        0.5 if weight is None else weight,
+        window,
+        lo - halo_lo,
+        hi - halo_lo,
+        regular_k,
+        one_k,
+        elem_w,
+        elem_count,
+        objective,
+        exact_error,
+        regular_error,
+        pixels,
+        finite,
+        numba.get_num_threads(),
+        transfer is not None,
+        *(transfer if transfer is not None else empty_tables()),
     )
     if not finite.all():
         bad = halo_lo + int(np.argmin(finite))
@@ -423,8 +528,13 @@ def _tables(candidates: tuple[int, ...], regular: tuple[int, ...], U: int):
     return (all_widths, width_ptr, bin_ptr, bin_u, bin_wt), dp_mask, regular_k, index[1]
 
 
-def distribute_scanline(epi: np.ndarray, widths: Sequence[int], *, error_model: str = "pinhole",
-                        transfer: dict[int, np.ndarray] | None = None) -> ScanlineLayout:
+def distribute_scanline(
+    epi: np.ndarray,
+    widths: Sequence[int],
+    *,
+    error_model: str = "pinhole",
+    transfer: dict[int, np.ndarray] | None = None,
+) -> ScanlineLayout:
     """Optimal elements of one scanline under the exact box error (or the optics model).
 
     Parameters
@@ -578,8 +688,15 @@ def distribute(
     )
 
 
-def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole",
-                   transfer: dict[int, np.ndarray] | None = None, viewing=None, **layout_fields) -> Layout:
+def regular_layout(
+    grid: np.ndarray,
+    width: int,
+    *,
+    error_model: str = "pinhole",
+    transfer: dict[int, np.ndarray] | None = None,
+    viewing=None,
+    **layout_fields,
+) -> Layout:
     """The regular lenticular of ``width`` (see :func:`regular_widths`) of a grid, as a Layout with
     its pixels and errors under ``error_model`` (``grid`` (U, rows, n, C); box means for the pinhole
     model, the bounded optics solve for ``optics``)."""
@@ -602,7 +719,12 @@ def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole"
     lt, rt = np.zeros_like(table), np.zeros_like(table)
     if tt is not None:
         max_w = int(all_widths.max())
-        pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(scratch_size(max_w, U))
+        pu, xbar, pv, gv = (
+            np.empty((C, U, n + 1)),
+            np.empty((C, U)),
+            np.empty((C, max_w)),
+            np.empty(scratch_size(max_w, U)),
+        )
     ks = [index[w] for w in line]
     starts = np.concatenate(([0], np.cumsum(line)[:-1])).astype(np.int64)
     for r in range(rows):
@@ -622,8 +744,17 @@ def regular_layout(grid: np.ndarray, width: int, *, error_model: str = "pinhole"
     widths = np.tile(np.asarray(line, dtype=np.int32), rows)
     offsets = np.arange(rows + 1, dtype=np.int64) * len(line)
     sampling = layout_fields.pop("sampling", None) or Sampling(columns=n, rows=rows, angular_samples=U, channels=C)
-    return Layout(sampling=sampling, widths=widths, row_offsets=offsets, pixels=pixels, row_error=errors,
-                  row_objective=errors.copy(), candidate_widths=(1, width), error_model=error_model, **layout_fields)
+    return Layout(
+        sampling=sampling,
+        widths=widths,
+        row_offsets=offsets,
+        pixels=pixels,
+        row_error=errors,
+        row_objective=errors.copy(),
+        candidate_widths=(1, width),
+        error_model=error_model,
+        **layout_fields,
+    )
 
 
 def sequence_error(table: np.ndarray, lt: np.ndarray, rt: np.ndarray, ks, starts, steps: bool) -> float:
@@ -639,8 +770,14 @@ def sequence_error(table: np.ndarray, lt: np.ndarray, rt: np.ndarray, ks, starts
     return math.fsum(terms)
 
 
-def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "pinhole",
-                       transfer: dict[int, np.ndarray] | None = None, viewing=None) -> tuple[float, dict[int, float]]:
+def layout_model_error(
+    grid: np.ndarray,
+    layout: Layout,
+    *,
+    error_model: str = "pinhole",
+    transfer: dict[int, np.ndarray] | None = None,
+    viewing=None,
+) -> tuple[float, dict[int, float]]:
     """Total error of ``layout``'s elements and of each regular lenticular of ``layout.regular_error``
     under ``error_model`` (each element's pixels solved by that model), on ``grid`` (U, rows, n, C).
 
@@ -675,6 +812,7 @@ def layout_model_error(grid: np.ndarray, layout: Layout, *, error_model: str = "
         adaptive[r] = sequence_error(table, lt, rt, [index[int(w)] for w in w_row], starts, steps)
         for i, w in enumerate(regular):
             line = [w] * (n // w) + [1] * (n % w)
-            reg[r, i] = sequence_error(table, lt, rt, [index[v] for v in line],
-                                       np.concatenate(([0], np.cumsum(line)[:-1])), steps)
+            reg[r, i] = sequence_error(
+                table, lt, rt, [index[v] for v in line], np.concatenate(([0], np.cumsum(line)[:-1])), steps
+            )
     return math.fsum(adaptive), {w: math.fsum(reg[:, i]) for i, w in enumerate(regular)}

@@ -193,7 +193,9 @@ def column_prefix(xc, pu):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, out, pu, acc, pg):  # pragma: no cover
+def weighted_error_table(
+    xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, out, pu, acc, pg
+):  # pragma: no cover
     """Spatial/angular weighted error ``a*e_spatial + (1-a)*e_angular`` into ``out`` (K, n).
 
     Scratch: ``pu`` (C, U, n+1), ``acc`` (n,), ``pg`` (n+1,) float64, allocated by the caller.

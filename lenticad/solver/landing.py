@@ -53,14 +53,22 @@ def lens_surface(design: LensDesign, printed: PrintedSurfaceModel | None) -> Sur
     return design.surface if printed is None else printed_surface(design.surface, design.half_width_mm, printed)
 
 
-def landing_fractions(design: LensDesign, index: float, rays: int, angles_deg: np.ndarray,
-                      printed: PrintedSurfaceModel | None = None) -> np.ndarray:
+def landing_fractions(
+    design: LensDesign, index: float, rays: int, angles_deg: np.ndarray, printed: PrintedSurfaceModel | None = None
+) -> np.ndarray:
     """(A, 3w) fraction of the bundle emitted towards each angle (about the lens's own axis) that
     comes from physical pixel offset ``k - w``; ``rays`` rays per bundle across the aperture."""
     w = design.spec.views
     angles = np.asarray(angles_deg, dtype=np.float64)
-    tr = trace_lens(lens_surface(design, printed), design.image, design.half_width_mm, index,
-                    angles + design.rotation_deg, rays, image_graph=image_graph(design))
+    tr = trace_lens(
+        lens_surface(design, printed),
+        design.image,
+        design.half_width_mm,
+        index,
+        angles + design.rotation_deg,
+        rays,
+        image_graph=image_graph(design),
+    )
     p = design.pixel_mm
     # the bundle continues past the aperture edge into the neighbours: extrapolate along x
     k = np.floor((tr.x_image + design.half_width_mm) / p).astype(np.int64) + w
@@ -89,11 +97,22 @@ class LandingTable:
 _TABLES: dict[tuple, LandingTable] = {}
 
 
-def landing_table(design: LensDesign, index: float, rays: int, printed: PrintedSurfaceModel | None = None,
-                  angle_steps: int = ANGLE_STEPS) -> LandingTable:
+def landing_table(
+    design: LensDesign,
+    index: float,
+    rays: int,
+    printed: PrintedSurfaceModel | None = None,
+    angle_steps: int = ANGLE_STEPS,
+) -> LandingTable:
     """Landing fractions of ``design`` on ``angle_steps`` angles over -F .. F about its axis (memoised)."""
-    key = (design.spec.key(), design.width_mm, float(index), int(rays), None if printed is None else printed.key(),
-           int(angle_steps))
+    key = (
+        design.spec.key(),
+        design.width_mm,
+        float(index),
+        int(rays),
+        None if printed is None else printed.key(),
+        int(angle_steps),
+    )
     if key not in _TABLES:
         if len(_TABLES) > 256:
             _TABLES.clear()
@@ -118,8 +137,14 @@ class LensTransfer(NamedTuple):
     right: np.ndarray
 
 
-def transfer_matrix(design: LensDesign, angular_samples: int, index: float, rays: int,
-                    printed: PrintedSurfaceModel | None = None, sub_angles: int = 8) -> LensTransfer:
+def transfer_matrix(
+    design: LensDesign,
+    angular_samples: int,
+    index: float,
+    rays: int,
+    printed: PrintedSurfaceModel | None = None,
+    sub_angles: int = 8,
+) -> LensTransfer:
     """The lens's :class:`LensTransfer` for ``U = angular_samples`` equal samples of its field
     (``u = 0`` at ``-F/2``). Entry ``[u, j]`` is the fraction of the light a viewer in sample ``u``
     receives from the pixel holding bin ``j`` (physical pixel ``w - 1 - j``, the mirrored order of
@@ -142,8 +167,16 @@ TRANSFER_RAYS = 64
 TRANSFER_SUB_ANGLES = 8
 
 
-def profile_transfer(profile, widths, angular_samples: int, *, model: str = "aspheric", image_surface: str = "planar",
-                     printed: bool = True, rays: int = TRANSFER_RAYS) -> dict[int, LensTransfer]:
+def profile_transfer(
+    profile,
+    widths,
+    angular_samples: int,
+    *,
+    model: str = "aspheric",
+    image_surface: str = "planar",
+    printed: bool = True,
+    rays: int = TRANSFER_RAYS,
+) -> dict[int, LensTransfer]:
     """:class:`LensTransfer` of the lens the export builds for each lens width of ``widths`` (pixels):
     the profile's design, traced through its printed surface (``[printer] surface_smoothing_mm``)
     when ``printed``. Bare pixels (width 1) need none."""

@@ -25,8 +25,14 @@ def plot_ray_diagram(design: LensDesign, path: Path, rays_shown: int = 11) -> No
 
     spec = design.spec
     r = design.half_width_mm
-    trace = trace_lens(design.surface, design.image, r, spec.index, view_angles_deg(spec.fov_deg, spec.views) + design.rotation_deg,
-                       rays_shown)
+    trace = trace_lens(
+        design.surface,
+        design.image,
+        r,
+        spec.index,
+        view_angles_deg(spec.fov_deg, spec.views) + design.rotation_deg,
+        rays_shown,
+    )
     fig, ax = plt.subplots(figsize=(5.0, 6.0), dpi=130)
     x = np.linspace(-r, r, 400)
     depth = design.image.depth(x, r)
@@ -42,11 +48,18 @@ def plot_ray_diagram(design: LensDesign, path: Path, rays_shown: int = 11) -> No
             sx, sz = trace.x_surface[j, k], trace.z_surface[j, k]
             ox, oz = trace.origin_x[j, k], trace.origin_z[j, k]
             s = (top - sz) / (oz - sz)
-            ax.plot([sx + s * (ox - sx), sx, trace.x_image[j, k]], [top, sz, trace.z_image[j, k]], color=colours[j], lw=0.6)
+            ax.plot(
+                [sx + s * (ox - sx), sx, trace.x_image[j, k]], [top, sz, trace.z_image[j, k]], color=colours[j], lw=0.6
+            )
     p = design.pixel_mm
     for i in range(spec.views + 1):
         xb = -r + i * p
-        ax.plot([xb, xb], [-design.thickness_mm - 0.04 * design.width_mm, -design.thickness_mm - 0.08 * design.width_mm], color="k", lw=0.8)
+        ax.plot(
+            [xb, xb],
+            [-design.thickness_mm - 0.04 * design.width_mm, -design.thickness_mm - 0.08 * design.width_mm],
+            color="k",
+            lw=0.8,
+        )
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("z (mm)")
@@ -70,19 +83,28 @@ def comparison(fov_deg: float, index: float, views: int, width_mm: float, **spec
             if surface == "planar":
                 planar = d
             reduction = 100.0 * (1.0 - d.rms_px / planar.rms_px) if planar.rms_px > 0 else 0.0
-            rows.append({
-                "model": model, "image_surface": surface, "rms_px": d.rms_px,
-                "mean_view_rms_px": float(np.mean(d.per_view_rms_px)), "worst_view_rms_px": float(np.max(d.per_view_rms_px)),
-                "reduction_vs_planar_percent": reduction,
-                "paper_reduction_percent": PAPER_REDUCTION_PERCENT.get(surface) if model == "aspheric" else None,
-            })
+            rows.append(
+                {
+                    "model": model,
+                    "image_surface": surface,
+                    "rms_px": d.rms_px,
+                    "mean_view_rms_px": float(np.mean(d.per_view_rms_px)),
+                    "worst_view_rms_px": float(np.max(d.per_view_rms_px)),
+                    "reduction_vs_planar_percent": reduction,
+                    "paper_reduction_percent": PAPER_REDUCTION_PERCENT.get(surface) if model == "aspheric" else None,
+                }
+            )
     return rows
 
 
 def comparison_markdown(rows: list[dict[str, Any]], title: str) -> str:
-    lines = [f"### {title}", "",
-             "| model | image surface | rms focus error (px) | mean view rms (px) | worst view (px) | reduction vs planar | paper |",
-             "|---|---|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"### {title}",
+        "",
+        "| model | image surface | rms focus error (px) | mean view rms (px) | worst view (px) | reduction vs "
+        "planar | paper |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
     for r in rows:
         paper = f"{r['paper_reduction_percent']:.1f} %" if r["paper_reduction_percent"] is not None else ""
         lines.append(

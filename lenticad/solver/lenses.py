@@ -27,9 +27,10 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -68,7 +69,7 @@ class DesignSpec:
     asphere_terms: int = 2  # a4, a6; 3 adds a8, up to 5 (a12)
     rotation_deg: float = 0.0  # axis turned towards +x by this much (lens rotation); 0: upright
 
-    def validate(self) -> "DesignSpec":
+    def validate(self) -> DesignSpec:
         if not 0 < self.fov_deg < 180:
             raise ParameterError(f"field of view: expected 0 < F < 180 degrees, got {self.fov_deg}")
         if not self.index > 1:
@@ -78,14 +79,17 @@ class DesignSpec:
         if self.model not in MODELS:
             raise ParameterError(f"--model: expected one of {', '.join(MODELS)}, got {self.model!r}")
         if self.image_surface not in IMAGE_SURFACES:
-            raise ParameterError(f"--image-surface: expected one of {', '.join(IMAGE_SURFACES)}, got {self.image_surface!r}")
+            raise ParameterError(
+                f"--image-surface: expected one of {', '.join(IMAGE_SURFACES)}, got {self.image_surface!r}"
+            )
         if self.rays_per_view < 2:
             raise ParameterError(f"rays per view: expected >= 2, got {self.rays_per_view}")
         if not 1 <= self.asphere_terms <= 5:
             raise ParameterError(f"asphere terms: expected 1..5 (a4 .. a12), got {self.asphere_terms}")
         if not (math.isfinite(self.rotation_deg) and abs(self.rotation_deg) + self.fov_deg / 2 < MAX_RAY_ANGLE_DEG):
             raise ParameterError(
-                f"lens rotation {self.rotation_deg:g} deg: with a {self.fov_deg:g} deg field of view the outermost view "
+                f"lens rotation {self.rotation_deg:g} deg: with a {self.fov_deg:g} deg field of view the "
+                f"outermost view "
                 f"would arrive beyond {MAX_RAY_ANGLE_DEG:g} deg; place the viewer further away"
             )
         return self
@@ -124,7 +128,7 @@ class ImageSurface:
             return np.interp(x, xs, p)
         return p[0] + p[1] * x**2 + p[2] * x**4
 
-    def scaled(self, factor: float) -> "ImageSurface":
+    def scaled(self, factor: float) -> ImageSurface:
         p = np.asarray(self.params, dtype=np.float64)
         if self.kind == "curve":  # d + b2 x² + b4 x⁴: b2 ~ 1/length, b4 ~ 1/length³
             p = np.array([p[0] * factor, p[1] / factor, p[2] / factor**3])
@@ -200,31 +204,50 @@ class LensDesign:
         x = np.linspace(-self.half_width_mm, self.half_width_mm, 4 * self.spec.views + 1)
         return float(np.max(self.image.depth(x, self.half_width_mm)))
 
-    def scaled(self, width_mm: float) -> "LensDesign":
+    def scaled(self, width_mm: float) -> LensDesign:
         """The same design at another width (every length scales, pixel errors do not)."""
         f = width_mm / self.width_mm
         coeffs = tuple(a / f ** (3 + 2 * i) for i, a in enumerate(self.coeffs))
-        return replace(self, width_mm=float(width_mm), c=self.c / f, coeffs=coeffs, image=self.image.scaled(f),
-                       decentre_mm=self.decentre_mm * f)
+        return replace(
+            self,
+            width_mm=float(width_mm),
+            c=self.c / f,
+            coeffs=coeffs,
+            image=self.image.scaled(f),
+            decentre_mm=self.decentre_mm * f,
+        )
 
-    def rotated(self, rotation_deg: float, *, use_cache: bool = True) -> "LensDesign":
+    def rotated(self, rotation_deg: float, *, use_cache: bool = True) -> LensDesign:
         """The design of this lens with its axis turned by ``rotation_deg`` (designed, or from the cache)."""
         return design_lens(replace(self.spec, rotation_deg=float(rotation_deg)), self.width_mm, use_cache=use_cache)
 
-    def mirrored(self) -> "LensDesign":
+    def mirrored(self) -> LensDesign:
         """The design reflected in x = 0: rotation, decentre and the image surface change side."""
         img = self.image
         params = img.params[::-1] if img.kind in ("patches", "facets") else img.params
-        return replace(self, spec=replace(self.spec, rotation_deg=-self.spec.rotation_deg), decentre_mm=-self.decentre_mm,
-                       image=ImageSurface(img.kind, params), per_view_rms_px=self.per_view_rms_px[::-1])
+        return replace(
+            self,
+            spec=replace(self.spec, rotation_deg=-self.spec.rotation_deg),
+            decentre_mm=-self.decentre_mm,
+            image=ImageSurface(img.kind, params),
+            per_view_rms_px=self.per_view_rms_px[::-1],
+        )
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "spec": asdict(self.spec),
             "width_mm": self.width_mm,
-            "lens": {"c_per_mm": self.c, "radius_mm": (1 / self.c if self.c else None), "k": self.k,
-                     "coeffs_mm": {f"a{4 + 2 * i}": a for i, a in enumerate(self.coeffs)}, "sag_mm": self.sag_mm},
-            "image_surface": {"kind": self.image.kind, "depths_mm" if self.image.kind != "curve" else "d_b2_b4_mm": list(self.image.params)},
+            "lens": {
+                "c_per_mm": self.c,
+                "radius_mm": (1 / self.c if self.c else None),
+                "k": self.k,
+                "coeffs_mm": {f"a{4 + 2 * i}": a for i, a in enumerate(self.coeffs)},
+                "sag_mm": self.sag_mm,
+            },
+            "image_surface": {
+                "kind": self.image.kind,
+                "depths_mm" if self.image.kind != "curve" else "d_b2_b4_mm": list(self.image.params),
+            },
             "thickness_mm": self.thickness_mm,
             "pixel_mm": self.pixel_mm,
             "rotation_deg": self.rotation_deg,
@@ -238,14 +261,22 @@ class LensDesign:
         }
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "LensDesign":
+    def from_dict(cls, d: dict[str, Any]) -> LensDesign:
         img = d["image_surface"]
         params = img.get("depths_mm", img.get("d_b2_b4_mm"))
         return cls(
-            spec=DesignSpec(**d["spec"]), width_mm=d["width_mm"], c=d["lens"]["c_per_mm"], k=d["lens"]["k"],
-            coeffs=tuple(d["lens"]["coeffs_mm"].values()), image=ImageSurface(img["kind"], tuple(params)),
-            per_view_rms_px=tuple(d["per_view_rms_px"]), mse_px2=d["mse_px2"], start_mse_px2=d["start_mse_px2"],
-            failed_rays=d.get("failed_rays", 0), nfev=d.get("nfev", 0), decentre_mm=d.get("decentre_mm", 0.0),
+            spec=DesignSpec(**d["spec"]),
+            width_mm=d["width_mm"],
+            c=d["lens"]["c_per_mm"],
+            k=d["lens"]["k"],
+            coeffs=tuple(d["lens"]["coeffs_mm"].values()),
+            image=ImageSurface(img["kind"], tuple(params)),
+            per_view_rms_px=tuple(d["per_view_rms_px"]),
+            mse_px2=d["mse_px2"],
+            start_mse_px2=d["start_mse_px2"],
+            failed_rays=d.get("failed_rays", 0),
+            nfev=d.get("nfev", 0),
+            decentre_mm=d.get("decentre_mm", 0.0),
         )
 
 
@@ -347,8 +378,15 @@ def trace_lens(
     ix, iz = np.where(failed, hx, ix), np.where(failed, hz, iz)  # failed rays stop where they are
     st = np.where(failed & (st == OK), MISS, st).astype(np.int8)
     shape = (v, N)
-    return Trace(hx.reshape(shape), hz.reshape(shape), ix.reshape(shape), iz.reshape(shape), st.reshape(shape),
-                 ox.reshape(shape), oz.reshape(shape))
+    return Trace(
+        hx.reshape(shape),
+        hz.reshape(shape),
+        ix.reshape(shape),
+        iz.reshape(shape),
+        st.reshape(shape),
+        ox.reshape(shape),
+        oz.reshape(shape),
+    )
 
 
 def focus_residuals_px(trace: Trace, width_mm: float, views: int, penalty_px: float, image: ImageSurface) -> np.ndarray:
@@ -439,8 +477,15 @@ def _evaluate(spec: DesignSpec, p: np.ndarray, width: float = 1.0) -> tuple[np.n
     r = width / 2
     base, s, image = _unpack(spec, p, r)
     surface = Decentred(base, s) if s else base
-    trace = trace_lens(surface, image, r, spec.index, view_angles_deg(spec.fov_deg, spec.views) + spec.rotation_deg,
-                       spec.rays_per_view, column_only=spec.rotation_deg == 0.0)
+    trace = trace_lens(
+        surface,
+        image,
+        r,
+        spec.index,
+        view_angles_deg(spec.fov_deg, spec.views) + spec.rotation_deg,
+        spec.rays_per_view,
+        column_only=spec.rotation_deg == 0.0,
+    )
     res = focus_residuals_px(trace, width, spec.views, float(spec.views), image)
     return res, trace
 
@@ -460,8 +505,15 @@ def _fit(spec: DesignSpec, p0: np.ndarray, depth: float | None = None) -> tuple[
     span = hi - lo
     p0 = np.clip(p0, lo + 1e-9 * span, hi - 1e-9 * span)
     res = least_squares(
-        lambda p: _evaluate(spec, p)[0].ravel(), p0, bounds=(lo, hi), method="trf", x_scale="jac",
-        ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=200 * (p0.size + 1),
+        lambda p: _evaluate(spec, p)[0].ravel(),
+        p0,
+        bounds=(lo, hi),
+        method="trf",
+        x_scale="jac",
+        ftol=1e-12,
+        xtol=1e-12,
+        gtol=1e-12,
+        max_nfev=200 * (p0.size + 1),
     )
     x = res.x if np.all(np.isfinite(res.x)) else p0
     return (x, int(res.nfev)) if _mse(spec, x) <= _mse(spec, p0) else (p0, int(res.nfev))
@@ -552,9 +604,18 @@ def _finish(spec: DesignSpec, best_spec: DesignSpec, best: np.ndarray, start_mse
         )
     surface, decentre, image = _unpack(best_spec, best, r)
     return LensDesign(
-        spec=spec, width_mm=1.0, c=surface.c, k=surface.k, coeffs=surface.coeffs, image=image,
-        per_view_rms_px=tuple(float(v) for v in _per_view_rms(res)), mse_px2=mse,
-        start_mse_px2=start_mse, failed_rays=int(np.sum(trace.status != OK)), nfev=nfev, decentre_mm=decentre,
+        spec=spec,
+        width_mm=1.0,
+        c=surface.c,
+        k=surface.k,
+        coeffs=surface.coeffs,
+        image=image,
+        per_view_rms_px=tuple(float(v) for v in _per_view_rms(res)),
+        mse_px2=mse,
+        start_mse_px2=start_mse,
+        failed_rays=int(np.sum(trace.status != OK)),
+        nfev=nfev,
+        decentre_mm=decentre,
     )
 
 
@@ -562,11 +623,16 @@ def _finish(spec: DesignSpec, best_spec: DesignSpec, best: np.ndarray, start_mse
 
 
 def cache_dir() -> Path:
-    """Where designs are cached: $LENTICAD_CACHE_DIR, else $XDG_CACHE_HOME/lenticad/lenses, else ~/.cache/lenticad/lenses."""
+    """Where designs are cached: ``$LENTICAD_CACHE_DIR``, else the user cache folder + ``lenses``.
+
+    The user cache folder is platformdirs' ``user_cache_dir("lenticad")``: ``$XDG_CACHE_HOME/lenticad``
+    or ``~/.cache/lenticad`` on Linux, ``~/Library/Caches/lenticad`` on macOS, ``%LOCALAPPDATA%`` on Windows.
+    """
     if os.environ.get("LENTICAD_CACHE_DIR"):
         return Path(os.environ["LENTICAD_CACHE_DIR"])
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "lenticad" / "lenses"
+    from platformdirs import user_cache_dir
+
+    return Path(user_cache_dir("lenticad", appauthor=False)) / "lenses"
 
 
 def clear_cache() -> int:
@@ -641,9 +707,15 @@ class LensRotation:
 
     def __post_init__(self):
         if not (math.isfinite(self.viewer_distance_mm) and self.viewer_distance_mm > 0):
-            raise ParameterError(f"lens rotation (--rotate-to-viewer-mm, scene [viewer] distance_mm): expected a viewer distance > 0 mm, got {self.viewer_distance_mm}")
+            raise ParameterError(
+                f"lens rotation (--rotate-to-viewer-mm, scene [viewer] distance_mm): expected a viewer distance "
+                f"> 0 mm, got {self.viewer_distance_mm}"
+            )
         if not (math.isfinite(self.step_deg) and 0 < self.step_deg <= 10):
-            raise ParameterError(f"lens rotation step (--rotation-step-deg, scene [print] rotation_step_deg): expected 0 < step <= 10 degrees, got {self.step_deg}")
+            raise ParameterError(
+                f"lens rotation step (--rotation-step-deg, scene [print] rotation_step_deg): expected 0 < step "
+                f"<= 10 degrees, got {self.step_deg}"
+            )
 
     def tilt_deg(self, x_centre_mm: float | np.ndarray) -> np.ndarray:
         """Tilt (degrees, towards +x) of lenses centred ``x_centre_mm`` from the print centre, rounded to the step."""
@@ -655,8 +727,15 @@ def _rotated_task(spec: DesignSpec) -> tuple:
     return spec, design_lens(spec, 1.0)
 
 
-def rotated_designs(designs: dict, widths: np.ndarray, x_centre_mm: np.ndarray, rotation: LensRotation,
-                    progress=None, profile=None, jobs: int | None = None) -> dict[tuple[int, float], LensDesign]:
+def rotated_designs(
+    designs: dict,
+    widths: np.ndarray,
+    x_centre_mm: np.ndarray,
+    rotation: LensRotation,
+    progress=None,
+    profile=None,
+    jobs: int | None = None,
+) -> dict[tuple[int, float], LensDesign]:
     """The design of every (lens width in pixels, tilt) a print's elements need.
 
     ``widths`` and ``x_centre_mm`` (E,) describe the elements (bare pixels are skipped); ``designs``
@@ -672,7 +751,9 @@ def rotated_designs(designs: dict, widths: np.ndarray, x_centre_mm: np.ndarray, 
     out = {}
     problems: list[str] = []
     # the designs to make (|tilt|: -tilt is the mirror image), in parallel when there are several
-    todo = list(dict.fromkeys(replace(designs[width].spec, rotation_deg=abs(tilt)) for width, tilt in pairs if tilt != 0.0))
+    todo = list(
+        dict.fromkeys(replace(designs[width].spec, rotation_deg=abs(tilt)) for width, tilt in pairs if tilt != 0.0)
+    )
     todo = [spec for spec in todo if not _is_cached(spec)]
     workers = max(1, min(len(todo), jobs or os.cpu_count() or 1))
     made = 0
@@ -703,16 +784,29 @@ def axis_tilt_deg(x_centre_mm: float | np.ndarray, viewer_distance_mm: float) ->
     return np.degrees(np.arctan2(-np.asarray(x_centre_mm, dtype=np.float64), viewer_distance_mm))
 
 
-def evaluate_design(design: LensDesign, angles_deg: Sequence[float] | None = None, rays_per_view: int | None = None) -> np.ndarray:
+def evaluate_design(
+    design: LensDesign, angles_deg: Sequence[float] | None = None, rays_per_view: int | None = None
+) -> np.ndarray:
     """(len(angles),) rms focus error in pixels of bundles from world ``angles_deg`` (default: the views).
 
     A rotated design is traced as printed (decentred surface, pixels in the column); its default
     angles are its views, centred on its rotation. Bundle ``j`` is scored against the pixel of view ``j``.
     """
     spec = design.spec
-    angles = view_angles_deg(spec.fov_deg, spec.views) + design.rotation_deg if angles_deg is None else np.asarray(angles_deg)
-    trace = trace_lens(design.surface, design.image, design.half_width_mm, spec.index, angles,
-                       rays_per_view or spec.rays_per_view, column_only=design.rotation_deg == 0.0)
+    angles = (
+        view_angles_deg(spec.fov_deg, spec.views) + design.rotation_deg
+        if angles_deg is None
+        else np.asarray(angles_deg)
+    )
+    trace = trace_lens(
+        design.surface,
+        design.image,
+        design.half_width_mm,
+        spec.index,
+        angles,
+        rays_per_view or spec.rays_per_view,
+        column_only=design.rotation_deg == 0.0,
+    )
     res = focus_residuals_px(trace, design.width_mm, spec.views, float(spec.views), design.image)
     return _per_view_rms(res)
 
@@ -722,15 +816,24 @@ def evaluate_design_split(design: LensDesign, angles_deg: Sequence[float]) -> di
     column (or the lens), and the rms focus error in pixels of the rays that land — the two things
     :func:`evaluate_design` folds into one number by charging a miss a fixed penalty."""
     spec = design.spec
-    trace = trace_lens(design.surface, design.image, design.half_width_mm, spec.index, np.asarray(angles_deg),
-                       spec.rays_per_view, column_only=True)
+    trace = trace_lens(
+        design.surface,
+        design.image,
+        design.half_width_mm,
+        spec.index,
+        np.asarray(angles_deg),
+        spec.rays_per_view,
+        column_only=True,
+    )
     res = focus_residuals_px(trace, design.width_mm, spec.views, np.nan, design.image)
     landed = np.isfinite(res[..., 0])
     sq = np.where(landed, res[..., 0] ** 2 + res[..., 1] ** 2, 0.0)
     n = landed.sum(axis=1)
     rms = np.where(n > 0, np.sqrt(sq.sum(axis=1) / np.maximum(n, 1)), np.nan)
-    return {"fraction_missed": (1.0 - n / landed.shape[1]).tolist(),
-            "rms_px_of_landed_rays": [None if not np.isfinite(v) else float(v) for v in rms]}
+    return {
+        "fraction_missed": (1.0 - n / landed.shape[1]).tolist(),
+        "rms_px_of_landed_rays": [None if not np.isfinite(v) else float(v) for v in rms],
+    }
 
 
 def manufacturing_violations(design: LensDesign, profile) -> list[str]:
@@ -740,7 +843,10 @@ def manufacturing_violations(design: LensDesign, profile) -> list[str]:
     if w < profile.min_lens_width_mm - 1e-12:
         out.append(f"lens {w:g} mm is narrower than the printer's minimum lens width {profile.min_lens_width_mm:g} mm")
     if design.pixel_mm < profile.min_feature_mm - 1e-12:
-        out.append(f"lens {w:g} mm: its {design.pixel_mm:g} mm pixels are below the minimum feature {profile.min_feature_mm:g} mm")
+        out.append(
+            f"lens {w:g} mm: its {design.pixel_mm:g} mm pixels are below the minimum feature "
+            f"{profile.min_feature_mm:g} mm"
+        )
     if design.sag_mm < profile.layer_mm:
         out.append(f"lens {w:g} mm: its height {design.sag_mm:.4f} mm is below one {profile.layer_mm:g} mm layer")
     total = design.thickness_mm + profile.black_max_thickness_mm

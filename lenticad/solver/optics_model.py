@@ -19,7 +19,8 @@ part no pixel value can remove). The pixels ``p`` minimise
 pinhole values keeps the solve well posed where two views land almost identically, and the bound
 is the printable range. Where the unconstrained minimiser ``A xbar`` (``A`` precomputed per width)
 lies inside the box it is the answer; otherwise a primal active-set solve of the box QP
-(:func:`box_qp`) finds the bounded minimiser exactly. The DP cost is the error (without the regulariser) of exactly these pixels,
+(:func:`box_qp`) finds the bounded minimiser exactly. The DP cost is the error (without the regulariser) of exactly
+these pixels,
 so the layout's reported error equals the sum of the DP's costs and the DP stays exactly optimal
 for the printed pixels.
 
@@ -71,8 +72,17 @@ class Viewing:
             raise ValueError(f"viewing: expected a finite distance > 0 and a path from <= to, got {self}")
 
     def as_array(self) -> np.ndarray:
-        return np.asarray([1.0, self.distance_mm, self.path_mm[0], self.path_mm[1],
-                           -self.columns * self.pitch_mm / 2, self.pitch_mm, self.fov_deg])
+        return np.asarray(
+            [
+                1.0,
+                self.distance_mm,
+                self.path_mm[0],
+                self.path_mm[1],
+                -self.columns * self.pitch_mm / 2,
+                self.pitch_mm,
+                self.fov_deg,
+            ]
+        )
 
 
 def viewing_for(sampling, profile, distance_mm: float | None, path_mm) -> Viewing | None:
@@ -84,8 +94,13 @@ def viewing_for(sampling, profile, distance_mm: float | None, path_mm) -> Viewin
     if distance_mm is None or path_mm is None:
         raise ParameterError("viewer: give both the distance (--viewer-distance-mm) and the path (--viewer-path-mm)")
     try:
-        return Viewing(float(distance_mm), (float(path_mm[0]), float(path_mm[1])), int(sampling.columns),
-                       float(profile.pixel_pitch_mm), float(profile.fov_deg))
+        return Viewing(
+            float(distance_mm),
+            (float(path_mm[0]), float(path_mm[1])),
+            int(sampling.columns),
+            float(profile.pixel_pitch_mm),
+            float(profile.fov_deg),
+        )
     except (TypeError, ValueError, IndexError) as exc:
         raise ParameterError(f"viewer: {exc}") from None
 
@@ -160,8 +175,13 @@ def _bin_means(angular_samples: int, width: int) -> np.ndarray:
     return ideal_transfer(angular_samples, width).T * (width / angular_samples)
 
 
-def build_tables(widths: np.ndarray, angular_samples: int, transfer: dict[int, np.ndarray] | None,
-                 regularisation: float = REGULARISATION, viewing: "Viewing | None" = None) -> TransferTables:
+def build_tables(
+    widths: np.ndarray,
+    angular_samples: int,
+    transfer: dict[int, np.ndarray] | None,
+    regularisation: float = REGULARISATION,
+    viewing: Viewing | None = None,
+) -> TransferTables:
     """Tables for every width of ``widths``: ``transfer[w]`` (U, w), the ideal lens where absent
     (and ``ones((U, 1))`` for the bare pixel, width 1). ``viewing`` weights the light reaching the
     neighbours by where the viewer will be (:class:`Viewing`)."""
@@ -212,9 +232,23 @@ def build_tables(widths: np.ndarray, angular_samples: int, transfer: dict[int, n
         sp_ptr.append(len(sp_u))
     arr = lambda xs, dt: np.asarray(xs, dtype=dt) if xs else np.zeros(1, dt)  # noqa: E731
     view = np.zeros(7) if viewing is None else viewing.as_array()
-    return TransferTables(np.asarray(mat_ptr, np.int64), cat(mats), cat(As), cat(Gs), np.asarray(sq_ptr, np.int64),
-                          cat(Hs), cat(SLs), cat(SRs), np.asarray([steps], np.int64), np.asarray(sp_ptr, np.int64),
-                          arr(sp_u, np.int64), arr(sp_j, np.int64), arr(sp_l, np.float64), arr(sp_r, np.float64), view)
+    return TransferTables(
+        np.asarray(mat_ptr, np.int64),
+        cat(mats),
+        cat(As),
+        cat(Gs),
+        np.asarray(sq_ptr, np.int64),
+        cat(Hs),
+        cat(SLs),
+        cat(SRs),
+        np.asarray([steps], np.int64),
+        np.asarray(sp_ptr, np.int64),
+        arr(sp_u, np.int64),
+        arr(sp_j, np.int64),
+        arr(sp_l, np.float64),
+        arr(sp_r, np.float64),
+        view,
+    )
 
 
 def empty_tables() -> TransferTables:
@@ -355,8 +389,30 @@ def box_qp(H, h0, w, g, p, work, warm, use_warm):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract"})
-def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view, p, g,
-               warm, use_warm):  # pragma: no cover - compiled
+def lens_solve(
+    xbar,
+    k,
+    w,
+    tt_mat_ptr,
+    tt_M,
+    tt_A,
+    tt_G,
+    tt_sq_ptr,
+    tt_H,
+    tt_SL,
+    tt_SR,
+    tt_steps,
+    tt_sp_ptr,
+    tt_sp_u,
+    tt_sp_j,
+    tt_sp_l,
+    tt_sp_r,
+    tt_view,
+    p,
+    g,
+    warm,
+    use_warm,
+):  # pragma: no cover - compiled
     """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U).
 
     Returns ``sum_c sum_u (xbar - M p)**2``, the angular residual of one column (the pixel path; the error
@@ -405,8 +461,37 @@ def lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL,
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract"})
-def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view,
-                       pe, pu, xbar, p, g, out, weighted, spatial_weight, wout, lout, rout):  # pragma: no cover
+def optics_error_table(
+    xc,
+    ref,
+    widths,
+    tt_mat_ptr,
+    tt_M,
+    tt_A,
+    tt_G,
+    tt_sq_ptr,
+    tt_H,
+    tt_SL,
+    tt_SR,
+    tt_steps,
+    tt_sp_ptr,
+    tt_sp_u,
+    tt_sp_j,
+    tt_sp_l,
+    tt_sp_r,
+    tt_view,
+    pe,
+    pu,
+    xbar,
+    p,
+    g,
+    out,
+    weighted,
+    spatial_weight,
+    wout,
+    lout,
+    rout,
+):  # pragma: no cover
     """Optics-model error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
 
     ``xc`` (C, U, n) is the centred scanline and ``ref`` (C,) its centring values; ``pe`` its
@@ -560,7 +645,30 @@ def optics_error_table(xc, ref, widths, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr,
 
 @numba.njit(cache=True, nogil=True)
 def optics_lens_pixels(
-    pu, ref, start, w, k, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view, xbar, p, g, out
+    pu,
+    ref,
+    start,
+    w,
+    k,
+    tt_mat_ptr,
+    tt_M,
+    tt_A,
+    tt_G,
+    tt_sq_ptr,
+    tt_H,
+    tt_SL,
+    tt_SR,
+    tt_steps,
+    tt_sp_ptr,
+    tt_sp_u,
+    tt_sp_j,
+    tt_sp_l,
+    tt_sp_r,
+    tt_view,
+    xbar,
+    p,
+    g,
+    out,
 ):  # pragma: no cover - compiled
     """Bounded pixel values of the lens ``[start, start+w)`` into ``out[start + j, c]`` (bin order),
     from the column prefix ``pu`` (:func:`column_prefix`): the same arithmetic as the error table."""
@@ -570,7 +678,30 @@ def optics_lens_pixels(
         for u in range(U):
             xbar[c, u] = (pu[c, u, start + w] - pu[c, u, start]) * inv_w + ref[c]
     warm = np.zeros((C, w))
-    lens_solve(xbar, k, w, tt_mat_ptr, tt_M, tt_A, tt_G, tt_sq_ptr, tt_H, tt_SL, tt_SR, tt_steps, tt_sp_ptr, tt_sp_u, tt_sp_j, tt_sp_l, tt_sp_r, tt_view, p, g, warm, False)
+    lens_solve(
+        xbar,
+        k,
+        w,
+        tt_mat_ptr,
+        tt_M,
+        tt_A,
+        tt_G,
+        tt_sq_ptr,
+        tt_H,
+        tt_SL,
+        tt_SR,
+        tt_steps,
+        tt_sp_ptr,
+        tt_sp_u,
+        tt_sp_j,
+        tt_sp_l,
+        tt_sp_r,
+        tt_view,
+        p,
+        g,
+        warm,
+        False,
+    )
     for j in range(w):
         for c in range(C):
             out[start + j, c] = p[c, j]

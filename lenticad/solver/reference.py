@@ -7,7 +7,7 @@ so it shares no code and no cancellation with :mod:`lenticad.solver.errors`.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -1,8 +1,8 @@
 from __future__ import annotations
 
 import pytest
-
 from helpers import make_layout
+
 from lenticad.profiles import load_profile
 
 

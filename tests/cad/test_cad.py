@@ -9,8 +9,8 @@ import subprocess
 
 import numpy as np
 import pytest
-
 from helpers import make_layout
+
 from lenticad.cad.brep import arc_poles, check_valid, eval_rational, strip_solids
 from lenticad.cad.export import export_print, prepare
 from lenticad.cad.geometry import Arc, margin_boxes
@@ -50,7 +50,11 @@ def test_mesh_arcs_within_chordal_tolerance(tol):
     pts, dev = sample_arc(arc, tol)
     assert dev <= tol
     xs = np.linspace(pts[0, 0], pts[-1, 0], 20001)  # independent dense check of the polyline
-    poly = np.interp(xs[::-1], pts[::-1, 0], pts[::-1, 1])[::-1] if pts[0, 0] > pts[-1, 0] else np.interp(xs, pts[:, 0], pts[:, 1])
+    poly = (
+        np.interp(xs[::-1], pts[::-1, 0], pts[::-1, 1])[::-1]
+        if pts[0, 0] > pts[-1, 0]
+        else np.interp(xs, pts[:, 0], pts[:, 1])
+    )
     assert np.max(np.abs(poly - arc.z(xs))) <= tol * (1 + 1e-6)
 
 
@@ -131,7 +135,11 @@ def test_export_files_read_back(tmp_path, small_layout, profile):
 
     for v in entry["files"].values():
         assert hashlib.sha256((tmp_path / v["path"]).read_bytes()).hexdigest() == v["sha256"]
-    assert (tmp_path / "inspect.scad").is_file() and (tmp_path / "backlight.png").is_file() and (tmp_path / "backlight.exr").is_file()
+    assert (
+        (tmp_path / "inspect.scad").is_file()
+        and (tmp_path / "backlight.png").is_file()
+        and (tmp_path / "backlight.exr").is_file()
+    )
     assert json.loads((tmp_path / "manifest.json").read_text())["materials"]["black"] == profile.black_name
 
 
@@ -174,10 +182,17 @@ def _stl_volume(path) -> float:
     data = path.read_bytes()
     n = struct.unpack("<I", data[80:84])[0]
     if data[:5] == b"solid" and b"facet" in data[:400]:  # OpenSCAD writes ASCII STL
-        v = np.array([[float(x) for x in line.split()[1:4]] for line in data.decode().splitlines()
-                      if line.strip().startswith("vertex")]).reshape(-1, 3, 3)
+        v = np.array(
+            [
+                [float(x) for x in line.split()[1:4]]
+                for line in data.decode().splitlines()
+                if line.strip().startswith("vertex")
+            ]
+        ).reshape(-1, 3, 3)
     else:
-        rec = np.frombuffer(data[84 : 84 + 50 * n], dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]))
+        rec = np.frombuffer(
+            data[84 : 84 + 50 * n], dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+        )
         v = rec["v"].astype(np.float64)
     return float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6)
 
@@ -186,8 +201,15 @@ def _openscad(exe, args, cwd, display=False):
     cmd = [exe, *args]
     if display:
         cmd = [shutil.which("xvfb-run"), "-a", *cmd]
-    return subprocess.run(cmd, capture_output=True, encoding="utf-8", errors="replace", timeout=300, cwd=cwd,
-                          env={"PATH": "/usr/bin:/bin", "HOME": str(cwd)})
+    return subprocess.run(
+        cmd,
+        capture_output=True,
+        encoding="utf-8",
+        errors="replace",
+        timeout=300,
+        cwd=cwd,
+        env={"PATH": "/usr/bin:/bin", "HOME": str(cwd)},
+    )
 
 
 def test_openscad_renders_inspect(tmp_path, small_layout, profile):
@@ -257,8 +279,12 @@ def test_rotated_lenses_are_built_as_designed(small_layout, profile):
     assert len(tilts) >= 4 and min(tilts) < 0 < max(tilts)
     # the black pixels are the same columns as in the upright print: pixels never leave their column
     for sl_r, sl_u in zip(g.scanlines, upright.geometry.scanlines):
-        xs_r = sorted({p[0] for f in sl_r.slabs[0].faces if f.material == "black" for s in f.segments for p in (s.p0, s.p1)})
-        xs_u = sorted({p[0] for f in sl_u.slabs[0].faces if f.material == "black" for s in f.segments for p in (s.p0, s.p1)})
+        xs_r = sorted(
+            {p[0] for f in sl_r.slabs[0].faces if f.material == "black" for s in f.segments for p in (s.p0, s.p1)}
+        )
+        xs_u = sorted(
+            {p[0] for f in sl_u.slabs[0].faces if f.material == "black" for s in f.segments for p in (s.p0, s.p1)}
+        )
         assert xs_r == xs_u
     strip = fab.strips[0]
     boxes = margin_boxes(g, strip)
@@ -319,7 +345,9 @@ def test_prints_wider_than_the_tray_are_cut_into_interlocking_tiles(profile):
     for r in range(layout.rows):
         bounds = np.concatenate(([0], np.cumsum(layout.scanline_widths(r))))
         assert set(cuts[r]) <= set(bounds)
-    whole = _fab(layout, dataclasses.replace(profile, tray_mm=(400.0, 390.0, 200.0)), gray="luminance", model="spherical")
+    whole = _fab(
+        layout, dataclasses.replace(profile, tray_mm=(400.0, 390.0, 200.0)), gray="luminance", model="spherical"
+    )
     assert whole.geometry.columns == 1 and whole.geometry.z_top == g.z_top
     tiles = [strip_meshes(g, s, margin_boxes(g, s), 1e-2) for s in fab.strips]
     ref = strip_meshes(whole.geometry, whole.strips[0], margin_boxes(whole.geometry, whole.strips[0]), 1e-2)

@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from helpers import make_layout
+
 from lenticad.cli import main
 from lenticad.layout import save_layout
 
@@ -16,8 +16,24 @@ def test_export_command(tmp_path, capsys):
     layout = make_layout([[1, 2, 5, 2], [5, 5]], seed=4)
     save_layout(layout, tmp_path / "solve")
     out = tmp_path / "files"
-    assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--name", "demo", "--gray", "luminance",
-                 "--no-assembly", "--jobs", "1"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                str(tmp_path / "solve" / "layout.json"),
+                "-o",
+                str(out),
+                "--name",
+                "demo",
+                "--gray",
+                "luminance",
+                "--no-assembly",
+                "--jobs",
+                "1",
+            ]
+        )
+        == 0
+    )
     manifest = json.loads((out / "manifest.json").read_text())
     files = manifest["strips"][0]["files"]
     assert {"3mf", "stl_clear", "stl_black", "step_clear", "step_black"} <= set(files)
@@ -35,24 +51,44 @@ def test_export_rotated_lenses(tmp_path, capsys):
     upright = tmp_path / "upright"
     common = ["--gray", "luminance", "--no-assembly", "--jobs", "1", "--model", "spherical"]
     assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(upright), *common]) == 0
-    assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), *common,
-                 "--rotate-to-viewer-mm", "30", "--rotation-step-deg", "0.5"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                str(tmp_path / "solve" / "layout.json"),
+                "-o",
+                str(out),
+                *common,
+                "--rotate-to-viewer-mm",
+                "30",
+                "--rotation-step-deg",
+                "0.5",
+            ]
+        )
+        == 0
+    )
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["lens_rotation"] == {**manifest["lens_rotation"], "viewer_distance_mm": 30.0, "step_deg": 0.5}
     rot = manifest["strips"][0]["materials"]
     up = json.loads((upright / "manifest.json").read_text())["strips"][0]["materials"]
     # the same black pixels (same columns, same gray), differently shaped lenses
-    assert rot["black"]["mesh_volume_mm3"] == pytest.approx(up["black"]["mesh_volume_mm3"], rel=1e-7)  # heights snap to a 1 nm grid
+    assert rot["black"]["mesh_volume_mm3"] == pytest.approx(
+        up["black"]["mesh_volume_mm3"], rel=1e-7
+    )  # heights snap to a 1 nm grid
     assert rot["clear"]["mesh_volume_mm3"] != pytest.approx(up["clear"]["mesh_volume_mm3"], rel=1e-4)
 
 
 @pytest.mark.parametrize(
     "extra,message",
-    [(["--max-black-mm", "5"], "thicker than the profile allows"), (["--tolerance-mm", "0"], "chordal tolerance"),
-     (["--image-surface", "curve"], "supports planar, patches and facets"), (["--gray", "sepia"], "--gray"),
-     (["--rotate-to-viewer-mm", "-5"], "--rotate-to-viewer-mm"),
-     (["--rotate-to-viewer-mm", "300", "--rotation-step-deg", "0"], "--rotation-step-deg"),
-     (["--rotate-to-viewer-mm", "0.5"], "lens rotation")],
+    [
+        (["--max-black-mm", "5"], "thicker than the profile allows"),
+        (["--tolerance-mm", "0"], "chordal tolerance"),
+        (["--image-surface", "curve"], "supports planar, patches and facets"),
+        (["--gray", "sepia"], "--gray"),
+        (["--rotate-to-viewer-mm", "-5"], "--rotate-to-viewer-mm"),
+        (["--rotate-to-viewer-mm", "300", "--rotation-step-deg", "0"], "--rotation-step-deg"),
+        (["--rotate-to-viewer-mm", "0.5"], "lens rotation"),
+    ],
 )
 def test_export_mistakes(tmp_path, capsys, extra, message):
     layout = make_layout([[1, 2, 5, 2]], seed=5)
@@ -71,10 +107,16 @@ def test_calibrate(tmp_path, capsys):
 
     prof = load_profile()
     layout = calibration_layout(prof, steps=6)
-    t, rep = thickness_mm(layout.pixels[..., 0], attenuation_per_mm=prof.black_attenuation_per_mm,
-                          max_thickness_mm=prof.black_max_thickness_mm, layer_mm=prof.layer_mm)
+    t, rep = thickness_mm(
+        layout.pixels[..., 0],
+        attenuation_per_mm=prof.black_attenuation_per_mm,
+        max_thickness_mm=prof.black_max_thickness_mm,
+        layer_mm=prof.layer_mm,
+    )
     steps = np.unique(np.round(t[0], 6))
-    np.testing.assert_allclose(steps, np.round(np.linspace(0, rep.max_thickness_mm, 6) / prof.layer_mm) * prof.layer_mm, atol=1e-9)
+    np.testing.assert_allclose(
+        steps, np.round(np.linspace(0, rep.max_thickness_mm, 6) / prof.layer_mm) * prof.layer_mm, atol=1e-9
+    )
     assert set(np.unique(layout.widths)) == set(prof.lens_widths_px) | {1}
     out = tmp_path / "cal"
     assert main(["calibrate", "-o", str(out), "--steps", "4"]) == 0
@@ -119,12 +161,26 @@ def test_export_wide_print_in_tiles_and_only_some(tmp_path, capsys):
 
     text = resolve_profile_path("objet500_connex").read_text()
     small = tmp_path / "small_tray.toml"
-    small.write_text(text.replace("tray_mm = [490.0, 390.0, 200.0]", "tray_mm = [25.0, 390.0, 200.0]")
-                     .replace('name = "objet500_connex"', 'name = "small_tray"'))
+    small.write_text(
+        text.replace("tray_mm = [490.0, 390.0, 200.0]", "tray_mm = [25.0, 390.0, 200.0]").replace(
+            'name = "objet500_connex"', 'name = "small_tray"'
+        )
+    )
     layout = make_layout([[5] * 20, [2] * 50], seed=6)  # 50 mm of pixels
     save_layout(layout, tmp_path / "solve")
-    args = ["export", str(tmp_path / "solve" / "layout.json"), "--profile", str(small), "--gray", "luminance",
-            "--no-assembly", "--jobs", "1", "--model", "spherical"]
+    args = [
+        "export",
+        str(tmp_path / "solve" / "layout.json"),
+        "--profile",
+        str(small),
+        "--gray",
+        "luminance",
+        "--no-assembly",
+        "--jobs",
+        "1",
+        "--model",
+        "spherical",
+    ]
     out = tmp_path / "files"
     assert main([*args, "-o", str(out), "--tiles", "1-2"]) == 0
     manifest = json.loads((out / "manifest.json").read_text())
@@ -158,8 +214,10 @@ def test_every_file_is_identical_across_exports_and_the_manifest_is_self_contain
     outs = []
     for i in range(2):
         out = tmp_path / f"files{i}"
-        assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--no-assembly",
-                     "--jobs", "1"]) == 0
+        assert (
+            main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--no-assembly", "--jobs", "1"])
+            == 0
+        )
         outs.append(out)
         time.sleep(1.1)  # a timestamp in any file would differ
     files = sorted(p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file())
@@ -205,16 +263,23 @@ def _edge_check(path):
     return int((uses != 2).sum()), int((once != 1).sum()), int((area < 1e-10).sum()), volume
 
 
-@pytest.mark.parametrize("sample, width_mm", [("wall_and_discs", None), ("layered_planes", None),
-                                              ("wall_and_discs", 560.0)])  # wider than the tray: two tiles
+@pytest.mark.parametrize(
+    "sample, width_mm", [("wall_and_discs", None), ("layered_planes", None), ("wall_and_discs", 560.0)]
+)  # wider than the tray: two tiles
 def test_meshes_are_closed_two_manifolds_as_written(tmp_path, capsys, sample, width_mm):
     """Every edge of every written STL in exactly two triangles, consistently wound, no triangle below
     1e-10 mm² in float32, at the samples' default size and on a print tiled across the tray."""
     from helpers import SAMPLES
+
     from lenticad import load_lightfield, load_profile, optimize
 
-    layout, _ = optimize(load_lightfield(SAMPLES / sample), load_profile(), progress=False, width_mm=width_mm,
-                         height_mm=10.0 if width_mm else None)
+    layout, _ = optimize(
+        load_lightfield(SAMPLES / sample),
+        load_profile(),
+        progress=False,
+        width_mm=width_mm,
+        height_mm=10.0 if width_mm else None,
+    )
     save_layout(layout, tmp_path / "solve")
     out = tmp_path / "files"
     assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--no-assembly"]) == 0
@@ -290,5 +355,7 @@ def test_an_export_removes_the_files_of_the_previous_export_it_replaces(tmp_path
     assert "removed" in capsys.readouterr().err
     assert not list(out.glob("print_t01*")) and (out / "print_t00_clear.stl").is_file()
     assert (out / "notes.txt").read_text() == "a user's own file"
-    listed = {f["path"] for st in json.loads((out / "manifest.json").read_text())["strips"] for f in st["files"].values()}
+    listed = {
+        f["path"] for st in json.loads((out / "manifest.json").read_text())["strips"] for f in st["files"].values()
+    }
     assert {p.name for p in out.glob("print_t*")} == listed

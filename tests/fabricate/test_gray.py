@@ -7,8 +7,8 @@ import warnings
 
 import numpy as np
 import pytest
-
 from helpers import make_layout
+
 from lenticad.fabricate import backlight_image, color2gray, luminance, thickness_mm
 from lenticad.fabricate.gray import rgb_to_lab
 from lenticad.solver import distribute

@@ -81,7 +81,7 @@ def test_the_shipped_profile_states_its_levelling_length(tmp_path):
     p = load_profile()
     m = PrintedSurfaceModel.from_profile(p)
     assert m.smoothing_mm == p.surface_smoothing_mm == 0.042 and m.roughness_rms_mm == 0.0
-    text = (tmp_path / "p.toml")
+    text = tmp_path / "p.toml"
     from lenticad.profiles import resolve_profile_path
 
     src = resolve_profile_path("objet500_connex").read_text()

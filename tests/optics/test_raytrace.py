@@ -108,8 +108,12 @@ def fd(f, x, h=1e-6):
 
 @pytest.mark.parametrize(
     "surface",
-    [Conic(0.8, -0.3), EvenAsphere(0.6, -1.2, (0.05, -0.01, 0.002)), EvenPolynomial((0.3, 0.2, -0.05)),
-     Polyline((-1.0, 0.0, 1.0), (0.2, 0.0, 0.4))],
+    [
+        Conic(0.8, -0.3),
+        EvenAsphere(0.6, -1.2, (0.05, -0.01, 0.002)),
+        EvenPolynomial((0.3, 0.2, -0.05)),
+        Polyline((-1.0, 0.0, 1.0), (0.2, 0.0, 0.4)),
+    ],
     ids=["conic", "asphere", "polynomial", "polyline"],
 )
 def test_derivatives_match_finite_differences(surface):

@@ -15,7 +15,9 @@ from lenticad.solver import distribute
 
 def make(U=6, rows=4, n=24, widths=(1, 2, 3, 6), seed=0):
     grid = np.random.default_rng(seed).random((U, rows, n, 3))
-    s = Sampling(columns=n, rows=rows, angular_samples=U, channels=3, pixel_pitch_mm=0.5, scanline_height_mm=2.5, fov_deg=30.0)
+    s = Sampling(
+        columns=n, rows=rows, angular_samples=U, channels=3, pixel_pitch_mm=0.5, scanline_height_mm=2.5, fov_deg=30.0
+    )
     return grid, distribute(grid, list(widths), sampling=s, progress=False)
 
 

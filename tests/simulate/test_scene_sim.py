@@ -6,15 +6,15 @@ import json
 
 import numpy as np
 import pytest
-
 from helpers import SAMPLES
+
 from lenticad import load_lightfield, load_profile, optimize
 from lenticad.cli import main
 from lenticad.layout import psnr_db, save_layout
 from lenticad.simulate import effects
-from lenticad.solver import landing
 from lenticad.simulate.scene import EFFECTS, Scene, SceneError, load_scene, validate_scene
 from lenticad.simulate.simulator import simulate_views
+from lenticad.solver import landing
 
 
 @pytest.fixture(scope="module", params=["wall_and_discs", "layered_planes"])
@@ -66,7 +66,9 @@ def test_pinhole_within_the_field_shows_the_layouts_bins(solved):
 
 def test_effects_change_what_they_claim(solved):
     layout, grid, profile, designs = solved
-    base = validate_scene(Scene(viewer_distance_mm=300.0, path_mm=(-150.0, 150.0), views=3, vertical_offset_mm=80.0, appearance="ideal"))
+    base = validate_scene(
+        Scene(viewer_distance_mm=300.0, path_mm=(-150.0, 150.0), views=3, vertical_offset_mm=80.0, appearance="ideal")
+    )
     ideal = simulate_views(layout, profile, base, designs, decisions(set())).views
     for effect in ("lenses", "fov_overflow", "gray", "baffles", "voxels"):
         on = {effect} | ({"lenses"} if effect == "voxels" else set())
@@ -88,7 +90,13 @@ def test_auto_is_close_to_all_effects_and_skips_what_does_not_matter(solved):
     scene = validate_scene(Scene(viewer_distance_mm=600.0, path_mm=(-40.0, 40.0), views=5, appearance="ideal"))
     auto = simulate_views(layout, profile, scene, designs)
     chosen = {d["effect"] for d in auto.decisions if d["on"]}
-    every = ["lenses", "fov_overflow", "baffles", "dispersion", "voxels"]  # all physical effects of an ideal-colour print
+    every = [
+        "lenses",
+        "fov_overflow",
+        "baffles",
+        "dispersion",
+        "voxels",
+    ]  # all physical effects of an ideal-colour print
     landing._TABLES.clear()
     again = simulate_views(layout, profile, scene, designs, decisions(chosen))  # auto's own simulation, no probes
     tables_auto = len(landing._TABLES)
@@ -106,10 +114,23 @@ def test_cli_scene_report(tmp_path, capsys, solved):
     layout, grid, profile, designs = solved
     save_layout(layout, tmp_path / "solve")
     scene = tmp_path / "scene.toml"
-    scene.write_text('[viewer]\ndistance_mm = 500.0\npath_mm = [-60.0, 60.0]\nviews = 4\n')
+    scene.write_text("[viewer]\ndistance_mm = 500.0\npath_mm = [-60.0, 60.0]\nviews = 4\n")
     out = tmp_path / "sim"
-    assert main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", str(scene),
-                 "--lightfield", str(SAMPLES / "wall_and_discs"), "-o", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                str(tmp_path / "solve" / "layout.json"),
+                "--scene",
+                str(scene),
+                "--lightfield",
+                str(SAMPLES / "wall_and_discs"),
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     result = json.loads((out / "scene.json").read_text())
     assert {d["effect"] for d in result["effects"]} == set(EFFECTS)
     assert len(result["metrics"]["adaptive"]["psnr_db"]) == 4 and "regular" in result["metrics"]
@@ -134,7 +155,9 @@ def test_cli_scene_report(tmp_path, capsys, solved):
     capsys.readouterr()
     bad = tmp_path / "bad.toml"
     bad.write_text("[viewer]\nviews = 0\n")
-    assert main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", str(bad), "-o", str(tmp_path / "x")]) == 2
+    assert (
+        main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", str(bad), "-o", str(tmp_path / "x")]) == 2
+    )
     assert "views" in capsys.readouterr().err and not (tmp_path / "x").exists()
 
 
@@ -145,14 +168,24 @@ def test_rotated_lenses_show_the_viewer_its_views(solved):
     from dataclasses import replace
 
     layout, grid, profile, _ = solved
-    from lenticad.solver.lenses import lens_designs
     from lenticad.simulate.simulator import choose_effects
+    from lenticad.solver.lenses import lens_designs
 
     designs = lens_designs(layout, profile, model="spherical")
-    upright = validate_scene(Scene(viewer_distance_mm=80.0, path_mm=(0.0, 0.0), views=1, appearance="ideal",
-                                   model="spherical", rotation_step_deg=2.0))
+    upright = validate_scene(
+        Scene(
+            viewer_distance_mm=80.0,
+            path_mm=(0.0, 0.0),
+            views=1,
+            appearance="ideal",
+            model="spherical",
+            rotation_step_deg=2.0,
+        )
+    )
     rotated = replace(upright, rotated=True)
-    el = effects.elements_of(layout, designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm)
+    el = effects.elements_of(
+        layout, designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm
+    )
     on = {d["effect"]: d["on"] for d in choose_effects(upright, layout, designs, profile, el)}
     assert on["fov_overflow"] and not on["rotation"]
     on = {d["effect"]: d["on"] for d in choose_effects(rotated, layout, designs, profile, el)}
@@ -174,14 +207,17 @@ def test_rotated_lenses_show_the_viewer_its_views(solved):
     assert rotated_keys - upright_keys
 
 
-@pytest.mark.parametrize("text", [
-    "[viewer]\nvertical_offset_mm = nan\n",
-    "[viewer]\ndistance_mm = inf\npath_mm = [nan, nan]\n",
-    "[viewer]\npath_mm = [-inf, inf]\n",
-    "[effects]\nindices_rgb = [inf, 1.47, 1.48]\n",
-    "[print]\nrotation_step_deg = nan\n",
-    "[effects]\nauto_psnr_db = inf\n",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "[viewer]\nvertical_offset_mm = nan\n",
+        "[viewer]\ndistance_mm = inf\npath_mm = [nan, nan]\n",
+        "[viewer]\npath_mm = [-inf, inf]\n",
+        "[effects]\nindices_rgb = [inf, 1.47, 1.48]\n",
+        "[print]\nrotation_step_deg = nan\n",
+        "[effects]\nauto_psnr_db = inf\n",
+    ],
+)
 def test_non_finite_scene_fields_are_one_line_and_exit_2(tmp_path, capsys, text, solved):
     layout = solved[0]
     save_layout(layout, tmp_path / "solve")
@@ -220,8 +256,9 @@ def test_simulated_gray_is_the_exported_gray(solved, gray):
         assert np.abs(shown[r, :, 0][:, None] - phys[r, :, 0][None, :]).min(axis=1).max() < 1e-6
 
 
-@pytest.mark.parametrize("asked", [(), ("gray",), ("fov_overflow",), ("rotation",), ("baffles",), ("lenses",),
-                                   ("dispersion",), ("voxels",)])
+@pytest.mark.parametrize(
+    "asked", [(), ("gray",), ("fov_overflow",), ("rotation",), ("baffles",), ("lenses",), ("dispersion",), ("voxels",)]
+)
 def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_path, monkeypatch, solved, asked):
     """Counted from outside: lens designs, ray-traced landing tables and crosstalk figures run only for the
     effects that need them; dispersion and voxels alone imply the ray-traced lenses and change the views."""
@@ -231,7 +268,11 @@ def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_pa
 
     layout, grid, profile, _ = solved
     calls = {"lens_designs": 0, "landing": [], "crosstalk": 0}
-    real_designs, real_landing, real_cross = lenses_mod.lens_designs, landing_mod.landing_fractions, report.crosstalk_figures
+    real_designs, real_landing, real_cross = (
+        lenses_mod.lens_designs,
+        landing_mod.landing_fractions,
+        report.crosstalk_figures,
+    )
 
     def count_designs(*a, **k):
         calls["lens_designs"] += 1
@@ -249,8 +290,15 @@ def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_pa
     monkeypatch.setattr(landing_mod, "landing_fractions", count_landing)
     monkeypatch.setattr(report, "crosstalk_figures", count_cross)
     landing._TABLES.clear()
-    scene = validate_scene(Scene(path_mm=(-30.0, 30.0), views=3, appearance="printed" if "gray" in asked else "ideal",
-                                 simulate=asked, rotated="rotation" in asked))
+    scene = validate_scene(
+        Scene(
+            path_mm=(-30.0, 30.0),
+            views=3,
+            appearance="printed" if "gray" in asked else "ideal",
+            simulate=asked,
+            rotated="rotation" in asked,
+        )
+    )
     result = report.run_scene(layout, profile, scene, tmp_path / "sim", None)
     on = {d["effect"]: d for d in result["effects"]}
     ray_traced = bool({"lenses", "dispersion", "voxels"} & set(asked))
@@ -261,16 +309,18 @@ def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_pa
     assert (len(calls["landing"]) > 0) == ray_traced
     assert calls["crosstalk"] == int(ray_traced) and (tmp_path / "sim" / "crosstalk.png").exists() == ray_traced
     if asked == ("voxels",):
-        assert all(printed is not None for _, printed in calls["landing"][: len(calls["landing"]) - 0]
-                   if printed is not None) and any(printed is not None for _, printed in calls["landing"])
+        assert all(
+            printed is not None for _, printed in calls["landing"][: len(calls["landing"]) - 0] if printed is not None
+        ) and any(printed is not None for _, printed in calls["landing"])
     if asked == ("dispersion",) and layout.sampling.channels == 3:
         assert {round(i, 4) for i, _ in calls["landing"]} >= set(scene.indices_rgb)
     if asked in (("dispersion",), ("voxels",)):
-        plain = simulator.simulate_views(layout, profile, validate_scene(Scene(path_mm=(-30.0, 30.0), views=3,
-                                         appearance="ideal", simulate=("lenses",))))
+        plain = simulator.simulate_views(
+            layout,
+            profile,
+            validate_scene(Scene(path_mm=(-30.0, 30.0), views=3, appearance="ideal", simulate=("lenses",))),
+        )
         assert not np.array_equal(plain.views, simulator.simulate_views(layout, profile, scene).views)
-
-
 
 
 @pytest.mark.parametrize("name", ["gallery", "close_outside_fov", "colour_backlit", "dispersion", "auto"])
@@ -280,8 +330,21 @@ def test_shipped_example_scenes_run(tmp_path, capsys, solved, name):
     save_layout(layout, tmp_path / "solve")
     scene = "auto" if name == "auto" else str(SAMPLES / "scenes" / f"{name}.toml")
     out = tmp_path / "sim"
-    assert main(["simulate", str(tmp_path / "solve" / "layout.json"), "--scene", scene,
-                 "--lightfield", str(SAMPLES / "wall_and_discs"), "-o", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                str(tmp_path / "solve" / "layout.json"),
+                "--scene",
+                scene,
+                "--lightfield",
+                str(SAMPLES / "wall_and_discs"),
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     result = json.loads((out / "scene.json").read_text())
     on = {d["effect"]: d["on"] for d in result["effects"]}
     sc = load_scene(None if name == "auto" else scene)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -111,18 +110,14 @@ def test_regular_baselines_and_adaptive_never_worse():
     layout = distribute(grid, [1, 2, 5, 10, 20], progress=False)
     assert set(layout.regular_error) == {2, 5, 10, 20}
     for w, err in layout.regular_error.items():
-        manual = sum(
-            layout_error(grid[:, r], [w] * (23 // w) + [1] * (23 % w)) for r in range(grid.shape[1])
-        )
+        manual = sum(layout_error(grid[:, r], [w] * (23 // w) + [1] * (23 % w)) for r in range(grid.shape[1]))
         assert err == pytest.approx(manual, rel=1e-9)
         assert layout.error <= err
 
 
 def _brute_window(grid, widths, row, k):
     rows = range(max(0, row - k), min(grid.shape[1], row + k + 1))
-    return min(
-        sum(layout_error(grid[:, q], c) for q in rows) for c in compositions(grid.shape[2], widths)
-    )
+    return min(sum(layout_error(grid[:, q], c) for q in rows) for c in compositions(grid.shape[2], widths))
 
 
 def test_window_objective_is_optimal_over_neighbours():
@@ -138,10 +133,10 @@ def test_window_makes_neighbouring_scanlines_agree_more():
     rng = np.random.default_rng(4)
     base = rng.random((9, 1, 60, 1))
     grid = np.repeat(base, 12, axis=1) + 0.15 * rng.random((9, 12, 60, 1))
+
     def changes(layout):
-        return sum(
-            not np.array_equal(layout.scanline_widths(r), layout.scanline_widths(r + 1)) for r in range(11)
-        )
+        return sum(not np.array_equal(layout.scanline_widths(r), layout.scanline_widths(r + 1)) for r in range(11))
+
     plain = distribute(grid, [1, 2, 3, 5, 9], progress=False)
     smooth = distribute(grid, [1, 2, 3, 5, 9], window=2, progress=False)
     assert changes(smooth) <= changes(plain)

@@ -58,8 +58,13 @@ def test_designs_scale_exactly_with_width():
 
 @pytest.mark.parametrize(
     "fov,n,views,model,surface",
-    [(60.0, 1.3, 5, "aspheric", "planar"), (60.0, 1.8, 5, "spherical", "patches"), (5.0, 1.3, 3, "aspheric", "curve"),
-     (45.0, 1.5, 1, "spherical", "planar"), (60.0, 1.3, 8, "spherical", "facets")],
+    [
+        (60.0, 1.3, 5, "aspheric", "planar"),
+        (60.0, 1.8, 5, "spherical", "patches"),
+        (5.0, 1.3, 3, "aspheric", "curve"),
+        (45.0, 1.5, 1, "spherical", "planar"),
+        (60.0, 1.3, 8, "spherical", "facets"),
+    ],
 )
 def test_hard_cases_stay_finite_and_never_worse_than_start(fov, n, views, model, surface):
     d = design_lens(DesignSpec(fov, n, views, model, surface), 1.0, use_cache=False)
@@ -165,8 +170,25 @@ def test_manufacturing_limits_name_the_limit():
 
 def test_cli_lenses(tmp_path, capsys):
     out = tmp_path / "lenses"
-    assert main(["lenses", "--width-mm", "2.5", "--model", "spherical", "--image-surface", "patches",
-                 "--viewer-distance-mm", "800", "--no-compare", "-o", str(out)]) == 0
+    assert (
+        main(
+            [
+                "lenses",
+                "--width-mm",
+                "2.5",
+                "--model",
+                "spherical",
+                "--image-surface",
+                "patches",
+                "--viewer-distance-mm",
+                "800",
+                "--no-compare",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     record = json.loads((out / "lens_2.5mm.json").read_text())
     assert record["spec"]["views"] == 5 and len(record["per_view_rms_px"]) == 5
     assert record["image_surface"]["kind"] == "patches" and len(record["image_surface"]["depths_mm"]) == 5
@@ -195,7 +217,9 @@ def test_cli_comparison_table(tmp_path, capsys):
     rows = json.loads((out / "comparison.json").read_text())
     assert len(rows) == 8
     aspheric = {r["image_surface"]: r for r in rows if r["model"] == "aspheric"}
-    assert aspheric["patches"]["paper_reduction_percent"] == 17.5 and aspheric["facets"]["paper_reduction_percent"] == 20.8
+    assert (
+        aspheric["patches"]["paper_reduction_percent"] == 17.5 and aspheric["facets"]["paper_reduction_percent"] == 20.8
+    )
     assert all(aspheric[s]["rms_px"] <= aspheric["planar"]["rms_px"] for s in aspheric)
     assert "| aspheric | facets |" in (out / "comparison.md").read_text()
 

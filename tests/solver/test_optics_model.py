@@ -195,8 +195,10 @@ def test_bad_transfer_and_model_are_refused():
 
 def test_pinhole_outputs_are_unchanged_bit_for_bit():
     """Hashes recorded with the solver before the optics model existed (commit 482f0b5)."""
-    expected = ["28b0aec3008e2681bcc7e3cb9daa230a8234f58774de6d7b3cd0f20211518ef2",
-                "64cb279963fd2f0d1d5027d5c3476becf31a3e72f6a9d65152cd368ae5afb1dd"]
+    expected = [
+        "28b0aec3008e2681bcc7e3cb9daa230a8234f58774de6d7b3cd0f20211518ef2",
+        "64cb279963fd2f0d1d5027d5c3476becf31a3e72f6a9d65152cd368ae5afb1dd",
+    ]
     for (seed, kw), want in zip(((0, {}), (1, {"weight": 0.3, "window": 1})), expected, strict=True):
         g = np.random.default_rng(seed).random((7, 6, 40, 3))
         lay = distribute(g, (1, 2, 3, 5, 7), progress=False, error_model="pinhole", **kw)
@@ -255,8 +257,9 @@ def test_step_aware_dp_equals_brute_force_with_the_backlight_at_steps(seed):
                 best = min(best, tiling_error_with_steps(epi, combo, transfer))
     res = distribute_scanline(epi, widths, error_model="optics", transfer=transfer)
     assert res.error == pytest.approx(best, rel=1e-7, abs=1e-10)
-    assert res.error == pytest.approx(tiling_error_with_steps(epi, tuple(int(w) for w in res.widths), transfer),
-                                      rel=1e-7, abs=1e-10)
+    assert res.error == pytest.approx(
+        tiling_error_with_steps(epi, tuple(int(w) for w in res.widths), transfer), rel=1e-7, abs=1e-10
+    )
 
 
 def test_regular_and_layout_errors_charge_the_same_steps():
@@ -267,8 +270,9 @@ def test_regular_and_layout_errors_charge_the_same_steps():
     lay = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer=transfer)
     for w in (2, 3):
         reg = regular_layout(grid, w, error_model="optics", transfer=transfer)
-        expect = sum(tiling_error_with_steps(grid[:, r], tuple([w] * (11 // w) + [1] * (11 % w)), transfer)
-                     for r in range(2))
+        expect = sum(
+            tiling_error_with_steps(grid[:, r], tuple([w] * (11 // w) + [1] * (11 % w)), transfer) for r in range(2)
+        )
         assert reg.error == pytest.approx(expect, rel=1e-7)
         assert lay.regular_error[w] == pytest.approx(expect, rel=1e-7)
     again = layout_model_error(grid, lay, error_model="optics", transfer=transfer)[0]
@@ -291,9 +295,17 @@ def test_viewer_weights_cover_the_path_and_switch_off_unseen_steps():
     transfer = {w: spill_transfer(U, w, rng) for w in (2, 3, 5, 10)}
     far = Viewing(1e6, (0.0, 0.0), 15, 0.5, 30.0)
     a = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer=transfer, viewing=far)
-    b = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer={w: t.periodic for w, t in transfer.items()})
+    b = distribute(
+        grid, (1, 2, 3), progress=False, error_model="optics", transfer={w: t.periodic for w, t in transfer.items()}
+    )
     assert np.array_equal(a.widths, b.widths) and a.error == pytest.approx(b.error, rel=1e-12)
     assert a.viewing == {"distance_mm": 1e6, "path_mm": [0.0, 0.0]}
-    near = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer=transfer,
-                      viewing=Viewing(100.0, (-200.0, 200.0), 15, 0.5, 30.0))
+    near = distribute(
+        grid,
+        (1, 2, 3),
+        progress=False,
+        error_model="optics",
+        transfer=transfer,
+        viewing=Viewing(100.0, (-200.0, 200.0), 15, 0.5, 30.0),
+    )
     assert near.error > b.error  # steps seen from steep angles cost backlight

@@ -8,15 +8,15 @@ import warnings
 
 import numpy as np
 import pytest
-
 from helpers import make_layout
+
 from lenticad.exceptions import LenticadError, ParameterError
 from lenticad.lightfield import LightField, resample_axis, to_display_grid
 from lenticad.profiles import load_profile
 from lenticad.solver import distribute
 
-
 # --- light fields and resampling -------------------------------------------------------------
+
 
 def test_black_light_field_solves_to_zero_error():
     layout = distribute(np.zeros((5, 3, 20, 3)), [1, 2, 5], progress=False)
@@ -47,6 +47,7 @@ def test_zero_size_sampling_is_refused():
 
 # --- gray ------------------------------------------------------------------------------------
 
+
 def test_white_and_black_pixels_give_the_thickness_limits():
     from lenticad.fabricate import thickness_mm
 
@@ -67,6 +68,7 @@ def test_color2gray_of_a_flat_image_is_flat():
 
 # --- lens design -----------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("fov,views", [(1.0, 3), (120.0, 3), (30.0, 1)])
 def test_lens_design_extremes_are_finite(tmp_path, monkeypatch, fov, views):
     from lenticad.solver.lenses import DesignSpec, design_lens
@@ -84,6 +86,7 @@ def test_impossible_field_of_view_is_a_clear_error():
 
 
 # --- CAD -------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize(
     "rows,fill",
@@ -114,10 +117,11 @@ def test_degenerate_prints_give_valid_solids(rows, fill):
 
 # --- simulation ------------------------------------------------------------------------------
 
+
 def test_viewer_at_a_grazing_position_stays_finite():
-    from lenticad.solver.lenses import lens_designs
     from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
     from lenticad.simulate.simulator import simulate_views
+    from lenticad.solver.lenses import lens_designs
 
     layout = make_layout([[1, 5, 10, 2, 1, 1], [10, 10]])
     profile = load_profile()

@@ -67,8 +67,9 @@ def print_case():
 
     from lenticad.layout import Sampling
 
-    lay = replace(lay, sampling=Sampling(40, 3, 10, 3, profile.pixel_pitch_mm, profile.scanline_height_mm,
-                                         profile.fov_deg))
+    lay = replace(
+        lay, sampling=Sampling(40, 3, 10, 3, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.fov_deg)
+    )
     return profile, lay, lens_designs(lay, profile)
 
 
@@ -121,6 +122,10 @@ def test_a_one_column_print_simulates(print_case):
 
     from lenticad.layout import Sampling
 
-    lay = replace(lay, sampling=Sampling(1, 2, 4, 3, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.fov_deg))
-    views = simulate_views(lay, profile, validate_scene(Scene(views=2, appearance="ideal")), {}, _decisions(set())).views
+    lay = replace(
+        lay, sampling=Sampling(1, 2, 4, 3, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.fov_deg)
+    )
+    views = simulate_views(
+        lay, profile, validate_scene(Scene(views=2, appearance="ideal")), {}, _decisions(set())
+    ).views
     assert views.shape == (2, 2, 1, 3) and np.all(np.isfinite(views))

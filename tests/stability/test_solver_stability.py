@@ -77,14 +77,19 @@ def _tables_of(epi, widths, weight=None):
     if weight is None:
         exact_error_table(xc, w, wp, bp, bu, bw, pe, out)
     else:
-        weighted_error_table(xc, w, wp, bp, bu, bw, pe, weight, out, np.empty((C, U, n + 1)), np.empty(n), np.empty(n + 1))
+        weighted_error_table(
+            xc, w, wp, bp, bu, bw, pe, weight, out, np.empty((C, U, n + 1)), np.empty(n), np.empty(n + 1)
+        )
     return w, out
 
 
 @settings(max_examples=80, deadline=None)
 @given(
-    arrays(np.float64, st.tuples(st.integers(2, 9), st.integers(1, 30), st.integers(1, 3)),
-           elements=st.one_of(st.just(0.0), st.just(1e4), st.floats(0, 1e4, width=64))),
+    arrays(
+        np.float64,
+        st.tuples(st.integers(2, 9), st.integers(1, 30), st.integers(1, 3)),
+        elements=st.one_of(st.just(0.0), st.just(1e4), st.floats(0, 1e4, width=64)),
+    ),
     st.sampled_from([None, 0.0, 0.5, 1.0]),
 )
 def test_errors_never_negative_or_nan(epi, weight):
