@@ -121,10 +121,10 @@ def parse_widths(text: str | None) -> list[int] | None:
         values = [int(v) for v in text.replace(" ", "").split(",") if v]
     except ValueError:
         raise ParameterError(
-            f"--widths: expected comma-separated whole pixel widths such as 1,2,5,10, got {text!r}"
+            f"--widths-px: expected comma-separated whole pixel widths such as 1,2,5,10, got {text!r}"
         ) from None
     if not values or min(values) < 1:
-        raise ParameterError(f"--widths: expected whole pixel widths >= 1, got {text!r}")
+        raise ParameterError(f"--widths-px: expected whole pixel widths >= 1, got {text!r}")
     return values
 
 
@@ -153,6 +153,33 @@ def parse_path(text: str | None) -> tuple[float, float] | None:
     return a, b
 
 
+@contextlib.contextmanager
+def _stages():
+    """A Rich progress display on stderr for a command's stages: ``stage(name, total)`` starts one (a
+    spinner, or a bar when ``total`` is known) and returns its ``progress(done, total)`` callback."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    ) as bar:
+        current: list = []
+
+        def stage(name: str, total: int | None = None):
+            for t in current:
+                bar.update(t, visible=False)
+            task = bar.add_task(name, total=total)
+            current.append(task)
+            return lambda done, total=total: bar.update(task, completed=done, total=total)
+
+        yield stage
+
+
 def _optimize(
     lightfield,
     profile,
@@ -178,19 +205,21 @@ def _optimize(
     prof = load_profile(profile)
     lf = load_lightfield(lightfield, grid=grid, grid_row=grid_row, linear=linear, reverse=reverse)
     t0 = time.perf_counter()
-    layout, display_grid = optimize(
-        lf,
-        prof,
-        widths=parse_widths(widths),
-        weight=weight,
-        window=window,
-        width_mm=width_mm,
-        height_mm=height_mm,
-        filter=filter,
-        error_model=error_model,
-        viewer_distance_mm=viewer_distance_mm,
-        viewer_path_mm=parse_path(viewer_path_mm),
-    )
+    with _stages() as stage:
+        layout, display_grid = optimize(
+            lf,
+            prof,
+            widths=parse_widths(widths),
+            weight=weight,
+            window=window,
+            width_mm=width_mm,
+            height_mm=height_mm,
+            filter=filter,
+            error_model=error_model,
+            viewer_distance_mm=viewer_distance_mm,
+            viewer_path_mm=parse_path(viewer_path_mm),
+            on_stage=stage,
+        )
     s = layout.sampling
     console.print(
         f"solved {s.rows} scanlines x {s.columns} columns, U={s.angular_samples}, "
@@ -202,8 +231,41 @@ def _optimize(
 
 ProfileOpt = typer.Option("objet500_connex", "--profile", help="Shipped profile name or path to a .toml profile.")
 WidthsOpt = typer.Option(
-    None, "--widths", help="Candidate widths in pixels, e.g. 1,2,5,10 (default: the profile's; 1 = no lens)."
+    None, "--widths-px", help="Candidate widths in pixels, e.g. 1,2,5,10 (default: the profile's; 1 = no lens)."
 )
+OldWidthsOpt = typer.Option(None, "--widths", hidden=True, help="Deprecated spelling of --widths-px.")
+JsonOpt = typer.Option(
+    False,
+    "--json",
+    help="Print a machine-readable summary (JSON: files, sizes, PSNRs, times) on stdout instead of tables.",
+)
+
+
+def _renamed(new_value, old_value, new: str, old: str):
+    """The value of an option given under its new name or its deprecated old one (with a warning line)."""
+    if old_value is None:
+        return new_value
+    if new_value is not None:
+        raise ParameterError(f"{new} and {old}: give one ({old} is the old spelling of {new})")
+    console.print(
+        f"lenticad: warning: {old} is deprecated and goes in the next release; use {new}", markup=False, highlight=False
+    )
+    return old_value
+
+
+def _emit_json(doc: dict) -> None:
+    """The --json summary, alone on stdout."""
+    sys.stdout.write(json.dumps(doc, indent=1, sort_keys=False) + "\n")
+    sys.stdout.flush()
+
+
+def _json_mode(on: bool) -> None:
+    """With --json, stdout carries only the JSON: tables are not printed."""
+    global stdout
+    if on:
+        stdout = Console(quiet=True)
+
+
 WeightOpt = typer.Option(
     None, "--weight", help="Spatial/angular weighting factor a in [0,1] (0.5 = paper); default: exact error."
 )
@@ -240,6 +302,20 @@ DaskOpt = typer.Option(
 )
 
 
+NameOpt = typer.Option("print", "--name", help="File name stem of the print files.")
+ToleranceOpt = typer.Option(1e-3, "--tolerance-mm", help="Chordal tolerance of the meshes (3MF, STL).")
+AssemblyOpt = typer.Option(
+    True, "--assembly/--no-assembly", help="Also write the assembly STEP (both materials as named parts) per strip."
+)
+JobsOpt = typer.Option(None, "--jobs", help="Parallel export processes (default: one per core).")
+ModelOpt = typer.Option(ModelChoice.aspheric, "--model", help="Lens model.")
+ImageSurfaceOpt = typer.Option(
+    ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape (curve is not exported)."
+)
+GrayOpt = typer.Option(GrayChoice.color2gray, "--gray", help="Colour to gray.")
+MaxBlackOpt = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's).")
+
+
 def _check_error_model(error_model: str) -> None:
     if error_model not in ("optics", "pinhole"):
         raise ParameterError(f"--error-model: expected 'optics' or 'pinhole', got {error_model!r}")
@@ -268,6 +344,7 @@ def optimize_cmd(
     out: Path = OutOpt,
     profile: str = ProfileOpt,
     widths: str | None = WidthsOpt,
+    widths_old: str | None = OldWidthsOpt,
     weight: float | None = WeightOpt,
     window: int = WindowOpt,
     width_mm: float | None = WidthMmOpt,
@@ -294,8 +371,12 @@ def optimize_cmd(
     error_model: ErrorModelChoice = ErrorModelOpt,
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
+    as_json: bool = JsonOpt,
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
+    _json_mode(as_json)
+    t0 = time.perf_counter()
+    widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
     if (viewer_distance_mm is not None or viewer_path_mm is not None) and (
         block_rows is not None or memory_gb is not None
@@ -346,6 +427,10 @@ def optimize_cmd(
             f"{mem['largest_block_process_peak_rss_mb'] / 1e3:.2f} GB" + (f" (estimated {est:.2f} GB)" if est else "")
         )
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
+        if as_json:
+            from .summary import summary
+
+            _emit_json(summary("optimize", out, layout=layout, times_s={"optimize": time.perf_counter() - t0}))
         return
     layout, _ = _optimize(
         lightfield,
@@ -367,6 +452,10 @@ def optimize_cmd(
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
     console.print(f"wrote {out / 'layout.json'}")
+    if as_json:
+        from .summary import summary
+
+        _emit_json(summary("optimize", out, layout=layout, times_s={"optimize": time.perf_counter() - t0}))
 
 
 @app.command("simulate")
@@ -433,6 +522,7 @@ def run_cmd(
     out: Path = OutOpt,
     profile: str = ProfileOpt,
     widths: str | None = WidthsOpt,
+    widths_old: str | None = OldWidthsOpt,
     weight: float | None = WeightOpt,
     window: int = WindowOpt,
     width_mm: float | None = WidthMmOpt,
@@ -448,14 +538,32 @@ def run_cmd(
     error_model: ErrorModelChoice = ErrorModelOpt,
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
+    name: str = NameOpt,
+    tolerance_mm: float = ToleranceOpt,
+    assembly: bool = AssemblyOpt,
+    jobs: int | None = JobsOpt,
+    model: ModelChoice = ModelOpt,
+    image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
+    gray: GrayChoice = GrayOpt,
+    max_black_mm: float | None = MaxBlackOpt,
+    as_json: bool = JsonOpt,
 ) -> None:
-    """Optimize, simulate and export: layout, views, EPIs, PSNR table and print files in one go."""
+    """Optimize, simulate and export: layout, views, EPIs, PSNR table, summary.png and print files in one go."""
     from .layout import save_layout
     from .pipeline import other_model_errors
     from .profiles import load_profile as _load_profile
     from .simulate import simulate_pinhole
+    from .summary import export_numbers, summary, write_summary_png
 
+    _json_mode(as_json)
+    widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
+    check_name(name)
+    if jobs is not None and jobs < 1:
+        raise ParameterError(f"--jobs: expected >= 1, got {jobs}")
+    prof = _load_profile(profile)
+    times: dict[str, float] = {}
+    t0 = time.perf_counter()
     layout, display_grid = _optimize(
         lightfield,
         profile,
@@ -473,30 +581,57 @@ def run_cmd(
         viewer_distance_mm,
         viewer_path_mm,
     )
-    other = other_model_errors(layout, display_grid, _load_profile(profile))
+    times["optimize"] = time.perf_counter() - t0
+    manifest = None
     with staged_output(out) as tmp:
+        t = time.perf_counter()
+        other = other_model_errors(layout, display_grid, prof, model=_v(model), image_surface=_v(image_surface))
         save_layout(layout, tmp)
         table = simulate_pinhole(layout, tmp, grid=display_grid, other=other)
+        times["simulate"] = time.perf_counter() - t
         if export:
-            from .profiles import load_profile
-
-            _export(
+            t = time.perf_counter()
+            manifest = _export(
                 layout,
-                load_profile(profile),
+                prof,
                 tmp / "print",
-                "print",
-                1e-3,
+                name,
+                tolerance_mm,
                 False,
-                True,
-                None,
-                "aspheric",
-                "planar",
-                "color2gray",
-                None,
+                assembly,
+                jobs,
+                model,
+                image_surface,
+                gray,
+                max_black_mm,
                 True,
             )
+            times["export"] = time.perf_counter() - t
+        exported = None if manifest is None else export_numbers(manifest, prof.layer_mm, prof.layer_time_s)
+        write_summary_png(
+            tmp / "summary.png",
+            tmp,
+            layout,
+            table,
+            exported,
+            f"lenticad run: {Path(lightfield).name}, profile {prof.name}",
+        )
+    times["total"] = time.perf_counter() - t0
     _print_psnr(table)
-    console.print(f"wrote layout, simulation{' and print files' if export else ''} into {out}")
+    console.print(f"wrote layout, simulation, summary.png{' and print files' if export else ''} into {out}")
+    if as_json:
+        _emit_json(
+            summary(
+                "run",
+                out,
+                layout=layout,
+                psnr=table,
+                manifest=manifest,
+                layer_mm=prof.layer_mm,
+                layer_time_s=prof.layer_time_s,
+                times_s=times,
+            )
+        )
 
 
 @app.command("lenses")
@@ -504,7 +639,10 @@ def lenses_cmd(
     out: Path | None = typer.Option(None, "-o", "--out", help="Output folder (not needed with --clear-cache alone)."),
     profile: str = ProfileOpt,
     width_mm: float | None = typer.Option(
-        None, "--width-mm", help="Design this lens width (default: every width of the profile)."
+        None, "--lens-width-mm", help="Design this lens width in mm (default: every width of the profile)."
+    ),
+    width_mm_old: float | None = typer.Option(
+        None, "--width-mm", hidden=True, help="Deprecated spelling of --lens-width-mm."
     ),
     model: ModelChoice = typer.Option(ModelChoice.aspheric, "--model", help="Lens model."),
     image_surface: ImageSurfaceChoice = typer.Option(
@@ -527,7 +665,7 @@ def lenses_cmd(
     """Design the lenslets by ray tracing: JSON per lens, Figure-4-style ray diagrams, comparison table."""
     import json as _json
 
-    from .profiles import load_profile
+    from .profiles import check_lens_fits, load_profile
     from .solver.lens_report import comparison, plot_ray_diagram, write_comparison
     from .solver.lenses import (
         DesignSpec,
@@ -540,6 +678,7 @@ def lenses_cmd(
     )
 
     model, image_surface = _v(model), _v(image_surface)
+    width_mm = _renamed(width_mm, width_mm_old, "--lens-width-mm", "--width-mm")
     prof = load_profile(profile)
     if clear_cache_:
         console.print(f"removed {clear_cache()} cached design(s) from {cache_dir()}")
@@ -552,7 +691,15 @@ def lenses_cmd(
     for w in widths:
         views = int(round(w / prof.pixel_pitch_mm))
         if views < 1 or abs(views * prof.pixel_pitch_mm - w) > 1e-9:
-            raise ParameterError(f"--width-mm: {w} mm is not a whole number of {prof.pixel_pitch_mm} mm pixels")
+            raise ParameterError(f"--lens-width-mm: {w} mm is not a whole number of {prof.pixel_pitch_mm} mm pixels")
+        check_lens_fits(
+            w,
+            prof.fov_deg,
+            prof.clear_refractive_index,
+            prof.tray_mm,
+            {"base_mm": prof.base_mm, "black_max_thickness_mm": prof.black_max_thickness_mm},
+            "--lens-width-mm: ",
+        )
         spec = DesignSpec(prof.fov_deg, prof.clear_refractive_index, views, model, image_surface, rays, asphere_terms)
         design = design_lens(spec, w)
         require_manufacturable(design, prof)
@@ -762,29 +909,23 @@ def export_cmd(
     layout_path: Path = typer.Argument(..., metavar="LAYOUT", help="A layout.json written by optimize."),
     out: Path = OutOpt,
     profile: str | None = ExportProfileOpt,
-    name: str = typer.Option("print", "--name", help="File name stem."),
-    tolerance_mm: float = typer.Option(1e-3, "--tolerance-mm", help="Chordal tolerance of the meshes (3MF, STL)."),
+    name: str = NameOpt,
+    tolerance_mm: float = ToleranceOpt,
     pcurves: bool = typer.Option(
         False, "--pcurves/--no-pcurves", help="Write parametric curves into STEP (bigger, slower)."
     ),
-    assembly: bool = typer.Option(
-        True, "--assembly/--no-assembly", help="Also write the assembly STEP (both materials as named parts) per strip."
-    ),
+    assembly: bool = AssemblyOpt,
     assembly_colours: bool = typer.Option(
         False,
         "--assembly-colours",
         help="Colour the assembly's parts (OCCT then writes its styles in a run-dependent order: same model, "
         "not the same bytes).",
     ),
-    jobs: int | None = typer.Option(None, "--jobs", help="Parallel processes (default: one per core)."),
-    model: ModelChoice = typer.Option(ModelChoice.aspheric, "--model", help="Lens model."),
-    image_surface: ImageSurfaceChoice = typer.Option(
-        ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape (curve is not exported)."
-    ),
-    gray: GrayChoice = typer.Option(GrayChoice.color2gray, "--gray", help="Colour to gray."),
-    max_black_mm: float | None = typer.Option(
-        None, "--max-black-mm", help="Thickest black (default and limit: the profile's)."
-    ),
+    jobs: int | None = JobsOpt,
+    model: ModelChoice = ModelOpt,
+    image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
+    gray: GrayChoice = GrayOpt,
+    max_black_mm: float | None = MaxBlackOpt,
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
     dask: str | None = DaskOpt,
     resume: bool = typer.Option(
@@ -810,17 +951,21 @@ def export_cmd(
         help="Export only these tiles, e.g. '0-3,7' (to share a print between machines; the manifest says it is "
         "partial).",
     ),
+    as_json: bool = JsonOpt,
 ) -> None:
     """Write STEP (per material, assembly), 3MF, STL, inspect.scad, backlight and manifest.json per strip."""
     from .layout import load_layout
     from .solver.lenses import LensRotation
 
+    _json_mode(as_json)
+    t0 = time.perf_counter()
     rotation = None if rotate_to_mm is None else LensRotation(rotate_to_mm, rotation_step_deg)
     layout = load_layout(layout_path)
+    prof = _profile_for(layout, profile)
     with _executor(dask) as map_tasks:
-        _export(
+        manifest = _export(
             layout,
-            _profile_for(layout, profile),
+            prof,
             out,
             name,
             tolerance_mm,
@@ -839,6 +984,20 @@ def export_cmd(
             _tile_set(tiles),
         )
     console.print(f"wrote print files into {out}")
+    if as_json:
+        from .summary import summary
+
+        _emit_json(
+            summary(
+                "export",
+                out,
+                layout=layout,
+                manifest=manifest,
+                layer_mm=prof.layer_mm,
+                layer_time_s=prof.layer_time_s,
+                times_s={"export": time.perf_counter() - t0},
+            )
+        )
 
 
 @app.command("calibrate")
@@ -864,8 +1023,9 @@ def calibrate_cmd(
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning user mistakes into one line and exit code 2."""
-    global console
-    console = _make_console(stderr=True)  # -q/-v of an earlier call in this process do not carry over
+    global console, stdout
+    console = _make_console(stderr=True)  # -q/-v/--json of an earlier call in this process do not carry over
+    stdout = _make_console(stderr=False)
     errors = _make_console(stderr=True)  # never quiet
     try:
         rv = app(args=argv, prog_name="lenticad", standalone_mode=False)

@@ -71,7 +71,7 @@ def prepare(
     """
     cands = tuple(sorted(set(int(w) for w in (widths if widths is not None else profile.candidate_widths_px))))
     if not cands or min(cands) < 1:
-        raise ParameterError(f"--widths: expected whole pixel widths >= 1, got {list(cands)}")
+        raise ParameterError(f"--widths-px: expected whole pixel widths >= 1, got {list(cands)}")
     columns, rows = print_size(lightfield, profile.pixel_pitch_mm, profile.scanline_height_mm, width_mm, height_mm)
     check_print_size(columns, rows, cands, profile, lightfield.num_views, lightfield.channels)
     U = min(max(cands), lightfield.num_views)
@@ -105,6 +105,7 @@ def optimize(
     printed_surface: bool = True,
     viewer_distance_mm: float | None = None,
     viewer_path_mm: tuple[float, float] | None = None,
+    on_stage: Callable[[str, int | None], Callable[[int, int], None]] | None = None,
 ) -> tuple[Layout, np.ndarray]:
     """Optimal content-adaptive layout of ``lightfield`` printed with ``profile``.
 
@@ -138,6 +139,10 @@ def optimize(
         Where the viewer will be (``optics`` only): the backlight that width steps show past a lens's
         field is weighted by how much of this path sees it (:class:`~lenticad.solver.optics_model.Viewing`).
         Without them every direction of the field counts alike.
+    on_stage : callable(name, total) -> callable(done, total), optional
+        Told when a stage starts ("designing lenses", "compiling kernels, once" / "loading kernels",
+        "solving scanlines"); returns the progress callback of that stage. Takes over from
+        ``progress`` for the solve.
 
     Returns
     -------
@@ -163,10 +168,17 @@ def optimize(
             model=model,
             image_surface=image_surface,
             printed=printed_surface,
+            progress=None if on_stage is None else on_stage("designing lenses (cached after the first run)", None),
         )
     viewing = (
         viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm) if transfer is not None else None
     )
+    if on_stage is not None:
+        from .solver.warmup import kernels_cached, warm_up
+
+        on_stage("loading kernels" if kernels_cached() else "compiling kernels, once (then cached)", None)
+        warm_up(problem.grid, problem.widths, weight=weight, window=window, error_model=error_model, transfer=transfer)
+        progress = on_stage("solving scanlines", problem.sampling.rows)
     layout = distribute(
         problem.grid,
         problem.widths,

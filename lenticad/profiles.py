@@ -29,6 +29,7 @@ _SCHEMA: dict[str, dict[str, tuple[type, bool]]] = {
         "voxel_xy_mm": (float, True),
         "surface_smoothing_mm": (float, False),
         "surface_roughness_rms_mm": (float, False),
+        "layer_time_s": (float, False),
     },
     "display": {
         "pixel_pitch_mm": (float, True),
@@ -96,6 +97,7 @@ class PrintProfile:
     #: of one lateral voxel unless the profile measured it
     surface_smoothing_mm: float = 0.042
     surface_roughness_rms_mm: float = 0.0
+    layer_time_s: float | None = None
 
     @property
     def lens_widths_px(self) -> tuple[int, ...]:
@@ -235,6 +237,10 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         "max_strip_height_mm",
     ):
         _positive(where, key, values[key])
+    if values.get("layer_time_s") is not None and not (
+        math.isfinite(values["layer_time_s"]) and values["layer_time_s"] > 0
+    ):
+        raise ProfileError(f"{where} [printer]: field layer_time_s must be > 0 s, got {values['layer_time_s']}")
     for key in ("surface_smoothing_mm", "surface_roughness_rms_mm"):
         if key in values and not (math.isfinite(values[key]) and values[key] >= 0):
             raise ProfileError(f"{where} [printer]: field {key} must be a length >= 0 mm, got {values[key]}")
@@ -281,6 +287,8 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         )
     if len(set(checked)) != len(checked):
         raise ProfileError(f"{where} [lenses]: widths_mm has duplicates")
+    for w in checked:
+        check_lens_fits(w, values["fov_deg"], values["clear_refractive_index"], tray, values, f"{where} [lenses]: ")
     return PrintProfile(
         name=data["name"],
         description=str(data.get("description", "")),
@@ -308,7 +316,30 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         source=source,
         surface_smoothing_mm=values.get("surface_smoothing_mm", values["voxel_xy_mm"]),
         surface_roughness_rms_mm=values.get("surface_roughness_rms_mm", 0.0),
+        layer_time_s=values.get("layer_time_s"),
     )
+
+
+def min_lens_depth_mm(width_mm: float, fov_deg: float, index: float) -> float:
+    """A lower bound on a lens's depth (vertex to image surface): where its marginal view, refracted
+    into the resin, crosses the axis (paraxial; the designs are 3-4 % deeper)."""
+    inside = math.asin(math.sin(math.radians(fov_deg) / 2) / index)
+    return width_mm / (2 * math.tan(inside))
+
+
+def check_lens_fits(width_mm: float, fov_deg: float, index: float, tray_mm, values: dict, prefix: str = "") -> None:
+    """Refuse, before any design work, a lens wider than the tray or deeper than its height allows."""
+    tray_x, _, tray_z = (float(t) for t in tray_mm)
+    depth = min_lens_depth_mm(width_mm, fov_deg, index)
+    below = values["base_mm"] + values["black_max_thickness_mm"]
+    if width_mm > tray_x:
+        raise ProfileError(f"{prefix}a {width_mm:g} mm lens is wider than the {tray_x:g} mm tray")
+    if depth + below > tray_z:
+        raise ProfileError(
+            f"{prefix}a {width_mm:g} mm lens would be at least {depth:.0f} mm deep (field of view {fov_deg:g} deg, "
+            f"n = {index:g}), over the tray's {tray_z:g} mm height; the widest that fits is "
+            f"{(tray_z - below) * 2 * math.tan(math.asin(math.sin(math.radians(fov_deg) / 2) / index)):.1f} mm"
+        )
 
 
 def load_profile(name_or_path: str | Path = DEFAULT_PROFILE) -> PrintProfile:

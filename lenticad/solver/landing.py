@@ -14,6 +14,7 @@ never imports ``simulate``, and ``simulate`` imports this.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -176,17 +177,21 @@ def profile_transfer(
     image_surface: str = "planar",
     printed: bool = True,
     rays: int = TRANSFER_RAYS,
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict[int, LensTransfer]:
     """:class:`LensTransfer` of the lens the export builds for each lens width of ``widths`` (pixels):
     the profile's design, traced through its printed surface (``[printer] surface_smoothing_mm``)
-    when ``printed``. Bare pixels (width 1) need none."""
+    when ``printed``. Bare pixels (width 1) need none. ``progress(done, total)`` is told after each lens."""
     from ..layout import NO_LENS_WIDTH
     from .lenses import DesignSpec, design_lens
 
     model_p = PrintedSurfaceModel.from_profile(profile) if printed else None
     out = {}
-    for w in sorted({int(v) for v in widths} - {NO_LENS_WIDTH}):
+    lens_widths = sorted({int(v) for v in widths} - {NO_LENS_WIDTH})
+    for i, w in enumerate(lens_widths):
         spec = DesignSpec(profile.fov_deg, profile.clear_refractive_index, w, model, image_surface)
         d = design_lens(spec, w * profile.pixel_pitch_mm)
         out[w] = transfer_matrix(d, angular_samples, profile.clear_refractive_index, rays, model_p, TRANSFER_SUB_ANGLES)
+        if progress is not None:
+            progress(i + 1, len(lens_widths))
     return out
