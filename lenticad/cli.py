@@ -787,7 +787,7 @@ def _export(
     check_name(name)  # before anything is staged: a stem with a path separator would leave -o
     model, image_surface, gray = _v(model), _v(image_surface), _v(gray)
     previous = _manifest_files(out)  # what an earlier export into -o wrote (never a user's own file)
-    staging = contextlib.nullcontext(out) if resume else staged_output(out)
+    staging = _resume_into(out) if resume else staged_output(out)
     if resume:
         out.mkdir(parents=True, exist_ok=True)
     with (
@@ -853,6 +853,15 @@ def _export(
         )
     stdout.print(t)
     return manifest
+
+
+@contextlib.contextmanager
+def _resume_into(out: Path):
+    """``export --resume`` writes straight into ``out`` (finished strips are kept for the next try)."""
+    from .output import disk_full_reported
+
+    with disk_full_reported(out):
+        yield out
 
 
 def _find_source(source: str, layout_path: Path) -> Path | None:

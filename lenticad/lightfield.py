@@ -22,7 +22,11 @@ Arrays are shaped (views, rows, cols, channels) and float64.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
+import sys
+import threading
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -92,6 +96,42 @@ def linear_to_srgb(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, x * 12.92, 1.055 * x ** (1 / 2.4) - 0.055)
 
 
+_FD2_LOCK = threading.Lock()  # one redirection of fd 2 at a time (threads share it)
+
+
+@contextlib.contextmanager
+def c_stderr_captured():
+    """Capture what C libraries write straight to file descriptor 2 (libpng prints its own
+    "libpng error: ..." lines) while an image is read, so a bad file gives lenticad's one line.
+
+    Yields a list that holds the captured text, one string, after the block.
+    """
+    import tempfile
+
+    captured: list[str] = []
+    sys.stderr.flush()
+    with _FD2_LOCK:  # dup inside the lock: another thread's redirection must not be saved as "stderr"
+        try:
+            saved = os.dup(2)
+        except OSError:  # pragma: no cover - no fd 2
+            yield captured
+            return
+        with tempfile.TemporaryFile() as sink:
+            os.dup2(sink.fileno(), 2)
+            try:
+                yield captured
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                sink.seek(0)
+                captured.append(sink.read().decode("utf-8", "replace"))
+
+
+def _one_line(message: str) -> str:
+    """The first non-empty line of a library's (possibly multi-line) error."""
+    return next((line.strip() for line in message.splitlines() if line.strip()), "")
+
+
 def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndarray, bool]:
     """Read one image with OpenImageIO (only the scanlines ``rows = (y0, y1)`` when given).
 
@@ -103,20 +143,21 @@ def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndar
     """
     import OpenImageIO as oiio
 
-    inp = oiio.ImageInput.open(str(path))
-    if inp is None:
-        raise LightFieldError(f"{path}: cannot read image ({oiio.geterror().strip() or 'unknown format'})")
-    try:
-        spec = inp.spec()
-        if rows is None:
-            data = inp.read_image(0, 0, 0, spec.nchannels, "unknown")
-        else:
-            data = inp.read_scanlines(0, 0, rows[0], rows[1], 0, 0, spec.nchannels, "unknown")
-        if data is None:
-            raise LightFieldError(f"{path}: corrupt or truncated image ({inp.geterror().strip()})")
-        alpha = spec.alpha_channel
-    finally:
-        inp.close()
+    with c_stderr_captured():
+        inp = oiio.ImageInput.open(str(path))
+        if inp is None:
+            raise LightFieldError(f"{path}: cannot read image ({_one_line(oiio.geterror()) or 'unknown format'})")
+        try:
+            spec = inp.spec()
+            if rows is None:
+                data = inp.read_image(0, 0, 0, spec.nchannels, "unknown")
+            else:
+                data = inp.read_scanlines(0, 0, rows[0], rows[1], 0, 0, spec.nchannels, "unknown")
+            if data is None:
+                raise LightFieldError(f"{path}: corrupt or truncated image ({_one_line(inp.geterror())})")
+            alpha = spec.alpha_channel
+        finally:
+            inp.close()
     data = np.asarray(data)
     if data.ndim == 2:
         data = data[:, :, None]

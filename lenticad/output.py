@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
@@ -21,12 +22,51 @@ from pathlib import Path
 
 from .exceptions import LenticadError, ParameterError
 
-#: A staging folder older than this, left by a killed run, is removed by the next run into the same place.
+#: A staging folder older than this, left by a killed run, is removed by the next run into the same place
+#: (sooner when its owner file names a process of this machine that no longer runs).
 STALE_STAGING_S = 6 * 3600
+#: Written into each staging folder (never published): the process and machine that own it.
+OWNER_FILE = ".lenticad-staging.json"
 
 
 class OutputError(LenticadError):
     """The output folder cannot be written (it is a file, lies under a file, or is not writable)."""
+
+
+#: A write error with less free space than this on the output's device is reported as a full disk.
+LOW_SPACE_BYTES = 16 * 2**20
+
+
+def _free_bytes(path: Path) -> int | None:
+    try:
+        return shutil.disk_usage(path).free
+    except OSError:
+        return None
+
+
+def _raise_if_disk_full(exc: BaseException, out_dir: Path, free: int | None, outcome: str) -> None:
+    if isinstance(exc, LenticadError) or free is None or free >= LOW_SPACE_BYTES:
+        return
+    raise OutputError(
+        f"output folder {out_dir}: no space left on the device ({free / 1e6:.1f} MB free) while writing; {outcome}"
+    ) from None
+
+
+@contextlib.contextmanager
+def disk_full_reported(out_dir: Path) -> Iterator[None]:
+    """For writes straight into ``out_dir`` (``export --resume``): a write error on a full disk becomes
+    one :class:`OutputError` line (the finished files stay, for the next ``--resume``)."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            raise OutputError(
+                f"output folder {out_dir}: no space left on the device ({exc.filename or out_dir})"
+            ) from None
+        raise
+    except Exception as exc:
+        _raise_if_disk_full(exc, out_dir, _free_bytes(out_dir), "free some space and rerun with --resume")
+        raise
 
 
 def file_mode() -> int:
@@ -50,6 +90,11 @@ def fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _fsync_file(path: Path) -> None:
+    with open(path, "rb") as fh:
+        os.fsync(fh.fileno())
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically and durably, with the umask's file mode."""
     path = Path(path)
@@ -63,6 +108,25 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
+        raise
+    fsync_dir(path.parent)
+
+
+@contextlib.contextmanager
+def published(path: Path, tmp: Path | None = None) -> Iterator[Path]:
+    """Yield a temporary path beside ``path`` for a library to write into; on success fsync it, give it
+    the umask's mode, rename it to ``path`` and fsync the folder; on any failure remove it.
+
+    ``tmp`` names the temporary (e.g. to keep an extension a writer picks its format by)."""
+    path = Path(path)
+    tmp = Path(tmp) if tmp is not None else path.with_name(f".{path.name}.tmp")
+    try:
+        yield tmp
+        _fsync_file(tmp)
+        os.chmod(tmp, file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
         raise
     fsync_dir(path.parent)
 
@@ -88,13 +152,42 @@ def _check_target(out_dir: Path) -> None:
         raise OutputError(f"output folder {out_dir}: not writable")
 
 
+def _owner_gone(folder: Path) -> bool:
+    """Whether the staging folder's owner file names a process of this machine that has ended."""
+    import json
+    import socket
+
+    try:
+        owner = json.loads((folder / OWNER_FILE).read_text(encoding="utf-8"))
+        pid, host = int(owner["pid"]), str(owner["host"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    if host != socket.gethostname() or pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:  # alive, someone else's
+        return False
+    return False
+
+
+def _write_owner(folder: Path) -> None:
+    import json
+    import socket
+
+    (folder / OWNER_FILE).write_text(json.dumps({"pid": os.getpid(), "host": socket.gethostname()}), encoding="utf-8")
+
+
 def remove_stale_staging(out_dir: Path, older_than_s: float = STALE_STAGING_S) -> list[Path]:
-    """Remove staging folders of ``out_dir`` left by killed runs (hidden ``.<name>.*.tmp`` siblings)."""
+    """Remove staging folders of ``out_dir`` left by killed runs (hidden ``.<name>.*.tmp`` siblings):
+    at once when their owner process (this machine) has ended, else once older than ``older_than_s``."""
     removed = []
     now = time.time()
     for p in out_dir.parent.glob(f".{out_dir.name}.*.tmp"):
         try:
-            if p.is_dir() and not p.is_symlink() and now - p.stat().st_mtime > older_than_s:
+            if p.is_dir() and not p.is_symlink() and (_owner_gone(p) or now - p.stat().st_mtime > older_than_s):
                 shutil.rmtree(p, ignore_errors=True)
                 removed.append(p)
         except OSError:  # pragma: no cover - raced with another process
@@ -116,12 +209,15 @@ def staged_output(out_dir: Path) -> Iterator[Path]:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         remove_stale_staging(out_dir)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+        _write_owner(tmp)
     except PermissionError:
         raise OutputError(f"output folder {out_dir}: cannot create it or write beside it (permission denied)") from None
     try:
         yield tmp
         out_dir.mkdir(exist_ok=True)
         for item in sorted(tmp.rglob("*")):
+            if item == tmp / OWNER_FILE:
+                continue
             target = out_dir / item.relative_to(tmp)
             if target.is_symlink():  # never write through a link planted in the output folder
                 target.unlink()
@@ -135,6 +231,7 @@ def staged_output(out_dir: Path) -> Iterator[Path]:
                 if target.is_dir():
                     raise OutputError(f"output folder {out_dir}: {target.name} is a folder where a file goes")
                 target.parent.mkdir(parents=True, exist_ok=True)
+                _fsync_file(item)  # its bytes on disk before its name: a power cut leaves old or new
                 item.replace(target)
         for folder in {out_dir, *(p.parent for p in out_dir.rglob("*") if p.is_file())}:
             fsync_dir(folder)
@@ -142,6 +239,12 @@ def staged_output(out_dir: Path) -> Iterator[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
         if isinstance(exc, OSError) and exc.errno is not None:
             raise OutputError(f"output folder {out_dir}: {exc.strerror} ({exc.filename or out_dir})") from None
+        raise
+    except Exception as exc:
+        # a library's own write error (Lib3MF: "Writing to a stream was not possible") on a full disk
+        free = _free_bytes(tmp)
+        shutil.rmtree(tmp, ignore_errors=True)
+        _raise_if_disk_full(exc, out_dir, free, "nothing was written")
         raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

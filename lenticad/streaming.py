@@ -23,13 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import LightFieldError, ParameterError
+from .exceptions import LenticadError, LightFieldError, ParameterError
 from .executors import peak_rss_mb
 from .layout import Layout, Sampling
 from .lightfield import (
     _INT_SCALE,
     IMAGE_SUFFIXES,
+    _one_line,
     _validate_values,
+    c_stderr_captured,
     check_channels,
     print_size,
     read_image,
@@ -39,7 +41,16 @@ from .lightfield import (
     view_files,
 )
 from .profiles import PrintProfile
-from .solver.distribution import _run_block, _tables, check_error_model, check_tileable, regular_widths, transfer_tables
+from .solver.distribution import (
+    _check_weight,
+    _check_widths,
+    _run_block,
+    _tables,
+    check_error_model,
+    check_tileable,
+    regular_widths,
+    transfer_tables,
+)
 
 
 @dataclass
@@ -102,9 +113,10 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
             )
         shapes, kinds = set(), set()
         for f in files:
-            inp = oiio.ImageInput.open(str(f))
+            with c_stderr_captured():
+                inp = oiio.ImageInput.open(str(f))
             if inp is None:
-                raise LightFieldError(f"{f}: cannot read image ({oiio.geterror().strip() or 'unknown format'})")
+                raise LightFieldError(f"{f}: cannot read image ({_one_line(oiio.geterror()) or 'unknown format'})")
             spec = inp.spec()
             inp.close()
             ch = spec.nchannels - (1 if spec.nchannels in (2, 4) or spec.alpha_channel >= 0 else 0)
@@ -172,14 +184,13 @@ def block_rows_for(memory_gb: float, views: LazyViews, rows: int, columns: int, 
 
 
 def _atomic_save(path: Path, **arrays) -> None:
+    """Save a block atomically and durably (fsync before the rename: a resumed solve never reads a torn file)."""
+    from .output import published
+
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
     os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with published(path, Path(tmp)) as t:
+        np.savez(t, **arrays)
 
 
 def _block_task(job: dict) -> str:
@@ -266,8 +277,12 @@ def optimize_streaming(
         raise ParameterError("--memory-gb and --block-rows: give one of them (the budget chooses the block size)")
     if memory_gb is None and (block_rows is None or block_rows < 1):
         raise ParameterError(f"--block-rows: expected >= 1, got {block_rows}")
+    # the in-memory solve's checks (distribute), made before any block is read or written
+    weight = _check_weight(weight)
+    if int(window) != window or window < 0:
+        raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
     views = open_lazy(source, linear=linear, reverse=reverse)
-    cands = tuple(sorted(set(int(w) for w in (widths if widths is not None else profile.candidate_widths_px))))
+    cands = _check_widths(widths if widths is not None else profile.candidate_widths_px)
 
     class _Shape:  # print_size only needs width and height
         width, height = views.width, views.height
@@ -288,6 +303,7 @@ def optimize_streaming(
     assert block_rows is not None
     estimate_gb = (PROCESS_BASE_BYTES + block_rows * block_bytes_per_row(views, rows, columns, U, len(cands))) / 1e9
     work = Path(work_dir)
+    created = not work.exists()  # a work folder this run made is removed again if the input is bad
     (work / "blocks").mkdir(parents=True, exist_ok=True)
     settings = {
         "source": str(Path(source).resolve()),
@@ -358,12 +374,21 @@ def optimize_streaming(
 
     record_state = {"settings": settings, "blocks_done": sorted(p.name for p in (work / "blocks").glob("block_*.npz"))}
     progress_path.write_text(json.dumps(record_state, indent=1))
-    if map_blocks is None:
-        for job in jobs:
-            record(_block_task(job))
-    else:
-        for path in map_blocks(_block_task, jobs):
-            record(path)
+    try:
+        if map_blocks is None:
+            for job in jobs:
+                record(_block_task(job))
+        else:
+            for path in map_blocks(_block_task, jobs):
+                record(path)
+    except LenticadError:
+        # a user's mistake found in a block (NaN views, ...): nothing of this run is kept. (An interrupt
+        # keeps the finished blocks: rerunning resumes.)
+        if created:
+            import shutil
+
+            shutil.rmtree(work, ignore_errors=True)
+        raise
     return assemble(work, settings, profile, views.encoding, views.channels, estimate_gb)
 
 

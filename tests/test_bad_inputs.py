@@ -34,7 +34,28 @@ def _embedded_profile_edit(tmp_path, key, value):
     return tmp_path / "solve" / "layout.json"
 
 
+def _nan_npy(tmp_path):
+    path = tmp_path / "nan.npy"
+    data = np.random.default_rng(0).random((4, 8, 10, 3)).astype(np.float32)
+    data[1, 5, 3, 0] = np.nan
+    np.save(path, data)
+    return path
+
+
 CASES = {
+    "streaming: weight 2": (
+        lambda t: ["optimize", _npy(t, (4, 8, 10, 3)), "--block-rows", "2", "--weight", "2"],
+        "--weight",
+    ),
+    "streaming: window -1": (
+        lambda t: ["optimize", _npy(t, (4, 8, 10, 3)), "--block-rows", "2", "--window", "-1"],
+        "--window",
+    ),
+    "streaming: NaN in the views (no OUT.blocks left)": (
+        lambda t: ["optimize", _nan_npy(t), "--block-rows", "2"],
+        "NaN",
+    ),
+    "lenses: a lens 1000 mm wide": (lambda t: ["lenses", "--lens-width-mm", "1000"], "wider than the 490 mm tray"),
     "run: float npy with 2 channels": (lambda t: ["run", _npy(t, (4, 8, 10, 2)), "--no-export"], "2 channels"),
     "optimize: float npy with 5 channels": (lambda t: ["optimize", _npy(t, (4, 8, 10, 5))], "5 channels"),
     "streaming: 5 channels": (lambda t: ["optimize", _npy(t, (4, 8, 10, 5)), "--block-rows", "2"], "5 channels"),
@@ -89,3 +110,126 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, case)
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists() and not (tmp_path / "out.blocks").exists()
     assert _files(tmp_path) == before  # no staging folder or partial file anywhere
+
+
+def test_a_truncated_png_is_one_line_without_libpng_noise(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    views = tmp_path / "views"
+    shutil.copytree(SAMPLES / "wall_and_discs", views)
+    bad = sorted(views.glob("*.png"))[1]
+    bad.write_bytes(bad.read_bytes()[: bad.stat().st_size // 2])
+    for extra in ([], ["--block-rows", "4"]):
+        done = subprocess.run(
+            [sys.executable, "-m", "lenticad", "optimize", str(views), "-o", str(tmp_path / "out"), *extra],
+            capture_output=True,
+            encoding="utf-8",
+            errors="replace",
+            timeout=300,
+        )
+        lines = [line for line in done.stderr.splitlines() if line.strip()]
+        assert done.returncode == 2 and len(lines) == 1, done.stderr  # libpng's own lines are not shown
+        assert bad.name in lines[0] and "truncated" in lines[0]
+        assert not (tmp_path / "out").exists() and not (tmp_path / "out.blocks").exists()
+
+
+def test_staging_of_a_killed_run_is_removed_by_the_next_run(tmp_path, capsys):
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    code = (
+        "import os, signal, sys\n"
+        "from lenticad.output import staged_output\n"
+        "with staged_output(sys.argv[1]) as tmp:\n"
+        "    (tmp / 'big.bin').write_bytes(b'x' * 100000)\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, timeout=120)
+    assert done.returncode == -signal.SIGKILL
+    left = [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+    assert len(left) == 1 and (left[0] / "big.bin").is_file()  # what SIGKILL leaves behind
+    assert main(["optimize", str(SAMPLES / "layered_planes"), "-o", str(out), "--error-model", "pinhole"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # the dead run's staging is gone
+    assert (out / "layout.json").is_file() and not (out / ".lenticad-staging.json").exists()
+
+
+def test_a_staging_folder_of_a_live_run_is_left_alone(tmp_path):
+    import subprocess
+    import sys
+
+    from lenticad.output import remove_stale_staging
+
+    out = tmp_path / "out"
+    code = (
+        "import sys, time\n"
+        "from lenticad.output import staged_output\n"
+        "with staged_output(sys.argv[1]) as tmp:\n"
+        "    print('staged', flush=True)\n"
+        "    time.sleep(60)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "staged"
+        assert remove_stale_staging(out) == []  # its owner still runs: another run must not take it
+        assert [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+    finally:
+        proc.kill()
+        proc.wait()
+    assert len(remove_stale_staging(out)) == 1
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 2 MB tmpfs (needs root and mount; skipped otherwise)."""
+    import subprocess
+
+    mnt = tmp_path / "full"
+    mnt.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs to fill ({done.stderr.decode(errors='replace').strip()})")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, capsys, full_disk):
+    save_layout(make_layout([[1, 2, 5, 2] * 6] * 3, seed=2), tmp_path / "solve")
+    out = full_disk / "print"
+    code = main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--jobs", "1"])
+    err = capsys.readouterr().err
+    assert code == 2 and "no space left on" in err.lower() and len(err.strip().splitlines()) == 1, err
+    assert list(full_disk.iterdir()) == []
+    code = main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--jobs", "1", "--resume"])
+    err = capsys.readouterr().err
+    assert code == 2 and "no space left" in err.lower() and "Traceback" not in err
+    assert not [p for p in out.rglob("*") if p.is_file() and ".tmp" in p.name]  # no torn temporaries
+
+
+def test_every_published_file_is_fsynced_before_its_rename(tmp_path, capsys, monkeypatch):
+    import os
+
+    import lenticad.output as output
+
+    synced = set()
+    real = os.fsync
+
+    def spy(fd):
+        try:
+            synced.add(os.path.basename(os.readlink(f"/proc/self/fd/{fd}")))
+        except OSError:
+            pass
+        return real(fd)
+
+    monkeypatch.setattr(output.os, "fsync", spy)
+    save_layout(make_layout([[1, 2, 5, 2] * 6] * 3, seed=2), tmp_path / "solve")
+    out = tmp_path / "print"
+    assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--jobs", "1"]) == 0
+    files = [p for p in out.rglob("*") if p.is_file()]
+    assert files
+    # each file was fsynced under its final name or a temporary one that was renamed to it
+    for p in files:
+        assert any(name == p.name or name.startswith(("." + p.name, p.stem)) for name in synced), p.name

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from ..layout import NO_LENS_WIDTH, Layout
+from ..output import atomic_write_bytes, published
 from ..solver.lenses import ManufacturingError, lens_designs
 from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry, margin_boxes
 from .tiles import Strip, plan_strips
@@ -169,9 +170,8 @@ def write_3mf(
         obj.SetUUID(ident(path.name, mat))
         item = model.AddBuildItem(obj, w.GetIdentityTransform())
         item.SetUUID(ident(path.name, mat, "item"))
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    model.QueryWriter(fmt).WriteToFile(str(tmp))
-    os.replace(tmp, path)
+    with published(path, path.with_suffix(path.suffix + ".tmp")) as tmp:
+        model.QueryWriter(fmt).WriteToFile(str(tmp))
 
 
 def _bbox(verts: np.ndarray) -> list[list[float]]:
@@ -201,11 +201,10 @@ def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
     header = APIHeaderSection_MakeHeader(writer.Model())
     header.SetName(TCollection_HAsciiString(path.stem))
     header.SetTimeStamp(TCollection_HAsciiString(STEP_TIMESTAMP))  # the same inputs give the same bytes
-    tmp = path.with_suffix(".tmp.step")
-    if int(writer.Write(str(tmp))) != 1:  # IFSelect_RetDone
-        raise OSError(f"cannot write {path}")
-    _drop_session_counter(tmp, path.stem)
-    os.replace(tmp, path)
+    with published(path, path.with_suffix(".tmp.step")) as tmp:
+        if int(writer.Write(str(tmp))) != 1:  # IFSelect_RetDone
+            raise OSError(f"cannot write {path}")
+        _drop_session_counter(tmp, path.stem)
 
 
 def _drop_session_counter(path: Path, stem: str) -> None:
@@ -223,9 +222,13 @@ def _drop_session_counter(path: Path, stem: str) -> None:
         if fixed == head:
             return
         out = path.with_suffix(".fix")
-        with open(out, "wb") as dst:
-            dst.write(fixed)
-            _shutil.copyfileobj(fh, dst, 1 << 22)
+        try:
+            with open(out, "wb") as dst:
+                dst.write(fixed)
+                _shutil.copyfileobj(fh, dst, 1 << 22)
+        except BaseException:
+            out.unlink(missing_ok=True)
+            raise
     os.replace(out, path)
 
 
@@ -292,11 +295,12 @@ def write_step_assembly(
     _init_step_controllers()
     parts = [Compound(solids[m], label=names[m], color=Color(*COLOURS[m]) if colours else None) for m in (CLEAR, BLACK)]
     raw = path.with_suffix(".raw.step")
-    tmp = path.with_suffix(".tmp.step")
-    export_step(Compound(children=parts, label=stem), str(raw), write_pcurves=pcurves, timestamp=STEP_TIMESTAMP)
-    _renumber_occurrences(raw, tmp)
-    raw.unlink()
-    os.replace(tmp, path)
+    try:
+        with published(path, path.with_suffix(".tmp.step")) as tmp:
+            export_step(Compound(children=parts, label=stem), str(raw), write_pcurves=pcurves, timestamp=STEP_TIMESTAMP)
+            _renumber_occurrences(raw, tmp)
+    finally:
+        raw.unlink(missing_ok=True)
 
 
 def export_part(job: dict) -> dict:
@@ -372,9 +376,7 @@ def export_part(job: dict) -> dict:
     result["fingerprint"] = job.get("fingerprint")
     done = out / ".parts" / f"{stem}_{part}.json"
     done.parent.mkdir(exist_ok=True)
-    tmp = done.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result))
-    os.replace(tmp, done)
+    atomic_write_bytes(done, json.dumps(result).encode("utf-8"))
     return result
 
 
@@ -669,9 +671,8 @@ def export_print(
     }
     measured = ("timings_s", "peak_rss_mb")  # per strip: what this run measured, not what it made
     on_disk = {**manifest, "strips": [{k: v for k, v in e.items() if k not in measured} for e in entries]}
-    tmp = out / "manifest.json.tmp"
-    tmp.write_text(json.dumps(on_disk, indent=1) + "\n", encoding="utf-8")  # no times in it: reruns are identical
-    os.replace(tmp, out / "manifest.json")
+    # no times in it: reruns are identical
+    atomic_write_bytes(out / "manifest.json", (json.dumps(on_disk, indent=1) + "\n").encode("utf-8"))
     import shutil
 
     shutil.rmtree(out / ".parts", ignore_errors=True)  # the export is complete: nothing left to resume

@@ -429,7 +429,7 @@ def _check_weight(weight: float | None) -> float | None:
         return None
     w = float(weight)
     if not 0.0 <= w <= 1.0:
-        raise ParameterError(f"weight: the spatial/angular factor must be in [0, 1], got {weight}")
+        raise ParameterError(f"--weight (weight): the spatial/angular factor must be in [0, 1], got {weight}")
     return w
 
 
