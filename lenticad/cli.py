@@ -418,13 +418,20 @@ def optimize_cmd(
             )
         for w in caught:
             console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
-        with staged_output(out) as tmp:
+        from .executors import TreePeak
+        from .streaming import _update_peak_memory
+
+        with TreePeak() as saving, staged_output(out) as tmp:
             save_layout(layout, tmp)
         mem = json.loads((work_dir / "peak_memory.json").read_text())
+        mem["process_tree_peak_rss_mb"] = max(mem.get("process_tree_peak_rss_mb", 0.0), saving.mb)
+        _update_peak_memory(work_dir, process_tree_peak_rss_mb=mem["process_tree_peak_rss_mb"])
         est = mem.get("estimated_block_process_gb")
         console.print(
             f"blocks of {mem['block_rows']} scanlines: largest block process peaked at "
-            f"{mem['largest_block_process_peak_rss_mb'] / 1e3:.2f} GB" + (f" (estimated {est:.2f} GB)" if est else "")
+            f"{mem['largest_block_process_peak_rss_mb'] / 1e3:.2f} GB"
+            + (f" (estimated {est:.2f} GB)" if est else "")
+            + f"; the whole process tree at {mem['process_tree_peak_rss_mb'] / 1e3:.2f} GB (solve, assembly and save)"
         )
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
         if as_json:

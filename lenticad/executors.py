@@ -14,7 +14,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any
 
-from .exceptions import ParameterError
+from .exceptions import LenticadError, ParameterError
+
+
+class WorkerError(LenticadError):
+    """Worker processes kept dying: the tasks could not be finished."""
 
 
 def peak_rss_mb() -> float:
@@ -35,6 +39,52 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+class TreePeak:
+    """Peak resident memory of this process and all its children, sampled (psutil) in a thread.
+
+    ``with TreePeak() as peak: ...`` then ``peak.mb``: the largest sum of RSS over the process tree
+    seen every ``interval_s`` (and once at the start and the end). Sampling can miss a peak shorter
+    than the interval; each process's own exact peak is :func:`peak_rss_mb`.
+    """
+
+    def __init__(self, interval_s: float = 0.05):
+        self.interval_s = interval_s
+        self.mb = 0.0
+        self._stop = None
+        self._thread = None
+
+    def sample(self) -> float:
+        import psutil
+
+        me = psutil.Process()
+        total = 0
+        for p in [me, *me.children(recursive=True)]:
+            try:
+                total += p.memory_info().rss
+            except (psutil.NoSuchProcess, psutil.AccessDenied):
+                continue
+        self.mb = max(self.mb, total / 2**20)
+        return self.mb
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval_s):
+            self.sample()
+
+    def __enter__(self) -> TreePeak:
+        import threading
+
+        self._stop = threading.Event()
+        self.sample()
+        self._thread = threading.Thread(target=self._run, name="lenticad-tree-peak", daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.sample()
+
+
 def in_process(func: Callable, jobs: Iterable[Any]) -> Iterator[Any]:
     """Run the tasks one after the other here (each may use every core itself, e.g. through numba)."""
     for job in jobs:
@@ -42,19 +92,49 @@ def in_process(func: Callable, jobs: Iterable[Any]) -> Iterator[Any]:
 
 
 class ProcessPool:
-    """A local pool of ``workers`` processes (spawned: no state leaks in from the parent)."""
+    """A local pool of ``workers`` processes (spawned: no state leaks in from the parent).
 
-    def __init__(self, workers: int | None = None):
+    A worker that dies (killed, out of memory) breaks the pool; the tasks not yet finished are then
+    run again in a fresh pool, up to ``retries`` times, as dask.distributed retries a dead worker's
+    tasks (the tasks are pure: a rerun writes the same bytes).
+    """
+
+    def __init__(self, workers: int | None = None, retries: int = 3):
         self.workers = max(1, workers or os.cpu_count() or 1)
+        self.retries = retries
 
     def __call__(self, func: Callable, jobs: Iterable[Any]) -> Iterator[Any]:
+        import warnings
+        from concurrent.futures.process import BrokenProcessPool
+
         jobs = list(jobs)
         if self.workers == 1 or len(jobs) <= 1:
             yield from in_process(func, jobs)
             return
-        with ProcessPoolExecutor(max_workers=min(self.workers, len(jobs)), mp_context=get_context("spawn")) as pool:
-            for fut in as_completed([pool.submit(func, j) for j in jobs]):
-                yield fut.result()
+        pending = dict(enumerate(jobs))
+        deaths = 0
+        while pending:
+            try:
+                with ProcessPoolExecutor(
+                    max_workers=min(self.workers, len(pending)), mp_context=get_context("spawn")
+                ) as pool:
+                    futures = {pool.submit(func, job): i for i, job in pending.items()}
+                    for fut in as_completed(futures):
+                        result = fut.result()
+                        del pending[futures[fut]]
+                        yield result
+            except BrokenProcessPool:
+                deaths += 1
+                if deaths > self.retries:
+                    raise WorkerError(
+                        f"a worker process died {deaths} times (killed, or out of memory?) with {len(pending)} "
+                        "task(s) unfinished; try fewer --jobs"
+                    ) from None
+                warnings.warn(
+                    f"a worker process died; running its {len(pending)} unfinished task(s) again "
+                    f"(retry {deaths} of {self.retries})",
+                    stacklevel=2,
+                )
 
 
 class DaskCluster:

@@ -15,6 +15,7 @@ come along as a halo).
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -24,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import LenticadError, LightFieldError, ParameterError
-from .executors import peak_rss_mb
+from .executors import TreePeak, peak_rss_mb
 from .layout import Layout, Sampling
 from .lightfield import (
     _INT_SCALE,
@@ -302,6 +303,13 @@ def optimize_streaming(
         block_rows = block_rows_for(memory_gb, views, rows, columns, U, len(cands))
     assert block_rows is not None
     estimate_gb = (PROCESS_BASE_BYTES + block_rows * block_bytes_per_row(views, rows, columns, U, len(cands))) / 1e9
+    assembly_gb = (PROCESS_BASE_BYTES + assembled_bytes(rows, columns, views.channels, len(regular))) / 1e9
+    if memory_gb is not None and assembly_gb > memory_gb:
+        raise ParameterError(
+            f"--memory-gb {memory_gb:g}: the assembled layout of {columns} x {rows} pixels needs about "
+            f"{assembly_gb:.2f} GB in the main process (the blocks fit); give --memory-gb "
+            f"{math.ceil(assembly_gb * 100) / 100:g} or more, or print it smaller"
+        )
     work = Path(work_dir)
     created = not work.exists()  # a work folder this run made is removed again if the input is bad
     (work / "blocks").mkdir(parents=True, exist_ok=True)
@@ -374,13 +382,16 @@ def optimize_streaming(
 
     record_state = {"settings": settings, "blocks_done": sorted(p.name for p in (work / "blocks").glob("block_*.npz"))}
     progress_path.write_text(json.dumps(record_state, indent=1))
+    tree = TreePeak()
     try:
-        if map_blocks is None:
-            for job in jobs:
-                record(_block_task(job))
-        else:
-            for path in map_blocks(_block_task, jobs):
-                record(path)
+        with tree:
+            if map_blocks is None:
+                for job in jobs:
+                    record(_block_task(job))
+            else:
+                for path in map_blocks(_block_task, jobs):
+                    record(path)
+            layout = assemble(work, settings, profile, views.encoding, views.channels, estimate_gb, assembly_gb)
     except LenticadError:
         # a user's mistake found in a block (NaN views, ...): nothing of this run is kept. (An interrupt
         # keeps the finished blocks: rerunning resumes.)
@@ -389,34 +400,77 @@ def optimize_streaming(
 
             shutil.rmtree(work, ignore_errors=True)
         raise
-    return assemble(work, settings, profile, views.encoding, views.channels, estimate_gb)
+    _update_peak_memory(work, process_tree_peak_rss_mb=tree.mb)
+    return layout
+
+
+def assembled_bytes(rows: int, columns: int, channels: int, n_regular: int) -> float:
+    """Memory of the assembled layout: pixels (float64), widths (int32, at most one per pixel), the
+    per-row errors and the regular baselines."""
+    return rows * columns * (channels * 8 + 4) + rows * (3 * 8 + n_regular * 8)
+
+
+def _update_peak_memory(work: Path, **values) -> None:
+    """Add measurements to ``<work>/peak_memory.json``."""
+    path = Path(work) / "peak_memory.json"
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        doc = {}
+    doc.update(values)
+    path.write_text(json.dumps(doc))
 
 
 def assemble(
-    work: Path, settings: dict, profile: PrintProfile, encoding: str, channels: int, estimate_gb: float | None = None
+    work: Path,
+    settings: dict,
+    profile: PrintProfile,
+    encoding: str,
+    channels: int,
+    estimate_gb: float | None = None,
+    assembly_gb: float | None = None,
 ) -> Layout:
     """The Layout from every block file of a streaming solve."""
-    import math
 
     rows, columns = settings["rows"], settings["columns"]
     nblocks = -(-rows // settings["block_rows"])
-    widths, counts, objective, exact, regular, pixels = [], [], [], [], [], []
-    peak = 0.0
-    for b in range(nblocks):
-        path = work / "blocks" / f"block_{b:05d}.npz"
+    paths = [work / "blocks" / f"block_{b:05d}.npz" for b in range(nblocks)]
+    for b, path in enumerate(paths):
         if not path.is_file():
             raise ParameterError(f"{work}: block {b} is missing; run again to finish the solve")
+    # the whole-print arrays are allocated once and filled block by block (no per-block copies held
+    # beside a concatenated one: the assembly needs the layout's size, not twice it)
+    n_elements = 0
+    for path in paths:
         with np.load(path) as z:
-            widths.append(z["widths"])
-            counts.append(z["counts"])
-            objective.append(z["objective"])
-            exact.append(z["exact_error"])
-            regular.append(z["regular_error"])
-            pixels.append(z["pixels"])
+            n_elements += int(z["counts"].sum())
+    widths = np.empty(n_elements, dtype=np.int32)
+    counts = np.empty(rows, dtype=np.int64)
+    objective = np.empty(rows)
+    exact = np.empty(rows)
+    regular = pixels = None
+    peak = 0.0
+    r = e = 0
+    for path in paths:
+        with np.load(path) as z:
+            c = z["counts"]
+            k = int(c.sum())
+            widths[e : e + k] = z["widths"]
+            counts[r : r + c.size] = c
+            objective[r : r + c.size] = z["objective"]
+            exact[r : r + c.size] = z["exact_error"]
+            reg_block, px_block = z["regular_error"], z["pixels"]
+            if pixels is None:
+                regular = np.empty((rows,) + reg_block.shape[1:], dtype=reg_block.dtype)
+                pixels = np.empty((rows,) + px_block.shape[1:], dtype=px_block.dtype)
+            regular[r : r + c.size] = reg_block
+            pixels[r : r + c.size] = px_block
+            del reg_block, px_block
             peak = max(peak, float(z["peak_rss_mb"]))
+            r, e = r + c.size, e + k
     cands = tuple(settings["widths"])
     reg_widths = regular_widths(cands, columns)
-    reg = np.concatenate(regular)
+    reg = regular
     sampling = Sampling(
         columns=columns,
         rows=rows,
@@ -428,11 +482,11 @@ def assemble(
     )
     layout = Layout(
         sampling=sampling,
-        widths=np.concatenate(widths).astype(np.int32),
-        row_offsets=np.concatenate(([0], np.cumsum(np.concatenate(counts)))).astype(np.int64),
-        pixels=np.concatenate(pixels),
-        row_error=np.concatenate(exact),
-        row_objective=np.concatenate(objective),
+        widths=widths,
+        row_offsets=np.concatenate(([0], np.cumsum(counts))).astype(np.int64),
+        pixels=pixels,
+        row_error=exact,
+        row_objective=objective,
         candidate_widths=cands,
         regular_error={w: math.fsum(reg[:, i]) for i, w in enumerate(reg_widths)},
         weight=settings["weight"],
@@ -448,6 +502,7 @@ def assemble(
                 "largest_block_process_peak_rss_mb": peak,
                 "block_rows": settings["block_rows"],
                 "estimated_block_process_gb": estimate_gb,
+                "estimated_main_process_gb": assembly_gb,
             }
         )
     )

@@ -66,3 +66,23 @@ def make_layout(rows_widths: list[list[int]], seed: int = 0, channels: int = 3) 
         values="srgb",
         profile=profile.to_dict(),
     )
+
+
+def die_once(job):
+    """A pool task that kills its own worker process the first time it sees ``job``'s marker missing."""
+    import os
+    import signal
+    from pathlib import Path
+
+    value, marker = job
+    if marker is not None and not Path(marker).exists():
+        Path(marker).write_text("died once")
+        os.kill(os.getpid(), signal.SIGKILL)
+    return value * value
+
+
+def always_die(job):
+    import os
+    import signal
+
+    os.kill(os.getpid(), signal.SIGKILL)

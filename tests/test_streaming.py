@@ -149,3 +149,44 @@ def test_changed_views_are_solved_again_not_mixed_with_old_blocks(tmp_path, caps
     assert main([*args, "-o", str(tmp_path / "fresh"), "--work", str(tmp_path / "fresh.blocks")]) == 0
     fresh = load_layout(tmp_path / "fresh")
     assert np.array_equal(again.pixels, fresh.pixels) and not np.array_equal(again.pixels, first.pixels)
+
+
+def test_the_assembly_holds_the_layout_once_and_the_budget_covers_it(tmp_path, capsys):
+    """The assembled arrays are allocated once (traced numpy memory under 1.3 x the layout, where
+    concatenating per-block copies needs 2 x); a budget the blocks fit but the assembled layout
+    does not is refused up front by name; peak_memory.json reports the process tree."""
+    import tracemalloc
+
+    from lenticad.cli import main
+
+    profile = load_profile()
+    work = tmp_path / "w"
+    ref = optimize_streaming(
+        SAMPLES / "wall_and_discs", profile, work, block_rows=16, width_mm=600, error_model="pinhole"
+    )
+    settings = json.loads((work / "progress.json").read_text())["settings"]
+    mem = json.loads((work / "peak_memory.json").read_text())
+    assert mem["process_tree_peak_rss_mb"] > 50 and mem["estimated_main_process_gb"] > 0.3
+    layout_bytes = ref.pixels.nbytes + ref.widths.nbytes + 3 * ref.rows * 8
+    tracemalloc.start()
+    got = streaming.assemble(work, settings, profile, ref.values, ref.sampling.channels)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert got.pixels.tobytes() == ref.pixels.tobytes() and np.array_equal(got.widths, ref.widths)
+    assert layout_bytes > 4e6 and peak < 1.3 * layout_bytes + 0.5e6, (peak, layout_bytes)
+
+    np.save(tmp_path / "tall.npy", np.random.default_rng(0).random((2, 100, 200, 3)).astype(np.float32))
+    argv = [
+        "optimize",
+        str(tmp_path / "tall.npy"),
+        "-o",
+        str(tmp_path / "o"),
+        "--width-mm",
+        "100",
+        "--height-mm",
+        "1000",
+    ]
+    code = main([*argv, "--memory-gb", "0.301", "--error-model", "pinhole"])
+    err = capsys.readouterr().err
+    assert code == 2 and "the assembled layout of 200 x 400 pixels needs about 0.30 GB" in err, err
+    assert not (tmp_path / "o").exists() and not (tmp_path / "o.blocks").exists()
