@@ -43,17 +43,32 @@ def write_animation(frames: list[np.ndarray], path: Path, fps: float = 6.0) -> N
     plt.close(fig)
 
 
-def crosstalk_figures(designs: dict, widths: list[int], index: float, rays: int, out: Path) -> dict[str, Any]:
-    """ISO 19263-1-style crosstalk per view and relative luminance against angle, from ray traces."""
-    from ..solver.landing import landing_table
+#: Crosstalk below this (percent) is drawn at it: the figure's log axis needs a floor.
+CROSSTALK_FLOOR_PERCENT = 1e-3
+
+
+def crosstalk_figures(
+    designs: dict, widths: list[int], index: float, rays: int, out: Path, printed=None, angle_steps: int | None = None
+) -> dict[str, Any]:
+    """ISO 19263-1-style crosstalk per view and relative luminance against angle, from ray traces
+    of the lenses as simulated (through ``printed``, the printed-surface model, when voxels are on).
+
+    Crosstalk of view j = light of the bundle at view j's centre angle landing on any pixel but view
+    j's own (including the neighbours') / light landing on view j's pixel, in percent. The figure's
+    crosstalk axis is logarithmic (designed lenses leak thousandths of a percent, printed ones
+    percents), values below :data:`CROSSTALK_FLOOR_PERCENT` drawn at it; the exact values are in
+    ``scene.json``.
+    """
+    from ..solver.landing import ANGLE_STEPS, landing_table
 
     plt = _plt()
-    fig1, ax1 = plt.subplots(figsize=(5, 3.2), dpi=120)
-    fig2, ax2 = plt.subplots(figsize=(5, 3.2), dpi=120)
+    fig1, ax1 = plt.subplots(figsize=(5.5, 3.4), dpi=120)
+    fig2, ax2 = plt.subplots(figsize=(5.5, 3.4), dpi=120)
     data: dict[str, Any] = {}
+    worst = 0.0
     for w in widths:
         d = designs[w]
-        tab = landing_table(d, index, rays)
+        tab = landing_table(d, index, rays, printed, angle_steps=angle_steps or ANGLE_STEPS)
         F = d.spec.fov_deg
         centres = -F / 2 + (np.arange(w) + 0.5) * F / w
         frac = tab.lookup(centres)
@@ -62,15 +77,23 @@ def crosstalk_figures(designs: dict, widths: list[int], index: float, rays: int,
         crosstalk = 100.0 * others / np.maximum(intended, 1e-12)
         own = tab.fractions[:, w : 2 * w].sum(axis=1)
         data[str(w)] = {"view_angles_deg": centres.tolist(), "crosstalk_percent": crosstalk.tolist()}
-        ax1.plot(centres, crosstalk, marker="o", ms=3, label=f"{d.width_mm:g} mm")
+        worst = max(worst, float(crosstalk.max()))
+        ax1.plot(centres, np.maximum(crosstalk, CROSSTALK_FLOOR_PERCENT), marker="o", ms=3, label=f"{d.width_mm:g} mm")
         ax2.plot(tab.angles_deg, own, label=f"{d.width_mm:g} mm")
+    ax1.set_yscale("log")
+    ax1.axhline(CROSSTALK_FLOOR_PERCENT, color="0.6", lw=0.6, ls=":")
+    surface = "as printed" if printed is not None else "as designed"
     for ax, title, ylabel in (
-        (ax1, "Crosstalk per view (unintended / intended light)", "crosstalk (%)"),
-        (ax2, "Light reaching the lens's own pixels", "relative luminance"),
+        (
+            ax1,
+            f"Crosstalk per view, lenses {surface} (worst {worst:.3g} %)",
+            f"crosstalk (%), log; < {CROSSTALK_FLOOR_PERCENT:g} % drawn at the dotted line",
+        ),
+        (ax2, f"Light reaching the lens's own pixels, lenses {surface}", "relative luminance"),
     ):
         ax.set_xlabel("viewing angle (deg)")
-        ax.set_ylabel(ylabel)
-        ax.set_title(title, fontsize=9)
+        ax.set_ylabel(ylabel, fontsize=7)
+        ax.set_title(title, fontsize=8)
         ax.legend(fontsize=6, ncol=2)
     fig1.tight_layout()
     fig1.savefig(out / "crosstalk.png")
@@ -134,7 +157,18 @@ def write_scene_report(
     crosstalk = {}
     t0 = time.perf_counter()
     if lenses_on and lens_widths:  # the figures come from ray traces: only when the lenses were traced
-        crosstalk = crosstalk_figures(designs, lens_widths, profile.clear_refractive_index, scene.rays_per_pixel, out)
+        from ..optics.printed import PrintedSurfaceModel
+
+        voxels_on = any(d["effect"] == "voxels" and d["on"] for d in sim.decisions)
+        crosstalk = crosstalk_figures(
+            designs,
+            lens_widths,
+            profile.clear_refractive_index,
+            scene.rays_per_pixel,
+            out,
+            printed=PrintedSurfaceModel.from_profile(profile) if voxels_on else None,
+            angle_steps=scene.angle_steps,
+        )
     stages["crosstalk figures"] = (bool(lenses_on and lens_widths), time.perf_counter() - t0)
     wall_s = None
     if t_start is not None:

@@ -19,6 +19,7 @@ rotation_step_deg = 1.0      # rotated lenses are designed for their tilt rounde
 [effects]
 simulate = "auto"   # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels"]
 rays_per_pixel = 16
+angle_steps = 481            # directions of each lens's landing table over -F .. F (interpolated between)
 indices_rgb = [1.465, 1.470, 1.478]   # dispersion: one index per colour channel
 auto_psnr_db = 40.0          # auto keeps an effect when a probe with and without it differs more (lower PSNR)
 auto_shift_px = 0.05         # auto simulates dispersion when the lateral colour shift exceeds this
@@ -57,6 +58,7 @@ class Scene:
     rotation_step_deg: float = 1.0
     simulate: Any = "auto"  # "auto" or tuple of effect names
     rays_per_pixel: int = 16
+    angle_steps: int = 481
     indices_rgb: tuple[float, ...] = (1.465, 1.470, 1.478)
     auto_psnr_db: float = 40.0
     auto_shift_px: float = 0.05
@@ -87,6 +89,7 @@ _FIELDS = {
     "effects": {
         "simulate": "simulate",
         "rays_per_pixel": "rays_per_pixel",
+        "angle_steps": "angle_steps",
         "indices_rgb": "indices_rgb",
         "auto_psnr_db": "auto_psnr_db",
         "auto_shift_px": "auto_shift_px",
@@ -148,6 +151,7 @@ def validate_scene(s: Scene) -> Scene:
             raise SceneError(f"{src}: [effects] simulate must be 'auto' or a list of {', '.join(EFFECTS)}, got {sim!r}")
         sim = tuple(sim)
     rays = _num(src, "[effects] rays_per_pixel", s.rays_per_pixel, 1, 100000, integer=True)
+    angle_steps = _num(src, "[effects] angle_steps", s.angle_steps, 3, 100001, integer=True)
     if not isinstance(s.indices_rgb, (list, tuple)) or len(s.indices_rgb) not in (1, 3):
         raise SceneError(f"{src}: [effects] indices_rgb must hold 1 or 3 refractive indices")
     idx = tuple(_num(src, "[effects] indices_rgb", v, 1.0) for v in s.indices_rgb)
@@ -164,6 +168,7 @@ def validate_scene(s: Scene) -> Scene:
         vertical_offset_mm=vert,
         simulate=sim,
         rays_per_pixel=rays,
+        angle_steps=angle_steps,
         indices_rgb=idx,
         auto_psnr_db=thr,
         auto_shift_px=shift,

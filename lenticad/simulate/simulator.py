@@ -239,7 +239,9 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
         vox = PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None
         for w, tl in kinds:
             for ci, n_c in enumerate(indices):
-                tables[(w, tl, ci)] = landing_table(design_of[(w, tl)], n_c, scene.rays_per_pixel, vox)
+                tables[(w, tl, ci)] = landing_table(
+                    design_of[(w, tl)], n_c, scene.rays_per_pixel, vox, angle_steps=scene.angle_steps
+                )
         t0 = st.tick("lenses", t0)
     col_owner = np.repeat(np.arange(el.width.size), el.width).reshape(layout.rows, layout.sampling.columns)
     owner_width = el.width[col_owner]

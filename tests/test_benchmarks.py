@@ -1,0 +1,36 @@
+"""The accuracy-against-time benchmark runs (its --quick form) and reports against converged references."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_accuracy_vs_time_quick(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "accuracy_vs_time.py"), "--quick", "--out", str(tmp_path)],
+        capture_output=True,
+        encoding="utf-8",
+        errors="replace",
+        timeout=600,
+        env={"LC_ALL": "C", "PATH": "/usr/bin:/bin"},
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    md = (tmp_path / "accuracy_vs_time.md").read_text(encoding="utf-8")
+    rows = [line for line in md.splitlines() if line.startswith("| ") and not line.startswith("| stage")]
+    stages = {line.split("|")[1].strip() for line in rows}
+    assert stages == {"simulation", "lens design", "CAD", "solver"}
+    assert sum(line.rstrip().endswith("| yes |") for line in rows) == 4  # one default per stage
+    for stage in ("simulation", "lens", "CAD", "solver"):
+        assert re.search(rf"- {stage} reference: ", md), stage  # each against its own converged reference
+    sim = {
+        line.split("|")[2].strip(): float(line.split("|")[3].split()[0]) for line in rows if "| simulation |" in line
+    }
+    # more rays get closer to the converged simulation, and skipping every effect is far from it
+    assert sim["4 rays/pixel, 481 angles"] < sim["16 rays/pixel, 481 angles"]
+    assert sim["pinhole (no effects)"] < sim["4 rays/pixel, 481 angles"]
+    assert (tmp_path / "accuracy_vs_time.png").stat().st_size > 10_000
