@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -17,7 +18,7 @@ def test_accuracy_vs_time_quick(tmp_path):
         encoding="utf-8",
         errors="replace",
         timeout=600,
-        env={"LC_ALL": "C", "PATH": "/usr/bin:/bin"},
+        env={**os.environ, "LC_ALL": "C"},  # the text is UTF-8 whatever the locale
     )
     assert done.returncode == 0, done.stderr[-3000:]
     md = (tmp_path / "accuracy_vs_time.md").read_text(encoding="utf-8")
