@@ -206,7 +206,7 @@ def solver_rows(lf, profile, quick: bool) -> tuple[list[Row], str]:
         )
     tr = transfer(TRANSFER_RAYS)
     solve(tr, prob.grid[:, :1].astype(np.float32))  # compile the float32 specialisation outside the timing
-    lay32, dt = timed(lambda: solve(tr, prob.grid.astype(np.float32)), 1 if quick else 3)
+    lay32, dt = timed(lambda: solve(transfer(TRANSFER_RAYS), prob.grid.astype(np.float32)), 1 if quick else 3)
     rows.append(
         Row("solver", f"float32 input, {TRANSFER_RAYS} rays/sample", ref_db - db_under_reference(lay32), "dB lost", dt)
     )

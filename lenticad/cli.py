@@ -1029,12 +1029,81 @@ def calibrate_cmd(
 
     if steps < 2:
         raise ParameterError(f"--steps: expected >= 2, got {steps}")
+    from .cad.calibrate import calibration_guide
+
     prof = load_profile(profile)
     layout = calibration_layout(prof, steps=steps)
+    guide, csv_lines = calibration_guide(prof, layout)
     _export(layout, prof, out, "calibration", 1e-3, False, True, None, "aspheric", "planar", "luminance", None, True)
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
-    console.print(f"wrote the calibration print into {out}")
+        (tmp / "calibration.json").write_text(json.dumps(guide, indent=1) + "\n", encoding="utf-8")
+        (tmp / "lens_profiles.csv").write_text("\n".join(csv_lines) + "\n", encoding="utf-8")
+    console.print(
+        f"wrote the calibration print into {out}: the step wedge and the lens strip (calibration.json says where "
+        "each row is; lens_profiles.csv the predicted lens profiles; measure one lens, then lenticad fit-surface)"
+    )
+
+
+@app.command("fit-surface")
+def fit_surface_cmd(
+    trace: Path = typer.Argument(
+        ..., help="CSV x_mm,sag_mm across one printed lens from its centre (depth below the vertex)."
+    ),
+    lens_width_mm: float = typer.Option(
+        ..., "--lens-width-mm", help="Width of the traced lens (a width of the profile)."
+    ),
+    profile: str = ProfileOpt,
+    model: ModelChoice = ModelOpt,
+) -> None:
+    """Fit the printer's levelling length ([printer] surface_smoothing_mm) to a profilometer trace of
+    one lens of `lenticad calibrate`'s lens strip."""
+    import numpy as np
+
+    from .optics.printed import fit_surface_smoothing
+    from .profiles import load_profile
+    from .solver.lenses import DesignSpec, design_lens
+
+    prof = load_profile(profile)
+    views = int(round(lens_width_mm / prof.pixel_pitch_mm))
+    if lens_width_mm not in prof.lens_widths_mm:
+        raise ParameterError(
+            f"--lens-width-mm: {lens_width_mm:g} mm is not a lens width of profile {prof.name} "
+            f"({', '.join(f'{w:g}' for w in prof.lens_widths_mm)})"
+        )
+    try:
+        data = np.loadtxt(trace, delimiter=",", ndmin=2, comments="#", skiprows=_header_rows(trace))
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"{trace}: expected a CSV of two numeric columns x_mm,sag_mm ({exc})") from None
+    if data.shape[1] != 2:
+        raise ParameterError(f"{trace}: expected two columns x_mm,sag_mm, got {data.shape[1]}")
+    d = design_lens(DesignSpec(prof.fov_deg, prof.clear_refractive_index, views, _v(model)), lens_width_mm)
+    try:
+        s, rms, rms_design = fit_surface_smoothing(
+            data[:, 0], data[:, 1], d.surface, d.half_width_mm, prof.layer_mm, prof.voxel_xy_mm
+        )
+    except ValueError as exc:
+        raise ParameterError(f"{trace}: {exc}") from None
+    t = Table(title=f"{trace.name}: {len(data)} points across a {lens_width_mm:g} mm lens")
+    for col in ("fitted surface_smoothing_mm", "rms residual (um)", "designed surface rms residual (um)"):
+        t.add_column(col, justify="right")
+    t.add_row(f"{s:.4f}", f"{rms * 1e3:.2f}", f"{rms_design * 1e3:.2f}")
+    stdout.print(t)
+    stdout.print(f"put in your profile's [printer] section: surface_smoothing_mm = {s:.4f}")
+
+
+def _header_rows(path: Path) -> int:
+    """1 when the CSV's first line is a header (not numbers), else 0."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            first = fh.readline()
+    except OSError:
+        return 0
+    try:
+        [float(v) for v in first.strip().split(",") if v.strip()]
+        return 0
+    except ValueError:
+        return 1
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,10 @@
 A shop prints it before a large job to measure the black resin's attenuation (the wedge's steps are
 ``0, 1/N, ..., 1`` of the maximum thickness) and each lens's focus (each lens shows white in the
 views from its left half of the field and black in the other half, so the switch is sharp when the
-lens focuses and smeared when it does not).
+lens focuses and smeared when it does not). The lens rows are the lens test strip: a profilometer
+trace across one of their lenses, fitted by ``lenticad fit-surface``, gives the printer's levelling
+length (``[printer] surface_smoothing_mm``). :func:`calibration_guide` says where each row is and
+what the printed profile should look like for a range of levelling lengths.
 """
 
 from __future__ import annotations
@@ -64,3 +67,60 @@ def calibration_layout(profile, *, steps: int = 11, columns: int = 100, wedge_ro
         profile=profile.to_dict(),
         source="lenticad calibrate",
     )
+
+
+def calibration_guide(profile, layout: Layout, wedge_rows: int = 2) -> tuple[dict, list[str]]:
+    """Where the wedge and the lens strip lie on the calibration print, and the predicted lens profiles.
+
+    Returns ``(guide, csv_lines)``: ``guide`` (JSON-ready) names every row with its y range (mm, from
+    the print's edge, as the export places scanlines) and, for lens rows, the lens width and the x of
+    the first lens's centre; ``csv_lines`` the designed and printed sag (mm, below the vertex) across
+    one lens of each width for levelling lengths 0 (the raw layer staircase), 1/2, 1 and 2 times the
+    profile's, to lay a measured trace over.
+    """
+    from ..optics.printed import PrintedSurfaceModel, printed_sag_mm
+    from ..solver.lenses import lens_designs
+
+    designs = lens_designs(layout, profile)
+    m, sh, pitch = profile.margin_mm, profile.scanline_height_mm, profile.pixel_pitch_mm
+    rows = []
+    for r in range(layout.rows):
+        y0, y1 = m + r * sh, m + (r + 1) * sh
+        if r < wedge_rows:
+            rows.append({"row": r, "y_mm": [y0, y1], "what": "black step wedge"})
+            continue
+        w = int(layout.scanline_widths(r)[0])
+        rows.append(
+            {
+                "row": r,
+                "y_mm": [y0, y1],
+                "what": "lens strip",
+                "lens_width_mm": w * pitch,
+                "first_lens_centre_x_mm": m + w * pitch / 2,
+                "lens_pitch_mm": w * pitch,
+            }
+        )
+    base = profile.surface_smoothing_mm
+    smoothings = [0.0, base / 2, base, 2 * base]
+    lines = ["lens_width_mm,x_mm,designed_sag_mm," + ",".join(f"printed_sag_mm_smoothing_{s:g}" for s in smoothings)]
+    for _, d in sorted(designs.items()):
+        r = d.half_width_mm
+        x = np.linspace(-r, r, 4 * int(math.ceil(2 * r / profile.voxel_xy_mm)) + 1)
+        cols = [
+            printed_sag_mm(d.surface, r, PrintedSurfaceModel(profile.layer_mm, profile.voxel_xy_mm, s), x)
+            for s in smoothings
+        ]
+        designed = d.surface.sag(x)
+        for i, xi in enumerate(x):
+            lines.append(f"{d.width_mm:g},{xi:.6f},{designed[i]:.6f}," + ",".join(f"{c[i]:.6f}" for c in cols))
+    guide = {
+        "schema": "lenticad.calibration",
+        "rows": rows,
+        "surface_smoothing_mm_in_profile": base,
+        "predicted_profiles": "lens_profiles.csv",
+        "measure": (
+            "trace one lens of a lens-strip row across x with a profilometer, from its centre, as depth below "
+            "its vertex in mm (x_mm,sag_mm), then: lenticad fit-surface TRACE.csv --lens-width-mm W"
+        ),
+    }
+    return guide, lines

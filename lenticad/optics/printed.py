@@ -118,3 +118,56 @@ def printed_surface(designed: Surface, half_width_mm: float, model: PrintedSurfa
         corr = max(model.smoothing_mm, model.voxel_mm) / step
         printed = printed + _roughness(xs, corr, model.roughness_rms_mm, f"{r!r}:{model.key()!r}")
     return Polyline(tuple(xs.tolist()), tuple(printed.tolist()))
+
+
+def printed_sag_mm(designed: Surface, half_width_mm: float, model: PrintedSurfaceModel, x_mm: np.ndarray) -> np.ndarray:
+    """(N,) the printed surface's sag (mm, downwards from the vertex) at ``x_mm`` (linear between nodes)."""
+    return printed_surface(designed, half_width_mm, model).sag(x_mm)
+
+
+def fit_surface_smoothing(
+    x_mm: np.ndarray,
+    measured_sag_mm: np.ndarray,
+    designed: Surface,
+    half_width_mm: float,
+    layer_mm: float,
+    voxel_mm: float,
+    *,
+    max_smoothing_mm: float | None = None,
+) -> tuple[float, float, float]:
+    """The levelling length that best explains a measured lens profile.
+
+    ``x_mm`` (N,) across one printed lens, from its centre (the vertex) and ``measured_sag_mm`` (N,)
+    its depth below the vertex (a profilometer trace, any constant offset: it is fitted). Returns
+    ``(smoothing_mm, rms residual mm, rms residual of the designed surface mm)``: the
+    :class:`PrintedSurfaceModel` smoothing minimising the rms difference (bounded scalar search over
+    [0, ``max_smoothing_mm``], default 10 voxels), the residual there, and the designed sag's for
+    comparison (a smoothing that explains the trace no better than the design means the trace
+    cannot tell the layers apart).
+    """
+    from scipy.optimize import minimize_scalar
+
+    x = np.asarray(x_mm, dtype=np.float64)
+    z = np.asarray(measured_sag_mm, dtype=np.float64)
+    if x.ndim != 1 or x.shape != z.shape or x.size < 8:
+        raise ValueError(f"expected two columns of the same length >= 8, got {x.shape} and {z.shape}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(z))):
+        raise ValueError("the measured profile holds NaN or infinite values")
+    if np.any(np.abs(x) > half_width_mm + 1e-9):
+        raise ValueError(f"x_mm reaches beyond the lens (|x| <= {half_width_mm:g} mm from its centre)")
+
+    def rms(model_sag: np.ndarray) -> float:
+        d = z - model_sag
+        return float(np.sqrt(np.mean((d - d.mean()) ** 2)))  # the offset is fitted
+
+    def cost(s: float) -> float:
+        return rms(printed_sag_mm(designed, half_width_mm, PrintedSurfaceModel(layer_mm, voxel_mm, s), x))
+
+    hi = max_smoothing_mm if max_smoothing_mm is not None else 10 * voxel_mm
+    grid = np.linspace(0.0, hi, 41)  # a coarse scan first: the cost need not be unimodal near 0
+    costs = [cost(s) for s in grid]
+    i = int(np.argmin(costs))
+    lo_b, hi_b = grid[max(0, i - 1)], grid[min(grid.size - 1, i + 1)]
+    res = minimize_scalar(cost, bounds=(lo_b, hi_b), method="bounded", options={"xatol": 1e-6})
+    best = float(res.x) if res.fun <= costs[i] else float(grid[i])
+    return best, cost(best), rms(designed.sag(x))
