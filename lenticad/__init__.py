@@ -7,8 +7,7 @@ from .lightfield import LightField, load_lightfield
 from .pipeline import optimize, prepare
 from .profiles import PrintProfile, load_profile
 from .simulate import simulate_pinhole as simulate
-from .solver.lenses import DesignSpec, LensDesign
-from .solver.lenses import design_lens as design_lenses
+from .solver.lenses import DesignSpec, LensDesign, design_lens, design_lenses
 
 try:
     from importlib.metadata import PackageNotFoundError
@@ -21,6 +20,7 @@ except PackageNotFoundError:  # pragma: no cover - a source tree that was never 
 __all__ = [
     "DesignSpec",
     "LensDesign",
+    "design_lens",
     "design_lenses",
     "export",
     "Layout",

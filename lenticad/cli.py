@@ -82,6 +82,8 @@ def _v(x):
 
 
 class FilterChoice(enum.StrEnum):
+    """``--filter``: resampling filter."""
+
     cubic = "cubic"
     linear = "linear"
     box = "box"
@@ -89,11 +91,15 @@ class FilterChoice(enum.StrEnum):
 
 
 class ModelChoice(enum.StrEnum):
+    """``--model``: lens model."""
+
     spherical = "spherical"
     aspheric = "aspheric"
 
 
 class ImageSurfaceChoice(enum.StrEnum):
+    """``--image-surface``: image surface shape."""
+
     planar = "planar"
     patches = "patches"
     facets = "facets"
@@ -101,11 +107,15 @@ class ImageSurfaceChoice(enum.StrEnum):
 
 
 class GrayChoice(enum.StrEnum):
+    """``--gray``: colour to gray conversion."""
+
     color2gray = "color2gray"
     luminance = "luminance"
 
 
 class ErrorModelChoice(enum.StrEnum):
+    """``--error-model``: what the solver minimises."""
+
     optics = "optics"
     pinhole = "pinhole"
 

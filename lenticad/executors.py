@@ -54,6 +54,7 @@ class TreePeak:
         self._thread = None
 
     def sample(self) -> float:
+        """Sample the tree's resident memory now; returns the peak so far (MB)."""
         import psutil
 
         me = psutil.Process()
@@ -172,6 +173,7 @@ class DaskCluster:
             yield fut.result()
 
     def close(self) -> None:
+        """Close the client (and the LocalCluster this object started)."""
         self.client.close()
         if self._cluster is not None:
             self._cluster.close()

@@ -33,7 +33,13 @@ NO_LENS_WIDTH = 1
 
 @dataclass(frozen=True)
 class Lens:
-    """One element of a scanline: ``width`` pixels starting at column ``start``."""
+    """One element of a scanline: ``width`` pixels starting at column ``start``.
+
+    Attributes
+    ----------
+    start, width : int
+        First column and width in pixels (width 1: a bare pixel, no lens).
+    """
 
     start: int
     width: int
@@ -74,6 +80,13 @@ class Sampling:
 
     ``columns`` × ``rows`` image-surface pixels of ``pixel_pitch_mm`` × ``scanline_height_mm``,
     ``angular_samples`` (U) rays per pixel over ``fov_deg``, ``channels`` colour channels.
+
+    Attributes
+    ----------
+    columns, rows, angular_samples, channels : int
+        n, rows, U and C of the solver's grid (U, rows, n, C).
+    pixel_pitch_mm, scanline_height_mm, fov_deg : float or None
+        The physical pixel (mm) and field of view (degrees); None for a layout solved on a bare array.
     """
 
     columns: int
@@ -86,10 +99,12 @@ class Sampling:
 
     @property
     def print_width_mm(self) -> float | None:
+        """Width of the pixel area (mm), or None without a pixel pitch."""
         return None if self.pixel_pitch_mm is None else self.columns * self.pixel_pitch_mm
 
     @property
     def print_height_mm(self) -> float | None:
+        """Height of the pixel area (mm), or None without a scanline height."""
         return None if self.scanline_height_mm is None else self.rows * self.scanline_height_mm
 
 
@@ -146,6 +161,7 @@ class Layout:
 
     @property
     def rows(self) -> int:
+        """Number of scanlines."""
         return self.sampling.rows
 
     @property
@@ -268,7 +284,21 @@ def layout_to_json(layout: Layout) -> dict[str, Any]:
 
 
 def save_layout(layout: Layout, out_dir: str | Path) -> Path:
-    """Write ``layout.json`` and ``layout.npz`` into ``out_dir`` (atomically); returns the JSON path."""
+    """Write a layout as ``layout.json`` (sampling, solver settings, errors, embedded profile) and
+    ``layout.npz`` (element widths (E,) int32, row offsets (rows+1,) int64, pixels (rows, columns, C)
+    float64) into ``out_dir``, each atomically and durably.
+
+    Parameters
+    ----------
+    layout : Layout
+    out_dir : str or Path
+        Created if missing.
+
+    Returns
+    -------
+    Path
+        The ``layout.json`` written.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     import io
@@ -290,7 +320,19 @@ def save_layout(layout: Layout, out_dir: str | Path) -> Path:
 
 
 def load_layout(path: str | Path) -> Layout:
-    """Read a layout written by :func:`save_layout` (the ``layout.json`` path or its folder)."""
+    """Read a layout written by :func:`save_layout`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``layout.json`` file, or the folder holding it (and ``layout.npz``).
+
+    Returns
+    -------
+    Layout
+        With its pixels (rows, columns, C) float64, element widths and errors; raises
+        :class:`LayoutError` naming the file when either file is missing, damaged or inconsistent.
+    """
     p = Path(path)
     if p.is_dir():
         p = p / "layout.json"

@@ -59,18 +59,22 @@ class LightField:
 
     @property
     def num_views(self) -> int:
+        """Number of views V of ``views`` (V, H, W, C)."""
         return self.views.shape[0]
 
     @property
     def height(self) -> int:
+        """View height H in pixels."""
         return self.views.shape[1]
 
     @property
     def width(self) -> int:
+        """View width W in pixels."""
         return self.views.shape[2]
 
     @property
     def channels(self) -> int:
+        """Channels C per pixel (1 gray or 3 RGB)."""
         return self.views.shape[3]
 
     def reversed(self) -> LightField:

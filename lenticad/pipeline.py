@@ -68,6 +68,23 @@ def prepare(
 
     Columns = print width / pixel pitch, rows = print height / scanline height, angular samples
     U = min(widest candidate width, number of views).
+
+    Parameters
+    ----------
+    lightfield : LightField
+        Views (V, H, W, C).
+    profile : PrintProfile
+    widths : sequence of int, optional
+        Candidate element widths in pixels (default: the profile's; 1 = bare pixel).
+    width_mm, height_mm : float, optional
+        Print size (default: one column per input column, the views' aspect ratio kept).
+    filter : str
+        Resampling filter: cubic, linear, box or lanczos3.
+
+    Returns
+    -------
+    Problem
+        ``grid`` (U, rows, columns, C) float64, ``widths`` and ``sampling``.
     """
     cands = tuple(sorted(set(int(w) for w in (widths if widths is not None else profile.candidate_widths_px))))
     if not cands or min(cands) < 1:

@@ -63,10 +63,36 @@ _TOP_LEVEL = {"schema_version", "name", "description", *_SCHEMA}
 
 @dataclass(frozen=True)
 class PrintProfile:
-    """The numbers of one printer and display geometry.
+    """The numbers of one printer and display geometry (the TOML sections in brackets).
 
     Attributes hold physical units in their names; ``lens_widths_px`` gives the candidate
     lens widths in whole image-surface pixels.
+
+    Attributes
+    ----------
+    name, description, printer_model, source : str
+        The profile's name and description, the printer ``[printer] model``, the file it came from.
+    tray_mm : (3,) float
+        Build volume x, y, z (mm).
+    layer_mm, voxel_xy_mm, min_feature_mm : float
+        Layer height, lateral voxel and smallest printable feature (mm) ``[printer]``.
+    surface_smoothing_mm, surface_roughness_rms_mm : float
+        The printed-surface model (:mod:`lenticad.optics.printed`): levelling length and roughness (mm).
+    layer_time_s : float or None
+        Seconds per layer, for the print-time estimate (an assumption; see the shipped profile).
+    pixel_pitch_mm, scanline_height_mm, fov_deg : float
+        Image-surface pixel width (x), scanline height (y), every lens's full field of view ``[display]``.
+    clear_refractive_index, black_max_thickness_mm, black_attenuation_per_mm : float
+        Lens resin index; the darkest black's thickness (mm) and its Beer-Lambert attenuation (1/mm).
+    clear_name, black_name : str
+        Material names as the printer software knows them ``[materials]``.
+    lens_widths_mm : tuple of float
+        Candidate lens widths (mm, whole pixels); ``no_lens`` also allows bare pixels;
+        ``min_lens_width_mm`` the smallest lens the printer forms ``[lenses]``.
+    base_mm, margin_mm, baffle_mm, no_lens_skin_mm : float
+        Clear floor, clear frame, black wall between scanlines, clear skin over a bare pixel (mm).
+    max_strip_height_mm : float
+        The longest strip (y, mm) one file holds ``[tiling]``.
     """
 
     name: str
@@ -343,7 +369,19 @@ def check_lens_fits(width_mm: float, fov_deg: float, index: float, tray_mm, valu
 
 
 def load_profile(name_or_path: str | Path = DEFAULT_PROFILE) -> PrintProfile:
-    """Read and validate a print profile by shipped name (``objet500_connex``) or path."""
+    """Read and validate a print profile.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A shipped profile's name (``objet500_connex``) or the path of a ``.toml`` profile.
+
+    Returns
+    -------
+    PrintProfile
+        Every field checked (units, ranges, lens widths in whole pixels, lenses that fit the tray);
+        a bad profile raises :class:`ProfileError` naming the file, section and field.
+    """
     path = resolve_profile_path(name_or_path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))

@@ -70,10 +70,12 @@ class LazyViews:
 
     @property
     def num_views(self) -> int:
+        """Number of views."""
         return self.views if self.npy_dtype is not None else len(self.files)
 
     @property
     def encoding(self) -> str:
+        """'srgb' for integer images (encoded values), 'linear' for float ones."""
         return "linear" if (self.linear or not self.integer) else "srgb"
 
     def read_rows(self, y0: int, y1: int) -> np.ndarray:

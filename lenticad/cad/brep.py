@@ -181,6 +181,7 @@ def extrude_face(face: ProfileFace, y0: float, y1: float):
 
 
 def box_brep(box: Box):
+    """An axis-aligned :class:`Box` (mm) as an exact build123d solid."""
     from build123d import Solid
 
     (x0, y0, z0), (x1, y1, z1) = box.lo, box.hi

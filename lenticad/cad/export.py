@@ -523,6 +523,34 @@ def export_print(
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
+    Parameters
+    ----------
+    layout : Layout
+    profile : PrintProfile
+    out_dir : str or Path
+    name : str
+        File name stem (``<name>_tNN_clear.step`` ...).
+    tolerance_mm : float
+        Chordal tolerance of the meshes (3MF, STL); STEP is exact.
+    pcurves, step, assembly : bool
+        STEP with parametric curves; write STEP at all; also the assembly STEP per tile.
+    jobs : int, optional
+        Parallel processes (default: one per core).
+    model, image_surface : str
+        Lens model and image surface to build.
+    gray : "color2gray" or "luminance"
+        Colour-to-gray conversion of colour layouts.
+    max_black_mm : float, optional
+        Thickest black (default and limit: the profile's).
+    tiling : bool
+        Split a print longer than a strip (or wider than the tray) into tiles.
+    progress, design_progress : callable(done, total), optional
+        Told after each tile / each rotated design.
+    rotation : LensRotation, optional
+        Turn the lenses towards a viewer.
+    assembly_colours : bool
+        Colour the assembly's parts (not byte-reproducible; see :func:`write_step_assembly`).
+
     ``map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
     processes; see :mod:`lenticad.executors` for dask.distributed). With ``resume``, tasks that an
     interrupted export into the same folder finished (recorded in ``.parts/``) are not run again.

@@ -61,14 +61,17 @@ class Arc:
     x_end: float
 
     def z(self, x):
+        """Height (mm) of the arc's lens surface at ``x`` (mm, array or scalar): top minus the design's sag."""
         return self.z_top - self.design.base_surface.sag(np.asarray(x, dtype=np.float64) - self.x_centre)
 
     @property
     def p0(self) -> tuple[float, float]:
+        """The arc's start point (x, z) in mm."""
         return (self.x_start, float(self.z(self.x_start)))
 
     @property
     def p1(self) -> tuple[float, float]:
+        """The arc's end point (x, z) in mm."""
         return (self.x_end, float(self.z(self.x_end)))
 
 
@@ -103,6 +106,8 @@ class Box:
 
 @dataclass
 class ScanlineGeometry:
+    """The profile (x-z cross-section, mm) of one scanline: clear faces and black columns, exact."""
+
     row: int
     slabs: list[Slab]
 
@@ -138,13 +143,16 @@ class ScanlineSource:
 
     @property
     def rows(self) -> int:
+        """Number of scanlines."""
         return int(self.row_offsets.size - 1)
 
     @property
     def columns(self) -> int:
+        """Pixels per scanline."""
         return int(self.cuts.shape[1] - 1)
 
     def elements(self, row: int) -> list[tuple[int, LensDesign | None]]:
+        """Scanline ``row``'s elements left to right: (width in pixels, its lens design or None for a bare pixel)."""
         i = row - self.row0
         a, b = int(self.row_offsets[i]), int(self.row_offsets[i + 1])
         return [(int(w), None if k < 0 else self.designs[k]) for w, k in zip(self.widths[a:b], self.design_index[a:b])]
@@ -231,6 +239,7 @@ class PrintGeometry:
 
     @property
     def margin_mm(self) -> float:
+        """Clear frame around the pixel area (mm)."""
         return self.source.margin_mm
 
     @property
@@ -240,10 +249,12 @@ class PrintGeometry:
 
     @property
     def scanline_mm(self) -> float:
+        """Height of one scanline along y (mm)."""
         return self.source.scanline_mm
 
     @property
     def rows(self) -> int:
+        """Number of scanlines."""
         return self.source.total_rows
 
     @property

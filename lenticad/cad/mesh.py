@@ -161,6 +161,7 @@ def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):
 
 
 def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: float) -> StripMesh:
+    """The clear and black triangle meshes of one strip (closed 2-manifolds, mm), lens arcs sampled to ``tol_mm``."""
     import manifold3d as m3d
 
     parts: dict[str, list] = {"clear": [], "black": []}

@@ -19,6 +19,8 @@ from ..solver.lenses import ManufacturingError
 
 @dataclass(frozen=True)
 class Strip:
+    """One tile of the print: scanlines [row0, row1) and pixel columns [col0, col1), with its place (mm)."""
+
     index: int
     row_start: int
     row_end: int  # exclusive

@@ -66,6 +66,7 @@ class PrintedSurfaceModel:
         )
 
     def key(self) -> tuple[float, float, float, float]:
+        """A hashable identity (memoised landing tables are keyed by it)."""
         return (self.layer_mm, self.voxel_mm, self.smoothing_mm, self.roughness_rms_mm)
 
 

@@ -29,6 +29,7 @@ class Placed:
     z_vertex: float = 0.0
 
     def z(self, x: np.ndarray) -> np.ndarray:
+        """Height (mm) of the placed surface at ``x`` (mm), same shape as ``x``."""
         return self.z_vertex - self.surface.sag(np.asarray(x) - self.x_centre)
 
     def normal(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -26,12 +26,15 @@ class Surface:
     """A graph surface: ``sag``, ``slope`` = d sag/dx, ``sag_dd`` = d² sag/dx², ``curvature``."""
 
     def sag(self, x: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+        """Sag (mm, positive downwards from the vertex) at ``x`` (mm); same shape as ``x``."""
         raise NotImplementedError
 
     def slope(self, x: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+        """d sag / dx at ``x`` (mm); same shape as ``x``."""
         raise NotImplementedError
 
     def sag_dd(self, x: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+        """d² sag / dx² (1/mm) at ``x`` (mm); same shape as ``x``."""
         raise NotImplementedError
 
     def curvature(self, x: np.ndarray) -> np.ndarray:
@@ -46,13 +49,18 @@ class Surface:
 
 @dataclass(frozen=True)
 class Plane(Surface):
+    """The flat surface z = 0."""
+
     def sag(self, x):
+        """Sag (mm, positive downwards from the vertex) at ``x`` (mm); same shape as ``x``."""
         return np.zeros_like(np.asarray(x, dtype=np.float64))
 
     def slope(self, x):
+        """d sag / dx at ``x`` (mm); same shape as ``x``."""
         return np.zeros_like(np.asarray(x, dtype=np.float64))
 
     def sag_dd(self, x):
+        """d² sag / dx² (1/mm) at ``x`` (mm); same shape as ``x``."""
         return np.zeros_like(np.asarray(x, dtype=np.float64))
 
 
@@ -72,20 +80,24 @@ class Conic(Surface):
         return np.sqrt(np.maximum(1.0 - self._q(x), 0.0))
 
     def sag(self, x):
+        """Sag (mm, positive downwards from the vertex) at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         return self.c * x * x / (1.0 + self._root(x))
 
     def slope(self, x):
+        """d sag / dx at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         root = self._root(x)
         return np.divide(self.c * x, root, out=np.full_like(x, np.inf), where=root > 0)
 
     def sag_dd(self, x):
+        """d² sag / dx² (1/mm) at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         root = self._root(x)
         return np.divide(self.c, root**3, out=np.full_like(x, np.inf), where=root > 0)
 
     def is_graph_over(self, half_width: float) -> bool:
+        """Whether the surface is a single-valued graph over ``|x| <= half_width`` (mm)."""
         return bool((1.0 + self.k) * self.c * self.c * half_width * half_width < 1.0)
 
 
@@ -103,9 +115,11 @@ class EvenAsphere(Surface):
 
     @property
     def conic(self) -> Conic:
+        """The asphere's conic base (its terms beyond the conic dropped)."""
         return Conic(self.c, self.k)
 
     def sag(self, x):
+        """Sag (mm, positive downwards from the vertex) at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         x2 = x * x
         out = self.conic.sag(x)
@@ -116,6 +130,7 @@ class EvenAsphere(Surface):
         return out
 
     def slope(self, x):
+        """d sag / dx at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         x2 = x * x
         out = self.conic.slope(x)
@@ -126,6 +141,7 @@ class EvenAsphere(Surface):
         return out
 
     def sag_dd(self, x):
+        """d² sag / dx² (1/mm) at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         x2 = x * x
         out = self.conic.sag_dd(x)
@@ -137,6 +153,7 @@ class EvenAsphere(Surface):
         return out
 
     def is_graph_over(self, half_width: float) -> bool:
+        """Whether the surface is a single-valued graph over ``|x| <= half_width`` (mm)."""
         return self.conic.is_graph_over(half_width)
 
 
@@ -147,6 +164,7 @@ class EvenPolynomial(Surface):
     coeffs: tuple[float, ...]
 
     def sag(self, x):
+        """Sag (mm, positive downwards from the vertex) at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         x2 = x * x
         out = np.zeros_like(x)
@@ -157,6 +175,7 @@ class EvenPolynomial(Surface):
         return out
 
     def slope(self, x):
+        """d sag / dx at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         x2 = x * x
         out = np.zeros_like(x)
@@ -167,6 +186,7 @@ class EvenPolynomial(Surface):
         return out
 
     def sag_dd(self, x):
+        """d² sag / dx² (1/mm) at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         x2 = x * x
         out = np.zeros_like(x)
@@ -185,9 +205,11 @@ class Polyline(Surface):
     sags: tuple[float, ...]
 
     def sag(self, x):
+        """Sag (mm, positive downwards from the vertex) at ``x`` (mm); same shape as ``x``."""
         return np.interp(np.asarray(x, dtype=np.float64), self.xs, self.sags)
 
     def slope(self, x):
+        """d sag / dx at ``x`` (mm); same shape as ``x``."""
         x = np.asarray(x, dtype=np.float64)
         xs, zs = np.asarray(self.xs), np.asarray(self.sags)
         seg = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
@@ -195,6 +217,7 @@ class Polyline(Surface):
         return np.where((x < xs[0]) | (x > xs[-1]), 0.0, s)
 
     def sag_dd(self, x):
+        """d² sag / dx² (1/mm) at ``x`` (mm); same shape as ``x``."""
         return np.zeros_like(np.asarray(x, dtype=np.float64))
 
 
@@ -211,13 +234,17 @@ class Decentred(Surface):
     shift: float
 
     def sag(self, x):
+        """Sag (mm, positive downwards from the vertex) at ``x`` (mm); same shape as ``x``."""
         return self.base.sag(np.asarray(x, dtype=np.float64) - self.shift)
 
     def slope(self, x):
+        """d sag / dx at ``x`` (mm); same shape as ``x``."""
         return self.base.slope(np.asarray(x, dtype=np.float64) - self.shift)
 
     def sag_dd(self, x):
+        """d² sag / dx² (1/mm) at ``x`` (mm); same shape as ``x``."""
         return self.base.sag_dd(np.asarray(x, dtype=np.float64) - self.shift)
 
     def is_graph_over(self, half_width: float) -> bool:
+        """Whether the surface is a single-valued graph over ``|x| <= half_width`` (mm)."""
         return self.base.is_graph_over(half_width + abs(self.shift))

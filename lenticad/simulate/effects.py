@@ -48,6 +48,7 @@ class Elements:
 
 
 def elements_of(layout: Layout, designs: dict[int, LensDesign], pitch: float, scanline: float, skin: float) -> Elements:
+    """Every element of the layout as flat arrays (row, x centre and width in mm, lens depth), for the simulator."""
     width = layout.widths.astype(np.int64)
     counts = np.diff(layout.row_offsets)
     row = np.repeat(np.arange(layout.rows), counts)
@@ -73,6 +74,7 @@ class Stages:
     timings_s: dict[str, float] = field(default_factory=dict)
 
     def tick(self, name: str, t0: float) -> float:
+        """Record stage ``name`` as run since ``t0`` (perf_counter seconds); returns the time now."""
         now = time.perf_counter()
         self.timings_s[name] = self.timings_s.get(name, 0.0) + now - t0
         return now

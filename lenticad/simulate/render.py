@@ -212,10 +212,24 @@ def simulate_pinhole(
     grid: np.ndarray | None = None,
     other: dict[str, tuple[float, dict[int, float]]] | None = None,
 ) -> dict[str, Any]:
-    """Simulate the ideal print and write views, EPIs, ``psnr.json`` and ``psnr.png`` into ``out_dir``.
+    """Simulate the ideal (pinhole) print and write views, EPIs, ``psnr.json`` and ``psnr.png``.
 
-    ``grid`` (U, rows, n, C), the solver's input, adds input-vs-output EPI comparisons.
-    Returns the PSNR table.
+    Parameters
+    ----------
+    layout : Layout
+    out_dir : str or Path
+        Receives ``views/view_NNN.png`` (one per angular sample), ``epi_output.png``, and with
+        ``grid`` ``epi_input_vs_output.png``; ``psnr.json``/``psnr.png``.
+    grid : (U, rows, n, C) float array, optional
+        The solver's input (the resampled light field): the input-vs-output EPI.
+    other : dict, optional
+        ``{model name: (adaptive error, {width: regular error})}`` of the error model the layout was
+        not solved with (:func:`lenticad.pipeline.other_model_errors`), for the second PSNR section.
+
+    Returns
+    -------
+    dict
+        The PSNR table written to ``psnr.json``.
     """
     out = Path(out_dir)
     (out / "views").mkdir(parents=True, exist_ok=True)

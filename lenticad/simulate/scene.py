@@ -45,6 +45,9 @@ class SceneError(LenticadError):
 
 @dataclass(frozen=True)
 class Scene:
+    """What the scene simulation shows: the viewer's path, the print's appearance and the effects (see the
+    module docstring for the TOML form)."""
+
     viewer_distance_mm: float = 600.0
     path_mm: tuple[float, float] = (-120.0, 120.0)
     vertical_offset_mm: float = 0.0
@@ -65,6 +68,7 @@ class Scene:
     source: str = field(default="(defaults)", compare=False)
 
     def positions_mm(self):
+        """(views,) the viewer's positions along the path (mm, across the print)."""
         import numpy as np
 
         return np.linspace(self.path_mm[0], self.path_mm[1], self.views)
@@ -98,6 +102,7 @@ _FIELDS = {
 
 
 def scene_from_dict(data: dict[str, Any], source: str) -> Scene:
+    """A validated :class:`Scene` from a parsed TOML document; ``source`` names it in errors (:class:`SceneError`)."""
     values: dict[str, Any] = {}
     unknown = set(data) - set(_FIELDS)
     if unknown:
@@ -129,6 +134,7 @@ def _num(source, name, v, lo=None, hi=None, integer=False):
 
 
 def validate_scene(s: Scene) -> Scene:
+    """``s`` with every field checked (finite, in range, known names); raises :class:`SceneError` naming the field."""
     src = s.source
     d = _num(src, "[viewer] distance_mm", s.viewer_distance_mm, 0)
     if not (isinstance(s.path_mm, (list, tuple)) and len(s.path_mm) == 2):

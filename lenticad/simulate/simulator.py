@@ -179,6 +179,8 @@ def _rotation(scene: Scene, on: bool) -> LensRotation | None:
 
 @dataclass
 class Simulation:
+    """Simulated views (V, rows, n, C), the effect decisions and the stage timings of one scene simulation."""
+
     views: np.ndarray  # (V, rows, n, C) in the layout's encoding
     positions_mm: np.ndarray
     decisions: list[dict[str, Any]]
@@ -354,6 +356,8 @@ def ssim(a: np.ndarray, b: np.ndarray, peak: float = 1.0) -> float:
 
 
 def metrics(views: np.ndarray, ref: np.ndarray) -> dict[str, list[float]]:
+    """Per view PSNR (dB, None where identical) and SSIM of ``views`` against ``ref`` (both (V, H, W, C),
+    clipped to [0, 1])."""
     a, b = np.clip(views, 0, 1), np.clip(ref, 0, 1)
     if a.shape[-1] != b.shape[-1]:
         a = np.repeat(a, b.shape[-1], axis=-1) if a.shape[-1] == 1 else a

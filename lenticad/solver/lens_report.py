@@ -98,6 +98,7 @@ def comparison(fov_deg: float, index: float, views: int, width_mm: float, **spec
 
 
 def comparison_markdown(rows: list[dict[str, Any]], title: str) -> str:
+    """The model × image-surface comparison ``rows`` as a Markdown table under ``title``."""
     lines = [
         f"### {title}",
         "",
@@ -115,5 +116,6 @@ def comparison_markdown(rows: list[dict[str, Any]], title: str) -> str:
 
 
 def write_comparison(rows: list[dict[str, Any]], out_dir: Path, title: str) -> None:
+    """Write the comparison as ``comparison.md`` and ``comparison.json`` into ``out_dir``."""
     (out_dir / "comparison.json").write_text(json.dumps(rows, indent=1) + "\n")
     (out_dir / "comparison.md").write_text(comparison_markdown(rows, title) + "\n")

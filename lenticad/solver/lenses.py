@@ -58,7 +58,27 @@ class ManufacturingError(LenticadError):
 
 @dataclass(frozen=True)
 class DesignSpec:
-    """What a normalised design depends on."""
+    """What a normalised design (a lens 1 mm wide, scaled to its width afterwards) depends on.
+
+    Attributes
+    ----------
+    fov_deg : float
+        Full field of view of the lens (degrees), split into ``views`` equal view angles.
+    index : float
+        Refractive index of the clear resin.
+    views : int
+        Pixels under the lens (= its width in image-surface pixels).
+    model : "spherical" or "aspheric"
+        Lens surface: a circle, or a conic with ``asphere_terms`` even polynomial terms.
+    image_surface : "planar", "patches", "facets" or "curve"
+        Shape of the black-resin image surface, optimised with the lens.
+    rays_per_view : int
+        Rays per view bundle across the aperture in the optimisation.
+    asphere_terms : int
+        Even terms beyond the conic (2 = a4, a6; up to 5).
+    rotation_deg : float
+        Tilt of the lens's views towards a viewer (paper "Lens Rotation"); 0 upright.
+    """
 
     fov_deg: float
     index: float
@@ -70,6 +90,7 @@ class DesignSpec:
     rotation_deg: float = 0.0  # axis turned towards +x by this much (lens rotation); 0: upright
 
     def validate(self) -> DesignSpec:
+        """This spec, or :class:`ParameterError` naming the field that cannot be designed."""
         if not 0 < self.fov_deg < 180:
             raise ParameterError(f"field of view: expected 0 < F < 180 degrees, got {self.fov_deg}")
         if not self.index > 1:
@@ -95,6 +116,7 @@ class DesignSpec:
         return self
 
     def key(self) -> str:
+        """The cache key: a stable hash of every field and the design code's version."""
         fields = asdict(self)
         if fields["rotation_deg"] == 0.0:  # upright designs keep the keys they had before rotation existed
             del fields["rotation_deg"]
@@ -129,6 +151,7 @@ class ImageSurface:
         return p[0] + p[1] * x**2 + p[2] * x**4
 
     def scaled(self, factor: float) -> ImageSurface:
+        """The image surface scaled by ``factor`` (designs are made at 1 mm and scaled to their width)."""
         p = np.asarray(self.params, dtype=np.float64)
         if self.kind == "curve":  # d + b2 x² + b4 x⁴: b2 ~ 1/length, b4 ~ 1/length³
             p = np.array([p[0] * factor, p[1] / factor, p[2] / factor**3])
@@ -150,6 +173,27 @@ class LensDesign:
     aperture centre, designed for the turned bundles (a decentred sphere is exactly a sphere turned
     about its centre). Turning a whole cell rigidly would carry its pixels ``d sin φ`` into the
     neighbour's column, which cannot be printed.
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        What the design was made for.
+    width_mm : float
+        Lens width (mm).
+    c, k : float
+        Vertex curvature (1/mm) and conic constant of the lens surface.
+    coeffs : tuple of float
+        Even asphere coefficients a4, a6, ... (mm^(1-2i)).
+    image : ImageSurface
+        The image surface (kind and depths below the vertex, mm).
+    per_view_rms_px : tuple of float
+        (views,) rms focus error of each view's bundle (pixel widths).
+    mse_px2, start_mse_px2 : float
+        Mean squared focus error of the design and of the optimiser's start (px²).
+    failed_rays, nfev : int
+        Rays that missed in the final trace; cost evaluations the optimiser made.
+    decentre_mm : float
+        Offset of a rotated lens's vertex from the aperture centre (mm; 0 upright).
     """
 
     spec: DesignSpec
@@ -167,18 +211,22 @@ class LensDesign:
 
     @property
     def half_width_mm(self) -> float:
+        """Half the lens width (mm)."""
         return 0.5 * self.width_mm
 
     @property
     def pixel_mm(self) -> float:
+        """Width of one pixel under the lens (mm)."""
         return self.width_mm / self.spec.views
 
     @property
     def rms_px(self) -> float:
+        """RMS focus error over all views (pixels)."""
         return math.sqrt(self.mse_px2)
 
     @property
     def rotation_deg(self) -> float:
+        """The lens's tilt towards the viewer (degrees; 0 upright)."""
         return self.spec.rotation_deg
 
     @property
@@ -234,6 +282,7 @@ class LensDesign:
         )
 
     def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dictionary (coefficients in mm), as cached and written into manifests."""
         return {
             "spec": asdict(self.spec),
             "width_mm": self.width_mm,
@@ -262,6 +311,7 @@ class LensDesign:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> LensDesign:
+        """The design saved with :meth:`to_dict`."""
         img = d["image_surface"]
         params = img.get("depths_mm", img.get("d_b2_b4_mm"))
         return cls(
@@ -651,6 +701,18 @@ def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = Tr
     """Design (or fetch from the cache) the lens of ``spec`` and scale it to ``width_mm``.
 
     A lens rotated by -φ is the mirror image of the one rotated by +φ; only the latter is designed.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+    width_mm : float
+        The lens width (mm); the design is made at 1 mm and scaled.
+    use_cache : bool
+        Read and write the on-disk cache (:func:`cache_dir`).
+
+    Returns
+    -------
+    LensDesign
     """
     spec = spec.validate()
     if not (math.isfinite(width_mm) and width_mm > 0):
@@ -680,6 +742,35 @@ def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = Tr
             _MEMO.clear()
         _MEMO[str(path)] = design
     return design.scaled(width_mm)
+
+
+def design_lenses(
+    profile, *, model: str = "aspheric", image_surface: str = "planar", widths_mm: Sequence[float] | None = None
+) -> dict[float, LensDesign]:
+    """Design (or fetch from the cache) every lens of a print profile.
+
+    Parameters
+    ----------
+    profile : PrintProfile
+        Field of view, refractive index, pixel pitch and the candidate lens widths.
+    model, image_surface : str
+        The lens model and image surface (as ``lenticad lenses --model/--image-surface``).
+    widths_mm : sequence of float, optional
+        Lens widths to design (mm, whole numbers of pixels); default: every width of the profile.
+
+    Returns
+    -------
+    dict float -> LensDesign
+        One design per lens width (mm), scaled to that width.
+    """
+    out = {}
+    for w in widths_mm if widths_mm is not None else profile.lens_widths_mm:
+        views = int(round(w / profile.pixel_pitch_mm))
+        if views < 1 or abs(views * profile.pixel_pitch_mm - w) > 1e-9:
+            raise ParameterError(f"lens width {w} mm: not a whole number of {profile.pixel_pitch_mm} mm pixels")
+        spec = DesignSpec(profile.fov_deg, profile.clear_refractive_index, views, model, image_surface)
+        out[float(w)] = design_lens(spec, float(w))
+    return out
 
 
 _MEMO: dict[str, LensDesign] = {}  # designs read or made in this process, by cache file

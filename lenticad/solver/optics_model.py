@@ -72,6 +72,7 @@ class Viewing:
             raise ValueError(f"viewing: expected a finite distance > 0 and a path from <= to, got {self}")
 
     def as_array(self) -> np.ndarray:
+        """The viewing weights as a float64 array for the kernels."""
         return np.asarray(
             [
                 1.0,

@@ -22,7 +22,12 @@ def direct_crosstalk_percent(design, index, rays, printed):
     F = design.spec.fov_deg
     centres = -F / 2 + (np.arange(w) + 0.5) * F / w
     tr = trace_lens(
-        lens_surface(design, printed), design.image, design.half_width_mm, index, centres, rays,
+        lens_surface(design, printed),
+        design.image,
+        design.half_width_mm,
+        index,
+        centres,
+        rays,
         image_graph=image_graph(design),
     )
     res = focus_residuals_px(tr, design.width_mm, w, np.nan, design.image)[..., 0]

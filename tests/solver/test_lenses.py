@@ -260,3 +260,15 @@ def test_rotated_designs_in_parallel_processes_are_the_same(tmp_path, monkeypatc
     tilts = sorted(json.loads(f.read_text())["rotation_deg"] for f in (tmp_path / "b").glob("*.json"))
     assert tilts == [0.0, 0.0, 4.0, 12.0]  # the upright starts, +4 and +12 deg: no design for -4 or -12
     assert seen[-1] == (5, 5)
+
+
+def test_design_lenses_designs_every_width_of_a_profile():
+    import lenticad
+
+    profile = lenticad.load_profile()
+    designs = lenticad.design_lenses(profile, widths_mm=[1.0, 2.5])
+    assert sorted(designs) == [1.0, 2.5]
+    assert designs[2.5].spec.views == 5 and designs[2.5].width_mm == 2.5
+    assert lenticad.design_lens(designs[2.5].spec, 2.5) == designs[2.5]
+    with pytest.raises(lenticad.ParameterError, match="whole number"):
+        lenticad.design_lenses(profile, widths_mm=[0.75])
