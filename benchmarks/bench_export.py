@@ -114,7 +114,7 @@ def main() -> None:
     t_design = time.perf_counter() - t
     rows = []
     dt, man = run(layout, profile)
-    rows.append(("default: STEP (no pcurves) + assembly, 3MF + STL at 0.001 mm", dt, man, peak_gb()))
+    rows.append(("default: STEP per material (no pcurves), 3MF + STL at 0.001 mm", dt, man, peak_gb()))
     lines = [
         "## Export (`benchmarks/bench_export.py`)",
         "",
@@ -126,10 +126,13 @@ def main() -> None:
     ]
     strips = man["strips"]
     tm = {k: sum(s["timings_s"].get(k, 0.0) for s in strips) for k in ("mesh_s", "3mf_stl_s", "brep_s", "step_s")}
+    area_m2 = man["print_mm"]["width"] * man["print_mm"]["depth"] / 1e6
+    step_gb_m2 = man["_sizes"].get("STEP (per material)", 0) / 1e9 / area_m2
     lines += [
         f"Default export: **{dt:.1f} s** wall, peak resident memory **{rows[0][3]:.2f} GB** "
-        f"(target: <= 120 s, <= 4 GB). Work summed over strips: meshes {tm['mesh_s']:.1f} s, 3MF+STL "
-        f"{tm['3mf_stl_s']:.1f} s, B-rep {tm['brep_s']:.1f} s, STEP writing {tm['step_s']:.1f} s.",
+        f"(target: <= 60 s, <= 4 GB). Work summed over strips: meshes {tm['mesh_s']:.1f} s, 3MF+STL "
+        f"{tm['3mf_stl_s']:.1f} s, B-rep {tm['brep_s']:.1f} s (including each worker's build123d import), "
+        f"STEP writing {tm['step_s']:.1f} s. STEP: **{step_gb_m2:.1f} GB per m²** of print (target: <= 3).",
         "",
         "| file kind | total size (MB) |",
         "|---|---:|",
@@ -152,11 +155,11 @@ def main() -> None:
     for tol in (0.1, 0.01, 0.001):
         dt_t, m_t = run(layout, profile, tolerance_mm=tol, step=False)
         row(f"meshes only, chordal tolerance {tol} mm", dt_t, m_t)
-    row("STEP without pcurves (default) + assembly + meshes at 0.001 mm", dt, man)
-    dt_n, m_n = run(layout, profile, assembly=False)
-    row("STEP without pcurves, no assembly (--no-assembly) + meshes", dt_n, m_n)
+    row("default: STEP per material without pcurves + meshes at 0.001 mm", dt, man)
+    dt_a, m_a = run(layout, profile, assembly=True)
+    row("STEP + the assembly STEP (--assembly) + meshes", dt_a, m_a)
     dt_p, m_p = run(layout, profile, pcurves=True)
-    row("STEP with pcurves + assembly + meshes at 0.001 mm", dt_p, m_p)
+    row("STEP with pcurves (--pcurves) + meshes at 0.001 mm", dt_p, m_p)
     lines += ["", f"Rerun: `python benchmarks/bench_export.py` (measured {time.strftime('%Y-%m-%d')})."]
     text = "\n".join(lines)
     print(text)

@@ -315,7 +315,10 @@ DaskOpt = typer.Option(
 NameOpt = typer.Option("print", "--name", help="File name stem of the print files.")
 ToleranceOpt = typer.Option(1e-3, "--tolerance-mm", help="Chordal tolerance of the meshes (3MF, STL).")
 AssemblyOpt = typer.Option(
-    True, "--assembly/--no-assembly", help="Also write the assembly STEP (both materials as named parts) per strip."
+    False,
+    "--assembly/--no-assembly",
+    help="Also write the assembly STEP (both materials as named parts, for FreeCAD) per strip: about 40 % more "
+    "export time and STEP size (see README).",
 )
 JobsOpt = typer.Option(None, "--jobs", help="Parallel export processes (default: one per core).")
 ModelOpt = typer.Option(ModelChoice.aspheric, "--model", help="Lens model.")
@@ -323,6 +326,11 @@ ImageSurfaceOpt = typer.Option(
     ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape (curve is not exported)."
 )
 GrayOpt = typer.Option(GrayChoice.color2gray, "--gray", help="Colour to gray.")
+StepOpt = typer.Option(
+    True,
+    "--step/--no-step",
+    help="Write the exact STEP files (about half the export's time; the 3MF/STL do not need them).",
+)
 MaxBlackOpt = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's).")
 
 
@@ -563,6 +571,7 @@ def run_cmd(
     image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
     gray: GrayChoice = GrayOpt,
     max_black_mm: float | None = MaxBlackOpt,
+    step: bool = StepOpt,
     as_json: bool = JsonOpt,
 ) -> None:
     """Optimize, simulate and export: layout, views, EPIs, PSNR table, summary.png and print files in one go."""
@@ -622,6 +631,7 @@ def run_cmd(
                 gray,
                 max_black_mm,
                 True,
+                step=step,
             )
             times["export"] = time.perf_counter() - t
         exported = None if manifest is None else export_numbers(manifest, prof.layer_mm, prof.layer_time_s)
@@ -794,6 +804,7 @@ def _export(
     rotation=None,
     assembly_colours: bool = False,
     tiles=None,
+    step: bool = True,
 ) -> dict:
     import warnings
 
@@ -836,6 +847,7 @@ def _export(
             design_progress=lambda done, total: bar.update(lens_task, completed=done, total=total),
             assembly_colours=assembly_colours,
             tiles=tiles,
+            step=step,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -952,6 +964,7 @@ def export_cmd(
     image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
     gray: GrayChoice = GrayOpt,
     max_black_mm: float | None = MaxBlackOpt,
+    step: bool = StepOpt,
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
     dask: str | None = DaskOpt,
     resume: bool = typer.Option(
@@ -1008,6 +1021,7 @@ def export_cmd(
             rotation,
             assembly_colours,
             _tile_set(tiles),
+            step,
         )
     console.print(f"wrote print files into {out}")
     if as_json:
@@ -1044,7 +1058,7 @@ def calibrate_cmd(
     prof = load_profile(profile)
     layout = calibration_layout(prof, steps=steps)
     guide, csv_lines = calibration_guide(prof, layout)
-    _export(layout, prof, out, "calibration", 1e-3, False, True, None, "aspheric", "planar", "luminance", None, True)
+    _export(layout, prof, out, "calibration", 1e-3, False, False, None, "aspheric", "planar", "luminance", None, True)
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
         (tmp / "calibration.json").write_text(json.dumps(guide, indent=1) + "\n", encoding="utf-8")

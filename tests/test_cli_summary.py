@@ -26,7 +26,7 @@ def _files_on_disk(out):
 
 def test_run_json_summary_and_export_options(tmp_path, capsys):
     out = tmp_path / "out"
-    argv = ["run", SAMPLES / "wall_and_discs", "-o", out, "--json", "--name", "shop", "--no-assembly", "--jobs", "1"]
+    argv = ["run", SAMPLES / "wall_and_discs", "-o", out, "--json", "--name", "shop", "--assembly", "--jobs", "1"]
     code, stdout, _ = run(argv + ["--gray", "luminance", "--tolerance-mm", "0.002"], capsys)
     assert code == 0
     doc = json.loads(stdout)  # stdout holds the JSON and nothing else (no tables)
@@ -34,7 +34,7 @@ def test_run_json_summary_and_export_options(tmp_path, capsys):
     assert doc["out"] == str(out.resolve())
     assert doc["files"] == _files_on_disk(out)  # every file written, with its size
     assert "print/shop_t00.3mf" in doc["files"] and "summary.png" in doc["files"]
-    assert not [f for f in doc["files"] if "assembly" in f]  # --no-assembly reached the export
+    assert "print/shop_t00_assembly.step" in doc["files"]  # --assembly (off by default) reached the export
     assert set(doc["times_s"]) == {"optimize", "simulate", "export", "total"}
     assert all(v >= 0 for v in doc["times_s"].values())
     layout = json.loads((out / "layout.json").read_text())
@@ -76,9 +76,10 @@ def test_optimize_and_export_json(tmp_path, capsys):
     doc = json.loads(stdout)
     assert doc["command"] == "optimize" and set(doc["files"]) == {"layout.json", "layout.npz"}
     assert doc["print"]["error_model"] == "pinhole" and "export" not in doc and "psnr" not in doc
-    code, stdout, _ = run(["export", lay / "layout.json", "-o", tmp_path / "p", "--json", "--no-assembly"], capsys)
+    code, stdout, _ = run(["export", lay / "layout.json", "-o", tmp_path / "p", "--json"], capsys)
     assert code == 0
     doc = json.loads(stdout)
+    assert not [f for f in doc["files"] if "assembly" in f]  # the assembly STEP is opt-in
     assert doc["command"] == "export" and "manifest.json" in doc["files"] and doc["export"]["tiles"] == 1
     # a later call in the same process prints its tables again
     code, stdout, _ = run(["optimize", SAMPLES / "wall_and_discs", "-o", lay, "--error-model", "pinhole"], capsys)
@@ -147,3 +148,12 @@ def test_stages_are_shown_on_stderr_with_verbose(tmp_path):
         timeout=600,
     )
     assert quiet.returncode == 0 and "designing lenses" not in quiet.stderr  # no bars when piped, unless -v
+
+
+def test_export_without_step_writes_the_meshes_only(tmp_path, capsys):
+    lay = tmp_path / "lay"
+    assert main(["optimize", str(SAMPLES / "layered_planes"), "-o", str(lay), "--error-model", "pinhole"]) == 0
+    code, stdout, _ = run(["export", lay / "layout.json", "-o", tmp_path / "p", "--no-step", "--json"], capsys)
+    assert code == 0
+    files = json.loads(stdout)["files"]
+    assert not [f for f in files if f.endswith(".step")] and "print_t00.3mf" in files and "print_t00_clear.stl" in files

@@ -66,8 +66,8 @@ def test_export_on_a_cluster_writes_the_same_files(tmp_path, cluster):
 
     layout = make_layout([[1, 2, 5, 2], [5, 5]], seed=4)
     profile = load_profile()
-    a = export_print(layout, profile, tmp_path / "local", jobs=1, gray="luminance")
-    b = export_print(layout, profile, tmp_path / "dask", gray="luminance", map_tasks=cluster)
+    a = export_print(layout, profile, tmp_path / "local", jobs=1, gray="luminance", assembly=True)
+    b = export_print(layout, profile, tmp_path / "dask", gray="luminance", map_tasks=cluster, assembly=True)
     # every file byte for byte, the assembly STEP included
     files_a = {(s["index"], k): v["sha256"] for s in a["strips"] for k, v in s["files"].items()}
     files_b = {(s["index"], k): v["sha256"] for s in b["strips"] for k, v in s["files"].items()}

@@ -506,7 +506,7 @@ def export_print(
     tolerance_mm: float = 1e-3,
     pcurves: bool = False,
     step: bool = True,
-    assembly: bool = True,
+    assembly: bool = False,
     jobs: int | None = None,
     model: str = "aspheric",
     image_surface: str = "planar",

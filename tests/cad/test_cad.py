@@ -85,7 +85,7 @@ def test_export_files_read_back(tmp_path, small_layout, profile):
     import lib3mf
     from build123d import import_step
 
-    manifest = export_print(small_layout, profile, tmp_path, name="t", jobs=1, gray="luminance")
+    manifest = export_print(small_layout, profile, tmp_path, name="t", jobs=1, gray="luminance", assembly=True)
     entry = manifest["strips"][0]
     files = {k: tmp_path / v["path"] for k, v in entry["files"].items()}
     for mat in ("clear", "black"):
