@@ -1,21 +1,51 @@
-"""The local process pool retries the tasks of a worker that died, as dask.distributed does."""
+"""The local process pool retries the tasks of a worker that died, as dask.distributed does.
+
+The scenarios kill worker processes on purpose, so each runs in a child Python of its own: whatever
+happens to it cannot take the test session down with it.
+"""
 
 from __future__ import annotations
 
-import pytest
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+TESTS = Path(__file__).resolve().parent
+
+SCENARIO = """
+import json, sys, warnings
+sys.path.insert(0, {tests!r})
 from helpers import always_die, die_once
-
 from lenticad.executors import ProcessPool, WorkerError
-
-
-def test_a_killed_worker_is_replaced_and_its_tasks_rerun(tmp_path):
-    jobs = [(i, str(tmp_path / "marker") if i == 3 else None) for i in range(6)]
-    with pytest.warns(UserWarning, match="worker process died"):
-        results = sorted(ProcessPool(2)(die_once, jobs))
-    assert results == [i * i for i in range(6)]  # every task's result exactly once
-    assert (tmp_path / "marker").read_text() == "died once"
-
-
-def test_workers_that_keep_dying_give_one_clear_error():
-    with pytest.warns(UserWarning), pytest.raises(WorkerError, match="died 3 times"):
+out = {{}}
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    jobs = [(i, {marker!r} if i == 3 else None) for i in range(6)]
+    out["results"] = sorted(ProcessPool(2)(die_once, jobs))
+    out["warnings_1"] = [str(w.message) for w in caught]
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    try:
         list(ProcessPool(2, retries=2)(always_die, [1, 2]))
+        out["error"] = None
+    except WorkerError as exc:
+        out["error"] = str(exc)
+    out["warnings_2"] = [str(w.message) for w in caught]
+print(json.dumps(out))
+"""
+
+
+def test_dead_workers_are_replaced_their_tasks_rerun_and_a_hopeless_case_is_one_error(tmp_path):
+    marker = tmp_path / "marker"
+    code = SCENARIO.format(tests=str(TESTS), marker=str(marker))
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, encoding="utf-8", errors="replace", timeout=300
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    assert out["results"] == [i * i for i in range(6)]  # every task's result exactly once
+    assert marker.read_text() == "died once"
+    assert any("worker process died" in w for w in out["warnings_1"])
+    assert out["error"] is not None and "died 3 times" in out["error"]
+    assert len(out["warnings_2"]) == 2  # retries 1 and 2 of 2, then the error
