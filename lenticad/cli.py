@@ -525,11 +525,14 @@ def simulate_cmd(
         s = layout.sampling
         grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
     with staged_output(out) as tmp:
-        table = simulate_pinhole(layout, tmp, grid=grid)
-        if sc is not None:
-            from .simulate.report import run_scene
+        with _stages() as stage:
+            stage("simulating the pinhole views")
+            table = simulate_pinhole(layout, tmp, grid=grid)
+            if sc is not None:
+                from .simulate.report import run_scene
 
-            result = run_scene(layout, _profile_for(layout, profile), sc, tmp, grid)
+                stage("simulating the scene (designs, landing tables, effects, report)")
+                result = run_scene(layout, _profile_for(layout, profile), sc, tmp, grid)
     _print_psnr(table)
     if sc is not None:
         t = Table(title="Scene simulation: effects")
@@ -611,9 +614,11 @@ def run_cmd(
     manifest = None
     with staged_output(out) as tmp:
         t = time.perf_counter()
-        other = other_model_errors(layout, display_grid, prof, model=_v(model), image_surface=_v(image_surface))
-        save_layout(layout, tmp)
-        table = simulate_pinhole(layout, tmp, grid=display_grid, other=other)
+        with _stages() as stage:
+            stage("scoring under the other error model, simulating the views")
+            other = other_model_errors(layout, display_grid, prof, model=_v(model), image_surface=_v(image_surface))
+            save_layout(layout, tmp)
+            table = simulate_pinhole(layout, tmp, grid=display_grid, other=other)
         times["simulate"] = time.perf_counter() - t
         if export:
             t = time.perf_counter()

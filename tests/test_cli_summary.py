@@ -148,6 +148,23 @@ def test_stages_are_shown_on_stderr_with_verbose(tmp_path):
         timeout=600,
     )
     assert quiet.returncode == 0 and "designing lenses" not in quiet.stderr  # no bars when piped, unless -v
+    sim = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lenticad",
+            "-v",
+            "simulate",
+            str(tmp_path / "o" / "layout.json"),
+            "-o",
+            str(tmp_path / "s"),
+        ],
+        capture_output=True,
+        encoding="utf-8",
+        errors="replace",
+        timeout=600,
+    )
+    assert sim.returncode == 0 and "simulating the pinhole views" in sim.stderr
 
 
 def test_export_without_step_writes_the_meshes_only(tmp_path, capsys):
