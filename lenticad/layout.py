@@ -241,7 +241,29 @@ def _json_float(x: float | None) -> float | str | None:
 
 
 def layout_to_json(layout: Layout) -> dict[str, Any]:
-    """The human-readable part of a layout."""
+    """The human-readable part of a layout (the ``layout.json`` document)."""
+    return {**_json_head(layout), "scanlines": [_json_scanline(layout, r) for r in range(layout.sampling.rows)]}
+
+
+def _json_scanline(layout: Layout, r: int) -> dict[str, Any]:
+    return {
+        "widths_px": layout.scanline_widths(r).tolist(),
+        "error": float(layout.row_error[r]),
+        "objective": _json_float(float(layout.row_objective[r])),
+    }
+
+
+def _write_layout_json(layout: Layout, fh) -> None:
+    """``layout_to_json`` written to the text file ``fh`` one scanline at a time (a whole print's
+    element widths never become one Python list): the head indented, one line per scanline."""
+    head = json.dumps(_json_head(layout), indent=1, allow_nan=False)
+    fh.write(head[:-2] + ',\n "scanlines": [')
+    for r in range(layout.sampling.rows):
+        fh.write(("\n  " if r == 0 else ",\n  ") + json.dumps(_json_scanline(layout, r), allow_nan=False))
+    fh.write("\n ]\n}")
+
+
+def _json_head(layout: Layout) -> dict[str, Any]:
     s = layout.sampling
     return {
         "schema": SCHEMA,
@@ -272,15 +294,27 @@ def layout_to_json(layout: Layout) -> dict[str, Any]:
         },
         "pixels_file": "layout.npz",
         "pixel_order": "bin order: pixels[r, s+j] is angular bin j of the element starting at column s",
-        "scanlines": [
-            {
-                "widths_px": [int(w) for w in layout.scanline_widths(r)],
-                "error": float(layout.row_error[r]),
-                "objective": _json_float(float(layout.row_objective[r])),
-            }
-            for r in range(s.rows)
-        ],
     }
+
+
+def _savez_streamed(path: Path, **arrays) -> None:
+    """``np.savez_compressed`` (a zip of ``.npy`` members, fixed 1980 timestamps: the same arrays give the
+    same bytes) written in slices of about 4 MB, so no copy of a large array is made."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+        for name, value in arrays.items():
+            arr = np.asarray(value)
+            if not arr.flags.c_contiguous:  # (ascontiguousarray would make a 0-d value 1-d)
+                arr = arr.copy(order="C")
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with zf.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array_header_1_0(member, np.lib.format.header_data_from_array_1_0(arr))
+                flat = arr.reshape(-1)
+                step = max(1, (4 << 20) // max(1, arr.itemsize))
+                for i in range(0, flat.size, step):
+                    member.write(memoryview(flat[i : i + step]).cast("B"))
 
 
 def save_layout(layout: Layout, out_dir: str | Path) -> Path:
@@ -301,21 +335,21 @@ def save_layout(layout: Layout, out_dir: str | Path) -> Path:
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    import io
+    from .output import published
 
-    buf = io.BytesIO()
-    np.savez_compressed(
-        buf,
-        schema_version=np.int64(SCHEMA_VERSION),
-        pixels=layout.pixels,
-        widths=layout.widths,
-        row_offsets=layout.row_offsets,
-        row_error=layout.row_error,
-        row_objective=layout.row_objective,
-    )
-    _atomic_write_bytes(out / "layout.npz", buf.getvalue())
-    text = json.dumps(layout_to_json(layout), indent=1, allow_nan=False)
-    _atomic_write_bytes(out / "layout.json", text.encode("utf-8"))
+    # straight into the file (atomic and durable): a whole print's pixels are not held twice in memory
+    with published(out / "layout.npz", out / ".layout.npz.tmp") as tmp:
+        _savez_streamed(
+            tmp,
+            schema_version=np.int64(SCHEMA_VERSION),
+            pixels=layout.pixels,
+            widths=layout.widths,
+            row_offsets=layout.row_offsets,
+            row_error=layout.row_error,
+            row_objective=layout.row_objective,
+        )
+    with published(out / "layout.json", out / ".layout.json.tmp") as tmp, open(tmp, "w", encoding="utf-8") as fh:
+        _write_layout_json(layout, fh)
     return out / "layout.json"
 
 

@@ -74,3 +74,22 @@ def test_missing_files(tmp_path, layout):
 def test_psnr():
     assert psnr_db(1e-2) == pytest.approx(20.0)
     assert psnr_db(0.0) == float("inf")
+
+
+def test_saving_a_layout_does_not_hold_its_pixels_twice(tmp_path):
+    """layout.npz is written straight to its file: the traced memory of a save stays well below the
+    pixels' size (an in-memory buffer and its copy would need about twice it)."""
+    import tracemalloc
+
+    from helpers import make_layout
+
+    from lenticad.layout import load_layout, save_layout
+
+    layout = make_layout([[1] * 4000] * 250, seed=3)  # pixels 250 x 4000 x 3 float64: 24 MB
+    tracemalloc.start()
+    save_layout(layout, tmp_path / "lay")
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert layout.pixels.nbytes > 20e6 and peak < 0.8 * layout.pixels.nbytes, (peak, layout.pixels.nbytes)
+    assert load_layout(tmp_path / "lay").pixels.tobytes() == layout.pixels.tobytes()
+    assert sorted(p.name for p in (tmp_path / "lay").iterdir()) == ["layout.json", "layout.npz"]
