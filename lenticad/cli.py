@@ -997,7 +997,7 @@ def export_cmd(
     ),
     as_json: bool = JsonOpt,
 ) -> None:
-    """Write STEP (per material, assembly), 3MF, STL, inspect.scad, backlight and manifest.json per strip."""
+    """Write STEP per material (--assembly: both as parts), 3MF, STL, inspect.scad, backlight, manifest.json."""
     from .layout import load_layout
     from .solver.lenses import LensRotation
 
@@ -1051,7 +1051,7 @@ def calibrate_cmd(
     profile: str = ProfileOpt,
     steps: int = typer.Option(11, "--steps", help="Steps of the black-thickness wedge."),
 ) -> None:
-    """Write a test print: a black step wedge and one scanline of every candidate lens width."""
+    """Write a test print: a black step wedge and the lens strip (one scanline of every lens width), with its guide."""
     from .cad.calibrate import calibration_layout
     from .layout import save_layout
     from .profiles import load_profile
