@@ -453,9 +453,17 @@ def optimize_cmd(
         )
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
         if as_json:
-            from .summary import summary
+            from .summary import summary, written_files
 
-            _emit_json(summary("optimize", out, layout=layout, times_s={"optimize": time.perf_counter() - t0}))
+            _emit_json(
+                summary(
+                    "optimize",
+                    out,
+                    layout=layout,
+                    times_s={"optimize": time.perf_counter() - t0},
+                    files=written_files(out, ["layout.json", "layout.npz"]),
+                )
+            )
         return
     layout, _ = _optimize(
         lightfield,
@@ -478,9 +486,17 @@ def optimize_cmd(
         save_layout(layout, tmp)
     console.print(f"wrote {out / 'layout.json'}")
     if as_json:
-        from .summary import summary
+        from .summary import summary, written_files
 
-        _emit_json(summary("optimize", out, layout=layout, times_s={"optimize": time.perf_counter() - t0}))
+        _emit_json(
+            summary(
+                "optimize",
+                out,
+                layout=layout,
+                times_s={"optimize": time.perf_counter() - t0},
+                files=written_files(out, ["layout.json", "layout.npz"]),
+            )
+        )
 
 
 @app.command("simulate")
@@ -582,7 +598,7 @@ def run_cmd(
     from .pipeline import other_model_errors
     from .profiles import load_profile as _load_profile
     from .simulate import simulate_pinhole
-    from .summary import export_numbers, summary, write_summary_png
+    from .summary import export_numbers, summary, write_summary_png, written_files
 
     _json_mode(as_json)
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
@@ -648,6 +664,7 @@ def run_cmd(
             exported,
             f"lenticad run: {Path(lightfield).name}, profile {prof.name}",
         )
+        written = written_files(tmp)  # the staging folder holds exactly what this run writes
     times["total"] = time.perf_counter() - t0
     _print_psnr(table)
     console.print(f"wrote layout, simulation, summary.png{' and print files' if export else ''} into {out}")
@@ -662,6 +679,7 @@ def run_cmd(
                 layer_mm=prof.layer_mm,
                 layer_time_s=prof.layer_time_s,
                 times_s=times,
+                files=written,
             )
         )
 
@@ -1030,7 +1048,7 @@ def export_cmd(
         )
     console.print(f"wrote print files into {out}")
     if as_json:
-        from .summary import summary
+        from .summary import manifest_files, summary, written_files
 
         _emit_json(
             summary(
@@ -1041,6 +1059,7 @@ def export_cmd(
                 layer_mm=prof.layer_mm,
                 layer_time_s=prof.layer_time_s,
                 times_s={"export": time.perf_counter() - t0},
+                files=written_files(out, manifest_files(manifest)),
             )
         )
 

@@ -21,11 +21,25 @@ SCHEMA = "lenticad.summary"
 SCHEMA_VERSION = 1
 
 
-def _files(out: Path) -> dict[str, int]:
-    """Every file under ``out``: relative path (POSIX) -> bytes."""
+def written_files(out: Path, names=None) -> dict[str, int]:
+    """Relative path (POSIX) -> bytes of the files ``names`` (relative to ``out``) that exist, or of
+    every file under ``out`` (``names`` None: a command's own staging folder holds only its files)."""
+    out = Path(out)
+    if names is not None:
+        return {n: (out / n).stat().st_size for n in sorted(names) if (out / n).is_file()}
     if not out.is_dir():
         return {}
-    return {p.relative_to(out).as_posix(): p.stat().st_size for p in sorted(out.rglob("*")) if p.is_file()}
+    return {
+        p.relative_to(out).as_posix(): p.stat().st_size
+        for p in sorted(out.rglob("*"))
+        if p.is_file() and not p.name.startswith(".lenticad-")
+    }
+
+
+def manifest_files(manifest: dict) -> list[str]:
+    """The files an export wrote, as its manifest lists them (with the manifest itself)."""
+    names = {f["path"] for st in manifest["strips"] for f in st["files"].values()}
+    return sorted(names | set(manifest.get("other_files", {})) | {"manifest.json"})
 
 
 def _finite(x: float | None) -> float | None:
@@ -99,8 +113,10 @@ def summary(
     layer_mm: float | None = None,
     layer_time_s: float | None = None,
     times_s: dict[str, float] | None = None,
+    files: dict[str, int] | None = None,
 ) -> dict:
-    """The ``--json`` summary of one command (see the module docstring)."""
+    """The ``--json`` summary of one command (see the module docstring); ``files`` (path -> bytes) are
+    the files the command wrote (default: every file under ``out``)."""
     from . import __version__
 
     out = Path(out).resolve()
@@ -110,7 +126,7 @@ def summary(
         "lenticad": __version__,
         "command": command,
         "out": str(out),
-        "files": _files(out),
+        "files": files if files is not None else written_files(out),
         "times_s": {k: float(v) for k, v in (times_s or {}).items()},
     }
     if layout is not None:

@@ -76,9 +76,13 @@ def test_optimize_and_export_json(tmp_path, capsys):
     doc = json.loads(stdout)
     assert doc["command"] == "optimize" and set(doc["files"]) == {"layout.json", "layout.npz"}
     assert doc["print"]["error_model"] == "pinhole" and "export" not in doc and "psnr" not in doc
+    (tmp_path / "p").mkdir()
+    (tmp_path / "p" / "notes.txt").write_text("the shop's own file")
     code, stdout, _ = run(["export", lay / "layout.json", "-o", tmp_path / "p", "--json"], capsys)
     assert code == 0
     doc = json.loads(stdout)
+    assert "notes.txt" not in doc["files"] and (tmp_path / "p" / "notes.txt").is_file()  # written files only
+    assert doc["files"] == {k: v for k, v in _files_on_disk(tmp_path / "p").items() if k != "notes.txt"}
     assert not [f for f in doc["files"] if "assembly" in f]  # the assembly STEP is opt-in
     assert doc["command"] == "export" and "manifest.json" in doc["files"] and doc["export"]["tiles"] == 1
     # a later call in the same process prints its tables again
