@@ -331,6 +331,11 @@ StepOpt = typer.Option(
     "--step/--no-step",
     help="Write the exact STEP files (about half the export's time; the 3MF/STL do not need them).",
 )
+StepCompressOpt = typer.Option(
+    False,
+    "--step-compress",
+    help="Write the STEP files gzip-compressed as .stpZ (FreeCAD opens them; several times smaller, a little slower).",
+)
 MaxBlackOpt = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's).")
 
 
@@ -591,6 +596,7 @@ def run_cmd(
     gray: GrayChoice = GrayOpt,
     max_black_mm: float | None = MaxBlackOpt,
     step: bool = StepOpt,
+    step_compress: bool = StepCompressOpt,
     as_json: bool = JsonOpt,
 ) -> None:
     """Optimize, simulate and export: layout, views, EPIs, PSNR table, summary.png and print files in one go."""
@@ -653,6 +659,7 @@ def run_cmd(
                 max_black_mm,
                 True,
                 step=step,
+                step_compress=step_compress,
             )
             times["export"] = time.perf_counter() - t
         exported = None if manifest is None else export_numbers(manifest, prof.layer_mm, prof.layer_time_s)
@@ -828,6 +835,7 @@ def _export(
     assembly_colours: bool = False,
     tiles=None,
     step: bool = True,
+    step_compress: bool = False,
 ) -> dict:
     import warnings
 
@@ -871,6 +879,7 @@ def _export(
             assembly_colours=assembly_colours,
             tiles=tiles,
             step=step,
+            step_compress=step_compress,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -988,6 +997,7 @@ def export_cmd(
     gray: GrayChoice = GrayOpt,
     max_black_mm: float | None = MaxBlackOpt,
     step: bool = StepOpt,
+    step_compress: bool = StepCompressOpt,
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
     dask: str | None = DaskOpt,
     resume: bool = typer.Option(
@@ -1045,6 +1055,7 @@ def export_cmd(
             assembly_colours,
             _tile_set(tiles),
             step,
+            step_compress,
         )
     console.print(f"wrote print files into {out}")
     if as_json:

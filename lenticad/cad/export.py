@@ -178,6 +178,21 @@ def _bbox(verts: np.ndarray) -> list[list[float]]:
     return [verts.min(axis=0).tolist(), verts.max(axis=0).tolist()] if len(verts) else [[0, 0, 0], [0, 0, 0]]
 
 
+def compress_step(path: Path) -> Path:
+    """Gzip ``path`` (a written ``.step``) into ``.stpZ`` beside it (FreeCAD's compressed STEP) and
+    remove the ``.step``. The gzip header carries no name or time: the same STEP gives the same bytes."""
+    import gzip
+    import shutil as _shutil
+
+    target = path.with_suffix(".stpZ")
+    with published(target, target.with_name(f".{target.name}.tmp")) as tmp:
+        with open(path, "rb") as src, open(tmp, "wb") as raw:
+            with gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=6, mtime=0) as gz:
+                _shutil.copyfileobj(src, gz, 1 << 22)
+    path.unlink()
+    return target
+
+
 def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
     """One material's solids as a STEP file with OCCT's plain writer (no XDE document: faster)."""
     from build123d import Compound
@@ -356,6 +371,8 @@ def export_part(job: dict) -> dict:
         for mat in (CLEAR, BLACK):
             files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
             write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=job["pcurves"])
+            if job.get("step_compress"):
+                files[f"step_{mat}"] = compress_step(files[f"step_{mat}"])
         result["step_volume_mm3"] = {mat: float(sum(x.volume for x in solids[mat])) for mat in (CLEAR, BLACK)}
         if job["assembly"]:
             files["step_assembly"] = out / f"{stem}_assembly.step"
@@ -367,6 +384,8 @@ def export_part(job: dict) -> dict:
                 pcurves=job["pcurves"],
                 colours=job.get("assembly_colours", False),
             )
+            if job.get("step_compress"):
+                files["step_assembly"] = compress_step(files["step_assembly"])
         result["timings_s"]["step_s"] = time.perf_counter() - t0
     result["files"] = {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()}
     from ..executors import peak_rss_mb
@@ -506,6 +525,7 @@ def export_print(
     tolerance_mm: float = 1e-3,
     pcurves: bool = False,
     step: bool = True,
+    step_compress: bool = False,
     assembly: bool = False,
     jobs: int | None = None,
     model: str = "aspheric",
@@ -534,6 +554,8 @@ def export_print(
         Chordal tolerance of the meshes (3MF, STL); STEP is exact.
     pcurves, step, assembly : bool
         STEP with parametric curves; write STEP at all; also the assembly STEP per tile.
+    step_compress : bool
+        Write each STEP gzip-compressed as ``.stpZ`` (FreeCAD reads it) instead of ``.step``.
     jobs : int, optional
         Parallel processes (default: one per core).
     model, image_surface : str
@@ -589,6 +611,7 @@ def export_print(
         tolerance_mm=tolerance_mm,
         pcurves=pcurves,
         step=step,
+        step_compress=step_compress,
         assembly=assembly,
         assembly_colours=assembly_colours,
         model=model,
@@ -607,6 +630,7 @@ def export_print(
         fingerprint=fingerprint,
         pcurves=pcurves,
         step=step,
+        step_compress=step_compress,
         assembly=assembly,
         assembly_colours=assembly_colours,
     )
