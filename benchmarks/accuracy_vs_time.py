@@ -32,6 +32,7 @@ import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,11 +49,15 @@ from lenticad.solver import distribute  # noqa: E402
 SAMPLE = HERE.parent / "samples" / "wall_and_discs"
 
 
-class Row(tuple):
-    """(stage, setting, accuracy value, accuracy unit, time s, is the default)."""
+class Row(NamedTuple):
+    """One measured setting of a stage's knob."""
 
-    def __new__(cls, stage, setting, value, unit, seconds, default=False):
-        return super().__new__(cls, (stage, setting, float(value), unit, float(seconds), bool(default)))
+    stage: str
+    setting: str
+    value: float
+    unit: str
+    seconds: float
+    default: bool = False
 
 
 def timed(fn, repeat: int = 1):
@@ -232,9 +237,9 @@ def plot(rows: list[Row], path: Path) -> None:
         sub = [r for r in rows if r[0] == stage]
         curve = sorted((r for r in sub if "pinhole" not in r[1] and "float32" not in r[1]), key=lambda r: r[4])
         floor = 1e-9  # a log axis: an excess at (or, by the check's own noise, just below) zero is drawn here
-        if sub[0][3] in ("px", "mm", "dB lost"):
-            sub = [Row(r[0], r[1], max(r[2], floor), r[3], r[4], r[5]) for r in sub]
-            curve = [Row(r[0], r[1], max(r[2], floor), r[3], r[4], r[5]) for r in curve]
+        if sub[0].unit in ("px", "mm", "dB lost"):
+            sub = [r._replace(value=max(r.value, floor)) for r in sub]
+            curve = [r._replace(value=max(r.value, floor)) for r in curve]
         ax.plot([r[4] for r in curve], [r[2] for r in curve], "o-", color="tab:blue", ms=4)
         for r in sub:
             if r not in curve:

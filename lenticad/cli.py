@@ -942,9 +942,9 @@ def _manifest_files(out: Path) -> set[str]:
         return set()
     if not isinstance(m, dict) or m.get("schema") != "lenticad.manifest":
         return set()
-    names = {f.get("path") for st in m.get("strips", []) for f in st.get("files", {}).values()}
-    names |= set(m.get("other_files", {}))
-    return {n for n in names if isinstance(n, str) and n and "/" not in n and "\\" not in n and n != ".."}
+    from .summary import manifest_files
+
+    return set(manifest_files(m))
 
 
 def _tile_set(spec: str | None) -> set[int] | None:

@@ -228,12 +228,6 @@ def psnr_db(mse: float, peak: float = 1.0) -> float:
 # --------------------------------------------------------------------------- disk
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    from .output import atomic_write_bytes
-
-    atomic_write_bytes(path, data)
-
-
 def _json_float(x: float | None) -> float | str | None:
     if x is None:
         return None

@@ -104,31 +104,24 @@ _FD2_LOCK = threading.Lock()  # one redirection of fd 2 at a time (threads share
 
 
 @contextlib.contextmanager
-def c_stderr_captured():
-    """Capture what C libraries write straight to file descriptor 2 (libpng prints its own
-    "libpng error: ..." lines) while an image is read, so a bad file gives lenticad's one line.
-
-    Yields a list that holds the captured text, one string, after the block.
-    """
-    import tempfile
-
-    captured: list[str] = []
+def c_stderr_silenced():
+    """Silence what C libraries write straight to file descriptor 2 while an image is read (libpng
+    prints its own "libpng error: ..." lines), so a bad file gives lenticad's one line; the
+    library's message reaches the user through OpenImageIO's ``geterror``."""
     sys.stderr.flush()
     with _FD2_LOCK:  # dup inside the lock: another thread's redirection must not be saved as "stderr"
         try:
             saved = os.dup(2)
         except OSError:  # pragma: no cover - no fd 2
-            yield captured
+            yield
             return
-        with tempfile.TemporaryFile() as sink:
-            os.dup2(sink.fileno(), 2)
-            try:
-                yield captured
-            finally:
-                os.dup2(saved, 2)
-                os.close(saved)
-                sink.seek(0)
-                captured.append(sink.read().decode("utf-8", "replace"))
+        try:
+            with open(os.devnull, "wb") as sink:
+                os.dup2(sink.fileno(), 2)
+                yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 def _one_line(message: str) -> str:
@@ -147,7 +140,7 @@ def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndar
     """
     import OpenImageIO as oiio
 
-    with c_stderr_captured():
+    with c_stderr_silenced():
         inp = oiio.ImageInput.open(str(path))
         if inp is None:
             raise LightFieldError(f"{path}: cannot read image ({_one_line(oiio.geterror()) or 'unknown format'})")

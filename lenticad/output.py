@@ -96,20 +96,12 @@ def _fsync_file(path: Path) -> None:
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically and durably, with the umask's file mode."""
+    """Write ``data`` to ``path`` atomically and durably, with the umask's file mode (:func:`published`)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    fsync_dir(path.parent)
+    os.close(fd)
+    with published(path, Path(tmp)) as t:
+        t.write_bytes(data)
 
 
 @contextlib.contextmanager

@@ -32,7 +32,7 @@ from .lightfield import (
     IMAGE_SUFFIXES,
     _one_line,
     _validate_values,
-    c_stderr_captured,
+    c_stderr_silenced,
     check_channels,
     print_size,
     read_image,
@@ -116,7 +116,7 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
             )
         shapes, kinds = set(), set()
         for f in files:
-            with c_stderr_captured():
+            with c_stderr_silenced():
                 inp = oiio.ImageInput.open(str(f))
             if inp is None:
                 raise LightFieldError(f"{f}: cannot read image ({_one_line(oiio.geterror()) or 'unknown format'})")
@@ -472,7 +472,6 @@ def assemble(
             r, e = r + c.size, e + k
     cands = tuple(settings["widths"])
     reg_widths = regular_widths(cands, columns)
-    reg = regular
     sampling = Sampling(
         columns=columns,
         rows=rows,
@@ -490,7 +489,7 @@ def assemble(
         row_error=exact,
         row_objective=objective,
         candidate_widths=cands,
-        regular_error={w: math.fsum(reg[:, i]) for i, w in enumerate(reg_widths)},
+        regular_error={w: math.fsum(regular[:, i]) for i, w in enumerate(reg_widths)},
         weight=settings["weight"],
         window=settings["window"],
         error_model=settings.get("error_model", "pinhole"),

@@ -37,9 +37,11 @@ def written_files(out: Path, names=None) -> dict[str, int]:
 
 
 def manifest_files(manifest: dict) -> list[str]:
-    """The files an export wrote, as its manifest lists them (with the manifest itself)."""
-    names = {f["path"] for st in manifest["strips"] for f in st["files"].values()}
-    return sorted(names | set(manifest.get("other_files", {})) | {"manifest.json"})
+    """The files an export wrote, as its manifest lists them (with the manifest itself): plain names
+    inside the export's folder only (a hand-edited manifest cannot name a path outside it)."""
+    names = {f.get("path") for st in manifest.get("strips", []) for f in st.get("files", {}).values()}
+    names |= set(manifest.get("other_files", {})) | {"manifest.json"}
+    return sorted(n for n in names if isinstance(n, str) and n and "/" not in n and "\\" not in n and n != "..")
 
 
 def _finite(x: float | None) -> float | None:

@@ -622,18 +622,8 @@ def export_print(
         rotation=None if rotation is None else [rotation.viewer_distance_mm, rotation.step_deg],
     )
     fingerprint = export_fingerprint(layout, profile, options)
-    base = dict(
-        out_dir=str(out),
-        name=name,
-        names=names,
-        tolerance_mm=tolerance_mm,
-        fingerprint=fingerprint,
-        pcurves=pcurves,
-        step=step,
-        step_compress=step_compress,
-        assembly=assembly,
-        assembly_colours=assembly_colours,
-    )
+    task_options = ("name", "tolerance_mm", "pcurves", "step", "step_compress", "assembly", "assembly_colours")
+    base = dict(out_dir=str(out), names=names, fingerprint=fingerprint, **{k: options[k] for k in task_options})
     # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
     # two cores stay busy on one strip too; each task gets only its strip's scanlines
     parts = ["mesh"] + (["step"] if step else [])
