@@ -131,8 +131,8 @@ def main() -> None:
     lines += [
         f"Default export: **{dt:.1f} s** wall, peak resident memory **{rows[0][3]:.2f} GB** "
         f"(target: <= 60 s, <= 4 GB). Work summed over strips: meshes {tm['mesh_s']:.1f} s, 3MF+STL "
-        f"{tm['3mf_stl_s']:.1f} s, B-rep {tm['brep_s']:.1f} s (including each worker's build123d import), "
-        f"STEP writing {tm['step_s']:.1f} s. STEP: **{step_gb_m2:.1f} GB per m²** of print (target: <= 3).",
+        f"{tm['3mf_stl_s']:.1f} s, STEP writing {tm['step_s']:.1f} s (lenticad's direct writer: no B-rep is "
+        f"built). STEP: **{step_gb_m2:.2f} GB per m²** of print (target: <= 3).",
         "",
         "| file kind | total size (MB) |",
         "|---|---:|",
@@ -158,9 +158,20 @@ def main() -> None:
     row("default: STEP per material without pcurves + meshes at 0.001 mm", dt, man)
     dt_a, m_a = run(layout, profile, assembly=True)
     row("STEP + the assembly STEP (--assembly) + meshes", dt_a, m_a)
+    dt_o, m_o = run(layout, profile, step_writer="occt")
+    row("STEP through OCCT's translator (--step-writer occt) + meshes", dt_o, m_o)
+    to = {k: sum(s["timings_s"].get(k, 0.0) for s in m_o["strips"]) for k in ("brep_s", "step_s")}
+    occt_gb_m2 = m_o["_sizes"].get("STEP (per material)", 0) / 1e9 / area_m2
     dt_p, m_p = run(layout, profile, pcurves=True)
-    row("STEP with pcurves (--pcurves) + meshes at 0.001 mm", dt_p, m_p)
-    lines += ["", f"Rerun: `python benchmarks/bench_export.py` (measured {time.strftime('%Y-%m-%d')})."]
+    row("STEP with pcurves (--pcurves, through OCCT) + meshes at 0.001 mm", dt_p, m_p)
+    lines += [
+        "",
+        f"OCCT's translator (`--step-writer occt`), work summed over strips: B-rep {to['brep_s']:.1f} s (including "
+        f"each worker's build123d import), STEP writing {to['step_s']:.1f} s, {occt_gb_m2:.2f} GB per m²: the same "
+        "solids (tests/cad/test_step_writer.py reads both back and compares them solid by solid).",
+        "",
+        f"Rerun: `python benchmarks/bench_export.py` (measured {time.strftime('%Y-%m-%d')}).",
+    ]
     text = "\n".join(lines)
     print(text)
     if not args.quick:

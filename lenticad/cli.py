@@ -113,6 +113,13 @@ class GrayChoice(enum.StrEnum):
     luminance = "luminance"
 
 
+class StepWriterChoice(enum.StrEnum):
+    """``--step-writer``: who writes the STEP files."""
+
+    lenticad = "lenticad"
+    occt = "occt"
+
+
 class ErrorModelChoice(enum.StrEnum):
     """``--error-model``: what the solver minimises."""
 
@@ -335,6 +342,12 @@ StepCompressOpt = typer.Option(
     False,
     "--step-compress",
     help="Write the STEP files gzip-compressed as .stpZ (FreeCAD opens them; several times smaller, a little slower).",
+)
+StepWriterOpt = typer.Option(
+    StepWriterChoice.lenticad,
+    "--step-writer",
+    help="Who writes the STEP files: lenticad's direct writer (default) or OCCT's translator (the same solids, "
+    "about twice the size and several times the time; --pcurves always uses it).",
 )
 MaxBlackOpt = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's).")
 
@@ -597,6 +610,7 @@ def run_cmd(
     max_black_mm: float | None = MaxBlackOpt,
     step: bool = StepOpt,
     step_compress: bool = StepCompressOpt,
+    step_writer: StepWriterChoice = StepWriterOpt,
     as_json: bool = JsonOpt,
 ) -> None:
     """Optimize, simulate and export: layout, views, EPIs, PSNR table, summary.png and print files in one go."""
@@ -660,6 +674,7 @@ def run_cmd(
                 True,
                 step=step,
                 step_compress=step_compress,
+                step_writer=_v(step_writer),
             )
             times["export"] = time.perf_counter() - t
         exported = None if manifest is None else export_numbers(manifest, prof.layer_mm, prof.layer_time_s)
@@ -836,6 +851,7 @@ def _export(
     tiles=None,
     step: bool = True,
     step_compress: bool = False,
+    step_writer: str = "lenticad",
 ) -> dict:
     import warnings
 
@@ -880,6 +896,7 @@ def _export(
             tiles=tiles,
             step=step,
             step_compress=step_compress,
+            step_writer=step_writer,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -998,6 +1015,7 @@ def export_cmd(
     max_black_mm: float | None = MaxBlackOpt,
     step: bool = StepOpt,
     step_compress: bool = StepCompressOpt,
+    step_writer: StepWriterChoice = StepWriterOpt,
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
     dask: str | None = DaskOpt,
     resume: bool = typer.Option(
@@ -1056,6 +1074,7 @@ def export_cmd(
             _tile_set(tiles),
             step,
             step_compress,
+            _v(step_writer),
         )
     console.print(f"wrote print files into {out}")
     if as_json:

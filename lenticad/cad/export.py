@@ -323,6 +323,7 @@ def export_part(job: dict) -> dict:
     ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
     from .brep import strip_solids
     from .mesh import mesh_arrays, strip_meshes
+    from .step import write_step_direct
 
     geom: PrintGeometry = job["geometry"]
     strip: Strip = job["strip"]
@@ -364,16 +365,24 @@ def export_part(job: dict) -> dict:
             for mat in (CLEAR, BLACK)
         }
         result["chordal_deviation_mm"] = mesh.deviation_mm
-    else:  # "step": both materials' solids built once, each written on its own, then the assembly
-        solids = strip_solids(geom, strip, boxes)
-        result["timings_s"]["brep_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
+    else:  # "step": both materials' STEP files, then the assembly
+        occt = job.get("step_writer", "lenticad") == "occt"
+        solids = None
+        if occt or job["assembly"]:  # OCCT's translators need the solids built (once for all three files)
+            solids = strip_solids(geom, strip, boxes)
+            result["timings_s"]["brep_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+        volumes = {}
         for mat in (CLEAR, BLACK):
             files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
-            write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=job["pcurves"])
+            if occt:
+                write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=job["pcurves"])
+                volumes[mat] = float(sum(x.volume for x in solids[mat]))
+            else:
+                volumes[mat] = write_step_direct(files[f"step_{mat}"], geom, strip, boxes, mat)
             if job.get("step_compress"):
                 files[f"step_{mat}"] = compress_step(files[f"step_{mat}"])
-        result["step_volume_mm3"] = {mat: float(sum(x.volume for x in solids[mat])) for mat in (CLEAR, BLACK)}
+        result["step_volume_mm3"] = volumes
         if job["assembly"]:
             files["step_assembly"] = out / f"{stem}_assembly.step"
             write_step_assembly(
@@ -526,6 +535,7 @@ def export_print(
     pcurves: bool = False,
     step: bool = True,
     step_compress: bool = False,
+    step_writer: str = "lenticad",
     assembly: bool = False,
     jobs: int | None = None,
     model: str = "aspheric",
@@ -556,6 +566,10 @@ def export_print(
         STEP with parametric curves; write STEP at all; also the assembly STEP per tile.
     step_compress : bool
         Write each STEP gzip-compressed as ``.stpZ`` (FreeCAD reads it) instead of ``.step``.
+    step_writer : "lenticad" or "occt"
+        Who writes the per-material STEP files: lenticad's direct writer (:mod:`lenticad.cad.step`,
+        the default) or OCCT's translator from the built solids (the same solids, about twice the
+        size and several times the time; always used with ``pcurves``).
     jobs : int, optional
         Parallel processes (default: one per core).
     model, image_surface : str
@@ -584,6 +598,10 @@ def export_print(
     from ..output import check_name
 
     check_name(name, "name")
+    if step_writer not in ("lenticad", "occt"):
+        raise ParameterError(f"--step-writer: expected lenticad or occt, got {step_writer!r}")
+    if pcurves:
+        step_writer = "occt"  # parametric curves come from OCCT's translator
     t_start = time.perf_counter()
     fab = prepare(
         layout,
@@ -612,6 +630,7 @@ def export_print(
         pcurves=pcurves,
         step=step,
         step_compress=step_compress,
+        step_writer=step_writer,
         assembly=assembly,
         assembly_colours=assembly_colours,
         model=model,
@@ -622,7 +641,16 @@ def export_print(
         rotation=None if rotation is None else [rotation.viewer_distance_mm, rotation.step_deg],
     )
     fingerprint = export_fingerprint(layout, profile, options)
-    task_options = ("name", "tolerance_mm", "pcurves", "step", "step_compress", "assembly", "assembly_colours")
+    task_options = (
+        "name",
+        "tolerance_mm",
+        "pcurves",
+        "step",
+        "step_compress",
+        "step_writer",
+        "assembly",
+        "assembly_colours",
+    )
     base = dict(out_dir=str(out), names=names, fingerprint=fingerprint, **{k: options[k] for k in task_options})
     # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
     # two cores stay busy on one strip too; each task gets only its strip's scanlines
@@ -670,6 +698,7 @@ def export_print(
         "tolerances": {
             "chordal_mm": tolerance_mm,
             "step_pcurves": pcurves,
+            "step_writer": step_writer,
             "lens_arcs": "exact rational Bezier in STEP",
         },
         "lenses": {
