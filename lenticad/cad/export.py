@@ -656,10 +656,17 @@ def export_print(
     # two cores stay busy on one strip too; each task gets only its strip's scanlines
     parts = ["mesh"] + (["step"] if step else [])
     tasks = []
+    from dataclasses import replace
+
+    from .geometry import DIRECT_STEP_CHUNK
+
     for strip in fab.strips:
         sub = fab.geometry.for_strip(strip)
         for part in parts:
-            tasks.append({**base, "geometry": sub, "strip": strip, "part": part})
+            geom = sub
+            if part == "step" and step_writer == "lenticad":
+                geom = replace(sub, source=replace(sub.source, lower_chunk_px=DIRECT_STEP_CHUNK))
+            tasks.append({**base, "geometry": geom, "strip": strip, "part": part})
     order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step")  # longest first
     for i in order:
         tasks[i]["_index"] = i

@@ -140,6 +140,7 @@ class ScanlineSource:
     z_baffle: float
     base_mm: float
     col0: int = 0
+    lower_chunk_px: int = 32  # pixels per piece of a scanline's lower clear face (see scanline_faces)
 
     @property
     def rows(self) -> int:
@@ -177,7 +178,13 @@ class ScanlineSource:
         last = row == self.total_rows - 1
         content_end = y0 + h - (0.0 if last else self.baffle_mm)
         faces = scanline_faces(
-            x0, self.pitch_mm, elements, self.thickness[i, c0 - self.col0 : c1 - self.col0], self.z_top, self.skin_mm
+            x0,
+            self.pitch_mm,
+            elements,
+            self.thickness[i, c0 - self.col0 : c1 - self.col0],
+            self.z_top,
+            self.skin_mm,
+            self.lower_chunk_px,
         )
         slabs = [Slab(y0, content_end, tuple(faces))]
         if not last:  # baffle slab: lens tops over a black wall over the clear base
@@ -315,7 +322,9 @@ def polyline_loop(material: str, points: list[tuple[float, float]]) -> ProfileFa
     return ProfileFace(material, tuple(Line(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))))
 
 
-LOWER_CHUNK = 32  # pixels per piece of a scanline's lower clear face
+LOWER_CHUNK = 32  # pixels per piece of a scanline's lower clear face, for OCCT's STEP translator
+DIRECT_STEP_CHUNK = 64  # the same for lenticad's STEP writer: fewer cut faces (0.8 % smaller files), and OCCT
+# still reads the files at about its speed for 32 (8 % slower, measured on a 490 x 40 mm strip)
 GRID_MM = 1e-6  # image-surface heights are snapped to this grid: two of them are equal or >= 1 nm apart,
 # never a few picometres apart (OCCT merges points closer than 1e-7 mm and would see broken wires)
 
@@ -386,11 +395,13 @@ def scanline_faces(
     thickness: np.ndarray,
     z_top: float,
     skin: float,
+    chunk_px: int = LOWER_CHUNK,
 ) -> list[ProfileFace]:
     """The faces of one scanline's content slab.
 
     ``elements`` are (width in pixels, design or None for bare pixels) left to right; runs of bare
-    pixels are treated as one flat element. ``thickness`` is per physical column.
+    pixels are treated as one flat element. ``thickness`` is per physical column. The lower clear
+    region is cut into pieces of ``chunk_px`` pixels.
     """
     n = int(sum(w for w, _ in elements))
     xs = x_start + np.arange(n + 1) * pitch
@@ -463,10 +474,10 @@ def scanline_faces(
         top_path = _terrain(sub, top_l[idx], top_r[idx])
         bottom_path = _terrain(sub, top_l[idx] - t[idx], top_r[idx] - t[idx])
         faces.append(polyline_loop(BLACK, bottom_path + top_path[::-1]))
-    # the lower clear region in pieces of LOWER_CHUNK pixels: OCCT translates a face with a few dozen
+    # the lower clear region in pieces of chunk_px pixels: OCCT translates a face with a few dozen
     # edges much faster per edge than one with thousands (the cuts are vertical, at pixel boundaries)
-    for c0 in range(0, n, LOWER_CHUNK):
-        c1 = min(n, c0 + LOWER_CHUNK)
+    for c0 in range(0, n, chunk_px):
+        c1 = min(n, c0 + chunk_px)
         low = _terrain(xs[c0 : c1 + 1], top_l[c0:c1] - t[c0:c1], top_r[c0:c1] - t[c0:c1])
         faces.append(polyline_loop(CLEAR, [(float(xs[c0]), 0.0), (float(xs[c1]), 0.0)] + low[::-1]))
     return faces

@@ -13,7 +13,8 @@ to STEP, in the entities OCCT itself writes (``MANIFOLD_SOLID_BREP`` of ``ADVANC
   bottom edge's curve;
 - topology shared inside a solid only (solids touch but share nothing, as OCCT's own export of the
   same prisms);
-- coordinates written at full precision (the shortest decimal that reads back as the same double).
+- vertices written at full precision (the shortest decimal that reads back as the same double), the
+  inner control points and weights of lens arcs to 15 significant digits (the arc moves by < 1e-13 mm).
 
 OCCT's translator (``STEPControl_Writer``) gives the same solids, but spends most of an export's time
 in its transfer and writes every point, direction and surface again for every face that uses it; the
@@ -112,6 +113,7 @@ class StepFile:
         self.solids: list[int] = []
         self._real: dict[float, str] = {}
         self._points: dict[tuple, int] = {}
+        self._poles: dict[str, int] = {}
         self._dirs: dict[tuple, int] = {}
         self._vectors: dict[tuple, int] = {}
         self._planes: dict[tuple, int] = {}
@@ -139,6 +141,16 @@ class StepFile:
         if i is None:
             r = self.r
             i = self._points[p] = self.add(f"CARTESIAN_POINT('',({r(p[0])},{r(p[1])},{r(p[2])}))")
+        return i
+
+    def pole(self, p: tuple[float, float, float]) -> int:
+        """An inner control point of a lens arc, to 15 significant digits: it moves the arc by < 1e-13 mm
+        (OCCT writes 13 digits); the arc's end points are its vertices, written exactly."""
+        x, z = step_real(float(f"{p[0]:.15g}")), step_real(float(f"{p[2]:.15g}"))
+        text = f"CARTESIAN_POINT('',({x},{self.r(p[1])},{z}))"  # y exact: the arc stays in its plane
+        i = self._poles.get(text)
+        if i is None:
+            i = self._poles[text] = self.add(text)
         return i
 
     def direction(self, d: tuple[float, float, float]) -> int:
@@ -186,9 +198,11 @@ class StepFile:
         key = (y, tuple(poles), tuple(weights))
         i = self._curves.get(key)
         if i is None:
-            ids = ",".join(f"#{self.point((x, y, z))}" for x, z in poles)
             deg = len(poles) - 1
-            w = ",".join(self.r(v) for v in weights)
+            ids = ",".join(
+                f"#{self.point((x, y, z)) if k in (0, deg) else self.pole((x, y, z))}" for k, (x, z) in enumerate(poles)
+            )
+            w = ",".join(step_real(float(f"{v:.15g}")) for v in weights)
             i = self._curves[key] = self.add(
                 f"(BOUNDED_CURVE()B_SPLINE_CURVE({deg},({ids}),.UNSPECIFIED.,.F.,.F.)"
                 f"B_SPLINE_CURVE_WITH_KNOTS(({deg + 1},{deg + 1}),(0.,1.),.PIECEWISE_BEZIER_KNOTS.)"

@@ -100,7 +100,9 @@ def test_lens_faces_lie_on_the_designed_sag(tmp_path, small_layout, profile):
             u0, u1 = surf.FirstUParameter(), surf.LastUParameter()
             mid = surf.Value(0.5 * (u0 + u1), 0.0)
             (arc,) = [
-                a for y, a in arcs if y == mid.Y() and min(a.x_start, a.x_end) < mid.X() < max(a.x_start, a.x_end)
+                a
+                for y, a in arcs
+                if abs(y - mid.Y()) < 1e-9 and min(a.x_start, a.x_end) < mid.X() < max(a.x_start, a.x_end)
             ]
             for u in np.linspace(u0, u1, 41):
                 p = surf.Value(u, 0.0)
