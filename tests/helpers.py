@@ -86,3 +86,13 @@ def always_die(job):
     import signal
 
     os.kill(os.getpid(), signal.SIGKILL)
+
+
+def worker_cores(_job):
+    """(pid, sorted cores) of the worker process that runs it (for the core-sharing test); waits a little so
+    every worker of the pool gets a job."""
+    import os
+    import time
+
+    time.sleep(1.0)
+    return os.getpid(), sorted(os.sched_getaffinity(0))

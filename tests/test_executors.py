@@ -49,3 +49,22 @@ def test_dead_workers_are_replaced_their_tasks_rerun_and_a_hopeless_case_is_one_
     assert any("worker process died" in w for w in out["warnings_1"])
     assert out["error"] is not None and "died 3 times" in out["error"]
     assert len(out["warnings_2"]) == 2  # retries 1 and 2 of 2, then the error
+
+
+def test_shared_cores_give_each_worker_its_own_share():
+    """ProcessPool(share_cores=True) pins each worker to a disjoint share of the cores, together all of them."""
+    import os
+
+    import pytest
+    from helpers import worker_cores
+
+    from lenticad.executors import ProcessPool
+
+    if not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs two cores and CPU affinity (Linux)")
+    seen = dict(ProcessPool(2, share_cores=True)(worker_cores, range(4)))
+    assert len(seen) == 2
+    a, b = (set(c) for c in seen.values())
+    assert a and b and not a & b and a | b == set(os.sched_getaffinity(0))
+    plain = dict(ProcessPool(2)(worker_cores, range(4)))
+    assert all(set(c) == set(os.sched_getaffinity(0)) for c in plain.values())

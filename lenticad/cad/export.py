@@ -674,7 +674,7 @@ def export_print(
         from ..executors import ProcessPool, in_process
 
         jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
-        map_tasks = in_process if jobs == 1 else ProcessPool(jobs)
+        map_tasks = in_process if jobs == 1 else ProcessPool(jobs, share_cores=True)
     results: dict[int, dict] = {}
     if resume:
         for i in order:

@@ -359,3 +359,32 @@ def test_an_export_removes_the_files_of_the_previous_export_it_replaces(tmp_path
         f["path"] for st in json.loads((out / "manifest.json").read_text())["strips"] for f in st["files"].values()
     }
     assert {p.name for p in out.glob("print_t*")} == listed
+
+
+def test_step_writer_option(tmp_path, capsys):
+    """--step-writer occt writes the same solids through OCCT's translator (read back with OCCT: same volumes as the
+    default writer's files); the manifest says which wrote them; an unknown writer is a one-line error."""
+    from build123d import import_step
+
+    layout = make_layout([[1, 2, 5, 2], [5, 5]], seed=4)
+    save_layout(layout, tmp_path / "solve")
+    common = [str(tmp_path / "solve" / "layout.json"), "--gray", "luminance", "--jobs", "1", "--name", "demo"]
+    volumes = {}
+    for writer in ("lenticad", "occt"):
+        out = tmp_path / writer
+        assert main(["export", *common, "-o", str(out), "--step-writer", writer]) == 0
+        manifest = json.loads((out / "manifest.json").read_text())
+        assert manifest["tolerances"]["step_writer"] == writer
+        text = (out / "demo_t00_black.step").read_text(encoding="latin-1")
+        assert ("lenticad STEP writer" in text) == (writer == "lenticad")
+        volumes[writer] = {m: import_step(str(out / f"demo_t00_{m}.step")).volume for m in ("clear", "black")}
+        materials = manifest["strips"][0]["materials"]
+        for m in ("clear", "black"):
+            assert volumes[writer][m] == pytest.approx(materials[m]["step_volume_mm3"], rel=1e-9)
+    for m in ("clear", "black"):
+        assert volumes["lenticad"][m] == pytest.approx(volumes["occt"][m], rel=1e-9)
+    capsys.readouterr()
+    assert main(["export", *common, "-o", str(tmp_path / "bad"), "--step-writer", "acis"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--step-writer" in err[0]
+    assert not (tmp_path / "bad").exists()
