@@ -324,8 +324,8 @@ ToleranceOpt = typer.Option(1e-3, "--tolerance-mm", help="Chordal tolerance of t
 AssemblyOpt = typer.Option(
     False,
     "--assembly/--no-assembly",
-    help="Also write the assembly STEP (both materials as named parts, for FreeCAD) per strip: about 60 % more "
-    "export time and STEP size (see README).",
+    help="Also write the assembly STEP (both materials as named parts, for FreeCAD) per strip, written by OCCT: "
+    "about 2.7 x the export time and 2.8 x the STEP size (see README).",
 )
 JobsOpt = typer.Option(None, "--jobs", help="Parallel export processes (default: one per core).")
 ModelOpt = typer.Option(ModelChoice.aspheric, "--model", help="Lens model.")
