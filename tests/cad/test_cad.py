@@ -332,7 +332,7 @@ def _random_rows(rows: int, columns: int, seed: int) -> list[list[int]]:
     return out
 
 
-def test_prints_wider_than_the_tray_are_cut_into_interlocking_tiles(profile):
+def test_prints_wider_than_the_tray_are_cut_into_interlocking_tiles(profile, tmp_path):
     """Across x a print is cut at element boundaries (no lens split, a stepped edge per scanline);
     the tiles fit the tray, abut without gap or overlap and add up to the uncut print."""
     layout = make_layout(_random_rows(3, 300, seed=7), seed=7)  # 150 mm of pixels
@@ -366,6 +366,16 @@ def test_prints_wider_than_the_tray_are_cut_into_interlocking_tiles(profile):
                 for seg in face.segments:
                     if isinstance(seg, Arc):
                         assert abs(seg.x_end - seg.x_start) == pytest.approx(seg.design.width_mm)
-    # the B-rep of a middle tile is valid too
+    # the B-rep of a middle tile is valid too, and lenticad's STEP of it reads back as those solids
     solids = strip_solids(g, fab.strips[1], margin_boxes(g, fab.strips[1]))
     assert solids["clear"] and check_valid(solids["clear"]) == [] and check_valid(solids["black"]) == []
+    from build123d import import_step
+
+    from lenticad.cad.step import write_step_direct
+
+    for mat in ("clear", "black"):
+        path = tmp_path / f"middle_{mat}.step"
+        write_step_direct(path, g, fab.strips[1], margin_boxes(g, fab.strips[1]), mat)
+        read = import_step(str(path)).solids()
+        assert len(read) == len(solids[mat]) and check_valid(read) == []
+        assert sum(x.volume for x in read) == pytest.approx(sum(x.volume for x in solids[mat]), rel=1e-11)

@@ -93,8 +93,11 @@ def test_impossible_field_of_view_is_a_clear_error():
     [([[1] * 12], None), ([[12]], None), ([[2, 10]], 1.0), ([[5, 5, 2]], 0.0)],
     ids=["all bare pixels", "one lens over the scanline", "all white: no black", "all black: thickest"],
 )
-def test_degenerate_prints_give_valid_solids(rows, fill):
+def test_degenerate_prints_give_valid_solids(rows, fill, tmp_path):
+    from build123d import import_step
+
     from lenticad.cad.brep import check_valid, strip_solids
+    from lenticad.cad.step import write_step_direct
     from lenticad.cad.export import prepare
     from lenticad.cad.geometry import margin_boxes
     from lenticad.cad.mesh import strip_meshes
@@ -113,6 +116,14 @@ def test_degenerate_prints_give_valid_solids(rows, fill):
     if fill == 1.0:
         assert not solids["black"] and mesh.manifolds["black"].volume() == 0.0
     assert mesh.manifolds["clear"].volume() == pytest.approx(sum(s.volume for s in solids["clear"]), rel=1e-4)
+    # lenticad's STEP writer: the same solids read back by OCCT (an empty black file is a valid empty part)
+    for mat in ("clear", "black"):
+        volume = write_step_direct(tmp_path / f"{mat}.step", fab.geometry, strip, boxes, mat)
+        read = import_step(str(tmp_path / f"{mat}.step")).solids()
+        assert len(read) == len(solids[mat]) and check_valid(read) == []
+        want = sum(s.volume for s in solids[mat])
+        assert volume == pytest.approx(want, rel=1e-11, abs=1e-12)
+        assert sum(s.volume for s in read) == pytest.approx(want, rel=1e-11, abs=1e-12)
 
 
 # --- simulation ------------------------------------------------------------------------------
