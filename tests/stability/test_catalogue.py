@@ -97,10 +97,10 @@ def test_degenerate_prints_give_valid_solids(rows, fill, tmp_path):
     from build123d import import_step
 
     from lenticad.cad.brep import check_valid, strip_solids
-    from lenticad.cad.step import write_step_direct
     from lenticad.cad.export import prepare
     from lenticad.cad.geometry import margin_boxes
     from lenticad.cad.mesh import strip_meshes
+    from lenticad.cad.step import write_step_direct
 
     layout = make_layout(rows)
     if fill is not None:
