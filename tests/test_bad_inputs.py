@@ -197,7 +197,8 @@ def full_disk(tmp_path):
 
 
 def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, capsys, full_disk):
-    save_layout(make_layout([[1, 2, 5, 2] * 6] * 3, seed=2), tmp_path / "solve")
+    # about 3.6 MB of print files: more than the 2 MB disk holds
+    save_layout(make_layout([[1, 2, 5, 2] * 6] * 6, seed=2), tmp_path / "solve")
     out = full_disk / "print"
     code = main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--jobs", "1"])
     err = capsys.readouterr().err
