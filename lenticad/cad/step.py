@@ -123,6 +123,7 @@ class StepFile:
 
     # -- records ---------------------------------------------------------------------------------
     def add(self, text: str) -> int:
+        """Write one entity instance (its text without id or ``;``); returns its id."""
         self.n += 1
         self.buf.append(f"#{self.n}={text};\n")
         if len(self.buf) >= self.flush_every:
@@ -131,12 +132,14 @@ class StepFile:
         return self.n
 
     def r(self, v: float) -> str:
+        """``v`` as a STEP real (:func:`step_real`, cached: coordinates repeat)."""
         s = self._real.get(v)
         if s is None:
             s = self._real[v] = step_real(v)
         return s
 
     def point(self, p: tuple[float, float, float]) -> int:
+        """The id of the ``CARTESIAN_POINT`` at ``p`` (mm), written once per point."""
         i = self._points.get(p)
         if i is None:
             r = self.r
@@ -154,6 +157,7 @@ class StepFile:
         return i
 
     def direction(self, d: tuple[float, float, float]) -> int:
+        """The id of the ``DIRECTION`` ``d`` (a unit vector), written once per direction."""
         d = tuple(0.0 if c == 0 else c for c in d)  # -0. and 0. are one direction
         i = self._dirs.get(d)
         if i is None:
@@ -162,6 +166,7 @@ class StepFile:
         return i
 
     def vector(self, d: tuple[float, float, float]) -> int:
+        """The id of the unit ``VECTOR`` along ``d``, written once per direction."""
         i = self._vectors.get(d)
         if i is None:
             i = self._vectors[d] = self.add(f"VECTOR('',#{self.direction(d)},1.)")
@@ -195,6 +200,8 @@ class StepFile:
         return i
 
     def bezier(self, poles: list[tuple[float, float]], weights: list[float], y: float) -> int:
+        """The id of the rational Bézier with ``poles`` (x, z) and ``weights`` in the plane ``y`` (a one-span
+        ``B_SPLINE_CURVE``, as OCCT writes it), written once per curve."""
         key = (y, tuple(poles), tuple(weights))
         i = self._curves.get(key)
         if i is None:
