@@ -13,7 +13,7 @@ profile's 13 widths). Peak memory is the largest resident set of any process tha
 (``peak_memory.json``), the input's size beside it.
 
 Export: synthetic layouts (random widths from the profile's candidates, smooth colours) exported in
-full (STEP per material and assembly, 3MF, STLs at 1 um) by ``export_print``, each run in a fresh
+as by default (STEP per material, 3MF, STLs at 1 um) by ``export_print``, each run in a fresh
 subprocess so its memory is its own: the main process (gray, thicknesses, lens designs, the tile
 plan) and the largest task process. The billboard (3 x 2 m) is planned in full and two of its tiles
 exported (``--tiles``); its whole-print time is extrapolated from them and says so.
@@ -155,7 +155,7 @@ def export_part(quick: bool) -> None:
         "## Large prints, export (`benchmarks/bench_scale.py --export`)",
         "",
         machine_line(),
-        "Full export: STEP per material and assembly, 3MF, STLs at 1 um. Each run in a fresh subprocess; "
+        "The default export: STEP per material, 3MF, STLs at 1 um. Each run in a fresh subprocess; "
         "tiles fit the 490 x 390 mm tray (strips of at most 120 mm).",
         "",
         "| print (columns x scanlines) | area (m²) | tiles (strips x columns) | executor | export (s) | s per m² | "
@@ -181,7 +181,7 @@ def export_part(quick: bool) -> None:
     lines += [
         "",
         "Reading: once there are more tiles than cores, export time grows with the number of tiles, i.e. "
-        "linearly with area (one tile's STEP task is the long pole, so 1 and 2 tiles take about as long on 2 "
+        "linearly with area (one tile's mesh task is the long pole, so 1 and 2 tiles take about as long on 2 "
         "cores). A task process's memory follows its tile's size (bounded by the tray and the strip length: "
         "the billboard's tiles are 45 x 857 pixels, the 972-column prints' 24 x 972), not the print's area. "
         "The main process holds the layout, the whole-print Color2Gray solve and the tile plan; it grows with "
