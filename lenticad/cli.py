@@ -471,17 +471,7 @@ def optimize_cmd(
         )
         console.print(f"wrote {out / 'layout.json'} (blocks in {work_dir})")
         if as_json:
-            from .summary import summary, written_files
-
-            _emit_json(
-                summary(
-                    "optimize",
-                    out,
-                    layout=layout,
-                    times_s={"optimize": time.perf_counter() - t0},
-                    files=written_files(out, ["layout.json", "layout.npz"]),
-                )
-            )
+            _emit_optimize_json(out, layout, t0)
         return
     layout, _ = _optimize(
         lightfield,
@@ -504,17 +494,22 @@ def optimize_cmd(
         save_layout(layout, tmp)
     console.print(f"wrote {out / 'layout.json'}")
     if as_json:
-        from .summary import summary, written_files
+        _emit_optimize_json(out, layout, t0)
 
-        _emit_json(
-            summary(
-                "optimize",
-                out,
-                layout=layout,
-                times_s={"optimize": time.perf_counter() - t0},
-                files=written_files(out, ["layout.json", "layout.npz"]),
-            )
+
+def _emit_optimize_json(out: Path, layout, t0: float) -> None:
+    """``optimize --json``'s summary: the layout written into ``out``, timed from ``t0``."""
+    from .summary import summary, written_files
+
+    _emit_json(
+        summary(
+            "optimize",
+            out,
+            layout=layout,
+            times_s={"optimize": time.perf_counter() - t0},
+            files=written_files(out, ["layout.json", "layout.npz"]),
         )
+    )
 
 
 @app.command("simulate")

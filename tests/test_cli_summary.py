@@ -123,51 +123,26 @@ def test_an_unprintable_lens_is_refused_before_any_design(tmp_path, capsys):
     assert code == 2 and "huge.toml" in err and "1e+09 mm lens is wider than" in err
 
 
-def test_stages_are_shown_on_stderr_with_verbose(tmp_path):
-    done = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "lenticad",
-            "-v",
-            "optimize",
-            str(SAMPLES / "wall_and_discs"),
-            "-o",
-            str(tmp_path / "o"),
-        ],
+def _lenticad(*args) -> subprocess.CompletedProcess:
+    """``python -m lenticad ARGS`` in a child process, its pipes decoded as UTF-8."""
+    return subprocess.run(
+        [sys.executable, "-m", "lenticad", *map(str, args)],
         capture_output=True,
         encoding="utf-8",
         errors="replace",
         timeout=600,
     )
+
+
+def test_stages_are_shown_on_stderr_with_verbose(tmp_path):
+    done = _lenticad("-v", "optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "o")
     assert done.returncode == 0, done.stderr
     err = done.stderr
     assert "designing lenses" in err and "solving scanlines" in err
     assert "loading kernels" in err or "compiling kernels, once" in err
-    quiet = subprocess.run(
-        [sys.executable, "-m", "lenticad", "optimize", str(SAMPLES / "wall_and_discs"), "-o", str(tmp_path / "o")],
-        capture_output=True,
-        encoding="utf-8",
-        errors="replace",
-        timeout=600,
-    )
+    quiet = _lenticad("optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "o")
     assert quiet.returncode == 0 and "designing lenses" not in quiet.stderr  # no bars when piped, unless -v
-    sim = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "lenticad",
-            "-v",
-            "simulate",
-            str(tmp_path / "o" / "layout.json"),
-            "-o",
-            str(tmp_path / "s"),
-        ],
-        capture_output=True,
-        encoding="utf-8",
-        errors="replace",
-        timeout=600,
-    )
+    sim = _lenticad("-v", "simulate", tmp_path / "o" / "layout.json", "-o", tmp_path / "s")
     assert sim.returncode == 0 and "simulating the pinhole views" in sim.stderr
 
 

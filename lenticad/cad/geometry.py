@@ -37,6 +37,10 @@ from ..solver.lenses import LensDesign
 
 CLEAR, BLACK = "clear", "black"
 
+LOWER_CHUNK = 32  # pixels per piece of a scanline's lower clear face, for OCCT's STEP translator
+DIRECT_STEP_CHUNK = 64  # the same for lenticad's STEP writer: fewer cut faces (0.8 % smaller files), and OCCT
+# still reads the files at about its speed for 32 (8 % slower, measured on a 490 x 40 mm strip)
+
 
 @dataclass(frozen=True)
 class Line:
@@ -140,7 +144,7 @@ class ScanlineSource:
     z_baffle: float
     base_mm: float
     col0: int = 0
-    lower_chunk_px: int = 32  # pixels per piece of a scanline's lower clear face (see scanline_faces)
+    lower_chunk_px: int = LOWER_CHUNK  # pixels per piece of a scanline's lower clear face (see scanline_faces)
 
     @property
     def rows(self) -> int:
@@ -322,9 +326,6 @@ def polyline_loop(material: str, points: list[tuple[float, float]]) -> ProfileFa
     return ProfileFace(material, tuple(Line(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))))
 
 
-LOWER_CHUNK = 32  # pixels per piece of a scanline's lower clear face, for OCCT's STEP translator
-DIRECT_STEP_CHUNK = 64  # the same for lenticad's STEP writer: fewer cut faces (0.8 % smaller files), and OCCT
-# still reads the files at about its speed for 32 (8 % slower, measured on a 490 x 40 mm strip)
 GRID_MM = 1e-6  # image-surface heights are snapped to this grid: two of them are equal or >= 1 nm apart,
 # never a few picometres apart (OCCT merges points closer than 1e-7 mm and would see broken wires)
 

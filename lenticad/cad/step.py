@@ -115,7 +115,7 @@ class StepFile:
         self._points: dict[tuple, int] = {}
         self._poles: dict[str, int] = {}
         self._dirs: dict[tuple, int] = {}
-        self._vectors: dict[tuple, int] = {}
+        self._vectors: dict[int, int] = {}  # by direction id
         self._planes: dict[tuple, int] = {}
         self._lines: dict[tuple, int] = {}
         self._curves: dict[tuple, int] = {}
@@ -167,9 +167,10 @@ class StepFile:
 
     def vector(self, d: tuple[float, float, float]) -> int:
         """The id of the unit ``VECTOR`` along ``d``, written once per direction."""
-        i = self._vectors.get(d)
+        di = self.direction(d)
+        i = self._vectors.get(di)
         if i is None:
-            i = self._vectors[d] = self.add(f"VECTOR('',#{self.direction(d)},1.)")
+            i = self._vectors[di] = self.add(f"VECTOR('',#{di},1.)")
         return i
 
     def line(self, p: tuple[float, float, float], d: tuple[float, float, float]) -> int:
@@ -232,9 +233,10 @@ class StepFile:
         vt = [add(f"VERTEX_POINT('',#{self.point(p)})") for p in top]
         y_dir = (0.0, 1.0, 0.0)
         side = [add(f"EDGE_CURVE('',#{vb[i]},#{vt[i]},#{self.line(bottom[i], y_dir)},.T.)") for i in range(n)]
-        eb, et, curves_b = [], [], []
+        eb, et, curves_b, dirs = [], [], [], []
         for i, s in enumerate(segments):
             j = (i + 1) % n
+            d = None
             if s.poles is None:
                 dx, dz = s.p1[0] - s.p0[0], s.p1[1] - s.p0[1]
                 length = math.hypot(dx, dz)
@@ -243,6 +245,7 @@ class StepFile:
             else:
                 cb, ct = self.bezier(s.poles, s.weights, y0), self.bezier(s.poles, s.weights, y1)
             curves_b.append(cb)
+            dirs.append(d)
             eb.append(add(f"EDGE_CURVE('',#{vb[i]},#{vb[j]},#{cb},.T.)"))
             et.append(add(f"EDGE_CURVE('',#{vt[i]},#{vt[j]},#{ct},.T.)"))
         faces = []
@@ -257,13 +260,12 @@ class StepFile:
         # the caps: y0 faces -y (the loop is counter-clockwise seen from there), y1 faces +y
         face([(e, True) for e in eb], self.plane((0.0, -1.0, 0.0), bottom[0], x_dir), True)
         face([(e, False) for e in reversed(et)], self.plane(y_dir, top[0], x_dir), True)
-        for i, s in enumerate(segments):
+        for i in range(n):
             j = (i + 1) % n
             loop = [(side[i], True), (et[i], True), (side[j], False), (eb[i], False)]
-            if s.poles is None:
-                dx, dz = s.p1[0] - s.p0[0], s.p1[1] - s.p0[1]
-                length = math.hypot(dx, dz)
-                normal = (dz / length, 0.0, -dx / length)  # outward: right of the direction of travel
+            d = dirs[i]
+            if d is not None:
+                normal = (d[2], 0.0, -d[0])  # outward: right of the direction of travel
                 face(loop, self.plane(normal, bottom[i], y_dir), True)
             else:
                 # S(u, v) = C(u) + v y: its normal C' x y points left of the travel, inward
