@@ -96,9 +96,9 @@ def _share_cores(counter, workers: int) -> None:
     """Pool initializer: pin this worker to its own share of the cores (every ``workers``-th one).
 
     Libraries that size their thread pools by the process's cores (manifold3d's TBB) then run one
-    thread per core in all, instead of every worker running one per core of the machine: measured on
-    two mesh tasks on 2 cores, 11 % less wall time. Skipped where there are fewer cores than workers
-    or no affinity call (not Linux)."""
+    thread per core in all, instead of every worker running one per core of the machine: two mesh
+    tasks at once on 2 cores took 9-20 % less wall time in two runs of ``benchmarks/bench_step_writer.py``. Skipped
+    where there are fewer cores than workers or no affinity call (not Linux)."""
     if not hasattr(os, "sched_setaffinity"):
         return
     try:

@@ -38,8 +38,8 @@ from ..solver.lenses import LensDesign
 CLEAR, BLACK = "clear", "black"
 
 LOWER_CHUNK = 32  # pixels per piece of a scanline's lower clear face, for OCCT's STEP translator
-DIRECT_STEP_CHUNK = 64  # the same for lenticad's STEP writer: fewer cut faces (0.8 % smaller files), and OCCT
-# still reads the files at about its speed for 32 (8 % slower, measured on a 490 x 40 mm strip)
+DIRECT_STEP_CHUNK = 64  # the same for lenticad's STEP writer: fewer cut faces (0.8 % smaller files); OCCT
+# reads the clear file about as fast as with 32 (within the run-to-run noise of benchmarks/bench_step_writer.py)
 
 
 @dataclass(frozen=True)

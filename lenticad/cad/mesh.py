@@ -162,6 +162,8 @@ def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):
 
 def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: float) -> StripMesh:
     """The clear and black triangle meshes of one strip (closed 2-manifolds, mm), lens arcs sampled to ``tol_mm``."""
+    import manifold3d as m3d
+
     parts: dict[str, list] = {"clear": [], "black": []}
     worst = 0.0
     for line in geom.strip_scanlines(strip):
@@ -176,20 +178,8 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
                     parts[mat].append(_slab_manifold(ps, slab.y0, slab.y1))
     for box in boxes:
         parts[box.material].append(_box(box.lo, box.hi))
-    return StripMesh({mat: union_in_order(ps) for mat, ps in parts.items()}, worst)
-
-
-def union_in_order(parts: list):
-    """The union of manifolds given in y order, as a balanced tree of neighbours: each boolean meets the
-    parts next to it (measured 24 % faster on a strip's clear than manifold's ``batch_boolean``, which
-    pairs parts by size, not by where they are)."""
-    import manifold3d as m3d
-
-    if not parts:
-        return m3d.Manifold()
-    while len(parts) > 1:
-        parts = [parts[i] + parts[i + 1] if i + 1 < len(parts) else parts[i] for i in range(0, len(parts), 2)]
-    return parts[0]
+    out = {mat: m3d.Manifold.batch_boolean(ps, m3d.OpType.Add) if ps else m3d.Manifold() for mat, ps in parts.items()}
+    return StripMesh(out, worst)
 
 
 def mesh_arrays(manifold) -> tuple[np.ndarray, np.ndarray]:
