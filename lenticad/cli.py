@@ -325,7 +325,7 @@ AssemblyOpt = typer.Option(
     False,
     "--assembly/--no-assembly",
     help="Also write the assembly STEP (both materials as named parts, for FreeCAD) per strip, written by OCCT: "
-    "about 2.7 x the export time and 2.8 x the STEP size (see README).",
+    "about 2.3 x the export time and 2.8 x the STEP size (see README).",
 )
 JobsOpt = typer.Option(None, "--jobs", help="Parallel export processes (default: one per core).")
 ModelOpt = typer.Option(ModelChoice.aspheric, "--model", help="Lens model.")
