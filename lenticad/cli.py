@@ -19,6 +19,7 @@ from rich.console import Console
 from rich.table import Table
 
 from .exceptions import LenticadError, ParameterError
+from .interrupts import raise_if_interrupted, recording_interrupts
 
 app = typer.Typer(
     name="lenticad",
@@ -1186,7 +1187,9 @@ def main(argv: list[str] | None = None) -> int:
     stdout = _make_console(stderr=False)
     errors = _make_console(stderr=True)  # never quiet
     try:
-        rv = app(args=argv, prog_name="lenticad", standalone_mode=False)
+        with recording_interrupts():
+            rv = app(args=argv, prog_name="lenticad", standalone_mode=False)
+            raise_if_interrupted()  # one a callback swallowed ("Exception ignored") is still an interrupt
     except KeyboardInterrupt:
         errors.print("lenticad: interrupted", markup=False)
         return 130

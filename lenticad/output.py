@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from .exceptions import LenticadError, ParameterError
+from .interrupts import raise_if_interrupted
 
 #: A staging folder older than this, left by a killed run, is removed by the next run into the same place
 #: (sooner when its owner file names a process of this machine that no longer runs).
@@ -114,6 +115,7 @@ def published(path: Path, tmp: Path | None = None) -> Iterator[Path]:
     tmp = Path(tmp) if tmp is not None else path.with_name(f".{path.name}.tmp")
     try:
         yield tmp
+        raise_if_interrupted()
         _fsync_file(tmp)
         os.chmod(tmp, file_mode())
         os.replace(tmp, path)
@@ -206,6 +208,7 @@ def staged_output(out_dir: Path) -> Iterator[Path]:
         raise OutputError(f"output folder {out_dir}: cannot create it or write beside it (permission denied)") from None
     try:
         yield tmp
+        raise_if_interrupted()  # Ctrl-C that a library callback swallowed still publishes nothing
         out_dir.mkdir(exist_ok=True)
         for item in sorted(tmp.rglob("*")):
             if item == tmp / OWNER_FILE:

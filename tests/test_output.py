@@ -107,3 +107,61 @@ def test_check_name():
     for bad in ("a/b", "a\\b", "..", ".x", ""):
         with pytest.raises(Exception, match="--name"):
             check_name(bad)
+
+
+class _SignalsInDel:
+    """Sends this process SIGINT from ``__del__``, where Python swallows the KeyboardInterrupt."""
+
+    def __del__(self):
+        import signal
+
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)  # let the handler run here, inside __del__
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_ctrl_c_swallowed_by_a_callback_still_publishes_nothing(tmp_path):
+    # the CI failure of 2026-12-15: SIGINT landed in a weakref callback, Python printed "Exception
+    # ignored", and the run published its files and exited 0
+    import gc
+    import signal
+
+    from lenticad.interrupts import interrupted, recording_interrupts
+
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        pytest.skip("SIGINT is not Python's default handler in this process")
+    out = tmp_path / "out"
+    with recording_interrupts():
+        with pytest.raises(KeyboardInterrupt):
+            with staged_output(out) as tmp:
+                (tmp / "layout.json").write_text("{}")
+                _SignalsInDel()  # dropped at once: its __del__ interrupts and the interrupt is swallowed
+                gc.collect()
+                assert interrupted()  # the run went on, as in the CI log
+        assert not out.exists() and _listing(tmp_path) == []
+        with pytest.raises(KeyboardInterrupt):
+            atomic_write_bytes(tmp_path / "f.bin", b"x")
+        assert _listing(tmp_path) == []
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    with recording_interrupts():
+        assert not interrupted()  # a new call starts clean
+        atomic_write_bytes(tmp_path / "f.bin", b"x")
+    assert (tmp_path / "f.bin").read_bytes() == b"x"
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_cli_returns_130_when_an_interrupt_was_swallowed(tmp_path, capsys, monkeypatch):
+    import signal
+
+    import lenticad.cli as cli
+
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        pytest.skip("SIGINT is not Python's default handler in this process")
+
+    def swallowing_app(**kwargs):
+        _SignalsInDel()
+        return 0
+
+    monkeypatch.setattr(cli, "app", swallowing_app)
+    assert cli.main(["version"]) == 130
+    assert "lenticad: interrupted" in capsys.readouterr().err
