@@ -19,10 +19,10 @@ part no pixel value can remove). The pixels ``p`` minimise
 pinhole values keeps the solve well posed where two views land almost identically, and the bound
 is the printable range. Where the unconstrained minimiser ``A xbar`` (``A`` precomputed per width)
 lies inside the box it is the answer; otherwise a primal active-set solve of the box QP
-(:func:`box_qp`) finds the bounded minimiser exactly. The DP cost is the error (without the regulariser) of exactly
-these pixels,
-so the layout's reported error equals the sum of the DP's costs and the DP stays exactly optimal
-for the printed pixels.
+(:func:`box_qp`, through the precomputed ``H⁻¹``: each step solves only for the multipliers of the
+pixels held at a bound) finds the bounded minimiser exactly. The DP cost is the error (without the
+regulariser) of exactly these pixels, so the layout's reported error equals the sum of the DP's
+costs and the DP stays exactly optimal for the printed pixels.
 
 With a perfect lens and bins aligned to the samples (``U`` a multiple of ``w``) ``M`` is the bin
 indicator, ``p = m`` and the error equals the pinhole error. With fractional bins the pinhole model
@@ -43,8 +43,9 @@ import numpy as np
 
 from .errors import angular_bins, column_prefix
 
-#: Lens positions solved together by :func:`optics_error_table` (the vectorised inner length).
-BATCH = 4  # the unrolled register accumulators of optics_error_table assume 4
+#: Lens positions solved together by :func:`optics_error_table` (the vectorised inner length; its three
+#: (25, BLOCK) float64 work matrices fit a 48 KB L1 cache at the paper's U = 25).
+BLOCK = 64
 #: Default pull of the pixel solve towards the pinhole bin means (relative to the lens's light).
 REGULARISATION = 1e-2
 
@@ -135,9 +136,9 @@ class TransferTables(NamedTuple):
     """Per-width matrices of the optics model, flattened row-major (width index ``k`` as in the DP).
 
     ``M[mat_ptr[k]:mat_ptr[k+1]]`` is M_kᵀ (w, U); ``A`` holds Aᵀ (U, w) at the same offsets
-    (unconstrained solve ``p = A xbar``) and ``G`` the (w, U) gradient matrix (``g = G xbar``); the
-    transposes make the compiled loops run along contiguous memory (axpy form, which vectorises).
-    ``H[sq_ptr[k]:sq_ptr[k+1]]`` is the (w, w) Hessian ``MᵀM + lam I``. ``SL`` and ``SR`` hold the
+    (unconstrained solve ``p = A xbar``); the transposes make the compiled loops run along contiguous
+    memory (axpy form, which vectorises). ``Hinv[sq_ptr[k]:sq_ptr[k+1]]`` is the (w, w) inverse of the
+    Hessian ``MᵀM + lam I`` (the bounded solve, :func:`box_qp`). ``SL`` and ``SR`` hold the
     (w, U) transposes of the parts of M landing on the left / right neighbour (zero without spill
     information); ``steps`` is 1 when some lens spills, so the DP charges width steps. The spill is
     also kept sparse (``sp_*``: light reaches a neighbour only near the field's edges), which is what
@@ -147,9 +148,8 @@ class TransferTables(NamedTuple):
     mat_ptr: np.ndarray
     M: np.ndarray
     A: np.ndarray
-    G: np.ndarray
     sq_ptr: np.ndarray
-    H: np.ndarray
+    Hinv: np.ndarray
     SL: np.ndarray
     SR: np.ndarray
     steps: np.ndarray  # (1,) int64
@@ -189,7 +189,7 @@ def build_tables(
     from scipy.linalg import cho_factor, cho_solve
 
     U = int(angular_samples)
-    mats, As, Gs, Hs, SLs, SRs = [], [], [], [], [], []
+    mats, As, Hinvs, SLs, SRs = [], [], [], [], []
     mat_ptr, sq_ptr = [0], [0]
     for w in (int(v) for v in widths):
         SL = SR = np.zeros((U, w))
@@ -210,13 +210,15 @@ def build_tables(
         lam = regularisation * max(float(np.trace(MtM)) / w, 1e-12)
         H = MtM + lam * np.eye(w)
         G = M.T + lam * _bin_means(U, w)
-        A = cho_solve(cho_factor(H), G)
+        factor = cho_factor(H)
+        A = cho_solve(factor, G)
+        Hinv = cho_solve(factor, np.eye(w))
+        Hinv = 0.5 * (Hinv + Hinv.T)  # exactly symmetric
         mats.append(np.ascontiguousarray(M.T).ravel())
         SLs.append(np.ascontiguousarray(SL.T).ravel())
         SRs.append(np.ascontiguousarray(SR.T).ravel())
         As.append(np.ascontiguousarray(A.T).ravel())
-        Gs.append(G.ravel())
-        Hs.append(H.ravel())
+        Hinvs.append(Hinv.ravel())
         mat_ptr.append(mat_ptr[-1] + U * w)
         sq_ptr.append(sq_ptr[-1] + w * w)
     cat = lambda xs: np.ascontiguousarray(np.concatenate(xs)) if xs else np.zeros(0)  # noqa: E731
@@ -237,9 +239,8 @@ def build_tables(
         np.asarray(mat_ptr, np.int64),
         cat(mats),
         cat(As),
-        cat(Gs),
         np.asarray(sq_ptr, np.int64),
-        cat(Hs),
+        cat(Hinvs),
         cat(SLs),
         cat(SRs),
         np.asarray([steps], np.int64),
@@ -256,34 +257,37 @@ def empty_tables() -> TransferTables:
     """Placeholder tables for the pinhole model (the compiled solver takes the arguments either way)."""
     z = np.zeros(1)
     zi = np.zeros(1, np.int64)
-    return TransferTables(zi, z, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z, np.zeros(7))
+    return TransferTables(zi, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z, np.zeros(7))
 
 
 @numba.njit(cache=True)
 def scratch_size(max_width: int, angular_samples: int) -> int:
     """Length of the float scratch :func:`lens_solve` needs."""
-    return max_width + 3 * angular_samples + max_width * max_width + 4 * max_width
+    return angular_samples + max_width * max_width + 7 * max_width
 
 
 @numba.njit(cache=True, nogil=True)
-def box_qp(H, h0, w, g, p, work, warm, use_warm):  # pragma: no cover - compiled
-    """Minimise ``1/2 pᵀHp - gᵀp`` over ``0 <= p <= 1`` (H = ``H[h0:h0+w*w]`` (w, w) SPD) in place.
+def box_qp(Hinv, h0, w, pstar, p, work, warm, use_warm):  # pragma: no cover - compiled
+    """Minimise ``1/2 pᵀHp - gᵀp`` over ``0 <= p <= 1`` in place, from its unconstrained minimiser
+    ``pstar`` (w,) ``= H⁻¹g`` and ``Hinv = H⁻¹`` (``Hinv[h0:h0+w*w]``, (w, w) SPD).
 
-    Primal active-set method: from the clipped start, solve for the free variables with the bound
-    ones fixed (Cholesky); step to the first bound the solution crosses and fix it there, or, inside
-    the box, free the bound variable whose multiplier has the wrong sign; stop at the KKT point
-    (finite for a strictly convex QP; capped, then a few projected Gauss-Seidel sweeps). ``work``
-    holds at least ``w*w + 4w`` floats. With ``use_warm`` the variables bound in ``warm`` (w,) (the
-    active set of the lens one column to the left, -1/0/+1) start at their bounds; ``warm`` receives
-    the final active set. The result depends only on the final active set, not on the start.
+    Primal active-set method. With the variables ``B`` held at their bounds ``v``, the minimiser is
+    ``z = pstar + H⁻¹[:, B] lam`` with ``H⁻¹[B, B] lam = v - pstar[B]``, and ``lam`` is the gradient on
+    ``B`` (the KKT multipliers): each step costs a ``|B|``-sized solve, not a factorisation of the
+    free block. From the clipped start (or, with ``use_warm``, the bound set ``warm`` (w,) of the lens
+    one column to the left, -1/0/+1): step to the first bound ``z`` crosses and hold it there, or at
+    ``z`` release the bound variable whose multiplier has the wrong sign; stop at the KKT point (finite
+    for a strictly convex QP; capped, then clipped). ``work`` holds at least ``w*w + 6w`` floats;
+    ``warm`` receives the final bound set. The result depends only on the final bound set.
     """
     L = work[: w * w]
     rhs = work[w * w : w * w + w]
-    z = work[w * w + w : w * w + 2 * w]
+    lam = work[w * w + w : w * w + 2 * w]
     state = work[w * w + 2 * w : w * w + 3 * w]  # -1 at 0, +1 at 1, 0 free
-    free = work[w * w + 3 * w : w * w + 4 * w]
+    bound = work[w * w + 3 * w : w * w + 4 * w]
+    z = work[w * w + 4 * w : w * w + 5 * w]
     for j in range(w):
-        v = p[j]
+        v = pstar[j]
         if use_warm and warm[j] != 0.0:
             state[j] = warm[j]
             p[j] = 0.0 if warm[j] < 0.0 else 1.0
@@ -294,98 +298,90 @@ def box_qp(H, h0, w, g, p, work, warm, use_warm):  # pragma: no cover - compiled
             p[j] = 1.0
             state[j] = 1.0
         else:
+            p[j] = v
             state[j] = 0.0
     for _ in range(4 * w + 10):
-        nf = 0
+        nb = 0
         for j in range(w):
-            if state[j] == 0.0:
-                free[nf] = j
-                nf += 1
-        if nf > 0:
-            # rhs = g_F - H_FB p_B, and the Cholesky factor of H_FF
-            for a in range(nf):
-                ja = int(free[a])
-                acc = g[ja]
-                for j in range(w):
-                    if state[j] != 0.0:
-                        acc -= H[h0 + ja * w + j] * p[j]
-                rhs[a] = acc
-            for a in range(nf):
-                ja = int(free[a])
-                for b in range(a + 1):
-                    jb = int(free[b])
-                    acc = H[h0 + ja * w + jb]
-                    for q in range(b):
-                        acc -= L[a * w + q] * L[b * w + q]
-                    if a == b:
-                        L[a * w + a] = np.sqrt(acc if acc > 1e-300 else 1e-300)
-                    else:
-                        L[a * w + b] = acc / L[b * w + b]
-            for a in range(nf):  # forward, then back substitution
-                acc = rhs[a]
-                for q in range(a):
-                    acc -= L[a * w + q] * z[q]
-                z[a] = acc / L[a * w + a]
-            for a in range(nf - 1, -1, -1):
-                acc = z[a]
-                for q in range(a + 1, nf):
-                    acc -= L[q * w + a] * z[q]
-                z[a] = acc / L[a * w + a]
-            alpha = 1.0
-            hit = -1
-            for a in range(nf):
-                ja = int(free[a])
-                if z[a] < 0.0:
-                    t = p[ja] / (p[ja] - z[a])
-                    if t < alpha:
-                        alpha, hit = t, a
-                elif z[a] > 1.0:
-                    t = (1.0 - p[ja]) / (z[a] - p[ja])
-                    if t < alpha:
-                        alpha, hit = t, a
-            if hit < 0:  # the free system's solution itself: the result depends on the final set only
-                for a in range(nf):
-                    p[int(free[a])] = z[a]
-            else:
-                for a in range(nf):
-                    ja = int(free[a])
-                    p[ja] += alpha * (z[a] - p[ja])
-            if hit >= 0:
-                jh = int(free[hit])
-                if z[hit] < 0.0:
-                    p[jh] = 0.0
-                    state[jh] = -1.0
+            if state[j] != 0.0:
+                bound[nb] = j
+                nb += 1
+        # z: the minimiser with the bound set held; lam: its multipliers
+        for a in range(nb):
+            ja = int(bound[a])
+            rhs[a] = (0.0 if state[ja] < 0.0 else 1.0) - pstar[ja]
+            for b in range(a + 1):  # Cholesky of Hinv[B, B]
+                jb = int(bound[b])
+                acc = Hinv[h0 + ja * w + jb]
+                for q in range(b):
+                    acc -= L[a * w + q] * L[b * w + q]
+                if a == b:
+                    L[a * w + a] = np.sqrt(acc if acc > 1e-300 else 1e-300)
                 else:
-                    p[jh] = 1.0
-                    state[jh] = 1.0
-                continue
-        # inside the box for the free set: release the bound variable with the most wrong multiplier
-        worst = 0.0
-        jw = -1
+                    L[a * w + b] = acc / L[b * w + b]
+        for a in range(nb):  # forward, then back substitution
+            acc = rhs[a]
+            for q in range(a):
+                acc -= L[a * w + q] * lam[q]
+            lam[a] = acc / L[a * w + a]
+        for a in range(nb - 1, -1, -1):
+            acc = lam[a]
+            for q in range(a + 1, nb):
+                acc -= L[q * w + a] * lam[q]
+            lam[a] = acc / L[a * w + a]
         for j in range(w):
-            if state[j] == 0.0:
+            acc = pstar[j]
+            for a in range(nb):
+                acc += Hinv[h0 + j * w + int(bound[a])] * lam[a]
+            z[j] = acc
+        for a in range(nb):  # exactly at its bound
+            ja = int(bound[a])
+            z[ja] = 0.0 if state[ja] < 0.0 else 1.0
+        alpha = 1.0
+        hit = -1
+        for j in range(w):
+            if state[j] != 0.0:
                 continue
-            grad = -g[j]
-            for i in range(w):
-                grad += H[h0 + j * w + i] * p[i]
-            wrong = -grad if state[j] < 0.0 else grad  # at 0 the gradient must be >= 0, at 1 <= 0
-            if wrong > worst * (1.0 + 1e-12) + 1e-15:
+            if z[j] < 0.0:
+                t = p[j] / (p[j] - z[j])
+                if t < alpha:
+                    alpha, hit = t, j
+            elif z[j] > 1.0:
+                t = (1.0 - p[j]) / (z[j] - p[j])
+                if t < alpha:
+                    alpha, hit = t, j
+        if hit >= 0:  # step towards z up to the first bound it crosses, and hold that variable there
+            for j in range(w):
+                if state[j] == 0.0:
+                    p[j] += alpha * (z[j] - p[j])
+            if z[hit] < 0.0:
+                p[hit] = 0.0
+                state[hit] = -1.0
+            else:
+                p[hit] = 1.0
+                state[hit] = 1.0
+            continue
+        for j in range(w):  # z itself: the result depends on the final set only
+            p[j] = z[j]
+        # release the bound variable with the most wrong multiplier (at 0 it must be >= 0, at 1 <= 0)
+        worst = 0.0
+        aw = -1
+        scale = 0.0
+        for a in range(nb):
+            scale = max(scale, abs(lam[a]))
+        for a in range(nb):
+            ja = int(bound[a])
+            wrong = -lam[a] if state[ja] < 0.0 else lam[a]
+            if wrong > worst and wrong > 1e-12 * scale + 1e-15:
                 worst = wrong
-                jw = j
-        if jw < 0:
+                aw = a
+        if aw < 0:
             for j in range(w):
                 warm[j] = state[j]
             return
-        state[jw] = 0.0
-    for _ in range(50):  # not reached for a strictly convex QP; a safe finish all the same
-        for j in range(w):
-            r = g[j]
-            for i in range(w):
-                if i != j:
-                    r -= H[h0 + j * w + i] * p[i]
-            v = r / H[h0 + j * w + j]
-            p[j] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
-    for j in range(w):
+        state[int(bound[aw])] = 0.0
+    for j in range(w):  # not reached for a strictly convex QP; a safe finish all the same
+        p[j] = 0.0 if not (p[j] > 0.0) else (1.0 if p[j] > 1.0 else p[j])
         warm[j] = 0.0
 
 
@@ -397,9 +393,8 @@ def lens_solve(
     tt_mat_ptr,
     tt_M,
     tt_A,
-    tt_G,
     tt_sq_ptr,
-    tt_H,
+    tt_Hinv,
     tt_SL,
     tt_SR,
     tt_steps,
@@ -441,13 +436,10 @@ def lens_solve(
             if not (0.0 <= p[c, j] <= 1.0):
                 inside = False
         if not inside:
-            for j in range(w):  # g = G xbar: the linear term of 1/2 pᵀHp - gᵀp
-                acc = 0.0
-                row = m0 + j * U
-                for u in range(U):
-                    acc += tt_G[row + u] * xbar[c, u]
-                g[j] = acc
-            box_qp(tt_H, h0, w, g, p[c], g[w + 3 * U :], warm[c], use_warm)
+            pst = g[:w]
+            for j in range(w):
+                pst[j] = pc[j]
+            box_qp(tt_Hinv, h0, w, pst, pc, g[w + U :], warm[c], use_warm)
         res = g[r0 : r0 + U]
         for u in range(U):
             res[u] = xc_[u]
@@ -469,9 +461,8 @@ def optics_error_table(
     tt_mat_ptr,
     tt_M,
     tt_A,
-    tt_G,
     tt_sq_ptr,
-    tt_H,
+    tt_Hinv,
     tt_SL,
     tt_SR,
     tt_steps,
@@ -501,22 +492,27 @@ def optics_error_table(
     ``2a * spatial + 2(1 - a) * angular`` (``a = 0.5`` is the plain error). With spill tables ``lout`` /
     ``rout`` (K, n) receive what the lens's error grows by when its left / right neighbour has another
     width or is the print's edge (:func:`lens_solve`; zero for bare pixels).
+
+    Positions are taken ``BLOCK`` at a time: the column means ``X`` (U, block), pixels ``P = A X``
+    (w, block) and residuals ``R = X - M P`` (U, block) are small matrix products whose innermost loop
+    runs along the block (contiguous, vectorised), and all three stay in the L1 cache.
     """
     C, U, n = xc.shape
     max_w = p.shape[1]
     warm = np.zeros((C, max_w))
-    xb = np.empty((C, U, BATCH))
-    pb = np.empty((C, max_w, BATCH))
-    rb = np.empty((C, U, BATCH))
-    spat = np.empty(BATCH)
-    ang = np.empty(BATCH)
-    dlb = np.empty(BATCH)
-    drb = np.empty(BATCH)
-    al = np.empty(BATCH)
-    ar = np.empty(BATCH)
-    gcol = np.empty(max_w)
+    X = np.empty((U, BLOCK))
+    P = np.empty((max_w, BLOCK))
+    R = np.empty((U, BLOCK))
+    spat = np.empty(BLOCK)
+    ang = np.empty(BLOCK)
+    dlb = np.empty(BLOCK)
+    drb = np.empty(BLOCK)
+    al = np.empty(BLOCK)
+    ar = np.empty(BLOCK)
+    wtu = np.empty((U, BLOCK))  # viewer weight of each spilling sample and position
+    pst = np.empty(max_w)
     pcol = np.empty(max_w)
-    work = np.empty(max_w * max_w + 4 * max_w)
+    work = np.empty(max_w * max_w + 6 * max_w)
     column_prefix(xc, pu)
     for k in range(widths.shape[0]):
         w = widths[k]
@@ -535,111 +531,92 @@ def optics_error_table(
         m0 = tt_mat_ptr[k]
         h0 = tt_sq_ptr[k]
         m = n - w + 1
-        # BATCH consecutive positions at a time: the innermost loops run over the batch (a fixed length,
-        # contiguous), which the compiler turns into vector instructions
-        for s0 in range(0, m, BATCH):
-            nb = min(BATCH, m - s0)
-            for bb in range(BATCH):
-                spat[bb] = pe[s0 + bb + w] - pe[s0 + bb] if bb < nb else 0.0
+        for s0 in range(0, m, BLOCK):
+            nb = min(BLOCK, m - s0)
+            for t in range(nb):
+                spat[t] = pe[s0 + t + w] - pe[s0 + t]
+                ang[t] = 0.0
+                dlb[t] = 0.0
+                drb[t] = 0.0
             for c in range(C):
-                for u in range(U):
+                rc = ref[c]
+                for u in range(U):  # X[u] = column means of the lenses at s0 .. s0+nb-1
                     hi = pu[c, u, s0 + w : s0 + w + nb]
                     lo = pu[c, u, s0 : s0 + nb]
-                    xu = xb[c, u]
-                    for bb in range(nb):
-                        S = hi[bb] - lo[bb]
-                        spat[bb] -= S * S * inv_w
-                        xu[bb] = S * inv_w + ref[c]
-                    for bb in range(nb, BATCH):
-                        xu[bb] = ref[c]
-            for bb in range(BATCH):
-                ang[bb] = 0.0
-                dlb[bb] = 0.0
-                drb[bb] = 0.0
-            for c in range(C):
-                pcb = pb[c]
-                xcb = xb[c]
-                for j in range(w):  # p[j] = A[j] . xbar, four positions at a time in registers
-                    a0 = 0.0
-                    a1 = 0.0
-                    a2 = 0.0
-                    a3 = 0.0
+                    xu = X[u, :nb]
+                    for t in range(nb):
+                        S = hi[t] - lo[t]
+                        spat[t] -= S * S * inv_w
+                        xu[t] = S * inv_w + rc
+                for j in range(w):  # P[j] = sum_u A[j, u] X[u]
+                    pj = P[j, :nb]
+                    for t in range(nb):
+                        pj[t] = 0.0
                     for u in range(U):
                         av = tt_A[m0 + u * w + j]
-                        a0 += av * xcb[u, 0]
-                        a1 += av * xcb[u, 1]
-                        a2 += av * xcb[u, 2]
-                        a3 += av * xcb[u, 3]
-                    pcb[j, 0] = a0
-                    pcb[j, 1] = a1
-                    pcb[j, 2] = a2
-                    pcb[j, 3] = a3
-                for bb in range(nb):
+                        xu = X[u, :nb]
+                        for t in range(nb):
+                            pj[t] += av * xu[t]
+                for t in range(nb):
                     inside = True
                     for j in range(w):
-                        v = pcb[j, bb]
+                        v = P[j, t]
                         if not (0.0 <= v <= 1.0):
                             inside = False
                     if not inside:  # the exact bounded solve for this position
                         for j in range(w):
-                            acc = 0.0
-                            grow = tt_G[m0 + j * U : m0 + (j + 1) * U]
-                            for u in range(U):
-                                acc += grow[u] * xb[c, u, bb]
-                            gcol[j] = acc
-                            pcol[j] = pcb[j, bb]
-                        box_qp(tt_H, h0, w, gcol, pcol, work, warm[c], True)
+                            pst[j] = P[j, t]
+                        box_qp(tt_Hinv, h0, w, pst, pcol, work, warm[c], True)
                         for j in range(w):
-                            pcb[j, bb] = pcol[j]
-                rcb = rb[c]
-                for u in range(U):
-                    ru = rcb[u]
-                    xu = xb[c, u]
-                    for bb in range(BATCH):
-                        ru[bb] = xu[bb]
-                for j in range(w):  # r -= Mᵀ[j] * p[j]
-                    base = m0 + j * U
-                    for u in range(U):
-                        mv = tt_M[base + u]
+                            P[j, t] = pcol[j]
+                for u in range(U):  # R[u] = X[u] - sum_j M[u, j] P[j]
+                    ru = R[u, :nb]
+                    xu = X[u, :nb]
+                    for t in range(nb):
+                        ru[t] = xu[t]
+                    for j in range(w):
+                        mv = tt_M[m0 + j * U + u]
                         if mv != 0.0:  # most of a lens's light comes from a few pixels per direction
-                            for bb in range(BATCH):
-                                rcb[u, bb] -= mv * pcb[j, bb]
-                for u in range(U):
-                    ru = rcb[u]
-                    for bb in range(BATCH):
-                        ang[bb] += ru[bb] * ru[bb]
+                            pj = P[j, :nb]
+                            for t in range(nb):
+                                ru[t] -= mv * pj[t]
+                    for t in range(nb):
+                        ang[t] += ru[t] * ru[t]
                 if tt_steps[0]:
                     e = tt_sp_ptr[k]
                     end = tt_sp_ptr[k + 1]
                     while e < end:
                         u = tt_sp_u[e]
-                        ru = rcb[u]
-                        for bb in range(BATCH):
-                            al[bb] = ru[bb]
-                            ar[bb] = ru[bb]
+                        ru = R[u, :nb]
+                        for t in range(nb):
+                            al[t] = ru[t]
+                            ar[t] = ru[t]
                         while e < end and tt_sp_u[e] == u:
-                            pj = pcb[tt_sp_j[e]]
+                            pj = P[tt_sp_j[e], :nb]
                             lv = tt_sp_l[e]
                             rv = tt_sp_r[e]
-                            for bb in range(BATCH):
-                                al[bb] += lv * (pj[bb] - 1.0)
-                                ar[bb] += rv * (pj[bb] - 1.0)
+                            for t in range(nb):
+                                al[t] += lv * (pj[t] - 1.0)
+                                ar[t] += rv * (pj[t] - 1.0)
                             e += 1
-                        for bb in range(BATCH):
-                            r2 = ru[bb] * ru[bb]
-                            wt = 1.0
-                            if tt_view[0] != 0.0:
-                                wt = sample_weight(tt_view, U, u, tt_view[4] + (s0 + bb + 0.5 * w) * tt_view[5])
-                            dlb[bb] += wt * (al[bb] * al[bb] - r2)
-                            drb[bb] += wt * (ar[bb] * ar[bb] - r2)
-            for bb in range(nb):
-                s = s0 + bb
-                spatial = spat[bb] if spat[bb] > 0.0 and w > 1 else 0.0  # one column has no spatial spread
-                angular = w * ang[bb] if (w > 1 or U > 1) else 0.0  # one sample, one pixel: shown exactly
+                        wts = wtu[u, :nb]
+                        if c == 0:  # the viewer's weights do not depend on the channel
+                            for t in range(nb):
+                                wts[t] = 1.0
+                                if tt_view[0] != 0.0:
+                                    wts[t] = sample_weight(tt_view, U, u, tt_view[4] + (s0 + t + 0.5 * w) * tt_view[5])
+                        for t in range(nb):
+                            r2 = ru[t] * ru[t]
+                            dlb[t] += wts[t] * (al[t] * al[t] - r2)
+                            drb[t] += wts[t] * (ar[t] * ar[t] - r2)
+            for t in range(nb):
+                s = s0 + t
+                spatial = spat[t] if spat[t] > 0.0 and w > 1 else 0.0  # one column has no spatial spread
+                angular = w * ang[t] if (w > 1 or U > 1) else 0.0  # one sample, one pixel: shown exactly
                 row[s] = spatial + angular
                 if tt_steps[0]:
-                    lout[k, s] = w * dlb[bb]
-                    rout[k, s] = w * drb[bb]
+                    lout[k, s] = w * dlb[t]
+                    rout[k, s] = w * drb[t]
                 if weighted:
                     wout[k, s] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
 
@@ -654,9 +631,8 @@ def optics_lens_pixels(
     tt_mat_ptr,
     tt_M,
     tt_A,
-    tt_G,
     tt_sq_ptr,
-    tt_H,
+    tt_Hinv,
     tt_SL,
     tt_SR,
     tt_steps,
@@ -686,9 +662,8 @@ def optics_lens_pixels(
         tt_mat_ptr,
         tt_M,
         tt_A,
-        tt_G,
         tt_sq_ptr,
-        tt_H,
+        tt_Hinv,
         tt_SL,
         tt_SR,
         tt_steps,

@@ -309,3 +309,47 @@ def test_viewer_weights_cover_the_path_and_switch_off_unseen_steps():
         viewing=Viewing(100.0, (-200.0, 200.0), 15, 0.5, 30.0),
     )
     assert near.error > b.error  # steps seen from steep angles cost backlight
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    w=st.integers(1, 12),
+    seed=st.integers(0, 2**31 - 1),
+    spread=st.floats(0.5, 3.0),
+    warm_kind=st.sampled_from(["none", "random", "all_low", "all_high"]),
+)
+def test_box_qp_finds_the_kkt_point_from_any_warm_start(w, seed, spread, warm_kind):
+    # the bounded pixel solve through H⁻¹ (bound-set Schur complements): feasible, KKT to rounding, the
+    # same answer from every starting bound set, and scipy's bounded least squares
+    from lenticad.solver.optics_model import box_qp
+
+    rng = np.random.default_rng(seed)
+    U = 3 * w + 1
+    M = blur_transfer(U, w, rng)
+    lam = REGULARISATION * np.trace(M.T @ M) / w
+    H = M.T @ M + lam * np.eye(w)
+    xbar = 0.5 + spread * (rng.random(U) - 0.5)  # beyond [0, 1]: bounds active
+    g = M.T @ xbar
+    Hinv = np.linalg.inv(H)
+    Hinv = 0.5 * (Hinv + Hinv.T)
+    pstar = Hinv @ g
+    warm = {
+        "none": np.zeros(w),
+        "random": rng.integers(-1, 2, w).astype(float),
+        "all_low": -np.ones(w),
+        "all_high": np.ones(w),
+    }[warm_kind]
+    results = []
+    for use_warm, start in ((False, np.zeros(w)), (True, warm.copy())):
+        p = np.empty(w)
+        box_qp(Hinv.ravel(), 0, w, pstar, p, np.empty(w * w + 6 * w), start, use_warm)
+        assert np.all((p >= 0) & (p <= 1))
+        grad = H @ p - g
+        scale = np.abs(g).max() + 1.0
+        free = (p > 0) & (p < 1)
+        assert np.all(np.abs(grad[free]) <= 1e-9 * scale)
+        assert np.all(grad[p == 0] >= -1e-9 * scale) and np.all(grad[p == 1] <= 1e-9 * scale)
+        results.append(p)
+    assert np.allclose(results[0], results[1], atol=1e-10)
+    ref = lsq_linear(np.vstack([M, np.sqrt(lam) * np.eye(w)]), np.concatenate([xbar, np.zeros(w)]), bounds=(0, 1))
+    assert np.allclose(results[0], ref.x, atol=1e-6)
