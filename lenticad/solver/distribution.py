@@ -32,7 +32,6 @@ from ..layout import Layout, Sampling, ScanlineLayout
 from .errors import (
     angular_bins,
     centre_scanline,
-    column_prefix,
     energy_prefix,
     exact_error_table,
     lens_pixels,
@@ -120,6 +119,8 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back):  # pragma: 
 @numba.njit(parallel=True, cache=True)
 def _solve_block(
     grid,
+    row0,
+    rows,
     widths,
     width_ptr,
     bin_ptr,
@@ -156,35 +157,68 @@ def _solve_block(
     tt_sp_l,
     tt_sp_r,
     tt_view,
+    work,
 ):  # pragma: no cover - compiled
-    U, rows, n, C = grid.shape
+    """Solve the block of scanlines ``row0 .. row0+rows-1`` of ``grid`` (targets ``target_lo .. target_hi-1``
+    of the block, the rest their window's halo)."""
+    U, _, n, C = grid.shape
     K = widths.shape[0]
     max_w = 1
     for k in range(K):
         if widths[k] > max_w:
             max_w = widths[k]
-    exact = np.empty((rows, K, n))
-    wtab = np.empty((rows if weighted else 0, K, n))
     steps = optics and tt_steps[0] != 0
-    ltab = np.zeros((rows if steps else 0, K, n))
-    rtab = np.zeros((rows if steps else 0, K, n))
+    targets = target_hi - target_lo
+    # the block's tables and what phase 2 reads again of each target scanline (its centred copy for
+    # the pinhole model, its column prefix for the optics model), carved from ``work``: a buffer kept
+    # across blocks costs no fresh pages (see block_work_size)
+    sizes = (
+        rows * K * n,
+        (rows if weighted else 0) * K * n,
+        (rows if steps else 0) * K * n,
+        (rows if steps else 0) * K * n,
+        (0 if optics else targets) * C * U * n,
+        (targets if optics else 0) * C * U * (n + 1),
+        rows * C,
+    )
+    need = 0
+    for v in sizes:
+        need += v
+    buf = work if work.shape[0] >= need else np.empty(need)
+    off = 0
+    exact = buf[off : off + sizes[0]].reshape((rows, K, n))
+    off += sizes[0]
+    wtab = buf[off : off + sizes[1]].reshape((rows if weighted else 0, K, n))
+    off += sizes[1]
+    ltab = buf[off : off + sizes[2]].reshape((rows if steps else 0, K, n))
+    off += sizes[2]
+    rtab = buf[off : off + sizes[3]].reshape((rows if steps else 0, K, n))
+    off += sizes[3]
+    keep_xc = buf[off : off + sizes[4]].reshape((0 if optics else targets, C, U, n))
+    off += sizes[4]
+    keep_pu = buf[off : off + sizes[5]].reshape((targets if optics else 0, C, U, n + 1))
+    off += sizes[5]
+    refs = buf[off : off + sizes[6]].reshape((rows, C))
     # Scanlines are dealt to a fixed number of chunks (row i goes to chunk i % chunks) and each
     # chunk allocates its scratch once: per-row allocation of megabyte buffers costs page faults
     # and serialises threads. Every row's arithmetic is independent of the chunking.
     chunks = max(1, min(rows, threads))
     # phase 1: error tables of every scanline in the block (targets and their window halo)
     for ch in prange(chunks):
-        xc = np.empty((C, U, n))
-        ref = np.empty(C)
+        xc_halo = np.empty((C, U, n) if (optics or window > 0) else (0, 0, 0))
         pe = np.empty(n + 1)
-        pu = np.empty((C, U, n + 1) if (weighted or optics) else (0, 0, 0))
+        pu_halo = np.empty((C, U, n + 1) if (weighted or optics) else (0, 0, 0))
         acc = np.empty(n)
         pg = np.empty(n + 1)
         xbar = np.empty((C, U))
         pv = np.empty((C, max_w))
         gv = np.empty(scratch_size(max_w, U))
         for r in range(ch, rows, chunks):
-            finite[r] = centre_scanline(grid, r, xc, ref)
+            target = target_lo <= r < target_hi
+            xc = keep_xc[r - target_lo] if target and not optics else xc_halo
+            pu = keep_pu[r - target_lo] if target and optics else pu_halo
+            ref = refs[r]
+            finite[r] = centre_scanline(grid, row0 + r, xc, ref)
             energy_prefix(xc, pe)
             if optics:
                 optics_error_table(
@@ -224,16 +258,12 @@ def _solve_block(
                     xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab[r], pu, acc, pg
                 )
     # phase 2: dynamic program per target scanline, regular baselines, pixel values
-    targets = target_hi - target_lo
     chunks = max(1, min(targets, threads))
     for ch in prange(chunks):
-        xc = np.empty((C, U, n))
-        ref = np.empty(C)
         obj_sum = np.empty((K if window > 0 else 0, n))
         cost = np.empty(n + 1)
         choice = np.empty(n + 1, dtype=np.int64)
         back = np.empty(n, dtype=np.int64)
-        pu2 = np.empty((C, U, n + 1) if optics else (0, 0, 0))
         xbar2 = np.empty((C, U))
         pv2 = np.empty((C, max_w))
         gv2 = np.empty(scratch_size(max_w, U))
@@ -308,9 +338,7 @@ def _solve_block(
                     m += 1
                     e -= widths[k]
             elem_count[t] = m
-            centre_scanline(grid, r, xc, ref)
-            if optics:
-                column_prefix(xc, pu2)
+            ref = refs[r]
             total = 0.0
             s = 0
             for i in range(m):
@@ -325,7 +353,7 @@ def _solve_block(
                         total += rtab[r, k, s]
                 if optics:
                     optics_lens_pixels(
-                        pu2,
+                        keep_pu[t],
                         ref,
                         s,
                         w,
@@ -350,7 +378,7 @@ def _solve_block(
                         pixels[t],
                     )
                 else:
-                    lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
+                    lens_pixels(keep_xc[t], ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
                 s += w
             exact_error[t] = total
             for i in range(regular_k.shape[0]):
@@ -458,14 +486,40 @@ class _BlockResult:
     pixels: np.ndarray
 
 
+def block_work_size(block_rows: int, window: int, K: int, grid_shape, weighted: bool, transfer) -> int:
+    """Floats of the work buffer ``_solve_block`` carves a block of ``block_rows`` target scanlines from."""
+    U, rows, n, C = grid_shape
+    targets = min(block_rows, rows)
+    halo = min(rows, targets + 2 * window)
+    optics = transfer is not None
+    steps = optics and int(transfer.steps[0]) != 0
+    tables = halo * K * n * (1 + int(weighted) + 2 * int(steps))
+    keep = targets * C * U * (n + 1 if optics else n)
+    return tables + keep + halo * C
+
+
 def _run_block(
-    grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, transfer: TransferTables | None = None
+    grid,
+    lo,
+    hi,
+    window,
+    tables,
+    dp_mask,
+    weight,
+    regular_k,
+    one_k,
+    transfer: TransferTables | None = None,
+    work: np.ndarray | None = None,
 ) -> _BlockResult:
-    """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model."""
+    """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model.
+    ``work`` (:func:`block_work_size` floats, reused across blocks) holds the block's tables."""
     rows = grid.shape[1]
     halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
     # a contiguous copy of the block: one compiled layout for every call, and faster access
-    block = np.ascontiguousarray(grid[:, halo_lo:halo_hi])
+    if grid.flags.c_contiguous:  # read in place: no copy of the block
+        block, row0 = grid, halo_lo
+    else:  # a contiguous copy of the block: one compiled layout for every call
+        block, row0 = np.ascontiguousarray(grid[:, halo_lo:halo_hi]), 0
     widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
     t = hi - lo
     n, C = grid.shape[2], grid.shape[3]
@@ -478,6 +532,8 @@ def _run_block(
     finite = np.ones(halo_hi - halo_lo, dtype=np.bool_)
     _solve_block(
         block,
+        row0,
+        halo_hi - halo_lo,
         widths,
         width_ptr,
         bin_ptr,
@@ -501,6 +557,7 @@ def _run_block(
         numba.get_num_threads(),
         transfer is not None,
         *(transfer if transfer is not None else empty_tables()),
+        np.empty(0) if work is None else work,
     )
     if not finite.all():
         bad = halo_lo + int(np.argmin(finite))
@@ -641,9 +698,10 @@ def distribute(
     pixels = np.empty((rows, n, C))
 
     def run(report: Callable[[int], None]) -> None:
+        work = np.empty(block_work_size(block_rows, window, len(tables[0]), grid.shape, weight is not None, tt))
         for lo in range(0, rows, block_rows):
             hi = min(rows, lo + block_rows)
-            res = _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt)
+            res = _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt, work)
             all_widths.extend(res.widths)
             objective[lo:hi] = res.objective
             exact_error[lo:hi] = res.exact_error

@@ -77,35 +77,81 @@ def angular_bins(angular_samples: int, widths: np.ndarray) -> tuple[np.ndarray, 
     )
 
 
+@numba.njit(cache=True, nogil=True, fastmath={"nnan", "ninf", "nsz"})
+def _min_gap(line, mean, gap):  # pragma: no cover - compiled
+    """min(gap, min |line - mean|) over finite data: eight running minima side by side (a vectorised
+    reduction; a minimum is exact in any order)."""
+    n = line.shape[0]
+    lanes = np.full(8, gap)
+    n8 = n - n % 8
+    for c0 in range(0, n8, 8):
+        for i in range(8):
+            g = abs(line[c0 + i] - mean)
+            lanes[i] = g if g < lanes[i] else lanes[i]
+    for col in range(n8, n):
+        g = abs(line[col] - mean)
+        gap = g if g < gap else gap
+    for i in range(8):
+        gap = lanes[i] if lanes[i] < gap else gap
+    return gap
+
+
 @numba.njit(cache=True, nogil=True)
 def centre_scanline(grid, row, xc, ref):  # pragma: no cover - compiled
     """Copy scanline ``row`` of ``grid`` (U, rows, n, C) into ``xc`` (C, U, n) float64, centred.
 
-    ``ref`` (C,) receives the per-channel reference (a data value nearest the channel mean).
-    Returns False when the scanline holds a NaN or an infinity.
+    ``ref`` (C,) receives the per-channel reference (the first data value, in (u, column) order,
+    nearest the channel mean). Returns False when the scanline holds a NaN or an infinity.
     """
     U, _, n, C = grid.shape
     finite = True
     mean = np.zeros(C)
-    for u in range(U):
-        for col in range(n):
-            for c in range(C):
-                v = np.float64(grid[u, row, col, c])
-                xc[c, u, col] = v
-                mean[c] += v
+    if C == 3:  # the three channels' sums in registers, each in (u, column) order as below
+        m0 = m1 = m2 = 0.0
+        for u in range(U):
+            src = grid[u, row]
+            d0 = xc[0, u]
+            d1 = xc[1, u]
+            d2 = xc[2, u]
+            for col in range(n):
+                v0 = np.float64(src[col, 0])
+                v1 = np.float64(src[col, 1])
+                v2 = np.float64(src[col, 2])
+                d0[col] = v0
+                d1[col] = v1
+                d2[col] = v2
+                m0 += v0
+                m1 += v1
+                m2 += v2
+        mean[0] = m0
+        mean[1] = m1
+        mean[2] = m2
+    else:
+        for u in range(U):
+            for col in range(n):
+                for c in range(C):
+                    v = np.float64(grid[u, row, col, c])
+                    xc[c, u, col] = v
+                    mean[c] += v
     for c in range(C):
         mean[c] /= U * n
-        if not np.isfinite(mean[c]):
-            finite = False
+        ok = np.isfinite(mean[c])
+        finite = finite and ok
         best = xc[c, 0, 0]
-        gap = abs(best - mean[c])
-        for u in range(U):
-            line = xc[c, u]
-            for col in range(n):
-                g = abs(line[col] - mean[c])
-                if g < gap:
-                    gap = g
-                    best = line[col]
+        if ok:
+            gap = abs(best - mean[c])
+            for u in range(U):
+                gap = _min_gap(xc[c, u], mean[c], gap)
+            found = False
+            for u in range(U):  # the first value at that distance
+                line = xc[c, u]
+                for col in range(n):
+                    if abs(line[col] - mean[c]) == gap:
+                        best = line[col]
+                        found = True
+                        break
+                if found:
+                    break
         ref[c] = best
         for u in range(U):
             line = xc[c, u]
@@ -143,16 +189,59 @@ def bin_sums(xc, c, e_lo, e_hi, bin_u, bin_wt, acc):  # pragma: no cover - compi
             acc[col] += wt * src[col]
 
 
+#: Prefix-sum chains :func:`exact_error_table` runs side by side (independent additions in flight).
+CHAINS = 8
+
+
+@numba.njit(cache=True, nogil=True)
+def _prefix_chains(acc, pre, g, n):  # pragma: no cover - compiled
+    """``pre[i, col+1] = pre[i, col] + acc[i, col]`` (``pre[i, 0] = 0``) for chains ``i < g``: each
+    chain adds in column order, so every value is that of its own serial sum; with ``g == CHAINS``
+    the eight chains advance together, which hides the latency of each addition."""
+    if g == 8:
+        r0 = r1 = r2 = r3 = r4 = r5 = r6 = r7 = 0.0
+        for i in range(8):
+            pre[i, 0] = 0.0
+        for col in range(n):
+            r0 += acc[0, col]
+            r1 += acc[1, col]
+            r2 += acc[2, col]
+            r3 += acc[3, col]
+            r4 += acc[4, col]
+            r5 += acc[5, col]
+            r6 += acc[6, col]
+            r7 += acc[7, col]
+            pre[0, col + 1] = r0
+            pre[1, col + 1] = r1
+            pre[2, col + 1] = r2
+            pre[3, col + 1] = r3
+            pre[4, col + 1] = r4
+            pre[5, col + 1] = r5
+            pre[6, col + 1] = r6
+            pre[7, col + 1] = r7
+        return
+    for i in range(g):
+        run = 0.0
+        pre[i, 0] = 0.0
+        line = acc[i]
+        out = pre[i]
+        for col in range(n):
+            run += line[col]
+            out[col + 1] = run
+
+
 @numba.njit(cache=True, nogil=True)
 def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  # pragma: no cover
     """Exact box error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
 
     Entries with ``s + widths[k] > n`` are ``inf``. ``pe`` is :func:`energy_prefix` of ``xc``.
+    Each (bin, channel) pair's column prefix sum is one chain; :data:`CHAINS` of them run side by
+    side and their squared box sums leave the energy in (bin, channel) order, as one at a time would.
     """
     C, U, n = xc.shape
     inv_u = 1.0 / U
-    prefix = np.empty(n + 1)
-    acc = np.empty(n)
+    pre = np.empty((CHAINS, n + 1))
+    acc = np.empty((CHAINS, n))
     for k in range(widths.shape[0]):
         w = widths[k]
         row = out[k]
@@ -161,17 +250,26 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
         if w > n:
             continue
         m = n - w + 1
-        for b in range(width_ptr[k], width_ptr[k + 1]):
-            for c in range(C):
-                bin_sums(xc, c, bin_ptr[b], bin_ptr[b + 1], bin_u, bin_wt, acc)  # then its prefix
-                prefix[0] = 0.0
-                run = 0.0
-                for col in range(n):
-                    run += acc[col]
-                    prefix[col + 1] = run
+        chains = w * C  # chain q: bin width_ptr[k] + q // C, channel q % C
+        for q0 in range(0, chains, CHAINS):
+            g = min(CHAINS, chains - q0)
+            for i in range(g):
+                b = width_ptr[k] + (q0 + i) // C
+                bin_sums(xc, (q0 + i) % C, bin_ptr[b], bin_ptr[b + 1], bin_u, bin_wt, acc[i])
+            _prefix_chains(acc, pre, g, n)
+            if g == CHAINS:  # the eight box sums leave row[s] in chain order, in one pass over the row
                 for s in range(m):
-                    d = prefix[s + w] - prefix[s]
-                    row[s] -= d * d * inv_u
+                    v = row[s]
+                    for i in range(CHAINS):
+                        d = pre[i, s + w] - pre[i, s]
+                        v -= d * d * inv_u
+                    row[s] = v
+            else:
+                for i in range(g):
+                    line = pre[i]
+                    for s in range(m):
+                        d = line[s + w] - line[s]
+                        row[s] -= d * d * inv_u
         for s in range(n - w + 1):
             if row[s] < 0.0:
                 row[s] = 0.0
@@ -255,6 +353,19 @@ def lens_pixels(xc, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out):  # p
     inv_u = 1.0 / U
     for j in range(w):
         b = bin_start + j
+        if C == 3:  # the three channels' sums side by side, each in (column, entry) order as below
+            t0 = t1 = t2 = 0.0
+            for col in range(start, start + w):
+                for e in range(bin_ptr[b], bin_ptr[b + 1]):
+                    wt = bin_wt[e]
+                    u = bin_u[e]
+                    t0 += wt * xc[0, u, col]
+                    t1 += wt * xc[1, u, col]
+                    t2 += wt * xc[2, u, col]
+            out[start + j, 0] = t0 * inv_u + ref[0]
+            out[start + j, 1] = t1 * inv_u + ref[1]
+            out[start + j, 2] = t2 * inv_u + ref[2]
+            continue
         for c in range(C):
             total = 0.0
             for col in range(start, start + w):
