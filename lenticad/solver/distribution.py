@@ -54,13 +54,15 @@ PAPER_REGULAR_VIEWS = (2, 5, 10, 20)
 
 
 @numba.njit(cache=True, nogil=True)
-def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back):  # pragma: no cover - compiled
+def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pragma: no cover - compiled
     """The DP with the last element's width as state: a step between elements of different widths (and
     each print edge) adds ``rt`` of the element before it and ``lt`` of the element after it.
 
-    ``best`` (n+1, K), ``bk`` (n+1, K) int64 scratch; ``back`` (n,) receives the width indices right to
-    left, ``-1`` after the last. Returns the minimum total (inf when untileable). Ties go to the
-    narrowest element, as in the plain DP.
+    ``best`` (n+1, K), ``bk`` (n+1, K) int64 and ``top`` (n+1, 4) scratch; ``back`` (n,) receives the
+    width indices right to left, ``-1`` after the last. Returns the minimum total (inf when untileable).
+    Ties go to the element before of the same width, then to the narrowest other width. For each end
+    ``e`` the cheapest and second cheapest step out of an element ending there are kept (``top``), so a
+    state costs O(1) instead of O(K): O(K n) in all.
     """
     K = widths.shape[0]
     for e in range(n + 1):
@@ -81,17 +83,33 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back):  # pragma: 
             else:
                 c = best[e0, k]  # same width before: no step
                 arg = k
-                for k2 in range(K):
-                    if k2 == k or not best[e0, k2] < np.inf:
-                        continue
-                    v = best[e0, k2] + rt[k2, e0 - widths[k2]] + lt[k, e0]
+                # the best other width ending at e0 (the first of equals), or the second best when that is k
+                alt = top[e0, 0] if int(top[e0, 1]) != k else top[e0, 2]
+                alt_k = int(top[e0, 1]) if int(top[e0, 1]) != k else int(top[e0, 3])
+                if alt_k >= 0:
+                    v = alt + lt[k, e0]
                     if v < c:
                         c = v
-                        arg = k2
+                        arg = alt_k
                 c += obj[k, e0]
             if c < best[e, k]:
                 best[e, k] = c
                 bk[e, k] = arg
+        # what a step after an element ending at e costs at best, over its widths: best and second best
+        v1 = v2 = np.inf
+        i1 = i2 = -1
+        for k2 in range(K):
+            if e < n and best[e, k2] < np.inf:
+                q = best[e, k2] + rt[k2, e - widths[k2]]
+                if q < v1:
+                    v2, i2 = v1, i1
+                    v1, i1 = q, k2
+                elif q < v2:
+                    v2, i2 = q, k2
+        top[e, 0] = v1
+        top[e, 1] = i1
+        top[e, 2] = v2
+        top[e, 3] = i2
     final = np.inf
     kf = -1
     for k in range(K):
@@ -271,6 +289,7 @@ def _solve_block(
         rsum = np.empty((K if (steps and window > 0) else 0, n))
         sbest = np.empty((n + 1, K if steps else 0))
         sback = np.empty((n + 1, K if steps else 0), dtype=np.int64)
+        stop = np.empty((n + 1 if steps else 0, 4))
         for t in range(ch, targets, chunks):
             r = target_lo + t
             if not finite[r]:
@@ -301,7 +320,7 @@ def _solve_block(
                             for s in range(n):
                                 lt[k, s] += ltab[q, k, s]
                                 rt[k, s] += rtab[q, k, s]
-                final = _dp_with_steps(obj, lt, rt, widths, dp_mask, n, sbest, sback, back)
+                final = _dp_with_steps(obj, lt, rt, widths, dp_mask, n, sbest, sback, back, stop)
                 objective[t] = final
                 if not final < np.inf:
                     elem_count[t] = 0

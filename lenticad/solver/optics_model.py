@@ -267,7 +267,7 @@ def scratch_size(max_width: int, angular_samples: int) -> int:
 
 
 @numba.njit(cache=True, nogil=True)
-def box_qp(Hinv, h0, w, pstar, p, work, warm, use_warm):  # pragma: no cover - compiled
+def box_qp(Hinv, h0, w, pstar, p, work, bound, warm, use_warm):  # pragma: no cover - compiled
     """Minimise ``1/2 pᵀHp - gᵀp`` over ``0 <= p <= 1`` in place, from its unconstrained minimiser
     ``pstar`` (w,) ``= H⁻¹g`` and ``Hinv = H⁻¹`` (``Hinv[h0:h0+w*w]``, (w, w) SPD).
 
@@ -277,14 +277,13 @@ def box_qp(Hinv, h0, w, pstar, p, work, warm, use_warm):  # pragma: no cover - c
     free block. From the clipped start (or, with ``use_warm``, the bound set ``warm`` (w,) of the lens
     one column to the left, -1/0/+1): step to the first bound ``z`` crosses and hold it there, or at
     ``z`` release the bound variable whose multiplier has the wrong sign; stop at the KKT point (finite
-    for a strictly convex QP; capped, then clipped). ``work`` holds at least ``w*w + 6w`` floats;
-    ``warm`` receives the final bound set. The result depends only on the final bound set.
+    for a strictly convex QP; capped, then clipped). ``work`` holds at least ``w*w + 6w`` floats and
+    ``bound`` ``w`` int64; ``warm`` receives the final bound set. The result depends only on the final bound set.
     """
     L = work[: w * w]
     rhs = work[w * w : w * w + w]
     lam = work[w * w + w : w * w + 2 * w]
     state = work[w * w + 2 * w : w * w + 3 * w]  # -1 at 0, +1 at 1, 0 free
-    bound = work[w * w + 3 * w : w * w + 4 * w]
     z = work[w * w + 4 * w : w * w + 5 * w]
     for j in range(w):
         v = pstar[j]
@@ -308,10 +307,10 @@ def box_qp(Hinv, h0, w, pstar, p, work, warm, use_warm):  # pragma: no cover - c
                 nb += 1
         # z: the minimiser with the bound set held; lam: its multipliers
         for a in range(nb):
-            ja = int(bound[a])
+            ja = bound[a]
             rhs[a] = (0.0 if state[ja] < 0.0 else 1.0) - pstar[ja]
             for b in range(a + 1):  # Cholesky of Hinv[B, B]
-                jb = int(bound[b])
+                jb = bound[b]
                 acc = Hinv[h0 + ja * w + jb]
                 for q in range(b):
                     acc -= L[a * w + q] * L[b * w + q]
@@ -332,10 +331,10 @@ def box_qp(Hinv, h0, w, pstar, p, work, warm, use_warm):  # pragma: no cover - c
         for j in range(w):
             acc = pstar[j]
             for a in range(nb):
-                acc += Hinv[h0 + j * w + int(bound[a])] * lam[a]
+                acc += Hinv[h0 + j * w + bound[a]] * lam[a]
             z[j] = acc
         for a in range(nb):  # exactly at its bound
-            ja = int(bound[a])
+            ja = bound[a]
             z[ja] = 0.0 if state[ja] < 0.0 else 1.0
         alpha = 1.0
         hit = -1
@@ -370,7 +369,7 @@ def box_qp(Hinv, h0, w, pstar, p, work, warm, use_warm):  # pragma: no cover - c
         for a in range(nb):
             scale = max(scale, abs(lam[a]))
         for a in range(nb):
-            ja = int(bound[a])
+            ja = bound[a]
             wrong = -lam[a] if state[ja] < 0.0 else lam[a]
             if wrong > worst and wrong > 1e-12 * scale + 1e-15:
                 worst = wrong
@@ -379,7 +378,7 @@ def box_qp(Hinv, h0, w, pstar, p, work, warm, use_warm):  # pragma: no cover - c
             for j in range(w):
                 warm[j] = state[j]
             return
-        state[int(bound[aw])] = 0.0
+        state[bound[aw]] = 0.0
     for j in range(w):  # not reached for a strictly convex QP; a safe finish all the same
         p[j] = 0.0 if not (p[j] > 0.0) else (1.0 if p[j] > 1.0 else p[j])
         warm[j] = 0.0
@@ -439,7 +438,7 @@ def lens_solve(
             pst = g[:w]
             for j in range(w):
                 pst[j] = pc[j]
-            box_qp(tt_Hinv, h0, w, pst, pc, g[w + U :], warm[c], use_warm)
+            box_qp(tt_Hinv, h0, w, pst, pc, g[w + U :], np.empty(w, np.int64), warm[c], use_warm)
         res = g[r0 : r0 + U]
         for u in range(U):
             res[u] = xc_[u]
@@ -504,6 +503,7 @@ def optics_error_table(
     P = np.empty((max_w, BLOCK))
     R = np.empty((U, BLOCK))
     spat = np.empty(BLOCK)
+    outside = np.empty(BLOCK)
     ang = np.empty(BLOCK)
     dlb = np.empty(BLOCK)
     drb = np.empty(BLOCK)
@@ -513,6 +513,7 @@ def optics_error_table(
     pst = np.empty(max_w)
     pcol = np.empty(max_w)
     work = np.empty(max_w * max_w + 6 * max_w)
+    ibound = np.empty(max_w, np.int64)
     column_prefix(xc, pu)
     for k in range(widths.shape[0]):
         w = widths[k]
@@ -558,15 +559,17 @@ def optics_error_table(
                         for t in range(nb):
                             pj[t] += av * xu[t]
                 for t in range(nb):
-                    inside = True
-                    for j in range(w):
-                        v = P[j, t]
-                        if not (0.0 <= v <= 1.0):
-                            inside = False
-                    if not inside:  # the exact bounded solve for this position
+                    outside[t] = 0.0
+                for j in range(w):  # which positions leave the box (vectorised along the block)
+                    pj = P[j, :nb]
+                    for t in range(nb):
+                        v = pj[t]
+                        outside[t] += 0.0 if (v >= 0.0 and v <= 1.0) else 1.0
+                for t in range(nb):
+                    if outside[t] != 0.0:  # the exact bounded solve for this position (NaN counts as outside)
                         for j in range(w):
                             pst[j] = P[j, t]
-                        box_qp(tt_Hinv, h0, w, pst, pcol, work, warm[c], True)
+                        box_qp(tt_Hinv, h0, w, pst, pcol, work, ibound, warm[c], True)
                         for j in range(w):
                             P[j, t] = pcol[j]
                 for u in range(U):  # R[u] = X[u] - sum_j M[u, j] P[j]

@@ -342,7 +342,7 @@ def test_box_qp_finds_the_kkt_point_from_any_warm_start(w, seed, spread, warm_ki
     results = []
     for use_warm, start in ((False, np.zeros(w)), (True, warm.copy())):
         p = np.empty(w)
-        box_qp(Hinv.ravel(), 0, w, pstar, p, np.empty(w * w + 6 * w), start, use_warm)
+        box_qp(Hinv.ravel(), 0, w, pstar, p, np.empty(w * w + 6 * w), np.empty(w, np.int64), start, use_warm)
         assert np.all((p >= 0) & (p <= 1))
         grad = H @ p - g
         scale = np.abs(g).max() + 1.0
