@@ -337,7 +337,7 @@ def export_part(job: dict) -> dict:
     t0 = time.perf_counter()
     if part == "mesh":
         mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"])
-        arrays = {mat: mesh_arrays(m) for mat, m in mesh.manifolds.items()}
+        arrays = mesh.arrays
         result["timings_s"]["mesh_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         files["3mf"] = out / f"{stem}.3mf"
@@ -365,6 +365,7 @@ def export_part(job: dict) -> dict:
             for mat in (CLEAR, BLACK)
         }
         result["chordal_deviation_mm"] = mesh.deviation_mm
+        result["pinch_notches"] = mesh.pinches  # where scanlines only touched along an edge (see mesh.pinch_boxes)
     else:  # "step": both materials' STEP files, then the assembly
         occt = job.get("step_writer", "lenticad") == "occt"
         solids = None
@@ -472,6 +473,7 @@ def _merge(strip: Strip, pieces: list[dict]) -> dict:
         if "materials" in piece:
             entry["materials"] = piece["materials"]
             entry["chordal_deviation_mm"] = piece["chordal_deviation_mm"]
+            entry["pinch_notches"] = piece["pinch_notches"]
     for piece in pieces:
         for mat, vol in piece.get("step_volume_mm3", {}).items():
             entry["materials"][mat]["step_volume_mm3"] = vol

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .geometry import Arc, Box, PrintGeometry, ProfileFace
@@ -51,12 +52,94 @@ def face_polygon(face: ProfileFace, tol_mm: float) -> tuple[np.ndarray, float]:
     return np.concatenate(pts, axis=0), worst
 
 
+#: Half-width of the notch cut around a pinch (mm): far below the printer's resolution (42 um voxels).
+PINCH_NOTCH_MM = 1e-3
+
+
 @dataclass
 class StripMesh:
-    """Per material a manifold, and the worst measured chordal deviation."""
+    """Per material a manifold, the worst measured chordal deviation and the pinches notched apart."""
 
     manifolds: dict
     deviation_mm: float
+    pinches: dict | None = None
+    arrays: dict | None = None  # per material mesh_arrays(manifold), computed once
+
+
+@numba.njit(cache=True)
+def _welded_index(bits):  # pragma: no cover - compiled
+    """For (V, 3) uint64 coordinate bit patterns: each vertex's first vertex at the same position (itself
+    when alone), by open addressing, O(V)."""
+    n = bits.shape[0]
+    size = 2
+    while size < 2 * n:
+        size *= 2
+    table = np.full(size, -1, np.int64)
+    first = np.empty(n, np.int64)
+    for i in range(n):
+        h = (bits[i, 0] * np.uint64(0x9E3779B97F4A7C15)) ^ (bits[i, 1] * np.uint64(0xC2B2AE3D27D4EB4F))
+        h ^= bits[i, 2] * np.uint64(0x165667B19E3779F9)
+        h ^= h >> np.uint64(29)
+        slot = np.int64(h & np.uint64(size - 1))
+        first[i] = i
+        while True:
+            j = table[slot]
+            if j < 0:
+                table[slot] = i
+                break
+            if bits[j, 0] == bits[i, 0] and bits[j, 1] == bits[i, 1] and bits[j, 2] == bits[i, 2]:
+                first[i] = j
+                break
+            slot = (slot + 1) & (size - 1)
+    return first
+
+
+def pinch_boxes(verts: np.ndarray, tris: np.ndarray, notch_mm: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Boxes ``(lo, hi)`` around every pinch of a mesh (V, 3), (T, 3): an edge that four faces share once
+    vertices are welded by position, or a vertex manifold3d keeps twice where two parts touch at a point.
+
+    Two scanlines whose element boundaries lie at the same x with the walls facing opposite ways (a bare
+    pixel beside a lens in one, the lens beside the bare pixel in the next) touch only along that edge:
+    the union is a 2-manifold with the edge's vertices doubled, but a file that shares vertices by
+    position (STL, and every reader that welds) sees an edge in four triangles.
+    """
+    coords = np.ascontiguousarray(verts, dtype=np.float64) + 0.0  # -0.0 -> 0.0: equal positions, equal bits
+    first = _welded_index(coords.view(np.uint64))
+    doubled = first != np.arange(len(first))
+    if not doubled.any():
+        return []
+    shared = np.zeros(len(first), dtype=bool)
+    shared[first[doubled]] = True
+    shared[doubled] = True
+    t = first[tris]  # welded
+    near = shared[tris].any(axis=1)  # every triangle of a pinch edge has its ends doubled
+    t = t[near]
+    edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    e, uses = np.unique(edges, axis=0, return_counts=True)
+    boxes = []
+    on_edge = set()
+    for a, b in e[uses > 2]:
+        lo, hi = np.minimum(coords[a], coords[b]), np.maximum(coords[a], coords[b])
+        boxes.append((lo - notch_mm, hi + notch_mm))
+        on_edge.update((int(a), int(b)))
+    for v in np.unique(first[doubled]):
+        if int(v) not in on_edge:  # touching at a point only
+            boxes.append((coords[v] - notch_mm, coords[v] + notch_mm))
+    return boxes
+
+
+def notch_pinches(manifold, notch_mm: float = PINCH_NOTCH_MM):
+    """``manifold`` with a notch ``notch_mm`` wide cut around each pinch (:func:`pinch_boxes`), so that its
+    parts no longer touch along an edge or at a point; the number of notches (0: unchanged) and the
+    result's :func:`mesh_arrays`."""
+    import manifold3d as m3d
+
+    arrays = mesh_arrays(manifold)
+    boxes = pinch_boxes(*arrays, notch_mm)
+    if not boxes:
+        return manifold, 0, arrays
+    cut = manifold - m3d.Manifold.batch_boolean([_box(lo, hi) for lo, hi in boxes], m3d.OpType.Add)
+    return cut, len(boxes), mesh_arrays(cut)
 
 
 def _prism(polys: list[np.ndarray], y0: float, y1: float):
@@ -179,7 +262,10 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
     for box in boxes:
         parts[box.material].append(_box(box.lo, box.hi))
     out = {mat: m3d.Manifold.batch_boolean(ps, m3d.OpType.Add) if ps else m3d.Manifold() for mat, ps in parts.items()}
-    return StripMesh(out, worst)
+    pinches, arrays = {}, {}
+    for mat in out:
+        out[mat], pinches[mat], arrays[mat] = notch_pinches(out[mat])
+    return StripMesh(out, worst, pinches, arrays)
 
 
 def mesh_arrays(manifold) -> tuple[np.ndarray, np.ndarray]:
