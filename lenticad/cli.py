@@ -301,8 +301,9 @@ OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
 ViewerDistanceOpt = typer.Option(
     None,
     "--viewer-distance-mm",
-    help="With --error-model optics: where the viewer will be, in front of the print centre (with --viewer-path-mm). "
-    "The backlight that width steps show past a lens's field is then weighted by how much of the path sees it.",
+    help="With --error-model optics: where the viewer will be, in front of the print centre (with --viewer-path-mm); "
+    "the backlight that width steps show past a lens's field is weighted by how much of the path sees it. "
+    "Default: the default scene's viewer, 600 mm away moving -120..120 mm. 'inf': every direction alike.",
 )
 ViewerPathOpt = typer.Option(
     None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm."
@@ -415,10 +416,6 @@ def optimize_cmd(
     t0 = time.perf_counter()
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
-    if (viewer_distance_mm is not None or viewer_path_mm is not None) and (
-        block_rows is not None or memory_gb is not None
-    ):
-        raise ParameterError("--viewer-distance-mm: not available with streaming (--block-rows/--memory-gb) yet")
     from .layout import save_layout
 
     if dask is not None and block_rows is None and memory_gb is None:
@@ -452,6 +449,8 @@ def optimize_cmd(
                 map_blocks=map_blocks,
                 memory_gb=memory_gb,
                 error_model=error_model,
+                viewer_distance_mm=viewer_distance_mm,
+                viewer_path_mm=parse_path(viewer_path_mm),
             )
         for w in caught:
             console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)

@@ -14,7 +14,7 @@ from .layout import Layout, Sampling
 from .lightfield import LightField, print_size, to_display_grid
 from .profiles import PrintProfile
 from .solver import distribute
-from .solver.optics_model import viewing_for
+from .solver.optics_model import layout_viewing, viewing_for
 
 
 @dataclass(frozen=True)
@@ -243,6 +243,5 @@ def other_model_errors(
             image_surface=image_surface,
             printed=printed_surface,
         )
-        v = layout.viewing or {}
-        viewing = viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
+        viewing = layout_viewing(layout, profile)
     return {other: layout_model_error(grid, layout, error_model=other, transfer=transfer, viewing=viewing)}

@@ -52,6 +52,7 @@ from .solver.distribution import (
     regular_widths,
     transfer_tables,
 )
+from .solver.optics_model import viewing_for, viewing_record
 
 
 @dataclass
@@ -268,6 +269,8 @@ def optimize_streaming(
     progress: Callable[[int, int], None] | None = None,
     memory_gb: float | None = None,
     error_model: str = "optics",
+    viewer_distance_mm: float | None = None,
+    viewer_path_mm: tuple[float, float] | None = None,
 ) -> Layout:
     """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
 
@@ -275,6 +278,7 @@ def optimize_streaming(
     each using every core through numba); it may run them anywhere that sees ``work_dir``. With
     ``memory_gb`` the block size is chosen to keep each block process within that budget (then
     ``block_rows`` must be None); the choice is in ``<work>/peak_memory.json`` beside the measured peak.
+    The viewer (``optics`` only) is as in :func:`lenticad.pipeline.optimize`.
     """
     if memory_gb is not None and block_rows is not None:
         raise ParameterError("--memory-gb and --block-rows: give one of them (the budget chooses the block size)")
@@ -300,7 +304,16 @@ def optimize_streaming(
         from .solver.landing import profile_transfer
 
         transfer = profile_transfer(profile, set(cands) | set(regular), U)
-    tt = transfer_tables(_tables(cands, regular, U)[0][0], U, error_model, transfer)
+    elif viewer_distance_mm is not None or viewer_path_mm is not None:
+        raise ParameterError(
+            "--viewer-distance-mm/--viewer-path-mm: they weight the optics model; not used with --error-model pinhole"
+        )
+    viewing = None
+    if transfer is not None:
+        from types import SimpleNamespace
+
+        viewing = viewing_for(SimpleNamespace(columns=columns), profile, viewer_distance_mm, viewer_path_mm)
+    tt = transfer_tables(_tables(cands, regular, U)[0][0], U, error_model, transfer, viewing)
     if memory_gb is not None:
         block_rows = block_rows_for(memory_gb, views, rows, columns, U, len(cands))
     assert block_rows is not None
@@ -328,6 +341,7 @@ def optimize_streaming(
         "linear": linear,
         "reverse": reverse,
         "error_model": error_model,
+        "viewing": viewing_record(viewing) if error_model == "optics" else None,
         "source_fingerprint": source_fingerprint(source),
         "profile": profile.to_dict(),
     }
@@ -493,6 +507,7 @@ def assemble(
         weight=settings["weight"],
         window=settings["window"],
         error_model=settings.get("error_model", "pinhole"),
+        viewing=settings.get("viewing"),
         values=encoding,
         profile=profile.to_dict(),
         source=settings["source"],

@@ -243,13 +243,12 @@ def regular_scene_metrics(
     widths = sorted(layout.regular_error)
     transfer = viewing = None
     if layout.error_model == "optics":
-        from ..solver.optics_model import viewing_for
+        from ..solver.optics_model import layout_viewing
 
         transfer = profile_transfer(
             profile, widths, layout.sampling.angular_samples, model=scene.model, image_surface=scene.image_surface
         )
-        v = layout.viewing or {}
-        viewing = viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
+        viewing = layout_viewing(layout, profile)
     out: dict[str, Any] = {}
     for w in widths:
         reg = regular_layout(

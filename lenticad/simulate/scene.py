@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import LenticadError
+from ..solver.optics_model import DEFAULT_VIEWER_DISTANCE_MM, DEFAULT_VIEWER_PATH_MM
 
 EFFECTS = ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels")
 
@@ -48,8 +49,8 @@ class Scene:
     """What the scene simulation shows: the viewer's path, the print's appearance and the effects (see the
     module docstring for the TOML form)."""
 
-    viewer_distance_mm: float = 600.0
-    path_mm: tuple[float, float] = (-120.0, 120.0)
+    viewer_distance_mm: float = DEFAULT_VIEWER_DISTANCE_MM  # the optics solve assumes the same viewer
+    path_mm: tuple[float, float] = DEFAULT_VIEWER_PATH_MM
     vertical_offset_mm: float = 0.0
     views: int = 9
     appearance: str = "printed"

@@ -44,6 +44,7 @@ from .optics_model import (
     optics_error_table,
     optics_lens_pixels,
     scratch_size,
+    viewing_record,
 )
 
 #: Error models the solver knows: the paper's pinhole box error, and what the built lenses show.
@@ -757,7 +758,7 @@ def distribute(
         weight=weight,
         window=window,
         error_model=error_model,
-        viewing=None if viewing is None else {"distance_mm": viewing.distance_mm, "path_mm": list(viewing.path_mm)},
+        viewing=viewing_record(viewing) if error_model == "optics" else None,
         **layout_fields,
     )
 

@@ -87,14 +87,36 @@ class Viewing:
         )
 
 
+#: The viewer the optics solve assumes unless told: the default scene's, 600 mm in front of the print
+#: centre, moving from 120 mm left to 120 mm right of it (:class:`lenticad.simulate.scene.Scene`).
+DEFAULT_VIEWER_DISTANCE_MM = 600.0
+DEFAULT_VIEWER_PATH_MM = (-120.0, 120.0)
+#: ``Layout.viewing`` of an optics layout solved with every direction of each lens's field alike.
+EVERY_DIRECTION = {"every_direction": True}
+
+
 def viewing_for(sampling, profile, distance_mm: float | None, path_mm) -> Viewing | None:
-    """The :class:`Viewing` of a print's ``sampling`` and ``profile``; None without a distance and path."""
+    """The :class:`Viewing` of a print's ``sampling`` and ``profile``.
+
+    Neither given: the default viewer (:data:`DEFAULT_VIEWER_DISTANCE_MM`, :data:`DEFAULT_VIEWER_PATH_MM`);
+    ``distance_mm = inf`` (no path): None, every direction of each lens's field alike (a viewer
+    infinitely far away, sweeping the whole field); otherwise both are needed.
+    """
     from ..exceptions import ParameterError
 
     if distance_mm is None and path_mm is None:
+        distance_mm, path_mm = DEFAULT_VIEWER_DISTANCE_MM, DEFAULT_VIEWER_PATH_MM
+    if distance_mm is not None and math.isinf(float(distance_mm)) and float(distance_mm) > 0:
+        if path_mm is not None:
+            raise ParameterError(
+                "--viewer-path-mm: not used with --viewer-distance-mm inf (every direction alike); leave it out"
+            )
         return None
     if distance_mm is None or path_mm is None:
-        raise ParameterError("viewer: give both the distance (--viewer-distance-mm) and the path (--viewer-path-mm)")
+        raise ParameterError(
+            "viewer: give both the distance (--viewer-distance-mm) and the path (--viewer-path-mm), "
+            "or --viewer-distance-mm inf for every direction alike"
+        )
     try:
         return Viewing(
             float(distance_mm),
@@ -105,6 +127,25 @@ def viewing_for(sampling, profile, distance_mm: float | None, path_mm) -> Viewin
         )
     except (TypeError, ValueError, IndexError) as exc:
         raise ParameterError(f"viewer: {exc}") from None
+
+
+def viewing_record(viewing: Viewing | None) -> dict:
+    """What ``Layout.viewing`` records of an optics solve's ``viewing`` (JSON: no infinities)."""
+    if viewing is None:
+        return dict(EVERY_DIRECTION)
+    return {"distance_mm": viewing.distance_mm, "path_mm": list(viewing.path_mm)}
+
+
+def layout_viewing(layout, profile) -> Viewing | None:
+    """The viewer to score ``layout`` (and its regular baselines) for under the optics model: the one it
+    was solved for; the default viewer for a pinhole layout (like the default optics solve). An optics
+    layout that records none was solved before the default viewer existed: every direction alike."""
+    v = layout.viewing
+    if v is None:
+        return viewing_for(layout.sampling, profile, None, None) if layout.error_model == "pinhole" else None
+    if v.get("every_direction"):
+        return None
+    return viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
 
 
 @numba.njit(cache=True, nogil=True)
