@@ -109,6 +109,16 @@ def test_check_name():
             check_name(bad)
 
 
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the test (pytest's, or CI's inherited "ignore", put back after)."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 class _SignalsInDel:
     """Sends this process SIGINT from ``__del__``, where Python swallows the KeyboardInterrupt."""
 
@@ -120,7 +130,7 @@ class _SignalsInDel:
 
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-def test_ctrl_c_swallowed_by_a_callback_still_publishes_nothing(tmp_path):
+def test_ctrl_c_swallowed_by_a_callback_still_publishes_nothing(tmp_path, python_sigint):
     # the CI failure of 2026-12-15: SIGINT landed in a weakref callback, Python printed "Exception
     # ignored", and the run published its files and exited 0
     import gc
@@ -128,8 +138,6 @@ def test_ctrl_c_swallowed_by_a_callback_still_publishes_nothing(tmp_path):
 
     from lenticad.interrupts import interrupted, recording_interrupts
 
-    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        pytest.skip("SIGINT is not Python's default handler in this process")
     out = tmp_path / "out"
     with recording_interrupts():
         with pytest.raises(KeyboardInterrupt):
@@ -150,13 +158,10 @@ def test_ctrl_c_swallowed_by_a_callback_still_publishes_nothing(tmp_path):
 
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
-def test_cli_returns_130_when_an_interrupt_was_swallowed(tmp_path, capsys, monkeypatch):
+def test_cli_returns_130_when_an_interrupt_was_swallowed(tmp_path, capsys, monkeypatch, python_sigint):
     import signal
 
     import lenticad.cli as cli
-
-    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        pytest.skip("SIGINT is not Python's default handler in this process")
 
     def swallowing_app(**kwargs):
         _SignalsInDel()
