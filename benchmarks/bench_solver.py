@@ -82,8 +82,19 @@ def main() -> None:
 
     t_main, layout = timed("pinhole error (paper; `distribute`'s default)")
     peak_main = peak_rss_gb()
-    t_optics, _ = timed("optics error, printed lenses (`optimize`'s default)", error_model="optics", transfer=transfer)
+    from lenticad.layout import Sampling as _Sampling
+    from lenticad.solver.optics_model import viewing_for
+
+    # `optimize`'s default: the printed lenses, seen by the default scene's viewer
+    viewing = viewing_for(_Sampling(cols, rows, U, 3), load_profile(), None, None)
+    t_optics, _ = timed(
+        "optics error, printed lenses, default viewer (`optimize`'s default)",
+        error_model="optics",
+        transfer=transfer,
+        viewing=viewing,
+    )
     peak_optics = peak_rss_gb()
+    timed("optics, every direction alike (`--viewer-distance-mm inf`)", error_model="optics", transfer=transfer)
     # what a pinhole-only simulation of the same print costs (issue: no more than its solve)
     from dataclasses import replace as _replace
 
@@ -111,7 +122,7 @@ def main() -> None:
     before = numba.get_num_threads()
     numba.set_num_threads(1)
     t_one, _ = timed("pinhole, 1 thread")
-    t_optics_one, _ = timed("optics, 1 thread", error_model="optics", transfer=transfer)
+    t_optics_one, _ = timed("optics, 1 thread", error_model="optics", transfer=transfer, viewing=viewing)
     numba.set_num_threads(before)
 
     # plainest correct implementation vs the fast one, on the same subset

@@ -3,7 +3,8 @@
 Each light field is printed 100 mm wide with the shipped profile and simulated as a viewer sees it:
 600 mm away, moving over the scene's path, ideal colour pixels, ray-traced printed lenses (the
 profile's printed-surface model) with field-of-view overflow. Every print's pixels are solved with
-the model named; regular lenticulars use the same model as the adaptive print they are compared to.
+the model named; regular lenticulars use the same model and viewer as the adaptive print they are
+compared to.
 
     python benchmarks/bench_viewer_gain.py            # samples + ../shared/lightfields (when present)
     python benchmarks/bench_viewer_gain.py --quick    # the two samples, one scene
@@ -61,7 +62,9 @@ def evaluate(profile, lf, path_mm, width_mm: float = 100.0) -> dict:
     ]
     row = {}
     where = dict(viewer_distance_mm=600.0, viewer_path_mm=path_mm)  # the scene's viewer, told to the solve
-    for name, model, kw in (("optics", "optics", {}), ("aware", "optics", where), ("pinhole", "pinhole", {})):
+    every = dict(viewer_distance_mm=float("inf"))  # every direction of each lens's field alike
+    variants = (("optics", "optics", {}), ("aware", "optics", where), ("every", "optics", every))
+    for name, model, kw in (*variants, ("pinhole", "pinhole", {})):
         t0 = time.perf_counter()
         layout, grid = optimize(lf, profile, width_mm=width_mm, progress=False, error_model=model, **kw)
         solve_s = time.perf_counter() - t0
@@ -70,7 +73,7 @@ def evaluate(profile, lf, path_mm, width_mm: float = 100.0) -> dict:
         ref = reference_views(grid, layout, profile, scene, False)
         m = metrics(sim.views, ref)
         row[name] = {"psnr": _mean(m["psnr_db"]), "ssim": float(np.mean(m["ssim"])), "solve_s": solve_s}
-        if model == "optics":  # every regular lenticular, its pixels solved with this same model
+        if name in ("optics", "aware"):  # every regular lenticular, its pixels and viewer as this solve's
             reg = regular_scene_metrics(layout, profile, scene, grid, ref, decisions)
             best = max(reg, key=lambda w: _mean(reg[w]["psnr_db"]))
             row[f"regular_{name}"] = {
@@ -103,19 +106,22 @@ def main() -> None:
         "",
     ]
     lines += [
-        "Columns: **adaptive, optics** is the default solve (every direction of each lens's field alike); "
-        "**adaptive, optics + viewer** is told the scene's viewer (`--viewer-distance-mm 600 --viewer-path-mm "
-        "A,B`), which weights the backlight shown at width steps by how much of the path sees it; each is "
-        "compared with the best regular lenticular under its own model; **pinhole-optimised** is the paper's "
-        "solve.",
+        "Columns: **adaptive, default** is `lenticad optimize`'s default solve (the optics model, seen by the "
+        "default scene's viewer: 600 mm away moving -120..120 mm; every sample of a lens weighted by how much "
+        "of that path sees it); **told the scene's viewer** is given `--viewer-distance-mm 600 "
+        "--viewer-path-mm A,B` of the scene (for the scene to 15.8 deg that is the default viewer); each is "
+        "compared with the best regular lenticular, its pixels solved and its viewer the same; **every "
+        "direction alike** is `--viewer-distance-mm inf` (the default before 2026-12-15); "
+        "**pinhole-optimised** is the paper's solve.",
         "",
     ]
     lines += [
-        "| light field | scene | print (cols × rows, U) | adaptive, optics | best regular (optics) | "
-        "adaptive, optics + viewer | best regular (optics + viewer) | adaptive, pinhole-optimised |",
-        "|---|---|---|---:|---:|---:|---:|---:|",
+        "| light field | scene | print (cols × rows, U) | adaptive, default | best regular (default) | "
+        "adaptive, told the scene's viewer | best regular (told) | adaptive, every direction alike | "
+        "adaptive, pinhole-optimised |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|",
     ]
-    wins = {"optics": [0, 0], "aware": [0, 0]}
+    wins = {"optics": [0, 0], "aware": [0, 0], "every": [0, 0]}
     total = 0
     for name, path in sources(args.quick):
         lf = load_lightfield(path)
@@ -124,19 +130,20 @@ def main() -> None:
             c, rows, U = r["shape"]
             line = (
                 f"| {name} | {scene_name} | {c} × {rows}, {U} | {_cell(r['optics'])} | {_cell(r['regular_optics'])} | "
-                f"{_cell(r['aware'])} | {_cell(r['regular_aware'])} | {_cell(r['pinhole'])} |"
+                f"{_cell(r['aware'])} | {_cell(r['regular_aware'])} | {_cell(r['every'])} | {_cell(r['pinhole'])} |"
             )
             print(line, flush=True)
             lines.append(line)
             total += 1
             for k in wins:
-                wins[k][0] += r[k]["psnr"] >= r[f"regular_{k}"]["psnr"]
+                wins[k][0] += r[k]["psnr"] >= r[f"regular_{'aware' if k == 'aware' else 'optics'}"]["psnr"]
                 wins[k][1] += r[k]["psnr"] >= r["pinhole"]["psnr"]
     lines += [
         "",
-        f"Mean PSNR of {total} prints: adaptive (optics) >= best regular in {wins['optics'][0]}, >= pinhole-"
-        f"optimised in {wins['optics'][1]}; adaptive (optics + viewer) >= best regular in {wins['aware'][0]}, "
-        f">= pinhole-optimised in {wins['aware'][1]}.",
+        f"Mean PSNR of {total} prints: adaptive (default) >= best regular in {wins['optics'][0]}, >= pinhole-"
+        f"optimised in {wins['optics'][1]}; told the scene's viewer: >= best regular (told) in {wins['aware'][0]}, "
+        f">= pinhole-optimised in {wins['aware'][1]}; every direction alike: >= best regular (default) in "
+        f"{wins['every'][0]}, >= pinhole-optimised in {wins['every'][1]}.",
     ]
     if args.smoothing_sweep:
         lines += [
@@ -145,7 +152,7 @@ def main() -> None:
             "",
             "`python benchmarks/bench_viewer_gain.py --smoothing-sweep` (wall_and_discs, scene to 15.8 deg)",
             "",
-            "| surface_smoothing_mm | adaptive, optics | adaptive, optics + viewer | best regular (optics + viewer) "
+            "| surface_smoothing_mm | adaptive, default | best regular (default) | adaptive, every direction alike "
             "| adaptive, pinhole-optimised |",
             "|---:|---:|---:|---:|---:|",
         ]
@@ -154,8 +161,8 @@ def main() -> None:
             prof = dataclasses.replace(profile, surface_smoothing_mm=s)
             r = evaluate(prof, lf, SCENES["to 15.8 deg"])
             line = (
-                f"| {s:g} | {r['optics']['psnr']:.2f} | {r['aware']['psnr']:.2f} | "
-                f"{r['regular_aware']['psnr']:.2f} ({r['regular_aware']['width']} px) | {r['pinhole']['psnr']:.2f} |"
+                f"| {s:g} | {r['optics']['psnr']:.2f} | {r['regular_optics']['psnr']:.2f} "
+                f"({r['regular_optics']['width']} px) | {r['every']['psnr']:.2f} | {r['pinhole']['psnr']:.2f} |"
             )
             print(line, flush=True)
             lines.append(line)

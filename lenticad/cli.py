@@ -239,9 +239,15 @@ def _optimize(
             on_stage=stage,
         )
     s = layout.sampling
+    v = layout.viewing or {}
+    seen = (
+        ", every direction alike"
+        if v.get("every_direction")
+        else (f", viewer {v['distance_mm']:g} mm away, {v['path_mm'][0]:g}..{v['path_mm'][1]:g} mm" if v else "")
+    )
     console.print(
         f"solved {s.rows} scanlines x {s.columns} columns, U={s.angular_samples}, "
-        f"{len(layout.candidate_widths)} candidate widths ({error_model} error model) in "
+        f"{len(layout.candidate_widths)} candidate widths ({error_model} error model{seen}) in "
         f"{time.perf_counter() - t0:.2f} s"
     )
     return layout, display_grid
@@ -302,7 +308,7 @@ ViewerDistanceOpt = typer.Option(
     None,
     "--viewer-distance-mm",
     help="With --error-model optics: where the viewer will be, in front of the print centre (with --viewer-path-mm); "
-    "the backlight that width steps show past a lens's field is weighted by how much of the path sees it. "
+    "every angular sample of a lens counts by how much of the path sees it. "
     "Default: the default scene's viewer, 600 mm away moving -120..120 mm. 'inf': every direction alike.",
 )
 ViewerPathOpt = typer.Option(

@@ -153,9 +153,9 @@ def optimize(
     printed_surface : bool
         Trace the lenses as printed (:mod:`lenticad.optics.printed`) rather than as designed.
     viewer_distance_mm, viewer_path_mm : float, (float, float), optional
-        Where the viewer will be (``optics`` only): the backlight that width steps show past a lens's
-        field is weighted by how much of this path sees it (:class:`~lenticad.solver.optics_model.Viewing`).
-        Without them every direction of the field counts alike.
+        Where the viewer will be (``optics`` only): every angular sample of a lens counts by how much of
+        this path sees it (:class:`~lenticad.solver.optics_model.Viewing`). Neither given: the default
+        scene's viewer (600 mm, -120..120 mm); ``viewer_distance_mm=inf``: every direction alike.
     on_stage : callable(name, total) -> callable(done, total), optional
         Told when a stage starts ("designing lenses", "compiling kernels, once" / "loading kernels",
         "solving scanlines"); returns the progress callback of that stage. Takes over from

@@ -176,6 +176,7 @@ def _solve_block(
     tt_sp_l,
     tt_sp_r,
     tt_view,
+    tt_view_wt,
     work,
 ):  # pragma: no cover - compiled
     """Solve the block of scanlines ``row0 .. row0+rows-1`` of ``grid`` (targets ``target_lo .. target_hi-1``
@@ -258,6 +259,7 @@ def _solve_block(
                     tt_sp_l,
                     tt_sp_r,
                     tt_view,
+                    tt_view_wt,
                     pe,
                     pu,
                     xbar,
@@ -392,6 +394,7 @@ def _solve_block(
                         tt_sp_l,
                         tt_sp_r,
                         tt_view,
+                        tt_view_wt,
                         xbar2,
                         pv2,
                         gv2,
@@ -691,8 +694,9 @@ def distribute(
         Transfer matrix of each lens width, for ``optics``; a :class:`~lenticad.solver.landing.LensTransfer`
         also says which light reaches the neighbours, so width steps are charged the backlight they show.
     viewing : Viewing, optional
-        Where the viewer will be (:class:`~lenticad.solver.optics_model.Viewing`): weights that backlight
-        by how much of the viewer's path sees it. None: every direction of the field alike.
+        Where the viewer will be (:class:`~lenticad.solver.optics_model.Viewing`): every angular sample of
+        a lens (its spread, residual and step backlight) counts by how much of the viewer's path sees it.
+        None: every direction of the field alike.
     **layout_fields
         Passed to :class:`~lenticad.layout.Layout` (``profile``, ``values``, ``source``).
     """

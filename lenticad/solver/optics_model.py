@@ -30,6 +30,10 @@ charges each sample by its overlap with each bin, while here a sample straddling
 their blend: the errors differ by design.
 
 A bare ("no lens") pixel has ``M = 1``: it shows its value at every angle, as in the pinhole model.
+
+With a viewer (:class:`Viewing`; :func:`viewing_for` gives the default scene's) each sample's terms of
+the error are weighted by the share of the viewer's path that sees the lens in that direction, scaled
+so that the weights of a lens sum to ``U`` (even viewing of every direction gives weight 1 each).
 """
 
 from __future__ import annotations
@@ -56,9 +60,11 @@ class Viewing:
     ``path_mm`` (from, to) across it. The print is ``columns`` pixels of ``pitch_mm``, field ``fov_deg``.
 
     Without it every direction in a lens's field counts alike (the light reaching a neighbour at the
-    field's edges included); with it, the backlight a width step shows is weighted by how much of the
-    path sees each lens at those directions (viewers past the field of view count on the edge
-    samples), so steps where nobody looks past the field cost nothing.
+    field's edges included); with it, every angular sample of a lens counts by how much of the path
+    sees the lens in that direction (viewers past the field of view count on the edge samples): its
+    spatial spread, its angular residual and the backlight a width step shows there alike, so what
+    nobody looks at costs nothing. The pixels stay the lens's own bounded solve (they do not depend on
+    where the lens sits); the DP cost is the weighted error of exactly those pixels.
     """
 
     distance_mm: float
@@ -173,6 +179,18 @@ def sample_weight(view, U, u, x_mm):  # pragma: no cover - compiled
     return float(U) if x_lo <= a < x_hi else 0.0
 
 
+@numba.njit(cache=True)
+def view_weight_table(view, U, columns):  # pragma: no cover - compiled
+    """``out[u * (2 columns + 1) + h]``: :func:`sample_weight` of sample ``u`` for a lens centred at
+    ``h / 2`` columns from the print's left edge (``h = 2 s + w`` for the lens over ``[s, s + w)``)."""
+    H = 2 * columns + 1
+    out = np.empty(U * H)
+    for u in range(U):
+        for h in range(H):
+            out[u * H + h] = sample_weight(view, U, u, view[4] + 0.5 * h * view[5])
+    return out
+
+
 class TransferTables(NamedTuple):
     """Per-width matrices of the optics model, flattened row-major (width index ``k`` as in the DP).
 
@@ -200,6 +218,7 @@ class TransferTables(NamedTuple):
     sp_l: np.ndarray  # left-neighbour fraction
     sp_r: np.ndarray  # right-neighbour fraction
     view: np.ndarray  # (7,) [on, distance_mm, path_from_mm, path_to_mm, x of column 0 (mm), pitch_mm, fov_deg]
+    view_wt: np.ndarray  # (U * (2 columns + 1),) sample_weight of sample u for a lens centred at half-column h
 
 
 def ideal_transfer(angular_samples: int, width: int) -> np.ndarray:
@@ -276,6 +295,7 @@ def build_tables(
         sp_ptr.append(len(sp_u))
     arr = lambda xs, dt: np.asarray(xs, dtype=dt) if xs else np.zeros(1, dt)  # noqa: E731
     view = np.zeros(7) if viewing is None else viewing.as_array()
+    view_wt = np.ones(1) if viewing is None else view_weight_table(view, U, int(viewing.columns))
     return TransferTables(
         np.asarray(mat_ptr, np.int64),
         cat(mats),
@@ -291,6 +311,7 @@ def build_tables(
         arr(sp_l, np.float64),
         arr(sp_r, np.float64),
         view,
+        view_wt,
     )
 
 
@@ -298,7 +319,7 @@ def empty_tables() -> TransferTables:
     """Placeholder tables for the pinhole model (the compiled solver takes the arguments either way)."""
     z = np.zeros(1)
     zi = np.zeros(1, np.int64)
-    return TransferTables(zi, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z, np.zeros(7))
+    return TransferTables(zi, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z, np.zeros(7), np.ones(1))
 
 
 @numba.njit(cache=True)
@@ -444,6 +465,7 @@ def lens_solve(
     tt_sp_l,
     tt_sp_r,
     tt_view,
+    tt_view_wt,
     p,
     g,
     warm,
@@ -512,6 +534,7 @@ def optics_error_table(
     tt_sp_l,
     tt_sp_r,
     tt_view,
+    tt_view_wt,
     pe,
     pu,
     xbar,
@@ -533,6 +556,10 @@ def optics_error_table(
     ``rout`` (K, n) receive what the lens's error grows by when its left / right neighbour has another
     width or is the print's edge (:func:`lens_solve`; zero for bare pixels).
 
+    With a viewer (``tt_view``) every sample ``u`` of a lens counts by :func:`sample_weight` (how much of
+    the path sees the lens in that direction, ``tt_view_wt``): its spatial spread, its angular residual
+    and the backlight at steps alike; without one every sample counts 1.
+
     Positions are taken ``BLOCK`` at a time: the column means ``X`` (U, block), pixels ``P = A X``
     (w, block) and residuals ``R = X - M P`` (U, block) are small matrix products whose innermost loop
     runs along the block (contiguous, vectorised), and all three stay in the L1 cache.
@@ -550,12 +577,31 @@ def optics_error_table(
     drb = np.empty(BLOCK)
     al = np.empty(BLOCK)
     ar = np.empty(BLOCK)
-    wtu = np.empty((U, BLOCK))  # viewer weight of each spilling sample and position
+    viewer = tt_view[0] != 0.0
+    H = 2 * n + 1
+    vwt = tt_view_wt
+    if viewer and tt_view_wt.shape[0] != U * H:  # a viewing of another print width: its table here
+        vwt = view_weight_table(tt_view, U, n)
+    wtu = np.ones((U, BLOCK))  # the viewer's weight of each sample and position
+    live = np.ones(U, dtype=np.bool_)  # whether any lens of the block is seen in sample u
     pst = np.empty(max_w)
     pcol = np.empty(max_w)
     work = np.empty(max_w * max_w + 6 * max_w)
     ibound = np.empty(max_w, np.int64)
     column_prefix(xc, pu)
+    peu = np.zeros((U if viewer else 0, n + 1))  # energy prefix of each sample's row (weighted spread)
+    energy = np.zeros(n if viewer else 0)
+    for u in range(U if viewer else 0):
+        energy[:] = 0.0
+        for c in range(C):  # vectorised along the row
+            line = xc[c, u]
+            for col in range(n):
+                energy[col] += line[col] * line[col]
+        run = 0.0
+        pu_row = peu[u]
+        for col in range(n):
+            run += energy[col]
+            pu_row[col + 1] = run
     for k in range(widths.shape[0]):
         w = widths[k]
         row = out[k]
@@ -575,8 +621,27 @@ def optics_error_table(
         m = n - w + 1
         for s0 in range(0, m, BLOCK):
             nb = min(BLOCK, m - s0)
+            if viewer:
+                for u in range(U):
+                    wu = wtu[u]
+                    src = vwt[u * H + 2 * s0 + w : u * H + 2 * (s0 + nb) + w : 2]
+                    seen = 0.0
+                    for t in range(nb):
+                        wu[t] = src[t]
+                        seen += src[t]
+                    live[u] = seen > 0.0
+                for t in range(nb):
+                    spat[t] = 0.0
+                for u in range(U):
+                    hi = peu[u, s0 + w : s0 + w + nb]
+                    lo = peu[u, s0 : s0 + nb]
+                    wu = wtu[u]
+                    for t in range(nb):
+                        spat[t] += wu[t] * (hi[t] - lo[t])
+            else:
+                for t in range(nb):
+                    spat[t] = pe[s0 + t + w] - pe[s0 + t]
             for t in range(nb):
-                spat[t] = pe[s0 + t + w] - pe[s0 + t]
                 ang[t] = 0.0
                 dlb[t] = 0.0
                 drb[t] = 0.0
@@ -586,10 +651,17 @@ def optics_error_table(
                     hi = pu[c, u, s0 + w : s0 + w + nb]
                     lo = pu[c, u, s0 : s0 + nb]
                     xu = X[u, :nb]
-                    for t in range(nb):
-                        S = hi[t] - lo[t]
-                        spat[t] -= S * S * inv_w
-                        xu[t] = S * inv_w + rc
+                    if viewer:
+                        wu = wtu[u]
+                        for t in range(nb):
+                            S = hi[t] - lo[t]
+                            spat[t] -= wu[t] * S * S * inv_w
+                            xu[t] = S * inv_w + rc
+                    else:
+                        for t in range(nb):
+                            S = hi[t] - lo[t]
+                            spat[t] -= S * S * inv_w
+                            xu[t] = S * inv_w + rc
                 for j in range(w):  # P[j] = sum_u A[j, u] X[u]
                     pj = P[j, :nb]
                     for t in range(nb):
@@ -615,6 +687,10 @@ def optics_error_table(
                             P[j, t] = pcol[j]
                 for u in range(U):  # R[u] = X[u] - sum_j M[u, j] P[j]
                     ru = R[u, :nb]
+                    if not live[u]:  # nobody on the path sees these lenses in this direction: it costs nothing
+                        for t in range(nb):
+                            ru[t] = 0.0
+                        continue
                     xu = X[u, :nb]
                     for t in range(nb):
                         ru[t] = xu[t]
@@ -624,8 +700,13 @@ def optics_error_table(
                             pj = P[j, :nb]
                             for t in range(nb):
                                 ru[t] -= mv * pj[t]
-                    for t in range(nb):
-                        ang[t] += ru[t] * ru[t]
+                    if viewer:
+                        wu = wtu[u]
+                        for t in range(nb):
+                            ang[t] += wu[t] * ru[t] * ru[t]
+                    else:
+                        for t in range(nb):
+                            ang[t] += ru[t] * ru[t]
                 if tt_steps[0]:
                     e = tt_sp_ptr[k]
                     end = tt_sp_ptr[k + 1]
@@ -644,11 +725,6 @@ def optics_error_table(
                                 ar[t] += rv * (pj[t] - 1.0)
                             e += 1
                         wts = wtu[u, :nb]
-                        if c == 0:  # the viewer's weights do not depend on the channel
-                            for t in range(nb):
-                                wts[t] = 1.0
-                                if tt_view[0] != 0.0:
-                                    wts[t] = sample_weight(tt_view, U, u, tt_view[4] + (s0 + t + 0.5 * w) * tt_view[5])
                         for t in range(nb):
                             r2 = ru[t] * ru[t]
                             dlb[t] += wts[t] * (al[t] * al[t] - r2)
@@ -686,6 +762,7 @@ def optics_lens_pixels(
     tt_sp_l,
     tt_sp_r,
     tt_view,
+    tt_view_wt,
     xbar,
     p,
     g,
@@ -717,6 +794,7 @@ def optics_lens_pixels(
         tt_sp_l,
         tt_sp_r,
         tt_view,
+        tt_view_wt,
         p,
         g,
         warm,

@@ -287,19 +287,28 @@ def test_viewer_weights_cover_the_path_and_switch_off_unseen_steps():
     for x in (-50.0, 0.0, 37.0, 50.0):  # every viewer position is seen in exactly one sample (edges take the rest)
         assert sum(sample_weight(view, U, u, x) for u in range(U)) == pytest.approx(U, rel=1e-12)
     assert sample_weight(np.zeros(7), U, 0, 0.0) == 1.0
-    # a viewer far away straight ahead sees every lens at its middle sample: nobody sees a width step's
-    # backlight, so the solve equals the one that never charges steps
+    # a viewer far away straight ahead sees every lens at its middle samples only: nobody sees a width
+    # step's backlight (U even: the spill lands in the edge samples), so charging steps changes nothing
     rng = np.random.default_rng(12)
     U = 6
     grid = rng.random((U, 2, 15, 3))
     transfer = {w: spill_transfer(U, w, rng) for w in (2, 3, 5, 10)}
-    far = Viewing(1e6, (0.0, 0.0), 15, 0.5, 30.0)
+    far = Viewing(1e6, (-1.0, 1.0), 15, 0.5, 30.0)
     a = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer=transfer, viewing=far)
+    b = distribute(
+        grid,
+        (1, 2, 3),
+        progress=False,
+        error_model="optics",
+        transfer={w: t.periodic for w, t in transfer.items()},
+        viewing=far,
+    )
+    assert np.array_equal(a.widths, b.widths) and a.error == pytest.approx(b.error, rel=1e-12)
+    assert a.viewing == {"distance_mm": 1e6, "path_mm": [-1.0, 1.0]}
     b = distribute(
         grid, (1, 2, 3), progress=False, error_model="optics", transfer={w: t.periodic for w, t in transfer.items()}
     )
-    assert np.array_equal(a.widths, b.widths) and a.error == pytest.approx(b.error, rel=1e-12)
-    assert a.viewing == {"distance_mm": 1e6, "path_mm": [0.0, 0.0]}
+    assert b.viewing == {"every_direction": True}
     near = distribute(
         grid,
         (1, 2, 3),
@@ -308,7 +317,15 @@ def test_viewer_weights_cover_the_path_and_switch_off_unseen_steps():
         transfer=transfer,
         viewing=Viewing(100.0, (-200.0, 200.0), 15, 0.5, 30.0),
     )
-    assert near.error > b.error  # steps seen from steep angles cost backlight
+    near_no_steps = distribute(
+        grid,
+        (1, 2, 3),
+        progress=False,
+        error_model="optics",
+        transfer={w: t.periodic for w, t in transfer.items()},
+        viewing=Viewing(100.0, (-200.0, 200.0), 15, 0.5, 30.0),
+    )
+    assert near.error > near_no_steps.error  # steps seen from steep angles cost backlight
 
 
 @settings(max_examples=60, deadline=None)
@@ -353,3 +370,63 @@ def test_box_qp_finds_the_kkt_point_from_any_warm_start(w, seed, spread, warm_ki
     assert np.allclose(results[0], results[1], atol=1e-10)
     ref = lsq_linear(np.vstack([M, np.sqrt(lam) * np.eye(w)]), np.concatenate([xbar, np.zeros(w)]), bounds=(0, 1))
     assert np.allclose(results[0], ref.x, atol=1e-6)
+
+
+def viewer_weights_reference(view, U: int, start: int, w: int) -> np.ndarray:
+    """Independent of the solver: the share of a viewer's path (``view`` a Viewing) that sees the lens over
+    columns [start, start+w) in each angular sample (edge samples take the viewers past the field), times U."""
+    x_lens = -view.columns * view.pitch_mm / 2 + (start + w / 2) * view.pitch_mm
+    xv = np.linspace(*view.path_mm, 200001)  # the path, densely
+    theta = np.degrees(np.arctan2(xv - x_lens, view.distance_mm))
+    u = np.clip(np.floor((theta + view.fov_deg / 2) / view.fov_deg * U), 0, U - 1).astype(int)
+    return U * np.bincount(u, minlength=U) / len(xv)
+
+
+def tiling_error_seen(epi, combo, transfer, view) -> float:
+    """Independent error of a tiling as the viewer sees it: each lens's bounded pixels (scipy) through its
+    transfer (the backlight where a neighbour differs), every sample weighted by the viewer's share."""
+    U = epi.shape[0]
+    total, s = 0.0, 0
+    for i, w in enumerate(combo):
+        L = epi[:, s : s + w]
+        wt = viewer_weights_reference(view, U, s, w)
+        if w == 1:
+            _, P = lens_error_reference(L, np.ones((U, 1)))
+            seen = np.ones((U, 1)) @ P
+        else:
+            t = transfer[w]
+            _, P = lens_error_reference(L, t.periodic)
+            seen = t.periodic @ P
+            if i == 0 or combo[i - 1] != w:
+                seen = seen - t.left @ P + t.left.sum(axis=1, keepdims=True)
+            if i == len(combo) - 1 or combo[i + 1] != w:
+                seen = seen - t.right @ P + t.right.sum(axis=1, keepdims=True)
+        total += float(np.sum(wt[:, None, None] * (L - seen[:, None, :]) ** 2))
+        s += w
+    return total
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_viewer_weighted_dp_equals_brute_force_as_the_viewer_sees_it(seed):
+    # with a viewer every sample of a lens counts by the share of the path that sees it: spread, angular
+    # residual and backlight at steps alike; the DP is still exactly optimal for that error
+    from lenticad.solver.optics_model import Viewing
+
+    rng = np.random.default_rng(300 + seed)
+    U, n = 6, 7
+    epi = rng.random((U, n, 2))
+    widths = (1, 2, 3)
+    transfer = {w: spill_transfer(U, w, rng) for w in (2, 3)}
+    view = Viewing(60.0, (-30.0 + 10 * seed, 25.0), n, 2.0, 30.0)  # close: each lens sees other directions
+    res = distribute(epi[:, None], widths, progress=False, error_model="optics", transfer=transfer, viewing=view)
+    best = min(
+        tiling_error_seen(epi, combo, transfer, view)
+        for count in range(1, n + 1)
+        for combo in itertools.product(widths, repeat=count)
+        if sum(combo) == n
+    )
+    got = tuple(int(w) for w in res.widths)
+    assert res.error == pytest.approx(best, rel=2e-4)  # the reference samples the path at 2e5 points
+    assert res.error == pytest.approx(tiling_error_seen(epi, got, transfer, view), rel=2e-4)
+    plain = distribute(epi[:, None], widths, progress=False, error_model="optics", transfer=transfer)
+    assert plain.error != pytest.approx(res.error, rel=1e-3)  # the weights matter here
