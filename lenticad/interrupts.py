@@ -25,7 +25,7 @@ def _on_sigint(signum: int, frame: object) -> None:
 
 
 def interrupted() -> bool:
-    """Whether SIGINT arrived since :func:`recording_interrupts` began."""
+    """Whether SIGINT arrived inside the current :func:`recording_interrupts`."""
     return _pending
 
 
@@ -40,15 +40,17 @@ def recording_interrupts() -> Iterator[None]:
     """Record SIGINT for the duration (main thread only; an ignored SIGINT stays ignored)."""
     global _pending
     _pending = False
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if previous is not signal.default_int_handler:  # ignored, or someone else's handler: leave it alone
-        yield
-        return
-    signal.signal(signal.SIGINT, _on_sigint)
+    installed = False
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.getsignal(signal.SIGINT)
+        # ignored, or someone else's handler: leave it alone
+        installed = previous is signal.default_int_handler
+    if installed:
+        signal.signal(signal.SIGINT, _on_sigint)
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        if installed:
+            signal.signal(signal.SIGINT, previous)
+        _pending = False  # recorded for this call only: code run later (outside the CLI) starts clean

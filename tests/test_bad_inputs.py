@@ -80,6 +80,10 @@ CASES = {
         lambda t: ["optimize", SAMPLES / "layered_planes", "--viewer-distance-mm", "600", "--viewer-path-mm", "a"],
         "--viewer-path-mm",
     ),
+    "viewer path with every direction alike": (
+        lambda t: ["optimize", SAMPLES / "layered_planes", "--viewer-distance-mm", "inf", "--viewer-path-mm", "-1,1"],
+        "--viewer-path-mm",
+    ),
     "viewer with the pinhole model": (
         lambda t: [
             "optimize",

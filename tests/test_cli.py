@@ -275,3 +275,29 @@ def test_simulate_finds_the_input_from_any_folder_and_says_when_it_cannot(tmp_pa
     code, _, err = run(["simulate", tmp_path / "shop" / "solve" / "layout.json", "-o", "sim2"], capsys)
     assert code == 0 and "not found" in err and "--lightfield" in err
     assert not (elsewhere / "sim2" / "epi_input_vs_output.png").exists()
+
+
+def test_the_solve_assumes_the_default_scenes_viewer_unless_told(tmp_path, capsys):
+    # optimize's default is the viewer `simulate --scene` simulates by default; 'inf' counts every direction
+    # alike; the layout says which, the console too, and streaming (--block-rows) solves the same way
+    from lenticad.layout import load_layout
+    from lenticad.simulate.scene import Scene
+
+    scene = Scene()
+    layouts = {}
+    for name, extra in (("default", []), ("every", ["--viewer-distance-mm", "inf"]), ("stream", ["--block-rows", "8"])):
+        code, _, err = run(
+            ["optimize", SAMPLES / "layered_planes", "-o", tmp_path / name, "--width-mm", "30", *extra], capsys
+        )
+        assert code == 0, err
+        layouts[name] = load_layout(tmp_path / name / "layout.json")
+        if name == "default":
+            assert f"viewer {scene.viewer_distance_mm:g} mm away, {scene.path_mm[0]:g}..{scene.path_mm[1]:g} mm" in err
+        if name == "every":
+            assert "every direction alike" in err
+    want = {"distance_mm": scene.viewer_distance_mm, "path_mm": list(scene.path_mm)}
+    assert layouts["default"].viewing == want and layouts["stream"].viewing == want
+    assert layouts["every"].viewing == {"every_direction": True}
+    assert np.array_equal(layouts["default"].widths, layouts["stream"].widths)
+    assert layouts["default"].error == pytest.approx(layouts["stream"].error, rel=1e-12)
+    assert layouts["default"].error != pytest.approx(layouts["every"].error, rel=1e-6)  # a different weighting

@@ -159,7 +159,6 @@ def test_ctrl_c_swallowed_by_a_callback_still_publishes_nothing(tmp_path, python
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_cli_returns_130_when_an_interrupt_was_swallowed(tmp_path, capsys, monkeypatch, python_sigint):
-    import signal
 
     import lenticad.cli as cli
 
@@ -170,3 +169,8 @@ def test_cli_returns_130_when_an_interrupt_was_swallowed(tmp_path, capsys, monke
     monkeypatch.setattr(cli, "app", swallowing_app)
     assert cli.main(["version"]) == 130
     assert "lenticad: interrupted" in capsys.readouterr().err
+    from lenticad.interrupts import interrupted
+
+    assert not interrupted()  # nothing carries over to code run after the CLI returned
+    atomic_write_bytes(tmp_path / "after.bin", b"x")
+    assert (tmp_path / "after.bin").read_bytes() == b"x"
