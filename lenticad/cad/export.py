@@ -322,7 +322,7 @@ def export_part(job: dict) -> dict:
     """One task of a strip (runs in a worker process): ``part`` is ``mesh`` (3MF and STLs) or
     ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
     from .brep import strip_solids
-    from .mesh import mesh_arrays, strip_meshes
+    from .mesh import notch_pinches, strip_meshes
     from .step import write_step_direct
 
     geom: PrintGeometry = job["geometry"]
@@ -350,10 +350,9 @@ def export_part(job: dict) -> dict:
         import manifold3d as m3d
 
         whole = m3d.Manifold.batch_boolean([mesh.manifolds[CLEAR], mesh.manifolds[BLACK]], m3d.OpType.Add)
+        whole, _, whole_arrays = notch_pinches(whole)  # the union has pinches of its own, where materials meet
         files["stl_print"] = out / f"{stem}_print.stl"
-        write_3mf(
-            files["stl_print"], {"print": mesh_arrays(whole)}, {**names, "print": "print (inspection)"}, fmt="stl"
-        )
+        write_3mf(files["stl_print"], {"print": whole_arrays}, {**names, "print": "print (inspection)"}, fmt="stl")
         result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
         result["materials"] = {
             mat: {

@@ -289,8 +289,7 @@ def test_meshes_are_closed_two_manifolds_as_written(tmp_path, capsys, sample, wi
     volumes = {}
     for path in stls:
         bad_edges, bad_winding, slivers, volume = _edge_check(path)
-        if not path.name.endswith("_print.stl"):  # the printer's files; _print.stl is for OpenSCAD only
-            assert (bad_edges, bad_winding, slivers) == (0, 0, 0), path.name
+        assert (bad_edges, bad_winding, slivers) == (0, 0, 0), path.name  # _print.stl (for OpenSCAD) too
         assert volume > 0
         volumes[path.name] = volume
     for strip in manifest["strips"]:
