@@ -220,25 +220,37 @@ def spill_transfer(U: int, w: int, rng):
     return LensTransfer(own + left + right, left, right)
 
 
-def tiling_error_with_steps(epi, combo, transfer) -> float:
+def viewer_weights_reference(view, U: int, start: int, w: int) -> np.ndarray:
+    """Independent of the solver: the share of a viewer's path (``view`` a Viewing) that sees the lens over
+    columns [start, start+w) in each angular sample (edge samples take the viewers past the field), times U."""
+    x_lens = -view.columns * view.pitch_mm / 2 + (start + w / 2) * view.pitch_mm
+    xv = np.linspace(*view.path_mm, 200001)  # the path, densely
+    theta = np.degrees(np.arctan2(xv - x_lens, view.distance_mm))
+    u = np.clip(np.floor((theta + view.fov_deg / 2) / view.fov_deg * U), 0, U - 1).astype(int)
+    return U * np.bincount(u, minlength=U) / len(xv)
+
+
+def tiling_error_with_steps(epi, combo, transfer, view=None) -> float:
     """Independent error of one tiling: each lens's bounded pixels (scipy) through its periodic transfer, and
-    where a neighbour has another width (or is the print's edge) the light that reaches it is the backlight."""
+    where a neighbour has another width (or is the print's edge) the light that reaches it is the backlight.
+    With ``view`` (a Viewing) every sample counts by the viewer's share of it (viewer_weights_reference)."""
     U = epi.shape[0]
     total, s = 0.0, 0
     for i, w in enumerate(combo):
         L = epi[:, s : s + w]
+        wt = np.ones(U) if view is None else viewer_weights_reference(view, U, s, w)
         if w == 1:
-            total += lens_error_reference(L, np.ones((U, 1)))[0]
-            s += w
-            continue
-        t = transfer[w]
-        _, P = lens_error_reference(L, t.periodic)
-        seen = t.periodic @ P  # (U, C)
-        if i == 0 or combo[i - 1] != w:
-            seen = seen - t.left @ P + t.left.sum(axis=1, keepdims=True)
-        if i == len(combo) - 1 or combo[i + 1] != w:
-            seen = seen - t.right @ P + t.right.sum(axis=1, keepdims=True)
-        total += float(np.sum((L - seen[:, None, :]) ** 2))
+            _, P = lens_error_reference(L, np.ones((U, 1)))
+            seen = np.ones((U, 1)) @ P
+        else:
+            t = transfer[w]
+            _, P = lens_error_reference(L, t.periodic)
+            seen = t.periodic @ P  # (U, C)
+            if i == 0 or combo[i - 1] != w:
+                seen = seen - t.left @ P + t.left.sum(axis=1, keepdims=True)
+            if i == len(combo) - 1 or combo[i + 1] != w:
+                seen = seen - t.right @ P + t.right.sum(axis=1, keepdims=True)
+        total += float(np.sum(wt[:, None, None] * (L - seen[:, None, :]) ** 2))
         s += w
     return total
 
@@ -372,40 +384,6 @@ def test_box_qp_finds_the_kkt_point_from_any_warm_start(w, seed, spread, warm_ki
     assert np.allclose(results[0], ref.x, atol=1e-6)
 
 
-def viewer_weights_reference(view, U: int, start: int, w: int) -> np.ndarray:
-    """Independent of the solver: the share of a viewer's path (``view`` a Viewing) that sees the lens over
-    columns [start, start+w) in each angular sample (edge samples take the viewers past the field), times U."""
-    x_lens = -view.columns * view.pitch_mm / 2 + (start + w / 2) * view.pitch_mm
-    xv = np.linspace(*view.path_mm, 200001)  # the path, densely
-    theta = np.degrees(np.arctan2(xv - x_lens, view.distance_mm))
-    u = np.clip(np.floor((theta + view.fov_deg / 2) / view.fov_deg * U), 0, U - 1).astype(int)
-    return U * np.bincount(u, minlength=U) / len(xv)
-
-
-def tiling_error_seen(epi, combo, transfer, view) -> float:
-    """Independent error of a tiling as the viewer sees it: each lens's bounded pixels (scipy) through its
-    transfer (the backlight where a neighbour differs), every sample weighted by the viewer's share."""
-    U = epi.shape[0]
-    total, s = 0.0, 0
-    for i, w in enumerate(combo):
-        L = epi[:, s : s + w]
-        wt = viewer_weights_reference(view, U, s, w)
-        if w == 1:
-            _, P = lens_error_reference(L, np.ones((U, 1)))
-            seen = np.ones((U, 1)) @ P
-        else:
-            t = transfer[w]
-            _, P = lens_error_reference(L, t.periodic)
-            seen = t.periodic @ P
-            if i == 0 or combo[i - 1] != w:
-                seen = seen - t.left @ P + t.left.sum(axis=1, keepdims=True)
-            if i == len(combo) - 1 or combo[i + 1] != w:
-                seen = seen - t.right @ P + t.right.sum(axis=1, keepdims=True)
-        total += float(np.sum(wt[:, None, None] * (L - seen[:, None, :]) ** 2))
-        s += w
-    return total
-
-
 @pytest.mark.parametrize("seed", range(3))
 def test_viewer_weighted_dp_equals_brute_force_as_the_viewer_sees_it(seed):
     # with a viewer every sample of a lens counts by the share of the path that sees it: spread, angular
@@ -420,13 +398,13 @@ def test_viewer_weighted_dp_equals_brute_force_as_the_viewer_sees_it(seed):
     view = Viewing(60.0, (-30.0 + 10 * seed, 25.0), n, 2.0, 30.0)  # close: each lens sees other directions
     res = distribute(epi[:, None], widths, progress=False, error_model="optics", transfer=transfer, viewing=view)
     best = min(
-        tiling_error_seen(epi, combo, transfer, view)
+        tiling_error_with_steps(epi, combo, transfer, view)
         for count in range(1, n + 1)
         for combo in itertools.product(widths, repeat=count)
         if sum(combo) == n
     )
     got = tuple(int(w) for w in res.widths)
     assert res.error == pytest.approx(best, rel=2e-4)  # the reference samples the path at 2e5 points
-    assert res.error == pytest.approx(tiling_error_seen(epi, got, transfer, view), rel=2e-4)
+    assert res.error == pytest.approx(tiling_error_with_steps(epi, got, transfer, view), rel=2e-4)
     plain = distribute(epi[:, None], widths, progress=False, error_model="optics", transfer=transfer)
     assert plain.error != pytest.approx(res.error, rel=1e-3)  # the weights matter here
