@@ -48,8 +48,8 @@ import numpy as np
 from .errors import angular_bins, column_prefix
 
 #: Lens positions solved together by :func:`optics_error_table` (the vectorised inner length). Its three
-#: (U, BLOCK) float64 work matrices stay in the core's L2; one scanline of the paper's scale took 7.1-9.0 ms
-#: at 128 against 8.7-9.9 ms at 64 and 13.8 ms at 32 on the 2-core machine (two runs, 2026-12-15).
+#: (U, BLOCK) float64 work matrices stay in the core's L2; on the 2-core machine 128 was faster than 64
+#: and 32 (one paper-scale scanline timed alone, 2026-12-15; the solve's time is bench_solver.py's).
 BLOCK = 128
 #: Default pull of the pixel solve towards the pinhole bin means (relative to the lens's light).
 REGULARISATION = 1e-2
