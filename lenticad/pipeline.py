@@ -14,7 +14,7 @@ from .layout import Layout, Sampling
 from .lightfield import LightField, print_size, to_display_grid
 from .profiles import PrintProfile
 from .solver import distribute
-from .solver.optics_model import layout_viewing, viewing_for
+from .solver.optics_model import check_viewer_model, layout_viewing, viewing_for
 
 
 @dataclass(frozen=True)
@@ -166,10 +166,7 @@ def optimize(
     (Layout, (U, rows, n, C) float array)
         The layout and the display grid it was solved on.
     """
-    if error_model == "pinhole" and (viewer_distance_mm is not None or viewer_path_mm is not None):
-        raise ParameterError(
-            "--viewer-distance-mm/--viewer-path-mm: they weight the optics model; not used with --error-model pinhole"
-        )
+    check_viewer_model(error_model, viewer_distance_mm, viewer_path_mm)
     problem = prepare(lightfield, profile, widths=widths, width_mm=width_mm, height_mm=height_mm, filter=filter)
     transfer = None
     if error_model == "optics":

@@ -52,7 +52,7 @@ from .solver.distribution import (
     regular_widths,
     transfer_tables,
 )
-from .solver.optics_model import viewing_for, viewing_record
+from .solver.optics_model import check_viewer_model, viewing_for, viewing_record
 
 
 @dataclass
@@ -304,10 +304,7 @@ def optimize_streaming(
         from .solver.landing import profile_transfer
 
         transfer = profile_transfer(profile, set(cands) | set(regular), U)
-    elif viewer_distance_mm is not None or viewer_path_mm is not None:
-        raise ParameterError(
-            "--viewer-distance-mm/--viewer-path-mm: they weight the optics model; not used with --error-model pinhole"
-        )
+    check_viewer_model(error_model, viewer_distance_mm, viewer_path_mm)
     viewing = None
     if transfer is not None:
         from types import SimpleNamespace

@@ -136,6 +136,16 @@ def viewing_for(sampling, profile, distance_mm: float | None, path_mm) -> Viewin
         raise ParameterError(f"viewer: {exc}") from None
 
 
+def check_viewer_model(error_model: str, distance_mm, path_mm) -> None:
+    """Refuse a viewer with the pinhole model (the viewer weights the optics model only)."""
+    from ..exceptions import ParameterError
+
+    if error_model == "pinhole" and (distance_mm is not None or path_mm is not None):
+        raise ParameterError(
+            "--viewer-distance-mm/--viewer-path-mm: they weight the optics model; not used with --error-model pinhole"
+        )
+
+
 def viewing_record(viewing: Viewing | None) -> dict:
     """What ``Layout.viewing`` records of an optics solve's ``viewing`` (JSON: no infinities)."""
     if viewing is None:
