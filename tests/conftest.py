@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 from helpers import SHARED_LIGHTFIELDS
+from hypothesis import settings
+
+# The test command is deterministic: hypothesis draws the same examples on every run and machine, so a pass
+# or a failure reproduces. HYPOTHESIS_PROFILE=explore draws fresh random examples (to hunt for new cases).
+settings.register_profile("deterministic", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 
 
 @pytest.fixture

@@ -34,7 +34,7 @@ def lens_error_reference(L: np.ndarray, M: np.ndarray) -> tuple[float, np.ndarra
     for c in range(L.shape[2]):
         A = np.vstack([M, np.sqrt(lam) * np.eye(w)])
         b = np.concatenate([xbar[:, c], np.sqrt(lam) * (B @ xbar[:, c])])
-        P[:, c] = lsq_linear(A, b, bounds=(0.0, 1.0), tol=1e-14, lsmr_tol="auto", max_iter=10000).x
+        P[:, c] = lsq_linear(A, b, bounds=(0.0, 1.0), method="bvls", tol=1e-14).x  # active set: exact
     seen = M @ P  # (U, C)
     return float(np.sum((L - seen[:, None, :]) ** 2)), P
 
@@ -380,8 +380,10 @@ def test_box_qp_finds_the_kkt_point_from_any_warm_start(w, seed, spread, warm_ki
         assert np.all(grad[p == 0] >= -1e-9 * scale) and np.all(grad[p == 1] <= 1e-9 * scale)
         results.append(p)
     assert np.allclose(results[0], results[1], atol=1e-10)
-    ref = lsq_linear(np.vstack([M, np.sqrt(lam) * np.eye(w)]), np.concatenate([xbar, np.zeros(w)]), bounds=(0, 1))
-    assert np.allclose(results[0], ref.x, atol=1e-6)
+    # scipy's active-set solver (bvls) is exact to rounding; its default (trf) stops at ~1e-6 on some cases
+    A, b = np.vstack([M, np.sqrt(lam) * np.eye(w)]), np.concatenate([xbar, np.zeros(w)])
+    ref = lsq_linear(A, b, bounds=(0, 1), method="bvls", tol=1e-14)
+    assert np.allclose(results[0], ref.x, atol=1e-9)
 
 
 @pytest.mark.parametrize("seed", range(3))
