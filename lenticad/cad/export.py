@@ -322,7 +322,7 @@ def export_part(job: dict) -> dict:
     """One task of a strip (runs in a worker process): ``part`` is ``mesh`` (3MF and STLs) or
     ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
     from .brep import strip_solids
-    from .mesh import notch_pinches, strip_meshes
+    from .mesh import strip_meshes
     from .step import write_step_direct
 
     geom: PrintGeometry = job["geometry"]
@@ -336,23 +336,19 @@ def export_part(job: dict) -> dict:
     result: dict[str, Any] = {"timings_s": {}}
     t0 = time.perf_counter()
     if part == "mesh":
-        mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"])
+        mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"], whole=True)
         arrays = mesh.arrays
         result["timings_s"]["mesh_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         files["3mf"] = out / f"{stem}.3mf"
-        write_3mf(files["3mf"], arrays, names)
+        write_3mf(files["3mf"], {mat: arrays[mat] for mat in (CLEAR, BLACK)}, names)
         for mat in (CLEAR, BLACK):
             files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
             write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
         # both materials as one solid, for inspection only (OpenSCAD's F6 cannot union the two touching
-        # meshes itself: CGAL fails on them); its volume is the sum of the two
-        import manifold3d as m3d
-
-        whole = m3d.Manifold.batch_boolean([mesh.manifolds[CLEAR], mesh.manifolds[BLACK]], m3d.OpType.Add)
-        whole, _, whole_arrays = notch_pinches(whole)  # the union has pinches of its own, where materials meet
+        # meshes itself: CGAL fails on them); its volume is the sum of the two (up to its own pinch notches)
         files["stl_print"] = out / f"{stem}_print.stl"
-        write_3mf(files["stl_print"], {"print": whole_arrays}, {**names, "print": "print (inspection)"}, fmt="stl")
+        write_3mf(files["stl_print"], {"print": arrays["print"]}, {**names, "print": "print (inspection)"}, fmt="stl")
         result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
         result["materials"] = {
             mat: {
@@ -364,7 +360,8 @@ def export_part(job: dict) -> dict:
             for mat in (CLEAR, BLACK)
         }
         result["chordal_deviation_mm"] = mesh.deviation_mm
-        result["pinch_notches"] = mesh.pinches  # where scanlines only touched along an edge (see mesh.pinch_boxes)
+        result["pinch_notches"] = mesh.pinches  # where scanlines only touched along an edge (see cad.sweep)
+        result["mesher"] = mesh.mesher  # per mesh: "sweep" (built from the profiles) or "boolean" (fallback)
     else:  # "step": both materials' STEP files, then the assembly
         occt = job.get("step_writer", "lenticad") == "occt"
         solids = None
@@ -473,6 +470,7 @@ def _merge(strip: Strip, pieces: list[dict]) -> dict:
             entry["materials"] = piece["materials"]
             entry["chordal_deviation_mm"] = piece["chordal_deviation_mm"]
             entry["pinch_notches"] = piece["pinch_notches"]
+            entry["mesher"] = piece.get("mesher")
     for piece in pieces:
         for mat, vol in piece.get("step_volume_mm3", {}).items():
             entry["materials"][mat]["step_volume_mm3"] = vol

@@ -1,10 +1,11 @@
-"""Watertight meshes (manifold3d) from the same 2-D profiles as the B-rep, not from its tessellation.
+"""Watertight meshes from the same 2-D profiles as the B-rep, not from its tessellation.
 
 Lens arcs are sampled to a chordal tolerance in mm: a uniform step ``sqrt(8 tol / max|sag''|)``
 over each arc, halved until the sampled polyline's largest vertical deviation from the exact sag
 (measured at 16 points per chord) is within ``tol``; the measured deviation is reported. Each slab's
-faces of one material become one CrossSection (Clipper2 union), extruded along y; a strip's
-extrusions and margin boxes are unioned per material.
+faces of one material are one prism; a strip's prisms and margin boxes are meshed per material by
+sweeping their cross-sections along y (:mod:`lenticad.cad.sweep`, no 3-D boolean), or, where that does
+not close a mesh, unioned with manifold3d (the fallback, recorded as the strip's ``mesher``).
 """
 
 from __future__ import annotations
@@ -63,7 +64,9 @@ class StripMesh:
     manifolds: dict
     deviation_mm: float
     pinches: dict | None = None
-    arrays: dict | None = None  # per material mesh_arrays(manifold), computed once
+    arrays: dict | None = None  # per material (and "print" when asked) (V, 3) float64, (T, 3) uint32
+    mesher: dict | None = None  # per mesh "sweep" (built directly) or "boolean" (the fallback)
+    notch_volume_mm3: dict | None = None  # per material, the volume the pinch notches removed
 
 
 @numba.njit(cache=True)
@@ -243,11 +246,36 @@ def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):
     return _prism(merged, y0, y1)
 
 
-def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: float) -> StripMesh:
-    """The clear and black triangle meshes of one strip (closed 2-manifolds, mm), lens arcs sampled to ``tol_mm``."""
+def swept_solid(pieces: list, notch_mm: float = PINCH_NOTCH_MM):
+    """The closed mesh of a union of y-prisms built directly (:func:`~lenticad.cad.sweep.closed_sweep`),
+    notched at pinches: ``(verts, tris, notches, notch_volume_mm3)``, or None where that gives no closed
+    2-manifold."""
+    from .sweep import closed_sweep
+
+    return closed_sweep(pieces, notch_mm)
+
+
+def _boolean_solid(pieces: list, boxes: list[Box]):
+    """The fallback: one prism per piece unioned in 3-D (manifold3d), pinches notched; (manifold, notches,
+    arrays)."""
     import manifold3d as m3d
 
-    parts: dict[str, list] = {"clear": [], "black": []}
+    parts = [_slab_manifold(list(p.loops), p.y0, p.y1) for p in pieces] + [_box(b.lo, b.hi) for b in boxes]
+    union = m3d.Manifold.batch_boolean(parts, m3d.OpType.Add) if parts else m3d.Manifold()
+    return notch_pinches(union)
+
+
+def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: float, whole: bool = False) -> StripMesh:
+    """The clear and black triangle meshes of one strip (closed 2-manifolds, mm), lens arcs sampled to
+    ``tol_mm``; with ``whole`` also both materials as one solid (``arrays["print"]``, for inspection).
+
+    Each is swept directly from the scanline profiles (:mod:`lenticad.cad.sweep`); where that does not give
+    a closed 2-manifold, the prisms are unioned in 3-D instead (``StripMesh.mesher`` says which)."""
+    import manifold3d as m3d
+
+    from .sweep import Piece
+
+    pieces: dict[str, list] = {"clear": [], "black": []}
     worst = 0.0
     for line in geom.strip_scanlines(strip):
         for slab in line.slabs:
@@ -258,14 +286,35 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
                 polys[face.material].append(poly)
             for mat, ps in polys.items():
                 if ps:
-                    parts[mat].append(_slab_manifold(ps, slab.y0, slab.y1))
+                    pieces[mat].append(Piece(slab.y0, slab.y1, tuple(ps)))
+    box_pieces = {"clear": [], "black": []}
     for box in boxes:
-        parts[box.material].append(_box(box.lo, box.hi))
-    out = {mat: m3d.Manifold.batch_boolean(ps, m3d.OpType.Add) if ps else m3d.Manifold() for mat, ps in parts.items()}
-    pinches, arrays = {}, {}
-    for mat in out:
-        out[mat], pinches[mat], arrays[mat] = notch_pinches(out[mat])
-    return StripMesh(out, worst, pinches, arrays)
+        (x0, y0, z0), (x1, y1, z1) = box.lo, box.hi
+        rect = np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]], dtype=np.float64)
+        box_pieces[box.material].append(Piece(y0, y1, (rect,)))
+    wanted = {"clear": pieces["clear"] + box_pieces["clear"], "black": pieces["black"] + box_pieces["black"]}
+    if whole:
+        wanted["print"] = wanted["clear"] + wanted["black"]
+    out, pinches, arrays, mesher, notched = {}, {}, {}, {}, {}
+    for mat, ps in wanted.items():
+        swept = swept_solid(ps) if ps else (np.zeros((0, 3)), np.zeros((0, 3), np.int64), 0, 0.0)
+        if swept is not None:
+            verts, tris, pinches[mat], notched[mat] = swept
+            arrays[mat] = (verts, tris.astype(np.uint32))
+            mesher[mat] = "sweep"
+            if mat != "print":
+                out[mat] = _manifold64(verts, tris) if len(tris) else m3d.Manifold()
+        else:
+            mat_boxes = [b for b in boxes if b.material == mat or mat == "print"]
+            manifold, pinches[mat], arrays[mat] = _boolean_solid(
+                pieces[mat] if mat != "print" else pieces["clear"] + pieces["black"], mat_boxes
+            )
+            mesher[mat] = "boolean"
+            notched[mat] = None  # not measured (the boolean's notches are 2 um cubes around each pinch)
+            if mat != "print":
+                out[mat] = manifold
+    two = ("clear", "black")
+    return StripMesh(out, worst, {m: pinches[m] for m in two}, arrays, mesher, {m: notched[m] for m in two})
 
 
 def mesh_arrays(manifold) -> tuple[np.ndarray, np.ndarray]:

@@ -353,7 +353,12 @@ def test_prints_wider_than_the_tray_are_cut_into_interlocking_tiles(profile, tmp
     ref = strip_meshes(whole.geometry, whole.strips[0], margin_boxes(whole.geometry, whole.strips[0]), 1e-2)
     for mat in ("clear", "black"):
         parts = [t.manifolds[mat] for t in tiles]
-        assert sum(p.volume() for p in parts) == pytest.approx(ref.manifolds[mat].volume(), rel=1e-9)
+        # equal up to the pinch notches (a tile's cut can make a pinch the uncut print has not), whose
+        # removed volume each mesh reports
+        notched = sum(t.notch_volume_mm3[mat] for t in tiles) + ref.notch_volume_mm3[mat]
+        assert notched < 1e-3
+        gap = abs(sum(p.volume() for p in parts) - ref.manifolds[mat].volume())
+        assert gap <= notched + 1e-9 * ref.manifolds[mat].volume()
         for i in range(len(parts)):
             lo, hi = parts[i].bounding_box()[0], parts[i].bounding_box()[3]
             assert hi - lo <= 60.0 + 1e-9  # fits the tray

@@ -1,0 +1,127 @@
+"""The direct sweep mesher: closed 2-manifolds as an independent weld sees them, the volume manifold3d's
+boolean gives, notches only at pinches, the boolean fallback when the sweep cannot close a mesh."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lenticad.cad.sweep import Piece, closed_sweep
+
+NOTCH_MM = 1e-3
+
+
+def weld_check(verts: np.ndarray, tris: np.ndarray) -> tuple[int, int, int]:
+    """Independent of lenticad: weld float32 positions, then count undirected edges not in exactly two
+    triangles, directed edges not used exactly once, and triangles under 1e-10 mm² (float32, as written)."""
+    v = verts.astype(np.float32).astype(np.float64)
+    uniq, inv = np.unique(v, axis=0, return_inverse=True)
+    t = inv.reshape(-1)[tris]
+    a, b, c = uniq[t[:, 0]], uniq[t[:, 1]], uniq[t[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    _, uses = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+    _, once = np.unique(directed, axis=0, return_counts=True)
+    return int((uses != 2).sum()), int((once != 1).sum()), int((area < 1e-10).sum())
+
+
+def boolean_volume(pieces: list[Piece]) -> float:
+    """manifold3d's union of the extruded prisms (no lenticad meshing)."""
+    import manifold3d as m3d
+
+    parts = []
+    for p in pieces:
+        cs = m3d.CrossSection([np.asarray(lp, dtype=np.float64) for lp in p.loops], m3d.FillRule.NonZero)
+        parts.append(cs.extrude(p.y1 - p.y0).translate((0.0, 0.0, p.y0)))  # (x, z) -> (x, y), y -> z here
+    return m3d.Manifold.batch_boolean(parts, m3d.OpType.Add).volume()
+
+
+def rect(x0, z0, x1, z1) -> np.ndarray:
+    return np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]], dtype=np.float64)
+
+
+def arc(cx: float, r: float, z0: float, n: int = 40) -> np.ndarray:
+    """A half-disc of radius r over [cx - r, cx + r] standing on z0, CCW."""
+    th = np.linspace(0.0, np.pi, n)
+    top = np.stack([cx + r * np.cos(th), z0 + r * np.sin(th)], axis=1)
+    return top
+
+
+@st.composite
+def slab_stacks(draw):
+    """Slabs along y, each a few rectangles on a coarse grid (coincident edges, pinches, touching corners),
+    some with a half-disc (curves crossing between slabs)."""
+    n = draw(st.integers(1, 5))
+    pieces, y = [], 0.0
+    for _ in range(n):
+        dy = draw(st.sampled_from([0.2, 0.5, 1.0, 2.5]))
+        loops = []
+        for _ in range(draw(st.integers(1, 3))):
+            x0 = draw(st.integers(0, 6)) * 0.5
+            z0 = draw(st.integers(0, 4)) * 0.5
+            w = draw(st.integers(1, 4)) * 0.5
+            h = draw(st.integers(1, 4)) * 0.5
+            loops.append(rect(x0, z0, x0 + w, z0 + h))
+        if draw(st.booleans()):
+            cx = draw(st.integers(2, 8)) * 0.37
+            loops.append(arc(cx, draw(st.sampled_from([0.4, 0.75, 1.0])), draw(st.integers(0, 4)) * 0.5))
+        if draw(st.booleans()) or not pieces:
+            pieces.append(Piece(y, y + dy, tuple(loops)))
+        y += dy  # else: a gap in y (two separate solids)
+    return pieces
+
+
+@settings(max_examples=150, deadline=None)
+@given(pieces=slab_stacks())
+def test_sweep_is_a_closed_two_manifold_with_the_booleans_volume(pieces):
+    result = closed_sweep(pieces, NOTCH_MM)
+    assert result is not None  # the sweep closed it: no fallback needed for these
+    verts, tris, notches, notched = result
+    assert weld_check(verts, tris) == (0, 0, 0)
+    volume = float(np.einsum("ij,ij->i", verts[tris[:, 0]], np.cross(verts[tris[:, 1]], verts[tris[:, 2]])).sum() / 6)
+    reference = boolean_volume(pieces)
+    # float32 coordinates move faces by < 3e-7 mm here; each notch removes its own small volume, reported
+    assert abs(volume + notched - reference) <= 1e-5 * max(reference, 1.0)
+    assert 0.0 <= notched <= notches * 2 * NOTCH_MM * 3.0 * 2.5 + 1e-12  # a groove: 2 notch widths x edge x slab
+    assert (notches == 0) == (notched == 0.0)
+
+
+def test_edge_and_point_contacts_are_notched_apart():
+    touching_edge = [Piece(0.0, 1.0, (rect(0, 0, 1, 1),)), Piece(1.0, 2.0, (rect(1, 0, 2, 1),))]
+    touching_point = [Piece(0.0, 1.0, (rect(0, 0, 1, 1),)), Piece(1.0, 2.0, (rect(1, 1, 2, 2),))]
+    self_touching = [Piece(0.0, 1.0, (rect(0, 0, 1, 1), rect(1, 1, 2, 2)))]
+    separate = [Piece(0.0, 1.0, (rect(0, 0, 1, 1),)), Piece(1.0, 2.0, (rect(1.5, 0, 2, 1),))]
+    for pieces, expect in ((touching_edge, 1), (touching_point, 1), (self_touching, 1), (separate, 0)):
+        verts, tris, notches, notched = closed_sweep(pieces, NOTCH_MM)
+        assert notches == expect
+        assert weld_check(verts, tris) == (0, 0, 0)
+        # without the notch the weld sees the contact: an edge in four triangles, or a shared vertex
+        if expect:
+            assert 0 < notched < 1e-2
+
+
+def test_strip_meshes_falls_back_to_the_boolean_when_the_sweep_cannot_close(monkeypatch):
+    from helpers import make_layout
+
+    from lenticad.cad import mesh as mesh_mod
+    from lenticad.cad.export import prepare
+    from lenticad.cad.geometry import margin_boxes
+    from lenticad.profiles import load_profile
+
+    fab = prepare(make_layout([[5, 1, 1, 3], [3, 5, 1, 1]], seed=3), load_profile(), gray="luminance")
+    strip = fab.strips[0]
+    boxes = margin_boxes(fab.geometry, strip)
+    swept = mesh_mod.strip_meshes(fab.geometry, strip, boxes, 1e-2, whole=True)
+    monkeypatch.setattr(mesh_mod, "swept_solid", lambda pieces, notch_mm=mesh_mod.PINCH_NOTCH_MM: None)
+    fallback = mesh_mod.strip_meshes(fab.geometry, strip, boxes, 1e-2, whole=True)
+    assert swept.mesher == {"clear": "sweep", "black": "sweep", "print": "sweep"}
+    assert fallback.mesher == {"clear": "boolean", "black": "boolean", "print": "boolean"}
+    for mat in ("clear", "black", "print"):
+        v, t = fallback.arrays[mat]
+        assert weld_check(v, t.astype(np.int64))[:2] == (0, 0)
+        vs, ts = swept.arrays[mat]
+        va = float(np.einsum("ij,ij->i", vs[ts[:, 0]], np.cross(vs[ts[:, 1]], vs[ts[:, 2]])).sum() / 6)
+        vb = float(np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6)
+        assert va == pytest.approx(vb, rel=1e-5)
