@@ -44,14 +44,13 @@ def _read_s(path: Path) -> float:
 
 
 def mesh_task(_job) -> float:
-    """One strip's meshes (clear and black evaluated), in a pool worker; returns its time."""
-    from lenticad.cad.mesh import mesh_arrays, strip_meshes
+    """One strip's meshes (clear, black and both as one, as the export makes them), in a pool worker;
+    returns its time."""
+    from lenticad.cad.mesh import strip_meshes
 
     g, strip, boxes = _strip(32)
     t = time.perf_counter()
-    mesh = strip_meshes(g, strip, boxes, 1e-3)
-    for m in mesh.manifolds.values():
-        mesh_arrays(m)
+    strip_meshes(g, strip, boxes, 1e-3, whole=True)
     return time.perf_counter() - t
 
 

@@ -324,6 +324,7 @@ def export_part(job: dict) -> dict:
     from .brep import strip_solids
     from .mesh import strip_meshes
     from .step import write_step_direct
+    from .sweep import mesh_volume
 
     geom: PrintGeometry = job["geometry"]
     strip: Strip = job["strip"]
@@ -353,7 +354,7 @@ def export_part(job: dict) -> dict:
         result["materials"] = {
             mat: {
                 "name": names[mat],
-                "mesh_volume_mm3": float(mesh.manifolds[mat].volume()),
+                "mesh_volume_mm3": mesh_volume(*arrays[mat]),
                 "triangles": int(len(arrays[mat][1])),
                 "bounding_box_mm": _bbox(arrays[mat][0]),
             }
