@@ -170,6 +170,8 @@ def write_3mf(
         obj.SetUUID(ident(path.name, mat))
         item = model.AddBuildItem(obj, w.GetIdentityTransform())
         item.SetUUID(ident(path.name, mat, "item"))
+    # 3MF holds decimal text, which lib3mf formats up to ~1 float32 step off at any precision: the meshes'
+    # vertices are kept 4 steps apart (cad.sweep.mesh_grid_mm), so no two are read back as one
     with published(path, path.with_suffix(path.suffix + ".tmp")) as tmp:
         model.QueryWriter(fmt).WriteToFile(str(tmp))
 

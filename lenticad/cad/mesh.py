@@ -19,8 +19,12 @@ from .geometry import Arc, Box, PrintGeometry, ProfileFace
 from .tiles import Strip
 
 
-def sample_arc(arc: Arc, tol_mm: float) -> tuple[np.ndarray, float]:
-    """(N, 2) points along ``arc`` from start to end, and their measured max deviation from the sag."""
+def sample_arc(arc: Arc, tol_mm: float, grid_mm: float | None = None) -> tuple[np.ndarray, float]:
+    """(N, 2) points along ``arc`` from start to end, and their measured max deviation from the sag; with
+    ``grid_mm`` the points are on that grid (:func:`~lenticad.cad.sweep.on_grid`) and the deviation is that
+    of the rounded polyline (chords are not made shorter than 4 grid steps)."""
+    from .sweep import on_grid
+
     d = arc.design
     lo, hi = sorted((arc.x_start, arc.x_end))
     span = hi - lo
@@ -30,31 +34,53 @@ def sample_arc(arc: Arc, tol_mm: float) -> tuple[np.ndarray, float]:
     while True:
         xs = np.linspace(arc.x_start, arc.x_end, n + 1)
         zs = arc.z(xs)
+        if grid_mm:
+            xs, zs = on_grid(xs, grid_mm), on_grid(zs, grid_mm)
         f = np.linspace(0, 1, 18)[1:-1]
         xm = xs[:-1, None] + (xs[1:] - xs[:-1])[:, None] * f[None, :]
         zm = zs[:-1, None] + (zs[1:] - zs[:-1])[:, None] * f[None, :]
         dev = float(np.max(np.abs(zm - arc.z(xm)))) if n > 0 else 0.0
-        if dev <= tol_mm or n > 1_000_000:
+        finest = grid_mm is not None and span / (2 * n) < 4 * grid_mm
+        if dev <= tol_mm or n > 1_000_000 or finest:
             return np.stack([xs, zs], axis=1), dev
         n *= 2
 
 
-def face_polygon(face: ProfileFace, tol_mm: float) -> tuple[np.ndarray, float]:
-    """(N, 2) vertices of a face's loop, arcs sampled; and the worst arc deviation."""
+def face_polygon(face: ProfileFace, tol_mm: float, grid_mm: float | None = None) -> tuple[np.ndarray, float]:
+    """(N, 2) vertices of a face's loop, arcs sampled (on ``grid_mm`` if given); and the worst arc
+    deviation."""
+    from .sweep import on_grid
+
     pts = []
     worst = 0.0
     for seg in face.segments:
         if isinstance(seg, Arc):
-            p, dev = sample_arc(seg, tol_mm)
+            p, dev = sample_arc(seg, tol_mm, grid_mm)
             worst = max(worst, dev)
             pts.append(p[:-1])
         else:
-            pts.append(np.array([seg.p0]))
+            pts.append(np.array([seg.p0]) if not grid_mm else on_grid(np.array([seg.p0]), grid_mm))
     return np.concatenate(pts, axis=0), worst
 
 
 #: Half-width of the notch cut around a pinch (mm): far below the printer's resolution (42 um voxels).
 PINCH_NOTCH_MM = 1e-3
+
+
+class _Manifolds(dict):
+    """Per material a manifold3d Manifold, made from the mesh arrays the first time it is asked for (the
+    export needs only the arrays)."""
+
+    def __init__(self, arrays: dict, built: dict):
+        super().__init__(built)
+        self._arrays = arrays
+
+    def __missing__(self, mat: str):
+        import manifold3d as m3d
+
+        verts, tris = self._arrays[mat]
+        self[mat] = _manifold64(verts, tris) if len(tris) else m3d.Manifold()
+        return self[mat]
 
 
 @dataclass
@@ -66,7 +92,7 @@ class StripMesh:
     pinches: dict | None = None
     arrays: dict | None = None  # per material (and "print" when asked) (V, 3) float64, (T, 3) uint32
     mesher: dict | None = None  # per mesh "sweep" (built directly) or "boolean" (the fallback)
-    notch_volume_mm3: dict | None = None  # per material, the volume the pinch notches removed
+    notch_volume_mm3: dict | None = None  # per mesh, the volume the sweep's pinch notches removed
 
 
 @numba.njit(cache=True)
@@ -246,13 +272,13 @@ def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):
     return _prism(merged, y0, y1)
 
 
-def swept_solid(pieces: list, notch_mm: float = PINCH_NOTCH_MM):
+def swept_solid(pieces: list, notch_mm: float = PINCH_NOTCH_MM, grid_mm: float | None = None):
     """The closed mesh of a union of y-prisms built directly (:func:`~lenticad.cad.sweep.closed_sweep`),
     notched at pinches: ``(verts, tris, notches, notch_volume_mm3)``, or None where that gives no closed
     2-manifold."""
     from .sweep import closed_sweep
 
-    return closed_sweep(pieces, notch_mm)
+    return closed_sweep(pieces, notch_mm, grid_mm=grid_mm)
 
 
 def _boolean_solid(pieces: list, boxes: list[Box]):
@@ -271,17 +297,17 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
 
     Each is swept directly from the scanline profiles (:mod:`lenticad.cad.sweep`); where that does not give
     a closed 2-manifold, the prisms are unioned in 3-D instead (``StripMesh.mesher`` says which)."""
-    import manifold3d as m3d
 
-    from .sweep import Piece
+    from .sweep import Piece, mesh_grid_mm
 
     pieces: dict[str, list] = {"clear": [], "black": []}
     worst = 0.0
+    grid = mesh_grid_mm(max(geom.width_mm, geom.depth_mm, geom.z_top))  # the print's: tiles share it
     for line in geom.strip_scanlines(strip):
         for slab in line.slabs:
             polys: dict[str, list[np.ndarray]] = {"clear": [], "black": []}
             for face in slab.faces:
-                poly, dev = face_polygon(face, tol_mm)
+                poly, dev = face_polygon(face, tol_mm, grid)
                 worst = max(worst, dev)
                 polys[face.material].append(poly)
             for mat, ps in polys.items():
@@ -297,13 +323,11 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
         wanted["print"] = wanted["clear"] + wanted["black"]
     out, pinches, arrays, mesher, notched = {}, {}, {}, {}, {}
     for mat, ps in wanted.items():
-        swept = swept_solid(ps) if ps else (np.zeros((0, 3)), np.zeros((0, 3), np.int64), 0, 0.0)
+        swept = swept_solid(ps, grid_mm=grid) if ps else (np.zeros((0, 3)), np.zeros((0, 3), np.int64), 0, 0.0)
         if swept is not None:
             verts, tris, pinches[mat], notched[mat] = swept
             arrays[mat] = (verts, tris.astype(np.uint32))
             mesher[mat] = "sweep"
-            if mat != "print":
-                out[mat] = _manifold64(verts, tris) if len(tris) else m3d.Manifold()
         else:
             mat_boxes = [b for b in boxes if b.material == mat or mat == "print"]
             manifold, pinches[mat], arrays[mat] = _boolean_solid(
@@ -314,7 +338,8 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
             if mat != "print":
                 out[mat] = manifold
     two = ("clear", "black")
-    return StripMesh(out, worst, {m: pinches[m] for m in two}, arrays, mesher, {m: notched[m] for m in two})
+    manifolds = _Manifolds({m: arrays[m] for m in two}, out)
+    return StripMesh(manifolds, worst, {m: pinches[m] for m in two}, arrays, mesher, notched)
 
 
 def mesh_arrays(manifold) -> tuple[np.ndarray, np.ndarray]:

@@ -203,7 +203,7 @@ def _refine(U, order, xs_sorted, loop_idx, loop_off, eps):  # pragma: no cover -
                 if t <= 0.0 or t >= 1.0:
                     continue
                 cr = qx * dz - qz * dx
-                if cr * cr > eps * eps * L2:
+                if cr * cr > 64.0 * eps * eps * L2:  # candidates: near the edge; kept below if near its piece
                     continue
                 if k == ts.shape[0]:
                     ts2 = np.empty(2 * k, np.float64)
@@ -224,10 +224,39 @@ def _refine(U, order, xs_sorted, loop_idx, loop_off, eps):  # pragma: no cover -
             out[n] = pa
             n += 1
             if k > 0:
+                # a point is on the edge when it is within eps of the piece of the edge (between the points
+                # already on it) where it falls: points on a gently bent run of the neighbour's boundary are
+                # then found whichever of its points the edge passes closest to
                 srt = np.argsort(ts[:k], kind="mergesort")
+                sel = np.zeros(k, np.bool_)
+                changed = True
+                while changed:
+                    changed = False
+                    for r in range(k):
+                        if sel[r]:
+                            continue
+                        prev, nxt = pa, pb
+                        for r2 in range(r - 1, -1, -1):
+                            if sel[r2]:
+                                prev = ids[srt[r2]]
+                                break
+                        for r2 in range(r + 1, k):
+                            if sel[r2]:
+                                nxt = ids[srt[r2]]
+                                break
+                        q = ids[srt[r]]
+                        sx, sz = U[nxt, 0] - U[prev, 0], U[nxt, 1] - U[prev, 1]
+                        qx, qz = U[q, 0] - U[prev, 0], U[q, 1] - U[prev, 1]
+                        s2 = sx * sx + sz * sz
+                        tq = (qx * sx + qz * sz) / s2
+                        cq = qx * sz - qz * sx
+                        if 0.0 < tq < 1.0 and cq * cq <= eps * eps * s2:
+                            sel[r] = True
+                            changed = True
                 for r in range(k):
-                    out[n] = ids[srt[r]]
-                    n += 1
+                    if sel[r]:
+                        out[n] = ids[srt[r]]
+                        n += 1
         start[e_out] = n  # the loop's closing point: its first point again
         e_out += 1
         if n + 1 > cap:
@@ -333,11 +362,23 @@ def _fan_counts(n_verts, tris):  # pragma: no cover - compiled
 # --------------------------------------------------------------------------- the sweep
 
 
-def _f32(a):
-    """Values rounded to the nearest float32, as float64 (-0.0 -> 0.0)."""
+#: The coarsest float32 step a mesh coordinate may have: lib3mf writes 3MF coordinates as decimal text that
+#: is off by up to ~1 float32 step, so vertices are kept at least 4 steps apart
+MIN_STEPS_APART = 4
+
+
+def mesh_grid_mm(max_coord_mm: float) -> float:
+    """The grid mesh vertices are put on (mm): 4 float32 steps at the print's largest coordinate (1.2e-4 mm
+    for a 490 mm print, 1.5e-5 mm for 60 mm). A power of two, so grid points are exact in float32 (STL),
+    and distinct vertices stay distinct in lib3mf's 3MF text."""
+    return MIN_STEPS_APART * float(np.spacing(np.float32(max(abs(max_coord_mm), 1.0))))
+
+
+def on_grid(a, grid_mm: float):
+    """Values rounded to the nearest multiple of ``grid_mm`` (a power of two: exact), -0.0 -> 0.0."""
     if np.isscalar(a):
-        return float(np.float32(a)) + 0.0
-    return np.asarray(a, dtype=np.float64).astype(np.float32).astype(np.float64) + 0.0
+        return float(np.round(a / grid_mm) * grid_mm) + 0.0
+    return np.round(np.asarray(a, dtype=np.float64) / grid_mm) * grid_mm + 0.0
 
 
 #: Cap triangles under this area (mm²) are slivers: the triangulator may join three collinear points
@@ -428,11 +469,17 @@ class Sweep:
     """The union of ``pieces`` (:class:`Piece`), meshed plane by plane; cross-sections and planes are kept,
     so that cutting notches into a few intervals redoes only their planes."""
 
-    def __init__(self, pieces: list[Piece]):
-        # every coordinate on float32's grid: the meshes are written as float32 (STL, 3MF), so what is
-        # checked here is exactly what the files hold, and curves closer than float32 can tell apart
-        # coincide instead of leaving slivers between them
-        self.pieces = [Piece(_f32(p.y0), _f32(p.y1), tuple(_f32(lp) for lp in p.loops)) for p in pieces]
+    def __init__(self, pieces: list[Piece], grid_mm: float | None = None):
+        # every coordinate on one grid (mesh_grid_mm): exact in float32, as the files hold them (STL, 3MF),
+        # so what is checked here is what is written; curves closer than the grid coincide instead of
+        # leaving slivers between them
+        if grid_mm is None:
+            top = max((float(np.max(np.abs(lp))) for p in pieces for lp in p.loops if len(lp)), default=1.0)
+            grid_mm = mesh_grid_mm(max([top] + [abs(p.y0) for p in pieces] + [abs(p.y1) for p in pieces]))
+        self.grid_mm = g = grid_mm
+        self.pieces = [
+            Piece(on_grid(p.y0, g), on_grid(p.y1, g), tuple(on_grid(lp, g) for lp in p.loops)) for p in pieces
+        ]
         self.Y = np.array(sorted({float(p.y0) for p in self.pieces} | {float(p.y1) for p in self.pieces}))
         exact = np.concatenate([lp for p in self.pieces for lp in p.loops] + [np.zeros((0, 2))])
         self.exact = np.ascontiguousarray(exact, dtype=np.float64)
@@ -443,10 +490,9 @@ class Sweep:
         self._planes: dict = {}
         self._union: dict = {}
         self._set_grid(self.exact)
-        # points this close to an edge are on it: rounding an intersection to float32 moves it up to half
-        # a float32 step off the edges it lies on
-        scale = max(1.0, float(np.max(np.abs(self.exact)))) if len(self.exact) else 1.0
-        self.eps = 2.0 * float(np.spacing(np.float32(scale)))
+        # points this close to an edge are on it: rounding an intersection to the grid moves it up to
+        # 0.71 grid steps off the edges it lies on
+        self.eps = g
 
     def _set_grid(self, exact: np.ndarray) -> None:
         self.exact = exact
@@ -465,7 +511,7 @@ class Sweep:
         if extra is not None and len(extra[0]) and not moved.all():
             pts[~moved] = _snap_points(np.ascontiguousarray(pts[~moved]), extra[0], *extra[1], 4 * SNAP_MM, SNAP_MM)[0]
         raw = pts[~moved]  # new points (intersections), before rounding: what a later result shares
-        pts[~moved] = _f32(raw)
+        pts[~moved] = on_grid(raw, self.grid_mm)
         keep, off = _clean_loops(pts, off)
         return _Loops(np.ascontiguousarray(pts[keep]), off, np.ascontiguousarray(raw))
 
@@ -615,14 +661,14 @@ def _interval_of(Y: np.ndarray, ys: np.ndarray, cover: list) -> int:
     return min(beside, key=lambda j: Y[j + 1] - Y[j]) if beside else min(k, len(cover) - 1)
 
 
-def closed_sweep(pieces: list[Piece], notch_mm: float, rounds: int = 3):
+def closed_sweep(pieces: list[Piece], notch_mm: float, rounds: int = 3, grid_mm: float | None = None):
     """The closed mesh of the union of ``pieces``: ``(verts (V, 3), tris (T, 3) int64, notches,
     notch_volume_mm3)``, with a notch ``notch_mm`` wide cut where parts touch only along an edge or at a
     point (the volume they removed); None when no closed 2-manifold results (the caller falls back to a
-    3-D boolean)."""
+    3-D boolean). Vertices lie on ``grid_mm`` (default :func:`mesh_grid_mm` of the largest coordinate)."""
     if not pieces:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), 0, 0.0
-    sweep = Sweep(pieces)
+    sweep = Sweep(pieces, grid_mm)
     cuts: dict[int, list] = {}
     notches = 0
     unnotched = None

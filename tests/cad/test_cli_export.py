@@ -72,9 +72,9 @@ def test_export_rotated_lenses(tmp_path, capsys):
     rot = manifest["strips"][0]["materials"]
     up = json.loads((upright / "manifest.json").read_text())["strips"][0]["materials"]
     # the same black pixels (same columns, same gray), differently shaped lenses
-    assert rot["black"]["mesh_volume_mm3"] == pytest.approx(
-        up["black"]["mesh_volume_mm3"], rel=1e-7
-    )  # heights snap to a 1 nm grid
+    # (up to the mesh's vertex grid, cad.sweep.mesh_grid_mm: the two prints' black sits at other heights,
+    # and each face moves by less than a grid step, 1.5e-5 mm here)
+    assert rot["black"]["mesh_volume_mm3"] == pytest.approx(up["black"]["mesh_volume_mm3"], rel=1e-5)
     assert rot["clear"]["mesh_volume_mm3"] != pytest.approx(up["clear"]["mesh_volume_mm3"], rel=1e-4)
 
 
@@ -244,16 +244,38 @@ def test_every_file_is_identical_across_exports_and_the_manifest_is_self_contain
         assert spec.get_string_attribute("DateTime") == ""
 
 
-def _edge_check(path):
-    """Independent of lenticad: read a binary STL with struct, merge equal vertices, count edge uses."""
+def _threemf_meshes(path):
+    """Independent of lenticad and lib3mf: every mesh object of a 3MF as (V, 3) vertices and (T, 3)
+    triangles, parsed from its XML text with zipfile and ElementTree."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    ns = "{http://schemas.microsoft.com/3dmanufacturing/core/2015/02}"
+    with zipfile.ZipFile(path) as z:
+        root = ET.fromstring(z.read("3D/3dmodel.model"))
+    out = []
+    for mesh in root.iter(ns + "mesh"):
+        v = np.array([[float(x.get(a)) for a in "xyz"] for x in mesh.find(ns + "vertices")])
+        t = np.array([[int(x.get(a)) for a in ("v1", "v2", "v3")] for x in mesh.find(ns + "triangles")])
+        out.append((v, t))
+    return out
+
+
+def _edge_check(path, mesh=None):
+    """Independent of lenticad: read a binary STL with struct (or take a 3MF mesh's vertices and triangles),
+    merge equal vertices, count edge uses."""
     import struct
 
-    data = path.read_bytes()
-    n = struct.unpack("<I", data[80:84])[0]
-    rec = np.frombuffer(data[84 : 84 + 50 * n], dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]))
-    v = rec["v"].reshape(-1, 3).astype(np.float64)
+    if mesh is None:
+        data = path.read_bytes()
+        n = struct.unpack("<I", data[80:84])[0]
+        dt = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+        rec = np.frombuffer(data[84 : 84 + 50 * n], dtype=dt)
+        v, t0 = rec["v"].reshape(-1, 3).astype(np.float64), np.arange(3 * n).reshape(-1, 3)
+    else:
+        v, t0 = mesh
     uniq, inv = np.unique(v, axis=0, return_inverse=True)
-    t = inv.reshape(-1, 3)
+    t = inv.reshape(-1)[t0]
     a, b, c = uniq[t[:, 0]], uniq[t[:, 1]], uniq[t[:, 2]]
     area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
     directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
@@ -292,6 +314,10 @@ def test_meshes_are_closed_two_manifolds_as_written(tmp_path, capsys, sample, wi
         assert (bad_edges, bad_winding, slivers) == (0, 0, 0), path.name  # _print.stl (for OpenSCAD) too
         assert volume > 0
         volumes[path.name] = volume
+    for path in sorted(out.glob("*.3mf")):  # decimal text: its vertices must stay apart when read back
+        for mesh in _threemf_meshes(path):
+            assert _edge_check(path, mesh)[:3] == (0, 0, 0), path.name
+    assert all(m == "sweep" for s in manifest["strips"] for m in s["mesher"].values())  # no fallback needed
     for strip in manifest["strips"]:
         for mat in ("clear", "black"):
             name = strip["files"][f"stl_{mat}"]["path"]

@@ -4,11 +4,10 @@ boolean gives, notches only at pinches, the boolean fallback when the sweep cann
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lenticad.cad.sweep import Piece, closed_sweep
+from lenticad.cad.sweep import Piece, closed_sweep, mesh_grid_mm
 
 NOTCH_MM = 1e-3
 
@@ -36,6 +35,11 @@ def boolean_volume(pieces: list[Piece]) -> float:
         cs = m3d.CrossSection([np.asarray(lp, dtype=np.float64) for lp in p.loops], m3d.FillRule.NonZero)
         parts.append(cs.extrude(p.y1 - p.y0).translate((0.0, 0.0, p.y0)))  # (x, z) -> (x, y), y -> z here
     return m3d.Manifold.batch_boolean(parts, m3d.OpType.Add).volume()
+
+
+def polygon_area(loop: np.ndarray) -> float:
+    x, z = loop[:, 0], loop[:, 1]
+    return abs(0.5 * float(np.dot(x, np.roll(z, -1)) - np.dot(z, np.roll(x, -1))))
 
 
 def rect(x0, z0, x1, z1) -> np.ndarray:
@@ -82,8 +86,15 @@ def test_sweep_is_a_closed_two_manifold_with_the_booleans_volume(pieces):
     assert weld_check(verts, tris) == (0, 0, 0)
     volume = float(np.einsum("ij,ij->i", verts[tris[:, 0]], np.cross(verts[tris[:, 1]], verts[tris[:, 2]])).sum() / 6)
     reference = boolean_volume(pieces)
-    # float32 coordinates move faces by < 3e-7 mm here; each notch removes its own small volume, reported
-    assert abs(volume + notched - reference) <= 1e-5 * max(reference, 1.0)
+    # the vertex grid moves every face by at most one grid step: a volume of (surface area) x (step); each
+    # notch removes its own small volume, reported
+    grid = mesh_grid_mm(10.0)
+    surface = sum(
+        np.sum(np.hypot(*np.diff(np.vstack([lp, lp[:1]]), axis=0).T)) * (p.y1 - p.y0) + 2 * polygon_area(lp)
+        for p in pieces
+        for lp in p.loops
+    )
+    assert abs(volume + notched - reference) <= grid * surface + 1e-9
     assert 0.0 <= notched <= notches * 2 * NOTCH_MM * 3.0 * 2.5 + 1e-12  # a groove: 2 notch widths x edge x slab
     assert (notches == 0) == (notched == 0.0)
 
@@ -114,7 +125,7 @@ def test_strip_meshes_falls_back_to_the_boolean_when_the_sweep_cannot_close(monk
     strip = fab.strips[0]
     boxes = margin_boxes(fab.geometry, strip)
     swept = mesh_mod.strip_meshes(fab.geometry, strip, boxes, 1e-2, whole=True)
-    monkeypatch.setattr(mesh_mod, "swept_solid", lambda pieces, notch_mm=mesh_mod.PINCH_NOTCH_MM: None)
+    monkeypatch.setattr(mesh_mod, "swept_solid", lambda pieces, **kw: None)
     fallback = mesh_mod.strip_meshes(fab.geometry, strip, boxes, 1e-2, whole=True)
     assert swept.mesher == {"clear": "sweep", "black": "sweep", "print": "sweep"}
     assert fallback.mesher == {"clear": "boolean", "black": "boolean", "print": "boolean"}
@@ -124,4 +135,7 @@ def test_strip_meshes_falls_back_to_the_boolean_when_the_sweep_cannot_close(monk
         vs, ts = swept.arrays[mat]
         va = float(np.einsum("ij,ij->i", vs[ts[:, 0]], np.cross(vs[ts[:, 1]], vs[ts[:, 2]])).sum() / 6)
         vb = float(np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6)
-        assert va == pytest.approx(vb, rel=1e-5)
+        # the same solid, up to the vertex grid (which moves each face by at most a step: surface x step)
+        # and the notches (the sweep's run along a slab, the boolean's are 2 um cubes, ~1e-8 mm³ each)
+        area = 0.5 * np.linalg.norm(np.cross(vs[ts[:, 1]] - vs[ts[:, 0]], vs[ts[:, 2]] - vs[ts[:, 0]]), axis=1).sum()
+        assert abs(va - vb) <= swept.notch_volume_mm3[mat] + mesh_grid_mm(10.0) * area
