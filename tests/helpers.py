@@ -96,3 +96,18 @@ def worker_cores(_job):
 
     time.sleep(1.0)
     return os.getpid(), sorted(os.sched_getaffinity(0))
+
+
+def weld_counts(verts: np.ndarray, tris: np.ndarray) -> tuple[int, int, int, float]:
+    """Independent of lenticad: merge vertices (V, 3) at equal positions, then count undirected edges not in
+    exactly two triangles, directed edges not used exactly once, and triangles under 1e-10 mm²; and the
+    enclosed volume (mm³)."""
+    uniq, inv = np.unique(np.asarray(verts, dtype=np.float64), axis=0, return_inverse=True)
+    t = inv.reshape(-1)[np.asarray(tris, dtype=np.int64)]
+    a, b, c = uniq[t[:, 0]], uniq[t[:, 1]], uniq[t[:, 2]]
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    _, uses = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+    _, once = np.unique(directed, axis=0, return_counts=True)
+    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6)
+    return int((uses != 2).sum()), int((once != 1).sum()), int((area < 1e-10).sum()), volume

@@ -323,7 +323,7 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
         wanted["print"] = wanted["clear"] + wanted["black"]
     out, pinches, arrays, mesher, notched = {}, {}, {}, {}, {}
     for mat, ps in wanted.items():
-        swept = swept_solid(ps, grid_mm=grid) if ps else (np.zeros((0, 3)), np.zeros((0, 3), np.int64), 0, 0.0)
+        swept = swept_solid(ps, grid_mm=grid)
         if swept is not None:
             verts, tris, pinches[mat], notched[mat] = swept
             arrays[mat] = (verts, tris.astype(np.uint32))

@@ -362,8 +362,8 @@ def _fan_counts(n_verts, tris):  # pragma: no cover - compiled
 # --------------------------------------------------------------------------- the sweep
 
 
-#: The coarsest float32 step a mesh coordinate may have: lib3mf writes 3MF coordinates as decimal text that
-#: is off by up to ~1 float32 step, so vertices are kept at least 4 steps apart
+#: Float32 steps (at the largest coordinate) between neighbouring grid points: lib3mf writes 3MF coordinates
+#: as decimal text that is off by up to ~1 float32 step, so vertices are kept this many steps apart
 MIN_STEPS_APART = 4
 
 
@@ -417,8 +417,7 @@ def _flip_slivers(U: np.ndarray, tris: np.ndarray, rounds: int = 1000) -> np.nda
         new = np.array([[e1, m, s], [m, e0, s]])
         if np.all(area(new) > area(tris[t])):
             tris[t], tris[n] = new
-            tried.discard(n)
-            tried.clear()
+            tried.clear()  # the neighbourhood changed: slivers passed over may flip now
     return tris
 
 
@@ -489,14 +488,10 @@ class Sweep:
         self._sections: dict = {}
         self._planes: dict = {}
         self._union: dict = {}
-        self._set_grid(self.exact)
+        self.grid = _grid(self.exact, 4 * SNAP_MM)  # a hash grid of the exact points, to snap back to
         # points this close to an edge are on it: rounding an intersection to the grid moves it up to
         # 0.71 grid steps off the edges it lies on
         self.eps = g
-
-    def _set_grid(self, exact: np.ndarray) -> None:
-        self.exact = exact
-        self.grid = _grid(exact, 4 * SNAP_MM)
 
     def _snap(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _snap_points(np.ascontiguousarray(pts, dtype=np.float64), self.exact, *self.grid, 4 * SNAP_MM, SNAP_MM)
@@ -556,13 +551,12 @@ class Sweep:
         nb, na, ns = len(below.pts), len(above.pts), len(starts.pts)
         order = np.argsort(U[:, 0], kind="mergesort")
         xs = np.ascontiguousarray(U[order, 0])
-        eps = self.eps
         caps = []
         for loops, first, flip in ((starts, nb + na, False), (ends, nb + na + ns, True)):
             if loops.empty:
                 continue
             idx = inv[first : first + len(loops.pts)]
-            r, s = _refine(U, order, xs, idx, loops.off, eps)
+            r, s = _refine(U, order, xs, idx, loops.off, self.eps)
             chains = [r[s[loops.off[i] + i] : s[loops.off[i + 1] + i]] for i in range(len(loops.off) - 1)]
             local = np.asarray(m3d.triangulate([U[c] for c in chains]), dtype=np.int64)
             ids = np.concatenate(chains)[local]

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import make_layout
+from helpers import make_layout, weld_counts
 
 from lenticad.cli import main
 from lenticad.layout import save_layout
@@ -274,15 +274,7 @@ def _edge_check(path, mesh=None):
         v, t0 = rec["v"].reshape(-1, 3).astype(np.float64), np.arange(3 * n).reshape(-1, 3)
     else:
         v, t0 = mesh
-    uniq, inv = np.unique(v, axis=0, return_inverse=True)
-    t = inv.reshape(-1)[t0]
-    a, b, c = uniq[t[:, 0]], uniq[t[:, 1]], uniq[t[:, 2]]
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    _, uses = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
-    _, once = np.unique(directed, axis=0, return_counts=True)
-    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6)
-    return int((uses != 2).sum()), int((once != 1).sum()), int((area < 1e-10).sum()), volume
+    return weld_counts(v, t0)
 
 
 @pytest.mark.parametrize(

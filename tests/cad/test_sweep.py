@@ -4,6 +4,7 @@ boolean gives, notches only at pinches, the boolean fallback when the sweep cann
 from __future__ import annotations
 
 import numpy as np
+from helpers import weld_counts
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -13,17 +14,8 @@ NOTCH_MM = 1e-3
 
 
 def weld_check(verts: np.ndarray, tris: np.ndarray) -> tuple[int, int, int]:
-    """Independent of lenticad: weld float32 positions, then count undirected edges not in exactly two
-    triangles, directed edges not used exactly once, and triangles under 1e-10 mm² (float32, as written)."""
-    v = verts.astype(np.float32).astype(np.float64)
-    uniq, inv = np.unique(v, axis=0, return_inverse=True)
-    t = inv.reshape(-1)[tris]
-    a, b, c = uniq[t[:, 0]], uniq[t[:, 1]], uniq[t[:, 2]]
-    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    _, uses = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
-    _, once = np.unique(directed, axis=0, return_counts=True)
-    return int((uses != 2).sum()), int((once != 1).sum()), int((area < 1e-10).sum())
+    """Weld the float32 positions (as written), count bad edges, bad winding and slivers (helpers.weld_counts)."""
+    return weld_counts(verts.astype(np.float32), tris)[:3]
 
 
 def boolean_volume(pieces: list[Piece]) -> float:
@@ -84,7 +76,7 @@ def test_sweep_is_a_closed_two_manifold_with_the_booleans_volume(pieces):
     assert result is not None  # the sweep closed it: no fallback needed for these
     verts, tris, notches, notched = result
     assert weld_check(verts, tris) == (0, 0, 0)
-    volume = float(np.einsum("ij,ij->i", verts[tris[:, 0]], np.cross(verts[tris[:, 1]], verts[tris[:, 2]])).sum() / 6)
+    volume = weld_counts(verts, tris)[3]
     reference = boolean_volume(pieces)
     # the vertex grid moves every face by at most one grid step: a volume of (surface area) x (step); each
     # notch removes its own small volume, reported
@@ -133,8 +125,7 @@ def test_strip_meshes_falls_back_to_the_boolean_when_the_sweep_cannot_close(monk
         v, t = fallback.arrays[mat]
         assert weld_check(v, t.astype(np.int64))[:2] == (0, 0)
         vs, ts = swept.arrays[mat]
-        va = float(np.einsum("ij,ij->i", vs[ts[:, 0]], np.cross(vs[ts[:, 1]], vs[ts[:, 2]])).sum() / 6)
-        vb = float(np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6)
+        va, vb = weld_counts(vs, ts)[3], weld_counts(v, t)[3]
         # the same solid, up to the vertex grid (which moves each face by at most a step: surface x step)
         # and the notches (the sweep's run along a slab, the boolean's are 2 um cubes, ~1e-8 mm³ each)
         area = 0.5 * np.linalg.norm(np.cross(vs[ts[:, 1]] - vs[ts[:, 0]], vs[ts[:, 2]] - vs[ts[:, 0]]), axis=1).sum()

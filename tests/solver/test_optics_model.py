@@ -39,19 +39,24 @@ def lens_error_reference(L: np.ndarray, M: np.ndarray) -> tuple[float, np.ndarra
     return float(np.sum((L - seen[:, None, :]) ** 2)), P
 
 
+def tilings(widths, n: int):
+    """Every sequence of ``widths`` that sums to ``n`` (brute force over the DP's choices)."""
+    for count in range(1, n + 1):
+        for combo in itertools.product(widths, repeat=count):
+            if sum(combo) == n:
+                yield combo
+
+
 def brute_force(epi: np.ndarray, widths, transfer) -> float:
     U, n, _ = epi.shape
     best = np.inf
-    for count in range(1, n + 1):
-        for combo in itertools.product(widths, repeat=count):
-            if sum(combo) != n:
-                continue
-            s, total = 0, 0.0
-            for w in combo:
-                M = np.ones((U, 1)) if w == 1 else transfer[w]
-                total += lens_error_reference(epi[:, s : s + w], M)[0]
-                s += w
-            best = min(best, total)
+    for combo in tilings(widths, n):
+        s, total = 0, 0.0
+        for w in combo:
+            M = np.ones((U, 1)) if w == 1 else transfer[w]
+            total += lens_error_reference(epi[:, s : s + w], M)[0]
+            s += w
+        best = min(best, total)
     return best
 
 
@@ -255,18 +260,18 @@ def tiling_error_with_steps(epi, combo, transfer, view=None) -> float:
     return total
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_step_aware_dp_equals_brute_force_with_the_backlight_at_steps(seed):
-    rng = np.random.default_rng(100 + seed)
+def small_spill_case(seed: int):
+    """A 6-sample, 7-column, 2-channel EPI, widths 1-3, and spilling transfers for 2 and 3 (rng ``seed``)."""
+    rng = np.random.default_rng(seed)
     U, n = 6, 7
     epi = rng.random((U, n, 2))
-    widths = (1, 2, 3)
-    transfer = {w: spill_transfer(U, w, rng) for w in (2, 3)}
-    best = np.inf
-    for count in range(1, n + 1):
-        for combo in itertools.product(widths, repeat=count):
-            if sum(combo) == n:
-                best = min(best, tiling_error_with_steps(epi, combo, transfer))
+    return epi, (1, 2, 3), {w: spill_transfer(U, w, rng) for w in (2, 3)}
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_step_aware_dp_equals_brute_force_with_the_backlight_at_steps(seed):
+    epi, widths, transfer = small_spill_case(100 + seed)
+    best = min(tiling_error_with_steps(epi, combo, transfer) for combo in tilings(widths, epi.shape[1]))
     res = distribute_scanline(epi, widths, error_model="optics", transfer=transfer)
     assert res.error == pytest.approx(best, rel=1e-7, abs=1e-10)
     assert res.error == pytest.approx(
@@ -392,19 +397,11 @@ def test_viewer_weighted_dp_equals_brute_force_as_the_viewer_sees_it(seed):
     # residual and backlight at steps alike; the DP is still exactly optimal for that error
     from lenticad.solver.optics_model import Viewing
 
-    rng = np.random.default_rng(300 + seed)
-    U, n = 6, 7
-    epi = rng.random((U, n, 2))
-    widths = (1, 2, 3)
-    transfer = {w: spill_transfer(U, w, rng) for w in (2, 3)}
+    epi, widths, transfer = small_spill_case(300 + seed)
+    n = epi.shape[1]
     view = Viewing(60.0, (-30.0 + 10 * seed, 25.0), n, 2.0, 30.0)  # close: each lens sees other directions
     res = distribute(epi[:, None], widths, progress=False, error_model="optics", transfer=transfer, viewing=view)
-    best = min(
-        tiling_error_with_steps(epi, combo, transfer, view)
-        for count in range(1, n + 1)
-        for combo in itertools.product(widths, repeat=count)
-        if sum(combo) == n
-    )
+    best = min(tiling_error_with_steps(epi, combo, transfer, view) for combo in tilings(widths, n))
     got = tuple(int(w) for w in res.widths)
     assert res.error == pytest.approx(best, rel=2e-4)  # the reference samples the path at 2e5 points
     assert res.error == pytest.approx(tiling_error_with_steps(epi, got, transfer, view), rel=2e-4)
