@@ -371,7 +371,9 @@ def mesh_grid_mm(max_coord_mm: float) -> float:
     """The grid mesh vertices are put on (mm): 4 float32 steps at the print's largest coordinate (1.2e-4 mm
     for a 490 mm print, 1.5e-5 mm for 60 mm). A power of two, so grid points are exact in float32 (STL),
     and distinct vertices stay distinct in lib3mf's 3MF text."""
-    return MIN_STEPS_APART * float(np.spacing(np.float32(max(abs(max_coord_mm), 1.0))))
+    # at least 2**-18 mm (3.8 nm): lib3mf's default 6 decimals round to 1e-6 mm, which is coarser than
+    # float32's step below 8 mm (benchmarks/lib3mf_text_error.py)
+    return max(2.0**-18, MIN_STEPS_APART * float(np.spacing(np.float32(abs(max_coord_mm)))))
 
 
 def on_grid(a, grid_mm: float):
