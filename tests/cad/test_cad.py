@@ -43,12 +43,16 @@ def test_occt_edge_evaluates_to_the_sag():
         assert abs(p.Z - float(arc.z(p.X))) < 1e-9
 
 
+@pytest.mark.parametrize("grid", [None, 2.0**-13])  # 2**-13 mm: the vertex grid of a 490 mm print
 @pytest.mark.parametrize("tol", [1e-1, 1e-2, 1e-3])
-def test_mesh_arcs_within_chordal_tolerance(tol):
+def test_mesh_arcs_within_chordal_tolerance(tol, grid):
+    # with the vertex grid the deviation is that of the rounded points, still within the tolerance
     d = design_lens(DesignSpec(30.0, 1.47, 25, "aspheric"), 12.5)
     arc = Arc(d, 0.0, 30.0, 6.25, -6.25)
-    pts, dev = sample_arc(arc, tol)
+    pts, dev = sample_arc(arc, tol, grid)
     assert dev <= tol
+    if grid:
+        assert np.array_equal(np.round(pts / grid) * grid, pts)
     xs = np.linspace(pts[0, 0], pts[-1, 0], 20001)  # independent dense check of the polyline
     poly = (
         np.interp(xs[::-1], pts[::-1, 0], pts[::-1, 1])[::-1]
