@@ -30,11 +30,13 @@ from numba import prange
 from ..exceptions import ParameterError
 from ..layout import Layout, Sampling, ScanlineLayout
 from .errors import (
+    CHAINS,
     angular_bins,
     centre_scanline,
     energy_prefix,
     exact_error_table,
     lens_pixels,
+    table_with_scratch,
     weighted_error_table,
 )
 from .optics_model import (
@@ -189,15 +191,14 @@ def _solve_block(
             max_w = widths[k]
     steps = optics and tt_steps[0] != 0
     targets = target_hi - target_lo
-    # the block's tables and what phase 2 reads again of each target scanline (its centred copy for
-    # the pinhole model, its column prefix for the optics model), carved from ``work``: a buffer kept
-    # across blocks costs no fresh pages (see block_work_size)
+    # the block's tables and what phase 2 reads again of each target scanline (the optics model's column
+    # prefix; the pinhole model's pixels read the grid again), carved from ``work``: a buffer kept across
+    # blocks costs no fresh pages (see block_work_size)
     sizes = (
         rows * K * n,
         (rows if weighted else 0) * K * n,
         (rows if steps else 0) * K * n,
         (rows if steps else 0) * K * n,
-        (0 if optics else targets) * C * U * n,
         (targets if optics else 0) * C * U * (n + 1),
         rows * C,
     )
@@ -214,18 +215,18 @@ def _solve_block(
     off += sizes[2]
     rtab = buf[off : off + sizes[3]].reshape((rows if steps else 0, K, n))
     off += sizes[3]
-    keep_xc = buf[off : off + sizes[4]].reshape((0 if optics else targets, C, U, n))
+    keep_pu = buf[off : off + sizes[4]].reshape((targets if optics else 0, C, U, n + 1))
     off += sizes[4]
-    keep_pu = buf[off : off + sizes[5]].reshape((targets if optics else 0, C, U, n + 1))
-    off += sizes[5]
-    refs = buf[off : off + sizes[6]].reshape((rows, C))
+    refs = buf[off : off + sizes[5]].reshape((rows, C))
     # Scanlines are dealt to a fixed number of chunks (row i goes to chunk i % chunks) and each
     # chunk allocates its scratch once: per-row allocation of megabyte buffers costs page faults
     # and serialises threads. Every row's arithmetic is independent of the chunking.
     chunks = max(1, min(rows, threads))
     # phase 1: error tables of every scanline in the block (targets and their window halo)
     for ch in prange(chunks):
-        xc_halo = np.empty((C, U, n) if (optics or window > 0) else (0, 0, 0))
+        xc = np.empty((C, U, n))  # the scanline's centred copy, hot in this core's cache for its tables
+        pre = np.empty((CHAINS, n + 1))
+        acc_k = np.empty((CHAINS, n))
         pe = np.empty(n + 1)
         pu_halo = np.empty((C, U, n + 1) if (weighted or optics) else (0, 0, 0))
         acc = np.empty(n)
@@ -235,7 +236,6 @@ def _solve_block(
         gv = np.empty(scratch_size(max_w, U))
         for r in range(ch, rows, chunks):
             target = target_lo <= r < target_hi
-            xc = keep_xc[r - target_lo] if target and not optics else xc_halo
             pu = keep_pu[r - target_lo] if target and optics else pu_halo
             ref = refs[r]
             finite[r] = centre_scanline(grid, row0 + r, xc, ref)
@@ -273,7 +273,7 @@ def _solve_block(
                     rtab[r] if steps else exact[r],
                 )
                 continue
-            exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r])
+            table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r], pre, acc_k)
             if weighted:
                 weighted_error_table(
                     xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab[r], pu, acc, pg
@@ -401,7 +401,7 @@ def _solve_block(
                         pixels[t],
                     )
                 else:
-                    lens_pixels(keep_xc[t], ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
+                    lens_pixels(grid, row0 + r, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
                 s += w
             exact_error[t] = total
             for i in range(regular_k.shape[0]):
@@ -517,7 +517,7 @@ def block_work_size(block_rows: int, window: int, K: int, grid_shape, weighted: 
     optics = transfer is not None
     steps = optics and int(transfer.steps[0]) != 0
     tables = halo * K * n * (1 + int(weighted) + 2 * int(steps))
-    keep = targets * C * U * (n + 1 if optics else n)
+    keep = targets * C * U * (n + 1) if optics else 0
     return tables + keep + halo * C
 
 
@@ -816,7 +816,7 @@ def regular_layout(
             optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table, lt, rt)
         for w, k, s in zip(line, ks, starts):
             if tt is None:
-                lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
+                lens_pixels(block, 0, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
             else:
                 optics_lens_pixels(pu, ref, s, w, k, *tt, xbar, pv, gv, pixels[r])
         errors[r] = sequence_error(table, lt, rt, ks, starts, tt is not None and bool(tt.steps[0]))

@@ -238,10 +238,18 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
     Each (bin, channel) pair's column prefix sum is one chain; :data:`CHAINS` of them run side by
     side and their squared box sums leave the energy in (bin, channel) order, as one at a time would.
     """
+    n = xc.shape[2]
+    table_with_scratch(
+        xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, np.empty((CHAINS, n + 1)), np.empty((CHAINS, n))
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, pre, acc):  # pragma: no cover
+    """:func:`exact_error_table` with its scratch handed in (``pre`` (CHAINS, n+1), ``acc`` (CHAINS, n)):
+    a thread solving many scanlines allocates it once, not once per scanline."""
     C, U, n = xc.shape
     inv_u = 1.0 / U
-    pre = np.empty((CHAINS, n + 1))
-    acc = np.empty((CHAINS, n))
     for k in range(widths.shape[0]):
         w = widths[k]
         row = out[k]
@@ -344,24 +352,28 @@ def weighted_error_table(
 
 
 @numba.njit(cache=True, nogil=True)
-def lens_pixels(xc, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out):  # pragma: no cover
-    """Pixel values of the lens ``[start, start+w)``: ``out[start + j, c]`` = mean of bin ``j``.
+def lens_pixels(grid, row, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out):  # pragma: no cover
+    """Pixel values of the lens ``[start, start+w)`` of scanline ``row`` of ``grid`` (U, rows, n, C):
+    ``out[start + j, c]`` = mean of bin ``j``.
 
-    ``bin_start`` is the index of the lens width's first bin in the bin table.
+    Each ray is centred on ``ref`` (C,) as it is read, ``float64(value) - ref[c]``: the value
+    :func:`centre_scanline` stores, so the scanline's centred copy need not be kept. ``bin_start`` is the
+    index of the lens width's first bin in the bin table.
     """
-    C, U, n = xc.shape
+    U, _, n, C = grid.shape
     inv_u = 1.0 / U
     for j in range(w):
         b = bin_start + j
         if C == 3:  # the three channels' sums side by side, each in (column, entry) order as below
             t0 = t1 = t2 = 0.0
+            r0, r1, r2 = ref[0], ref[1], ref[2]
             for col in range(start, start + w):
                 for e in range(bin_ptr[b], bin_ptr[b + 1]):
                     wt = bin_wt[e]
-                    u = bin_u[e]
-                    t0 += wt * xc[0, u, col]
-                    t1 += wt * xc[1, u, col]
-                    t2 += wt * xc[2, u, col]
+                    v = grid[bin_u[e], row, col]
+                    t0 += wt * (np.float64(v[0]) - r0)
+                    t1 += wt * (np.float64(v[1]) - r1)
+                    t2 += wt * (np.float64(v[2]) - r2)
             out[start + j, 0] = t0 * inv_u + ref[0]
             out[start + j, 1] = t1 * inv_u + ref[1]
             out[start + j, 2] = t2 * inv_u + ref[2]
@@ -370,5 +382,5 @@ def lens_pixels(xc, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out):  # p
             total = 0.0
             for col in range(start, start + w):
                 for e in range(bin_ptr[b], bin_ptr[b + 1]):
-                    total += bin_wt[e] * xc[c, bin_u[e], col]
+                    total += bin_wt[e] * (np.float64(grid[bin_u[e], row, col, c]) - ref[c])
             out[start + j, c] = total * inv_u + ref[c]

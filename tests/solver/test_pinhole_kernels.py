@@ -118,7 +118,7 @@ def test_pinhole_kernels_give_the_bits_of_the_serial_forms(U, n, C, widths, seed
             continue
         pa, pb = np.zeros((n, C)), np.zeros((n, C))
         start = int(rng.integers(0, n - w + 1))
-        lens_pixels(xa, ra, start, int(w), width_ptr[k], bin_ptr, bin_u, bin_wt, pa)
+        lens_pixels(grid, 1, ra, start, int(w), width_ptr[k], bin_ptr, bin_u, bin_wt, pa)
         serial_pixels(xa, ra, start, int(w), width_ptr[k], bin_ptr, bin_u, bin_wt, pb)
         assert np.array_equal(pa, pb)
 
