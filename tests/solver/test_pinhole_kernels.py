@@ -86,7 +86,7 @@ def serial_pixels(xc, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out):
 
 @settings(max_examples=40, deadline=None)
 @given(
-    U=st.integers(1, 9),
+    U=st.integers(1, 26),
     n=st.integers(1, 40),
     C=st.integers(1, 4),
     widths=st.sets(st.integers(1, 12), min_size=1, max_size=5),
