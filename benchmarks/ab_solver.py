@@ -3,6 +3,7 @@ drifts: RESULTS.md's absolute timings are only comparable within one run).
 
     git worktree add /tmp/base 23852a2
     python benchmarks/ab_solver.py /tmp/base .          # prints; RESULTS.md is left alone
+    python benchmarks/ab_solver.py /tmp/base . --threads 1   # on one thread
 
 Each tree solves the same synthetic grid of ``--rows`` scanlines at the paper's width and settings
 (1916 columns, RGB, U = 25, the profile's 13 widths) in a process of its own: the pinhole model, the
@@ -28,6 +29,9 @@ from lenticad.profiles import load_profile
 from lenticad.solver import distribute, regular_widths
 from lenticad.solver.landing import profile_transfer
 U, rows, cols, reps = 25, int(sys.argv[3]), 1916, int(sys.argv[4])
+import numba
+if int(sys.argv[5]):
+    numba.set_num_threads(int(sys.argv[5]))
 widths = load_profile().candidate_widths_px
 transfer = profile_transfer(load_profile(), set(widths) | set(regular_widths(widths, cols)), U)
 grid = synthetic_grid(U, rows, cols)
@@ -53,13 +57,14 @@ def main() -> None:
     ap.add_argument("--rows", type=int, default=160)
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=2, help="alternations of the trees")
+    ap.add_argument("--threads", type=int, default=0, help="numba threads (0: numba's default)")
     args = ap.parse_args()
     here = Path(__file__).resolve().parent
     for _ in range(args.rounds):
         for tree in args.trees:
             root = str(Path(tree).resolve())
             out = subprocess.run(
-                [sys.executable, "-c", CHILD, root, str(here), str(args.rows), str(args.reps)],
+                [sys.executable, "-c", CHILD, root, str(here), str(args.rows), str(args.reps), str(args.threads)],
                 capture_output=True,
                 text=True,
                 check=True,

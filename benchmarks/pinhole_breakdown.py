@@ -32,9 +32,10 @@ from bench_solver import synthetic_grid  # noqa: E402
 
 
 @numba.njit(cache=True)
-def _kernels(grid, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, lens_k, offsets):
+def _kernels(grid, first, step, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, lens_k, offsets):
     """Run the solve's per-scanline kernels up to ``stage`` (0 centre, 1 + energy, 2 + table, 3 + pixels)
-    over every scanline of ``grid``, on this thread; the pixels are those of the lenses given."""
+    over scanlines ``first, first + step, ...`` of ``grid``, on this thread; the pixels are those of the
+    lenses given."""
     U, rows, n, C = grid.shape
     xc = np.empty((C, U, n))
     ref = np.empty(C)
@@ -43,7 +44,7 @@ def _kernels(grid, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, len
     acc = np.empty((CHAINS, n))
     table = np.empty((widths.shape[0], n))
     pixels = np.empty((n, C))
-    for r in range(rows):
+    for r in range(first, rows, step):
         centre_scanline(grid, r, xc, ref)
         if stage >= 1:
             energy_prefix(xc, pe)
@@ -55,6 +56,15 @@ def _kernels(grid, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, len
                 lens_pixels(grid, r, ref, s, lens_w[i], width_ptr[lens_k[i]], bin_ptr, bin_u, bin_wt, pixels)
                 s += lens_w[i]
     return table[0, 0]
+
+
+@numba.njit(parallel=True, cache=True)
+def _kernels_parallel(grid, chunks, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, lens_k, offsets):
+    """Every kernel (:func:`_kernels` stage 3), scanlines dealt to ``chunks`` threads as the solve deals them."""
+    out = np.empty(chunks)
+    for ch in numba.prange(chunks):
+        out[ch] = _kernels(grid, ch, chunks, 3, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, lens_k, offsets)
+    return out
 
 
 def table_flops(widths, width_ptr, bin_ptr, n: int, C: int) -> int:
@@ -93,11 +103,12 @@ def main() -> None:
 
     stages = ["centre the scanline", "+ energy prefix", "+ error table (13 widths)", "+ pixels of the chosen lenses"]
     numba.set_num_threads(1)
-    cumulative = [per_row(lambda s=s: _kernels(grid, s, *tables, lens_w, lens_k, offsets)) for s in range(4)]
-    solve = {}
+    cumulative = [per_row(lambda s=s: _kernels(grid, 0, 1, s, *tables, lens_w, lens_k, offsets)) for s in range(4)]
+    solve, alone = {}, {}
     for t in sorted({1, threads}):
         numba.set_num_threads(t)
         solve[t] = per_row(lambda: distribute(grid, widths, progress=False))
+        alone[t] = per_row(lambda t=t: _kernels_parallel(grid, t, *tables, lens_w, lens_k, offsets))
     numba.set_num_threads(threads)
 
     flops = table_flops(tables[0], tables[1], tables[2], n, 3)
@@ -117,12 +128,15 @@ def main() -> None:
         prev = v
     for t, v in solve.items():
         lines.append(f"| whole solve (`distribute`), {t} thread{'s' if t > 1 else ''} | {v:.3f} | |")
+    for t, v in alone.items():
+        lines.append(f"| every kernel alone in a parallel loop, {t} thread{'s' if t > 1 else ''} | {v:.3f} | |")
     lines += [
         "",
         f"- The whole solve on one thread is {solve[1] - cumulative[-1]:.3f} ms per scanline above its kernels "
         "(the dynamic program, the regular baselines, the block's tables and outputs).",
         f"- At 1272 scanlines: {solve[1] * 1.272:.2f} s on one thread, {solve[threads] * 1.272:.2f} s on {threads} "
-        f"({solve[1] / solve[threads]:.2f}x).",
+        f"({solve[1] / solve[threads]:.2f}x); the kernels alone gain {alone[1] / alone[threads]:.2f}x from "
+        f"{threads} threads.",
         f"- The error table's fixed order of additions is {flops / 1e6:.1f} Mflop per scanline; at 8 flops per cycle "
         f"and {args.ghz} GHz that alone is {flops / 8 / args.ghz / 1e6:.2f} ms, so the table runs at "
         f"{flops / ((cumulative[2] - cumulative[1]) * 1e-3) / 1e9:.1f} Gflop/s.",

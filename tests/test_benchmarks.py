@@ -35,3 +35,18 @@ def test_accuracy_vs_time_quick(tmp_path):
     assert sim["4 rays/pixel, 481 angles"] < sim["16 rays/pixel, 481 angles"]
     assert sim["pinhole (no effects)"] < sim["4 rays/pixel, 481 angles"]
     assert (tmp_path / "accuracy_vs_time.png").stat().st_size > 10_000
+
+
+def test_pinhole_breakdown_runs_and_accounts_for_every_kernel():
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "pinhole_breakdown.py"), "--rows", "4", "--reps", "1"],
+        capture_output=True,
+        encoding="utf-8",
+        errors="replace",
+        timeout=600,
+        env={**os.environ, "LC_ALL": "C"},
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    cumulative = [float(m) for m in re.findall(r"^\| [+a-z][^|]* \| ([0-9.]+) \| [0-9.-]+ \|$", done.stdout, re.M)]
+    assert len(cumulative) == 4 and all(v > 0 for v in cumulative)  # centre, energy, table, pixels
+    assert "Gflop/s" in done.stdout and "whole solve (`distribute`), 1 thread" in done.stdout
