@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from lenticad.profiles import load_profile  # noqa: E402
 from lenticad.solver import distribute, regular_widths  # noqa: E402
 from lenticad.solver.distribution import _tables  # noqa: E402
-from lenticad.solver.errors import CHAINS, centre_scanline, energy_prefix, lens_pixels, table_with_scratch  # noqa: E402
+from lenticad.solver.errors import CHAINS, centre_scanline, centred_lens_pixels, energy_prefix, table_with_scratch  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
@@ -41,7 +41,6 @@ def _kernels(grid, first, step, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt
     ref = np.empty(C)
     pe = np.empty(n + 1)
     pre = np.empty((CHAINS, n + 1))
-    acc = np.empty((CHAINS, n))
     table = np.empty((widths.shape[0], n))
     pixels = np.empty((n, C))
     for r in range(first, rows, step):
@@ -49,11 +48,11 @@ def _kernels(grid, first, step, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt
         if stage >= 1:
             energy_prefix(xc, pe)
         if stage >= 2:
-            table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table, pre, acc)
+            table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table, pre)
         if stage >= 3:
             s = 0
             for i in range(offsets[r], offsets[r + 1]):
-                lens_pixels(grid, r, ref, s, lens_w[i], width_ptr[lens_k[i]], bin_ptr, bin_u, bin_wt, pixels)
+                centred_lens_pixels(xc, ref, s, lens_w[i], width_ptr[lens_k[i]], bin_ptr, bin_u, bin_wt, pixels)
                 s += lens_w[i]
     return table[0, 0]
 

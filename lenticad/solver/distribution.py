@@ -13,8 +13,10 @@ spatial/angular weighted error; with ``window=k`` the error of a lens on scanlin
 of its errors on scanlines ``r-k .. r+k`` (clipped at the print's edges). Pixel values and the
 reported ``row_error`` are always the exact box means and errors of the scanline itself.
 
-Scanlines are solved in blocks (a block of error tables is held at a time, never all of them) in
-parallel with numba; each scanline is independent, so results do not depend on the thread count.
+Scanlines are solved in blocks in parallel with numba; each scanline is independent, so results do not
+depend on the thread count. Without a window each scanline is solved in one pass on one thread (its tables,
+program and pixels while its centred copy is in that core's cache; one scanline's tables per thread); with
+one, a block's error tables (its targets and their window's halo) are held at a time, never all of them.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from .errors import (
     CHAINS,
     angular_bins,
     centre_scanline,
+    centred_lens_pixels,
     energy_prefix,
     exact_error_table,
     lens_pixels,
@@ -137,6 +140,206 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pra
     return final
 
 
+@numba.njit(cache=True, nogil=True)
+def _scanline_tables(
+    grid,
+    row,
+    xc,
+    ref,
+    pe,
+    pu,
+    pre,
+    acc,
+    pg,
+    xbar,
+    pv,
+    gv,
+    exact,
+    wtab,
+    ltab,
+    rtab,
+    widths,
+    width_ptr,
+    bin_ptr,
+    bin_u,
+    bin_wt,
+    weighted,
+    spatial_weight,
+    optics,
+    steps,
+    tt_mat_ptr,
+    tt_M,
+    tt_A,
+    tt_sq_ptr,
+    tt_Hinv,
+    tt_SL,
+    tt_SR,
+    tt_steps,
+    tt_sp_ptr,
+    tt_sp_u,
+    tt_sp_j,
+    tt_sp_l,
+    tt_sp_r,
+    tt_view,
+    tt_view_wt,
+):  # pragma: no cover - compiled
+    """Centre scanline ``row`` of ``grid`` into ``xc`` / ``ref`` and fill its error tables: ``exact`` (K, n), with
+    ``weighted`` ``wtab``, with ``steps`` the optics model's step costs ``ltab`` / ``rtab``; ``pu`` receives the
+    optics model's column prefix (also used by the weighted pinhole table). Returns whether the scanline is
+    finite (its tables are garbage otherwise)."""
+    finite = centre_scanline(grid, row, xc, ref)
+    if not finite:
+        return False
+    energy_prefix(xc, pe)
+    if optics:
+        wout = wtab if weighted else exact  # the kernel writes these only when asked to
+        lout = ltab if steps else exact
+        rout = rtab if steps else exact
+        optics_error_table(
+            xc,
+            ref,
+            widths,
+            tt_mat_ptr,
+            tt_M,
+            tt_A,
+            tt_sq_ptr,
+            tt_Hinv,
+            tt_SL,
+            tt_SR,
+            tt_steps,
+            tt_sp_ptr,
+            tt_sp_u,
+            tt_sp_j,
+            tt_sp_l,
+            tt_sp_r,
+            tt_view,
+            tt_view_wt,
+            pe,
+            pu,
+            xbar,
+            pv,
+            gv,
+            exact,
+            weighted,
+            spatial_weight,
+            wout,
+            lout,
+            rout,
+        )
+        return True
+    table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact, pre)
+    if weighted:
+        weighted_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab, pu, acc, pg)
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _choose_lenses(
+    obj,
+    exact_r,
+    lrow,
+    rrow,
+    lt,
+    rt,
+    steps,
+    widths,
+    dp_mask,
+    regular_k,
+    one_k,
+    cost,
+    choice,
+    back,
+    sbest,
+    sback,
+    stop,
+    t,
+    objective,
+    elem_count,
+    elem_w,
+    exact_error,
+    regular_error,
+):  # pragma: no cover - compiled
+    """The dynamic program of one target scanline ``t`` over its objective ``obj`` (K, n) (step costs
+    ``lt`` / ``rt`` with ``steps``), then its chosen widths, exact error (its own table ``exact_r`` and step
+    costs ``lrow`` / ``rrow``) and regular baselines' errors into the block's outputs.
+
+    ``back`` (n,) receives the chosen width indices right to left. Returns their count (0 when no layout
+    has a finite objective, which the caller reports). Scratch: ``cost``, ``choice`` (n+1,) and, with
+    ``steps``, ``sbest``, ``sback`` (n+1, K) and ``stop`` (n+1, 4).
+    """
+    K, n = obj.shape
+    if steps:
+        final = _dp_with_steps(obj, lt, rt, widths, dp_mask, n, sbest, sback, back, stop)
+        objective[t] = final
+        if not final < np.inf:
+            elem_count[t] = 0
+            return 0
+        m = 0
+        while m < n and back[m] >= 0:
+            m += 1
+    else:
+        cost[0] = 0.0
+        for e in range(1, n + 1):
+            best = np.inf
+            arg = -1
+            for k in range(K):
+                if not dp_mask[k]:
+                    continue
+                w = widths[k]
+                if w <= e:
+                    c = cost[e - w] + obj[k, e - w]
+                    if c < best:
+                        best = c
+                        arg = k
+            cost[e] = best
+            choice[e] = arg
+        objective[t] = cost[n]
+        if not cost[n] < np.inf:  # untileable or non-finite window neighbour: reported by the caller
+            elem_count[t] = 0
+            return 0
+        # backtrack right to left
+        m = 0
+        e = n
+        while e > 0:
+            k = choice[e]
+            back[m] = k
+            m += 1
+            e -= widths[k]
+    elem_count[t] = m
+    total = 0.0
+    s = 0
+    for i in range(m):
+        k = back[m - 1 - i]
+        w = widths[k]
+        elem_w[t, i] = w
+        total += exact_r[k, s]
+        if steps:  # the backlight at width steps and the print's edges
+            if i == 0 or back[m - i] != k:
+                total += lrow[k, s]
+            if i == m - 1 or back[m - 2 - i] != k:
+                total += rrow[k, s]
+        s += w
+    exact_error[t] = total
+    for i in range(regular_k.shape[0]):
+        k = regular_k[i]
+        w = widths[k]
+        acc = 0.0
+        s = 0
+        while s + w <= n:
+            acc += exact_r[k, s]
+            if steps:
+                if s == 0:
+                    acc += lrow[k, s]
+                if s + 2 * w > n:  # the last lens: the print's edge or a bare pixel beside it
+                    acc += rrow[k, s]
+            s += w
+        while s < n:
+            acc += exact_r[one_k, s]
+            s += 1
+        regular_error[t, i] = acc
+    return m
+
+
 @numba.njit(parallel=True, cache=True)
 def _solve_block(
     grid,
@@ -226,7 +429,6 @@ def _solve_block(
     for ch in prange(chunks):
         xc = np.empty((C, U, n))  # the scanline's centred copy, hot in this core's cache for its tables
         pre = np.empty((CHAINS, n + 1))
-        acc_k = np.empty((CHAINS, n))
         pe = np.empty(n + 1)
         pu_halo = np.empty((C, U, n + 1) if (weighted or optics) else (0, 0, 0))
         acc = np.empty(n)
@@ -238,46 +440,51 @@ def _solve_block(
             target = target_lo <= r < target_hi
             pu = keep_pu[r - target_lo] if target and optics else pu_halo
             ref = refs[r]
-            finite[r] = centre_scanline(grid, row0 + r, xc, ref)
-            energy_prefix(xc, pe)
-            if optics:
-                optics_error_table(
-                    xc,
-                    ref,
-                    widths,
-                    tt_mat_ptr,
-                    tt_M,
-                    tt_A,
-                    tt_sq_ptr,
-                    tt_Hinv,
-                    tt_SL,
-                    tt_SR,
-                    tt_steps,
-                    tt_sp_ptr,
-                    tt_sp_u,
-                    tt_sp_j,
-                    tt_sp_l,
-                    tt_sp_r,
-                    tt_view,
-                    tt_view_wt,
-                    pe,
-                    pu,
-                    xbar,
-                    pv,
-                    gv,
-                    exact[r],
-                    weighted,
-                    spatial_weight,
-                    wtab[r] if weighted else exact[r],
-                    ltab[r] if steps else exact[r],
-                    rtab[r] if steps else exact[r],
-                )
-                continue
-            table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, exact[r], pre, acc_k)
-            if weighted:
-                weighted_error_table(
-                    xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, spatial_weight, wtab[r], pu, acc, pg
-                )
+            wrow = wtab[r] if weighted else exact[r]  # rows a setting does not use: a stand-in never written
+            lrow = ltab[r] if steps else exact[r]
+            rrow = rtab[r] if steps else exact[r]
+            finite[r] = _scanline_tables(
+                grid,
+                row0 + r,
+                xc,
+                ref,
+                pe,
+                pu,
+                pre,
+                acc,
+                pg,
+                xbar,
+                pv,
+                gv,
+                exact[r],
+                wrow,
+                lrow,
+                rrow,
+                widths,
+                width_ptr,
+                bin_ptr,
+                bin_u,
+                bin_wt,
+                weighted,
+                spatial_weight,
+                optics,
+                steps,
+                tt_mat_ptr,
+                tt_M,
+                tt_A,
+                tt_sq_ptr,
+                tt_Hinv,
+                tt_SL,
+                tt_SR,
+                tt_steps,
+                tt_sp_ptr,
+                tt_sp_u,
+                tt_sp_j,
+                tt_sp_l,
+                tt_sp_r,
+                tt_view,
+                tt_view_wt,
+            )
     # phase 2: dynamic program per target scanline, regular baselines, pixel values
     chunks = max(1, min(targets, threads))
     for ch in prange(chunks):
@@ -309,70 +516,49 @@ def _solve_block(
                     for k in range(K):
                         for s in range(n):
                             obj[k, s] += src[k, s]
-            if steps:
-                if window == 0:
-                    lt = ltab[r]
-                    rt = rtab[r]
-                else:
-                    lt = lsum
-                    rt = rsum
-                    lt[:, :] = 0.0
-                    rt[:, :] = 0.0
-                    for q in range(max(0, r - window), min(rows, r + window + 1)):
-                        for k in range(K):
-                            for s in range(n):
-                                lt[k, s] += ltab[q, k, s]
-                                rt[k, s] += rtab[q, k, s]
-                final = _dp_with_steps(obj, lt, rt, widths, dp_mask, n, sbest, sback, back, stop)
-                objective[t] = final
-                if not final < np.inf:
-                    elem_count[t] = 0
-                    continue
-                m = 0
-                while m < n and back[m] >= 0:
-                    m += 1
-            else:
-                cost[0] = 0.0
-                for e in range(1, n + 1):
-                    best = np.inf
-                    arg = -1
+            lrow = ltab[r] if steps else exact[r]  # the row's own step costs (what its error is charged)
+            rrow = rtab[r] if steps else exact[r]
+            lt, rt = lrow, rrow
+            if steps and window > 0:  # the DP's step costs: summed over the window
+                lt = lsum
+                rt = rsum
+                lt[:, :] = 0.0
+                rt[:, :] = 0.0
+                for q in range(max(0, r - window), min(rows, r + window + 1)):
                     for k in range(K):
-                        if not dp_mask[k]:
-                            continue
-                        w = widths[k]
-                        if w <= e:
-                            c = cost[e - w] + obj[k, e - w]
-                            if c < best:
-                                best = c
-                                arg = k
-                    cost[e] = best
-                    choice[e] = arg
-                objective[t] = cost[n]
-                if not cost[n] < np.inf:  # untileable or non-finite window neighbour: reported by the caller
-                    elem_count[t] = 0
-                    continue
-                # backtrack right to left, then store left to right
-                m = 0
-                e = n
-                while e > 0:
-                    k = choice[e]
-                    back[m] = k
-                    m += 1
-                    e -= widths[k]
-            elem_count[t] = m
+                        for s in range(n):
+                            lt[k, s] += ltab[q, k, s]
+                            rt[k, s] += rtab[q, k, s]
+            m = _choose_lenses(
+                obj,
+                exact[r],
+                lrow,
+                rrow,
+                lt,
+                rt,
+                steps,
+                widths,
+                dp_mask,
+                regular_k,
+                one_k,
+                cost,
+                choice,
+                back,
+                sbest,
+                sback,
+                stop,
+                t,
+                objective,
+                elem_count,
+                elem_w,
+                exact_error,
+                regular_error,
+            )
             ref = refs[r]
-            total = 0.0
             s = 0
             for i in range(m):
                 k = back[m - 1 - i]
                 w = widths[k]
-                elem_w[t, i] = w
-                total += exact[r, k, s]
-                if steps:  # the backlight at width steps and the print's edges
-                    if i == 0 or back[m - i] != k:
-                        total += ltab[r, k, s]
-                    if i == m - 1 or back[m - 2 - i] != k:
-                        total += rtab[r, k, s]
                 if optics:
                     optics_lens_pixels(
                         keep_pu[t],
@@ -403,24 +589,188 @@ def _solve_block(
                 else:
                     lens_pixels(grid, row0 + r, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[t])
                 s += w
-            exact_error[t] = total
-            for i in range(regular_k.shape[0]):
-                k = regular_k[i]
+
+
+@numba.njit(parallel=True, cache=True)
+def _solve_rows(
+    grid,
+    row0,
+    rows,
+    widths,
+    width_ptr,
+    bin_ptr,
+    bin_u,
+    bin_wt,
+    dp_mask,
+    weighted,
+    spatial_weight,
+    regular_k,
+    one_k,
+    elem_w,
+    elem_count,
+    objective,
+    exact_error,
+    regular_error,
+    pixels,
+    finite,
+    threads,
+    optics,
+    tt_mat_ptr,
+    tt_M,
+    tt_A,
+    tt_sq_ptr,
+    tt_Hinv,
+    tt_SL,
+    tt_SR,
+    tt_steps,
+    tt_sp_ptr,
+    tt_sp_u,
+    tt_sp_j,
+    tt_sp_l,
+    tt_sp_r,
+    tt_view,
+    tt_view_wt,
+):  # pragma: no cover - compiled
+    """:func:`_solve_block` without a window (every scanline its own target): each scanline's tables, dynamic
+    program and pixels in one pass, on one thread, while its centred copy and tables are still in that core's
+    cache. The same kernels in the same order as the two-phase form, so the same bits."""
+    U, _, n, C = grid.shape
+    K = widths.shape[0]
+    max_w = 1
+    for k in range(K):
+        if widths[k] > max_w:
+            max_w = widths[k]
+    steps = optics and tt_steps[0] != 0
+    chunks = max(1, min(rows, threads))
+    for ch in prange(chunks):  # scanline r goes to chunk r % chunks; each chunk allocates its scratch once
+        xc = np.empty((C, U, n))
+        ref = np.empty(C)
+        pre = np.empty((CHAINS, n + 1))
+        pe = np.empty(n + 1)
+        pu = np.empty((C, U, n + 1) if (weighted or optics) else (0, 0, 0))
+        acc = np.empty(n)
+        pg = np.empty(n + 1)
+        xbar = np.empty((C, U))
+        pv = np.empty((C, max_w))
+        gv = np.empty(scratch_size(max_w, U))
+        exact = np.empty((K, n))
+        wtab = np.empty((K if weighted else 0, n))
+        ltab = np.empty((K if steps else 0, n))
+        rtab = np.empty((K if steps else 0, n))
+        cost = np.empty(n + 1)
+        choice = np.empty(n + 1, dtype=np.int64)
+        back = np.empty(n, dtype=np.int64)
+        sbest = np.empty((n + 1, K if steps else 0))
+        sback = np.empty((n + 1, K if steps else 0), dtype=np.int64)
+        stop = np.empty((n + 1 if steps else 0, 4))
+        for r in range(ch, rows, chunks):
+            finite[r] = _scanline_tables(
+                grid,
+                row0 + r,
+                xc,
+                ref,
+                pe,
+                pu,
+                pre,
+                acc,
+                pg,
+                xbar,
+                pv,
+                gv,
+                exact,
+                wtab,
+                ltab,
+                rtab,
+                widths,
+                width_ptr,
+                bin_ptr,
+                bin_u,
+                bin_wt,
+                weighted,
+                spatial_weight,
+                optics,
+                steps,
+                tt_mat_ptr,
+                tt_M,
+                tt_A,
+                tt_sq_ptr,
+                tt_Hinv,
+                tt_SL,
+                tt_SR,
+                tt_steps,
+                tt_sp_ptr,
+                tt_sp_u,
+                tt_sp_j,
+                tt_sp_l,
+                tt_sp_r,
+                tt_view,
+                tt_view_wt,
+            )
+            if not finite[r]:
+                objective[r] = np.nan
+                elem_count[r] = 0
+                continue
+            lrow = ltab if steps else exact
+            rrow = rtab if steps else exact
+            m = _choose_lenses(
+                wtab if weighted else exact,
+                exact,
+                lrow,
+                rrow,
+                lrow,
+                rrow,
+                steps,
+                widths,
+                dp_mask,
+                regular_k,
+                one_k,
+                cost,
+                choice,
+                back,
+                sbest,
+                sback,
+                stop,
+                r,
+                objective,
+                elem_count,
+                elem_w,
+                exact_error,
+                regular_error,
+            )
+            s = 0
+            for i in range(m):
+                k = back[m - 1 - i]
                 w = widths[k]
-                acc = 0.0
-                s = 0
-                while s + w <= n:
-                    acc += exact[r, k, s]
-                    if steps:
-                        if s == 0:
-                            acc += ltab[r, k, s]
-                        if s + 2 * w > n:  # the last lens: the print's edge or a bare pixel beside it
-                            acc += rtab[r, k, s]
-                    s += w
-                while s < n:
-                    acc += exact[r, one_k, s]
-                    s += 1
-                regular_error[t, i] = acc
+                if optics:
+                    optics_lens_pixels(
+                        pu,
+                        ref,
+                        s,
+                        w,
+                        k,
+                        tt_mat_ptr,
+                        tt_M,
+                        tt_A,
+                        tt_sq_ptr,
+                        tt_Hinv,
+                        tt_SL,
+                        tt_SR,
+                        tt_steps,
+                        tt_sp_ptr,
+                        tt_sp_u,
+                        tt_sp_j,
+                        tt_sp_l,
+                        tt_sp_r,
+                        tt_view,
+                        tt_view_wt,
+                        xbar,
+                        pv,
+                        gv,
+                        pixels[r],
+                    )
+                else:
+                    centred_lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
+                s += w
 
 
 def regular_widths(candidate_widths: Sequence[int], columns: int) -> tuple[int, ...]:
@@ -510,8 +860,11 @@ class _BlockResult:
 
 
 def block_work_size(block_rows: int, window: int, K: int, grid_shape, weighted: bool, transfer) -> int:
-    """Floats of the work buffer ``_solve_block`` carves a block of ``block_rows`` target scanlines from."""
+    """Floats of the work buffer ``_solve_block`` carves a block of ``block_rows`` target scanlines from
+    (none without a window: :func:`_solve_rows` keeps one scanline's tables per thread)."""
     U, rows, n, C = grid_shape
+    if window == 0:
+        return 0
     targets = min(block_rows, rows)
     halo = min(rows, targets + 2 * window)
     optics = transfer is not None
@@ -553,35 +906,30 @@ def _run_block(
     regular_error = np.zeros((t, max(1, regular_k.size)))
     pixels = np.zeros((t, n, C))
     finite = np.ones(halo_hi - halo_lo, dtype=np.bool_)
-    _solve_block(
-        block,
-        row0,
-        halo_hi - halo_lo,
-        widths,
-        width_ptr,
-        bin_ptr,
-        bin_u,
-        bin_wt,
-        dp_mask,
-        weight is not None,
-        0.5 if weight is None else weight,
-        window,
-        lo - halo_lo,
-        hi - halo_lo,
-        regular_k,
-        one_k,
-        elem_w,
-        elem_count,
-        objective,
-        exact_error,
-        regular_error,
-        pixels,
-        finite,
-        numba.get_num_threads(),
-        transfer is not None,
-        *(transfer if transfer is not None else empty_tables()),
-        np.empty(0) if work is None else work,
-    )
+    tt = transfer if transfer is not None else empty_tables()
+    common = (widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None, 0.5 if weight is None else weight)
+    outputs = (elem_w, elem_count, objective, exact_error, regular_error, pixels, finite)
+    if window == 0:  # each scanline is its own target: tables, program and pixels in one pass per scanline
+        _solve_rows(
+            block, row0, t, *common, regular_k, one_k, *outputs, numba.get_num_threads(), transfer is not None, *tt
+        )
+    else:
+        _solve_block(
+            block,
+            row0,
+            halo_hi - halo_lo,
+            *common,
+            window,
+            lo - halo_lo,
+            hi - halo_lo,
+            regular_k,
+            one_k,
+            *outputs,
+            numba.get_num_threads(),
+            transfer is not None,
+            *tt,
+            np.empty(0) if work is None else work,
+        )
     if not finite.all():
         bad = halo_lo + int(np.argmin(finite))
         raise ParameterError(f"grid: scanline {bad} holds NaN or infinite values")

@@ -106,6 +106,7 @@ def centre_scanline(grid, row, xc, ref):  # pragma: no cover - compiled
     U, _, n, C = grid.shape
     finite = True
     mean = np.zeros(C)
+    row_gap = np.empty(U)  # the running minimum distance to the mean after each row
     if C == 3:  # the three channels' sums in registers, each in (u, column) order as below
         m0 = m1 = m2 = 0.0
         for u in range(U):
@@ -141,16 +142,15 @@ def centre_scanline(grid, row, xc, ref):  # pragma: no cover - compiled
         if ok:
             gap = abs(best - mean[c])
             for u in range(U):
-                gap = _min_gap(xc[c, u], mean[c], gap)
-            found = False
-            for u in range(U):  # the first value at that distance
-                line = xc[c, u]
-                for col in range(n):
-                    if abs(line[col] - mean[c]) == gap:
-                        best = line[col]
-                        found = True
-                        break
-                if found:
+                row_gap[u] = _min_gap(xc[c, u], mean[c], gap)
+                gap = row_gap[u]
+            for u in range(U):  # the first value at that distance: in the first row whose minimum reaches it
+                if row_gap[u] == gap:
+                    line = xc[c, u]
+                    for col in range(n):
+                        if abs(line[col] - mean[c]) == gap:
+                            best = line[col]
+                            break
                     break
         ref[c] = best
         for u in range(U):
@@ -176,17 +176,42 @@ def energy_prefix(xc, out):  # pragma: no cover - compiled
 @numba.njit(cache=True, nogil=True)
 def bin_sums(xc, c, e_lo, e_hi, bin_u, bin_wt, acc):  # pragma: no cover - compiled
     """``acc[col]`` (n,) = overlap-weighted sum of channel ``c`` over one bin's samples (entries
-    ``e_lo .. e_hi-1`` of the bin table), for every column at once (vectorised over columns)."""
+    ``e_lo .. e_hi-1`` of the bin table), for every column at once (vectorised over columns).
+
+    The terms are added one at a time in entry order, ``((w0*x0 + w1*x1) + w2*x2) + ...``; up to four of them
+    per pass over the row, so ``acc`` is read and written once per four samples and not once per sample.
+    """
     n = acc.shape[0]
-    wt0 = bin_wt[e_lo]
-    src = xc[c, bin_u[e_lo]]
-    for col in range(n):
-        acc[col] = wt0 * src[col]
-    for e in range(e_lo + 1, e_hi):
-        wt = bin_wt[e]
-        src = xc[c, bin_u[e]]
+    e = e_lo
+    first = min(3, e_hi - e_lo)
+    if first == 3:
+        a0, a1, a2 = bin_wt[e], bin_wt[e + 1], bin_wt[e + 2]
+        x0, x1, x2 = xc[c, bin_u[e]], xc[c, bin_u[e + 1]], xc[c, bin_u[e + 2]]
         for col in range(n):
-            acc[col] += wt * src[col]
+            acc[col] = a0 * x0[col] + a1 * x1[col] + a2 * x2[col]
+    elif first == 2:
+        a0, a1 = bin_wt[e], bin_wt[e + 1]
+        x0, x1 = xc[c, bin_u[e]], xc[c, bin_u[e + 1]]
+        for col in range(n):
+            acc[col] = a0 * x0[col] + a1 * x1[col]
+    else:
+        a0 = bin_wt[e]
+        x0 = xc[c, bin_u[e]]
+        for col in range(n):
+            acc[col] = a0 * x0[col]
+    e += first
+    while e_hi - e >= 4:
+        a0, a1, a2, a3 = bin_wt[e], bin_wt[e + 1], bin_wt[e + 2], bin_wt[e + 3]
+        x0, x1, x2, x3 = xc[c, bin_u[e]], xc[c, bin_u[e + 1]], xc[c, bin_u[e + 2]], xc[c, bin_u[e + 3]]
+        for col in range(n):
+            acc[col] = acc[col] + a0 * x0[col] + a1 * x1[col] + a2 * x2[col] + a3 * x3[col]
+        e += 4
+    while e < e_hi:
+        a0 = bin_wt[e]
+        x0 = xc[c, bin_u[e]]
+        for col in range(n):
+            acc[col] += a0 * x0[col]
+        e += 1
 
 
 #: Prefix-sum chains :func:`exact_error_table` runs side by side (independent additions in flight).
@@ -194,40 +219,67 @@ CHAINS = 8
 
 
 @numba.njit(cache=True, nogil=True)
-def _prefix_chains(acc, pre, g, n):  # pragma: no cover - compiled
-    """``pre[i, col+1] = pre[i, col] + acc[i, col]`` (``pre[i, 0] = 0``) for chains ``i < g``: each
-    chain adds in column order, so every value is that of its own serial sum; with ``g == CHAINS``
-    the eight chains advance together, which hides the latency of each addition."""
-    if g == 8:
-        r0 = r1 = r2 = r3 = r4 = r5 = r6 = r7 = 0.0
-        for i in range(8):
-            pre[i, 0] = 0.0
-        for col in range(n):
-            r0 += acc[0, col]
-            r1 += acc[1, col]
-            r2 += acc[2, col]
-            r3 += acc[3, col]
-            r4 += acc[4, col]
-            r5 += acc[5, col]
-            r6 += acc[6, col]
-            r7 += acc[7, col]
-            pre[0, col + 1] = r0
-            pre[1, col + 1] = r1
-            pre[2, col + 1] = r2
-            pre[3, col + 1] = r3
-            pre[4, col + 1] = r4
-            pre[5, col + 1] = r5
-            pre[6, col + 1] = r6
-            pre[7, col + 1] = r7
-        return
-    for i in range(g):
-        run = 0.0
+def _prefix_chains(pre, n):  # pragma: no cover - compiled
+    """In place, ``pre[i, col+1] += pre[i, col]`` for ``col < n`` in column order, ``pre[i, 0] = 0``: the
+    (CHAINS, n+1) rows, holding each chain's terms at ``1 .. n``, become their prefix sums. Each chain adds in
+    column order, so every value is that of its own serial sum. The eight chains advance together (the
+    latency of each addition is hidden), two columns per step, each row read and written at one address."""
+    r0 = r1 = r2 = r3 = r4 = r5 = r6 = r7 = 0.0
+    p0, p1, p2, p3, p4, p5, p6, p7 = pre[0], pre[1], pre[2], pre[3], pre[4], pre[5], pre[6], pre[7]
+    for i in range(8):
         pre[i, 0] = 0.0
-        line = acc[i]
-        out = pre[i]
-        for col in range(n):
-            run += line[col]
-            out[col + 1] = run
+    half = n // 2
+    for h in range(half):
+        c = 2 * h + 1
+        r0 += p0[c]
+        p0[c] = r0
+        r0 += p0[c + 1]
+        p0[c + 1] = r0
+        r1 += p1[c]
+        p1[c] = r1
+        r1 += p1[c + 1]
+        p1[c + 1] = r1
+        r2 += p2[c]
+        p2[c] = r2
+        r2 += p2[c + 1]
+        p2[c + 1] = r2
+        r3 += p3[c]
+        p3[c] = r3
+        r3 += p3[c + 1]
+        p3[c + 1] = r3
+        r4 += p4[c]
+        p4[c] = r4
+        r4 += p4[c + 1]
+        p4[c + 1] = r4
+        r5 += p5[c]
+        p5[c] = r5
+        r5 += p5[c + 1]
+        p5[c + 1] = r5
+        r6 += p6[c]
+        p6[c] = r6
+        r6 += p6[c + 1]
+        p6[c + 1] = r6
+        r7 += p7[c]
+        p7[c] = r7
+        r7 += p7[c + 1]
+        p7[c + 1] = r7
+    for c in range(2 * half + 1, n + 1):
+        r0 += p0[c]
+        p0[c] = r0
+        r1 += p1[c]
+        p1[c] = r1
+        r2 += p2[c]
+        p2[c] = r2
+        r3 += p3[c]
+        p3[c] = r3
+        r4 += p4[c]
+        p4[c] = r4
+        r5 += p5[c]
+        p5[c] = r5
+        r6 += p6[c]
+        p6[c] = r6
+        r7 += p7[c]
+        p7[c] = r7
 
 
 @numba.njit(cache=True, nogil=True)
@@ -238,16 +290,15 @@ def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  
     Each (bin, channel) pair's column prefix sum is one chain; :data:`CHAINS` of them run side by
     side and their squared box sums leave the energy in (bin, channel) order, as one at a time would.
     """
-    n = xc.shape[2]
-    table_with_scratch(
-        xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, np.empty((CHAINS, n + 1)), np.empty((CHAINS, n))
-    )
+    table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, np.empty((CHAINS, xc.shape[2] + 1)))
 
 
 @numba.njit(cache=True, nogil=True)
-def table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, pre, acc):  # pragma: no cover
-    """:func:`exact_error_table` with its scratch handed in (``pre`` (CHAINS, n+1), ``acc`` (CHAINS, n)):
-    a thread solving many scanlines allocates it once, not once per scanline."""
+def table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, pre):  # pragma: no cover
+    """:func:`exact_error_table` with its scratch ``pre`` (CHAINS, n+1) handed in: a thread solving many
+    scanlines allocates it once, not once per scanline. Each chain's bin sums are written where its prefix
+    sums will be (``pre[i, 1:]``) and summed up in place; a short last group of chains runs with zero chains
+    beside it (its unused rows are zero), at the cost of a full group and not of one chain at a time."""
     C, U, n = xc.shape
     inv_u = 1.0 / U
     for k in range(widths.shape[0]):
@@ -263,8 +314,10 @@ def table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, p
             g = min(CHAINS, chains - q0)
             for i in range(g):
                 b = width_ptr[k] + (q0 + i) // C
-                bin_sums(xc, (q0 + i) % C, bin_ptr[b], bin_ptr[b + 1], bin_u, bin_wt, acc[i])
-            _prefix_chains(acc, pre, g, n)
+                bin_sums(xc, (q0 + i) % C, bin_ptr[b], bin_ptr[b + 1], bin_u, bin_wt, pre[i, 1:])
+            for i in range(g, CHAINS):
+                pre[i, :] = 0.0
+            _prefix_chains(pre, n)
             if g == CHAINS:  # the eight box sums leave row[s] in chain order, in one pass over the row
                 for s in range(m):
                     v = row[s]
@@ -383,4 +436,34 @@ def lens_pixels(grid, row, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out
             for col in range(start, start + w):
                 for e in range(bin_ptr[b], bin_ptr[b + 1]):
                     total += bin_wt[e] * (np.float64(grid[bin_u[e], row, col, c]) - ref[c])
+            out[start + j, c] = total * inv_u + ref[c]
+
+
+@numba.njit(cache=True, nogil=True)
+def centred_lens_pixels(xc, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out):  # pragma: no cover
+    """:func:`lens_pixels` from the centred scanline ``xc`` (C, U, n) of :func:`centre_scanline` and its
+    ``ref`` (C,): the same rays in the same order (``xc`` holds ``float64(value) - ref[c]``), so the same bits,
+    read from a copy still in the cache instead of from the grid."""
+    C, U, n = xc.shape
+    inv_u = 1.0 / U
+    for j in range(w):
+        b = bin_start + j
+        if C == 3:  # the three channels' sums side by side, each in (column, entry) order as below
+            t0 = t1 = t2 = 0.0
+            for col in range(start, start + w):
+                for e in range(bin_ptr[b], bin_ptr[b + 1]):
+                    wt = bin_wt[e]
+                    u = bin_u[e]
+                    t0 += wt * xc[0, u, col]
+                    t1 += wt * xc[1, u, col]
+                    t2 += wt * xc[2, u, col]
+            out[start + j, 0] = t0 * inv_u + ref[0]
+            out[start + j, 1] = t1 * inv_u + ref[1]
+            out[start + j, 2] = t2 * inv_u + ref[2]
+            continue
+        for c in range(C):
+            total = 0.0
+            for col in range(start, start + w):
+                for e in range(bin_ptr[b], bin_ptr[b + 1]):
+                    total += bin_wt[e] * xc[c, bin_u[e], col]
             out[start + j, c] = total * inv_u + ref[c]

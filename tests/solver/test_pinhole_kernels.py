@@ -1,5 +1,6 @@
-"""The pinhole kernels' faster forms (side-by-side prefix chains, a vectorised nearest-value search,
-channel sums side by side) give the bits of the plain serial forms they replaced, for any channel count."""
+"""The pinhole kernels' faster forms (side-by-side prefix chains summed in place, a vectorised nearest-value
+search, channel sums side by side, pixels from the grid or from its centred copy) give the bits of the plain
+serial forms they replaced, for any channel count."""
 
 from __future__ import annotations
 
@@ -8,7 +9,14 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lenticad.solver.errors import angular_bins, centre_scanline, energy_prefix, exact_error_table, lens_pixels
+from lenticad.solver.errors import (
+    angular_bins,
+    centre_scanline,
+    centred_lens_pixels,
+    energy_prefix,
+    exact_error_table,
+    lens_pixels,
+)
 
 
 @numba.njit(cache=False)
@@ -121,6 +129,9 @@ def test_pinhole_kernels_give_the_bits_of_the_serial_forms(U, n, C, widths, seed
         lens_pixels(grid, 1, ra, start, int(w), width_ptr[k], bin_ptr, bin_u, bin_wt, pa)
         serial_pixels(xa, ra, start, int(w), width_ptr[k], bin_ptr, bin_u, bin_wt, pb)
         assert np.array_equal(pa, pb)
+        pc = np.zeros((n, C))  # from the centred copy (the one-pass solve without a window)
+        centred_lens_pixels(xa, ra, start, int(w), width_ptr[k], bin_ptr, bin_u, bin_wt, pc)
+        assert np.array_equal(pc, pb)
 
 
 def test_grids_read_in_place_or_copied_by_block_solve_alike():
