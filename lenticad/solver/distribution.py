@@ -167,21 +167,7 @@ def _scanline_tables(
     spatial_weight,
     optics,
     steps,
-    tt_mat_ptr,
-    tt_M,
-    tt_A,
-    tt_sq_ptr,
-    tt_Hinv,
-    tt_SL,
-    tt_SR,
-    tt_steps,
-    tt_sp_ptr,
-    tt_sp_u,
-    tt_sp_j,
-    tt_sp_l,
-    tt_sp_r,
-    tt_view,
-    tt_view_wt,
+    tt,
 ):  # pragma: no cover - compiled
     """Centre scanline ``row`` of ``grid`` into ``xc`` / ``ref`` and fill its error tables: ``exact`` (K, n), with
     ``weighted`` ``wtab``, with ``steps`` the optics model's step costs ``ltab`` / ``rtab``; ``pu`` receives the
@@ -199,21 +185,7 @@ def _scanline_tables(
             xc,
             ref,
             widths,
-            tt_mat_ptr,
-            tt_M,
-            tt_A,
-            tt_sq_ptr,
-            tt_Hinv,
-            tt_SL,
-            tt_SR,
-            tt_steps,
-            tt_sp_ptr,
-            tt_sp_u,
-            tt_sp_j,
-            tt_sp_l,
-            tt_sp_r,
-            tt_view,
-            tt_view_wt,
+            tt,
             pe,
             pu,
             xbar,
@@ -367,21 +339,7 @@ def _solve_block(
     finite,
     threads,
     optics,
-    tt_mat_ptr,
-    tt_M,
-    tt_A,
-    tt_sq_ptr,
-    tt_Hinv,
-    tt_SL,
-    tt_SR,
-    tt_steps,
-    tt_sp_ptr,
-    tt_sp_u,
-    tt_sp_j,
-    tt_sp_l,
-    tt_sp_r,
-    tt_view,
-    tt_view_wt,
+    tt,
     work,
 ):  # pragma: no cover - compiled
     """Solve the block of scanlines ``row0 .. row0+rows-1`` of ``grid`` (targets ``target_lo .. target_hi-1``
@@ -392,7 +350,7 @@ def _solve_block(
     for k in range(K):
         if widths[k] > max_w:
             max_w = widths[k]
-    steps = optics and tt_steps[0] != 0
+    steps = optics and tt.steps[0] != 0
     targets = target_hi - target_lo
     # the block's tables and what phase 2 reads again of each target scanline (the optics model's column
     # prefix; the pinhole model's pixels read the grid again), carved from ``work``: a buffer kept across
@@ -469,21 +427,7 @@ def _solve_block(
                 spatial_weight,
                 optics,
                 steps,
-                tt_mat_ptr,
-                tt_M,
-                tt_A,
-                tt_sq_ptr,
-                tt_Hinv,
-                tt_SL,
-                tt_SR,
-                tt_steps,
-                tt_sp_ptr,
-                tt_sp_u,
-                tt_sp_j,
-                tt_sp_l,
-                tt_sp_r,
-                tt_view,
-                tt_view_wt,
+                tt,
             )
     # phase 2: dynamic program per target scanline, regular baselines, pixel values
     chunks = max(1, min(targets, threads))
@@ -566,21 +510,7 @@ def _solve_block(
                         s,
                         w,
                         k,
-                        tt_mat_ptr,
-                        tt_M,
-                        tt_A,
-                        tt_sq_ptr,
-                        tt_Hinv,
-                        tt_SL,
-                        tt_SR,
-                        tt_steps,
-                        tt_sp_ptr,
-                        tt_sp_u,
-                        tt_sp_j,
-                        tt_sp_l,
-                        tt_sp_r,
-                        tt_view,
-                        tt_view_wt,
+                        tt,
                         xbar2,
                         pv2,
                         gv2,
@@ -615,21 +545,7 @@ def _solve_rows(
     finite,
     threads,
     optics,
-    tt_mat_ptr,
-    tt_M,
-    tt_A,
-    tt_sq_ptr,
-    tt_Hinv,
-    tt_SL,
-    tt_SR,
-    tt_steps,
-    tt_sp_ptr,
-    tt_sp_u,
-    tt_sp_j,
-    tt_sp_l,
-    tt_sp_r,
-    tt_view,
-    tt_view_wt,
+    tt,
 ):  # pragma: no cover - compiled
     """:func:`_solve_block` without a window (every scanline its own target): each scanline's tables, dynamic
     program and pixels in one pass, on one thread, while its centred copy and tables are still in that core's
@@ -640,7 +556,7 @@ def _solve_rows(
     for k in range(K):
         if widths[k] > max_w:
             max_w = widths[k]
-    steps = optics and tt_steps[0] != 0
+    steps = optics and tt.steps[0] != 0
     chunks = max(1, min(rows, threads))
     for ch in prange(chunks):  # scanline r goes to chunk r % chunks; each chunk allocates its scratch once
         xc = np.empty((C, U, n))
@@ -690,21 +606,7 @@ def _solve_rows(
                 spatial_weight,
                 optics,
                 steps,
-                tt_mat_ptr,
-                tt_M,
-                tt_A,
-                tt_sq_ptr,
-                tt_Hinv,
-                tt_SL,
-                tt_SR,
-                tt_steps,
-                tt_sp_ptr,
-                tt_sp_u,
-                tt_sp_j,
-                tt_sp_l,
-                tt_sp_r,
-                tt_view,
-                tt_view_wt,
+                tt,
             )
             if not finite[r]:
                 objective[r] = np.nan
@@ -748,21 +650,7 @@ def _solve_rows(
                         s,
                         w,
                         k,
-                        tt_mat_ptr,
-                        tt_M,
-                        tt_A,
-                        tt_sq_ptr,
-                        tt_Hinv,
-                        tt_SL,
-                        tt_SR,
-                        tt_steps,
-                        tt_sp_ptr,
-                        tt_sp_u,
-                        tt_sp_j,
-                        tt_sp_l,
-                        tt_sp_r,
-                        tt_view,
-                        tt_view_wt,
+                        tt,
                         xbar,
                         pv,
                         gv,
@@ -911,7 +799,7 @@ def _run_block(
     outputs = (elem_w, elem_count, objective, exact_error, regular_error, pixels, finite)
     if window == 0:  # each scanline is its own target: tables, program and pixels in one pass per scanline
         _solve_rows(
-            block, row0, t, *common, regular_k, one_k, *outputs, numba.get_num_threads(), transfer is not None, *tt
+            block, row0, t, *common, regular_k, one_k, *outputs, numba.get_num_threads(), transfer is not None, tt
         )
     else:
         _solve_block(
@@ -927,7 +815,7 @@ def _run_block(
             *outputs,
             numba.get_num_threads(),
             transfer is not None,
-            *tt,
+            tt,
             np.empty(0) if work is None else work,
         )
     if not finite.all():
@@ -1161,12 +1049,12 @@ def regular_layout(
         if tt is None:
             exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
         else:
-            optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table, lt, rt)
+            optics_error_table(xc, ref, all_widths, tt, pe, pu, xbar, pv, gv, table, False, 0.5, table, lt, rt)
         for w, k, s in zip(line, ks, starts):
             if tt is None:
                 lens_pixels(block, 0, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
             else:
-                optics_lens_pixels(pu, ref, s, w, k, *tt, xbar, pv, gv, pixels[r])
+                optics_lens_pixels(pu, ref, s, w, k, tt, xbar, pv, gv, pixels[r])
         errors[r] = sequence_error(table, lt, rt, ks, starts, tt is not None and bool(tt.steps[0]))
     widths = np.tile(np.asarray(line, dtype=np.int32), rows)
     offsets = np.arange(rows + 1, dtype=np.int64) * len(line)
@@ -1233,7 +1121,7 @@ def layout_model_error(
         if tt is None:
             exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
         else:
-            optics_error_table(xc, ref, all_widths, *tt, pe, pu, xbar, pv, gv, table, False, 0.5, table, lt, rt)
+            optics_error_table(xc, ref, all_widths, tt, pe, pu, xbar, pv, gv, table, False, 0.5, table, lt, rt)
         w_row = layout.scanline_widths(r).astype(np.int64)
         starts = np.concatenate(([0], np.cumsum(w_row)[:-1]))
         adaptive[r] = sequence_error(table, lt, rt, [index[int(w)] for w in w_row], starts, steps)

@@ -228,7 +228,7 @@ class TransferTables(NamedTuple):
     sp_j: np.ndarray  # bin of each entry
     sp_l: np.ndarray  # left-neighbour fraction
     sp_r: np.ndarray  # right-neighbour fraction
-    view: np.ndarray  # (7,) [on, distance_mm, path_from_mm, path_to_mm, x of column 0 (mm), pitch_mm, fov_deg]
+    viewer: np.ndarray  # (7,) [on, distance_mm, path_from_mm, path_to_mm, x of column 0 (mm), pitch_mm, fov_deg]
     view_wt: np.ndarray  # (U * (2 columns + 1),) sample_weight of sample u for a lens centred at half-column h
 
 
@@ -462,27 +462,14 @@ def lens_solve(
     xbar,
     k,
     w,
-    tt_mat_ptr,
-    tt_M,
-    tt_A,
-    tt_sq_ptr,
-    tt_Hinv,
-    tt_SL,
-    tt_SR,
-    tt_steps,
-    tt_sp_ptr,
-    tt_sp_u,
-    tt_sp_j,
-    tt_sp_l,
-    tt_sp_r,
-    tt_view,
-    tt_view_wt,
+    tt,
     p,
     g,
     warm,
     use_warm,
 ):  # pragma: no cover - compiled
-    """Bounded pixel values ``p`` (C, >= w) of one lens from its column mean ``xbar`` (C, U).
+    """Bounded pixel values ``p`` (C, >= w) of one lens of width index ``k`` from its column mean ``xbar`` (C, U),
+    through the :class:`TransferTables` ``tt``.
 
     Returns ``sum_c sum_u (xbar - M p)**2``, the angular residual of one column (the pixel path; the error
     tables, step costs included, are :func:`optics_error_table`'s batched form of the same arithmetic).
@@ -490,8 +477,8 @@ def lens_solve(
     previous lens of this width (:func:`box_qp`), used when ``use_warm``.
     """
     C, U = xbar.shape
-    m0 = tt_mat_ptr[k]
-    h0 = tt_sq_ptr[k]
+    m0 = tt.mat_ptr[k]
+    h0 = tt.sq_ptr[k]
     total = 0.0
     r0 = w
     for c in range(C):
@@ -501,7 +488,7 @@ def lens_solve(
         pc[:] = 0.0
         for u in range(U):  # p += Aᵀ[u] * xbar[u]  (axpy along contiguous rows of Aᵀ)
             x = xc_[u]
-            arow = tt_A[m0 + u * w : m0 + (u + 1) * w]
+            arow = tt.A[m0 + u * w : m0 + (u + 1) * w]
             for j in range(w):
                 pc[j] += arow[j] * x
         inside = True
@@ -512,13 +499,13 @@ def lens_solve(
             pst = g[:w]
             for j in range(w):
                 pst[j] = pc[j]
-            box_qp(tt_Hinv, h0, w, pst, pc, g[w + U :], np.empty(w, np.int64), warm[c], use_warm)
+            box_qp(tt.Hinv, h0, w, pst, pc, g[w + U :], np.empty(w, np.int64), warm[c], use_warm)
         res = g[r0 : r0 + U]
         for u in range(U):
             res[u] = xc_[u]
         for j in range(w):  # r -= Mᵀ[j] * p[j]  (axpy along contiguous rows of Mᵀ)
             pj = pc[j]
-            mrow = tt_M[m0 + j * U : m0 + (j + 1) * U]
+            mrow = tt.M[m0 + j * U : m0 + (j + 1) * U]
             for u in range(U):
                 res[u] -= mrow[u] * pj
         for u in range(U):
@@ -531,21 +518,7 @@ def optics_error_table(
     xc,
     ref,
     widths,
-    tt_mat_ptr,
-    tt_M,
-    tt_A,
-    tt_sq_ptr,
-    tt_Hinv,
-    tt_SL,
-    tt_SR,
-    tt_steps,
-    tt_sp_ptr,
-    tt_sp_u,
-    tt_sp_j,
-    tt_sp_l,
-    tt_sp_r,
-    tt_view,
-    tt_view_wt,
+    tt,
     pe,
     pu,
     xbar,
@@ -558,7 +531,8 @@ def optics_error_table(
     lout,
     rout,
 ):  # pragma: no cover
-    """Optics-model error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
+    """Optics-model error of every lens (width index ``k``, start ``s``) into ``out`` (K, n), through the
+    :class:`TransferTables` ``tt``.
 
     ``xc`` (C, U, n) is the centred scanline and ``ref`` (C,) its centring values; ``pe`` its
     :func:`~lenticad.solver.errors.energy_prefix`. Scratch: ``pu`` (C, U, n+1), ``xbar`` (C, U),
@@ -567,8 +541,8 @@ def optics_error_table(
     ``rout`` (K, n) receive what the lens's error grows by when its left / right neighbour has another
     width or is the print's edge (:func:`lens_solve`; zero for bare pixels).
 
-    With a viewer (``tt_view``) every sample ``u`` of a lens counts by :func:`sample_weight` (how much of
-    the path sees the lens in that direction, ``tt_view_wt``): its spatial spread, its angular residual
+    With a viewer (``tt.viewer``) every sample ``u`` of a lens counts by :func:`sample_weight` (how much of
+    the path sees the lens in that direction, ``tt.view_wt``): its spatial spread, its angular residual
     and the backlight at steps alike; without one every sample counts 1.
 
     Positions are taken ``BLOCK`` at a time: the column means ``X`` (U, block), pixels ``P = A X``
@@ -588,11 +562,11 @@ def optics_error_table(
     drb = np.empty(BLOCK)
     al = np.empty(BLOCK)
     ar = np.empty(BLOCK)
-    viewer = tt_view[0] != 0.0
+    viewer = tt.viewer[0] != 0.0
     H = 2 * n + 1
-    vwt = tt_view_wt
-    if viewer and tt_view_wt.shape[0] != U * H:  # a viewing of another print width: its table here
-        vwt = view_weight_table(tt_view, U, n)
+    vwt = tt.view_wt
+    if viewer and tt.view_wt.shape[0] != U * H:  # a viewing of another print width: its table here
+        vwt = view_weight_table(tt.viewer, U, n)
     wtu = np.ones((U, BLOCK))  # the viewer's weight of each sample and position
     live = np.ones(U, dtype=np.bool_)  # whether any lens of the block is seen in sample u
     pst = np.empty(max_w)
@@ -620,15 +594,15 @@ def optics_error_table(
             row[s] = np.inf
             if weighted:
                 wout[k, s] = np.inf
-            if tt_steps[0]:
+            if tt.steps[0]:
                 lout[k, s] = 0.0
                 rout[k, s] = 0.0
         if w > n:
             continue
         inv_w = 1.0 / w
         warm[:, :] = 0.0
-        m0 = tt_mat_ptr[k]
-        h0 = tt_sq_ptr[k]
+        m0 = tt.mat_ptr[k]
+        h0 = tt.sq_ptr[k]
         m = n - w + 1
         for s0 in range(0, m, BLOCK):
             nb = min(BLOCK, m - s0)
@@ -678,7 +652,7 @@ def optics_error_table(
                     for t in range(nb):
                         pj[t] = 0.0
                     for u in range(U):
-                        av = tt_A[m0 + u * w + j]
+                        av = tt.A[m0 + u * w + j]
                         xu = X[u, :nb]
                         for t in range(nb):
                             pj[t] += av * xu[t]
@@ -693,7 +667,7 @@ def optics_error_table(
                     if outside[t] != 0.0:  # the exact bounded solve for this position (NaN counts as outside)
                         for j in range(w):
                             pst[j] = P[j, t]
-                        box_qp(tt_Hinv, h0, w, pst, pcol, work, ibound, warm[c], True)
+                        box_qp(tt.Hinv, h0, w, pst, pcol, work, ibound, warm[c], True)
                         for j in range(w):
                             P[j, t] = pcol[j]
                 for u in range(U):  # R[u] = X[u] - sum_j M[u, j] P[j]
@@ -706,7 +680,7 @@ def optics_error_table(
                     for t in range(nb):
                         ru[t] = xu[t]
                     for j in range(w):
-                        mv = tt_M[m0 + j * U + u]
+                        mv = tt.M[m0 + j * U + u]
                         if mv != 0.0:  # most of a lens's light comes from a few pixels per direction
                             pj = P[j, :nb]
                             for t in range(nb):
@@ -718,19 +692,19 @@ def optics_error_table(
                     else:
                         for t in range(nb):
                             ang[t] += ru[t] * ru[t]
-                if tt_steps[0]:
-                    e = tt_sp_ptr[k]
-                    end = tt_sp_ptr[k + 1]
+                if tt.steps[0]:
+                    e = tt.sp_ptr[k]
+                    end = tt.sp_ptr[k + 1]
                     while e < end:
-                        u = tt_sp_u[e]
+                        u = tt.sp_u[e]
                         ru = R[u, :nb]
                         for t in range(nb):
                             al[t] = ru[t]
                             ar[t] = ru[t]
-                        while e < end and tt_sp_u[e] == u:
-                            pj = P[tt_sp_j[e], :nb]
-                            lv = tt_sp_l[e]
-                            rv = tt_sp_r[e]
+                        while e < end and tt.sp_u[e] == u:
+                            pj = P[tt.sp_j[e], :nb]
+                            lv = tt.sp_l[e]
+                            rv = tt.sp_r[e]
                             for t in range(nb):
                                 al[t] += lv * (pj[t] - 1.0)
                                 ar[t] += rv * (pj[t] - 1.0)
@@ -745,7 +719,7 @@ def optics_error_table(
                 spatial = spat[t] if spat[t] > 0.0 and w > 1 else 0.0  # one column has no spatial spread
                 angular = w * ang[t] if (w > 1 or U > 1) else 0.0  # one sample, one pixel: shown exactly
                 row[s] = spatial + angular
-                if tt_steps[0]:
+                if tt.steps[0]:
                     lout[k, s] = w * dlb[t]
                     rout[k, s] = w * drb[t]
                 if weighted:
@@ -759,28 +733,15 @@ def optics_lens_pixels(
     start,
     w,
     k,
-    tt_mat_ptr,
-    tt_M,
-    tt_A,
-    tt_sq_ptr,
-    tt_Hinv,
-    tt_SL,
-    tt_SR,
-    tt_steps,
-    tt_sp_ptr,
-    tt_sp_u,
-    tt_sp_j,
-    tt_sp_l,
-    tt_sp_r,
-    tt_view,
-    tt_view_wt,
+    tt,
     xbar,
     p,
     g,
     out,
 ):  # pragma: no cover - compiled
     """Bounded pixel values of the lens ``[start, start+w)`` into ``out[start + j, c]`` (bin order),
-    from the column prefix ``pu`` (:func:`column_prefix`): the same arithmetic as the error table."""
+    from the column prefix ``pu`` (:func:`column_prefix`) through the :class:`TransferTables` ``tt``: the same
+    arithmetic as the error table."""
     C, U = xbar.shape
     inv_w = 1.0 / w
     for c in range(C):
@@ -791,21 +752,7 @@ def optics_lens_pixels(
         xbar,
         k,
         w,
-        tt_mat_ptr,
-        tt_M,
-        tt_A,
-        tt_sq_ptr,
-        tt_Hinv,
-        tt_SL,
-        tt_SR,
-        tt_steps,
-        tt_sp_ptr,
-        tt_sp_u,
-        tt_sp_j,
-        tt_sp_l,
-        tt_sp_r,
-        tt_view,
-        tt_view_wt,
+        tt,
         p,
         g,
         warm,
