@@ -283,6 +283,37 @@ def _prefix_chains(pre, n):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
+def _box_sums8(pre, w, m, inv_u, row):  # pragma: no cover - compiled
+    """``row[s] -= d_i**2 / U`` for the eight chains ``i`` in order, ``d_i = pre[i, s+w] - pre[i, s]``, for
+    ``s < m``: vectorised along ``s`` (slices indexed by range() variables, so LLVM sees contiguous rows; an
+    index ``s + w`` would carry a wrap-around check and become a gather). A zero chain leaves ``row`` as is."""
+    h0, h1, h2, h3 = pre[0, w : w + m], pre[1, w : w + m], pre[2, w : w + m], pre[3, w : w + m]
+    h4, h5, h6, h7 = pre[4, w : w + m], pre[5, w : w + m], pre[6, w : w + m], pre[7, w : w + m]
+    l0, l1, l2, l3 = pre[0, :m], pre[1, :m], pre[2, :m], pre[3, :m]
+    l4, l5, l6, l7 = pre[4, :m], pre[5, :m], pre[6, :m], pre[7, :m]
+    out = row[:m]
+    for s in range(m):
+        v = out[s]
+        d = h0[s] - l0[s]
+        v -= d * d * inv_u
+        d = h1[s] - l1[s]
+        v -= d * d * inv_u
+        d = h2[s] - l2[s]
+        v -= d * d * inv_u
+        d = h3[s] - l3[s]
+        v -= d * d * inv_u
+        d = h4[s] - l4[s]
+        v -= d * d * inv_u
+        d = h5[s] - l5[s]
+        v -= d * d * inv_u
+        d = h6[s] - l6[s]
+        v -= d * d * inv_u
+        d = h7[s] - l7[s]
+        v -= d * d * inv_u
+        out[s] = v
+
+
+@numba.njit(cache=True, nogil=True)
 def exact_error_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):  # pragma: no cover
     """Exact box error of every lens (width index ``k``, start ``s``) into ``out`` (K, n).
 
@@ -304,11 +335,15 @@ def table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, p
     for k in range(widths.shape[0]):
         w = widths[k]
         row = out[k]
-        for s in range(n):
-            row[s] = pe[s + w] - pe[s] if s + w <= n else np.inf
         if w > n:
+            row[:] = np.inf
             continue
         m = n - w + 1
+        hi = pe[w : w + m]
+        lo = pe[:m]
+        for s in range(m):
+            row[s] = hi[s] - lo[s]
+        row[m:] = np.inf
         chains = w * C  # chain q: bin width_ptr[k] + q // C, channel q % C
         for q0 in range(0, chains, CHAINS):
             g = min(CHAINS, chains - q0)
@@ -318,18 +353,14 @@ def table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, p
             for i in range(g, CHAINS):
                 pre[i, :] = 0.0
             _prefix_chains(pre, n)
-            if g == CHAINS:  # the eight box sums leave row[s] in chain order, in one pass over the row
-                for s in range(m):
-                    v = row[s]
-                    for i in range(CHAINS):
-                        d = pre[i, s + w] - pre[i, s]
-                        v -= d * d * inv_u
-                    row[s] = v
+            if g >= 6:  # the eight box sums (zero past g) leave row[s] in chain order, in one pass over the row
+                _box_sums8(pre, w, m, inv_u, row)
             else:
                 for i in range(g):
-                    line = pre[i]
+                    hi = pre[i, w : w + m]  # slices indexed by range() variables: no wrap-around checks
+                    lo = pre[i, :m]
                     for s in range(m):
-                        d = line[s + w] - line[s]
+                        d = hi[s] - lo[s]
                         row[s] -= d * d * inv_u
         for s in range(n - w + 1):
             if row[s] < 0.0:
@@ -375,12 +406,15 @@ def weighted_error_table(
             row[s] = 0.0
         for c in range(C):
             for u in range(U):
-                line = pu[c, u]
+                hi = pu[c, u, w : w + m]  # slices indexed by range() variables: contiguous, vectorised
+                lo = pu[c, u, :m]
                 for s in range(m):
-                    d = line[s + w] - line[s]
+                    d = hi[s] - lo[s]
                     row[s] += d * d
+        pe_hi = pe[w : w + m]
+        pe_lo = pe[:m]
         for s in range(m):
-            v = pe[s + w] - pe[s] - row[s] * inv_w
+            v = pe_hi[s] - pe_lo[s] - row[s] * inv_w
             row[s] = spatial_weight * (v if v > 0.0 else 0.0)
         # e_angular: per column, sum over bins of (bin sum)^2 * w / U, then windowed
         for col in range(n):
@@ -396,12 +430,12 @@ def weighted_error_table(
         for col in range(n):
             run += pg[col + 1] * scale
             pg[col + 1] = run
-        for s in range(n):
-            if s >= m:
-                row[s] = np.inf
-                continue
-            ea = pe[s + w] - pe[s] - (pg[s + w] - pg[s])
+        pg_hi = pg[w : w + m]
+        pg_lo = pg[:m]
+        for s in range(m):
+            ea = pe_hi[s] - pe_lo[s] - (pg_hi[s] - pg_lo[s])
             row[s] += (1.0 - spatial_weight) * (ea if ea > 0.0 else 0.0)
+        row[m:] = np.inf
 
 
 @numba.njit(cache=True, nogil=True)

@@ -624,8 +624,10 @@ def optics_error_table(
                     for t in range(nb):
                         spat[t] += wu[t] * (hi[t] - lo[t])
             else:
+                hi = pe[s0 + w : s0 + w + nb]  # slices indexed by range() variables: contiguous, vectorised
+                lo = pe[s0 : s0 + nb]
                 for t in range(nb):
-                    spat[t] = pe[s0 + t + w] - pe[s0 + t]
+                    spat[t] = hi[t] - lo[t]
             for t in range(nb):
                 ang[t] = 0.0
                 dlb[t] = 0.0
@@ -714,16 +716,19 @@ def optics_error_table(
                             r2 = ru[t] * ru[t]
                             dlb[t] += wts[t] * (al[t] * al[t] - r2)
                             drb[t] += wts[t] * (ar[t] * ar[t] - r2)
+            row_b = row[s0 : s0 + nb]
+            lout_b = lout[k, s0 : s0 + nb]
+            rout_b = rout[k, s0 : s0 + nb]
+            wout_b = wout[k, s0 : s0 + nb]
             for t in range(nb):
-                s = s0 + t
                 spatial = spat[t] if spat[t] > 0.0 and w > 1 else 0.0  # one column has no spatial spread
                 angular = w * ang[t] if (w > 1 or U > 1) else 0.0  # one sample, one pixel: shown exactly
-                row[s] = spatial + angular
+                row_b[t] = spatial + angular
                 if tt.steps[0]:
-                    lout[k, s] = w * dlb[t]
-                    rout[k, s] = w * drb[t]
+                    lout_b[t] = w * dlb[t]
+                    rout_b[t] = w * drb[t]
                 if weighted:
-                    wout[k, s] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
+                    wout_b[t] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
 
 
 @numba.njit(cache=True, nogil=True)
