@@ -35,6 +35,7 @@ from .errors import (
     CHAINS,
     angular_bins,
     centre_scanline,
+    centre_with_energy,
     centred_lens_pixels,
     energy_prefix,
     exact_error_table,
@@ -173,10 +174,9 @@ def _scanline_tables(
     ``weighted`` ``wtab``, with ``steps`` the optics model's step costs ``ltab`` / ``rtab``; ``pu`` receives the
     optics model's column prefix (also used by the weighted pinhole table). Returns whether the scanline is
     finite (its tables are garbage otherwise)."""
-    finite = centre_scanline(grid, row, xc, ref)
+    finite = centre_with_energy(grid, row, xc, ref, pe)
     if not finite:
         return False
-    energy_prefix(xc, pe)
     if optics:
         wout = wtab if weighted else exact  # the kernel writes these only when asked to
         lout = ltab if steps else exact

@@ -103,10 +103,22 @@ def centre_scanline(grid, row, xc, ref):  # pragma: no cover - compiled
     ``ref`` (C,) receives the per-channel reference (the first data value, in (u, column) order,
     nearest the channel mean). Returns False when the scanline holds a NaN or an infinity.
     """
+    return centre_with_energy(grid, row, xc, ref, np.empty(0))
+
+
+@numba.njit(cache=True, nogil=True)
+def centre_with_energy(grid, row, xc, ref, pe):  # pragma: no cover - compiled
+    """:func:`centre_scanline`, and with ``pe`` of n+1 entries (an empty one: none) its
+    :func:`energy_prefix` as well, summed while the centred values are written (the same bits, one pass
+    over the copy fewer)."""
     U, _, n, C = grid.shape
     finite = True
     mean = np.zeros(C)
     row_gap = np.empty(U)  # the running minimum distance to the mean after each row
+    energy = pe.shape[0] == n + 1
+    e = pe[1:]
+    if energy:
+        e[:] = 0.0
     if C == 3:  # the three channels' sums in registers, each in (u, column) order as below
         m0 = m1 = m2 = 0.0
         for u in range(U):
@@ -155,8 +167,18 @@ def centre_scanline(grid, row, xc, ref):  # pragma: no cover - compiled
         ref[c] = best
         for u in range(U):
             line = xc[c, u]
-            for col in range(n):
-                line[col] -= best
+            if energy:  # each column's energy in (channel, sample) order, as energy_prefix sums it
+                for col in range(n):
+                    v = line[col] - best
+                    line[col] = v
+                    e[col] += v * v
+            else:
+                for col in range(n):
+                    line[col] -= best
+    if energy:
+        pe[0] = 0.0
+        for col in range(n):
+            pe[col + 1] = pe[col] + pe[col + 1]
     return finite
 
 

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from lenticad.solver.errors import (
     angular_bins,
     centre_scanline,
+    centre_with_energy,
     centred_lens_pixels,
     energy_prefix,
     exact_error_table,
@@ -117,6 +118,9 @@ def test_pinhole_kernels_give_the_bits_of_the_serial_forms(U, n, C, widths, seed
     assert np.array_equal(ra, rb) and np.array_equal(xa, xb)
     pe = np.empty(n + 1)
     energy_prefix(xa, pe)
+    xe, re_, pe2 = np.empty((C, U, n)), np.empty(C), np.full(n + 1, np.nan)
+    assert centre_with_energy(grid, 1, xe, re_, pe2)  # centring and energy in one pass: the same bits
+    assert np.array_equal(xe, xa) and np.array_equal(re_, ra) and np.array_equal(pe2, pe)
     ta, tb = np.empty((W.size, n)), np.empty((W.size, n))
     exact_error_table(xa, W, width_ptr, bin_ptr, bin_u, bin_wt, pe, ta)
     serial_table(xa, W, width_ptr, bin_ptr, bin_u, bin_wt, pe, tb)
