@@ -393,15 +393,23 @@ def table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out, p
 
 @numba.njit(cache=True, nogil=True)
 def column_prefix(xc, pu):  # pragma: no cover - compiled
-    """``pu[c, u, i]`` (C, U, n+1) = sum of ``xc[c, u, :i]`` (the centred scanline (C, U, n))."""
+    """``pu[c, u, i]`` (C, U, n+1) = sum of ``xc[c, u, :i]`` (the centred scanline (C, U, n)), each row summed
+    in column order; :data:`CHAINS` rows at a time side by side (:func:`_prefix_chains`), the rest one by one."""
     C, U, n = xc.shape
-    for c in range(C):
-        for u in range(U):
-            run = 0.0
-            pu[c, u, 0] = 0.0
-            for col in range(n):
-                run += xc[c, u, col]
-                pu[c, u, col + 1] = run
+    rows = pu.reshape((C * U, n + 1))
+    src = xc.reshape((C * U, n))
+    full = C * U - (C * U) % CHAINS
+    for r in range(C * U):
+        rows[r, 1:] = src[r]
+    for r0 in range(0, full, CHAINS):
+        _prefix_chains(rows[r0 : r0 + CHAINS], n)
+    for r in range(full, C * U):
+        run = 0.0
+        line = rows[r]
+        line[0] = 0.0
+        for col in range(1, n + 1):
+            run += line[col]
+            line[col] = run
 
 
 @numba.njit(cache=True, nogil=True)

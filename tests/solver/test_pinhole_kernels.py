@@ -14,6 +14,7 @@ from lenticad.solver.errors import (
     centre_scanline,
     centre_with_energy,
     centred_lens_pixels,
+    column_prefix,
     energy_prefix,
     exact_error_table,
     lens_pixels,
@@ -81,6 +82,18 @@ def serial_table(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, out):
 
 
 @numba.njit(cache=False)
+def serial_column_prefix(xc, pu):
+    C, U, n = xc.shape
+    for c in range(C):
+        for u in range(U):
+            run = 0.0
+            pu[c, u, 0] = 0.0
+            for col in range(n):
+                run += xc[c, u, col]
+                pu[c, u, col + 1] = run
+
+
+@numba.njit(cache=False)
 def serial_pixels(xc, ref, start, w, bin_start, bin_ptr, bin_u, bin_wt, out):
     C, U, n = xc.shape
     for j in range(w):
@@ -121,6 +134,10 @@ def test_pinhole_kernels_give_the_bits_of_the_serial_forms(U, n, C, widths, seed
     xe, re_, pe2 = np.empty((C, U, n)), np.empty(C), np.full(n + 1, np.nan)
     assert centre_with_energy(grid, 1, xe, re_, pe2)  # centring and energy in one pass: the same bits
     assert np.array_equal(xe, xa) and np.array_equal(re_, ra) and np.array_equal(pe2, pe)
+    pua, pub = np.empty((C, U, n + 1)), np.empty((C, U, n + 1))
+    column_prefix(xa, pua)  # eight rows side by side, the rest one by one
+    serial_column_prefix(xa, pub)
+    assert np.array_equal(pua, pub)
     ta, tb = np.empty((W.size, n)), np.empty((W.size, n))
     exact_error_table(xa, W, width_ptr, bin_ptr, bin_u, bin_wt, pe, ta)
     serial_table(xa, W, width_ptr, bin_ptr, bin_u, bin_wt, pe, tb)
