@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from lenticad.profiles import load_profile  # noqa: E402
 from lenticad.solver import distribute, regular_widths  # noqa: E402
 from lenticad.solver.distribution import _tables  # noqa: E402
-from lenticad.solver.errors import CHAINS, centre_scanline, centred_lens_pixels, energy_prefix, table_with_scratch  # noqa: E402
+from lenticad.solver.errors import CHAINS, centre_with_energy, centred_lens_pixels, table_with_scratch  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
@@ -33,9 +33,9 @@ from bench_solver import synthetic_grid  # noqa: E402
 
 @numba.njit(cache=True)
 def _kernels(grid, first, step, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, lens_k, offsets):
-    """Run the solve's per-scanline kernels up to ``stage`` (0 centre, 1 + energy, 2 + table, 3 + pixels)
+    """Run the solve's per-scanline kernels up to ``stage`` (0 centre and energy prefix, 1 + table, 2 + pixels)
     over scanlines ``first, first + step, ...`` of ``grid``, on this thread; the pixels are those of the
-    lenses given."""
+    lenses given, from the centred copy as the solve without a window takes them."""
     U, rows, n, C = grid.shape
     xc = np.empty((C, U, n))
     ref = np.empty(C)
@@ -44,12 +44,10 @@ def _kernels(grid, first, step, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt
     table = np.empty((widths.shape[0], n))
     pixels = np.empty((n, C))
     for r in range(first, rows, step):
-        centre_scanline(grid, r, xc, ref)
+        centre_with_energy(grid, r, xc, ref, pe)
         if stage >= 1:
-            energy_prefix(xc, pe)
-        if stage >= 2:
             table_with_scratch(xc, widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table, pre)
-        if stage >= 3:
+        if stage >= 2:
             s = 0
             for i in range(offsets[r], offsets[r + 1]):
                 centred_lens_pixels(xc, ref, s, lens_w[i], width_ptr[lens_k[i]], bin_ptr, bin_u, bin_wt, pixels)
@@ -59,10 +57,10 @@ def _kernels(grid, first, step, stage, widths, width_ptr, bin_ptr, bin_u, bin_wt
 
 @numba.njit(parallel=True, cache=True)
 def _kernels_parallel(grid, chunks, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, lens_k, offsets):
-    """Every kernel (:func:`_kernels` stage 3), scanlines dealt to ``chunks`` threads as the solve deals them."""
+    """Every kernel (:func:`_kernels` stage 2), scanlines dealt to ``chunks`` threads as the solve deals them."""
     out = np.empty(chunks)
     for ch in numba.prange(chunks):
-        out[ch] = _kernels(grid, ch, chunks, 3, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, lens_k, offsets)
+        out[ch] = _kernels(grid, ch, chunks, 2, widths, width_ptr, bin_ptr, bin_u, bin_wt, lens_w, lens_k, offsets)
     return out
 
 
@@ -100,9 +98,11 @@ def main() -> None:
             best = min(best, time.perf_counter() - t)
         return best / rows * 1e3
 
-    stages = ["centre the scanline", "+ energy prefix", "+ error table (13 widths)", "+ pixels of the chosen lenses"]
+    stages = ["centre the scanline, its energy prefix", "+ error table (13 widths)", "+ pixels of the chosen lenses"]
     numba.set_num_threads(1)
-    cumulative = [per_row(lambda s=s: _kernels(grid, 0, 1, s, *tables, lens_w, lens_k, offsets)) for s in range(4)]
+    cumulative = [
+        per_row(lambda s=s: _kernels(grid, 0, 1, s, *tables, lens_w, lens_k, offsets)) for s in range(len(stages))
+    ]
     solve, alone = {}, {}
     for t in sorted({1, threads}):
         numba.set_num_threads(t)
@@ -132,13 +132,13 @@ def main() -> None:
     lines += [
         "",
         f"- The whole solve on one thread is {solve[1] - cumulative[-1]:.3f} ms per scanline above its kernels "
-        "(the dynamic program, the regular baselines, the block's tables and outputs).",
+        "(the dynamic program, the regular baselines, the block's outputs).",
         f"- At 1272 scanlines: {solve[1] * 1.272:.2f} s on one thread, {solve[threads] * 1.272:.2f} s on {threads} "
         f"({solve[1] / solve[threads]:.2f}x); the kernels alone gain {alone[1] / alone[threads]:.2f}x from "
         f"{threads} threads.",
         f"- The error table's fixed order of additions is {flops / 1e6:.1f} Mflop per scanline; at 8 flops per cycle "
         f"and {args.ghz} GHz that alone is {flops / 8 / args.ghz / 1e6:.2f} ms, so the table runs at "
-        f"{flops / ((cumulative[2] - cumulative[1]) * 1e-3) / 1e9:.1f} Gflop/s.",
+        f"{flops / ((cumulative[1] - cumulative[0]) * 1e-3) / 1e9:.1f} Gflop/s.",
         "",
         f"Rerun: `python benchmarks/pinhole_breakdown.py --rows {rows}`.",
     ]

@@ -48,5 +48,5 @@ def test_pinhole_breakdown_runs_and_accounts_for_every_kernel():
     )
     assert done.returncode == 0, done.stderr[-3000:]
     cumulative = [float(m) for m in re.findall(r"^\| [+a-z][^|]* \| ([0-9.]+) \| [0-9.-]+ \|$", done.stdout, re.M)]
-    assert len(cumulative) == 4 and all(v > 0 for v in cumulative)  # centre, energy, table, pixels
+    assert len(cumulative) == 3 and all(v > 0 for v in cumulative)  # centre and energy, table, pixels
     assert "Gflop/s" in done.stdout and "whole solve (`distribute`), 1 thread" in done.stdout
