@@ -774,9 +774,14 @@ def _run_block(
     one_k,
     transfer: TransferTables | None = None,
     work: np.ndarray | None = None,
+    pixels_out: np.ndarray | None = None,
+    elem_buf: np.ndarray | None = None,
 ) -> _BlockResult:
     """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model.
-    ``work`` (:func:`block_work_size` floats, reused across blocks) holds the block's tables."""
+    ``work`` (:func:`block_work_size` floats, reused across blocks) holds the block's tables. ``pixels_out``
+    ((hi - lo, n, C), e.g. the layout's own rows) receives the pixels in place of a fresh array, and
+    ``elem_buf`` (>= (hi - lo, n) int32, reused across blocks) the chosen widths before they are copied out:
+    fresh megabyte arrays per block cost page faults."""
     rows = grid.shape[1]
     halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
     # a contiguous copy of the block: one compiled layout for every call, and faster access
@@ -787,12 +792,12 @@ def _run_block(
     widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
     t = hi - lo
     n, C = grid.shape[2], grid.shape[3]
-    elem_w = np.zeros((t, n), dtype=np.int32)
+    elem_w = np.zeros((t, n), dtype=np.int32) if elem_buf is None else elem_buf[:t]
     elem_count = np.zeros(t, dtype=np.int64)
     objective = np.zeros(t)
     exact_error = np.zeros(t)
     regular_error = np.zeros((t, max(1, regular_k.size)))
-    pixels = np.zeros((t, n, C))
+    pixels = np.zeros((t, n, C)) if pixels_out is None else pixels_out
     finite = np.ones(halo_hi - halo_lo, dtype=np.bool_)
     tt = transfer if transfer is not None else empty_tables()
     common = (widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None, 0.5 if weight is None else weight)
@@ -824,7 +829,7 @@ def _run_block(
     if not np.all(np.isfinite(objective)):  # pragma: no cover - excluded by check_tileable and the finite check
         raise ParameterError("grid: a scanline has no finite-error layout")
     return _BlockResult(
-        widths=[elem_w[i, : elem_count[i]] for i in range(t)],
+        widths=[elem_w[i, : elem_count[i]].copy() for i in range(t)],
         objective=objective,
         exact_error=exact_error,
         regular_error=regular_error[:, : regular_k.size],
@@ -959,14 +964,16 @@ def distribute(
 
     def run(report: Callable[[int], None]) -> None:
         work = np.empty(block_work_size(block_rows, window, len(tables[0]), grid.shape, weight is not None, tt))
+        elem_buf = np.empty((min(block_rows, rows), n), dtype=np.int32)
         for lo in range(0, rows, block_rows):
             hi = min(rows, lo + block_rows)
-            res = _run_block(grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt, work)
+            res = _run_block(
+                grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt, work, pixels[lo:hi], elem_buf
+            )
             all_widths.extend(res.widths)
             objective[lo:hi] = res.objective
             exact_error[lo:hi] = res.exact_error
             regular_rows[lo:hi] = res.regular_error
-            pixels[lo:hi] = res.pixels
             report(hi)
 
     if progress is True:
