@@ -5,9 +5,10 @@ on two threads.
     python benchmarks/pinhole_breakdown.py            # 128 scanlines, updates benchmarks/RESULTS.md
     python benchmarks/pinhole_breakdown.py --rows 64  # prints only
 
-Every time is the minimum over ``--reps`` runs (this VM's speed drifts by up to 1.5x between runs), in ms
-per scanline. The flop count is that of the error table's fixed order of additions (what keeps the
-pinhole model's outputs bit for bit): its lower bound assumes 8 flops per cycle at the clock given.
+Every time is the minimum over ``--reps`` runs (this VM's speed drifts by up to 1.5x between runs; the
+kernel stages take turns within each repetition), in ms per scanline. The flop count is that of the error
+table's fixed order of additions (what keeps the pinhole model's outputs bit for bit): its lower bound assumes
+8 flops per cycle at the clock given.
 """
 
 from __future__ import annotations
@@ -75,7 +76,7 @@ def table_flops(widths, width_ptr, bin_ptr, n: int, C: int) -> int:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=128)
-    ap.add_argument("--reps", type=int, default=7)
+    ap.add_argument("--reps", type=int, default=9)
     ap.add_argument("--ghz", type=float, default=2.6, help="clock for the flop lower bound")
     args = ap.parse_args()
     U, n, rows = 25, 1916, args.rows
@@ -100,9 +101,16 @@ def main() -> None:
 
     stages = ["centre the scanline, its energy prefix", "+ error table (13 widths)", "+ pixels of the chosen lenses"]
     numba.set_num_threads(1)
-    cumulative = [
-        per_row(lambda s=s: _kernels(grid, 0, 1, s, *tables, lens_w, lens_k, offsets)) for s in range(len(stages))
-    ]
+    # the stages take turns within every repetition, so a drift of this VM's speed reaches them alike
+    runs = [lambda s=s: _kernels(grid, 0, 1, s, *tables, lens_w, lens_k, offsets) for s in range(len(stages))]
+    cumulative = [float("inf")] * len(stages)
+    for fn in runs:
+        fn()  # compiled and warm
+    for _ in range(args.reps):
+        for i, fn in enumerate(runs):
+            t = time.perf_counter()
+            fn()
+            cumulative[i] = min(cumulative[i], (time.perf_counter() - t) / rows * 1e3)
     solve, alone = {}, {}
     for t in sorted({1, threads}):
         numba.set_num_threads(t)
