@@ -776,12 +776,14 @@ def _run_block(
     work: np.ndarray | None = None,
     pixels_out: np.ndarray | None = None,
     elem_buf: np.ndarray | None = None,
+    two_phase: bool = False,
 ) -> _BlockResult:
     """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model.
     ``work`` (:func:`block_work_size` floats, reused across blocks) holds the block's tables. ``pixels_out``
     ((hi - lo, n, C), e.g. the layout's own rows) receives the pixels in place of a fresh array, and
     ``elem_buf`` (>= (hi - lo, n) int32, reused across blocks) the chosen widths before they are copied out:
-    fresh megabyte arrays per block cost page faults."""
+    fresh megabyte arrays per block cost page faults. ``two_phase`` runs the windowed kernel even without a
+    window (the tests check that both kernels give the same bits)."""
     rows = grid.shape[1]
     halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
     # a contiguous copy of the block: one compiled layout for every call, and faster access
@@ -802,7 +804,7 @@ def _run_block(
     tt = transfer if transfer is not None else empty_tables()
     common = (widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None, 0.5 if weight is None else weight)
     outputs = (elem_w, elem_count, objective, exact_error, regular_error, pixels, finite)
-    if window == 0:  # each scanline is its own target: tables, program and pixels in one pass per scanline
+    if window == 0 and not two_phase:  # each scanline its own target: tables, program and pixels in one pass
         _solve_rows(
             block, row0, t, *common, regular_k, one_k, *outputs, numba.get_num_threads(), transfer is not None, tt
         )

@@ -173,3 +173,33 @@ def test_grids_read_in_place_or_copied_by_block_solve_alike():
     r1 = _run_block(grid, 0, 7, 0, tables, dp_mask, None, regular_k, one_k, None, np.empty(full))
     r2 = _run_block(grid, 0, 7, 0, tables, dp_mask, None, regular_k, one_k, None, np.empty(3))
     assert np.array_equal(r1.pixels, r2.pixels) and np.array_equal(r1.objective, r2.objective)
+
+
+def test_one_pass_and_two_phase_solves_give_the_same_bits():
+    # without a window every scanline is solved in one pass (_solve_rows); the windowed kernel (_solve_block)
+    # run with a zero window must give the same bits: both paths share the tables, program and pixel kernels
+    from lenticad.solver.distribution import _run_block, _tables, regular_widths, transfer_tables
+    from lenticad.solver.landing import LensTransfer
+
+    rng = np.random.default_rng(11)
+    U, rows, n = 6, 5, 31
+    grid = rng.random((U, rows, n, 3)).astype(np.float32)
+    cand = (1, 2, 3, 5)
+    tables, dp_mask, regular_k, one_k = _tables(cand, regular_widths(cand, n), U)
+    spill = {}
+    for w in tables[0]:
+        own = rng.random((U, int(w)))
+        own /= own.sum(axis=1, keepdims=True) * 1.05
+        left, right = np.zeros_like(own), np.zeros_like(own)
+        left[-1], right[0] = 0.02, 0.03
+        spill[int(w)] = LensTransfer(own + left + right, left, right)
+    optics = transfer_tables(tables[0], U, "optics", spill)
+    assert int(optics.steps[0]) == 1  # the light that reaches a neighbour: the step costs are charged
+    cases = [(None, None), (0.4, None), (None, optics)]
+    for weight, tt in cases:
+        a = _run_block(grid, 0, rows, 0, tables, dp_mask, weight, regular_k, one_k, tt)
+        b = _run_block(grid, 0, rows, 0, tables, dp_mask, weight, regular_k, one_k, tt, two_phase=True)
+        assert all(np.array_equal(x, y) for x, y in zip(a.widths, b.widths, strict=True))
+        for x, y in ((a.objective, b.objective), (a.exact_error, b.exact_error)):
+            assert np.array_equal(x, y)
+        assert np.array_equal(a.regular_error, b.regular_error) and np.array_equal(a.pixels, b.pixels)
