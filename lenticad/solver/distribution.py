@@ -34,10 +34,8 @@ from ..layout import Layout, Sampling, ScanlineLayout
 from .errors import (
     CHAINS,
     angular_bins,
-    centre_scanline,
     centre_with_energy,
     centred_lens_pixels,
-    energy_prefix,
     exact_error_table,
     lens_pixels,
     table_with_scratch,
@@ -1053,8 +1051,7 @@ def regular_layout(
     starts = np.concatenate(([0], np.cumsum(line)[:-1])).astype(np.int64)
     for r in range(rows):
         block = np.ascontiguousarray(grid[:, r : r + 1])
-        centre_scanline(block, 0, xc, ref)
-        energy_prefix(xc, pe)
+        centre_with_energy(block, 0, xc, ref, pe)
         if tt is None:
             exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
         else:
@@ -1125,8 +1122,7 @@ def layout_model_error(
     adaptive = np.zeros(rows)
     reg = np.zeros((rows, len(regular)))
     for r in range(rows):
-        centre_scanline(np.ascontiguousarray(grid[:, r : r + 1]), 0, xc, ref)
-        energy_prefix(xc, pe)
+        centre_with_energy(np.ascontiguousarray(grid[:, r : r + 1]), 0, xc, ref, pe)
         if tt is None:
             exact_error_table(xc, all_widths, width_ptr, bin_ptr, bin_u, bin_wt, pe, table)
         else:
