@@ -50,6 +50,7 @@ from .optics_model import (
     scratch_size,
     viewing_record,
 )
+from .scheduling import fetch_add
 
 #: Error models the solver knows: the paper's pinhole box error, and what the built lenses show.
 ERROR_MODELS = ("pinhole", "optics")
@@ -519,6 +520,39 @@ def _solve_block(
                 s += w
 
 
+@numba.njit(cache=True)
+def _rows_scratch(threads, C, U, n, K, max_w, weighted, optics, steps):  # pragma: no cover - compiled
+    """The per-thread scratch of :func:`_solve_rows` (leading axis: numba's thread id), allocated once per
+    solve and kept across its blocks: fresh megabyte buffers per call cost page faults, which two threads
+    take in turn."""
+    T = max(1, threads)
+    scanline = (
+        np.empty((T, C, U, n)),
+        np.empty((T, C)),
+        np.empty((T, CHAINS, n + 1)),
+        np.empty((T, n + 1)),
+        np.empty((T, C, U, n + 1) if (weighted or optics) else (T, 0, 0, 0)),
+        np.empty((T, n)),
+        np.empty((T, n + 1)),
+        np.empty((T, C, U)),
+        np.empty((T, C, max_w)),
+        np.empty((T, scratch_size(max_w, U))),
+    )
+    tables = (
+        np.empty((T, K, n)),
+        np.empty((T, K if weighted else 0, n)),
+        np.empty((T, K if steps else 0, n)),
+        np.empty((T, K if steps else 0, n)),
+        np.empty((T, n + 1)),
+        np.empty((T, n + 1), dtype=np.int64),
+        np.empty((T, n), dtype=np.int64),
+        np.empty((T, n + 1, K if steps else 0)),
+        np.empty((T, n + 1, K if steps else 0), dtype=np.int64),
+        np.empty((T, n + 1 if steps else 0, 4)),
+    )
+    return scanline, tables
+
+
 @numba.njit(parallel=True, cache=True)
 def _solve_rows(
     grid,
@@ -541,43 +575,31 @@ def _solve_rows(
     regular_error,
     pixels,
     finite,
-    threads,
     optics,
     tt,
+    scratch,
+    taken,
 ):  # pragma: no cover - compiled
     """:func:`_solve_block` without a window (every scanline its own target): each scanline's tables, dynamic
     program and pixels in one pass, on one thread, while its centred copy and tables are still in that core's
-    cache. The same kernels in the same order as the two-phase form, so the same bits."""
-    U, _, n, C = grid.shape
-    K = widths.shape[0]
-    max_w = 1
-    for k in range(K):
-        if widths[k] > max_w:
-            max_w = widths[k]
+    cache. The same kernels in the same order as the two-phase form, so the same bits.
+
+    ``scratch`` is :func:`_rows_scratch`; ``taken`` (1,) int64, zero on entry, counts the scanlines handed
+    out: each thread takes the next one when it comes free (:func:`~lenticad.solver.scheduling.fetch_add`)."""
     steps = optics and tt.steps[0] != 0
-    chunks = max(1, min(rows, threads))
-    for ch in prange(chunks):  # scanline r goes to chunk r % chunks; each chunk allocates its scratch once
-        xc = np.empty((C, U, n))
-        ref = np.empty(C)
-        pre = np.empty((CHAINS, n + 1))
-        pe = np.empty(n + 1)
-        pu = np.empty((C, U, n + 1) if (weighted or optics) else (0, 0, 0))
-        acc = np.empty(n)
-        pg = np.empty(n + 1)
-        xbar = np.empty((C, U))
-        pv = np.empty((C, max_w))
-        gv = np.empty(scratch_size(max_w, U))
-        exact = np.empty((K, n))
-        wtab = np.empty((K if weighted else 0, n))
-        ltab = np.empty((K if steps else 0, n))
-        rtab = np.empty((K if steps else 0, n))
-        cost = np.empty(n + 1)
-        choice = np.empty(n + 1, dtype=np.int64)
-        back = np.empty(n, dtype=np.int64)
-        sbest = np.empty((n + 1, K if steps else 0))
-        sback = np.empty((n + 1, K if steps else 0), dtype=np.int64)
-        stop = np.empty((n + 1 if steps else 0, 4))
-        for r in range(ch, rows, chunks):
+    (xc_t, ref_t, pre_t, pe_t, pu_t, acc_t, pg_t, xbar_t, pv_t, gv_t) = scratch[0]
+    (exact_t, wtab_t, ltab_t, rtab_t, cost_t, choice_t, back_t, sbest_t, sback_t, stop_t) = scratch[1]
+    chunks = max(1, min(rows, xc_t.shape[0]))
+    for ch in prange(chunks):
+        xc, ref, pre, pe, pu = xc_t[ch], ref_t[ch], pre_t[ch], pe_t[ch], pu_t[ch]
+        acc, pg, xbar, pv, gv = acc_t[ch], pg_t[ch], xbar_t[ch], pv_t[ch], gv_t[ch]
+        exact, wtab, ltab, rtab = exact_t[ch], wtab_t[ch], ltab_t[ch], rtab_t[ch]
+        cost, choice, back = cost_t[ch], choice_t[ch], back_t[ch]
+        sbest, sback, stop = sbest_t[ch], sback_t[ch], stop_t[ch]
+        while True:
+            r = fetch_add(taken, 0, 1)
+            if r >= rows:
+                break
             finite[r] = _scanline_tables(
                 grid,
                 row0 + r,
@@ -609,54 +631,54 @@ def _solve_rows(
             if not finite[r]:
                 objective[r] = np.nan
                 elem_count[r] = 0
-                continue
-            lrow = ltab if steps else exact
-            rrow = rtab if steps else exact
-            m = _choose_lenses(
-                wtab if weighted else exact,
-                exact,
-                lrow,
-                rrow,
-                lrow,
-                rrow,
-                steps,
-                widths,
-                dp_mask,
-                regular_k,
-                one_k,
-                cost,
-                choice,
-                back,
-                sbest,
-                sback,
-                stop,
-                r,
-                objective,
-                elem_count,
-                elem_w,
-                exact_error,
-                regular_error,
-            )
-            s = 0
-            for i in range(m):
-                k = back[m - 1 - i]
-                w = widths[k]
-                if optics:
-                    optics_lens_pixels(
-                        pu,
-                        ref,
-                        s,
-                        w,
-                        k,
-                        tt,
-                        xbar,
-                        pv,
-                        gv,
-                        pixels[r],
-                    )
-                else:
-                    centred_lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
-                s += w
+            else:
+                lrow = ltab if steps else exact
+                rrow = rtab if steps else exact
+                m = _choose_lenses(
+                    wtab if weighted else exact,
+                    exact,
+                    lrow,
+                    rrow,
+                    lrow,
+                    rrow,
+                    steps,
+                    widths,
+                    dp_mask,
+                    regular_k,
+                    one_k,
+                    cost,
+                    choice,
+                    back,
+                    sbest,
+                    sback,
+                    stop,
+                    r,
+                    objective,
+                    elem_count,
+                    elem_w,
+                    exact_error,
+                    regular_error,
+                )
+                s = 0
+                for i in range(m):
+                    k = back[m - 1 - i]
+                    w = widths[k]
+                    if optics:
+                        optics_lens_pixels(
+                            pu,
+                            ref,
+                            s,
+                            w,
+                            k,
+                            tt,
+                            xbar,
+                            pv,
+                            gv,
+                            pixels[r],
+                        )
+                    else:
+                        centred_lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
+                    s += w
 
 
 def regular_widths(candidate_widths: Sequence[int], columns: int) -> tuple[int, ...]:
@@ -760,6 +782,15 @@ def block_work_size(block_rows: int, window: int, K: int, grid_shape, weighted: 
     return tables + keep + halo * C
 
 
+def rows_scratch(grid_shape, widths: np.ndarray, weighted: bool, tt: TransferTables | None):
+    """:func:`_rows_scratch` for a solve of ``grid_shape`` (U, rows, n, C) over ``widths`` on numba's
+    threads (``tt``: the optics model's tables, None for the pinhole model)."""
+    U, _, n, C = grid_shape
+    steps = tt is not None and int(tt.steps[0]) != 0
+    threads = numba.get_num_threads()
+    return _rows_scratch(threads, C, U, n, len(widths), int(max(widths)), weighted, tt is not None, steps)
+
+
 def _run_block(
     grid,
     lo,
@@ -775,6 +806,7 @@ def _run_block(
     pixels_out: np.ndarray | None = None,
     elem_buf: np.ndarray | None = None,
     two_phase: bool = False,
+    scratch=None,
 ) -> _BlockResult:
     """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model.
     ``work`` (:func:`block_work_size` floats, reused across blocks) holds the block's tables. ``pixels_out``
@@ -803,9 +835,10 @@ def _run_block(
     common = (widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None, 0.5 if weight is None else weight)
     outputs = (elem_w, elem_count, objective, exact_error, regular_error, pixels, finite)
     if window == 0 and not two_phase:  # each scanline its own target: tables, program and pixels in one pass
-        _solve_rows(
-            block, row0, t, *common, regular_k, one_k, *outputs, numba.get_num_threads(), transfer is not None, tt
-        )
+        if scratch is None or scratch[0][0].shape[0] < numba.get_num_threads():
+            scratch = rows_scratch(grid.shape, widths, weight is not None, transfer)
+        taken = np.zeros(1, dtype=np.int64)
+        _solve_rows(block, row0, t, *common, regular_k, one_k, *outputs, transfer is not None, tt, scratch, taken)
     else:
         _solve_block(
             block,
@@ -965,10 +998,24 @@ def distribute(
     def run(report: Callable[[int], None]) -> None:
         work = np.empty(block_work_size(block_rows, window, len(tables[0]), grid.shape, weight is not None, tt))
         elem_buf = np.empty((min(block_rows, rows), n), dtype=np.int32)
+        scratch = rows_scratch(grid.shape, tables[0], weight is not None, tt) if window == 0 else None
         for lo in range(0, rows, block_rows):
             hi = min(rows, lo + block_rows)
             res = _run_block(
-                grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt, work, pixels[lo:hi], elem_buf
+                grid,
+                lo,
+                hi,
+                window,
+                tables,
+                dp_mask,
+                weight,
+                regular_k,
+                one_k,
+                tt,
+                work,
+                pixels[lo:hi],
+                elem_buf,
+                scratch=scratch,
             )
             all_widths.extend(res.widths)
             objective[lo:hi] = res.objective

@@ -187,18 +187,21 @@ def test_ties_pick_narrowest_deterministically():
     assert result.widths.tolist() == [1] * 12
 
 
-def test_deterministic_across_runs_and_threads():
+@pytest.mark.parametrize("window", [0, 1])
+def test_deterministic_across_runs_and_threads(window):
+    # window 0 hands scanlines to whichever thread comes free first (an atomic counter): a different
+    # thread, the same bits
     import numba
 
     grid = _grid(seed=7, rows=9, n=80)
-    first = distribute(grid, [1, 2, 3, 5, 8], window=1, progress=False, block_rows=4)
+    first = distribute(grid, [1, 2, 3, 5, 8], window=window, progress=False, block_rows=4)
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
-        single = distribute(grid, [1, 2, 3, 5, 8], window=1, progress=False, block_rows=3)
+        single = distribute(grid, [1, 2, 3, 5, 8], window=window, progress=False, block_rows=3)
     finally:
         numba.set_num_threads(before)
-    again = distribute(grid, [1, 2, 3, 5, 8], window=1, progress=False, block_rows=4)
+    again = distribute(grid, [1, 2, 3, 5, 8], window=window, progress=False, block_rows=4)
     for other in (single, again):
         np.testing.assert_array_equal(first.widths, other.widths)
         assert first.pixels.tobytes() == other.pixels.tobytes()
