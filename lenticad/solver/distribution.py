@@ -22,6 +22,7 @@ one, a block's error tables (its targets and their window's halo) are held at a 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -553,7 +554,7 @@ def _rows_scratch(threads, C, U, n, K, max_w, weighted, optics, steps):  # pragm
     return scanline, tables
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, cache=True, nogil=True)
 def _solve_rows(
     grid,
     row0,
@@ -584,8 +585,10 @@ def _solve_rows(
     program and pixels in one pass, on one thread, while its centred copy and tables are still in that core's
     cache. The same kernels in the same order as the two-phase form, so the same bits.
 
-    ``scratch`` is :func:`_rows_scratch`; ``taken`` (1,) int64, zero on entry, counts the scanlines handed
-    out: each thread takes the next one when it comes free (:func:`~lenticad.solver.scheduling.fetch_add`)."""
+    ``scratch`` is :func:`_rows_scratch`. ``taken`` (2,) int64, zero on entry: ``taken[0]`` counts the
+    scanlines handed out (each thread takes the next one when it comes free,
+    :func:`~lenticad.solver.scheduling.fetch_add`; setting it to ``rows`` from outside stops the solve after
+    the scanlines in hand), ``taken[1]`` those finished (for a progress bar). Releases the GIL."""
     steps = optics and tt.steps[0] != 0
     (xc_t, ref_t, pre_t, pe_t, pu_t, acc_t, pg_t, xbar_t, pv_t, gv_t) = scratch[0]
     (exact_t, wtab_t, ltab_t, rtab_t, cost_t, choice_t, back_t, sbest_t, sback_t, stop_t) = scratch[1]
@@ -679,6 +682,7 @@ def _solve_rows(
                     else:
                         centred_lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
                     s += w
+            fetch_add(taken, 1, 1)
 
 
 def regular_widths(candidate_widths: Sequence[int], columns: int) -> tuple[int, ...]:
@@ -807,13 +811,16 @@ def _run_block(
     elem_buf: np.ndarray | None = None,
     two_phase: bool = False,
     scratch=None,
+    taken: np.ndarray | None = None,
 ) -> _BlockResult:
     """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model.
     ``work`` (:func:`block_work_size` floats, reused across blocks) holds the block's tables. ``pixels_out``
     ((hi - lo, n, C), e.g. the layout's own rows) receives the pixels in place of a fresh array, and
     ``elem_buf`` (>= (hi - lo, n) int32, reused across blocks) the chosen widths before they are copied out:
     fresh megabyte arrays per block cost page faults. ``two_phase`` runs the windowed kernel even without a
-    window (the tests check that both kernels give the same bits)."""
+    window (the tests check that both kernels give the same bits). Without a window, ``scratch``
+    (:func:`rows_scratch`) is the threads' scratch and ``taken`` (2,) int64 the counters of :func:`_solve_rows`
+    (a progress bar reads ``taken[1]``); both are made here when not given."""
     rows = grid.shape[1]
     halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
     # a contiguous copy of the block: one compiled layout for every call, and faster access
@@ -837,7 +844,7 @@ def _run_block(
     if window == 0 and not two_phase:  # each scanline its own target: tables, program and pixels in one pass
         if scratch is None or scratch[0][0].shape[0] < numba.get_num_threads():
             scratch = rows_scratch(grid.shape, widths, weight is not None, transfer)
-        taken = np.zeros(1, dtype=np.int64)
+        taken = np.zeros(2, dtype=np.int64) if taken is None else taken
         _solve_rows(block, row0, t, *common, regular_k, one_k, *outputs, transfer is not None, tt, scratch, taken)
     else:
         _solve_block(
@@ -868,6 +875,45 @@ def _run_block(
         regular_error=regular_error[:, : regular_k.size],
         pixels=pixels,
     )
+
+
+#: Seconds between two looks at a one-pass solve's progress.
+PROGRESS_POLL_S = 0.05
+
+
+def solve_with_progress(
+    solve: Callable[[np.ndarray], _BlockResult], rows: int, report: Callable[[int], None]
+) -> _BlockResult:
+    """Run ``solve(taken)`` (a one-pass solve of ``rows`` scanlines and its counters, see :func:`_solve_rows`)
+    on a worker thread while this thread reports ``taken[1]``, the scanlines finished, every
+    :data:`PROGRESS_POLL_S` seconds: one parallel call for the whole grid (no wait for the slowest thread at
+    the end of every block) and a progress bar that still moves. An exception here (Ctrl-C, or one raised by
+    ``report``) stops the solve after the scanlines in hand and is raised again once the worker has
+    returned; one in the worker is raised here."""
+    taken = np.zeros(2, dtype=np.int64)
+    threads = numba.get_num_threads()
+    out: dict[str, object] = {}
+
+    def work() -> None:
+        numba.set_num_threads(threads)  # numba's thread count belongs to the calling thread
+        try:
+            out["result"] = solve(taken)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            out["error"] = exc
+
+    worker = threading.Thread(target=work, name="lenticad-solve", daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            worker.join(PROGRESS_POLL_S)
+            report(int(min(taken[1], rows)))
+    except BaseException:
+        taken[0] = rows  # no thread takes another scanline
+        worker.join()
+        raise
+    if "error" in out:
+        raise out["error"]  # type: ignore[misc]
+    return out["result"]  # type: ignore[return-value]
 
 
 def _tables(candidates: tuple[int, ...], regular: tuple[int, ...], U: int):
@@ -955,9 +1001,11 @@ def distribute(
     sampling : Sampling, optional
         Physical sampling to record in the layout; by default only the grid's shape.
     block_rows : int
-        Scanlines solved per block; bounds the memory of the error tables.
+        With a window: scanlines solved per block, which bounds the memory of their error tables. Without
+        one, every scanline is solved in one parallel call and each thread holds one scanline's tables.
     progress : bool or callable(done, total)
-        True shows a Rich progress bar, a callable is told after each block.
+        True shows a Rich progress bar. A callable is told the scanlines done after each block (with a
+        window) or every :data:`PROGRESS_POLL_S` seconds (without), and at the end.
     error_model : "pinhole" or "optics"
         ``pinhole``: the paper's box error (each bin shows the mean of its rays). ``optics``: the error
         of the bounded pixel solve through each width's transfer matrix (``transfer``; a perfect lens
@@ -996,26 +1044,25 @@ def distribute(
     pixels = np.empty((rows, n, C))
 
     def run(report: Callable[[int], None]) -> None:
+        if window == 0:  # one parallel call for every scanline (each thread holds one scanline's tables)
+
+            def solve(taken: np.ndarray) -> _BlockResult:
+                common = (tables, dp_mask, weight, regular_k, one_k, tt)
+                return _run_block(grid, 0, rows, 0, *common, None, pixels, None, taken=taken)
+
+            res = solve_with_progress(solve, rows, report)
+            all_widths.extend(res.widths)
+            objective[:] = res.objective
+            exact_error[:] = res.exact_error
+            regular_rows[:] = res.regular_error
+            report(rows)
+            return
         work = np.empty(block_work_size(block_rows, window, len(tables[0]), grid.shape, weight is not None, tt))
         elem_buf = np.empty((min(block_rows, rows), n), dtype=np.int32)
-        scratch = rows_scratch(grid.shape, tables[0], weight is not None, tt) if window == 0 else None
         for lo in range(0, rows, block_rows):
             hi = min(rows, lo + block_rows)
             res = _run_block(
-                grid,
-                lo,
-                hi,
-                window,
-                tables,
-                dp_mask,
-                weight,
-                regular_k,
-                one_k,
-                tt,
-                work,
-                pixels[lo:hi],
-                elem_buf,
-                scratch=scratch,
+                grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt, work, pixels[lo:hi], elem_buf
             )
             all_widths.extend(res.widths)
             objective[lo:hi] = res.objective

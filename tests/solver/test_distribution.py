@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -210,6 +212,38 @@ def test_deterministic_across_runs_and_threads(window):
 
 
 def test_progress_callback_reports_every_block():
+    # with a window the scanlines are solved block by block, and the callback hears after each block
     seen = []
-    distribute(_grid(rows=5, n=10), [1, 2], progress=lambda done, total: seen.append((done, total)), block_rows=2)
+    grid = _grid(rows=5, n=10)
+    distribute(grid, [1, 2], window=1, progress=lambda done, total: seen.append((done, total)), block_rows=2)
     assert seen == [(2, 5), (4, 5), (5, 5)]
+
+
+def test_one_pass_solve_reports_progress_while_it_runs(monkeypatch):
+    # without a window every scanline is one parallel call on a worker thread; this thread polls its counter
+    from lenticad.solver import distribution
+
+    monkeypatch.setattr(distribution, "PROGRESS_POLL_S", 0.001)
+    rows = 96
+    grid = np.random.default_rng(3).random((25, rows, 1916, 3), dtype=np.float32)
+    seen = []
+    threads_before = threading.active_count()
+    distribute(grid, [1, 2, 3, 5, 8, 12, 25], progress=lambda done, total: seen.append((done, total)))
+    assert threading.active_count() == threads_before  # the worker has finished
+    done = [d for d, _ in seen]
+    assert all(t == rows for _, t in seen)
+    assert done == sorted(done) and done[-1] == rows
+    assert any(0 < d < rows for d in done), done  # it moved while the solve ran
+
+
+def test_an_error_in_the_progress_callback_stops_the_solve():
+    # Ctrl-C lands in the main thread, which is polling: the solve stops after the scanlines in hand
+    grid = np.random.default_rng(4).random((25, 64, 1916, 3), dtype=np.float32)
+    threads_before = threading.active_count()
+
+    def interrupt(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        distribute(grid, [1, 2, 3, 5, 8, 12, 25], progress=interrupt)
+    assert threading.active_count() == threads_before
