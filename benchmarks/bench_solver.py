@@ -162,8 +162,8 @@ def main() -> None:
     lines += [
         "",
         f"- Peak resident memory: {peak_before:.2f} GB with the input grid built, **{peak_main:.2f} GB** after the "
-        f"default solve, {peak_rss_gb():.2f} GB after every row of the table (scanlines are solved in blocks of 32; "
-        "only one block of error tables is held at a time).",
+        f"default solve, {peak_rss_gb():.2f} GB after every row of the table (without a window each thread holds "
+        "one scanline's error tables; windowed solves hold one block of 32 scanlines' tables at a time).",
         f"- Pinhole solve: **{t_main:.2f} s** on 2 threads, {t_one:.2f} s on 1 thread (target: <= 1 s, moonshot "
         f"0.5 s).",
         f"- Optics solve: **{t_optics:.2f} s** on 2 threads, {t_optics_one:.2f} s on 1 thread (target: <= 10 s), peak "

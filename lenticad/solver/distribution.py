@@ -1050,7 +1050,10 @@ def distribute(
                 common = (tables, dp_mask, weight, regular_k, one_k, tt)
                 return _run_block(grid, 0, rows, 0, *common, None, pixels, None, taken=taken)
 
-            res = solve_with_progress(solve, rows, report)
+            if progress is False:  # nobody to tell: solved in this thread (no worker to start, ~1 ms)
+                res = solve(np.zeros(2, dtype=np.int64))
+            else:
+                res = solve_with_progress(solve, rows, report)
             all_widths.extend(res.widths)
             objective[:] = res.objective
             exact_error[:] = res.exact_error
