@@ -13,10 +13,12 @@ spatial/angular weighted error; with ``window=k`` the error of a lens on scanlin
 of its errors on scanlines ``r-k .. r+k`` (clipped at the print's edges). Pixel values and the
 reported ``row_error`` are always the exact box means and errors of the scanline itself.
 
-Scanlines are solved in blocks in parallel with numba; each scanline is independent, so results do not
-depend on the thread count. Without a window each scanline is solved in one pass on one thread (its tables,
-program and pixels while its centred copy is in that core's cache; one scanline's tables per thread); with
-one, a block's error tables (its targets and their window's halo) are held at a time, never all of them.
+Scanlines are solved in parallel with numba; each scanline is independent, so results do not depend on
+the thread count. Without a window every scanline of the grid goes in one parallel call: each thread takes
+the next scanline from an atomic counter when it comes free (:mod:`lenticad.solver.scheduling`) and solves it
+in one pass (its tables, program and pixels while its centred copy is in that core's cache; one scanline's
+tables per thread), while the calling thread reports progress. With a window the scanlines go in blocks, and
+a block's error tables (its targets and their window's halo) are held at a time, never all of them.
 """
 
 from __future__ import annotations
