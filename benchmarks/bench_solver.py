@@ -4,8 +4,9 @@ from 1 to 25 pixels, 25 angular samples, RGB; Matlab on 12 threads: about 2 minu
     python benchmarks/bench_solver.py            # full scale, updates benchmarks/RESULTS.md
     python benchmarks/bench_solver.py --quick    # 1/8 of the scanlines, prints only
 
-Reports wall time of ``lenticad.solver.distribute`` (JIT compilation excluded: warmed up first; the pinhole rows
-and the default optics row the fastest of 3 solves, every other row one solve),
+Reports wall time of ``lenticad.solver.distribute`` (JIT compilation excluded: warmed up first; the pinhole row
+the fastest of 9 solves, with their median and slowest, the 1-thread pinhole and the default optics rows the
+fastest of 3, every other row one solve),
 the process's peak resident memory (``ru_maxrss``, which includes the 0.73 GB float32 input grid),
 and the speed-up over the plainest correct implementation (``naive_distribute_scanline``: every lens
 error from scratch, DP in Python), both timed on the same subset of scanlines in this run.
@@ -74,17 +75,21 @@ def main() -> None:
 
     rows_out = []
 
+    spread = {}  # label -> every solve's time, for the headline rows
+
     def timed(label, reps=1, **kw):
-        """The fastest of ``reps`` solves (the headline rows take 3: this VM's speed drifts between runs)."""
-        dt = float("inf")
+        """The fastest of ``reps`` solves (the headline rows take several: this VM's speed drifts between runs)."""
+        times = []
         for _ in range(reps):
             t = time.perf_counter()
             layout = distribute(grid, widths, progress=False, **kw)
-            dt = min(dt, time.perf_counter() - t)
-        rows_out.append((label, dt, layout))
-        return dt, layout
+            times.append(time.perf_counter() - t)
+        rows_out.append((label, min(times), layout))
+        spread[label] = times
+        return min(times), layout
 
-    t_main, layout = timed("pinhole error (paper; `distribute`'s default), fastest of 3", reps=3)
+    pinhole_label = "pinhole error (paper; `distribute`'s default), fastest of 9"
+    t_main, layout = timed(pinhole_label, reps=9)
     peak_main = peak_rss_gb()
     from lenticad.layout import Sampling as _Sampling
     from lenticad.solver.optics_model import viewing_for
@@ -164,8 +169,9 @@ def main() -> None:
         f"- Peak resident memory: {peak_before:.2f} GB with the input grid built, **{peak_main:.2f} GB** after the "
         f"default solve, {peak_rss_gb():.2f} GB after every row of the table (without a window each thread holds "
         "one scanline's error tables; windowed solves hold one block of 32 scanlines' tables at a time).",
-        f"- Pinhole solve: **{t_main:.2f} s** on 2 threads, {t_one:.2f} s on 1 thread (target: <= 1 s, moonshot "
-        f"0.5 s).",
+        f"- Pinhole solve: **{t_main:.2f} s** on 2 threads (of its 9 solves: median "
+        f"{np.median(spread[pinhole_label]):.2f} s, slowest {max(spread[pinhole_label]):.2f} s), {t_one:.2f} s on "
+        "1 thread (target: <= 1 s, moonshot 0.5 s).",
         f"- Optics solve: **{t_optics:.2f} s** on 2 threads, {t_optics_one:.2f} s on 1 thread (target: <= 10 s), peak "
         f"{peak_optics:.2f} GB; its transfer matrices (printed lenses, {len(transfer)} widths, 64 rays x 8 angles "
         f"per sample; designs from the cache) took {t_transfer:.2f} s more.",
