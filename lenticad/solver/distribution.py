@@ -525,9 +525,9 @@ def _solve_block(
 
 @numba.njit(cache=True)
 def _rows_scratch(threads, C, U, n, K, max_w, weighted, optics, steps):  # pragma: no cover - compiled
-    """The per-thread scratch of :func:`_solve_rows` (leading axis: numba's thread id), allocated once per
-    solve and kept across its blocks: fresh megabyte buffers per call cost page faults, which two threads
-    take in turn."""
+    """The per-thread scratch of :func:`_solve_rows` (leading axis: the ``prange`` chunk, one per thread),
+    allocated once per solve: fresh megabyte buffers per block cost page faults, which two threads take in
+    turn. Fewer chunks than threads is allowed (the kernel then runs that many)."""
     T = max(1, threads)
     scanline = (
         np.empty((T, C, U, n)),
@@ -587,7 +587,7 @@ def _solve_rows(
     program and pixels in one pass, on one thread, while its centred copy and tables are still in that core's
     cache. The same kernels in the same order as the two-phase form, so the same bits.
 
-    ``scratch`` is :func:`_rows_scratch`. ``taken`` (2,) int64, zero on entry: ``taken[0]`` counts the
+    ``scratch`` is :func:`rows_scratch`'s. ``taken`` (2,) int64, zero on entry: ``taken[0]`` counts the
     scanlines handed out (each thread takes the next one when it comes free,
     :func:`~lenticad.solver.scheduling.fetch_add`; setting it to ``rows`` from outside stops the solve after
     the scanlines in hand), ``taken[1]`` those finished (for a progress bar). Releases the GIL."""
