@@ -174,3 +174,68 @@ def test_cli_returns_130_when_an_interrupt_was_swallowed(tmp_path, capsys, monke
     assert not interrupted()  # nothing carries over to code run after the CLI returned
     atomic_write_bytes(tmp_path / "after.bin", b"x")
     assert (tmp_path / "after.bin").read_bytes() == b"x"
+
+
+def test_cli_reports_an_interrupt_that_broke_a_library_as_the_interrupt(tmp_path, capsys, monkeypatch, python_sigint):
+    # the CI failure of 2026-12-15 (second kind): SIGINT landed in numba's LLVM object-cache callback,
+    # Python printed "Exception ignored" with a traceback, and numba then raised "RuntimeError: no compiled
+    # object yet": the run exited 1 with a traceback instead of 130
+    import lenticad.cli as cli
+
+    def breaking_app(**kwargs):
+        _SignalsInDel()
+        raise RuntimeError("no compiled object yet for <Library 'exact_error_table'>")
+
+    monkeypatch.setattr(cli, "app", breaking_app)
+    assert cli.main(["version"]) == 130
+    err = capsys.readouterr().err
+    assert "lenticad: interrupted" in err and "Traceback" not in err and "Exception ignored" not in err
+
+
+def test_an_error_without_an_interrupt_is_not_reported_as_one(monkeypatch, python_sigint):
+    import lenticad.cli as cli
+
+    def failing_app(**kwargs):
+        raise RuntimeError("a real bug")
+
+    monkeypatch.setattr(cli, "app", failing_app)
+    with pytest.raises(RuntimeError, match="a real bug"):
+        cli.main(["version"])
+
+
+def test_a_swallowed_interrupt_prints_no_traceback_from_a_real_process(tmp_path):
+    # from outside, as a shell sees it: stderr has the one line, no "Exception ignored" traceback
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent(
+        """
+        import gc, os, signal, sys, time
+        import lenticad.cli as cli
+
+        class SignalsInDel:
+            def __del__(self):
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+
+        def breaking_app(**kwargs):
+            SignalsInDel()
+            gc.collect()
+            raise RuntimeError("no compiled object yet")
+
+        cli.app = breaking_app
+        sys.exit(cli.main(["version"]))
+        """
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        encoding="utf-8",
+        errors="replace",
+        timeout=120,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr.strip() == "lenticad: interrupted", proc.stderr
