@@ -203,38 +203,61 @@ def test_an_error_without_an_interrupt_is_not_reported_as_one(monkeypatch, pytho
         cli.main(["version"])
 
 
-def test_a_swallowed_interrupt_prints_no_traceback_from_a_real_process(tmp_path):
-    # from outside, as a shell sees it: stderr has the one line, no "Exception ignored" traceback
+def test_ctrl_c_inside_numbas_compile_callback_exits_130_without_a_traceback(tmp_path):
+    # the CI failure itself, reproduced with the real libraries in a real process: SIGINT arrives inside
+    # LLVM's object-cache callback while numba compiles a cached kernel, so numba later raises
+    # "RuntimeError: no compiled object yet" while saving its cache
     import signal
     import subprocess
     import sys
     import textwrap
 
+    (tmp_path / "kernel_module.py").write_text(
+        textwrap.dedent(
+            """
+            import numba
+
+            @numba.njit(cache=True)
+            def interrupted_kernel(x):
+                return x + 1.0
+            """
+        )
+    )
     script = textwrap.dedent(
         """
-        import gc, os, signal, sys, time
+        import os, signal, sys, time
+        import numba.core.codegen as codegen
+
+        original = codegen.CPUCodeLibrary._object_compiled_hook.__func__
+
+        def hook(cls, ll_module, buf):
+            if "interrupted_kernel" in ll_module.name:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)  # the handler runs here, inside the ctypes callback
+            return original(cls, ll_module, buf)
+
+        codegen.CPUCodeLibrary._object_compiled_hook = classmethod(hook)
         import lenticad.cli as cli
 
-        class SignalsInDel:
-            def __del__(self):
-                os.kill(os.getpid(), signal.SIGINT)
-                time.sleep(0.05)
+        def compiling_app(**kwargs):
+            import kernel_module
 
-        def breaking_app(**kwargs):
-            SignalsInDel()
-            gc.collect()
-            raise RuntimeError("no compiled object yet")
+            kernel_module.interrupted_kernel(1.0)
+            return 0
 
-        cli.app = breaking_app
+        cli.app = compiling_app
         sys.exit(cli.main(["version"]))
         """
     )
+    python_path = os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])
     proc = subprocess.run(
         [sys.executable, "-c", script],
         capture_output=True,
         encoding="utf-8",
         errors="replace",
-        timeout=120,
+        timeout=300,
+        cwd=tmp_path,
+        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PYTHONPATH": python_path},
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     assert proc.returncode == 130, proc.stderr
