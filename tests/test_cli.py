@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -180,15 +181,13 @@ def test_version_short_help_and_python_m(capsys):
     assert done.returncode == 0 and done.stdout.strip() == f"lenticad {__version__}"
 
 
-def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
-    import os
+def _start_sample_run(out) -> subprocess.Popen:
+    """``python -m lenticad run`` on the shipped sample into ``out``, with SIGINT's default disposition."""
     import signal
-    import time
 
-    out = tmp_path / "out"
     # CI may run the suite as a background job, where SIGINT is ignored and a child inherits that
     # (Python then installs no KeyboardInterrupt handler): give the child the terminal's default
-    proc = subprocess.Popen(
+    return subprocess.Popen(
         [sys.executable, "-m", "lenticad", "run", str(SAMPLES / "wall_and_discs"), "-o", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -196,6 +195,14 @@ def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
         errors="replace",
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
+
+
+def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    proc = _start_sample_run(out)
     deadline = time.time() + 600  # a cold lens-design cache takes minutes
     while (
         time.time() < deadline and proc.poll() is None and not any(p.name.startswith(".") for p in tmp_path.iterdir())
@@ -301,3 +308,41 @@ def test_the_solve_assumes_the_default_scenes_viewer_unless_told(tmp_path, capsy
     assert np.array_equal(layouts["default"].widths, layouts["stream"].widths)
     assert layouts["default"].error == pytest.approx(layouts["stream"].error, rel=1e-12)
     assert layouts["default"].error != pytest.approx(layouts["every"].error, rel=1e-6)  # a different weighting
+
+
+def test_importing_the_package_or_the_cli_loads_no_heavy_library():
+    # names load on first use, so the CLI starts (and handles Ctrl-C) before numba, scipy or OCP load
+    probe = (
+        "import sys, lenticad, lenticad.cli; "
+        "print(sorted(m for m in ('numba', 'scipy', 'OCP', 'build123d', 'OpenImageIO') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "[]", done.stderr
+
+
+def test_every_public_name_and_submodule_loads_on_first_use():
+    probe = (
+        "import lenticad; "
+        "assert all(getattr(lenticad, n) is not None for n in lenticad.__all__); "
+        "assert lenticad.solver.distribute and lenticad.__version__ != '0.0.0+unknown'; "
+        "assert set(lenticad.__all__) <= set(dir(lenticad)); "
+        "import pytest; pytest.raises(AttributeError, getattr, lenticad, 'no_such_name')"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=300)
+    assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize("delay_s", [0.15, 0.3, 0.5, 1.0, 2.0])
+def test_ctrl_c_while_the_cli_starts_exits_130_in_one_line(tmp_path, delay_s):
+    # Ctrl-C before the command has started its work (Python importing the CLI and its libraries)
+    import signal
+    import time
+
+    proc = _start_sample_run(tmp_path / "out")
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    # -SIGINT: it arrived before Python had installed its handler, and the process ended as a shell's 130
+    assert proc.returncode in (130, -signal.SIGINT), err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert os.listdir(tmp_path) == []
