@@ -181,6 +181,23 @@ def test_version_short_help_and_python_m(capsys):
     assert done.returncode == 0 and done.stdout.strip() == f"lenticad {__version__}"
 
 
+def test_the_installed_console_script_runs(tmp_path):
+    # the `lenticad` command a shop types: pip's wrapper script beside this interpreter
+    from pathlib import Path
+
+    from lenticad import __version__
+
+    script = Path(sys.executable).parent / ("lenticad.exe" if sys.platform == "win32" else "lenticad")
+    if not script.exists():
+        pytest.skip(f"no console script at {script}: the package is not installed in this environment")
+    done = subprocess.run([str(script), "--version"], capture_output=True, encoding="utf-8", timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == f"lenticad {__version__}", done.stderr
+    bad = subprocess.run(
+        [str(script), "optimize", "no/such/folder", "-o", "x"], capture_output=True, encoding="utf-8", cwd=tmp_path
+    )
+    assert bad.returncode == 2 and bad.stderr.startswith("lenticad: error:") and "Traceback" not in bad.stderr
+
+
 def _start_sample_run(out) -> subprocess.Popen:
     """``python -m lenticad run`` on the shipped sample into ``out``, with SIGINT's default disposition."""
     import signal
