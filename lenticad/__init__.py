@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+import types
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
@@ -77,6 +79,27 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     """The module's names, the lazily loaded public ones included."""
     return sorted(set(globals()) | set(_LAZY))
+
+
+class _Package(types.ModuleType):
+    """The package's module type: a public name spelled like a submodule keeps its meaning.
+
+    ``lenticad.simulate`` is the function ``simulate_pinhole`` and also the name of the subpackage
+    ``lenticad/simulate``. Importing a submodule makes Python set it as an attribute of its package,
+    which would hide the function once anything had imported ``lenticad.simulate.*``. (Eager imports hid
+    the clash: the function was bound after the subpackage had loaded.) The import system's attribute is
+    dropped here; the submodule stays in :data:`sys.modules`, where ``from lenticad.simulate import ...``
+    finds it.
+    """
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        """Set an attribute, except a submodule over the public name of the same spelling."""
+        if name in _LAZY and isinstance(value, types.ModuleType) and value.__name__ == f"{__name__}.{name}":
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [

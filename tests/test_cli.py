@@ -347,6 +347,15 @@ def test_every_public_name_and_submodule_loads_on_first_use():
     )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=300)
     assert done.returncode == 0, done.stderr
+    # `simulate` is a function and a subpackage: the function wins whichever loads first
+    for first in ("import lenticad.simulate.render", "import lenticad; lenticad.simulate"):
+        probe = (
+            f"{first}; import lenticad.simulate.effects, lenticad; from lenticad import simulate; "
+            "from lenticad.simulate import simulate_pinhole; "
+            "assert lenticad.simulate is simulate is simulate_pinhole, lenticad.simulate"
+        )
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=300)
+        assert done.returncode == 0, (first, done.stderr)
 
 
 @pytest.mark.parametrize("delay_s", [0.15, 0.3, 0.5, 1.0, 2.0])
