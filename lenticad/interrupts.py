@@ -19,7 +19,7 @@ import contextlib
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 _pending = False
@@ -43,7 +43,7 @@ def raise_if_interrupted() -> None:
         raise KeyboardInterrupt
 
 
-def _quiet_unraisable(previous: Any) -> Any:
+def _quiet_unraisable(previous: Callable[[Any], object]) -> Callable[[Any], None]:
     """An unraisable hook that drops a recorded :class:`KeyboardInterrupt` and passes the rest on."""
 
     def hook(unraisable: Any) -> None:
@@ -77,9 +77,7 @@ def recording_interrupts() -> Iterator[None]:
         sys.unraisablehook = _quiet_unraisable(previous_hook)
     try:
         yield
-    except KeyboardInterrupt:
-        raise
-    except Exception as exc:
+    except Exception as exc:  # KeyboardInterrupt is not an Exception: it passes through as it is
         if _pending:  # the interrupt broke the code it landed in, which failed later: it is still Ctrl-C
             raise KeyboardInterrupt from exc
         raise
