@@ -337,6 +337,30 @@ def test_importing_the_package_or_the_cli_loads_no_heavy_library():
     assert done.returncode == 0 and done.stdout.strip() == "[]", done.stderr
 
 
+def test_reading_a_layout_and_asking_the_cli_for_help_load_no_heavy_library(tmp_path):
+    # the README's promise: a script that only reads layouts, and `lenticad --version` / `-h`, start no
+    # numba, scipy or OCP
+    from helpers import make_layout
+
+    from lenticad.layout import save_layout
+
+    save_layout(make_layout([[1, 2, 5, 2]], seed=1), tmp_path / "lay")
+    probe = "\n".join(
+        [
+            "import contextlib, io, sys",
+            "import lenticad, lenticad.cli",
+            f"assert lenticad.load_layout({str(tmp_path / 'lay')!r}).sampling.columns == 10",
+            "out = io.StringIO()",
+            "with contextlib.redirect_stdout(out):",
+            "    codes = [lenticad.cli.main(['--version']), lenticad.cli.main(['-h'])]",
+            "assert codes == [0, 0] and 'Exit codes' in out.getvalue(), codes",
+            "print(sorted(m for m in ('numba', 'scipy', 'OCP', 'build123d', 'OpenImageIO') if m in sys.modules))",
+        ]
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=120)
+    assert done.returncode == 0 and done.stdout.strip().splitlines()[-1] == "[]", done.stdout + done.stderr
+
+
 def test_every_public_name_and_submodule_loads_on_first_use():
     probe = (
         "import lenticad; "
