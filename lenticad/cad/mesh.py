@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
 from .geometry import Arc, Box, PrintGeometry, ProfileFace
 from .tiles import Strip
 
@@ -255,11 +256,12 @@ def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):
     ~1e-10 mm): each is put back exactly on the input vertex it came from, so that heights shared with the
     margin frame (the print's top plane) stay exactly equal and the union leaves no slivers.
     """
-    import manifold3d as m3d
     from scipy.spatial import cKDTree
 
+    from .regions import nonzero_section
+
     src = [np.ascontiguousarray(p, dtype=np.float64) for p in polys]
-    cs = m3d.CrossSection(src, m3d.FillRule.NonZero)
+    cs = nonzero_section(src)
     merged = [np.asarray(p, dtype=np.float64) for p in cs.to_polygons()]
     if merged:
         exact = np.concatenate(src, axis=0)

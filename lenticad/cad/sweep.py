@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
+
 #: Clipper2 (manifold3d's CrossSection) moves points by ~2e-9 mm: output points within this of an exact
 #: input point are put back on it, and points within this of an edge are on it (mm).
 SNAP_MM = 1e-7
@@ -437,9 +439,9 @@ def _split(pts: np.ndarray, off: np.ndarray) -> list[np.ndarray]:
 
 
 def _cross_section(pts: np.ndarray, off: np.ndarray):
-    import manifold3d as m3d
+    from .regions import nonzero_section
 
-    return m3d.CrossSection(_split(pts, off), m3d.FillRule.NonZero)
+    return nonzero_section(_split(pts, off))
 
 
 @dataclass

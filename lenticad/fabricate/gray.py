@@ -33,6 +33,7 @@ from scipy import fft as sfft
 from scipy import ndimage
 from scipy.sparse.linalg import LinearOperator, cg
 
+from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
 from ..exceptions import ParameterError
 from ..lightfield import linear_to_srgb, srgb_to_linear
 

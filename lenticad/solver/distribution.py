@@ -32,6 +32,7 @@ import numba
 import numpy as np
 from numba import prange
 
+from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
 from ..exceptions import ParameterError
 from ..layout import Layout, Sampling, ScanlineLayout
 from .errors import (

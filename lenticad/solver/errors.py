@@ -32,6 +32,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
+
 
 def angular_bins(angular_samples: int, widths: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Overlap weights of every lens bin with the angular samples, as a compressed table.

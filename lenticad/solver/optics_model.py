@@ -45,6 +45,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
 from .errors import angular_bins, column_prefix
 
 #: Lens positions solved together by :func:`optics_error_table` (the vectorised inner length). Its three

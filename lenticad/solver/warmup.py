@@ -1,14 +1,14 @@
 """The solver's compiled kernels: are they cached, and compile (or load) them up front.
 
-numba compiles a kernel at its first call in a process, or loads it from its on-disk cache
-(``__pycache__/*.nbi``, ``*.nbc`` beside the module, or ``$NUMBA_CACHE_DIR``). The first compile
+numba compiles a kernel at its first call in a process, or loads it from its on-disk cache (a folder
+keyed on the kernel sources, :mod:`lenticad.kernel_cache`: under ``__pycache__`` beside the module, or
+``$NUMBA_CACHE_DIR``). The first compile
 takes seconds; doing it on a one-scanline slice of the real problem, before the solve's progress
 bar starts, lets the command say so instead of looking hung.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,12 +21,12 @@ KERNEL_MODULES = ("errors", "optics_model")
 
 def kernels_cached() -> bool:
     """True when every solver kernel module has a numba cache index on disk (then it is loaded, not compiled)."""
+    from ..kernel_cache import cache_folder
+
     here = Path(__file__).resolve().parent
-    roots = [here / "__pycache__"]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
     for module in KERNEL_MODULES:
-        if not any(next(root.rglob(f"{module}.*.nbi"), None) for root in roots if root.is_dir()):
+        folder = cache_folder(here / f"{module}.py")
+        if folder is None or next(folder.glob(f"{module}.*.nbi"), None) is None:
             return False
     return True
 

@@ -22,9 +22,11 @@ def boolean_volume(pieces: list[Piece]) -> float:
     """manifold3d's union of the extruded prisms (no lenticad meshing)."""
     import manifold3d as m3d
 
+    # the non-zero fill rule: a named constructor from manifold3d 4.0, a FillRule argument before
+    nonzero = getattr(m3d.CrossSection, "non_zero", None) or (lambda c: m3d.CrossSection(c, m3d.FillRule.NonZero))
     parts = []
     for p in pieces:
-        cs = m3d.CrossSection([np.asarray(lp, dtype=np.float64) for lp in p.loops], m3d.FillRule.NonZero)
+        cs = nonzero([np.asarray(lp, dtype=np.float64) for lp in p.loops])
         parts.append(cs.extrude(p.y1 - p.y0).translate((0.0, 0.0, p.y0)))  # (x, z) -> (x, y), y -> z here
     return m3d.Manifold.batch_boolean(parts, m3d.OpType.Add).volume()
 
