@@ -75,9 +75,10 @@ def _imports(path: Path) -> set[Path]:
     return found
 
 
-def kernel_sources() -> list[Path]:
+@functools.lru_cache(maxsize=1)
+def kernel_sources() -> tuple[Path, ...]:
     """Every package source a kernel can depend on, sorted: the modules that use numba and, transitively,
-    the lenticad modules they import."""
+    the lenticad modules they import (found once per process; :func:`sources_hash` follows their edits)."""
     todo = [p for p in PACKAGE_DIR.rglob("*.py") if any(m in p.read_text(encoding="utf-8") for m in _KERNEL_MARKERS)]
     seen: set[Path] = set()
     while todo:
@@ -86,7 +87,7 @@ def kernel_sources() -> list[Path]:
             continue
         seen.add(path)
         todo.extend(_imports(path) - seen)
-    return sorted(seen)
+    return tuple(sorted(seen))
 
 
 @functools.cache

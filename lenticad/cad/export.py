@@ -365,6 +365,8 @@ def export_part(job: dict) -> dict:
         result["chordal_deviation_mm"] = mesh.deviation_mm
         result["pinch_notches"] = mesh.pinches  # where scanlines only touched along an edge (see cad.sweep)
         result["mesher"] = mesh.mesher  # per mesh: "sweep" (built from the profiles) or "boolean" (fallback)
+        if mesh.fallback_reasons:
+            result["mesher_fallback"] = mesh.fallback_reasons  # per boolean mesh, why the sweep did not close
     else:  # "step": both materials' STEP files, then the assembly
         occt = job.get("step_writer", "lenticad") == "occt"
         solids = None
@@ -474,6 +476,16 @@ def _merge(strip: Strip, pieces: list[dict]) -> dict:
             entry["chordal_deviation_mm"] = piece["chordal_deviation_mm"]
             entry["pinch_notches"] = piece["pinch_notches"]
             entry["mesher"] = piece.get("mesher")
+            if piece.get("mesher_fallback"):
+                entry["mesher_fallback"] = piece["mesher_fallback"]
+                import warnings
+
+                for mat, why in piece["mesher_fallback"].items():
+                    warnings.warn(
+                        f"strip {strip.index} ({mat}): meshed by manifold3d's 3-D boolean, slower, because the "
+                        f"direct sweep did not close: {why}",
+                        stacklevel=2,
+                    )
     for piece in pieces:
         for mat, vol in piece.get("step_volume_mm3", {}).items():
             entry["materials"][mat]["step_volume_mm3"] = vol

@@ -94,6 +94,7 @@ class StripMesh:
     arrays: dict | None = None  # per material (and "print" when asked) (V, 3) float64, (T, 3) uint32
     mesher: dict | None = None  # per mesh "sweep" (built directly) or "boolean" (the fallback)
     notch_volume_mm3: dict | None = None  # per mesh, the volume the sweep's pinch notches removed
+    fallback_reasons: dict | None = None  # per mesh made by the boolean, why the sweep did not close it
 
 
 @numba.njit(cache=True)
@@ -274,13 +275,13 @@ def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):
     return _prism(merged, y0, y1)
 
 
-def swept_solid(pieces: list, notch_mm: float = PINCH_NOTCH_MM, grid_mm: float | None = None):
+def swept_solid(pieces: list, notch_mm: float = PINCH_NOTCH_MM, grid_mm: float | None = None, why: list | None = None):
     """The closed mesh of a union of y-prisms built directly (:func:`~lenticad.cad.sweep.closed_sweep`),
     notched at pinches: ``(verts, tris, notches, notch_volume_mm3)``, or None where that gives no closed
-    2-manifold."""
+    2-manifold (``why`` then gets the reason)."""
     from .sweep import closed_sweep
 
-    return closed_sweep(pieces, notch_mm, grid_mm=grid_mm)
+    return closed_sweep(pieces, notch_mm, grid_mm=grid_mm, why=why)
 
 
 def _boolean_solid(pieces: list, boxes: list[Box]):
@@ -323,9 +324,10 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
     wanted = {"clear": pieces["clear"] + box_pieces["clear"], "black": pieces["black"] + box_pieces["black"]}
     if whole:
         wanted["print"] = wanted["clear"] + wanted["black"]
-    out, pinches, arrays, mesher, notched = {}, {}, {}, {}, {}
+    out, pinches, arrays, mesher, notched, reasons = {}, {}, {}, {}, {}, {}
     for mat, ps in wanted.items():
-        swept = swept_solid(ps, grid_mm=grid)
+        why: list[str] = []
+        swept = swept_solid(ps, grid_mm=grid, why=why)
         if swept is not None:
             verts, tris, pinches[mat], notched[mat] = swept
             arrays[mat] = (verts, tris.astype(np.uint32))
@@ -336,12 +338,13 @@ def strip_meshes(geom: PrintGeometry, strip: Strip, boxes: list[Box], tol_mm: fl
                 pieces[mat] if mat != "print" else pieces["clear"] + pieces["black"], mat_boxes
             )
             mesher[mat] = "boolean"
+            reasons[mat] = "; ".join(why) or "the sweep gave no closed mesh"
             notched[mat] = None  # not measured (the boolean's notches are 2 um cubes around each pinch)
             if mat != "print":
                 out[mat] = manifold
     two = ("clear", "black")
     manifolds = _Manifolds({m: arrays[m] for m in two}, out)
-    return StripMesh(manifolds, worst, {m: pinches[m] for m in two}, arrays, mesher, notched)
+    return StripMesh(manifolds, worst, {m: pinches[m] for m in two}, arrays, mesher, notched, reasons or None)
 
 
 def mesh_arrays(manifold) -> tuple[np.ndarray, np.ndarray]:

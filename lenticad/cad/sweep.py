@@ -458,6 +458,80 @@ class _Loops:
 _NONE = _Loops(np.zeros((0, 2)), np.zeros(1, np.int64))
 
 
+class _WallEdges:
+    """The wall edges on one plane (both cross-sections' loops, each edge split at the plane's points lying on
+    it, as the walls are built), so that the caps' edges are split at the same points.
+
+    A cap's boundary runs along the cross-sections' boundaries, but its edges are pieces of their edges (cut at
+    the intersections), so deciding "this point lies on this edge" again for a cap edge can differ from the
+    decision for the wall edge it lies along where two boundaries cross within a grid step of a vertex (a
+    near-miss a train-scale print meets a few times per strip): the cap and the wall then split the same
+    segment differently and the mesh has open edges. :meth:`follow` takes each cap edge's splits from the wall
+    chain that holds both of its ends instead."""
+
+    #: the most wall points between a cap edge's ends that are taken as its splits
+    MAX_SPLITS = 8
+
+    def __init__(self, U, order, xs, loop_sets, eps):
+        self.m = np.int64(len(U))
+        self.chains: list[np.ndarray] = []
+        for idx, off in loop_sets:
+            if len(off) < 2:
+                continue
+            r, s = _refine(U, order, xs, idx, off, eps)
+            self.chains += [r[s[off[i] + i] : s[off[i + 1] + i]] for i in range(len(off) - 1)]
+        if self.chains:
+            heads = np.concatenate(self.chains)
+            tails = np.concatenate([np.roll(c, -1) for c in self.chains])
+            self.keys = np.unique(np.concatenate([heads * self.m + tails, tails * self.m + heads]))
+        else:
+            self.keys = np.zeros(0, np.int64)
+        self._where: dict[int, list[tuple[int, int]]] | None = None
+
+    def _positions(self) -> dict[int, list[tuple[int, int]]]:
+        if self._where is None:
+            self._where = {}
+            for ci, c in enumerate(self.chains):
+                for pos, v in enumerate(c.tolist()):
+                    self._where.setdefault(v, []).append((ci, pos))
+        return self._where
+
+    def _path(self, u: int, v: int) -> list[int] | None:
+        """The wall points strictly between ``u`` and ``v`` along a wall chain holding both (the shortest)."""
+        best = None
+        for ci, pos in self._positions().get(u, ()):
+            c = self.chains[ci]
+            n = len(c)
+            for step in (1, -1):
+                between = []
+                for j in range(1, self.MAX_SPLITS + 2):
+                    w = int(c[(pos + step * j) % n])
+                    if w == v:
+                        if best is None or len(between) < len(best):
+                            best = between
+                        break
+                    between.append(w)
+        return best
+
+    def follow(self, chain: np.ndarray) -> np.ndarray:
+        """A cap loop (point ids, cyclic) with every edge that is no wall edge replaced by the wall's splits."""
+        if not len(self.keys) or len(chain) < 2:
+            return chain
+        nxt = np.roll(chain, -1)
+        keys = chain * self.m + nxt
+        pos = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
+        odd = np.nonzero(self.keys[pos] != keys)[0]
+        if not len(odd):
+            return chain
+        out: list[int] = []
+        todo = set(odd.tolist())
+        for i, (u, v) in enumerate(zip(chain.tolist(), nxt.tolist())):
+            out.append(u)
+            if i in todo:
+                out += self._path(u, v) or []
+        return np.asarray(out, dtype=np.int64)
+
+
 @dataclass
 class _Plane:
     U: np.ndarray  # (m, 2) its distinct points
@@ -466,6 +540,7 @@ class _Plane:
     below: np.ndarray  # point indices of the lower interval's loops (its cross-section's points, in order)
     above: np.ndarray
     caps: np.ndarray  # (T, 3) local point indices, wound outwards
+    eps: float  # a point this close to an edge (mm) splits it, on walls and caps alike
 
 
 class Sweep:
@@ -491,6 +566,7 @@ class Sweep:
             self.cover.append(tuple(i for i, p in enumerate(self.pieces) if p.y0 <= a and p.y1 >= b))
         self._sections: dict = {}
         self._planes: dict = {}
+        self.variant: dict[int, int] = {}  # plane index -> index into VARIANTS, where the first did not close
         self._union: dict = {}
         self.grid = _grid(self.exact, 4 * SNAP_MM)  # a hash grid of the exact points, to snap back to
         # points this close to an edge are on it: rounding an intersection to the grid moves it up to
@@ -514,6 +590,14 @@ class Sweep:
         keep, off = _clean_loops(pts, off)
         return _Loops(np.ascontiguousarray(pts[keep]), off, np.ascontiguousarray(raw))
 
+    #: How close (in grid steps) a point must be to an edge to split it, per try: the first closes all but a
+    #: few planes of a train-scale strip; a plane whose edges do not pair up is rebuilt with the next
+    #: (:func:`closed_sweep`). Where two boundaries cross at a shallow angle within a grid step of a vertex,
+    #: the rounded crossing and the vertex are both about a grid step from both boundaries, so which of them
+    #: splits which edge depends on this distance; in 300 seeded such crossings the first closed 294, the
+    #: second 5 and the third 1 (tests/cad/test_sweep.py draws 120 of them).
+    VARIANTS = (1.0, 0.5, 2.0, 0.25, 4.0)
+
     def section(self, k: int, cuts: tuple) -> _Loops:
         """Interval ``k``'s cross-section less the rectangles ``cuts`` ((x0, z0, x1, z1) each)."""
         key = (k, cuts)
@@ -533,10 +617,13 @@ class Sweep:
         return self._sections[key]
 
     def plane(self, k: int, below_key, above_key) -> _Plane:
-        """Plane ``Y[k]`` between two cross-sections (keys for :meth:`section`, None: nothing)."""
-        key = (k, below_key, above_key)
+        """Plane ``Y[k]`` between two cross-sections (keys for :meth:`section`, None: nothing), built with the
+        plane's variant (:attr:`VARIANTS`, ``self.variant[k]``, default the first)."""
+        v = self.variant.get(k, 0)
+        key = (k, below_key, above_key, v)
         if key in self._planes:
             return self._planes[key]
+        eps = self.VARIANTS[v] * self.eps
         below = self.section(*below_key) if below_key else _NONE
         above = self.section(*above_key) if above_key else _NONE
         import manifold3d as m3d
@@ -556,12 +643,16 @@ class Sweep:
         order = np.argsort(U[:, 0], kind="mergesort")
         xs = np.ascontiguousarray(U[order, 0])
         caps = []
+        walls = None
         for loops, first, flip in ((starts, nb + na, False), (ends, nb + na + ns, True)):
             if loops.empty:
                 continue
             idx = inv[first : first + len(loops.pts)]
-            r, s = _refine(U, order, xs, idx, loops.off, self.eps)
+            r, s = _refine(U, order, xs, idx, loops.off, eps)
             chains = [r[s[loops.off[i] + i] : s[loops.off[i + 1] + i]] for i in range(len(loops.off) - 1)]
+            if walls is None:
+                walls = _WallEdges(U, order, xs, [(inv[:nb], below.off), (inv[nb : nb + na], above.off)], eps)
+            chains = [walls.follow(c) for c in chains]
             local = np.asarray(m3d.triangulate([U[c] for c in chains]), dtype=np.int64)
             ids = np.concatenate(chains)[local]
             # a loop touching itself (or another) at a point holds it twice: a triangle joining both copies
@@ -576,6 +667,7 @@ class Sweep:
             inv[:nb],
             inv[nb : nb + na],
             np.concatenate(caps) if caps else np.zeros((0, 3), np.int64),
+            eps,
         )
         self._planes[key] = pl
         return pl
@@ -601,8 +693,8 @@ class Sweep:
             if sec.empty:
                 continue
             p0, p1 = planes[k], planes[k + 1]
-            r0, s0 = _refine(p0.U, p0.order, p0.xs, p0.above, sec.off, self.eps)
-            r1, s1 = _refine(p1.U, p1.order, p1.xs, p1.below, sec.off, self.eps)
+            r0, s0 = _refine(p0.U, p0.order, p0.xs, p0.above, sec.off, p0.eps)
+            r1, s1 = _refine(p1.U, p1.order, p1.xs, p1.below, sec.off, p1.eps)
             tris.append(_walls(p0.U, p1.U, r0, s0, r1, s1, sec.off, base[k], base[k + 1]))
         if not tris:
             return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
@@ -659,11 +751,33 @@ def _interval_of(Y: np.ndarray, ys: np.ndarray, cover: list) -> int:
     return min(beside, key=lambda j: Y[j + 1] - Y[j]) if beside else min(k, len(cover) - 1)
 
 
-def closed_sweep(pieces: list[Piece], notch_mm: float, rounds: int = 3, grid_mm: float | None = None):
+def _bad_planes(Y: np.ndarray, verts: np.ndarray, tris: np.ndarray) -> set[int]:
+    """The planes (indices into ``Y``) holding an end of a directed edge that has no reverse, or that is used
+    more than once without being a pinch (both directions twice)."""
+    t = np.asarray(tris, dtype=np.int64)
+    d = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    n = np.int64(len(verts))
+    key, rev = d[:, 0] * n + d[:, 1], d[:, 1] * n + d[:, 0]
+    uk, cnt = np.unique(key, return_counts=True)
+    pos = np.minimum(np.searchsorted(uk, rev), len(uk) - 1)
+    has_rev = uk[pos] == rev
+    fwd, back = cnt[np.searchsorted(uk, key)], np.where(has_rev, cnt[pos], 0)
+    bad = ~has_rev | ((fwd > 1) & (fwd != back))
+    ids = np.unique(d[bad].ravel())
+    return {int(k) for k in np.searchsorted(Y, verts[ids, 1])}
+
+
+def closed_sweep(
+    pieces: list[Piece], notch_mm: float, rounds: int = 3, grid_mm: float | None = None, why: list | None = None
+):
     """The closed mesh of the union of ``pieces``: ``(verts (V, 3), tris (T, 3) int64, notches,
     notch_volume_mm3)``, with a notch ``notch_mm`` wide cut where parts touch only along an edge or at a
     point (the volume they removed); None when no closed 2-manifold results (the caller falls back to a
-    3-D boolean). Vertices lie on ``grid_mm`` (default :func:`mesh_grid_mm` of the largest coordinate)."""
+    3-D boolean; ``why``, a list, then gets the reason). Vertices lie on ``grid_mm`` (default
+    :func:`mesh_grid_mm` of the largest coordinate).
+
+    A plane whose edges do not pair up is rebuilt with the next of :attr:`Sweep.VARIANTS` (the others are
+    kept), until every plane closes or one has tried them all."""
     if not pieces:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), 0, 0.0
     sweep = Sweep(pieces, grid_mm)
@@ -671,10 +785,27 @@ def closed_sweep(pieces: list[Piece], notch_mm: float, rounds: int = 3, grid_mm:
     notches = 0
     unnotched = None
     for _ in range(rounds + 1):
-        verts, tris = sweep.mesh({k: tuple(v) for k, v in cuts.items()})
-        report = check_closed(verts, tris)
-        edges, points = report["pinch_edges"], report["pinched_vertex_ids"]
-        if report["open_edges"] or report["repeated_edges"] != 2 * len(edges):
+        for _attempt in range(len(Sweep.VARIANTS)):
+            verts, tris = sweep.mesh({k: tuple(v) for k, v in cuts.items()})
+            report = check_closed(verts, tris)
+            edges, points = report["pinch_edges"], report["pinched_vertex_ids"]
+            if not report["open_edges"] and report["repeated_edges"] == 2 * len(edges):
+                break
+            bad = _bad_planes(sweep.Y, verts, tris)
+            spent = [k for k in bad if sweep.variant.get(k, 0) + 1 >= len(Sweep.VARIANTS)]
+            if spent or not bad:
+                if why is not None:
+                    y = ", ".join(f"{sweep.Y[k]:g}" for k in sorted(spent or bad)[:5])
+                    why.append(
+                        f"{report['open_edges']} open and {report['repeated_edges'] - 2 * len(edges)} repeated "
+                        f"edges at y = {y} mm after every way of splitting edges ({len(Sweep.VARIANTS)})"
+                    )
+                return None
+            for k in bad:
+                sweep.variant[k] = sweep.variant.get(k, 0) + 1
+        else:
+            if why is not None:
+                why.append(f"planes still open after {len(Sweep.VARIANTS)} rebuilds")
             return None
         volume = mesh_volume(verts, tris)
         unnotched = volume if unnotched is None else unnotched
@@ -687,4 +818,6 @@ def closed_sweep(pieces: list[Piece], notch_mm: float, rounds: int = 3, grid_mm:
             lo, hi = g.min(axis=0) - notch_mm, g.max(axis=0) + notch_mm
             cuts.setdefault(k, []).append((float(lo[0]), float(lo[2]), float(hi[0]), float(hi[2])))
             notches += 1
+    if why is not None:
+        why.append(f"pinches left after {rounds} rounds of notches")
     return None

@@ -132,3 +132,59 @@ def test_strip_meshes_falls_back_to_the_boolean_when_the_sweep_cannot_close(monk
         # and the notches (the sweep's run along a slab, the boolean's are 2 um cubes, ~1e-8 mm³ each)
         area = 0.5 * np.linalg.norm(np.cross(vs[ts[:, 1]] - vs[ts[:, 0]], vs[ts[:, 2]] - vs[ts[:, 0]]), axis=1).sum()
         assert abs(va - vb) <= swept.notch_volume_mm3[mat] + mesh_grid_mm(10.0) * area
+
+
+def _lens_top(x0: float, x1: float, step: float, z0: float, slope: float, xc: float) -> np.ndarray:
+    """A closed loop: a flat bottom at z = 0 and a sampled straight top z0 + slope (x - xc) from x1 back to x0."""
+    xs = np.arange(x1, x0 - 1e-12, -step)
+    top = np.stack([xs, z0 + slope * (xs - xc)], axis=1)
+    return np.concatenate([np.array([[x0, 0.0], [x1, 0.0]]), top])
+
+
+def test_shallow_crossings_near_a_vertex_still_close():
+    """Two scanlines whose top surfaces cross at a shallow angle a few grid steps from a vertex of one of them
+    (where rounding the crossing to the grid leaves two points a grid step from both boundaries, and each edge
+    once decided alone which lay on it: open edges at train scale, then the 3-D boolean): every case closes."""
+    grid = mesh_grid_mm(500.0)  # a train-scale print's grid (0.12 um)
+    rng = np.random.default_rng(7)
+    failed = []
+    for case in range(120):
+        xc = 400.0 + rng.uniform(-1, 1)
+        angle = rng.uniform(0.005, 0.1)  # radians between the two tops
+        step_b, step_a = rng.uniform(0.05, 0.12), rng.uniform(0.2, 0.3)
+        x0, x1 = xc - 1.0, xc + 1.0
+        b = _lens_top(x0, x1, step_b, 39.0, -0.2, xc)
+        # put A's crossing with B within 0..12 grid steps of one of B's vertices
+        vertex_x = b[2 + int(np.argmin(np.abs(b[2:, 0] - xc))), 0]
+        cross_x = vertex_x + rng.uniform(-12, 12) * grid
+        a = _lens_top(x0, x1, step_a, 39.0 + (-0.2) * (cross_x - xc), -0.2 + angle, cross_x)
+        pieces = [Piece(0.0, 2.5, (b,)), Piece(2.5, 5.0, (a,))]
+        result = closed_sweep(pieces, NOTCH_MM, grid_mm=grid, why=(why := []))
+        if result is None:
+            failed.append((case, why))
+            continue
+        assert weld_check(result[0], result[1]) == (0, 0, 0), case
+    assert not failed
+
+
+def test_a_fallback_says_why_and_which_strip(monkeypatch, tmp_path):
+    import warnings
+
+    from helpers import make_layout
+
+    from lenticad.cad import mesh as mesh_mod
+    from lenticad.cad.export import export_print
+    from lenticad.profiles import load_profile
+
+    def refuse(pieces, why=None, **kw):
+        why.append("a reason from the sweep")
+        return None
+
+    monkeypatch.setattr(mesh_mod, "swept_solid", refuse)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        manifest = export_print(make_layout([[5, 1, 1, 3]], seed=3), load_profile(), tmp_path, step=False, jobs=1)
+    said = [str(w.message) for w in caught if "3-D boolean" in str(w.message)]
+    assert any("strip 0 (clear)" in m and "a reason from the sweep" in m for m in said), said
+    assert manifest["strips"][0]["mesher"]["clear"] == "boolean"
+    assert manifest["strips"][0]["mesher_fallback"]["clear"] == "a reason from the sweep"
