@@ -1,7 +1,8 @@
 """Export speed and size at the paper's train scale (490 x 202 mm, 0.5 x 2.5 mm pixels, ~150 lenses
 per scanline), and what accuracy costs (chordal tolerance, STEP pcurves).
 
-    python benchmarks/bench_export.py            # updates the bench_export section of benchmarks/RESULTS.md
+    python benchmarks/bench_export.py --fresh    # a fresh clone, empty numba and lens caches (README's figures)
+    python benchmarks/bench_export.py            # this tree's caches; updates the bench_export section too
     python benchmarks/bench_export.py --quick    # a 490 x 40 mm slice, prints only
 
 The layout is synthetic (random widths from the profile's candidates, ~150 elements per scanline,
@@ -23,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _fresh import cache_state, rerun_fresh  # noqa: E402
 from _results import machine_line, update_section  # noqa: E402
 
 from lenticad.cad.export import export_print  # noqa: E402
@@ -102,7 +104,10 @@ def run(layout, profile, **kw) -> tuple[float, dict]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--fresh", action="store_true", help="run in a fresh clone with empty caches")
     args = ap.parse_args()
+    if args.fresh:
+        raise SystemExit(rerun_fresh(Path(__file__), ["--quick"] if args.quick else []))
     profile = load_profile()
     height = 40.0 if args.quick else 202.0
     layout = train_layout(profile, 490.0, height)
@@ -119,9 +124,12 @@ def main() -> None:
         "## Export (`benchmarks/bench_export.py`)",
         "",
         machine_line(),
+        cache_state(),
         f"Print: 490 x {height:g} mm with margins, {layout.sampling.columns} x {layout.rows} pixels of 0.5 x 2.5 mm, "
         f"{elements:.0f} elements per scanline (synthetic layout), {len(man['strips'])} strip(s), 2 worker processes. "
-        f"Lens designs (12 widths, cached afterwards): {t_design:.1f} s, not counted below.",
+        f"Lens designs (12 widths, cached afterwards): {t_design:.1f} s, not counted below. Meshers: "
+        f"{sum(m == 'sweep' for s in man['strips'] for m in s['mesher'].values())} of "
+        f"{sum(len(s['mesher']) for s in man['strips'])} meshes swept (the rest by the 3-D boolean).",
         "",
     ]
     strips = man["strips"]
@@ -170,7 +178,7 @@ def main() -> None:
         f"each worker's build123d import), STEP writing {to['step_s']:.1f} s, {occt_gb_m2:.2f} GB per m²: the same "
         "solids (tests/cad/test_step_writer.py reads both back and compares them solid by solid).",
         "",
-        f"Rerun: `python benchmarks/bench_export.py` (measured {time.strftime('%Y-%m-%d')}).",
+        f"Rerun: `python benchmarks/bench_export.py --fresh` (measured {time.strftime('%Y-%m-%d')}).",
     ]
     text = "\n".join(lines)
     print(text)

@@ -174,18 +174,24 @@ def parse_path(text: str | None) -> tuple[float, float] | None:
 @contextlib.contextmanager
 def _stages():
     """A Rich progress display on stderr for a command's stages: ``stage(name, total)`` starts one (a
-    spinner, or a bar when ``total`` is known) and returns its ``progress(done, total)`` callback."""
+    spinner, or a bar when ``total`` is known) and returns its ``progress(done, total)`` callback. Where
+    stderr is no terminal (and not ``-q``), a line per stage and at least one every 8 s instead
+    (:class:`~lenticad.heartbeat.Heartbeat`), with the kernels compiled so far while they compile."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-    with Progress(
-        SpinnerColumn(),
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-    ) as bar:
+    with (
+        Progress(
+            SpinnerColumn(),
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+        ) as bar,
+        _heartbeat() as beat,
+        contextlib.ExitStack() as compiling,
+    ):
         current: list = []
 
         def stage(name: str, total: int | None = None):
@@ -193,9 +199,34 @@ def _stages():
                 bar.update(t, visible=False)
             task = bar.add_task(name, total=total)
             current.append(task)
+            if beat is not None:
+                beat.detail = None
+                if name.startswith("compiling"):
+                    from .heartbeat import watch_compiles
+
+                    beat.detail = compiling.enter_context(watch_compiles()).text
+                tick = beat.stage(name, total)
+
+                def progress(done, total=total):
+                    bar.update(task, completed=done, total=total)
+                    tick(done, total)
+
+                return progress
             return lambda done, total=total: bar.update(task, completed=done, total=total)
 
         yield stage
+
+
+@contextlib.contextmanager
+def _heartbeat():
+    """A :class:`~lenticad.heartbeat.Heartbeat` on stderr where it is no terminal and not quiet, else None."""
+    if console.is_terminal or console.quiet:
+        yield None
+        return
+    from .heartbeat import Heartbeat
+
+    with Heartbeat(lambda line: console.print(line, markup=False, highlight=False)) as beat:
+        yield beat
 
 
 def _optimize(
@@ -214,6 +245,7 @@ def _optimize(
     error_model="optics",
     viewer_distance_mm=None,
     viewer_path_mm=None,
+    while_compiling=None,
 ):
     filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
@@ -237,6 +269,9 @@ def _optimize(
             viewer_distance_mm=viewer_distance_mm,
             viewer_path_mm=parse_path(viewer_path_mm),
             on_stage=stage,
+            while_compiling=None
+            if while_compiling is None
+            else lambda: (stage("compiling the export's kernels, once (then cached)"), while_compiling()),
         )
     s = layout.sampling
     v = layout.viewing or {}
@@ -630,6 +665,13 @@ def run_cmd(
     prof = _load_profile(profile)
     times: dict[str, float] = {}
     t0 = time.perf_counter()
+
+    def warm_export():  # while a second process compiles the solve's kernels: the export's, here
+        from .cad.warmup import meshing_kernels_cached, warm_up_meshing
+
+        if not meshing_kernels_cached():
+            warm_up_meshing(prof, gray=_v(gray))
+
     layout, display_grid = _optimize(
         lightfield,
         profile,
@@ -646,6 +688,7 @@ def run_cmd(
         error_model,
         viewer_distance_mm,
         viewer_path_mm,
+        while_compiling=warm_export if export else None,
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None
@@ -869,11 +912,17 @@ def _export(
     with (
         staging as tmp,
         Progress(console=console, transient=True) as bar,
+        _heartbeat() as beat,
         warnings.catch_warnings(record=True) as caught,
     ):
         warnings.simplefilter("always")
         lens_task = bar.add_task("designing rotated lenses", total=None, visible=rotation is not None)
         task = bar.add_task("exporting strips", total=None)
+        tick = (
+            beat.stage("exporting strips (meshes, 3MF, STL, STEP; each worker compiles its kernels once)")
+            if beat
+            else None
+        )
         manifest = export_print(
             layout,
             prof,
@@ -888,7 +937,7 @@ def _export(
             gray=gray,
             max_black_mm=max_black_mm,
             tiling=tiling,
-            progress=lambda done, total: bar.update(task, completed=done, total=total),
+            progress=lambda done, total: (bar.update(task, completed=done, total=total), tick and tick(done, total)),
             map_tasks=map_tasks,
             resume=resume,
             rotation=rotation,

@@ -9,6 +9,7 @@ where they ran.
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
@@ -93,7 +94,7 @@ def in_process(func: Callable, jobs: Iterable[Any]) -> Iterator[Any]:
 
 
 def _share_cores(counter, workers: int) -> None:
-    """Pool initializer: pin this worker to its own share of the cores (every ``workers``-th one).
+    """Pin this worker to its own share of the cores (every ``workers``-th one).
 
     Libraries that size their thread pools by the process's cores (manifold3d's TBB) then run one
     thread per core in all, instead of every worker running one per core of the machine: two mesh
@@ -113,12 +114,49 @@ def _share_cores(counter, workers: int) -> None:
         return
 
 
+def _worker_start(started, counter, workers: int, share_cores: bool) -> None:
+    """Pool initializer: count this worker as started (it imported everything a task needs), then share cores."""
+    with started.get_lock():
+        started.value += 1
+    if share_cores:
+        _share_cores(counter, workers)
+
+
+def unimportable_main() -> str | None:
+    """The main module's file name when spawned workers cannot import it (a script read from stdin, as
+    ``<stdin>``); None when they can (a script file, ``python -m``) or need not (``python -c``, a prompt)."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if path is None or getattr(main, "__spec__", None) is not None or os.path.isfile(path):
+        return None
+    return str(path)
+
+
+def death_cause(exit_codes: list[int | None]) -> str:
+    """What the exit codes of a broken pool's workers say (a negative code is the signal that ended it; the
+    pool itself sends SIGTERM to the survivors, so those say nothing)."""
+    import signal
+
+    codes = [c for c in exit_codes if c is not None and c != -signal.SIGTERM]
+    if any(c == -signal.SIGKILL for c in codes):
+        return "killed by SIGKILL (the kernel's out-of-memory killer, or kill -9): try fewer --jobs or more memory"
+    signals = sorted({-c for c in codes if c < 0})
+    if signals:
+        names = ", ".join(signal.Signals(n).name if n in signal.Signals._value2member_map_ else str(n) for n in signals)
+        return f"killed by {names}"
+    errors = sorted({c for c in codes if c > 0})
+    if errors:
+        return f"exited with code {', '.join(map(str, errors))} (a Python error in the worker; its traceback is above)"
+    return "ended without an exit code we could read"
+
+
 class ProcessPool:
     """A local pool of ``workers`` processes (spawned: no state leaks in from the parent).
 
     A worker that dies (killed, out of memory) breaks the pool; the tasks not yet finished are then
     run again in a fresh pool, up to ``retries`` times, as dask.distributed retries a dead worker's
-    tasks (the tasks are pure: a rerun writes the same bytes).
+    tasks (the tasks are pure: a rerun writes the same bytes). Workers that could not start at all (the
+    main module cannot be imported, an import error) are not retried: the error says why and what to do.
     """
 
     def __init__(self, workers: int | None = None, retries: int = 3, share_cores: bool = False):
@@ -134,30 +172,49 @@ class ProcessPool:
         if self.workers == 1 or len(jobs) <= 1:
             yield from in_process(func, jobs)
             return
+        main = unimportable_main()
+        if main is not None:
+            raise WorkerError(
+                f"worker processes cannot start: each re-imports the main module, and {main!r} is no file (a "
+                "script read from standard input?); save the script to a file and run that, or use one job "
+                "(--jobs 1, jobs=1)"
+            )
         pending = dict(enumerate(jobs))
         deaths = 0
         while pending:
+            ctx = get_context("spawn")
+            n_workers = min(self.workers, len(pending))
+            started = ctx.Value("i", 0)
+            procs: list = []
             try:
-                ctx = get_context("spawn")
-                n_workers = min(self.workers, len(pending))
-                init = (_share_cores, (ctx.Value("i", 0), n_workers)) if self.share_cores else (None, ())
                 with ProcessPoolExecutor(
-                    max_workers=n_workers, mp_context=ctx, initializer=init[0], initargs=init[1]
+                    max_workers=n_workers,
+                    mp_context=ctx,
+                    initializer=_worker_start,
+                    initargs=(started, ctx.Value("i", 0), n_workers, self.share_cores),
                 ) as pool:
                     futures = {pool.submit(func, job): i for i, job in pending.items()}
+                    procs = list(getattr(pool, "_processes", {}).values())  # for their exit codes, if one dies
                     for fut in as_completed(futures):
                         result = fut.result()
                         del pending[futures[fut]]
                         yield result
             except BrokenProcessPool:
+                for p in procs:
+                    p.join(timeout=5)
+                cause = death_cause([p.exitcode for p in procs])
+                if started.value == 0:
+                    raise WorkerError(
+                        f"worker processes could not start: they {cause.split(' (')[0]}; the error above says "
+                        "why (often an import error in the worker); run with --jobs 1 to see it in this process"
+                    ) from None
                 deaths += 1
                 if deaths > self.retries:
                     raise WorkerError(
-                        f"a worker process died {deaths} times (killed, or out of memory?) with {len(pending)} "
-                        "task(s) unfinished; try fewer --jobs"
+                        f"a worker process died {deaths} times ({cause}) with {len(pending)} task(s) unfinished"
                     ) from None
                 warnings.warn(
-                    f"a worker process died; running its {len(pending)} unfinished task(s) again "
+                    f"a worker process died ({cause}); running its {len(pending)} unfinished task(s) again "
                     f"(retry {deaths} of {self.retries})",
                     stacklevel=2,
                 )

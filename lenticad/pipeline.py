@@ -123,6 +123,7 @@ def optimize(
     viewer_distance_mm: float | None = None,
     viewer_path_mm: tuple[float, float] | None = None,
     on_stage: Callable[[str, int | None], Callable[[int, int], None]] | None = None,
+    while_compiling: Callable[[], None] | None = None,
 ) -> tuple[Layout, np.ndarray]:
     """Optimal content-adaptive layout of ``lightfield`` printed with ``profile``.
 
@@ -159,7 +160,10 @@ def optimize(
     on_stage : callable(name, total) -> callable(done, total), optional
         Told when a stage starts ("designing lenses", "compiling kernels, once" / "loading kernels",
         "solving scanlines"); returns the progress callback of that stage. Takes over from
-        ``progress`` for the solve.
+        ``progress`` for the solve. With it, on a cold start the kernels compile in a second process while
+        the lenses are designed here.
+    while_compiling : callable(), optional
+        Work to do here while that second process compiles (``lenticad run``: the export's kernels).
 
     Returns
     -------
@@ -168,6 +172,23 @@ def optimize(
     """
     check_viewer_model(error_model, viewer_distance_mm, viewer_path_mm)
     problem = prepare(lightfield, profile, widths=widths, width_mm=width_mm, height_mm=height_mm, filter=filter)
+    # every mistake in the options is found before the long work (lens designs, compiling): one line, at once
+    from .solver.distribution import check_tileable, check_weight
+
+    check_weight(weight)
+    check_tileable(problem.widths, problem.sampling.columns)
+    viewing = (
+        viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm) if error_model == "optics" else None
+    )
+    background = None
+    if on_stage is not None and error_model == "optics":
+        from .solver.warmup import BackgroundCompile
+
+        # the kernels compile in another process while this one designs the lenses (a cold start's two
+        # longest steps, at once on two cores)
+        background = BackgroundCompile.start_if_useful(
+            problem.grid, problem.widths, weight=weight, window=window, error_model=error_model
+        )
     transfer = None
     if error_model == "optics":
         from .solver import regular_widths
@@ -184,12 +205,14 @@ def optimize(
             printed=printed_surface,
             progress=None if on_stage is None else on_stage("designing lenses (cached after the first run)", None),
         )
-    viewing = (
-        viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm) if transfer is not None else None
-    )
     if on_stage is not None:
         from .solver.warmup import kernels_cached, warm_up
 
+        if background is not None:
+            if while_compiling is not None:
+                while_compiling()
+            on_stage("compiling kernels, once (then cached), in a second process", None)
+            background.wait()
         on_stage("loading kernels" if kernels_cached() else "compiling kernels, once (then cached)", None)
         warm_up(problem.grid, problem.widths, weight=weight, window=window, error_model=error_model, transfer=transfer)
         progress = on_stage("solving scanlines", problem.sampling.rows)

@@ -43,12 +43,12 @@ from .lightfield import (
 )
 from .profiles import PrintProfile
 from .solver.distribution import (
-    _check_weight,
     _check_widths,
     _run_block,
     _tables,
     check_error_model,
     check_tileable,
+    check_weight,
     regular_widths,
     transfer_tables,
 )
@@ -285,7 +285,7 @@ def optimize_streaming(
     if memory_gb is None and (block_rows is None or block_rows < 1):
         raise ParameterError(f"--block-rows: expected >= 1, got {block_rows}")
     # the in-memory solve's checks (distribute), made before any block is read or written
-    weight = _check_weight(weight)
+    weight = check_weight(weight)
     if int(window) != window or window < 0:
         raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
     views = open_lazy(source, linear=linear, reverse=reverse)

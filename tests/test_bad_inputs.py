@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -200,13 +201,19 @@ def full_disk(tmp_path):
     subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
 
 
+#: a progress line where stderr is no terminal: "lenticad: STAGE: 12 s[, ...]"
+PROGRESS = re.compile(r"^lenticad: .+: \d+ s(, .*)?$")
+
+
 def test_a_full_disk_is_one_line_and_leaves_nothing(tmp_path, capsys, full_disk):
     # about 3.6 MB of print files: more than the 2 MB disk holds
     save_layout(make_layout([[1, 2, 5, 2] * 6] * 6, seed=2), tmp_path / "solve")
     out = full_disk / "print"
     code = main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--jobs", "1"])
     err = capsys.readouterr().err
-    assert code == 2 and "no space left on" in err.lower() and len(err.strip().splitlines()) == 1, err
+    # the export ran a while before the disk filled: progress lines (lenticad.heartbeat) may come first
+    said = [line for line in err.splitlines() if line.strip() and not PROGRESS.match(line)]
+    assert code == 2 and "no space left on" in err.lower() and len(said) == 1, err
     assert list(full_disk.iterdir()) == []
     code = main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), "--jobs", "1", "--resume"])
     err = capsys.readouterr().err

@@ -140,8 +140,9 @@ def test_stages_are_shown_on_stderr_with_verbose(tmp_path):
     err = done.stderr
     assert "designing lenses" in err and "solving scanlines" in err
     assert "loading kernels" in err or "compiling kernels, once" in err
-    quiet = _lenticad("optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "o")
-    assert quiet.returncode == 0 and "designing lenses" not in quiet.stderr  # no bars when piped, unless -v
+    piped = _lenticad("optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "o")
+    # piped without -v: no bars (no terminal codes); a plain line for a stage that runs a while (lenticad.heartbeat)
+    assert piped.returncode == 0 and "\x1b[" not in piped.stderr
     sim = _lenticad("-v", "simulate", tmp_path / "o" / "layout.json", "-o", tmp_path / "s")
     assert sim.returncode == 0 and "simulating the pinhole views" in sim.stderr
 

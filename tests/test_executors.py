@@ -68,3 +68,56 @@ def test_shared_cores_give_each_worker_its_own_share():
     assert a and b and not a & b and a | b == set(os.sched_getaffinity(0))
     plain = dict(ProcessPool(2)(worker_cores, range(4)))
     assert all(set(c) == set(os.sched_getaffinity(0)) for c in plain.values())
+
+
+def test_a_script_on_stdin_gets_one_line_on_why_workers_cannot_start(tmp_path):
+    """Spawned workers re-import the main module; read from stdin it is no file. The pool says so up front
+    (it used to report 'a worker process died 4 times (killed, or out of memory?)')."""
+    script = (
+        f"import sys; sys.path.insert(0, {str(TESTS)!r})\n"
+        "from helpers import die_once\n"
+        "from lenticad.executors import ProcessPool, WorkerError\n"
+        "try:\n"
+        "    list(ProcessPool(2)(die_once, [(1, None), (2, None)]))\n"
+        "except WorkerError as exc:\n"
+        "    print('ERROR', exc)\n"
+    )
+    done = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "ERROR worker processes cannot start" in done.stdout
+    assert "'<stdin>' is no file" in done.stdout and "--jobs 1" in done.stdout
+    assert "out of memory" not in done.stdout
+
+
+def test_exit_codes_name_the_cause():
+    import signal
+
+    from lenticad.executors import death_cause
+
+    term = -signal.SIGTERM  # what the pool sends the survivors: not the cause
+    assert "out-of-memory killer" in death_cause([-signal.SIGKILL, term])
+    assert "exited with code 1" in death_cause([1, term])
+    assert "SIGSEGV" in death_cause([-signal.SIGSEGV])
+    assert "out of memory" not in death_cause([1]) and "killer" not in death_cause([1])
+
+
+def test_workers_that_cannot_import_their_task_are_named(tmp_path):
+    """A worker that dies on its way to the task (here: the task's module vanished) is named by its exit code."""
+    (tmp_path / "vanishing.py").write_text("def square(x):\n    return x * x\n")
+    code = (
+        "import sys, os, json\n"
+        f"sys.path.insert(0, {str(tmp_path)!r})\n"
+        "import vanishing\n"
+        f"os.remove({str(tmp_path / 'vanishing.py')!r})\n"
+        "from lenticad.executors import ProcessPool, WorkerError\n"
+        "try:\n"
+        "    list(ProcessPool(2, retries=1)(vanishing.square, [1, 2, 3]))\n"
+        "    print(json.dumps(None))\n"
+        "except WorkerError as exc:\n"
+        "    print(json.dumps(str(exc)))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    message = json.loads(done.stdout.strip().splitlines()[-1])
+    assert message is not None
+    assert "exited with code" in message and "out of memory" not in message

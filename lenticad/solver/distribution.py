@@ -737,7 +737,8 @@ def _check_grid(grid: np.ndarray, name: str = "grid") -> np.ndarray:
     return grid
 
 
-def _check_weight(weight: float | None) -> float | None:
+def check_weight(weight: float | None) -> float | None:
+    """The spatial/angular weighting factor as a float in [0, 1] (None: the plain error); a ParameterError else."""
     if weight is None:
         return None
     w = float(weight)
@@ -1027,7 +1028,7 @@ def distribute(
     """
     grid = _check_grid(grid)
     candidates = _check_widths(widths)
-    weight = _check_weight(weight)
+    weight = check_weight(weight)
     if int(window) != window or window < 0:
         raise ParameterError(f"window: expected a whole number >= 0, got {window}")
     window = int(window)

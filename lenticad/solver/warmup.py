@@ -9,6 +9,7 @@ bar starts, lets the command say so instead of looking hung.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -62,3 +63,59 @@ def warm_up(
             transfer=transfer,
         )
         return
+
+
+def synthetic_transfer(widths: Sequence[int], angular_samples: int) -> dict:
+    """Transfer matrices of the right types for every lens width (blurred bins with some spill onto the
+    neighbours, so the kernels for width steps are needed too): compiling against these compiles what the
+    real lenses' matrices will run, before the lenses are designed."""
+    from .landing import LensTransfer
+
+    U = int(angular_samples)
+    out = {}
+    for w in sorted({int(v) for v in widths} - {1}):
+        periodic = np.full((U, w), 1.0 / w)
+        out[w] = LensTransfer(periodic, 0.01 * periodic, 0.01 * periodic)
+    return out
+
+
+def _compile_job(job: dict) -> bool:
+    """In a worker process: compile (and so cache) the solve's kernels for ``job``'s problem."""
+    warm_up(**job)
+    return True
+
+
+class BackgroundCompile:
+    """The solve's kernels compiled in another process while this one does other work (designing lenses):
+    numba caches them on disk, so :func:`warm_up` here then only loads them. Two cores do two things at once;
+    a failure there only means they are compiled here instead."""
+
+    def __init__(self, grid: np.ndarray, widths: Sequence[int], *, weight, window: int, error_model: str):
+        from concurrent.futures import ProcessPoolExecutor
+        from multiprocessing import get_context
+
+        U = grid.shape[0]
+        piece = np.ascontiguousarray(grid[:, :1])
+        transfer = synthetic_transfer(widths, U) if error_model == "optics" else None
+        job = dict(grid=piece, widths=tuple(int(w) for w in widths), weight=weight, window=window)
+        job.update(error_model=error_model, transfer=transfer)
+        self._pool = ProcessPoolExecutor(1, mp_context=get_context("spawn"))
+        self._future = self._pool.submit(_compile_job, job)
+
+    def wait(self) -> bool:
+        """Block until the other process is done; True when it compiled everything."""
+        try:
+            return bool(self._future.result())
+        except Exception:  # a broken helper costs time, not results: the kernels compile here instead
+            return False
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+    @classmethod
+    def start_if_useful(cls, grid, widths, **kw) -> BackgroundCompile | None:
+        """One when the kernels are not cached yet, there are two cores and workers can start; else None."""
+        from ..executors import unimportable_main
+
+        if kernels_cached() or (os.cpu_count() or 1) < 2 or unimportable_main() is not None:
+            return None
+        return cls(grid, widths, **kw)
