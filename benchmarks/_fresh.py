@@ -46,6 +46,9 @@ def rerun_fresh(script: Path, args: list[str]) -> int:
             "PYTHONPATH": str(clone),
             FRESH_ENV: head,
         }
+        mesh_check = REPO.parent / "shared" / "tools" / "mesh_check.py"  # the clone has no ../shared beside it
+        if mesh_check.exists():
+            env["LENTICAD_MESH_CHECK"] = str(mesh_check)
         code = subprocess.run([sys.executable, str(clone / rel), *args], cwd=clone, env=env).returncode
         shutil.copy2(clone / "benchmarks" / "RESULTS.md", REPO / "benchmarks" / "RESULTS.md")
         return code

@@ -15,6 +15,7 @@ profile's maximum occurs) and its seed; lens depths follow from the widths.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
@@ -34,7 +35,8 @@ from bench_export import train_layout  # noqa: E402
 from lenticad.layout import Layout  # noqa: E402
 from lenticad.profiles import load_profile  # noqa: E402
 
-MESH_CHECK = HERE.parent.parent / "shared" / "tools" / "mesh_check.py"
+# the project's ../shared beside this checkout (a --fresh clone in a temporary folder is told where, by _fresh)
+MESH_CHECK = Path(os.environ.get("LENTICAD_MESH_CHECK", HERE.parent.parent / "shared" / "tools" / "mesh_check.py"))
 
 
 def random_layout(profile, seed: int) -> Layout:
@@ -109,7 +111,7 @@ def main() -> None:
         meshers = [m for s in manifest["strips"] for m in s["mesher"].values()]
         swept = sum(m == "sweep" for m in meshers)
         swept_all &= swept == len(meshers)
-        checked_all &= not verdict.startswith("FAIL")
+        checked_all &= verdict.startswith("pass")
         lenses = np.bincount(layout.widths)[2:].sum()
         rows.append(
             f"| {label} | {len(layout.widths) / layout.rows:.0f} | {lenses / len(layout.widths):.0%} | "
@@ -125,7 +127,7 @@ def main() -> None:
             "",
             f"{len(prints)} prints of 490 x 202 mm, meshes, 3MF and STL (no STEP), 2 worker processes. "
             f"**{'Every mesh swept' if swept_all else 'NOT every mesh swept'}**; the independent checker "
-            f"(`../shared/tools/mesh_check.py`): **{'every file passes' if checked_all else 'FAILURES'}**.",
+            f"(`../shared/tools/mesh_check.py`): **{'every file passes' if checked_all else 'NOT all pass'}**.",
             "",
             "| print | elements per scanline | lenses | strips | meshes swept (clear, black, _print) | "
             "mesh_check.py | export (s) |",
