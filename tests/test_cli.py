@@ -38,6 +38,7 @@ def test_run_on_sample(tmp_path, capsys):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
 
 
+@pytest.mark.smoke
 def test_optimize_then_simulate(tmp_path, capsys):
     code, _, _ = run(
         [
@@ -181,6 +182,7 @@ def test_version_short_help_and_python_m(capsys):
     assert done.returncode == 0 and done.stdout.strip() == f"lenticad {__version__}"
 
 
+@pytest.mark.smoke
 def test_the_installed_console_script_runs(tmp_path):
     # the `lenticad` command a shop types: pip's wrapper script beside this interpreter
     from pathlib import Path

@@ -35,6 +35,7 @@ def cluster():
         yield c
 
 
+@pytest.mark.smoke
 def test_streaming_on_a_cluster_matches_local(tmp_path, cluster):
     profile = load_profile()
     local = optimize_streaming(SAMPLES / "wall_and_discs", profile, tmp_path / "local", block_rows=4, window=1)

@@ -70,6 +70,7 @@ def _write(pkg: Path, step: int) -> None:
     (control / "kernel_caller.py").write_text(CALLER.format(register="", callee="kernel_callee"))
 
 
+@pytest.mark.smoke
 def test_editing_a_callee_recompiles_its_cached_caller(tmp_path):
     pkg = _copy_package(tmp_path)
     _write(pkg, step=1)

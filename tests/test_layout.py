@@ -24,6 +24,7 @@ def layout():
     )
 
 
+@pytest.mark.smoke
 def test_round_trip(tmp_path, layout):
     save_layout(layout, tmp_path)
     meta = json.loads((tmp_path / "layout.json").read_text())

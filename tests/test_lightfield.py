@@ -27,6 +27,7 @@ def test_natural_sort():
     assert sorted(names, key=natural_key) == ["8_1.bmp", "8_2.bmp", "8_9.bmp", "8_10.bmp", "view_2.png", "view_11.png"]
 
 
+@pytest.mark.smoke
 @pytest.mark.parametrize(
     "suffix,fmt,tol",
     [
@@ -91,6 +92,7 @@ def test_alpha_and_gray(tmp_path):
     assert load_lightfield(g).channels == 1
 
 
+@pytest.mark.smoke
 def test_grid_image(tmp_path):
     v = views(V=6, H=4, W=5)  # a 2x3 quilt
     quilt = np.concatenate([np.concatenate(list(v[r * 3 : r * 3 + 3]), axis=1) for r in range(2)], axis=0)

@@ -8,6 +8,7 @@ from lenticad.exceptions import ProfileError
 from lenticad.profiles import available_profiles, load_profile, resolve_profile_path
 
 
+@pytest.mark.smoke
 def test_shipped_profile_has_the_papers_numbers():
     p = load_profile("objet500_connex")
     assert (p.pixel_pitch_mm, p.scanline_height_mm, p.fov_deg) == (0.5, 2.5, 30.0)

@@ -526,7 +526,7 @@ def _solve_block(
 
 @numba.njit(cache=True)
 def _rows_scratch(threads, C, U, n, K, max_w, weighted, optics, steps):  # pragma: no cover - compiled
-    """The per-thread scratch of :func:`_solve_rows` (leading axis: the ``prange`` chunk, one per thread),
+    """The per-thread scratch of :func:`_solve_rows` (leading axis: the chunk, one per thread),
     allocated once per solve: fresh megabyte buffers per block cost page faults, which two threads take in
     turn. Fewer chunks than threads is allowed (the kernel then runs that many)."""
     T = max(1, threads)
@@ -557,8 +557,9 @@ def _rows_scratch(threads, C, U, n, K, max_w, weighted, optics, steps):  # pragm
     return scanline, tables
 
 
-@numba.njit(parallel=True, cache=True, nogil=True)
-def _solve_rows(
+@numba.njit(cache=True, nogil=True)
+def _solve_rows_on(
+    ch,
     grid,
     row0,
     rows,
@@ -584,108 +585,136 @@ def _solve_rows(
     scratch,
     taken,
 ):  # pragma: no cover - compiled
-    """:func:`_solve_block` without a window (every scanline its own target): each scanline's tables, dynamic
-    program and pixels in one pass, on one thread, while its centred copy and tables are still in that core's
-    cache. The same kernels in the same order as the two-phase form, so the same bits.
-
-    ``scratch`` is :func:`rows_scratch`'s. ``taken`` (2,) int64, zero on entry: ``taken[0]`` counts the
-    scanlines handed out (each thread takes the next one when it comes free,
-    :func:`~lenticad.solver.scheduling.fetch_add`; setting it to ``rows`` from outside stops the solve after
-    the scanlines in hand), ``taken[1]`` those finished (for a progress bar). Releases the GIL."""
+    """One thread's share of :func:`_solve_rows`: scanlines taken from ``taken`` until none is left, each
+    one's tables, dynamic program and pixels in one pass in scratch chunk ``ch``, while its centred copy and
+    tables are still in that core's cache. The same kernels in the same order as the two-phase form, so the
+    same bits. Releases the GIL."""
     steps = optics and tt.steps[0] != 0
     (xc_t, ref_t, pre_t, pe_t, pu_t, acc_t, pg_t, xbar_t, pv_t, gv_t) = scratch[0]
     (exact_t, wtab_t, ltab_t, rtab_t, cost_t, choice_t, back_t, sbest_t, sback_t, stop_t) = scratch[1]
-    chunks = max(1, min(rows, xc_t.shape[0]))
-    for ch in prange(chunks):
-        xc, ref, pre, pe, pu = xc_t[ch], ref_t[ch], pre_t[ch], pe_t[ch], pu_t[ch]
-        acc, pg, xbar, pv, gv = acc_t[ch], pg_t[ch], xbar_t[ch], pv_t[ch], gv_t[ch]
-        exact, wtab, ltab, rtab = exact_t[ch], wtab_t[ch], ltab_t[ch], rtab_t[ch]
-        cost, choice, back = cost_t[ch], choice_t[ch], back_t[ch]
-        sbest, sback, stop = sbest_t[ch], sback_t[ch], stop_t[ch]
-        while True:
-            r = fetch_add(taken, 0, 1)
-            if r >= rows:
-                break
-            finite[r] = _scanline_tables(
-                grid,
-                row0 + r,
-                xc,
-                ref,
-                pe,
-                pu,
-                pre,
-                acc,
-                pg,
-                xbar,
-                pv,
-                gv,
+    xc, ref, pre, pe, pu = xc_t[ch], ref_t[ch], pre_t[ch], pe_t[ch], pu_t[ch]
+    acc, pg, xbar, pv, gv = acc_t[ch], pg_t[ch], xbar_t[ch], pv_t[ch], gv_t[ch]
+    exact, wtab, ltab, rtab = exact_t[ch], wtab_t[ch], ltab_t[ch], rtab_t[ch]
+    cost, choice, back = cost_t[ch], choice_t[ch], back_t[ch]
+    sbest, sback, stop = sbest_t[ch], sback_t[ch], stop_t[ch]
+    while True:
+        r = fetch_add(taken, 0, 1)
+        if r >= rows:
+            break
+        finite[r] = _scanline_tables(
+            grid,
+            row0 + r,
+            xc,
+            ref,
+            pe,
+            pu,
+            pre,
+            acc,
+            pg,
+            xbar,
+            pv,
+            gv,
+            exact,
+            wtab,
+            ltab,
+            rtab,
+            widths,
+            width_ptr,
+            bin_ptr,
+            bin_u,
+            bin_wt,
+            weighted,
+            spatial_weight,
+            optics,
+            steps,
+            tt,
+        )
+        if not finite[r]:
+            objective[r] = np.nan
+            elem_count[r] = 0
+        else:
+            lrow = ltab if steps else exact
+            rrow = rtab if steps else exact
+            m = _choose_lenses(
+                wtab if weighted else exact,
                 exact,
-                wtab,
-                ltab,
-                rtab,
-                widths,
-                width_ptr,
-                bin_ptr,
-                bin_u,
-                bin_wt,
-                weighted,
-                spatial_weight,
-                optics,
+                lrow,
+                rrow,
+                lrow,
+                rrow,
                 steps,
-                tt,
+                widths,
+                dp_mask,
+                regular_k,
+                one_k,
+                cost,
+                choice,
+                back,
+                sbest,
+                sback,
+                stop,
+                r,
+                objective,
+                elem_count,
+                elem_w,
+                exact_error,
+                regular_error,
             )
-            if not finite[r]:
-                objective[r] = np.nan
-                elem_count[r] = 0
-            else:
-                lrow = ltab if steps else exact
-                rrow = rtab if steps else exact
-                m = _choose_lenses(
-                    wtab if weighted else exact,
-                    exact,
-                    lrow,
-                    rrow,
-                    lrow,
-                    rrow,
-                    steps,
-                    widths,
-                    dp_mask,
-                    regular_k,
-                    one_k,
-                    cost,
-                    choice,
-                    back,
-                    sbest,
-                    sback,
-                    stop,
-                    r,
-                    objective,
-                    elem_count,
-                    elem_w,
-                    exact_error,
-                    regular_error,
-                )
-                s = 0
-                for i in range(m):
-                    k = back[m - 1 - i]
-                    w = widths[k]
-                    if optics:
-                        optics_lens_pixels(
-                            pu,
-                            ref,
-                            s,
-                            w,
-                            k,
-                            tt,
-                            xbar,
-                            pv,
-                            gv,
-                            pixels[r],
-                        )
-                    else:
-                        centred_lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
-                    s += w
-            fetch_add(taken, 1, 1)
+            s = 0
+            for i in range(m):
+                k = back[m - 1 - i]
+                w = widths[k]
+                if optics:
+                    optics_lens_pixels(
+                        pu,
+                        ref,
+                        s,
+                        w,
+                        k,
+                        tt,
+                        xbar,
+                        pv,
+                        gv,
+                        pixels[r],
+                    )
+                else:
+                    centred_lens_pixels(xc, ref, s, w, width_ptr[k], bin_ptr, bin_u, bin_wt, pixels[r])
+                s += w
+        fetch_add(taken, 1, 1)
+
+
+def _solve_rows(grid, row0, rows, *args) -> None:
+    """:func:`_solve_block` without a window (every scanline its own target), on as many threads as
+    ``scratch`` has chunks (numba's thread count when it was made), each running :func:`_solve_rows_on`.
+
+    The arguments are :func:`_solve_rows_on`'s after ``ch``; its last two are ``scratch``
+    (:func:`rows_scratch`'s) and ``taken`` ((2,) int64, zero on entry): ``taken[0]`` counts the scanlines
+    handed out (each thread takes the next one when it comes free,
+    :func:`~lenticad.solver.scheduling.fetch_add`; setting it to ``rows`` from outside stops the solve after
+    the scanlines in hand), ``taken[1]`` those finished (for a progress bar).
+
+    Plain Python threads over a serial kernel that releases the GIL, not a ``prange``: the same scheduling
+    (an atomic counter) and bits, and numba's parallel lowering, which took 40 % of a cold start's compile
+    time, is not needed."""
+    scratch, taken = args[-2], args[-1]
+    chunks = max(1, min(rows, scratch[0][0].shape[0]))
+    errors: list[BaseException] = []
+
+    def share(ch: int) -> None:
+        try:
+            _solve_rows_on(ch, grid, row0, rows, *args)
+        except BaseException as exc:  # noqa: BLE001 - raised again by the calling thread
+            errors.append(exc)
+            taken[0] = rows  # the other threads take no further scanline
+
+    helpers = [threading.Thread(target=share, args=(ch,), name=f"lenticad-solve-{ch}") for ch in range(1, chunks)]
+    for t in helpers:
+        t.start()
+    share(0)
+    for t in helpers:
+        t.join()
+    if errors:
+        raise errors[0]
 
 
 def regular_widths(candidate_widths: Sequence[int], columns: int) -> tuple[int, ...]:

@@ -18,6 +18,7 @@ from lenticad.cad.mesh import sample_arc, strip_meshes
 from lenticad.solver.lenses import DesignSpec, ManufacturingError, design_lens
 
 
+@pytest.mark.smoke
 @pytest.mark.parametrize("coeffs", [(), (-5e-5, -1.2e-6), (1e-4, -2e-6, 3e-8, -1e-9, 2e-11)])
 @pytest.mark.parametrize("k", [0.0, -0.43, -1.0, -2.5])
 def test_rational_bezier_is_the_exact_lens_sag(coeffs, k):
@@ -85,6 +86,7 @@ def test_brep_valid_and_mesh_volumes_agree(small_layout, profile, surface):
     assert mesh.deviation_mm <= 1e-3
 
 
+@pytest.mark.smoke
 def test_export_files_read_back(tmp_path, small_layout, profile):
     import lib3mf
     from build123d import import_step

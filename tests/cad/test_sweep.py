@@ -4,6 +4,7 @@ boolean gives, notches only at pinches, the boolean fallback when the sweep cann
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from helpers import weld_counts
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -71,6 +72,7 @@ def slab_stacks(draw):
     return pieces
 
 
+@pytest.mark.smoke
 @settings(max_examples=150, deadline=None)
 @given(pieces=slab_stacks())
 def test_sweep_is_a_closed_two_manifold_with_the_booleans_volume(pieces):

@@ -14,6 +14,7 @@ from lenticad.fabricate.gray import rgb_to_lab
 from lenticad.solver import distribute
 
 
+@pytest.mark.smoke
 def test_thickness_follows_beer_lambert_and_layers():
     a, t_max, layer = 2.19, 2.1, 0.016
     T = np.linspace(0.02, 1.0, 50)
@@ -34,6 +35,7 @@ def test_too_dark_is_clipped_with_a_warning():
         thickness_mm(np.array([0.5, 1.0]), attenuation_per_mm=2.19, max_thickness_mm=2.1, layer_mm=0.016)
 
 
+@pytest.mark.smoke
 def test_color2gray_separates_isoluminant_colours():
     img = np.zeros((16, 32, 3))
     img[:, :16] = [0.8, 0.2, 0.2]

@@ -32,6 +32,7 @@ def test_ellipse_focuses_axial_light_perfectly(n):
     assert rms < 1e-9
 
 
+@pytest.mark.smoke
 @pytest.mark.parametrize("n", [1.3, 1.47, 1.8])
 def test_sphere_paraxial_focus(n):
     R = 3.0

@@ -42,6 +42,7 @@ def test_emitted_is_constant_across_each_lens_and_mixes_straddled_bins():
                 np.testing.assert_allclose(block[2, 0], 0.5 * (px[0] + px[1]))
 
 
+@pytest.mark.smoke
 def test_psnr_table_formula():
     grid, layout = make()
     table = psnr_table(layout)
@@ -51,6 +52,7 @@ def test_psnr_table_formula():
     assert table["adaptive_db"] >= max(table["regular_db"].values())
 
 
+@pytest.mark.smoke
 def test_outputs(tmp_path):
     grid, layout = make()
     table = simulate_pinhole(layout, tmp_path, grid=grid)

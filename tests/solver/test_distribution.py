@@ -36,6 +36,7 @@ def epis(draw):
     return epi, sorted(widths | {1})
 
 
+@pytest.mark.smoke
 @settings(max_examples=120, deadline=None)
 @given(epis())
 def test_dp_equals_brute_force(case):
@@ -189,6 +190,7 @@ def test_ties_pick_narrowest_deterministically():
     assert result.widths.tolist() == [1] * 12
 
 
+@pytest.mark.smoke
 @pytest.mark.parametrize("window", [0, 1])
 def test_deterministic_across_runs_and_threads(window):
     # window 0 hands scanlines to whichever thread comes free first (an atomic counter): a different

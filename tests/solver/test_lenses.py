@@ -139,6 +139,7 @@ def test_rotation_beyond_the_last_usable_angle_is_refused():
     np.testing.assert_array_equal(r.tilt_deg(np.array([-200.0, 0.0, 3.0, 200.0])), [18.0, 0.0, 0.0, -18.0])
 
 
+@pytest.mark.smoke
 def test_cache_round_trip_and_clear(monkeypatch):
     spec = DesignSpec(30.0, 1.47, 4, "spherical", "patches")
     first = design_lens(spec, 2.0)

@@ -118,6 +118,7 @@ def test_pixels_stay_printable_and_the_dp_cost_is_their_error(seed, loss):
     assert total == pytest.approx(lay.error, rel=1e-9, abs=1e-12)
 
 
+@pytest.mark.smoke
 def test_bounded_pixels_are_scipy_bounded_least_squares():
     rng = np.random.default_rng(11)
     U, w = 8, 4
