@@ -154,7 +154,7 @@ def _print_psnr(table: dict) -> None:
     for m in models:
         t.add_column(f"{m} model (dB)", justify="right")
     sections = [table.get(m, table) for m in models]
-    t.add_row("adaptive", *(f"{sec['adaptive_db']:.2f}" for sec in sections))
+    t.add_row(table.get("layout", "adaptive"), *(f"{sec['adaptive_db']:.2f}" for sec in sections))
     for w in table["regular_db"]:
         t.add_row(f"regular, {w} px", *(f"{sec['regular_db'][w]:.2f}" for sec in sections))
     stdout.print(t)
@@ -246,6 +246,7 @@ def _optimize(
     viewer_distance_mm=None,
     viewer_path_mm=None,
     while_compiling=None,
+    regular_px=None,
 ):
     filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
@@ -269,6 +270,7 @@ def _optimize(
             viewer_distance_mm=viewer_distance_mm,
             viewer_path_mm=parse_path(viewer_path_mm),
             on_stage=stage,
+            regular_px=regular_px,
             while_compiling=None
             if while_compiling is None
             else lambda: (stage("compiling the export's kernels, once (then cached)"), while_compiling()),
@@ -280,9 +282,14 @@ def _optimize(
         if v.get("every_direction")
         else (f", viewer {v['distance_mm']:g} mm away, {v['path_mm'][0]:g}..{v['path_mm'][1]:g} mm" if v else "")
     )
+    what = (
+        f"the regular {layout.regular_px} px lenticular's pixels"
+        if layout.regular_px
+        else f"{len(layout.candidate_widths)} candidate widths"
+    )
     console.print(
         f"solved {s.rows} scanlines x {s.columns} columns, U={s.angular_samples}, "
-        f"{len(layout.candidate_widths)} candidate widths ({error_model} error model{seen}) in "
+        f"{what} ({error_model} error model{seen}) in "
         f"{time.perf_counter() - t0:.2f} s"
     )
     return layout, display_grid
@@ -345,6 +352,11 @@ ViewerDistanceOpt = typer.Option(
     help="With --error-model optics: where the viewer will be, in front of the print centre (with --viewer-path-mm); "
     "every angular sample of a lens counts by how much of the path sees it. "
     "Default: the default scene's viewer, 600 mm away moving -120..120 mm. 'inf': every direction alike.",
+)
+RegularPxOpt = typer.Option(
+    None,
+    "--regular-px",
+    help="Solve a regular lenticular of this lens width (pixels solved like the adaptive ones) instead.",
 )
 ViewerPathOpt = typer.Option(
     None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm."
@@ -450,6 +462,7 @@ def optimize_cmd(
     error_model: ErrorModelChoice = ErrorModelOpt,
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
+    regular_px: int | None = RegularPxOpt,
     as_json: bool = JsonOpt,
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
@@ -464,6 +477,9 @@ def optimize_cmd(
     if block_rows is not None or memory_gb is not None:
         from .profiles import load_profile
         from .streaming import optimize_streaming
+
+        if regular_px is not None:
+            raise ParameterError("--regular-px: solved in memory; leave out --block-rows/--memory-gb")
 
         if grid is not None:
             raise ParameterError("--block-rows: streaming reads a folder of views or a .npy file, not a --grid image")
@@ -530,6 +546,7 @@ def optimize_cmd(
         error_model,
         viewer_distance_mm,
         viewer_path_mm,
+        regular_px=regular_px,
     )
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
@@ -636,6 +653,7 @@ def run_cmd(
     error_model: ErrorModelChoice = ErrorModelOpt,
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
+    regular_px: int | None = RegularPxOpt,
     name: str = NameOpt,
     tolerance_mm: float = ToleranceOpt,
     assembly: bool = AssemblyOpt,
@@ -689,6 +707,7 @@ def run_cmd(
         viewer_distance_mm,
         viewer_path_mm,
         while_compiling=warm_export if export else None,
+        regular_px=regular_px,
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None

@@ -141,6 +141,10 @@ class Layout:
     viewing : dict or None
         ``{"distance_mm", "path_mm"}`` the optics model weighted the backlight at width steps by
         (:class:`lenticad.solver.optics_model.Viewing`), or None.
+    regular_px : int or None
+        The lens width of a regular lenticular (``optimize --regular-px``: every scanline ``columns // w``
+        lenses of that width from the left edge, bare pixels in the rest, pixels solved as the adaptive
+        print's are); None for an adaptive layout.
     """
 
     sampling: Sampling
@@ -155,6 +159,7 @@ class Layout:
     window: int = 0
     error_model: str = "pinhole"
     viewing: dict[str, Any] | None = None
+    regular_px: int | None = None
     values: str = "encoded"
     profile: dict[str, Any] | None = None
     source: str = ""
@@ -283,6 +288,7 @@ def _json_head(layout: Layout) -> dict[str, Any]:
             "window": layout.window,
             "error_model": layout.error_model,
             "viewing": layout.viewing,
+            "regular_px": layout.regular_px,
             "total_error": layout.error,
             "regular_error": {str(k): v for k, v in sorted(layout.regular_error.items())},
         },
@@ -409,6 +415,7 @@ def load_layout(path: str | Path) -> Layout:
             window=int(solver.get("window", 0)),
             error_model=str(solver.get("error_model", "pinhole")),
             viewing=solver.get("viewing"),
+            regular_px=None if solver.get("regular_px") is None else int(solver["regular_px"]),
             values=str(meta.get("values", "encoded")),
             profile=meta.get("profile"),
             source=str(meta.get("source", "")),

@@ -124,6 +124,7 @@ def optimize(
     viewer_path_mm: tuple[float, float] | None = None,
     on_stage: Callable[[str, int | None], Callable[[int, int], None]] | None = None,
     while_compiling: Callable[[], None] | None = None,
+    regular_px: int | None = None,
 ) -> tuple[Layout, np.ndarray]:
     """Optimal content-adaptive layout of ``lightfield`` printed with ``profile``.
 
@@ -164,6 +165,13 @@ def optimize(
         the lenses are designed here.
     while_compiling : callable(), optional
         Work to do here while that second process compiles (``lenticad run``: the export's kernels).
+    regular_px : int, optional
+        Instead of the adaptive layout, the regular lenticular of this lens width (``columns // w`` lenses
+        from the left edge, bare pixels in the rest) with its pixels solved exactly as the adaptive print's
+        (same error model, lenses and viewer): a print to compare with, that ``export`` and ``simulate``
+        take like any layout (``Layout.regular_px`` says what it is). The light field is sampled as for the
+        adaptive solve over ``widths`` (the same angular samples, so the two compare like for like);
+        ``weight`` and ``window`` do not apply.
 
     Returns
     -------
@@ -171,7 +179,21 @@ def optimize(
         The layout and the display grid it was solved on.
     """
     check_viewer_model(error_model, viewer_distance_mm, viewer_path_mm)
+    if regular_px is not None:
+        try:
+            ok = int(regular_px) == regular_px and int(regular_px) >= 1
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise ParameterError(
+                f"--regular-px (regular_px): expected a whole lens width >= 1 pixel, got {regular_px!r}"
+            )
+        regular_px = int(regular_px)
     problem = prepare(lightfield, profile, widths=widths, width_mm=width_mm, height_mm=height_mm, filter=filter)
+    if regular_px is not None and regular_px > problem.sampling.columns:
+        raise ParameterError(
+            f"--regular-px (regular_px): {regular_px} px is wider than the print's {problem.sampling.columns} columns"
+        )
     # every mistake in the options is found before the long work (lens designs, compiling): one line, at once
     from .solver.distribution import check_tileable, check_weight
 
@@ -181,7 +203,7 @@ def optimize(
         viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm) if error_model == "optics" else None
     )
     background = None
-    if on_stage is not None and error_model == "optics":
+    if on_stage is not None and error_model == "optics" and regular_px is None:
         from .solver.warmup import BackgroundCompile
 
         # the kernels compile in another process while this one designs the lenses (a cold start's two
@@ -196,6 +218,8 @@ def optimize(
 
         # the regular baselines are built with the same kind of lenses: like for like
         needed = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
+        if regular_px is not None:
+            needed = {regular_px} - {1}
         transfer = profile_transfer(
             profile,
             needed,
@@ -205,6 +229,28 @@ def optimize(
             printed=printed_surface,
             progress=None if on_stage is None else on_stage("designing lenses (cached after the first run)", None),
         )
+    source = (  # resolved, so `lenticad simulate` finds the input from any folder
+        str(Path(lightfield.source).resolve())
+        if lightfield.source and Path(lightfield.source).exists()
+        else lightfield.source
+    )
+    if regular_px is not None:
+        from .solver.distribution import regular_layout
+
+        if on_stage is not None:
+            on_stage(f"solving the pixels of the regular {regular_px} px lenticular", None)
+        layout = regular_layout(
+            problem.grid,
+            regular_px,
+            error_model=error_model,
+            transfer=transfer,
+            viewing=viewing,
+            sampling=problem.sampling,
+            profile=profile.to_dict(),
+            values=lightfield.encoding,
+            source=source,
+        )
+        return layout, problem.grid
     if on_stage is not None:
         from .solver.warmup import kernels_cached, warm_up
 
@@ -228,10 +274,7 @@ def optimize(
         viewing=viewing,
         profile=profile.to_dict(),
         values=lightfield.encoding,
-        # resolved, so `lenticad simulate` finds the input from any folder
-        source=str(Path(lightfield.source).resolve())
-        if lightfield.source and Path(lightfield.source).exists()
-        else lightfield.source,
+        source=source,
     )
     return layout, problem.grid
 

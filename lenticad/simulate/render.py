@@ -68,6 +68,7 @@ def psnr_table(layout: Layout, other: dict[str, tuple[float, dict[int, float]]] 
 
     own = section(layout.error, layout.regular_error)
     table: dict[str, Any] = {**own, "error_model": layout.error_model, layout.error_model: own}
+    table["layout"] = f"regular, {layout.regular_px} px (this layout)" if layout.regular_px else "adaptive"
     for name, (adaptive, regular) in (other or {}).items():
         if name != layout.error_model:
             table[name] = section(adaptive, regular)
@@ -127,7 +128,7 @@ def plot_psnr(table: dict[str, Any], path: Path) -> None:
 
     solved = table.get("error_model", "pinhole")
     models = [solved] + [m for m in ("optics", "pinhole") if m in table and m != solved]
-    labels = ["adaptive"] + [f"{w} px" for w in table["regular_db"]]
+    labels = [table.get("layout", "adaptive")] + [f"{w} px" for w in table["regular_db"]]
     fig, ax = plt.subplots(figsize=(max(5.0, 0.8 * len(labels) + 2.0), 3.6), dpi=120)
     width = 0.8 / len(models)
     top = 0.0

@@ -1204,6 +1204,8 @@ def regular_layout(
         row_objective=errors.copy(),
         candidate_widths=(1, width),
         error_model=error_model,
+        viewing=viewing_record(viewing) if error_model == "optics" else None,
+        regular_px=int(width),
         **layout_fields,
     )
 
