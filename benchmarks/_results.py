@@ -14,12 +14,15 @@ HEADER = (
 
 
 def machine_line() -> str:
+    """The machine and versions a section was measured with, and the state of the caches it started from
+    (:func:`_fresh.cache_state`: every section says whether compiled kernels or lens designs were warm)."""
     import numba
     import numpy as np
+    from _fresh import cache_state
 
     return (
         f"Machine: {platform.machine()}, {os.cpu_count()} cores ({numba.get_num_threads()} numba threads), "
-        f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}."
+        f"Python {platform.python_version()}, numpy {np.__version__}, numba {numba.__version__}. {cache_state()}"
     )
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _fresh import cache_state, rerun_fresh  # noqa: E402
+from _fresh import rerun_fresh  # noqa: E402
 from _results import machine_line, update_section  # noqa: E402
 
 from lenticad.cad.export import export_print  # noqa: E402
@@ -124,7 +124,6 @@ def main() -> None:
         "## Export (`benchmarks/bench_export.py`)",
         "",
         machine_line(),
-        cache_state(),
         f"Print: 490 x {height:g} mm with margins, {layout.sampling.columns} x {layout.rows} pixels of 0.5 x 2.5 mm, "
         f"{elements:.0f} elements per scanline (synthetic layout), {len(man['strips'])} strip(s), 2 worker processes. "
         f"Lens designs (12 widths, cached afterwards): {t_design:.1f} s, not counted below. Meshers: "

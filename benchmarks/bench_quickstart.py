@@ -21,7 +21,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from _fresh import cache_state, rerun_fresh  # noqa: E402
+from _fresh import rerun_fresh  # noqa: E402
 from _results import machine_line, update_section  # noqa: E402
 
 
@@ -67,7 +67,6 @@ def main() -> None:
             "## Quick start (`benchmarks/bench_quickstart.py`)",
             "",
             machine_line(),
-            cache_state(),
             "",
             f"`lenticad run samples/wall_and_discs -o OUT` with stderr piped: **{wall:.1f} s** wall, the longest "
             f"silence on stderr **{silent:.1f} s**. Its stderr, with the time of each line:",

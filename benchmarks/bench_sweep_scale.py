@@ -28,7 +28,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 sys.path.insert(0, str(HERE))
-from _fresh import cache_state, rerun_fresh  # noqa: E402
+from _fresh import rerun_fresh  # noqa: E402
 from _results import machine_line, update_section  # noqa: E402
 from bench_export import train_layout  # noqa: E402
 
@@ -123,7 +123,6 @@ def main() -> None:
             "## The sweep at train scale (`benchmarks/bench_sweep_scale.py`)",
             "",
             machine_line(),
-            cache_state(),
             "",
             f"{len(prints)} prints of 490 x 202 mm, meshes, 3MF and STL (no STEP), 2 worker processes. "
             f"**{'Every mesh swept' if swept_all else 'NOT every mesh swept'}**; the independent checker "

@@ -188,6 +188,7 @@ def _stages():
             TimeElapsedColumn(),
             console=console,
             transient=True,
+            disable=_piped(),  # the heartbeat's plain lines instead
         ) as bar,
         _heartbeat() as beat,
         contextlib.ExitStack() as compiling,
@@ -217,15 +218,24 @@ def _stages():
         yield stage
 
 
+def _piped() -> bool:
+    """Progress goes to stderr as plain lines (:func:`_heartbeat`): stderr is no terminal, and not ``-q``."""
+    return not (console.is_terminal or console.quiet)
+
+
 @contextlib.contextmanager
 def _heartbeat():
     """A :class:`~lenticad.heartbeat.Heartbeat` on stderr where it is no terminal and not quiet, else None."""
-    if console.is_terminal or console.quiet:
+    if not _piped():
         yield None
         return
     from .heartbeat import Heartbeat
 
-    with Heartbeat(lambda line: console.print(line, markup=False, highlight=False)) as beat:
+    def write(line: str) -> None:  # past Rich: a live display on a non-terminal would add blank lines
+        console.file.write(line + "\n")
+        console.file.flush()
+
+    with Heartbeat(write) as beat:
         yield beat
 
 
@@ -930,7 +940,7 @@ def _export(
         out.mkdir(parents=True, exist_ok=True)
     with (
         staging as tmp,
-        Progress(console=console, transient=True) as bar,
+        Progress(console=console, transient=True, disable=_piped()) as bar,
         _heartbeat() as beat,
         warnings.catch_warnings(record=True) as caught,
     ):
@@ -1236,7 +1246,7 @@ def fit_surface_cmd(
         t.add_column(col, justify="right")
     t.add_row(f"{s:.4f}", f"{rms * 1e3:.2f}", f"{rms_design * 1e3:.2f}")
     stdout.print(t)
-    stdout.print(f"put in your profile's [printer] section: surface_smoothing_mm = {s:.4f}")
+    stdout.print(f"put in your profile's [printer] section: surface_smoothing_mm = {s:.4f}", markup=False)
 
 
 def _header_rows(path: Path) -> int:

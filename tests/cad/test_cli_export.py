@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -10,6 +11,9 @@ from helpers import make_layout, weld_counts
 
 from lenticad.cli import main
 from lenticad.layout import save_layout
+
+#: a progress line of a piped run (lenticad.heartbeat)
+PROGRESS = re.compile(r"^lenticad: .+: \d+ s(, .*)?$")
 
 
 def test_export_command(tmp_path, capsys):
@@ -95,7 +99,8 @@ def test_export_mistakes(tmp_path, capsys, extra, message):
     save_layout(layout, tmp_path / "solve")
     out = tmp_path / "files"
     assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(out), *extra]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    # progress lines aside (stderr is no terminal here), one line
+    err = [ln for ln in capsys.readouterr().err.strip().splitlines() if not PROGRESS.match(ln)]
     assert len(err) == 1 and message in err[0]
     assert not out.exists()
 

@@ -42,6 +42,7 @@ def test_fit_surface_command_and_its_refusals(tmp_path, capsys):
     out = capsys.readouterr().out
     line = next(ln for ln in out.splitlines() if "surface_smoothing_mm =" in ln)
     assert float(line.split("=")[1]) == pytest.approx(0.03, abs=0.004)
+    assert "profile's [printer] section" in line  # printed as text, not read as Rich markup
     assert main(["fit-surface", str(trace), "--lens-width-mm", "5.25"]) == 2
     assert "not a lens width" in capsys.readouterr().err
     bad = tmp_path / "bad.csv"
