@@ -257,6 +257,8 @@ def _optimize(
     viewer_path_mm=None,
     while_compiling=None,
     regular_px=None,
+    model="aspheric",
+    image_surface="planar",
 ):
     filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
@@ -281,6 +283,8 @@ def _optimize(
             viewer_path_mm=parse_path(viewer_path_mm),
             on_stage=stage,
             regular_px=regular_px,
+            model=_v(model),
+            image_surface=_v(image_surface),
             while_compiling=None
             if while_compiling is None
             else lambda: (stage("compiling the export's kernels, once (then cached)"), while_compiling()),
@@ -473,6 +477,8 @@ def optimize_cmd(
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
     regular_px: int | None = RegularPxOpt,
+    model: ModelChoice = ModelOpt,
+    image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
     as_json: bool = JsonOpt,
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
@@ -490,6 +496,11 @@ def optimize_cmd(
 
         if regular_px is not None:
             raise ParameterError("--regular-px: solved in memory; leave out --block-rows/--memory-gb")
+        if (_v(model), _v(image_surface)) != ("aspheric", "planar"):
+            raise ParameterError(
+                "--model/--image-surface: streaming solves for aspheric lenses on a planar image surface; "
+                "leave out --block-rows/--memory-gb for other lenses"
+            )
 
         if grid is not None:
             raise ParameterError("--block-rows: streaming reads a folder of views or a .npy file, not a --grid image")
@@ -557,6 +568,8 @@ def optimize_cmd(
         viewer_distance_mm,
         viewer_path_mm,
         regular_px=regular_px,
+        model=model,
+        image_surface=image_surface,
     )
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
@@ -718,6 +731,8 @@ def run_cmd(
         viewer_path_mm,
         while_compiling=warm_export if export else None,
         regular_px=regular_px,
+        model=model,
+        image_surface=image_surface,
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None
@@ -1070,6 +1085,26 @@ def _profile_for(layout, profile: str | None):
     return load_profile()
 
 
+def _solved_lenses(layout, layout_path: Path, model, image_surface) -> tuple[str, str]:
+    """The lens model and image surface to build: the layout's own (what its pixels were solved for); a
+    ``--model`` / ``--image-surface`` naming other lenses is a mistake (the printed view would not be the
+    solved one): re-solve with ``optimize --model ... --image-surface ...`` instead."""
+    chosen = []
+    for flag, asked, solved in (
+        ("--model", model, layout.lens_model),
+        ("--image-surface", image_surface, layout.image_surface),
+    ):
+        asked = solved if asked is None else _v(asked)
+        if asked != solved:
+            raise ParameterError(
+                f"{flag} {asked}: {layout_path} was solved for {layout.lens_model} lenses on a "
+                f"{layout.image_surface} image surface, and its pixels are right for those only; solve again with "
+                f"lenticad optimize {flag} {asked} (or leave {flag} out)"
+            )
+        chosen.append(asked)
+    return chosen[0], chosen[1]
+
+
 @app.command("export")
 def export_cmd(
     layout_path: Path = typer.Argument(..., metavar="LAYOUT", help="A layout.json written by optimize."),
@@ -1088,8 +1123,14 @@ def export_cmd(
         "not the same bytes).",
     ),
     jobs: int | None = JobsOpt,
-    model: ModelChoice = ModelOpt,
-    image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
+    model: ModelChoice | None = typer.Option(
+        None,
+        "--model",
+        help="Lens model (default: the layout's; another one is refused: the pixels were solved for it).",
+    ),
+    image_surface: ImageSurfaceChoice | None = typer.Option(
+        None, "--image-surface", help="Image surface shape (default: the layout's; another one is refused)."
+    ),
     gray: GrayChoice = GrayOpt,
     max_black_mm: float | None = MaxBlackOpt,
     step: bool = StepOpt,
@@ -1130,6 +1171,7 @@ def export_cmd(
     t0 = time.perf_counter()
     rotation = None if rotate_to_mm is None else LensRotation(rotate_to_mm, rotation_step_deg)
     layout = load_layout(layout_path)
+    model, image_surface = _solved_lenses(layout, layout_path, model, image_surface)
     prof = _profile_for(layout, profile)
     with _executor(dask) as map_tasks:
         manifest = _export(

@@ -145,6 +145,9 @@ class Layout:
         The lens width of a regular lenticular (``optimize --regular-px``: every scanline ``columns // w``
         lenses of that width from the left edge, bare pixels in the rest, pixels solved as the adaptive
         print's are); None for an adaptive layout.
+    lens_model, image_surface : str
+        The lenses the layout was solved for and is to be printed with (``aspheric``/``spherical``;
+        ``planar``/``patches``/``facets``): the optics model traced these, and ``export`` builds them.
     """
 
     sampling: Sampling
@@ -160,6 +163,8 @@ class Layout:
     error_model: str = "pinhole"
     viewing: dict[str, Any] | None = None
     regular_px: int | None = None
+    lens_model: str = "aspheric"
+    image_surface: str = "planar"
     values: str = "encoded"
     profile: dict[str, Any] | None = None
     source: str = ""
@@ -289,6 +294,8 @@ def _json_head(layout: Layout) -> dict[str, Any]:
             "error_model": layout.error_model,
             "viewing": layout.viewing,
             "regular_px": layout.regular_px,
+            "lens_model": layout.lens_model,
+            "image_surface": layout.image_surface,
             "total_error": layout.error,
             "regular_error": {str(k): v for k, v in sorted(layout.regular_error.items())},
         },
@@ -416,6 +423,9 @@ def load_layout(path: str | Path) -> Layout:
             error_model=str(solver.get("error_model", "pinhole")),
             viewing=solver.get("viewing"),
             regular_px=None if solver.get("regular_px") is None else int(solver["regular_px"]),
+            # layouts written before these were recorded were solved for the then only lenses
+            lens_model=str(solver.get("lens_model", "aspheric")),
+            image_surface=str(solver.get("image_surface", "planar")),
             values=str(meta.get("values", "encoded")),
             profile=meta.get("profile"),
             source=str(meta.get("source", "")),
@@ -445,6 +455,12 @@ def validate_layout(layout: Layout, where: str = "layout") -> None:
         raise LayoutError(f"{where}: element widths must be >= 1 pixel")
     if layout.error_model not in ("pinhole", "optics"):
         raise LayoutError(f"{where}: solver.error_model must be 'pinhole' or 'optics', got {layout.error_model!r}")
+    if layout.lens_model not in ("spherical", "aspheric"):
+        raise LayoutError(f"{where}: solver.lens_model must be 'spherical' or 'aspheric', got {layout.lens_model!r}")
+    if layout.image_surface not in ("planar", "patches", "facets", "curve"):
+        raise LayoutError(
+            f"{where}: solver.image_surface must be planar, patches, facets or curve, got {layout.image_surface!r}"
+        )
     sums = np.add.reduceat(layout.widths.astype(np.int64), layout.row_offsets[:-1]) if s.rows else np.zeros(0)
     if s.rows and np.any(np.diff(layout.row_offsets) == 0) or np.any(sums != s.columns):
         raise LayoutError(f"{where}: every scanline's widths must sum to {s.columns} columns")

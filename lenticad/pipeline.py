@@ -249,6 +249,8 @@ def optimize(
             profile=profile.to_dict(),
             values=lightfield.encoding,
             source=source,
+            lens_model=model,
+            image_surface=image_surface,
         )
         return layout, problem.grid
     if on_stage is not None:
@@ -275,6 +277,8 @@ def optimize(
         profile=profile.to_dict(),
         values=lightfield.encoding,
         source=source,
+        lens_model=model,
+        image_surface=image_surface,
     )
     return layout, problem.grid
 

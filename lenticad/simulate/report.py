@@ -281,6 +281,9 @@ def _mean(values) -> float:
 def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None) -> dict[str, Any]:
     """Simulate ``scene`` for the layout (and, given the input grid, every regular lenticular) and write
     everything; lens designs are made only when a chosen effect looks at the lenses."""
+    from .scene import for_layout
+
+    scene = for_layout(scene, layout)
     from ..solver.lenses import lens_designs
     from .simulator import choose_effects, metrics, needs_designs, reference_views, simulate_views
 

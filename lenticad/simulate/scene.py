@@ -11,8 +11,8 @@ views = 9                    # simulated positions along the path
 appearance = "printed"       # "printed": black-resin gray over the backlight; "ideal": colour pixels
 backlight = "white"          # "white" or "colour" (the approximated-colour backlight of Section 5)
 gray = "color2gray"          # colour to gray as `lenticad export --gray` makes it: "color2gray" or "luminance"
-model = "aspheric"           # lens designs to ray trace
-image_surface = "planar"
+model = "aspheric"           # lens designs to ray trace (default: the layout's, the lenses it was solved for)
+image_surface = "planar"     # (default: the layout's)
 rotated = false              # lenses tilted towards a viewer at distance_mm (paper "Lens Rotation")
 rotation_step_deg = 1.0      # rotated lenses are designed for their tilt rounded to this step (as exported)
 
@@ -56,8 +56,8 @@ class Scene:
     appearance: str = "printed"
     backlight: str = "white"
     gray: str = "color2gray"
-    model: str = "aspheric"
-    image_surface: str = "planar"
+    model: str | None = None  # None: the layout's lens model (what it was solved for and is printed with)
+    image_surface: str | None = None  # None: the layout's
     rotated: bool = False
     rotation_step_deg: float = 1.0
     simulate: Any = "auto"  # "auto" or tuple of effect names
@@ -194,3 +194,15 @@ def load_scene(path: str | Path | None) -> Scene:
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise SceneError(f"scene {p}: not a readable TOML file ({exc})") from None
     return scene_from_dict(data, str(p))
+
+
+def for_layout(scene: Scene, layout) -> Scene:
+    """``scene`` with the lens model and image surface it leaves unset taken from ``layout`` (the lenses the
+    layout was solved for and is printed with)."""
+    from dataclasses import replace
+
+    return replace(
+        scene,
+        model=scene.model or getattr(layout, "lens_model", "aspheric"),
+        image_surface=scene.image_surface or getattr(layout, "image_surface", "planar"),
+    )

@@ -189,6 +189,9 @@ class Simulation:
 
 def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None = None, decisions=None) -> Simulation:
     """Views of the print from every scene position, running only the chosen effects."""
+    from .scene import for_layout
+
+    scene = for_layout(scene, layout)
     from ..solver.lenses import lens_designs
 
     t_start = time.perf_counter()
