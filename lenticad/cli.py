@@ -1095,7 +1095,7 @@ def _solved_lenses(layout, layout_path: Path, model, image_surface) -> tuple[str
         ("--image-surface", image_surface, layout.image_surface),
     ):
         asked = solved if asked is None else _v(asked)
-        if asked != solved:
+        if asked != solved and asked != "curve":  # curve: the export's own refusal says it is never built
             raise ParameterError(
                 f"{flag} {asked}: {layout_path} was solved for {layout.lens_model} lenses on a "
                 f"{layout.image_surface} image surface, and its pixels are right for those only; solve again with "

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -49,11 +50,12 @@ def test_export_command(tmp_path, capsys):
 
 
 def test_export_rotated_lenses(tmp_path, capsys):
-    layout = make_layout([[1, 2, 5, 2, 5, 5]], seed=4)  # one scanline: no baffle, whose height follows the lenses
+    # one scanline: no baffle, whose height follows the lenses; spherical lenses (quick to design), as if solved so
+    layout = replace(make_layout([[1, 2, 5, 2, 5, 5]], seed=4), lens_model="spherical")
     save_layout(layout, tmp_path / "solve")
     out = tmp_path / "files"
     upright = tmp_path / "upright"
-    common = ["--gray", "luminance", "--no-assembly", "--jobs", "1", "--model", "spherical"]
+    common = ["--gray", "luminance", "--no-assembly", "--jobs", "1"]
     assert main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(upright), *common]) == 0
     assert (
         main(
@@ -171,7 +173,7 @@ def test_export_wide_print_in_tiles_and_only_some(tmp_path, capsys):
             'name = "objet500_connex"', 'name = "small_tray"'
         )
     )
-    layout = make_layout([[5] * 20, [2] * 50], seed=6)  # 50 mm of pixels
+    layout = replace(make_layout([[5] * 20, [2] * 50], seed=6), lens_model="spherical")  # 50 mm of pixels
     save_layout(layout, tmp_path / "solve")
     args = [
         "export",
