@@ -56,6 +56,10 @@ def warm_up_meshing(profile, gray: str = "color2gray") -> None:
         candidate_widths=tuple(int(w) for w in profile.candidate_widths_px),
         values="srgb",
     )
-    fab = prepare(layout, profile, gray=gray)
-    strip = fab.strips[0]
-    strip_meshes(fab.geometry, strip, margin_boxes(fab.geometry, strip), 1e-3, whole=True)
+    import warnings
+
+    with warnings.catch_warnings():  # the made-up print's gray is nobody's concern (e.g. pixels clipped)
+        warnings.simplefilter("ignore")
+        fab = prepare(layout, profile, gray=gray)
+        strip = fab.strips[0]
+        strip_meshes(fab.geometry, strip, margin_boxes(fab.geometry, strip), 1e-3, whole=True)
