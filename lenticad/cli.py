@@ -1322,6 +1322,9 @@ def main(argv: list[str] | None = None) -> int:
         errors.print(f"lenticad: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         return 2
     except typer.TyperException as exc:  # usage errors: unknown option, missing argument, bad value
+        if type(exc).__name__ == "NoArgsIsHelpError":  # a bare `lenticad`: the help it asks for, no error
+            stdout.print(exc.format_message(), markup=False, highlight=False, soft_wrap=True)
+            return 0
         errors.print(f"lenticad: error: {exc.format_message()}", markup=False, highlight=False, soft_wrap=True)
         return 2
     except typer.Abort:

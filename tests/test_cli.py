@@ -398,3 +398,9 @@ def test_ctrl_c_while_the_cli_starts_exits_130_in_one_line(tmp_path, delay_s):
     assert proc.returncode in (130, -signal.SIGINT), err
     assert "Traceback" not in err and "Exception ignored" not in err, err
     assert os.listdir(tmp_path) == []
+
+
+def test_a_bare_lenticad_prints_its_help_not_an_error(capsys):
+    code, stdout, err = run([], capsys)
+    assert code == 0 and "Usage: lenticad" in stdout and "Commands" in stdout
+    assert "error" not in err
