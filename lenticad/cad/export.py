@@ -410,6 +410,35 @@ def export_part(job: dict) -> dict:
     return result
 
 
+def _warm_meshing_meanwhile(map_tasks, todo: list[dict], profile, gray: str):
+    """On a cold start, compile the meshing kernels here (a thread of this process) while the local workers
+    write the STEP files, which need none: the workers then load them from numba's cache when they reach their
+    mesh tasks, instead of each compiling them at once (on the train-scale print, two workers compiled for
+    about 12 s each). Returns the thread, or None when there is nothing to gain (kernels cached, one worker or
+    another executor, no STEP task first)."""
+    from ..executors import ProcessPool
+
+    if not (isinstance(map_tasks, ProcessPool) and map_tasks.workers > 1 and todo and todo[0]["part"] == "step"):
+        return None
+    if not any(t["part"] == "mesh" for t in todo):
+        return None
+    from .warmup import meshing_kernels_cached, warm_up_meshing
+
+    if meshing_kernels_cached():
+        return None
+    import threading
+
+    def warm() -> None:
+        try:
+            warm_up_meshing(profile, gray=gray)
+        except Exception:  # noqa: BLE001 - a failed warm-up costs time, not results: the workers compile instead
+            pass
+
+    thread = threading.Thread(target=warm, name="lenticad-warm-meshing", daemon=True)
+    thread.start()
+    return thread
+
+
 def export_fingerprint(layout: Layout, profile, options: dict) -> str:
     """sha256 of everything an export's files depend on: the layout's arrays, the profile and the options."""
     h = hashlib.sha256()
@@ -696,10 +725,15 @@ def export_print(
             if prior is not None:
                 results[i] = prior
     todo = [tasks[i] for i in order if i not in results]
-    for done, (i, result) in enumerate(map_tasks(indexed_export_part, todo), start=len(results) + 1):
-        results[i] = result
-        if progress:
-            progress(done, len(tasks))
+    warming = _warm_meshing_meanwhile(map_tasks, todo, profile, gray)
+    try:
+        for done, (i, result) in enumerate(map_tasks(indexed_export_part, todo), start=len(results) + 1):
+            results[i] = result
+            if progress:
+                progress(done, len(tasks))
+    finally:
+        if warming is not None:
+            warming.join()
     entries = []
     for k, strip in enumerate(fab.strips):  # tasks were made strip by strip, parts in order
         entries.append(_merge(strip, [results[k * len(parts) + j] for j in range(len(parts))]))
