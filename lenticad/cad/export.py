@@ -91,7 +91,12 @@ def prepare(
             f"minimum lens width {profile.min_lens_width_mm:g} mm (profile [lenses] min_width_mm)"
         )
     black_max = profile.black_max_thickness_mm if max_black_mm is None else float(max_black_mm)
-    if not black_max > 0 or black_max > profile.black_max_thickness_mm + 1e-12:
+    if not black_max > 0:  # also NaN
+        raise ManufacturingError(
+            f"--max-black-mm {black_max:g}: expected a thickness > 0 mm (no black at all makes no gray; "
+            f"at most {profile.black_max_thickness_mm:g} mm, the profile's)"
+        )
+    if black_max > profile.black_max_thickness_mm + 1e-12:
         raise ManufacturingError(
             f"--max-black-mm {black_max:g}: black thicker than the profile allows "
             f"({profile.black_max_thickness_mm:g} mm)"

@@ -88,6 +88,7 @@ def test_export_rotated_lenses(tmp_path, capsys):
     "extra,message",
     [
         (["--max-black-mm", "5"], "thicker than the profile allows"),
+        (["--max-black-mm", "0"], "expected a thickness > 0 mm"),
         (["--tolerance-mm", "0"], "chordal tolerance"),
         (["--image-surface", "curve"], "supports planar, patches and facets"),
         (["--gray", "sepia"], "--gray"),
