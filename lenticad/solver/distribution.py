@@ -1107,9 +1107,11 @@ def distribute(
             report(hi)
 
     if progress is True:
+        from rich.console import Console
         from rich.progress import Progress
 
-        with Progress(transient=True) as bar:
+        err = Console(stderr=True)  # progress goes to stderr, never into a script's stdout; none where no terminal
+        with Progress(transient=True, console=err, disable=not err.is_terminal) as bar:
             task = bar.add_task("solving scanlines", total=rows)
             run(lambda done: bar.update(task, completed=done))
     elif callable(progress):

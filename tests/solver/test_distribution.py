@@ -249,3 +249,13 @@ def test_an_error_in_the_progress_callback_stops_the_solve():
     with pytest.raises(KeyboardInterrupt):
         distribute(grid, [1, 2, 3, 5, 8, 12, 25], progress=interrupt)
     assert threading.active_count() == threads_before
+
+
+def test_the_python_api_writes_nothing_to_stdout(capsys):
+    """``lenticad.optimize`` in a script: progress (where any) goes to stderr, never into the script's stdout."""
+    from helpers import SAMPLES
+
+    from lenticad import load_lightfield, load_profile, optimize
+
+    optimize(load_lightfield(SAMPLES / "layered_planes"), load_profile(), width_mm=20.0)
+    assert capsys.readouterr().out == ""
