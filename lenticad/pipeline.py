@@ -234,25 +234,16 @@ def optimize(
         if lightfield.source and Path(lightfield.source).exists()
         else lightfield.source
     )
+    # what the regular and the adaptive solve alike are told and record
+    solve = dict(error_model=error_model, transfer=transfer, viewing=viewing, sampling=problem.sampling)
+    solve.update(profile=profile.to_dict(), values=lightfield.encoding, source=source)
+    solve.update(lens_model=model, image_surface=image_surface)
     if regular_px is not None:
         from .solver.distribution import regular_layout
 
         if on_stage is not None:
             on_stage(f"solving the pixels of the regular {regular_px} px lenticular", None)
-        layout = regular_layout(
-            problem.grid,
-            regular_px,
-            error_model=error_model,
-            transfer=transfer,
-            viewing=viewing,
-            sampling=problem.sampling,
-            profile=profile.to_dict(),
-            values=lightfield.encoding,
-            source=source,
-            lens_model=model,
-            image_surface=image_surface,
-        )
-        return layout, problem.grid
+        return regular_layout(problem.grid, regular_px, **solve), problem.grid
     if on_stage is not None:
         from .solver.warmup import kernels_cached, warm_up
 
@@ -264,22 +255,7 @@ def optimize(
         on_stage("loading kernels" if kernels_cached() else "compiling kernels, once (then cached)", None)
         warm_up(problem.grid, problem.widths, weight=weight, window=window, error_model=error_model, transfer=transfer)
         progress = on_stage("solving scanlines", problem.sampling.rows)
-    layout = distribute(
-        problem.grid,
-        problem.widths,
-        weight=weight,
-        window=window,
-        sampling=problem.sampling,
-        progress=progress,
-        error_model=error_model,
-        transfer=transfer,
-        viewing=viewing,
-        profile=profile.to_dict(),
-        values=lightfield.encoding,
-        source=source,
-        lens_model=model,
-        image_surface=image_surface,
-    )
+    layout = distribute(problem.grid, problem.widths, weight=weight, window=window, progress=progress, **solve)
     return layout, problem.grid
 
 

@@ -111,3 +111,12 @@ def weld_counts(verts: np.ndarray, tris: np.ndarray) -> tuple[int, int, int, flo
     _, once = np.unique(directed, axis=0, return_counts=True)
     volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6)
     return int((uses != 2).sum()), int((once != 1).sum()), int((area < 1e-10).sum()), volume
+
+
+def run_cli(argv, capsys) -> tuple[int, str, str]:
+    """``lenticad ARGV`` in this process: (exit code, stdout, stderr)."""
+    from lenticad.cli import main
+
+    code = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err

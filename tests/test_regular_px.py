@@ -8,14 +8,7 @@ import json
 import numpy as np
 import pytest
 from helpers import SAMPLES
-
-from lenticad.cli import main
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+from helpers import run_cli as run
 
 
 @pytest.mark.parametrize("error_model", ["optics", "pinhole"])

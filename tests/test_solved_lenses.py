@@ -7,17 +7,11 @@ import json
 
 import pytest
 from helpers import SAMPLES, make_layout
+from helpers import run_cli as run
 
-from lenticad.cli import main
 from lenticad.layout import load_layout, save_layout
 
 SMALL = ["--width-mm", "20", "--widths-px", "1,2,5"]
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
 
 
 def test_the_lenses_asked_for_are_solved_recorded_and_exported(tmp_path, capsys):
