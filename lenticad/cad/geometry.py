@@ -153,7 +153,7 @@ class ScanlineSource:
 
     @property
     def columns(self) -> int:
-        """Pixels per scanline."""
+        """Tile columns across x."""
         return int(self.cuts.shape[1] - 1)
 
     def elements(self, row: int) -> list[tuple[int, LensDesign | None]]:
@@ -166,6 +166,19 @@ class ScanlineSource:
         """x (mm) where scanline ``row``'s part of tile column ``column`` starts and ends."""
         c = self.cuts[row - self.row0]
         return self.x_pixels + int(c[column]) * self.pitch_mm, self.x_pixels + int(c[column + 1]) * self.pitch_mm
+
+    def image_tops(self, row: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Scanline ``row``'s image surface as printed: pixel boundaries ``xs`` (n+1,) in mm and the surface's z
+        at each pixel's left and right edge, (n,) each (every lens's image surface; a bare pixel's under its
+        skin). The black column of pixel ``i`` hangs from this surface."""
+        n = int(self.cuts[row - self.row0, -1])
+        xs = self.x_pixels + np.arange(n + 1) * self.pitch_mm
+        left, right = np.empty(n), np.empty(n)
+        col = 0
+        for w, d in self.elements(row):
+            left[col : col + w], right[col : col + w] = _image_tops(d, self.pitch_mm, w, self.z_top, self.skin_mm)
+            col += w
+        return xs, left, right
 
     def build(self, row: int, column: int) -> ScanlineGeometry:
         """The slabs of scanline ``row`` inside tile column ``column``."""

@@ -1,0 +1,150 @@
+"""The physical trace: what a viewer sees through the print as the export builds it.
+
+Rays leave the viewer's eye (a point ``distance_mm`` in front of the print's top plane) through
+``rays_per_pixel`` stratified points across every pixel column of every scanline, and walk through the
+scanline's cross-section at its centre (:mod:`lenticad.simulate.cross_section`: the same
+:mod:`lenticad.cad.geometry` profiles the STEP and the meshes are made of) with refraction at every
+clear–air boundary, total internal reflection, Beer–Lambert absorption along the whole path through
+every black column below (a deeper neighbour's included), side walls and the print's ends
+(:mod:`lenticad.simulate.trace_kernel`). What a ray brings back:
+
+* ``printed``: its transmittance times the backlight where it leaves the print's bottom (white, or the
+  colour backlight image under that pixel column); nothing (a dark room) where it leaves otherwise;
+* ``ideal``: the colour of the pixel where it meets the opaque image plane (each lens's image surface),
+  the paper's "opaque colored image plane"; the black columns are not printed.
+
+A view pixel is the mean of its rays in linear light, encoded like the layout's values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..layout import Layout, physical_pixels
+from ..lightfield import srgb_to_linear
+from .cross_section import AIR, BLACK_M, CLEAR_M, cross_section
+
+#: Boundaries a ray may cross before it is counted lost.
+MAX_EVENTS = 256
+
+
+@dataclass
+class TraceResult:
+    """Traced views (V, rows, n, C) in linear light, and what became of the rays."""
+
+    views_linear: np.ndarray
+    rays: int
+    lost_fraction: float
+    arc_deviation_mm: float
+
+
+def printed_geometry(layout: Layout, profile, designs: dict, *, gray: str, printed: bool, rotation=None):
+    """The print's geometry as the export builds it (``printed``: the black of ``--gray gray``; else none)."""
+    from ..cad.geometry import build_geometry
+    from ..fabricate.gray import print_thickness_mm
+
+    if printed:
+        _, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray)
+        max_black = report.max_thickness_mm
+    else:
+        t, max_black = np.zeros((layout.rows, layout.sampling.columns)), 0.0
+    return build_geometry(layout, designs, t, profile, max_black_mm=max_black, rotation=rotation)
+
+
+def _linear(values: np.ndarray, encoding: str) -> np.ndarray:
+    v = np.clip(values, 0, 1) if encoding == "srgb" else np.clip(values, 0, None)
+    return srgb_to_linear(v) if encoding == "srgb" else v
+
+
+def trace_views(
+    layout: Layout,
+    profile,
+    scene,
+    designs: dict,
+    *,
+    rotation=None,
+    indices: tuple[float, ...] | None = None,
+    printed: bool = True,
+    backlight: np.ndarray | None = None,
+    exact: bool = True,
+    tolerance_mm: float = 1e-3,
+    progress=None,
+) -> TraceResult:
+    """Trace every scanline of ``layout`` from each of ``scene``'s viewer positions.
+
+    ``indices``: the clear (and black) resin's refractive index per colour channel (one for all by default);
+    ``backlight`` (rows, n, 3) linear light under each physical pixel (white if None); ``exact`` arcs or the
+    export's ``tolerance_mm`` facets. ``progress(done, total)`` is called per scanline.
+    """
+    from .trace_kernel import BACKLIGHT, IMAGE, trace_rays
+
+    geom = printed_geometry(layout, profile, designs, gray=scene.gray, printed=printed, rotation=rotation)
+    rows, n = layout.rows, layout.sampling.columns
+    C = layout.sampling.channels
+    pitch = profile.pixel_pitch_mm
+    R = int(scene.rays_per_pixel)
+    idx = tuple(indices) if indices else (profile.clear_refractive_index,)
+    colour = None if printed else _linear(physical_pixels(layout, layout.pixels), layout.values)
+    positions = scene.positions_mm()
+    V = positions.size
+    out = np.zeros((V, rows, n, C))
+    x_centre = geom.width_mm / 2
+    sample_x = geom.x_pixels + ((np.arange(n)[:, None] + (np.arange(R)[None, :] + 0.5) / R) * pitch).ravel()
+    lost = 0
+    worst = 0.0
+    for r in range(rows):
+        cs = cross_section(geom, r, tolerance_mm=tolerance_mm, exact=exact, image_plane=not printed)
+        worst = max(worst, cs.arc_deviation_mm)
+        z_start = cs.z_top_mm + 1e-3
+        grid = (cs.bin_x0_mm, cs.bin_mm, cs.bin_start, cs.bin_segment)
+        for vi, xv in enumerate(positions):
+            eye = np.array([x_centre + xv, cs.z_top_mm + scene.viewer_distance_mm])
+            d = np.stack([sample_x - eye[0], np.full(sample_x.size, cs.z_top_mm) - eye[1]], axis=1)
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            # start just above the print, on the line from the eye (nothing lies above its top plane)
+            origin = eye[None, :] + d * ((eye[1] - z_start) / -d[:, 1])[:, None]
+            per_index = {}
+            for ci in range(C):
+                n_c = idx[ci] if len(idx) == C else idx[0]
+                if n_c not in per_index:
+                    index = np.zeros(3)
+                    index[AIR], index[CLEAR_M], index[BLACK_M] = 1.0, n_c, n_c
+                    atten = np.zeros(3)
+                    atten[BLACK_M] = profile.black_attenuation_per_mm
+                    res = np.empty((sample_x.size, 4))
+                    trace_rays(
+                        origin,
+                        d,
+                        cs.segments,
+                        cs.normals,
+                        cs.face,
+                        cs.column,
+                        cs.face_material,
+                        index,
+                        atten,
+                        grid,
+                        (cs.width_mm, cs.z_top_mm),
+                        MAX_EVENTS,
+                        res,
+                    )
+                    per_index[n_c] = res
+                res = per_index[n_c]
+                status, T, xe, col = res[:, 0], res[:, 1], res[:, 2], res[:, 3].astype(np.int64)
+                if ci == 0:
+                    lost += int(np.count_nonzero(status == 0))
+                value = np.zeros(sample_x.size)
+                on_back = status == BACKLIGHT
+                if backlight is None:
+                    value[on_back] = T[on_back]
+                else:
+                    bc = np.clip(np.floor((xe[on_back] - geom.x_pixels) / pitch).astype(np.int64), 0, n - 1)
+                    value[on_back] = T[on_back] * backlight[r, bc, min(ci, backlight.shape[2] - 1)]
+                if colour is not None:
+                    on_img = status == IMAGE
+                    value[on_img] = T[on_img] * colour[r, col[on_img], min(ci, colour.shape[2] - 1)]
+                out[vi, r, :, ci] = value.reshape(n, R).mean(axis=1)
+        if progress is not None:
+            progress(r + 1, rows)
+    return TraceResult(out, rows * n * R * V, lost / max(1, rows * n * R * V), worst)
