@@ -17,8 +17,11 @@ rotated = false              # lenses tilted towards a viewer at distance_mm (pa
 rotation_step_deg = 1.0      # rotated lenses are designed for their tilt rounded to this step (as exported)
 
 [effects]
-simulate = "auto"   # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels"]
+simulate = "auto"   # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels",
+                    #                "trace"]
 rays_per_pixel = 16
+trace_arcs = "exact"         # the trace's lens surfaces: "exact" (designed) or "meshed" (chords of trace_tolerance_mm)
+trace_tolerance_mm = 0.001   # chordal tolerance of "meshed" arcs (the export's --tolerance-mm)
 angle_steps = 481            # directions of each lens's landing table over -F .. F (interpolated between)
 indices_rgb = [1.465, 1.470, 1.478]   # dispersion: one index per colour channel
 auto_psnr_db = 40.0          # auto keeps an effect when a probe with and without it differs more (lower PSNR)
@@ -37,7 +40,9 @@ from typing import Any
 from ..exceptions import LenticadError
 from ..solver.optics_model import DEFAULT_VIEWER_DISTANCE_MM, DEFAULT_VIEWER_PATH_MM
 
-EFFECTS = ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels")
+EFFECTS = ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels", "trace")
+#: Effects of the per-lens model that the physical trace replaces (it follows the printed geometry instead).
+PER_LENS_EFFECTS = ("lenses", "fov_overflow", "voxels")
 
 
 class SceneError(LenticadError):
@@ -62,6 +67,8 @@ class Scene:
     rotation_step_deg: float = 1.0
     simulate: Any = "auto"  # "auto" or tuple of effect names
     rays_per_pixel: int = 16
+    trace_arcs: str = "exact"
+    trace_tolerance_mm: float = 1e-3
     angle_steps: int = 481
     indices_rgb: tuple[float, ...] = (1.465, 1.470, 1.478)
     auto_psnr_db: float = 40.0
@@ -94,6 +101,8 @@ _FIELDS = {
     "effects": {
         "simulate": "simulate",
         "rays_per_pixel": "rays_per_pixel",
+        "trace_arcs": "trace_arcs",
+        "trace_tolerance_mm": "trace_tolerance_mm",
         "angle_steps": "angle_steps",
         "indices_rgb": "indices_rgb",
         "auto_psnr_db": "auto_psnr_db",
@@ -158,6 +167,9 @@ def validate_scene(s: Scene) -> Scene:
             raise SceneError(f"{src}: [effects] simulate must be 'auto' or a list of {', '.join(EFFECTS)}, got {sim!r}")
         sim = tuple(sim)
     rays = _num(src, "[effects] rays_per_pixel", s.rays_per_pixel, 1, 100000, integer=True)
+    if s.trace_arcs not in ("exact", "meshed"):
+        raise SceneError(f"{src}: [effects] trace_arcs must be 'exact' or 'meshed', got {s.trace_arcs!r}")
+    trace_tol = _num(src, "[effects] trace_tolerance_mm", s.trace_tolerance_mm, 1e-7, 1.0)
     angle_steps = _num(src, "[effects] angle_steps", s.angle_steps, 3, 100001, integer=True)
     if not isinstance(s.indices_rgb, (list, tuple)) or len(s.indices_rgb) not in (1, 3):
         raise SceneError(f"{src}: [effects] indices_rgb must hold 1 or 3 refractive indices")
@@ -175,6 +187,7 @@ def validate_scene(s: Scene) -> Scene:
         vertical_offset_mm=vert,
         simulate=sim,
         rays_per_pixel=rays,
+        trace_tolerance_mm=trace_tol,
         angle_steps=angle_steps,
         indices_rgb=idx,
         auto_psnr_db=thr,

@@ -14,7 +14,7 @@ from ..lightfield import linear_to_srgb, srgb_to_linear
 from ..optics.printed import PrintedSurfaceModel
 from ..solver.lenses import LensRotation, rotated_designs
 from .effects import Elements, Stages, element_angles, elements_of, gather, landing_table, physical_pixels
-from .scene import EFFECTS, Scene
+from .scene import EFFECTS, PER_LENS_EFFECTS, Scene
 
 PROBE_ROWS = 8
 
@@ -70,7 +70,8 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     """
     if scene.simulate != "auto":
         asked = set(scene.simulate)
-        needs = [e for e in ("dispersion", "voxels") if e in asked]  # both only exist in a ray trace
+        # both only exist in a ray trace (the physical trace handles dispersion itself)
+        needs = [e for e in ("dispersion", "voxels") if e in asked and not (e == "dispersion" and "trace" in asked)]
         out = []
         for e in EFFECTS:
             if e in asked:
@@ -106,9 +107,18 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
         ),
     }
     base = {e for e, (on, _) in rules.items() if on}
+    rules["trace"] = _trace_rule(scene, layout, profile, el)
+    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
+    if rules["trace"][0]:
+        why = "the physical trace replaces it (it follows the printed geometry)"
+        for e in PER_LENS_EFFECTS:
+            rules[e] = (False, why)
+        rules["dispersion"] = (
+            _dispersion_rule(scene, layout, designs, lens_widths, F) if lens_widths else (False, "no lenses")
+        )
+        return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
     probe = layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
     thr = scene.auto_psnr_db
-    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
     if lens_widths:
         p = _probe_psnr(probe, profile, scene, designs, base, "lenses")
         rules["lenses"] = (
@@ -117,22 +127,7 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
         )
         for extra in ("dispersion", "voxels"):
             if extra == "dispersion":
-                if not (len(scene.indices_rgb) == 3 and layout.sampling.channels == 3):
-                    rules[extra] = (False, "one refractive index, or a gray print")
-                    continue
-                # closed form, no probe: the lateral colour shift of the outermost view of the deepest lens,
-                # d (tan θr(n_min) - tan θr(n_max)) in pixels
-                th = math.radians(F / 2)
-                deep = max(designs[w].thickness_mm / designs[w].pixel_mm for w in lens_widths)
-                lo_n, hi_n = min(scene.indices_rgb), max(scene.indices_rgb)
-                shift_px = deep * abs(
-                    math.tan(math.asin(math.sin(th) / lo_n)) - math.tan(math.asin(math.sin(th) / hi_n))
-                )
-                rules[extra] = (
-                    shift_px > scene.auto_shift_px,
-                    f"lateral colour shift {shift_px:.3f} px at the field's edge (threshold "
-                    f"{scene.auto_shift_px:g} px)",
-                )
+                rules[extra] = _dispersion_rule(scene, layout, designs, lens_widths, F)
                 continue
             # the printed surface only exists in a ray trace: judged against the ray-traced lenses when
             # those run anyway, else against what would run (pinhole), so two small effects cannot hide
@@ -164,8 +159,45 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
 
 
+def _dispersion_rule(scene: Scene, layout: Layout, designs: dict, lens_widths: list[int], F: float):
+    """(on, why) for dispersion: closed form, no probe: the lateral colour shift of the outermost view of the
+    deepest lens, d (tan θr(n_min) - tan θr(n_max)) in pixels."""
+    if not (len(scene.indices_rgb) == 3 and layout.sampling.channels == 3):
+        return (False, "one refractive index, or a gray print")
+    th = math.radians(F / 2)
+    deep = max(designs[w].thickness_mm / designs[w].pixel_mm for w in lens_widths)
+    lo_n, hi_n = min(scene.indices_rgb), max(scene.indices_rgb)
+    shift_px = deep * abs(math.tan(math.asin(math.sin(th) / lo_n)) - math.tan(math.asin(math.sin(th) / hi_n)))
+    return (
+        shift_px > scene.auto_shift_px,
+        f"lateral colour shift {shift_px:.3f} px at the field's edge (threshold {scene.auto_shift_px:g} px)",
+    )
+
+
+#: Black columns up to this many printer layers tall are thin enough for the per-lens model.
+TRACE_BLACK_LAYERS = 3
+
+
+def _trace_rule(scene: Scene, layout: Layout, profile, el: Elements) -> tuple[bool, str]:
+    """(on, why) for the physical trace: whenever the print has depth steps (elements whose image surfaces
+    lie at different depths) or, printed, black columns thicker than ``TRACE_BLACK_LAYERS`` layers."""
+    depths = np.unique(np.round(el.depth_mm[np.isfinite(el.depth_mm)], 6))
+    if depths.size > 1:
+        return True, f"the print has depth steps (image surfaces {depths[0]:.3f} .. {depths[-1]:.3f} mm deep)"
+    if scene.appearance == "printed":
+        from ..fabricate.gray import print_thickness_mm
+
+        _, t, _ = print_thickness_mm(layout.pixels, layout.values, profile, method=scene.gray)
+        t_max = float(np.max(t)) if t.size else 0.0
+        limit = TRACE_BLACK_LAYERS * profile.layer_mm
+        if t_max > limit + 1e-12:
+            return True, f"black columns up to {t_max:.3f} mm tall (more than {TRACE_BLACK_LAYERS} layers)"
+        return False, f"one image depth and black at most {t_max:.3f} mm ({TRACE_BLACK_LAYERS} layers or fewer)"
+    return False, "one image depth and an ideal (opaque) image plane"
+
+
 #: Effects that look at the lenses' shapes or depths: only they need lens designs.
-DESIGN_EFFECTS = ("lenses", "baffles", "dispersion", "voxels")
+DESIGN_EFFECTS = ("lenses", "baffles", "dispersion", "voxels", "trace")
 
 
 def needs_designs(decisions: list[dict[str, Any]]) -> bool:
@@ -185,6 +217,7 @@ class Simulation:
     positions_mm: np.ndarray
     decisions: list[dict[str, Any]]
     timings_s: dict[str, float]
+    trace: dict[str, Any] | None = None  # the physical trace's rays and lost fraction, when it ran
 
 
 def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None = None, decisions=None) -> Simulation:
@@ -216,6 +249,8 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
         lens = el.width != NO_LENS_WIDTH
         el.depth_mm[lens] = [design_of[(int(w), float(t))].thickness_mm for w, t in zip(el.width[lens], tilt[lens])]
     st.timings_s["setup"] = time.perf_counter() - t_start
+    if "trace" in st.on:
+        return _traced(layout, profile, scene, designs, el, st, rotation, decisions)
     enc = layout.values
     values = layout.pixels
     leak = 1.0
@@ -297,18 +332,59 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
                 st.tick("pinhole", t0)
         if "baffles" in st.on:
             t0 = time.perf_counter()
-            phi = np.arctan2(scene.vertical_offset_mm - el.y_centre_mm, scene.viewer_distance_mm)
-            shift = el.depth_mm * np.tan(np.arcsin(np.sin(phi) / profile.clear_refractive_index))
-            slab = profile.scanline_height_mm - profile.baffle_mm
-            f = np.clip(1.0 - np.abs(shift) / slab, 0.0, 1.0)[:, None]
-            seen = _enc(_lin(seen, enc) * f, enc)
+            seen = _enc(_lin(seen, enc) * _baffle_factor(scene, profile, el)[:, None], enc)
             st.tick("baffles", t0)
         np.take(seen.astype(np.float32), col_owner, axis=0, out=out[vi])
     return Simulation(out, positions, decisions, st.timings_s)
 
 
+def _baffle_factor(scene: Scene, profile, el: Elements) -> np.ndarray:
+    """(E,) the part of each element's image surface a viewer above or below sees inside its scanline's slab."""
+    phi = np.arctan2(scene.vertical_offset_mm - el.y_centre_mm, scene.viewer_distance_mm)
+    shift = el.depth_mm * np.tan(np.arcsin(np.sin(phi) / profile.clear_refractive_index))
+    slab = profile.scanline_height_mm - profile.baffle_mm
+    return np.clip(1.0 - np.abs(shift) / slab, 0.0, 1.0)
+
+
+def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, st: Stages, rotation, decisions):
+    """The views by the physical trace (:mod:`lenticad.simulate.trace`) of the print as exported."""
+    from .trace import trace_views
+
+    t0 = time.perf_counter()
+    C = layout.sampling.channels
+    dispersion = "dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3
+    printed = "gray" in st.on
+    backlight = None
+    if printed and scene.backlight == "colour":
+        from ..fabricate.backlight import backlight_image
+
+        backlight = backlight_image(layout)  # constant over each element: physical order = bin order
+    res = trace_views(
+        layout,
+        profile,
+        scene,
+        designs,
+        rotation=rotation,
+        indices=tuple(scene.indices_rgb) if dispersion else None,
+        printed=printed,
+        backlight=backlight,
+        exact=scene.trace_arcs == "exact",
+        tolerance_mm=scene.trace_tolerance_mm,
+    )
+    views = res.views_linear
+    t0 = st.tick("trace", t0)
+    if "baffles" in st.on:
+        col_owner = np.repeat(np.arange(el.width.size), el.width).reshape(layout.rows, layout.sampling.columns)
+        views = views * _baffle_factor(scene, profile, el)[col_owner][None, :, :, None]
+        t0 = st.tick("baffles", t0)
+    out = _enc(views, layout.values).astype(np.float32)
+    info = {"rays": res.rays, "lost_fraction": res.lost_fraction, "arc_deviation_mm": res.arc_deviation_mm}
+    return Simulation(out, scene.positions_mm(), decisions, st.timings_s, info)
+
+
 def reference_views(grid: np.ndarray, layout: Layout, profile, scene: Scene, gray: bool) -> np.ndarray:
-    """(V, rows, n, C) what the input light field shows from each scene position (linear in angle)."""
+    """(V, rows, n, C) what the input light field shows from each scene position (linear in angle); with
+    ``gray`` each view converted to gray the way the print was (the scene's ``gray`` method)."""
     U, rows, n, C = grid.shape
     F = profile.fov_deg
     x_col = (np.arange(n) + 0.5) * profile.pixel_pitch_mm - n * profile.pixel_pitch_mm / 2
@@ -321,10 +397,10 @@ def reference_views(grid: np.ndarray, layout: Layout, profile, scene: Scene, gra
         f = (u - lo)[None, :, None]
         cols = np.arange(n)
         out[vi] = grid[lo, :, cols].transpose(1, 0, 2) * (1 - f) + grid[hi, :, cols].transpose(1, 0, 2) * f
-    if gray and C == 3:
-        from ..fabricate.gray import luminance
+    if gray and C == 3:  # converted to gray as the print was (the scene's `gray`, the export's --gray)
+        from ..fabricate.gray import print_gray
 
-        out = np.repeat(luminance(out, layout.values)[..., None], 3, axis=-1)
+        out = np.repeat(np.stack([print_gray(v, layout.values, scene.gray) for v in out])[..., None], 3, axis=-1)
     return out
 
 

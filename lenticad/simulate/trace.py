@@ -82,7 +82,7 @@ def trace_views(
 
     geom = printed_geometry(layout, profile, designs, gray=scene.gray, printed=printed, rotation=rotation)
     rows, n = layout.rows, layout.sampling.columns
-    C = layout.sampling.channels
+    C = 3 if printed else layout.sampling.channels  # a printed view is light through resin: RGB, as the gray stage
     pitch = profile.pixel_pitch_mm
     R = int(scene.rays_per_pixel)
     idx = tuple(indices) if indices else (profile.clear_refractive_index,)

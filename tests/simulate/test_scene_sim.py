@@ -90,24 +90,49 @@ def test_auto_is_close_to_all_effects_and_skips_what_does_not_matter(solved):
     scene = validate_scene(Scene(viewer_distance_mm=600.0, path_mm=(-40.0, 40.0), views=5, appearance="ideal"))
     auto = simulate_views(layout, profile, scene, designs)
     chosen = {d["effect"] for d in auto.decisions if d["on"]}
-    every = [
-        "lenses",
-        "fov_overflow",
-        "baffles",
-        "dispersion",
-        "voxels",
-    ]  # all physical effects of an ideal-colour print
+    # the print has depth steps (lenses of several widths and bare pixels): auto traces the printed geometry,
+    # which replaces the per-lens model's lenses, overflow and voxels
+    assert "trace" in chosen and not chosen & {"lenses", "fov_overflow", "voxels"}
+    every = ["trace", "baffles", "dispersion"]  # all physical effects of the trace of an ideal-colour print
     landing._TABLES.clear()
     again = simulate_views(layout, profile, scene, designs, decisions(chosen))  # auto's own simulation, no probes
+    assert len(landing._TABLES) == 0 and "trace" in again.timings_s  # no per-lens tables: the trace ran
+    full = simulate_views(layout, profile, scene, designs, decisions(set(every)))
+    assert np.array_equal(again.views, auto.views)
+    agreement = psnr_db(float(np.mean((np.clip(auto.views, 0, 1) - np.clip(full.views, 0, 1)) ** 2)))
+    assert agreement >= 40.0  # the stated tolerance: auto's views within 40 dB PSNR of the all-effects views
+    assert chosen < set(every)
+    assert all(d["reason"] for d in auto.decisions)
+    # and the per-lens model it replaced agrees with it on this ideal (opaque image plane) print
+    per_lens = simulate_views(layout, profile, scene, designs, decisions({"lenses", "fov_overflow", "baffles"}))
+    assert psnr_db(float(np.mean((np.clip(per_lens.views, 0, 1) - np.clip(auto.views, 0, 1)) ** 2))) >= 30.0
+
+
+def test_auto_without_depth_steps_keeps_the_per_lens_model_and_skips_what_does_not_matter():
+    """A regular print with an ideal image plane has no depth steps: auto keeps the per-lens model, within its
+    stated 40 dB of the all-effects views while tracing fewer landing tables (counted, not timed)."""
+    from helpers import make_layout
+
+    from lenticad.solver.lenses import lens_designs
+
+    layout = make_layout([[4] * 24] * 2)
+    profile = load_profile()
+    designs = lens_designs(layout, profile)
+    scene = validate_scene(Scene(viewer_distance_mm=600.0, path_mm=(-40.0, 40.0), views=5, appearance="ideal"))
+    auto = simulate_views(layout, profile, scene, designs)
+    chosen = {d["effect"] for d in auto.decisions if d["on"]}
+    assert "trace" not in chosen
+    every = ["lenses", "fov_overflow", "baffles", "dispersion", "voxels"]  # the per-lens model's every effect
+    landing._TABLES.clear()
+    again = simulate_views(layout, profile, scene, designs, decisions(chosen))
     tables_auto = len(landing._TABLES)
     landing._TABLES.clear()
     full = simulate_views(layout, profile, scene, designs, decisions(set(every)))
     tables_full = len(landing._TABLES)
     assert np.array_equal(again.views, auto.views)
     agreement = psnr_db(float(np.mean((np.clip(auto.views, 0, 1) - np.clip(full.views, 0, 1)) ** 2)))
-    assert agreement >= 40.0  # the stated tolerance: auto's views within 40 dB PSNR of the all-effects views
+    assert agreement >= 40.0
     assert chosen < set(every) and tables_auto < tables_full
-    assert all(d["reason"] for d in auto.decisions)
 
 
 def test_cli_scene_report(tmp_path, capsys, solved):
@@ -187,9 +212,10 @@ def test_rotated_lenses_show_the_viewer_its_views(solved):
         layout, designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm
     )
     on = {d["effect"]: d["on"] for d in choose_effects(upright, layout, designs, profile, el)}
-    assert on["fov_overflow"] and not on["rotation"]
+    # the print has depth steps: auto traces it (the trace sees the neighbours' pixels beyond a lens's field)
+    assert on["trace"] and not on["fov_overflow"] and not on["rotation"]
     on = {d["effect"]: d["on"] for d in choose_effects(rotated, layout, designs, profile, el)}
-    assert not on["fov_overflow"] and on["rotation"]
+    assert on["trace"] and on["rotation"]
     meant = simulate_views(layout, profile, rotated, designs, decisions({"rotation"})).views  # each lens's central view
     physical = {"lenses", "fov_overflow"}
     landing._TABLES.clear()

@@ -1,0 +1,219 @@
+"""An independent 2-D tracer of a lenticular print's cross-section, for the tests only.
+
+It shares no code with :mod:`lenticad.simulate.trace` and walks rays another way: fixed small steps
+along the ray (not boundary to boundary), black absorption by the midpoint rule over each step, and a
+boundary found by bisection on "is this point in resin". The print is a height field: a top surface
+``top(x)`` tabulated on a fine grid (lens arcs, flat tops, vertical steps where neighbouring rims
+differ), resin from z = 0 up to it over 0 <= x <= width, and per pixel column one black interval
+``[image - thickness, image]``. Two ways to build it: from the documented geometry (lens vertices on one
+plane, each lens's planar image surface at its design's depth, pixels mirrored under their lens) or
+from slices of the exported STL meshes.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+GRID_STEP_MM = 1e-4  # the top surface's table
+WALL_MM = 1e-3  # a jump of the table larger than this between grid points is a vertical wall
+
+
+@dataclass
+class HeightField:
+    x_mm: np.ndarray  # (G,) table of the top surface
+    top_mm: np.ndarray  # (G,)
+    width_mm: float
+    x_pixels_mm: float
+    pitch_mm: float
+    image_mm: np.ndarray  # (n,) z of each pixel column's image surface (its black's top)
+    black_mm: np.ndarray  # (n,) black thickness below it
+
+    def top(self, x):
+        return np.interp(x, self.x_mm, self.top_mm)
+
+    def inside(self, x, z):
+        return (x >= 0) & (x <= self.width_mm) & (z >= 0) & (z <= self.top(x))
+
+    def black(self, x, z):
+        col = np.floor((x - self.x_pixels_mm) / self.pitch_mm).astype(np.int64)
+        ok = (col >= 0) & (col < self.image_mm.size)
+        c = np.clip(col, 0, self.image_mm.size - 1)
+        hi = self.image_mm[c]
+        return ok & (z <= hi) & (z >= hi - self.black_mm[c]) & (self.black_mm[c] > 0)
+
+    def outward_normal(self, x, z):
+        """Outward normal of the resin at a boundary point (x, z)."""
+        eps = 1e-7
+        if abs(z) < eps:
+            return np.array([0.0, -1.0])
+        if abs(x) < eps:
+            return np.array([-1.0, 0.0])
+        if abs(x - self.width_mm) < eps:
+            return np.array([1.0, 0.0])
+        i = int(np.clip(np.searchsorted(self.x_mm, x) - 1, 0, self.x_mm.size - 2))
+        za, zb = self.top_mm[i], self.top_mm[i + 1]
+        if abs(zb - za) > WALL_MM:  # a vertical step: outward towards the lower side
+            return np.array([1.0, 0.0]) if zb < za else np.array([-1.0, 0.0])
+        slope = (zb - za) / (self.x_mm[i + 1] - self.x_mm[i])
+        nrm = np.array([-slope, 1.0])
+        return nrm / np.linalg.norm(nrm)
+
+
+def from_designs(layout, designs, thickness_bins, profile, z_top_mm) -> HeightField:
+    """The documented geometry: lens vertices at ``z_top_mm``, each lens's planar image surface at its design's
+    depth, a bare pixel's under the profile's skin, black of bin ``j`` of a lens at ``s`` in column s + w - 1 - j."""
+    pitch, m = profile.pixel_pitch_mm, profile.margin_mm
+    n = layout.sampling.columns
+    width = 2 * m + n * pitch
+    x = np.arange(0.0, width + GRID_STEP_MM / 2, GRID_STEP_MM)
+    top = np.full(x.size, z_top_mm)
+    image = np.empty(n)
+    black = np.empty(n)
+    s = 0
+    for w in layout.scanline_widths(0).tolist():
+        x0, x1 = m + s * pitch, m + (s + w) * pitch
+        if w == 1:
+            image[s] = z_top_mm - profile.no_lens_skin_mm
+        else:
+            d = designs[w]
+            sel = (x >= x0) & (x < x1)
+            top[sel] = z_top_mm - d.base_surface.sag(x[sel] - 0.5 * (x0 + x1))
+            image[s : s + w] = z_top_mm - d.image.params[0]
+        for c in range(s, s + w):
+            black[c] = thickness_bins[0, 2 * s + w - 1 - c]
+        s += w
+    return HeightField(x, top, width, m, pitch, image, black)
+
+
+def read_stl(path: Path) -> np.ndarray:
+    """(T, 3, 3) triangles of a binary or ASCII STL."""
+    data = Path(path).read_bytes()
+    if data[:5] == b"solid" and b"facet" in data[:400]:
+        v = [list(map(float, ln.split()[1:4])) for ln in data.decode().splitlines() if ln.strip().startswith("vertex")]
+        return np.asarray(v).reshape(-1, 3, 3)
+    (count,) = struct.unpack("<I", data[80:84])
+    record = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec = np.frombuffer(data[84 : 84 + 50 * count], dtype=record)
+    return rec["v"].astype(np.float64)
+
+
+def slice_stl(tris: np.ndarray, y: float) -> np.ndarray:
+    """(S, 4) segments x0, z0, x1, z1 where the plane ``y`` cuts the triangles."""
+    out = []
+    for t in tris:
+        d = t[:, 1] - y
+        pts = []
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            if (d[a] < 0) != (d[b] < 0):
+                f = d[a] / (d[a] - d[b])
+                p = t[a] + f * (t[b] - t[a])
+                pts.append((p[0], p[2]))
+        if len(pts) == 2:
+            out.append((*pts[0], *pts[1]))
+    return np.asarray(out)
+
+
+def from_stl(clear: Path, black: Path, y_mm: float, profile, n: int) -> HeightField:
+    """The print as the meshes hold it at ``y_mm``: the top is the highest clear (or black) surface over each x,
+    each pixel column's black the z range of the black slice at its centre."""
+    cs = slice_stl(read_stl(clear), y_mm)
+    bs = slice_stl(read_stl(black), y_mm)
+    allseg = np.concatenate([cs, bs])
+    width = float(max(allseg[:, 0].max(), allseg[:, 2].max()))
+    x = np.arange(0.0, width + GRID_STEP_MM / 2, GRID_STEP_MM)
+    top = np.full(x.size, -np.inf)
+    for x0, z0, x1, z1 in allseg:
+        lo, hi = min(x0, x1), max(x0, x1)
+        if hi - lo < 1e-9:
+            continue
+        i0, i1 = np.searchsorted(x, lo), np.searchsorted(x, hi, side="right")
+        zz = z0 + (z1 - z0) * (x[i0:i1] - x0) / (x1 - x0)
+        top[i0:i1] = np.maximum(top[i0:i1], zz)
+    top[~np.isfinite(top)] = 0.0
+    m, pitch = profile.margin_mm, profile.pixel_pitch_mm
+    image, thick = np.zeros(n), np.zeros(n)
+    for c in range(n):
+        xc = m + (c + 0.5) * pitch
+        zs = []
+        for x0, z0, x1, z1 in bs:
+            lo, hi = min(x0, x1), max(x0, x1)
+            if lo <= xc <= hi and hi - lo > 1e-9:
+                zs.append(z0 + (z1 - z0) * (xc - x0) / (x1 - x0))
+        if zs:
+            image[c], thick[c] = max(zs), max(zs) - min(zs)
+    return HeightField(x, top, width, m, pitch, image, thick)
+
+
+def _refract(d, nrm, n1, n2):
+    """New direction and whether it crossed (False: total internal reflection). ``nrm`` faces the ray's side."""
+    cos_i = -float(d @ nrm)
+    eta = n1 / n2
+    k = 1 - eta * eta * (1 - cos_i * cos_i)
+    if k < 0:
+        return d + 2 * cos_i * nrm, False
+    out = eta * d + (eta * cos_i - math.sqrt(k)) * nrm
+    return out / np.linalg.norm(out), True
+
+
+def trace(hf: HeightField, eye, targets, n_resin: float, attenuation: float, step_mm: float = 1e-3):
+    """Transmittance to a white backlight of rays from ``eye`` (x, z) through ``targets`` (R, 2)."""
+    eye = np.asarray(eye, dtype=np.float64)
+    d = targets - eye
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    z0 = hf.top_mm.max() + 1e-3
+    p = eye + d * ((eye[1] - z0) / -d[:, 1])[:, None]
+    R = len(p)
+    inres = np.zeros(R, dtype=bool)
+    T = np.ones(R)
+    value = np.zeros(R)
+    active = np.ones(R, dtype=bool)
+    for _ in range(200000):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        q = p[idx] + step_mm * d[idx]
+        now = hf.inside(q[:, 0], q[:, 1])
+        # rays that leave without an event
+        air = ~inres[idx]
+        below = air & ~now & (q[:, 1] < 0) & (d[idx, 1] < 0)
+        escaped = air & ~now & (((q[:, 1] > z0) & (d[idx, 1] >= 0)) | (q[:, 0] < -5) | (q[:, 0] > hf.width_mm + 5))
+        for j in idx[below]:
+            x_b = p[j, 0] + (0 - p[j, 1]) / d[j, 1] * d[j, 0] if p[j, 1] > 0 else p[j, 0]
+            value[j] = T[j] if 0 <= x_b <= hf.width_mm else 0.0
+            active[j] = False
+        active[idx[escaped]] = False
+        event = (now != inres[idx]) & ~below & ~escaped
+        plain = ~event & ~below & ~escaped
+        pi = idx[plain]
+        mid = p[pi] + 0.5 * step_mm * d[pi]
+        T[pi] *= np.where(inres[pi] & hf.black(mid[:, 0], mid[:, 1]), math.exp(-attenuation * step_mm), 1.0)
+        p[pi] = p[pi] + step_mm * d[pi]
+        for j in idx[event]:
+            a, b = 0.0, step_mm  # inside(p + a d) == inres[j], inside(p + b d) != inres[j]
+            for _ in range(60):
+                c = 0.5 * (a + b)
+                pc = p[j] + c * d[j]
+                if bool(hf.inside(np.array([pc[0]]), np.array([pc[1]]))[0]) == inres[j]:
+                    a = c
+                else:
+                    b = c
+            hit = p[j] + a * d[j]
+            if inres[j]:
+                nb = max(1, int(round(a / 1e-4)))
+                ts = (np.arange(nb) + 0.5) / nb * a
+                pts = p[j] + ts[:, None] * d[j]
+                T[j] *= math.exp(-attenuation * (a / nb) * np.count_nonzero(hf.black(pts[:, 0], pts[:, 1])))
+            nrm = hf.outward_normal(*hit)
+            if float(d[j] @ nrm) > 0:
+                nrm = -nrm
+            n1, n2 = (n_resin, 1.0) if inres[j] else (1.0, n_resin)
+            d[j], crossed = _refract(d[j], nrm, n1, n2)
+            if crossed:
+                inres[j] = not inres[j]
+            p[j] = hit + 1e-8 * d[j]
+    return value
