@@ -1,10 +1,12 @@
 """Per-scanline 2-D profiles (x across the print, z up) of everything that is printed.
 
 Frame: x from 0 to the print's full width (margins included), y along the print (scanline ``r``
-occupies ``y = margin + r*h .. margin + (r+1)*h``), z up from the build plate. All lens vertices
-lie on the plane ``z = z_top`` (aligned lens surfaces, paper Figure 5b); each lens's image surface
-sits at its own focal depth below it, and its pixels hang under the image surface as black
-columns whose thickness makes the gray. Pixels are mirrored under their lens: bin ``j`` of a lens
+occupies ``y = margin + r*h .. margin + (r+1)*h``), z up from the build plate. By default all lens
+vertices lie on the plane ``z = z_top`` (aligned lens surfaces, paper Figure 5b); each lens's image
+surface sits at its own focal depth below it, and its pixels hang under the image surface as black
+columns whose thickness makes the gray. With ``align = "image"`` (paper Figure 5a, the comparison the
+paper rejected) every image surface lies on one plane and each lens's vertex sits its own depth above
+it (:class:`VertexHeights`). Pixels are mirrored under their lens: bin ``j`` of a lens
 starting at column ``s`` of width ``w`` is printed in column ``s + w - 1 - j``.
 
 Each scanline's content slab is cut into simple faces without holes (OCCT checks and writes faces
@@ -40,6 +42,30 @@ CLEAR, BLACK = "clear", "black"
 LOWER_CHUNK = 32  # pixels per piece of a scanline's lower clear face, for OCCT's STEP translator
 DIRECT_STEP_CHUNK = 64  # the same for lenticad's STEP writer: fewer cut faces (0.8 % smaller files); OCCT
 # reads the clear file about as fast as with 32 (within the run-to-run noise of benchmarks/bench_step_writer.py)
+
+
+@dataclass(frozen=True)
+class VertexHeights:
+    """Where each element's top (lens vertex, or a bare pixel's flat top) sits, in mm.
+
+    ``align = "lenses"``: every vertex on ``z_top`` (Figure 5b). ``align = "image"``: every image surface on
+    ``image_z`` (the deepest element's) and each vertex its own depth above it, the depth of its image surface's
+    deepest point (a bare pixel's skin) (Figure 5a).
+    """
+
+    z_top: float
+    align: str = "lenses"
+    image_z: float = 0.0
+    skin_mm: float = 0.0
+
+    def __call__(self, design: LensDesign | None) -> float:
+        if self.align == "lenses":
+            return self.z_top
+        depth = self.skin_mm if design is None else design.thickness_mm
+        return float(np.round((self.image_z + depth) / GRID_MM) * GRID_MM)
+
+
+ALIGNMENTS = ("lenses", "image")
 
 
 @dataclass(frozen=True)
@@ -145,6 +171,11 @@ class ScanlineSource:
     base_mm: float
     col0: int = 0
     lower_chunk_px: int = LOWER_CHUNK  # pixels per piece of a scanline's lower clear face (see scanline_faces)
+    vertex: VertexHeights | None = None  # None: every vertex on z_top (aligned lens surfaces)
+
+    def vertex_z(self, design: LensDesign | None) -> float:
+        """The z (mm) of an element's top: its lens vertex, or a bare pixel's flat top."""
+        return self.z_top if self.vertex is None else self.vertex(design)
 
     @property
     def rows(self) -> int:
@@ -176,7 +207,8 @@ class ScanlineSource:
         left, right = np.empty(n), np.empty(n)
         col = 0
         for w, d in self.elements(row):
-            left[col : col + w], right[col : col + w] = _image_tops(d, self.pitch_mm, w, self.z_top, self.skin_mm)
+            z_v = self.vertex_z(d)
+            left[col : col + w], right[col : col + w] = _image_tops(d, self.pitch_mm, w, z_v, self.skin_mm)
             col += w
         return xs, left, right
 
@@ -202,6 +234,7 @@ class ScanlineSource:
             self.z_top,
             self.skin_mm,
             self.lower_chunk_px,
+            self.vertex_z,
         )
         slabs = [Slab(y0, content_end, tuple(faces))]
         if not last:  # baffle slab: lens tops over a black wall over the clear base
@@ -210,7 +243,7 @@ class ScanlineSource:
             for w, d in elements:
                 cells.append((self.x_pixels + col * self.pitch_mm, self.x_pixels + (col + w) * self.pitch_mm, d))
                 col += w
-            top = _top_profile(cells, self.z_top)
+            top = _top_profile(cells, self.vertex_z)
             zb, base = self.z_baffle, self.base_mm
             slab_faces = (
                 _loop(CLEAR, [(x0, zb), (x_end, zb)], top),
@@ -376,14 +409,17 @@ def _terrain(xs: np.ndarray, left: np.ndarray, right: np.ndarray) -> list[tuple[
     return pts
 
 
-def _top_profile(elements, z_top: float) -> list[Segment]:
-    """The print's top along one scanline, right to left: lens arcs and flat no-lens runs, joined by steps."""
+def _top_profile(elements, vertex_z) -> list[Segment]:
+    """The print's top along one scanline, right to left: lens arcs and flat no-lens runs, joined by steps.
+    ``vertex_z(design)`` is an element's top (a float: the same for all)."""
+    at = vertex_z if callable(vertex_z) else (lambda _d: vertex_z)
     segs: list[Segment] = []
     for x0, x1, design in reversed(elements):
+        z_v = at(design)
         if design is None:
-            seg: Segment = Line((x1, z_top), (x0, z_top))
+            seg: Segment = Line((x1, z_v), (x0, z_v))
         else:
-            seg = Arc(design, 0.5 * (x0 + x1) + design.decentre_mm, z_top, x1, x0)
+            seg = Arc(design, 0.5 * (x0 + x1) + design.decentre_mm, z_v, x1, x0)
         if segs and abs(segs[-1].p1[1] - seg.p0[1]) > 1e-12:
             segs.append(Line(segs[-1].p1, seg.p0))
         segs.append(seg)
@@ -410,13 +446,16 @@ def scanline_faces(
     z_top: float,
     skin: float,
     chunk_px: int = LOWER_CHUNK,
+    vertex_z=None,
 ) -> list[ProfileFace]:
     """The faces of one scanline's content slab.
 
     ``elements`` are (width in pixels, design or None for bare pixels) left to right; runs of bare
     pixels are treated as one flat element. ``thickness`` is per physical column. The lower clear
-    region is cut into pieces of ``chunk_px`` pixels.
+    region is cut into pieces of ``chunk_px`` pixels. ``vertex_z(design)`` is an element's top (default: all on
+    ``z_top``).
     """
+    at = vertex_z or (lambda _d: z_top)
     n = int(sum(w for w, _ in elements))
     xs = x_start + np.arange(n + 1) * pitch
     top_l = np.empty(n)
@@ -430,11 +469,11 @@ def scanline_faces(
         else:
             merged.append((w, d))
     for w, d in merged:
-        left, right = _image_tops(d, pitch, w, z_top, skin)
+        left, right = _image_tops(d, pitch, w, at(d), skin)
         top_l[col : col + w], top_r[col : col + w] = left, right
         cells.append((float(xs[col]), float(xs[col + w]), d))
         if d is not None:
-            rim = z_top - d.sag_mm
+            rim = at(d) - d.sag_mm
             if max(left.max(), right.max()) >= rim - 1e-9:
                 raise ParameterError(f"lens at x = {xs[col]:g} mm: its image surface reaches the lens surface")
         col += w
@@ -450,7 +489,7 @@ def scanline_faces(
 
     def rim(cell, side: int) -> float:  # z of a cell's top at its left (0) or right (1) edge
         x0, x1, d = cell
-        return z_top if d is None else z_top - float(d.surface.sag(np.array((x1 - x0) / 2 * (2 * side - 1))))
+        return at(d) if d is None else at(d) - float(d.surface.sag(np.array((x1 - x0) / 2 * (2 * side - 1))))
 
     for e in range(len(cells)):
         last = e == len(cells) - 1
@@ -465,7 +504,7 @@ def scanline_faces(
             _loop(
                 CLEAR,
                 _terrain(xs[c0 : c1 + 1], top_l[c0:c1], top_r[c0:c1]),
-                _top_profile(cells[group_start : e + 1], z_top),
+                _top_profile(cells[group_start : e + 1], at),
             )
         )
         group_start = e + 1
@@ -536,10 +575,14 @@ def build_geometry(
     max_black_mm: float | None = None,
     rotation=None,
     progress=None,
+    align: str = "lenses",
 ) -> PrintGeometry:
     """The print's profiles from a Layout, one LensDesign per lens width (pixels) and the black
     thickness of every pixel in bin order, shaped (rows, n). With ``rotation`` (a
-    :class:`~lenticad.solver.lenses.LensRotation`) every lens is built as designed for its tilt."""
+    :class:`~lenticad.solver.lenses.LensRotation`) every lens is built as designed for its tilt. ``align``:
+    ``"lenses"`` (every vertex on one plane, Figure 5b) or ``"image"`` (every image surface, Figure 5a)."""
+    if align not in ALIGNMENTS:
+        raise ParameterError(f"align: expected one of {', '.join(ALIGNMENTS)}, got {align!r}")
     s = layout.sampling
     pitch = profile.pixel_pitch_mm
     h = profile.scanline_height_mm
@@ -558,8 +601,14 @@ def build_geometry(
     used = list({id(d): d for row in per_element for d in row if d is not None}.values())
     deepest = max([skin] + [d.thickness_mm for d in used])
     z_top = float(np.round((base + deepest + t_max) / GRID_MM) * GRID_MM)
-    tallest_sag = max([0.0] + [d.sag_mm for d in used])
-    z_baffle = z_top - tallest_sag - profile.min_feature_mm
+    vertex = None
+    if align == "image":
+        if any(d.image.kind != "planar" for d in used):
+            raise ParameterError("align 'image': aligned image planes need planar image surfaces")
+        vertex = VertexHeights(z_top, "image", z_top - deepest, skin)
+    rims = [(z_top if vertex is None else vertex(d)) - d.sag_mm for d in used]
+    lowest_top = min(rims + ([z_top if vertex is None else vertex(None)] if vertex is not None else []), default=z_top)
+    z_baffle = lowest_top - profile.min_feature_mm
     thick = physical_thickness(layout, thickness_bins)
     width = 2 * m + s.columns * pitch
     depth = 2 * m + s.rows * h
@@ -586,6 +635,7 @@ def build_geometry(
         z_top=z_top,
         z_baffle=z_baffle,
         base_mm=base,
+        vertex=vertex,
     )
     return PrintGeometry(width, depth, source)
 

@@ -40,8 +40,11 @@ class TraceResult:
     arc_deviation_mm: float
 
 
-def printed_geometry(layout: Layout, profile, designs: dict, *, gray: str, printed: bool, rotation=None):
-    """The print's geometry as the export builds it (``printed``: the black of ``--gray gray``; else none)."""
+def printed_geometry(
+    layout: Layout, profile, designs: dict, *, gray: str, printed: bool, rotation=None, align: str = "lenses"
+):
+    """The print's geometry as the export builds it (``printed``: the black of ``--gray gray``; else none;
+    ``align`` as :func:`~lenticad.cad.geometry.build_geometry`'s)."""
     from ..cad.geometry import build_geometry
     from ..fabricate.gray import print_thickness_mm
 
@@ -50,7 +53,7 @@ def printed_geometry(layout: Layout, profile, designs: dict, *, gray: str, print
         max_black = report.max_thickness_mm
     else:
         t, max_black = np.zeros((layout.rows, layout.sampling.columns)), 0.0
-    return build_geometry(layout, designs, t, profile, max_black_mm=max_black, rotation=rotation)
+    return build_geometry(layout, designs, t, profile, max_black_mm=max_black, rotation=rotation, align=align)
 
 
 def _linear(values: np.ndarray, encoding: str) -> np.ndarray:
@@ -70,17 +73,19 @@ def trace_views(
     backlight: np.ndarray | None = None,
     exact: bool = True,
     tolerance_mm: float = 1e-3,
+    align: str = "lenses",
     progress=None,
 ) -> TraceResult:
     """Trace every scanline of ``layout`` from each of ``scene``'s viewer positions.
 
     ``indices``: the clear (and black) resin's refractive index per colour channel (one for all by default);
     ``backlight`` (rows, n, 3) linear light under each physical pixel (white if None); ``exact`` arcs or the
-    export's ``tolerance_mm`` facets. ``progress(done, total)`` is called per scanline.
+    export's ``tolerance_mm`` facets; ``align`` the print's (``"lenses"``: vertices on one plane, the export's;
+    ``"image"``: image surfaces on one plane). ``progress(done, total)`` is called per scanline.
     """
     from .trace_kernel import BACKLIGHT, IMAGE, trace_rays
 
-    geom = printed_geometry(layout, profile, designs, gray=scene.gray, printed=printed, rotation=rotation)
+    geom = printed_geometry(layout, profile, designs, gray=scene.gray, printed=printed, rotation=rotation, align=align)
     rows, n = layout.rows, layout.sampling.columns
     C = 3 if printed else layout.sampling.channels  # a printed view is light through resin: RGB, as the gray stage
     pitch = profile.pixel_pitch_mm
