@@ -82,6 +82,10 @@ def evaluate(profile, lf, appearance: str, solved: dict) -> dict:
             res = trace_views(layout, profile, scene, designs, printed=printed, align="image")
             m5a = metrics(linear_to_srgb(np.clip(res.views_linear, 0, 1)).astype(np.float32), ref)
             row["aligned_image"] = {"psnr": _mean(m5a["psnr_db"]), "ssim": float(np.mean(m5a["ssim"]))}
+            if printed:  # and with the black raised into each lens body (build_geometry(black_lift=1))
+                res = trace_views(layout, profile, scene, designs, printed=True, black_lift=1.0)
+                ml = metrics(linear_to_srgb(np.clip(res.views_linear, 0, 1)).astype(np.float32), ref)
+                row["lifted"] = {"psnr": _mean(ml["psnr_db"]), "ssim": float(np.mean(ml["ssim"]))}
             reg = regular_scene_metrics(layout, profile, scene, grid, ref, traced)
             best = max(reg, key=lambda w: _mean(reg[w]["psnr_db"]))
             row["regular"] = {
@@ -113,13 +117,16 @@ def main() -> None:
         "against the input light field (converted to gray the same way for the printed print). *model*: the "
         "per-lens model's PSNR for the same print (`lenses`, `fov_overflow`[, `gray`]); *agreement*: the "
         "model's views against the trace's (mean PSNR). *aligned image planes*: the same adaptive layout built with "
-        'every image surface on one plane and the lens vertices stepped (`build_geometry(align="image")`).',
+        'every image surface on one plane and the lens vertices stepped (`build_geometry(align="image")`); '
+        "*black lifted*: the same layout with each lens pixel's black column raised above its image surface into "
+        "the lens body as far as it has room (`build_geometry(black_lift=1)`), printed only.",
         "",
         "| light field | appearance | print (cols × rows, U) | adaptive (trace) | best regular (trace) | "
         "pinhole-optimised (trace) | adaptive, aligned image planes (Fig. 5a, trace) | "
+        "adaptive, black lifted (trace) | "
         "adaptive − regular (trace) | adaptive − regular (model) | "
         "agreement adaptive / pinhole (dB) | trace s (adaptive) |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---|---:|",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
     wins = {a: [0, 0, 0] for a in APPEARANCES}
     for name, path in sources(args.quick):
@@ -137,7 +144,8 @@ def main() -> None:
                 f"| {name} | {appearance} | {c} × {rows}, {U} | {a['psnr']:.2f} / {a['ssim']:.3f} | "
                 f"{g['psnr']:.2f} / {g['ssim']:.3f} ({g['width']} px) | {p['psnr']:.2f} / {p['ssim']:.3f} | "
                 f"{r['aligned_image']['psnr']:.2f} / {r['aligned_image']['ssim']:.3f} | "
-                f"{a['psnr'] - g['psnr']:+.2f} | {gain_model:+.2f} ({r['regular_model']['width']} px) | "
+                + (f"{r['lifted']['psnr']:.2f} / {r['lifted']['ssim']:.3f} | " if "lifted" in r else "— | ")
+                + f"{a['psnr'] - g['psnr']:+.2f} | {gain_model:+.2f} ({r['regular_model']['width']} px) | "
                 f"{a['agreement']:.1f} / {p['agreement']:.1f} | {a['trace_s']:.2f} |"
             )
             print(line, flush=True)

@@ -375,6 +375,30 @@ RegularPxOpt = typer.Option(
 ViewerPathOpt = typer.Option(
     None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm."
 )
+SolveSceneOpt = typer.Option(
+    None,
+    "--scene",
+    help="Solve for this scene's viewer (its [viewer] distance_mm and path_mm), instead of --viewer-distance-mm "
+    "and --viewer-path-mm.",
+)
+
+
+def viewer_of_scene(
+    scene: Path | None, distance_mm: float | None, path_mm: str | None, error_model
+) -> tuple[float | None, str | None]:
+    """The viewer the solve is told: the scene's (``--scene``) or the one given by the viewer options."""
+    if scene is None:
+        return distance_mm, path_mm
+    if distance_mm is not None or path_mm is not None:
+        raise ParameterError("--scene: it gives the viewer; leave out --viewer-distance-mm and --viewer-path-mm")
+    if _v(error_model) == "pinhole":
+        raise ParameterError("--scene: its viewer weights the optics model; not used with --error-model pinhole")
+    from .simulate.scene import load_scene
+
+    sc = load_scene(scene)
+    return sc.viewer_distance_mm, f"{sc.path_mm[0]!r},{sc.path_mm[1]!r}"
+
+
 ErrorModelOpt = typer.Option(
     ErrorModelChoice.optics,
     "--error-model",
@@ -476,6 +500,7 @@ def optimize_cmd(
     error_model: ErrorModelChoice = ErrorModelOpt,
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
+    scene: Path | None = SolveSceneOpt,
     regular_px: int | None = RegularPxOpt,
     model: ModelChoice = ModelOpt,
     image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
@@ -486,6 +511,7 @@ def optimize_cmd(
     t0 = time.perf_counter()
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
+    viewer_distance_mm, viewer_path_mm = viewer_of_scene(scene, viewer_distance_mm, viewer_path_mm, error_model)
     from .layout import save_layout
 
     if dask is not None and block_rows is None and memory_gb is None:
@@ -676,6 +702,7 @@ def run_cmd(
     error_model: ErrorModelChoice = ErrorModelOpt,
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
+    scene: Path | None = SolveSceneOpt,
     regular_px: int | None = RegularPxOpt,
     name: str = NameOpt,
     tolerance_mm: float = ToleranceOpt,
@@ -700,6 +727,7 @@ def run_cmd(
     _json_mode(as_json)
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
+    viewer_distance_mm, viewer_path_mm = viewer_of_scene(scene, viewer_distance_mm, viewer_path_mm, error_model)
     check_name(name)
     if jobs is not None and jobs < 1:
         raise ParameterError(f"--jobs: expected >= 1, got {jobs}")

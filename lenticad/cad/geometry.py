@@ -172,6 +172,7 @@ class ScanlineSource:
     col0: int = 0
     lower_chunk_px: int = LOWER_CHUNK  # pixels per piece of a scanline's lower clear face (see scanline_faces)
     vertex: VertexHeights | None = None  # None: every vertex on z_top (aligned lens surfaces)
+    black_lift: float = 0.0  # part of each lens's black above its image surface (0: all below; see scanline_faces)
 
     def vertex_z(self, design: LensDesign | None) -> float:
         """The z (mm) of an element's top: its lens vertex, or a bare pixel's flat top."""
@@ -235,6 +236,7 @@ class ScanlineSource:
             self.skin_mm,
             self.lower_chunk_px,
             self.vertex_z,
+            self.black_lift,
         )
         slabs = [Slab(y0, content_end, tuple(faces))]
         if not last:  # baffle slab: lens tops over a black wall over the clear base
@@ -447,13 +449,15 @@ def scanline_faces(
     skin: float,
     chunk_px: int = LOWER_CHUNK,
     vertex_z=None,
+    black_lift: float = 0.0,
 ) -> list[ProfileFace]:
     """The faces of one scanline's content slab.
 
     ``elements`` are (width in pixels, design or None for bare pixels) left to right; runs of bare
     pixels are treated as one flat element. ``thickness`` is per physical column. The lower clear
     region is cut into pieces of ``chunk_px`` pixels. ``vertex_z(design)`` is an element's top (default: all on
-    ``z_top``).
+    ``z_top``). ``black_lift``: the part of each lens pixel's black column above its image surface (0: the column
+    hangs below it; 0.5: centred on it), less where the lens body above has no room (a bare pixel's stays below).
     """
     at = vertex_z or (lambda _d: z_top)
     n = int(sum(w for w, _ in elements))
@@ -477,6 +481,18 @@ def scanline_faces(
             if max(left.max(), right.max()) >= rim - 1e-9:
                 raise ParameterError(f"lens at x = {xs[col]:g} mm: its image surface reaches the lens surface")
         col += w
+    t = np.asarray(thickness, dtype=np.float64)
+    if black_lift > 0:  # black columns raised into each lens's body, centred nearer its focus
+        col = 0
+        for w, d in merged:
+            if d is not None and t[col : col + w].max() > 0:
+                room = at(d) - d.sag_mm - max(top_l[col : col + w].max(), top_r[col : col + w].max())
+                room -= 1e-3  # a micrometre of clear under the rim
+                f = min(black_lift, max(0.0, room) / float(t[col : col + w].max()))
+                lift = np.round(f * t[col : col + w] / GRID_MM) * GRID_MM
+                top_l[col : col + w] += lift
+                top_r[col : col + w] += lift
+            col += w
     # the upper clear region, one face per group of elements whose regions meet at their borders
     # (a bare pixel's skin can sit above a neighbouring lens's rim: then they only touch at a point)
     faces: list[ProfileFace] = []
@@ -508,7 +524,6 @@ def scanline_faces(
             )
         )
         group_start = e + 1
-    t = np.asarray(thickness, dtype=np.float64)
     runs: list[list[int]] = []
     for i in range(n):
         if t[i] <= 0:
@@ -576,6 +591,7 @@ def build_geometry(
     rotation=None,
     progress=None,
     align: str = "lenses",
+    black_lift: float = 0.0,
 ) -> PrintGeometry:
     """The print's profiles from a Layout, one LensDesign per lens width (pixels) and the black
     thickness of every pixel in bin order, shaped (rows, n). With ``rotation`` (a
@@ -636,6 +652,7 @@ def build_geometry(
         z_baffle=z_baffle,
         base_mm=base,
         vertex=vertex,
+        black_lift=float(black_lift),
     )
     return PrintGeometry(width, depth, source)
 

@@ -104,6 +104,31 @@ def crosstalk_figures(
     return data
 
 
+def solved_viewer_line(layout: Layout, scene) -> str:
+    """One sentence: the viewer the layout was solved for, and how far the scene's viewer is from it."""
+    v = layout.viewing or {}
+    if layout.error_model != "optics":
+        return (
+            f"Solved with the {layout.error_model} model (no viewer); this scene's viewer is "
+            f"{scene.viewer_distance_mm:g} mm away."
+        )
+    if v.get("every_direction") or not v:
+        return (
+            "Solved with every direction of each lens's field alike (no viewer); this scene's viewer is "
+            f"{scene.viewer_distance_mm:g} mm away, path {scene.path_mm[0]:g} .. {scene.path_mm[1]:g} mm."
+        )
+    d, (a, b) = float(v["distance_mm"]), v["path_mm"]
+    beyond = max(0.0, a - scene.path_mm[0]) + max(0.0, scene.path_mm[1] - b)
+    if abs(scene.viewer_distance_mm - d) <= 1e-9 and beyond <= 1e-9 and scene.path_mm == (a, b):
+        return f"Solved for this scene's viewer: {d:g} mm away, path {a:g} .. {b:g} mm."
+    return (
+        f"Solved for a viewer {d:g} mm away, path {a:g} .. {b:g} mm; this scene's viewer is "
+        f"{scene.viewer_distance_mm:g} mm away ({scene.viewer_distance_mm / d:.2f}x the solve's distance), path "
+        f"{scene.path_mm[0]:g} .. {scene.path_mm[1]:g} mm ({beyond:g} mm of it outside the solve's path). "
+        "`lenticad optimize --scene SCENE.toml` solves for the scene's viewer."
+    )
+
+
 def write_scene_report(
     out: Path,
     layout: Layout,
@@ -182,6 +207,7 @@ def write_scene_report(
         "stages": [{"stage": k, "ran": ran, "seconds": sec} for k, (ran, sec) in stages.items()],
         "metrics": metrics_all,
         "crosstalk": crosstalk,
+        "trace": getattr(sim, "trace", None),
     }
     if wall_s is not None:
         result["wall_s"] = wall_s  # up to writing scene.json and report.md
@@ -192,6 +218,17 @@ def write_scene_report(
         f"Scene: {scene.source}; viewer at {scene.viewer_distance_mm:g} mm, "
         f"path {scene.path_mm[0]:g} .. {scene.path_mm[1]:g} mm, {scene.views} views.",
         "",
+        solved_viewer_line(layout, scene),
+        "",
+    ]
+    if getattr(sim, "trace", None):
+        tr = sim.trace
+        lines += [
+            f"Views from the physical trace of the print as exported (`trace`): {tr['rays']:,} rays, "
+            f"{100 * tr['lost_fraction']:.2f} % of them lost (left through a wall or the top into the dark room).",
+            "",
+        ]
+    lines += [
         "## Effects",
         "",
         "| effect | simulated | why |",
@@ -238,8 +275,10 @@ def regular_scene_metrics(
     from ..solver.distribution import regular_layout
     from ..solver.landing import profile_transfer
     from ..solver.lenses import lens_designs
+    from .scene import for_layout
     from .simulator import metrics, needs_designs, simulate_views
 
+    scene = for_layout(scene, layout)  # the lenses the layout was solved for, unless the scene names others
     widths = sorted(layout.regular_error)
     transfer = viewing = None
     if layout.error_model == "optics":

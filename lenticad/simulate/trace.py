@@ -41,7 +41,15 @@ class TraceResult:
 
 
 def printed_geometry(
-    layout: Layout, profile, designs: dict, *, gray: str, printed: bool, rotation=None, align: str = "lenses"
+    layout: Layout,
+    profile,
+    designs: dict,
+    *,
+    gray: str,
+    printed: bool,
+    rotation=None,
+    align: str = "lenses",
+    black_lift: float = 0.0,
 ):
     """The print's geometry as the export builds it (``printed``: the black of ``--gray gray``; else none;
     ``align`` as :func:`~lenticad.cad.geometry.build_geometry`'s)."""
@@ -53,7 +61,9 @@ def printed_geometry(
         max_black = report.max_thickness_mm
     else:
         t, max_black = np.zeros((layout.rows, layout.sampling.columns)), 0.0
-    return build_geometry(layout, designs, t, profile, max_black_mm=max_black, rotation=rotation, align=align)
+    return build_geometry(
+        layout, designs, t, profile, max_black_mm=max_black, rotation=rotation, align=align, black_lift=black_lift
+    )
 
 
 def _linear(values: np.ndarray, encoding: str) -> np.ndarray:
@@ -74,6 +84,7 @@ def trace_views(
     exact: bool = True,
     tolerance_mm: float = 1e-3,
     align: str = "lenses",
+    black_lift: float = 0.0,
     progress=None,
 ) -> TraceResult:
     """Trace every scanline of ``layout`` from each of ``scene``'s viewer positions.
@@ -85,7 +96,16 @@ def trace_views(
     """
     from .trace_kernel import BACKLIGHT, IMAGE, trace_rays
 
-    geom = printed_geometry(layout, profile, designs, gray=scene.gray, printed=printed, rotation=rotation, align=align)
+    geom = printed_geometry(
+        layout,
+        profile,
+        designs,
+        gray=scene.gray,
+        printed=printed,
+        rotation=rotation,
+        align=align,
+        black_lift=black_lift,
+    )
     rows, n = layout.rows, layout.sampling.columns
     C = 3 if printed else layout.sampling.channels  # a printed view is light through resin: RGB, as the gray stage
     pitch = profile.pixel_pitch_mm

@@ -1,0 +1,50 @@
+"""``optimize --scene SCENE.toml`` solves for the scene's viewer; ``simulate --scene`` says in report.md which
+viewer the layout was solved for and how far the scene's viewer is from it; with depth steps it traces the print."""
+
+from __future__ import annotations
+
+import json
+
+from helpers import SAMPLES
+from helpers import run_cli as run
+
+GALLERY = SAMPLES / "scenes" / "gallery.toml"
+
+
+def test_the_solve_takes_the_scenes_viewer_and_the_report_says_so(tmp_path, capsys):
+    code, _, err = run(
+        ["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "g", "--width-mm", "30", "--scene", GALLERY], capsys
+    )
+    assert code == 0, err
+    viewing = json.loads((tmp_path / "g" / "layout.json").read_text())["solver"]["viewing"]
+    assert viewing == {"distance_mm": 1500.0, "path_mm": [-300.0, 300.0]}  # the scene's [viewer]
+    code, _, err = run(["simulate", tmp_path / "g" / "layout.json", "--scene", GALLERY, "-o", tmp_path / "s"], capsys)
+    assert code == 0, err
+    report = (tmp_path / "s" / "report.md").read_text()
+    assert "Solved for this scene's viewer: 1500 mm away, path -300 .. 300 mm." in report
+    # the default solve, seen by the gallery visitor: the report names both viewers and the distance between them
+    code, _, _ = run(["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "d", "--width-mm", "30"], capsys)
+    assert code == 0
+    code, _, _ = run(["simulate", tmp_path / "d" / "layout.json", "--scene", GALLERY, "-o", tmp_path / "t"], capsys)
+    assert code == 0
+    report = (tmp_path / "t" / "report.md").read_text()
+    assert "Solved for a viewer 600 mm away, path -120 .. 120 mm; this scene's viewer is 1500 mm away (2.50x" in report
+    assert "360 mm of it outside the solve's path" in report
+    # the adaptive print has depth steps: auto traced the print as exported, and says so
+    result = json.loads((tmp_path / "t" / "scene.json").read_text())
+    on = {d["effect"] for d in result["effects"] if d["on"]}
+    assert "trace" in on and result["trace"]["rays"] > 0
+    assert "physical trace" in report
+
+
+def test_scene_and_viewer_options_together_are_refused(tmp_path, capsys):
+    out = tmp_path / "x"
+    argv = ["optimize", SAMPLES / "wall_and_discs", "-o", out, "--scene", GALLERY, "--viewer-distance-mm", "900"]
+    code, _, err = run(argv, capsys)
+    assert code == 2 and "--scene" in err and "Traceback" not in err and not out.exists()
+    code, _, err = run(
+        ["optimize", SAMPLES / "wall_and_discs", "-o", out, "--scene", GALLERY, "--error-model", "pinhole"], capsys
+    )
+    assert code == 2 and "--scene" in err and "pinhole" in err and not out.exists()
+    code, _, err = run(["optimize", SAMPLES / "wall_and_discs", "-o", out, "--scene", tmp_path / "none.toml"], capsys)
+    assert code == 2 and "none.toml" in err and not out.exists()
