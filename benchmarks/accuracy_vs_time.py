@@ -10,6 +10,9 @@ printed 96 mm wide:
   landing-table angle steps. Accuracy: mean PSNR of the simulated views against the converged
   simulation (many rays and angle steps); the reference's self-consistency is its PSNR against a
   run with half its rays. The pinhole row (no effects) is scored against the same reference.
+* **trace** (the physical trace of the print as exported, printed gray, default viewer): rays per pixel,
+  and the lens arcs exact or as meshed at the export's 1 um tolerance. Accuracy: mean PSNR of the traced
+  views against a trace with many rays per pixel; its self-consistency is its PSNR against half its rays.
 * **lens design** (aspheric, 10 views): rays per view in the optimisation. Accuracy: the design's rms
   focus error checked by a dense trace, in excess of the converged design's (many rays per view).
 * **CAD** (meshes): chordal tolerance. Accuracy: the mesh's measured deviation from the exact lens
@@ -112,6 +115,40 @@ def simulation_rows(layout, profile, grid, quick: bool) -> tuple[list[Row], str]
     note = (
         f"simulation reference: every effect, {ref_rays} rays per pixel, {ref_angles} angle steps ({t_ref:.1f} s); "
         f"against {ref_rays // 2} rays it scores {self_db:.1f} dB"
+    )
+    return rows, note
+
+
+def trace_rows(layout, profile, quick: bool) -> tuple[list[Row], str]:
+    from lenticad.simulate.scene import Scene, validate_scene
+    from lenticad.simulate.simulator import metrics
+    from lenticad.simulate.trace import trace_views
+    from lenticad.solver.lenses import lens_designs
+
+    designs = lens_designs(layout, profile)
+    scene = validate_scene(Scene(views=9, gray="luminance"))
+
+    def run(rays, exact=True, repeat=1 if quick else 3):
+        sc = replace(scene, rays_per_pixel=rays)
+        return timed(lambda: trace_views(layout, profile, sc, designs, exact=exact).views_linear, repeat)
+
+    ref_rays = 32 if quick else 128
+    ref, t_ref = run(ref_rays, repeat=1)
+    half, _ = run(ref_rays // 2, repeat=1)
+
+    def score(views):
+        ps = [p for p in metrics(views, ref)["psnr_db"] if p is not None]
+        return float(np.mean(ps)) if ps else float("inf")
+
+    rows = []
+    for rays in (2, 4, 16) if quick else (2, 4, 8, 16, 32):
+        views, dt = run(rays)
+        rows.append(Row("trace", f"{rays} rays/pixel, exact arcs", score(views), "dB", dt, rays == 16))
+    views, dt = run(16, exact=False)
+    rows.append(Row("trace", "16 rays/pixel, arcs meshed at 1 um", score(views), "dB", dt))
+    note = (
+        f"trace reference: {ref_rays} rays per pixel, exact arcs ({t_ref:.1f} s); against {ref_rays // 2} rays it "
+        f"scores {score(half):.1f} dB"
     )
     return rows, note
 
@@ -232,8 +269,10 @@ def plot(rows: list[Row], path: Path) -> None:
     stages = list(dict.fromkeys(r[0] for r in rows))
     from matplotlib.ticker import FuncFormatter, LogLocator
 
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), dpi=110)
-    for ax, stage in zip(np.ravel(axes), stages, strict=True):
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), dpi=110)
+    for ax in np.ravel(axes)[len(stages) :]:
+        ax.axis("off")
+    for ax, stage in zip(np.ravel(axes), stages):
         sub = [r for r in rows if r[0] == stage]
         curve = sorted((r for r in sub if "pinhole" not in r[1] and "float32" not in r[1]), key=lambda r: r[4])
         floor = 1e-9  # a log axis: an excess at (or, by the check's own noise, just below) zero is drawn here
@@ -250,14 +289,15 @@ def plot(rows: list[Row], path: Path) -> None:
         ax.set_xscale("log")
         ax.xaxis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
         ax.xaxis.set_minor_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
-        unit = sub[0][3]
+        unit = sub[0][3] if stage != "trace" else "dB trace"
         labels = {
             "px": "excess rms focus error (px), lower is better",
             "mm": "measured chordal deviation (mm), lower is better",
             "dB lost": "dB lost against the converged model, lower is better",
             "dB": "PSNR against the converged simulation (dB), higher is better",
+            "dB trace": "PSNR against the converged trace (dB), higher is better",
         }
-        if unit != "dB":
+        if unit not in ("dB", "dB trace"):
             ax.set_yscale("log")
         ax.set_ylabel(labels[unit], fontsize=7)
         ax.set_xlabel("time (s), log scale", fontsize=7)
@@ -285,6 +325,7 @@ def main(argv: list[str] | None = None) -> None:
     rows, notes = [], []
     for stage in (
         lambda: simulation_rows(layout, profile, prob.grid, args.quick),
+        lambda: trace_rows(layout, profile, args.quick),
         lambda: lens_rows(args.quick),
         lambda: cad_rows(layout, profile, args.quick),
         lambda: solver_rows(lf, profile, args.quick),
@@ -311,7 +352,8 @@ def main(argv: list[str] | None = None) -> None:
     lines += [
         "",
         "Reading: simulation rows in dB against the converged simulation (higher is better; the pinhole row "
-        "is what skipping every effect costs); lens rows in px of focus error beyond the converged design; CAD "
+        "is what skipping every effect costs); trace rows in dB against the converged trace; lens rows in px of "
+        "focus error beyond the converged design; CAD "
         "rows in mm of measured mesh deviation; solver rows in dB of the optics objective lost against the "
         "layout the converged model picks (lower is better).",
         "",

@@ -24,9 +24,9 @@ def test_accuracy_vs_time_quick(tmp_path):
     md = (tmp_path / "accuracy_vs_time.md").read_text(encoding="utf-8")
     rows = [line for line in md.splitlines() if line.startswith("| ") and not line.startswith("| stage")]
     stages = {line.split("|")[1].strip() for line in rows}
-    assert stages == {"simulation", "lens design", "CAD", "solver"}
-    assert sum(line.rstrip().endswith("| yes |") for line in rows) == 4  # one default per stage
-    for stage in ("simulation", "lens", "CAD", "solver"):
+    assert stages == {"simulation", "trace", "lens design", "CAD", "solver"}
+    assert sum(line.rstrip().endswith("| yes |") for line in rows) == 5  # one default per stage
+    for stage in ("simulation", "trace", "lens", "CAD", "solver"):
         assert re.search(rf"- {stage} reference: ", md), stage  # each against its own converged reference
     sim = {
         line.split("|")[2].strip(): float(line.split("|")[3].split()[0]) for line in rows if "| simulation |" in line
@@ -34,6 +34,8 @@ def test_accuracy_vs_time_quick(tmp_path):
     # more rays get closer to the converged simulation, and skipping every effect is far from it
     assert sim["4 rays/pixel, 481 angles"] < sim["16 rays/pixel, 481 angles"]
     assert sim["pinhole (no effects)"] < sim["4 rays/pixel, 481 angles"]
+    trace = {line.split("|")[2].strip(): float(line.split("|")[3].split()[0]) for line in rows if "| trace |" in line}
+    assert trace["2 rays/pixel, exact arcs"] < trace["16 rays/pixel, exact arcs"]  # the trace converges in rays
     assert (tmp_path / "accuracy_vs_time.png").stat().st_size > 10_000
 
 
