@@ -109,39 +109,44 @@ def main() -> None:
     lines = [
         machine_line(),
         "",
-        "Command: `python benchmarks/bench_trace_gain.py`. Printed 100 mm wide with `objet500_connex`, default "
-        "solve (optics model, viewer 600 mm away moving -120..120 mm) and the pinhole-optimised solve (the "
-        "paper's); seen by that viewer, 9 positions, through the physical trace of the exported geometry "
+        "Command: `python benchmarks/bench_trace_gain.py`. Printed 100 mm wide with `objet500_connex`: the default "
+        "solve (optics model, viewer 600 mm away moving -120..120 mm, the crossing of deeper neighbours' black "
+        "charged at width steps), the same without that charge (`--no-crossing`, the per-lens model alone) and "
+        "the pinhole-optimised solve (the paper's); regular lenticulars have their pixels solved as the default "
+        "adaptive print's. Seen by that viewer, 9 positions, through the physical trace of the exported geometry "
         '(`simulate = ["trace", "gray"]` printed with `gray = "luminance"` over a white backlight; '
         '`["trace"]` with `appearance = "ideal"`: an opaque colour image plane). Mean PSNR (dB) / SSIM '
         "against the input light field (converted to gray the same way for the printed print). *model*: the "
-        "per-lens model's PSNR for the same print (`lenses`, `fov_overflow`[, `gray`]); *agreement*: the "
+        "per-lens model's PSNR for the default print (`lenses`, `fov_overflow`[, `gray`]); *agreement*: the "
         "model's views against the trace's (mean PSNR). *aligned image planes*: the same adaptive layout built with "
         'every image surface on one plane and the lens vertices stepped (`build_geometry(align="image")`); '
         "*black lifted*: the same layout with each lens pixel's black column raised above its image surface into "
         "the lens body as far as it has room (`build_geometry(black_lift=1)`), printed only.",
         "",
-        "| light field | appearance | print (cols × rows, U) | adaptive (trace) | best regular (trace) | "
+        "| light field | appearance | print (cols × rows, U) | adaptive, default (trace) | "
+        "adaptive, `--no-crossing` (trace) | best regular (trace) | "
         "pinhole-optimised (trace) | adaptive, aligned image planes (Fig. 5a, trace) | "
         "adaptive, black lifted (trace) | "
         "adaptive − regular (trace) | adaptive − regular (model) | "
         "agreement adaptive / pinhole (dB) | trace s (adaptive) |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
     wins = {a: [0, 0, 0] for a in APPEARANCES}
     for name, path in sources(args.quick):
         lf = load_lightfield(path)
         solved = {
             "adaptive": optimize(lf, profile, width_mm=100.0, progress=False),
+            "per_lens": optimize(lf, profile, width_mm=100.0, progress=False, crossing=False),
             "pinhole": optimize(lf, profile, width_mm=100.0, progress=False, error_model="pinhole"),
         }
         for appearance in APPEARANCES:
             r = evaluate(profile, lf, appearance, solved)
             c, rows, U = r["shape"]
-            a, g, p = r["adaptive"], r["regular"], r["pinhole"]
+            a, g, p, q = r["adaptive"], r["regular"], r["pinhole"], r["per_lens"]
             gain_model = a["model_psnr"] - r["regular_model"]["psnr"]
             line = (
                 f"| {name} | {appearance} | {c} × {rows}, {U} | {a['psnr']:.2f} / {a['ssim']:.3f} | "
+                f"{q['psnr']:.2f} / {q['ssim']:.3f} | "
                 f"{g['psnr']:.2f} / {g['ssim']:.3f} ({g['width']} px) | {p['psnr']:.2f} / {p['ssim']:.3f} | "
                 f"{r['aligned_image']['psnr']:.2f} / {r['aligned_image']['ssim']:.3f} | "
                 + (f"{r['lifted']['psnr']:.2f} / {r['lifted']['ssim']:.3f} | " if "lifted" in r else "— | ")

@@ -259,6 +259,7 @@ def _optimize(
     regular_px=None,
     model="aspheric",
     image_surface="planar",
+    crossing=True,
 ):
     filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
@@ -285,6 +286,7 @@ def _optimize(
             regular_px=regular_px,
             model=_v(model),
             image_surface=_v(image_surface),
+            crossing=crossing,
             while_compiling=None
             if while_compiling is None
             else lambda: (stage("compiling the export's kernels, once (then cached)"), while_compiling()),
@@ -374,6 +376,12 @@ RegularPxOpt = typer.Option(
 )
 ViewerPathOpt = typer.Option(
     None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm."
+)
+CrossingOpt = typer.Option(
+    True,
+    "--crossing/--no-crossing",
+    help="With --error-model optics: charge at every width step the light a deeper neighbour's black absorbs "
+    "(the print as built, measured by the physical trace; default on).",
 )
 SolveSceneOpt = typer.Option(
     None,
@@ -501,6 +509,7 @@ def optimize_cmd(
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
     scene: Path | None = SolveSceneOpt,
+    crossing: bool = CrossingOpt,
     regular_px: int | None = RegularPxOpt,
     model: ModelChoice = ModelOpt,
     image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
@@ -555,6 +564,7 @@ def optimize_cmd(
                 error_model=error_model,
                 viewer_distance_mm=viewer_distance_mm,
                 viewer_path_mm=parse_path(viewer_path_mm),
+                crossing=crossing,
             )
         for w in caught:
             console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -596,6 +606,7 @@ def optimize_cmd(
         regular_px=regular_px,
         model=model,
         image_surface=image_surface,
+        crossing=crossing,
     )
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
@@ -703,6 +714,7 @@ def run_cmd(
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
     scene: Path | None = SolveSceneOpt,
+    crossing: bool = CrossingOpt,
     regular_px: int | None = RegularPxOpt,
     name: str = NameOpt,
     tolerance_mm: float = ToleranceOpt,
@@ -761,6 +773,7 @@ def run_cmd(
         regular_px=regular_px,
         model=model,
         image_surface=image_surface,
+        crossing=crossing,
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None

@@ -141,6 +141,9 @@ class Layout:
     viewing : dict or None
         ``{"distance_mm", "path_mm"}`` the optics model weighted the backlight at width steps by
         (:class:`lenticad.solver.optics_model.Viewing`), or None.
+    crossing_black_mm : float or None
+        The neighbour black (mm) for which the optics solve charged the light a deeper neighbour absorbs at
+        width steps (``optimize(crossing=True)``); None when it did not.
     regular_px : int or None
         The lens width of a regular lenticular (``optimize --regular-px``: every scanline ``columns // w``
         lenses of that width from the left edge, bare pixels in the rest, pixels solved as the adaptive
@@ -163,6 +166,7 @@ class Layout:
     error_model: str = "pinhole"
     viewing: dict[str, Any] | None = None
     regular_px: int | None = None
+    crossing_black_mm: float | None = None
     lens_model: str = "aspheric"
     image_surface: str = "planar"
     values: str = "encoded"
@@ -294,6 +298,7 @@ def _json_head(layout: Layout) -> dict[str, Any]:
             "error_model": layout.error_model,
             "viewing": layout.viewing,
             "regular_px": layout.regular_px,
+            "crossing_black_mm": layout.crossing_black_mm,
             "lens_model": layout.lens_model,
             "image_surface": layout.image_surface,
             "total_error": layout.error,
@@ -423,6 +428,7 @@ def load_layout(path: str | Path) -> Layout:
             error_model=str(solver.get("error_model", "pinhole")),
             viewing=solver.get("viewing"),
             regular_px=None if solver.get("regular_px") is None else int(solver["regular_px"]),
+            crossing_black_mm=None if solver.get("crossing_black_mm") is None else float(solver["crossing_black_mm"]),
             # layouts written before these were recorded were solved for the then only lenses
             lens_model=str(solver.get("lens_model", "aspheric")),
             image_surface=str(solver.get("image_surface", "planar")),

@@ -125,6 +125,7 @@ def optimize(
     on_stage: Callable[[str, int | None], Callable[[int, int], None]] | None = None,
     while_compiling: Callable[[], None] | None = None,
     regular_px: int | None = None,
+    crossing: bool = True,
 ) -> tuple[Layout, np.ndarray]:
     """Optimal content-adaptive layout of ``lightfield`` printed with ``profile``.
 
@@ -172,6 +173,10 @@ def optimize(
         take like any layout (``Layout.regular_px`` says what it is). The light field is sampled as for the
         adaptive solve over ``widths`` (the same angular samples, so the two compare like for like);
         ``weight`` and ``window`` do not apply.
+    crossing : bool
+        ``optics`` only (default on): also charge at every width step the light a deeper neighbour's black
+        absorbs below (the print as built, measured by the physical trace: :mod:`lenticad.simulate.crossing`),
+        for a neighbour passing half the light (``Layout.crossing_black_mm``).
 
     Returns
     -------
@@ -211,7 +216,7 @@ def optimize(
         background = BackgroundCompile.start_if_useful(
             problem.grid, problem.widths, weight=weight, window=window, error_model=error_model
         )
-    transfer = None
+    transfer = black = None
     if error_model == "optics":
         from .solver import regular_widths
         from .solver.landing import profile_transfer
@@ -229,6 +234,13 @@ def optimize(
             printed=printed_surface,
             progress=None if on_stage is None else on_stage("designing lenses (cached after the first run)", None),
         )
+        if crossing:
+            from .simulate.crossing import typical_black_mm, with_crossing
+
+            black = typical_black_mm(profile)
+            U = problem.sampling.angular_samples
+            every = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
+            transfer = with_crossing(transfer, profile, U, black, model, image_surface, neighbour_widths=every)
     source = (  # resolved, so `lenticad simulate` finds the input from any folder
         str(Path(lightfield.source).resolve())
         if lightfield.source and Path(lightfield.source).exists()
@@ -243,7 +255,8 @@ def optimize(
 
         if on_stage is not None:
             on_stage(f"solving the pixels of the regular {regular_px} px lenticular", None)
-        return regular_layout(problem.grid, regular_px, **solve), problem.grid
+        layout = regular_layout(problem.grid, regular_px, **solve)
+        return _recorded(layout, black), problem.grid
     if on_stage is not None:
         from .solver.warmup import kernels_cached, warm_up
 
@@ -256,7 +269,14 @@ def optimize(
         warm_up(problem.grid, problem.widths, weight=weight, window=window, error_model=error_model, transfer=transfer)
         progress = on_stage("solving scanlines", problem.sampling.rows)
     layout = distribute(problem.grid, problem.widths, weight=weight, window=window, progress=progress, **solve)
-    return layout, problem.grid
+    return _recorded(layout, black), problem.grid
+
+
+def _recorded(layout: Layout, black_mm: float | None) -> Layout:
+    """``layout`` recording the neighbour black its solve charged at width steps (None: not charged)."""
+    from dataclasses import replace
+
+    return layout if black_mm is None else replace(layout, crossing_black_mm=float(black_mm))
 
 
 def other_model_errors(

@@ -271,6 +271,7 @@ def optimize_streaming(
     error_model: str = "optics",
     viewer_distance_mm: float | None = None,
     viewer_path_mm: tuple[float, float] | None = None,
+    crossing: bool = True,
 ) -> Layout:
     """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
 
@@ -278,7 +279,7 @@ def optimize_streaming(
     each using every core through numba); it may run them anywhere that sees ``work_dir``. With
     ``memory_gb`` the block size is chosen to keep each block process within that budget (then
     ``block_rows`` must be None); the choice is in ``<work>/peak_memory.json`` beside the measured peak.
-    The viewer (``optics`` only) is as in :func:`lenticad.pipeline.optimize`.
+    The viewer and ``crossing`` (``optics`` only) are as in :func:`lenticad.pipeline.optimize`.
     """
     if memory_gb is not None and block_rows is not None:
         raise ParameterError("--memory-gb and --block-rows: give one of them (the budget chooses the block size)")
@@ -299,11 +300,16 @@ def optimize_streaming(
     check_tileable(cands, columns)
     regular = regular_widths(cands, columns)
     check_error_model(error_model, None)
-    transfer = None
+    transfer = black = None
     if error_model == "optics":
         from .solver.landing import profile_transfer
 
         transfer = profile_transfer(profile, set(cands) | set(regular), U)
+        if crossing:  # as the in-memory solve: the light a deeper neighbour absorbs, charged at width steps
+            from .simulate.crossing import typical_black_mm, with_crossing
+
+            black = typical_black_mm(profile)
+            transfer = with_crossing(transfer, profile, U, black, "aspheric", "planar")
     check_viewer_model(error_model, viewer_distance_mm, viewer_path_mm)
     viewing = None
     if transfer is not None:
@@ -339,6 +345,7 @@ def optimize_streaming(
         "reverse": reverse,
         "error_model": error_model,
         "viewing": viewing_record(viewing) if error_model == "optics" else None,
+        "crossing_black_mm": black,
         "source_fingerprint": source_fingerprint(source),
         "profile": profile.to_dict(),
     }
@@ -505,6 +512,7 @@ def assemble(
         window=settings["window"],
         error_model=settings.get("error_model", "pinhole"),
         viewing=settings.get("viewing"),
+        crossing_black_mm=settings.get("crossing_black_mm"),
         values=encoding,
         profile=profile.to_dict(),
         source=settings["source"],

@@ -131,11 +131,16 @@ class LensTransfer(NamedTuple):
     ``left`` / ``right`` (U, w): the parts of ``periodic`` that actually land on the left / right
     neighbour's pixels; where that neighbour has another width (another image depth) or is the print's
     edge, that light is the backlight instead (:mod:`lenticad.simulate.effects`, ``fov_overflow``).
+    ``cross_left`` / ``cross_right`` (U, w), when known: the light of each own pixel that a step to a deeper
+    left / right neighbour absorbs in that neighbour's black below (:mod:`lenticad.simulate.crossing`); at such
+    a step the lens shows ``periodic @ p - cross @ p`` (and the spill's backlight).
     """
 
     periodic: np.ndarray
     left: np.ndarray
     right: np.ndarray
+    cross_left: np.ndarray | None = None
+    cross_right: np.ndarray | None = None
 
 
 def transfer_matrix(

@@ -213,7 +213,9 @@ class TransferTables(NamedTuple):
     (w, U) transposes of the parts of M landing on the left / right neighbour (zero without spill
     information); ``steps`` is 1 when some lens spills, so the DP charges width steps. The spill is
     also kept sparse (``sp_*``: light reaches a neighbour only near the field's edges), which is what
-    the compiled code reads.
+    the compiled code reads: at a left step sample ``u``'s residual grows by ``sp_l * p_j - sp_lb``
+    (``sp_lb`` the spilled light, now backlight; ``sp_l`` that plus the light the deeper neighbour's black
+    absorbs, :attr:`LensTransfer.cross_left`), and likewise on the right.
     """
 
     mat_ptr: np.ndarray
@@ -231,6 +233,8 @@ class TransferTables(NamedTuple):
     sp_r: np.ndarray  # right-neighbour fraction
     viewer: np.ndarray  # (7,) [on, distance_mm, path_from_mm, path_to_mm, x of column 0 (mm), pitch_mm, fov_deg]
     view_wt: np.ndarray  # (U * (2 columns + 1),) sample_weight of sample u for a lens centred at half-column h
+    sp_lb: np.ndarray  # backlight part of each entry at a left step (sp_l less the crossing loss)
+    sp_rb: np.ndarray  # the same at a right step
 
 
 def ideal_transfer(angular_samples: int, width: int) -> np.ndarray:
@@ -261,21 +265,29 @@ def build_tables(
     from scipy.linalg import cho_factor, cho_solve
 
     U = int(angular_samples)
-    mats, As, Hinvs, SLs, SRs = [], [], [], [], []
+    mats, As, Hinvs, SLs, SRs, CLs, CRs = [], [], [], [], [], [], []
     mat_ptr, sq_ptr = [0], [0]
     for w in (int(v) for v in widths):
-        SL = SR = np.zeros((U, w))
+        SL = SR = CL = CR = np.zeros((U, w))
         if transfer is not None and w in transfer:
             t = transfer[w]
             if hasattr(t, "periodic"):  # a LensTransfer: the spill onto the neighbours too
                 M, SL, SR = (np.asarray(a, dtype=np.float64) for a in (t.periodic, t.left, t.right))
+                if t.cross_left is not None:
+                    CL, CR = (np.asarray(a, dtype=np.float64) for a in (t.cross_left, t.cross_right))
             else:
                 M = np.asarray(t, dtype=np.float64)
         elif w == 1:
             M = np.ones((U, 1))
         else:
             M = ideal_transfer(U, w)
-        for name, a in (("transfer", M), ("left spill", SL), ("right spill", SR)):
+        for name, a in (
+            ("transfer", M),
+            ("left spill", SL),
+            ("right spill", SR),
+            ("left cross", CL),
+            ("right cross", CR),
+        ):
             if a.shape != (U, w) or not np.all(np.isfinite(a)) or np.any(a < 0):
                 raise ValueError(f"{name} matrix of width {w}: expected finite non-negative ({U}, {w}), got {a.shape}")
         MtM = M.T @ M
@@ -289,21 +301,27 @@ def build_tables(
         mats.append(np.ascontiguousarray(M.T).ravel())
         SLs.append(np.ascontiguousarray(SL.T).ravel())
         SRs.append(np.ascontiguousarray(SR.T).ravel())
+        CLs.append(np.ascontiguousarray(CL.T).ravel())
+        CRs.append(np.ascontiguousarray(CR.T).ravel())
         As.append(np.ascontiguousarray(A.T).ravel())
         Hinvs.append(Hinv.ravel())
         mat_ptr.append(mat_ptr[-1] + U * w)
         sq_ptr.append(sq_ptr[-1] + w * w)
     cat = lambda xs: np.ascontiguousarray(np.concatenate(xs)) if xs else np.zeros(0)  # noqa: E731
-    steps = int(any(np.any(a > 0) for a in SLs + SRs))
-    sp_ptr, sp_u, sp_j, sp_l, sp_r = [0], [], [], [], []
-    for SLt, SRt, w in zip(SLs, SRs, (int(v) for v in widths)):
+    steps = int(any(np.any(a > 0) for a in SLs + SRs + CLs + CRs))
+    sp_ptr, sp_u, sp_j, sp_l, sp_r, sp_lb, sp_rb = [0], [], [], [], [], [], []
+    for SLt, SRt, CLt, CRt, w in zip(SLs, SRs, CLs, CRs, (int(v) for v in widths)):
         a, b = SLt.reshape(w, U), SRt.reshape(w, U)
-        jj, uu = np.nonzero((a > 0) | (b > 0))
+        ca, cb = CLt.reshape(w, U), CRt.reshape(w, U)
+        jj, uu = np.nonzero((a > 0) | (b > 0) | (ca > 0) | (cb > 0))
         order = np.lexsort((jj, uu))
-        sp_u += uu[order].tolist()
-        sp_j += jj[order].tolist()
-        sp_l += a[jj[order], uu[order]].tolist()
-        sp_r += b[jj[order], uu[order]].tolist()
+        jo, uo = jj[order], uu[order]
+        sp_u += uo.tolist()
+        sp_j += jo.tolist()
+        sp_l += (a[jo, uo] + ca[jo, uo]).tolist()
+        sp_r += (b[jo, uo] + cb[jo, uo]).tolist()
+        sp_lb += a[jo, uo].tolist()
+        sp_rb += b[jo, uo].tolist()
         sp_ptr.append(len(sp_u))
     arr = lambda xs, dt: np.asarray(xs, dtype=dt) if xs else np.zeros(1, dt)  # noqa: E731
     view = np.zeros(7) if viewing is None else viewing.as_array()
@@ -324,6 +342,8 @@ def build_tables(
         arr(sp_r, np.float64),
         view,
         view_wt,
+        arr(sp_lb, np.float64),
+        arr(sp_rb, np.float64),
     )
 
 
@@ -331,7 +351,7 @@ def empty_tables() -> TransferTables:
     """Placeholder tables for the pinhole model (the compiled solver takes the arguments either way)."""
     z = np.zeros(1)
     zi = np.zeros(1, np.int64)
-    return TransferTables(zi, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z, np.zeros(7), np.ones(1))
+    return TransferTables(zi, z, z, zi, z, z, z, zi, np.zeros(2, np.int64), zi, zi, z, z, np.zeros(7), np.ones(1), z, z)
 
 
 @numba.njit(cache=True)
@@ -708,9 +728,11 @@ def optics_error_table(
                             pj = P[tt.sp_j[e], :nb]
                             lv = tt.sp_l[e]
                             rv = tt.sp_r[e]
+                            lb = tt.sp_lb[e]
+                            rb = tt.sp_rb[e]
                             for t in range(nb):
-                                al[t] += lv * (pj[t] - 1.0)
-                                ar[t] += rv * (pj[t] - 1.0)
+                                al[t] += lv * pj[t] - lb
+                                ar[t] += rv * pj[t] - rb
                             e += 1
                         wts = wtu[u, :nb]
                         for t in range(nb):

@@ -375,6 +375,9 @@ def test_shipped_example_scenes_run(tmp_path, capsys, solved, name):
     on = {d["effect"]: d["on"] for d in result["effects"]}
     sc = load_scene(None if name == "auto" else scene)
     if sc.simulate != "auto":
-        asked = set(sc.simulate) | ({"lenses"} if {"dispersion", "voxels"} & set(sc.simulate) else set())
+        asked = set(sc.simulate)
+        # dispersion and voxels need the per-lens ray trace, unless the physical trace handles dispersion
+        if "voxels" in asked or ("dispersion" in asked and "trace" not in asked):
+            asked |= {"lenses"}
         assert {e for e, v in on.items() if v} == asked
     assert (out / "report.md").is_file() and len(result["metrics"]["adaptive"]["psnr_db"]) == sc.views

@@ -111,3 +111,14 @@ def test_opaque_image_plane_shows_only_the_landing_pixel(stepped):
     assert np.all(seen <= 0.6 + 1e-9)
     assert np.mean(np.isclose(seen, 0.6, atol=1e-9)) >= 0.9
     assert 0 < res.lost_fraction < 0.02
+
+
+def test_dispersion_traces_one_index_per_channel(stepped):
+    layout, profile, designs = stepped
+    scene = validate_scene(Scene(views=3, rays_per_pixel=RAYS, appearance="ideal", path_mm=(-150.0, 150.0)))
+    one = trace_views(layout, profile, scene, designs, printed=False, indices=(1.47, 1.47, 1.47)).views_linear
+    base = trace_views(layout, profile, scene, designs, printed=False).views_linear
+    np.testing.assert_array_equal(one, base)  # one index for all channels is the plain trace
+    spread = trace_views(layout, profile, scene, designs, printed=False, indices=(1.40, 1.47, 1.55)).views_linear
+    np.testing.assert_array_equal(spread[..., 1], base[..., 1])  # the middle channel keeps the clear's index
+    assert not np.allclose(spread[..., 0], base[..., 0]) and not np.allclose(spread[..., 2], base[..., 2])

@@ -1,0 +1,86 @@
+"""Every shipped example scene: the print solved for the scene's viewer, and the default print, against the best
+regular lenticular, all seen through the scene (its effects as shipped; ``auto`` traces any print with depth steps).
+
+    python benchmarks/bench_scene_gain.py            # both samples x every scene in samples/scenes
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _results import machine_line, update_section  # noqa: E402
+
+from lenticad import load_lightfield, load_profile  # noqa: E402
+from lenticad.pipeline import optimize  # noqa: E402
+from lenticad.simulate.report import run_scene  # noqa: E402
+from lenticad.simulate.scene import load_scene  # noqa: E402
+
+
+def _mean(v) -> float:
+    v = [x for x in v if x is not None]
+    return float(np.mean(v)) if v else float("inf")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
+    args = ap.parse_args()
+    profile = load_profile()
+    lines = [
+        machine_line(),
+        "",
+        "Command: `python benchmarks/bench_scene_gain.py`. Each sample printed 100 mm wide; *solved for the scene*: "
+        "`lenticad optimize --scene SCENE.toml` (the scene's viewer); *default*: the default solve (600 mm, "
+        "-120..120 mm). Each is simulated as `lenticad simulate --scene SCENE.toml` does (the scene's effects as "
+        "shipped; the effects the adaptive print ran are used for every regular lenticular, whose pixels are "
+        "solved with the same model and viewer). Mean PSNR (dB) against the input light field.",
+        "",
+        "| scene | sample | effects run (solved for the scene) | solved for the scene | best regular | "
+        "default print | best regular (default's viewer) |",
+        "|---|---|---|---:|---:|---:|---:|",
+    ]
+    wins = [0, 0, 0]
+    with tempfile.TemporaryDirectory() as tmp:
+        for scene_path in sorted((ROOT / "samples" / "scenes").glob("*.toml")):
+            scene = load_scene(scene_path)
+            for sample in ("layered_planes", "wall_and_discs"):
+                lf = load_lightfield(ROOT / "samples" / sample)
+                told = dict(viewer_distance_mm=scene.viewer_distance_mm, viewer_path_mm=scene.path_mm)
+                cells = []
+                effects = ""
+                for kw in (told, {}):
+                    layout, grid = optimize(lf, profile, width_mm=100.0, progress=False, **kw)
+                    res = run_scene(layout, profile, scene, Path(tmp) / f"{scene_path.stem}_{sample}", grid)
+                    m = res["metrics"]
+                    cells.append((_mean(m["adaptive"]["psnr_db"]), _mean(m["regular"]["psnr_db"]), m["regular_width"]))
+                    if not effects:
+                        effects = ", ".join(d["effect"] for d in res["effects"] if d["on"])
+                (a, g, gw), (d, dg, dgw) = cells
+                line = (
+                    f"| {scene_path.name} | {sample} | {effects} | {a:.2f} | {g:.2f} ({gw} px) | {d:.2f} | "
+                    f"{dg:.2f} ({dgw} px) |"
+                )
+                print(line, flush=True)
+                lines.append(line)
+                wins[0] += 1
+                wins[1] += a >= g
+                wins[2] += d >= dg
+    lines += [
+        "",
+        f"- solved for the scene's viewer: ahead of the best regular lenticular on {wins[1]} of {wins[0]}; "
+        f"the default print: on {wins[2]} of {wins[0]}.",
+    ]
+    print(lines[-1])
+    if not args.no_write:
+        update_section("Example scenes: solved for the scene's viewer vs regular", "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

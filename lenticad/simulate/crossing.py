@@ -1,0 +1,163 @@
+"""What a depth step costs a lens in the print as built: its light that crosses a deeper neighbour's black.
+
+All lens vertices share one plane (aligned lens surfaces), so a narrower lens's pixels hang higher than
+its wider neighbour's. A ray that leaves the narrower lens's pixel on its way down to the backlight can
+cross, lower down, the black column of the deeper neighbour and be absorbed there (the paper's
+"multiple stacks of neighbouring pixels"). The per-lens model cannot see this; this module measures it
+with the physical trace (:mod:`lenticad.simulate.trace_kernel`) so the optics-aware solve can charge it
+at every width step, beside the backlight a step shows beyond the field (``LensTransfer.left``/``right``).
+
+For each lens width ``w`` and angular sample ``u`` (the transfer matrices' sampling), a bundle of
+parallel rays through the lens is traced twice through a three-element cross-section built by
+:func:`lenticad.cad.geometry.build_geometry` — the lens between two copies of the next deeper lens —
+once with an opaque image plane (which own pixel each ray lands on) and once with black of
+``black_mm`` under the neighbour on one side only (how much of each ray that neighbour absorbs). The
+loss ``[u, j]`` is the mean absorbed fraction of the bundle's rays that land on own bin ``j``: at a step
+the lens shows ``(M p)[u] - loss[u] @ p`` instead of ``(M p)[u]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..layout import Layout, Sampling
+from .cross_section import AIR, BLACK_M, CLEAR_M, cross_section
+
+
+def _three_elements(designs: dict, w: int, nb: int, profile, black_left: float, black_right: float):
+    from ..cad.geometry import build_geometry
+
+    n = 2 * nb + w
+    s = Sampling(n, 1, 1, 1, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.fov_deg)
+    lay = Layout(
+        sampling=s,
+        widths=np.array([nb, w, nb], dtype=np.int32),
+        row_offsets=np.array([0, 3], dtype=np.int64),
+        pixels=np.zeros((1, n, 1)),
+        row_error=np.zeros(1),
+        row_objective=np.zeros(1),
+        candidate_widths=(w, nb),
+        values="linear",
+        profile=profile.to_dict(),
+    )
+    t = np.zeros((1, n))
+    t[0, :nb] = black_left
+    t[0, nb + w :] = black_right
+    t_max = max(black_left, black_right, profile.layer_mm)
+    return build_geometry(lay, {w: designs[w], nb: designs[nb]}, t, profile, max_black_mm=t_max)
+
+
+def _trace(cs, origin, direction, n_resin: float, attenuation: float) -> np.ndarray:
+    from .trace_kernel import trace_rays
+
+    index = np.zeros(3)
+    index[AIR], index[CLEAR_M], index[BLACK_M] = 1.0, n_resin, n_resin
+    atten = np.zeros(3)
+    atten[BLACK_M] = attenuation
+    out = np.empty((origin.shape[0], 4))
+    grid = (cs.bin_x0_mm, cs.bin_mm, cs.bin_start, cs.bin_segment)
+    trace_rays(
+        origin,
+        direction,
+        cs.segments,
+        cs.normals,
+        cs.face,
+        cs.column,
+        cs.face_material,
+        index,
+        atten,
+        grid,
+        (cs.width_mm, cs.z_top_mm),
+        256,
+        out,
+    )
+    return out
+
+
+def crossing_losses(
+    designs: dict, profile, angular_samples: int, black_mm: float, *, rays: int = 64, sub_angles: int = 8
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Per lens width ``w`` of ``designs`` (pixels -> :class:`~lenticad.solver.lenses.LensDesign`), the (U, w)
+    losses at a step to a deeper left and right neighbour, in bin order (zero for the deepest lens)."""
+    from .trace_kernel import BACKLIGHT, IMAGE
+
+    U = int(angular_samples)
+    F = profile.fov_deg
+    n_resin = profile.clear_refractive_index
+    pitch = profile.pixel_pitch_mm
+    q = (np.arange(U)[:, None] + (np.arange(sub_angles)[None, :] + 0.5) / sub_angles) / U
+    theta = np.radians(-F / 2 + q * F).ravel()  # (U * sub_angles,) world angles of the bundles
+    out = {}
+    depth = {w: d.thickness_mm for w, d in designs.items()}
+    for w in sorted(designs):
+        deeper = [v for v in designs if depth[v] > depth[w] + 1e-9]
+        if not deeper:
+            out[w] = (np.zeros((U, w)), np.zeros((U, w)))
+            continue
+        nb = min(deeper, key=lambda v: depth[v])  # the next deeper lens: the step a layout takes most
+        sections = {}
+        for key, (bl, br) in {"land": (0.0, 0.0), "left": (black_mm, 0.0), "right": (0.0, black_mm)}.items():
+            geom = _three_elements(designs, w, nb, profile, bl, br)
+            sections[key] = (geom, cross_section(geom, 0, tolerance_mm=1e-3, exact=True, image_plane=key == "land"))
+        geom, _ = sections["land"]
+        x0 = geom.x_pixels + nb * pitch
+        xs = x0 + (np.arange(rays) + 0.5) / rays * w * pitch
+        z_top = geom.z_top
+        z0 = z_top + 1e-3
+        X, TH = np.meshgrid(xs, theta)  # (U * sub, rays)
+        d = np.stack([-np.sin(TH).ravel(), -np.cos(TH).ravel()], axis=1)
+        origin = np.stack([X.ravel() + (z0 - z_top) * np.tan(TH).ravel(), np.full(X.size, z0)], axis=1)
+        land = _trace(sections["land"][1], origin, d, n_resin, 0.0)
+        own = (land[:, 0] == IMAGE) & (land[:, 3] >= nb) & (land[:, 3] < nb + w)
+        j = np.where(own, w - 1 - (land[:, 3].astype(np.int64) - nb), 0)  # physical offset -> bin (mirrored)
+        u = np.repeat(np.arange(U), sub_angles * rays)
+        losses = []
+        for side in ("left", "right"):
+            res = _trace(sections[side][1], origin, d, n_resin, profile.black_attenuation_per_mm)
+            absorbed = np.where(own & (res[:, 0] == BACKLIGHT), 1.0 - res[:, 1], 0.0)
+            loss = np.zeros((U, w))
+            np.add.at(loss, (u, j), absorbed)
+            losses.append(loss / (sub_angles * rays))
+        out[w] = (losses[0], losses[1])
+    return out
+
+
+def with_crossing(
+    transfer: dict,
+    profile,
+    angular_samples: int,
+    black_mm: float,
+    model: str,
+    image_surface: str,
+    neighbour_widths=(),
+):
+    """``transfer`` (width -> :class:`~lenticad.solver.landing.LensTransfer`) with the crossing losses of each
+    lens (:func:`crossing_losses`) for a neighbour holding ``black_mm`` of black; the next deeper neighbour is
+    looked for among ``transfer``'s widths and ``neighbour_widths`` (a regular solve's candidates: the same
+    charge as in the adaptive solve whose baseline it is)."""
+    from ..layout import NO_LENS_WIDTH
+    from ..solver.lenses import DesignSpec, design_lens
+
+    widths = (set(transfer) | {int(w) for w in neighbour_widths}) - {NO_LENS_WIDTH}
+    designs = {
+        w: design_lens(
+            DesignSpec(profile.fov_deg, profile.clear_refractive_index, w, model, image_surface),
+            w * profile.pixel_pitch_mm,
+        )
+        for w in sorted(widths)
+    }
+    losses = crossing_losses(designs, profile, angular_samples, black_mm)
+    return {w: t._replace(cross_left=losses[w][0], cross_right=losses[w][1]) for w, t in transfer.items()}
+
+
+#: The transmittance the solve assumes of a neighbour's pixel (half the light): its black is what a step charges.
+NEIGHBOUR_TRANSMITTANCE = 0.5
+
+
+def typical_black_mm(profile) -> float:
+    """The black (mm) of a pixel passing :data:`NEIGHBOUR_TRANSMITTANCE` of the light, within the profile's range:
+    what the solve assumes a deeper neighbour holds (the same for every light field, in memory or streamed)."""
+    t = -math.log(NEIGHBOUR_TRANSMITTANCE) / profile.black_attenuation_per_mm
+    return float(min(t, profile.black_max_thickness_mm))

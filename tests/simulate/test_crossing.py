@@ -1,0 +1,62 @@
+"""The light a deeper neighbour's black absorbs at a width step (lenticad.simulate.crossing), and the solve that
+charges it (optimize(crossing=True), the default)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import SAMPLES
+
+from lenticad import load_lightfield, load_profile, optimize
+from lenticad.simulate.crossing import crossing_losses, typical_black_mm
+from lenticad.solver.landing import transfer_matrix
+from lenticad.solver.lenses import DesignSpec, design_lens
+
+WIDTHS = (2, 3, 4, 6)
+U = 15
+
+
+@pytest.fixture(scope="module")
+def designs():
+    p = load_profile()
+    spec = lambda w: DesignSpec(p.fov_deg, p.clear_refractive_index, w, "aspheric", "planar")  # noqa: E731
+    return p, {w: design_lens(spec(w), w * p.pixel_pitch_mm) for w in WIDTHS}
+
+
+def test_losses_are_physical_and_mirror_symmetric(designs):
+    profile, ds = designs
+    black = typical_black_mm(profile)
+    assert 0 < black <= profile.black_max_thickness_mm
+    losses = crossing_losses(ds, profile, U, black)
+    for w in WIDTHS:
+        left, right = losses[w]
+        own = transfer_matrix(ds[w], U, profile.clear_refractive_index, 64).periodic
+        assert left.shape == right.shape == (U, w)
+        # a lens is symmetric: what its left neighbour takes at +theta its right one takes at -theta
+        np.testing.assert_allclose(left, right[::-1, ::-1], atol=0.02)
+        # absorbed light is at most the light that lands there, and never more than the neighbour's black absorbs
+        assert np.all(left >= 0) and np.all(left.sum(axis=1) <= own.sum(axis=1) * (1 - 0.5) + 0.03)
+        # rays towards the left neighbour come from viewers on the right (theta > 0): the left half of the field
+        # loses nothing on the left
+        assert np.all(left[: U // 2] < 1e-9)
+    deepest = max(WIDTHS)
+    assert not np.any(losses[deepest][0]) and not np.any(losses[deepest][1])  # no deeper neighbour to cross
+    assert losses[2][0].sum() > 0.5  # a shallow lens next to a deeper one loses much of its edge views
+    # more black under the neighbour, more light absorbed
+    thick = crossing_losses(ds, profile, U, 2 * black)
+    assert thick[2][0].sum() > losses[2][0].sum()
+
+
+def test_the_solve_charges_steps_and_records_it():
+    lf, profile = load_lightfield(SAMPLES / "layered_planes"), load_profile()
+    charged, _ = optimize(lf, profile, width_mm=40.0, progress=False)
+    plain, _ = optimize(lf, profile, width_mm=40.0, progress=False, crossing=False)
+    assert charged.crossing_black_mm == pytest.approx(typical_black_mm(profile))
+    assert plain.crossing_black_mm is None
+
+    def steps(layout):
+        return sum(int(np.count_nonzero(np.diff(layout.scanline_widths(r)))) for r in range(layout.rows))
+
+    assert steps(charged) < steps(plain)  # width steps cost more, so the solve takes fewer
+    # the DP stays optimal for what it charges: no regular lenticular does better under the same charges
+    assert charged.error <= min(charged.regular_error.values()) * (1 + 1e-9)
