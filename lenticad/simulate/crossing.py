@@ -23,7 +23,8 @@ import math
 import numpy as np
 
 from ..layout import Layout, Sampling
-from .cross_section import AIR, BLACK_M, CLEAR_M, cross_section
+from .cross_section import cross_section
+from .trace import trace_section
 
 
 def _three_elements(designs: dict, w: int, nb: int, profile, black_left: float, black_right: float):
@@ -47,33 +48,6 @@ def _three_elements(designs: dict, w: int, nb: int, profile, black_left: float, 
     t[0, nb + w :] = black_right
     t_max = max(black_left, black_right, profile.layer_mm)
     return build_geometry(lay, {w: designs[w], nb: designs[nb]}, t, profile, max_black_mm=t_max)
-
-
-def _trace(cs, origin, direction, n_resin: float, attenuation: float) -> np.ndarray:
-    from .trace_kernel import trace_rays
-
-    index = np.zeros(3)
-    index[AIR], index[CLEAR_M], index[BLACK_M] = 1.0, n_resin, n_resin
-    atten = np.zeros(3)
-    atten[BLACK_M] = attenuation
-    out = np.empty((origin.shape[0], 4))
-    grid = (cs.bin_x0_mm, cs.bin_mm, cs.bin_start, cs.bin_segment)
-    trace_rays(
-        origin,
-        direction,
-        cs.segments,
-        cs.normals,
-        cs.face,
-        cs.column,
-        cs.face_material,
-        index,
-        atten,
-        grid,
-        (cs.width_mm, cs.z_top_mm),
-        256,
-        out,
-    )
-    return out
 
 
 def crossing_losses(
@@ -109,13 +83,13 @@ def crossing_losses(
         X, TH = np.meshgrid(xs, theta)  # (U * sub, rays)
         d = np.stack([-np.sin(TH).ravel(), -np.cos(TH).ravel()], axis=1)
         origin = np.stack([X.ravel() + (z0 - z_top) * np.tan(TH).ravel(), np.full(X.size, z0)], axis=1)
-        land = _trace(sections["land"][1], origin, d, n_resin, 0.0)
+        land = trace_section(sections["land"][1], origin, d, n_resin, 0.0)
         own = (land[:, 0] == IMAGE) & (land[:, 3] >= nb) & (land[:, 3] < nb + w)
         j = np.where(own, w - 1 - (land[:, 3].astype(np.int64) - nb), 0)  # physical offset -> bin (mirrored)
         u = np.repeat(np.arange(U), sub_angles * rays)
         losses = []
         for side in ("left", "right"):
-            res = _trace(sections[side][1], origin, d, n_resin, profile.black_attenuation_per_mm)
+            res = trace_section(sections[side][1], origin, d, n_resin, profile.black_attenuation_per_mm)
             absorbed = np.where(own & (res[:, 0] == BACKLIGHT), 1.0 - res[:, 1], 0.0)
             loss = np.zeros((U, w))
             np.add.at(loss, (u, j), absorbed)

@@ -66,6 +66,37 @@ def printed_geometry(
     )
 
 
+def trace_section(cs, origin: np.ndarray, direction: np.ndarray, n_resin: float, attenuation_per_mm: float):
+    """(R, 4) what became of rays ``origin`` (R, 2) along unit ``direction`` (R, 2) in the cross-section ``cs``
+    (:func:`~lenticad.simulate.trace_kernel.trace_rays`' columns), both resins of index ``n_resin``, the black
+    absorbing ``attenuation_per_mm``."""
+    from .trace_kernel import trace_rays
+
+    index = np.zeros(3)
+    index[AIR], index[CLEAR_M], index[BLACK_M] = 1.0, n_resin, n_resin
+    atten = np.zeros(3)
+    atten[BLACK_M] = attenuation_per_mm
+    out = np.empty((origin.shape[0], 4))
+    grid = (cs.bin_x0_mm, cs.bin_mm, cs.bin_start, cs.bin_segment)
+    box = (cs.width_mm, cs.z_top_mm)
+    trace_rays(
+        origin,
+        direction,
+        cs.segments,
+        cs.normals,
+        cs.face,
+        cs.column,
+        cs.face_material,
+        index,
+        atten,
+        grid,
+        box,
+        MAX_EVENTS,
+        out,
+    )
+    return out
+
+
 def _linear(values: np.ndarray, encoding: str) -> np.ndarray:
     v = np.clip(values, 0, 1) if encoding == "srgb" else np.clip(values, 0, None)
     return srgb_to_linear(v) if encoding == "srgb" else v
@@ -94,7 +125,7 @@ def trace_views(
     export's ``tolerance_mm`` facets; ``align`` the print's (``"lenses"``: vertices on one plane, the export's;
     ``"image"``: image surfaces on one plane). ``progress(done, total)`` is called per scanline.
     """
-    from .trace_kernel import BACKLIGHT, IMAGE, trace_rays
+    from .trace_kernel import BACKLIGHT, IMAGE
 
     geom = printed_geometry(
         layout,
@@ -123,7 +154,6 @@ def trace_views(
         cs = cross_section(geom, r, tolerance_mm=tolerance_mm, exact=exact, image_plane=not printed)
         worst = max(worst, cs.arc_deviation_mm)
         z_start = cs.z_top_mm + 1e-3
-        grid = (cs.bin_x0_mm, cs.bin_mm, cs.bin_start, cs.bin_segment)
         for vi, xv in enumerate(positions):
             eye = np.array([x_centre + xv, cs.z_top_mm + scene.viewer_distance_mm])
             d = np.stack([sample_x - eye[0], np.full(sample_x.size, cs.z_top_mm) - eye[1]], axis=1)
@@ -134,27 +164,7 @@ def trace_views(
             for ci in range(C):
                 n_c = idx[ci] if len(idx) == C else idx[0]
                 if n_c not in per_index:
-                    index = np.zeros(3)
-                    index[AIR], index[CLEAR_M], index[BLACK_M] = 1.0, n_c, n_c
-                    atten = np.zeros(3)
-                    atten[BLACK_M] = profile.black_attenuation_per_mm
-                    res = np.empty((sample_x.size, 4))
-                    trace_rays(
-                        origin,
-                        d,
-                        cs.segments,
-                        cs.normals,
-                        cs.face,
-                        cs.column,
-                        cs.face_material,
-                        index,
-                        atten,
-                        grid,
-                        (cs.width_mm, cs.z_top_mm),
-                        MAX_EVENTS,
-                        res,
-                    )
-                    per_index[n_c] = res
+                    per_index[n_c] = trace_section(cs, origin, d, n_c, profile.black_attenuation_per_mm)
                 res = per_index[n_c]
                 status, T, xe, col = res[:, 0], res[:, 1], res[:, 2], res[:, 3].astype(np.int64)
                 if ci == 0:
