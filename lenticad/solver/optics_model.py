@@ -560,7 +560,9 @@ def optics_error_table(
     ``p`` (C, max w), ``g`` (:func:`scratch_size`). With ``weighted`` also ``wout`` (K, n) =
     ``2a * spatial + 2(1 - a) * angular`` (``a = 0.5`` is the plain error). With spill tables ``lout`` /
     ``rout`` (K, n) receive what the lens's error grows by when its left / right neighbour has another
-    width or is the print's edge (:func:`lens_solve`; zero for bare pixels).
+    width or is the print's edge (:func:`lens_solve`; zero for bare pixels): at a neighbour the spill's
+    backlight and the crossing losses (:attr:`TransferTables.sp_l`), at the print's edge (``lout[k, 0]``,
+    ``rout[k, n - w]``: a clear margin) the backlight only.
 
     With a viewer (``tt.viewer``) every sample ``u`` of a lens counts by :func:`sample_weight` (how much of
     the path sees the lens in that direction, ``tt.view_wt``): its spatial spread, its angular residual
@@ -653,6 +655,12 @@ def optics_error_table(
                 ang[t] = 0.0
                 dlb[t] = 0.0
                 drb[t] = 0.0
+            # the print's ends (the lens at s = 0, the lens ending at n) border a clear margin: the spilled
+            # light shows the backlight there, but no deeper neighbour absorbs anything
+            tl = 0 if s0 == 0 else -1
+            tr = n - w - s0 if n - w - s0 < nb else -1
+            dle = 0.0
+            dre = 0.0
             for c in range(C):
                 rc = ref[c]
                 for u in range(U):  # X[u] = column means of the lenses at s0 .. s0+nb-1
@@ -724,6 +732,8 @@ def optics_error_table(
                         for t in range(nb):
                             al[t] = ru[t]
                             ar[t] = ru[t]
+                        ale = ru[tl] if tl >= 0 else 0.0
+                        are = ru[tr] if tr >= 0 else 0.0
                         while e < end and tt.sp_u[e] == u:
                             pj = P[tt.sp_j[e], :nb]
                             lv = tt.sp_l[e]
@@ -733,12 +743,20 @@ def optics_error_table(
                             for t in range(nb):
                                 al[t] += lv * pj[t] - lb
                                 ar[t] += rv * pj[t] - rb
+                            if tl >= 0:
+                                ale += lb * (pj[tl] - 1.0)
+                            if tr >= 0:
+                                are += rb * (pj[tr] - 1.0)
                             e += 1
                         wts = wtu[u, :nb]
                         for t in range(nb):
                             r2 = ru[t] * ru[t]
                             dlb[t] += wts[t] * (al[t] * al[t] - r2)
                             drb[t] += wts[t] * (ar[t] * ar[t] - r2)
+                        if tl >= 0:
+                            dle += wts[tl] * (ale * ale - ru[tl] * ru[tl])
+                        if tr >= 0:
+                            dre += wts[tr] * (are * are - ru[tr] * ru[tr])
             row_b = row[s0 : s0 + nb]
             lout_b = lout[k, s0 : s0 + nb]
             rout_b = rout[k, s0 : s0 + nb]
@@ -748,8 +766,8 @@ def optics_error_table(
                 angular = w * ang[t] if (w > 1 or U > 1) else 0.0  # one sample, one pixel: shown exactly
                 row_b[t] = spatial + angular
                 if tt.steps[0]:
-                    lout_b[t] = w * dlb[t]
-                    rout_b[t] = w * drb[t]
+                    lout_b[t] = w * (dle if t == tl else dlb[t])
+                    rout_b[t] = w * (dre if t == tr else drb[t])
                 if weighted:
                     wout_b[t] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
 

@@ -60,3 +60,10 @@ def test_the_solve_charges_steps_and_records_it():
     assert steps(charged) < steps(plain)  # width steps cost more, so the solve takes fewer
     # the DP stays optimal for what it charges: no regular lenticular does better under the same charges
     assert charged.error <= min(charged.regular_error.values()) * (1 + 1e-9)
+    # a regular lenticular that tiles the print exactly has no inner step, and the print's ends border a clear
+    # margin (no deeper neighbour there): the same error with and without the charge
+    n = plain.sampling.columns
+    tiling = [w for w in plain.regular_error if n % w == 0]
+    assert tiling
+    for w in tiling:
+        assert charged.regular_error[w] == pytest.approx(plain.regular_error[w], rel=1e-12)
