@@ -260,6 +260,7 @@ def _optimize(
     model="aspheric",
     image_surface="planar",
     crossing=True,
+    viewing_zone_mm=None,
 ):
     filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
@@ -287,16 +288,18 @@ def _optimize(
             model=_v(model),
             image_surface=_v(image_surface),
             crossing=crossing,
+            viewing_zone_mm=parse_zone(viewing_zone_mm),
             while_compiling=None
             if while_compiling is None
             else lambda: (stage("compiling the export's kernels, once (then cached)"), while_compiling()),
         )
     s = layout.sampling
     v = layout.viewing or {}
+    where = f"{v['zone_mm'][0]:g}..{v['zone_mm'][1]:g} mm" if v.get("zone_mm") else f"{v.get('distance_mm', 0):g} mm"
     seen = (
         ", every direction alike"
         if v.get("every_direction")
-        else (f", viewer {v['distance_mm']:g} mm away, {v['path_mm'][0]:g}..{v['path_mm'][1]:g} mm" if v else "")
+        else (f", viewer {where} away, {v['path_mm'][0]:g}..{v['path_mm'][1]:g} mm" if v else "")
     )
     what = (
         f"the regular {layout.regular_px} px lenticular's pixels"
@@ -377,6 +380,25 @@ RegularPxOpt = typer.Option(
 ViewerPathOpt = typer.Option(
     None, "--viewer-path-mm", help="With --viewer-distance-mm: the viewer's path across the print, 'FROM,TO' in mm."
 )
+ViewingZoneOpt = typer.Option(
+    None,
+    "--viewing-zone-mm",
+    help="With --error-model optics, instead of --viewer-distance-mm: a viewer anywhere from NEAR to FAR mm "
+    "away ('NEAR-FAR', e.g. 400-2000), on --viewer-path-mm (default -120,120), every distance alike.",
+)
+
+
+def parse_zone(text: str | None) -> tuple[float, float] | None:
+    """``"400-2000"`` -> (400.0, 2000.0)."""
+    if text is None:
+        return None
+    try:
+        near, far = (float(v) for v in text.replace(",", "-").split("-"))
+    except ValueError:
+        raise ParameterError(f"--viewing-zone-mm: expected NEAR-FAR in mm such as 400-2000, got {text!r}") from None
+    return near, far
+
+
 CrossingOpt = typer.Option(
     True,
     "--crossing/--no-crossing",
@@ -392,13 +414,15 @@ SolveSceneOpt = typer.Option(
 
 
 def viewer_of_scene(
-    scene: Path | None, distance_mm: float | None, path_mm: str | None, error_model
+    scene: Path | None, distance_mm: float | None, path_mm: str | None, error_model, zone: str | None = None
 ) -> tuple[float | None, str | None]:
     """The viewer the solve is told: the scene's (``--scene``) or the one given by the viewer options."""
     if scene is None:
         return distance_mm, path_mm
-    if distance_mm is not None or path_mm is not None:
-        raise ParameterError("--scene: it gives the viewer; leave out --viewer-distance-mm and --viewer-path-mm")
+    if distance_mm is not None or path_mm is not None or zone is not None:
+        raise ParameterError(
+            "--scene: it gives the viewer; leave out --viewer-distance-mm, --viewer-path-mm and --viewing-zone-mm"
+        )
     if _v(error_model) == "pinhole":
         raise ParameterError("--scene: its viewer weights the optics model; not used with --error-model pinhole")
     from .simulate.scene import load_scene
@@ -509,6 +533,7 @@ def optimize_cmd(
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
     scene: Path | None = SolveSceneOpt,
+    viewing_zone_mm: str | None = ViewingZoneOpt,
     crossing: bool = CrossingOpt,
     regular_px: int | None = RegularPxOpt,
     model: ModelChoice = ModelOpt,
@@ -520,7 +545,9 @@ def optimize_cmd(
     t0 = time.perf_counter()
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
-    viewer_distance_mm, viewer_path_mm = viewer_of_scene(scene, viewer_distance_mm, viewer_path_mm, error_model)
+    viewer_distance_mm, viewer_path_mm = viewer_of_scene(
+        scene, viewer_distance_mm, viewer_path_mm, error_model, viewing_zone_mm
+    )
     from .layout import save_layout
 
     if dask is not None and block_rows is None and memory_gb is None:
@@ -565,6 +592,7 @@ def optimize_cmd(
                 viewer_distance_mm=viewer_distance_mm,
                 viewer_path_mm=parse_path(viewer_path_mm),
                 crossing=crossing,
+                viewing_zone_mm=parse_zone(viewing_zone_mm),
             )
         for w in caught:
             console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -607,6 +635,7 @@ def optimize_cmd(
         model=model,
         image_surface=image_surface,
         crossing=crossing,
+        viewing_zone_mm=viewing_zone_mm,
     )
     with staged_output(out) as tmp:
         save_layout(layout, tmp)
@@ -714,6 +743,7 @@ def run_cmd(
     viewer_distance_mm: float | None = ViewerDistanceOpt,
     viewer_path_mm: str | None = ViewerPathOpt,
     scene: Path | None = SolveSceneOpt,
+    viewing_zone_mm: str | None = ViewingZoneOpt,
     crossing: bool = CrossingOpt,
     regular_px: int | None = RegularPxOpt,
     name: str = NameOpt,
@@ -739,7 +769,9 @@ def run_cmd(
     _json_mode(as_json)
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
-    viewer_distance_mm, viewer_path_mm = viewer_of_scene(scene, viewer_distance_mm, viewer_path_mm, error_model)
+    viewer_distance_mm, viewer_path_mm = viewer_of_scene(
+        scene, viewer_distance_mm, viewer_path_mm, error_model, viewing_zone_mm
+    )
     check_name(name)
     if jobs is not None and jobs < 1:
         raise ParameterError(f"--jobs: expected >= 1, got {jobs}")
@@ -774,6 +806,7 @@ def run_cmd(
         model=model,
         image_surface=image_surface,
         crossing=crossing,
+        viewing_zone_mm=viewing_zone_mm,
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None

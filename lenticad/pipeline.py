@@ -122,6 +122,7 @@ def optimize(
     printed_surface: bool = True,
     viewer_distance_mm: float | None = None,
     viewer_path_mm: tuple[float, float] | None = None,
+    viewing_zone_mm: tuple[float, float] | None = None,
     on_stage: Callable[[str, int | None], Callable[[int, int], None]] | None = None,
     while_compiling: Callable[[], None] | None = None,
     regular_px: int | None = None,
@@ -159,6 +160,9 @@ def optimize(
         Where the viewer will be (``optics`` only): every angular sample of a lens counts by how much of
         this path sees it (:class:`~lenticad.solver.optics_model.Viewing`). Neither given: the default
         scene's viewer (600 mm, -120..120 mm); ``viewer_distance_mm=inf``: every direction alike.
+    viewing_zone_mm : (float, float), optional
+        Instead of ``viewer_distance_mm``: a viewer anywhere from near to far away (mm) on ``viewer_path_mm``
+        (default: the default viewer's path), every distance alike (``optics`` only).
     on_stage : callable(name, total) -> callable(done, total), optional
         Told when a stage starts ("designing lenses", "compiling kernels, once" / "loading kernels",
         "solving scanlines"); returns the progress callback of that stage. Takes over from
@@ -183,7 +187,7 @@ def optimize(
     (Layout, (U, rows, n, C) float array)
         The layout and the display grid it was solved on.
     """
-    check_viewer_model(error_model, viewer_distance_mm, viewer_path_mm)
+    check_viewer_model(error_model, viewer_distance_mm if viewing_zone_mm is None else viewing_zone_mm, viewer_path_mm)
     if regular_px is not None:
         try:
             ok = int(regular_px) == regular_px and int(regular_px) >= 1
@@ -205,7 +209,9 @@ def optimize(
     check_weight(weight)
     check_tileable(problem.widths, problem.sampling.columns)
     viewing = (
-        viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm) if error_model == "optics" else None
+        viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm, viewing_zone_mm)
+        if error_model == "optics"
+        else None
     )
     background = None
     if on_stage is not None and error_model == "optics" and regular_px is None:

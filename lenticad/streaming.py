@@ -272,6 +272,7 @@ def optimize_streaming(
     viewer_distance_mm: float | None = None,
     viewer_path_mm: tuple[float, float] | None = None,
     crossing: bool = True,
+    viewing_zone_mm: tuple[float, float] | None = None,
 ) -> Layout:
     """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
 
@@ -279,7 +280,7 @@ def optimize_streaming(
     each using every core through numba); it may run them anywhere that sees ``work_dir``. With
     ``memory_gb`` the block size is chosen to keep each block process within that budget (then
     ``block_rows`` must be None); the choice is in ``<work>/peak_memory.json`` beside the measured peak.
-    The viewer and ``crossing`` (``optics`` only) are as in :func:`lenticad.pipeline.optimize`.
+    The viewer (or ``viewing_zone_mm``) and ``crossing`` (``optics`` only) are as in :func:`lenticad.pipeline.optimize`.
     """
     if memory_gb is not None and block_rows is not None:
         raise ParameterError("--memory-gb and --block-rows: give one of them (the budget chooses the block size)")
@@ -310,12 +311,14 @@ def optimize_streaming(
 
             black = typical_black_mm(profile)
             transfer = with_crossing(transfer, profile, U, black, "aspheric", "planar")
-    check_viewer_model(error_model, viewer_distance_mm, viewer_path_mm)
+    check_viewer_model(error_model, viewer_distance_mm if viewing_zone_mm is None else viewing_zone_mm, viewer_path_mm)
     viewing = None
     if transfer is not None:
         from types import SimpleNamespace
 
-        viewing = viewing_for(SimpleNamespace(columns=columns), profile, viewer_distance_mm, viewer_path_mm)
+        viewing = viewing_for(
+            SimpleNamespace(columns=columns), profile, viewer_distance_mm, viewer_path_mm, viewing_zone_mm
+        )
     tt = transfer_tables(_tables(cands, regular, U)[0][0], U, error_model, transfer, viewing)
     if memory_gb is not None:
         block_rows = block_rows_for(memory_gb, views, rows, columns, U, len(cands))

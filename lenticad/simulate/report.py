@@ -119,6 +119,15 @@ def solved_viewer_line(layout: Layout, scene) -> str:
         )
     d, (a, b) = float(v["distance_mm"]), v["path_mm"]
     beyond = max(0.0, a - scene.path_mm[0]) + max(0.0, scene.path_mm[1] - b)
+    if v.get("zone_mm"):
+        near, far = (float(x) for x in v["zone_mm"])
+        D = scene.viewer_distance_mm
+        where = "inside" if near <= D <= far else ("nearer than" if D < near else "farther than")
+        return (
+            f"Solved for a viewing zone {near:g} .. {far:g} mm away, path {a:g} .. {b:g} mm; this scene's viewer is "
+            f"{D:g} mm away ({where} the zone), path {scene.path_mm[0]:g} .. {scene.path_mm[1]:g} mm ({beyond:g} mm "
+            "of it outside the solve's path)."
+        )
     if abs(scene.viewer_distance_mm - d) <= 1e-9 and beyond <= 1e-9 and scene.path_mm == (a, b):
         return f"Solved for this scene's viewer: {d:g} mm away, path {a:g} .. {b:g} mm."
     return (

@@ -67,6 +67,10 @@ class Viewing:
     spatial spread, its angular residual and the backlight a width step shows there alike, so what
     nobody looks at costs nothing. The pixels stay the lens's own bounded solve (they do not depend on
     where the lens sits); the DP cost is the weighted error of exactly those pixels.
+
+    With ``far_mm`` the viewer is anywhere in a zone from ``distance_mm`` to ``far_mm`` away (every distance
+    alike, each on the same path): the weights are the mean of :data:`ZONE_DISTANCES` distances' spread evenly
+    over the zone (:meth:`distances_mm`).
     """
 
     distance_mm: float
@@ -74,11 +78,30 @@ class Viewing:
     columns: int
     pitch_mm: float
     fov_deg: float
+    far_mm: float | None = None
 
     def __post_init__(self):
         vals = (self.distance_mm, *self.path_mm, self.pitch_mm, self.fov_deg)
         if not all(math.isfinite(v) for v in vals) or not self.distance_mm > 0 or self.path_mm[1] < self.path_mm[0]:
             raise ValueError(f"viewing: expected a finite distance > 0 and a path from <= to, got {self}")
+        if self.far_mm is not None and not (math.isfinite(self.far_mm) and self.far_mm > self.distance_mm):
+            raise ValueError(f"viewing zone: expected a finite far distance > the near one, got {self}")
+
+    def distances_mm(self) -> tuple[float, ...]:
+        """The viewer distances the weights average: the one distance, or the zone's midpoints."""
+        if self.far_mm is None:
+            return (self.distance_mm,)
+        step = (self.far_mm - self.distance_mm) / ZONE_DISTANCES
+        return tuple(self.distance_mm + (k + 0.5) * step for k in range(ZONE_DISTANCES))
+
+    def weight_table(self, angular_samples: int) -> np.ndarray:
+        """:func:`view_weight_table` of this viewing (averaged over a zone's distances)."""
+        tables = []
+        for d in self.distances_mm():
+            view = self.as_array()
+            view[1] = d
+            tables.append(view_weight_table(view, int(angular_samples), int(self.columns)))
+        return tables[0] if len(tables) == 1 else np.mean(tables, axis=0)
 
     def as_array(self) -> np.ndarray:
         """The viewing weights as a float64 array for the kernels."""
@@ -95,6 +118,9 @@ class Viewing:
         )
 
 
+#: Distances a viewing zone's weights average (evenly spread over the zone).
+ZONE_DISTANCES = 8
+
 #: The viewer the optics solve assumes unless told: the default scene's, 600 mm in front of the print
 #: centre, moving from 120 mm left to 120 mm right of it (:class:`lenticad.simulate.scene.Scene`).
 DEFAULT_VIEWER_DISTANCE_MM = 600.0
@@ -103,14 +129,28 @@ DEFAULT_VIEWER_PATH_MM = (-120.0, 120.0)
 EVERY_DIRECTION = {"every_direction": True}
 
 
-def viewing_for(sampling, profile, distance_mm: float | None, path_mm) -> Viewing | None:
+def viewing_for(sampling, profile, distance_mm: float | None, path_mm, zone_mm=None) -> Viewing | None:
     """The :class:`Viewing` of a print's ``sampling`` and ``profile``.
 
     Neither given: the default viewer (:data:`DEFAULT_VIEWER_DISTANCE_MM`, :data:`DEFAULT_VIEWER_PATH_MM`);
     ``distance_mm = inf`` (no path): None, every direction of each lens's field alike (a viewer
-    infinitely far away, sweeping the whole field); otherwise both are needed.
+    infinitely far away, sweeping the whole field); otherwise both are needed. ``zone_mm`` (near, far)
+    instead of ``distance_mm``: a viewer anywhere from near to far away, on ``path_mm`` (default: the default
+    viewer's path).
     """
     from ..exceptions import ParameterError
+
+    if zone_mm is not None:
+        if distance_mm is not None:
+            raise ParameterError("--viewing-zone-mm: give it instead of --viewer-distance-mm, not with it")
+        try:
+            near, far = (float(v) for v in zone_mm)
+            path = DEFAULT_VIEWER_PATH_MM if path_mm is None else (float(path_mm[0]), float(path_mm[1]))
+            return Viewing(
+                near, path, int(sampling.columns), float(profile.pixel_pitch_mm), float(profile.fov_deg), far_mm=far
+            )
+        except (TypeError, ValueError, IndexError) as exc:
+            raise ParameterError(f"--viewing-zone-mm: expected NEAR-FAR in mm with 0 < NEAR < FAR ({exc})") from None
 
     if distance_mm is None and path_mm is None:
         distance_mm, path_mm = DEFAULT_VIEWER_DISTANCE_MM, DEFAULT_VIEWER_PATH_MM
@@ -151,7 +191,10 @@ def viewing_record(viewing: Viewing | None) -> dict:
     """What ``Layout.viewing`` records of an optics solve's ``viewing`` (JSON: no infinities)."""
     if viewing is None:
         return dict(EVERY_DIRECTION)
-    return {"distance_mm": viewing.distance_mm, "path_mm": list(viewing.path_mm)}
+    out = {"distance_mm": viewing.distance_mm, "path_mm": list(viewing.path_mm)}
+    if viewing.far_mm is not None:
+        out["zone_mm"] = [viewing.distance_mm, viewing.far_mm]
+    return out
 
 
 def layout_viewing(layout, profile) -> Viewing | None:
@@ -163,6 +206,8 @@ def layout_viewing(layout, profile) -> Viewing | None:
         return viewing_for(layout.sampling, profile, None, None) if layout.error_model == "pinhole" else None
     if v.get("every_direction"):
         return None
+    if v.get("zone_mm"):
+        return viewing_for(layout.sampling, profile, None, v.get("path_mm"), zone_mm=v["zone_mm"])
     return viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
 
 
@@ -325,7 +370,7 @@ def build_tables(
         sp_ptr.append(len(sp_u))
     arr = lambda xs, dt: np.asarray(xs, dtype=dt) if xs else np.zeros(1, dt)  # noqa: E731
     view = np.zeros(7) if viewing is None else viewing.as_array()
-    view_wt = np.ones(1) if viewing is None else view_weight_table(view, U, int(viewing.columns))
+    view_wt = np.ones(1) if viewing is None else viewing.weight_table(U)
     return TransferTables(
         np.asarray(mat_ptr, np.int64),
         cat(mats),
