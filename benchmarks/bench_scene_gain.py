@@ -22,6 +22,9 @@ from lenticad.pipeline import optimize  # noqa: E402
 from lenticad.simulate.report import run_scene  # noqa: E402
 from lenticad.simulate.scene import load_scene  # noqa: E402
 
+ZONE_MM = (400.0, 2000.0)
+ZONE_PATH_MM = (-300.0, 300.0)
+
 
 def _mean(v) -> float:
     v = [x for x in v if x is not None]
@@ -40,13 +43,14 @@ def main() -> None:
         "`lenticad optimize --scene SCENE.toml` (the scene's viewer); *default*: the default solve (600 mm, "
         "-120..120 mm). Each is simulated as `lenticad simulate --scene SCENE.toml` does (the scene's effects as "
         "shipped; the effects the adaptive print ran are used for every regular lenticular, whose pixels are "
-        "solved with the same model and viewer). Mean PSNR (dB) against the input light field.",
+        "solved with the same model and viewer). *solved for the zone*: `--viewing-zone-mm 400-2000 "
+        "--viewer-path-mm -300,300` (a wall print's passers-by). Mean PSNR (dB) against the input light field.",
         "",
         "| scene | sample | effects run (solved for the scene) | solved for the scene | best regular | "
-        "default print | best regular (default's viewer) |",
-        "|---|---|---|---:|---:|---:|---:|",
+        "default print | best regular (default's viewer) | solved for the zone | best regular (zone) |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|",
     ]
-    wins = [0, 0, 0]
+    wins = [0, 0, 0, 0]
     with tempfile.TemporaryDirectory() as tmp:
         for scene_path in sorted((ROOT / "samples" / "scenes").glob("*.toml")):
             scene = load_scene(scene_path)
@@ -55,27 +59,29 @@ def main() -> None:
                 told = dict(viewer_distance_mm=scene.viewer_distance_mm, viewer_path_mm=scene.path_mm)
                 cells = []
                 effects = ""
-                for kw in (told, {}):
+                zone = dict(viewing_zone_mm=ZONE_MM, viewer_path_mm=ZONE_PATH_MM)
+                for kw in (told, {}, zone):
                     layout, grid = optimize(lf, profile, width_mm=100.0, progress=False, **kw)
                     res = run_scene(layout, profile, scene, Path(tmp) / f"{scene_path.stem}_{sample}", grid)
                     m = res["metrics"]
                     cells.append((_mean(m["adaptive"]["psnr_db"]), _mean(m["regular"]["psnr_db"]), m["regular_width"]))
                     if not effects:
                         effects = ", ".join(d["effect"] for d in res["effects"] if d["on"])
-                (a, g, gw), (d, dg, dgw) = cells
+                (a, g, gw), (d, dg, dgw), (z, zg, zgw) = cells
                 line = (
                     f"| {scene_path.name} | {sample} | {effects} | {a:.2f} | {g:.2f} ({gw} px) | {d:.2f} | "
-                    f"{dg:.2f} ({dgw} px) |"
+                    f"{dg:.2f} ({dgw} px) | {z:.2f} | {zg:.2f} ({zgw} px) |"
                 )
                 print(line, flush=True)
                 lines.append(line)
                 wins[0] += 1
                 wins[1] += a >= g
                 wins[2] += d >= dg
+                wins[3] += z >= zg
     lines += [
         "",
         f"- solved for the scene's viewer: ahead of the best regular lenticular on {wins[1]} of {wins[0]}; "
-        f"the default print: on {wins[2]} of {wins[0]}.",
+        f"the default print: on {wins[2]} of {wins[0]}; solved for the zone: on {wins[3]} of {wins[0]}.",
     ]
     print(lines[-1])
     if not args.no_write:

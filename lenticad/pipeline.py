@@ -180,7 +180,7 @@ def optimize(
     crossing : bool
         ``optics`` only (default on): also charge at every width step the light a deeper neighbour's black
         absorbs below (the print as built, measured by the physical trace: :mod:`lenticad.simulate.crossing`),
-        for a neighbour passing half the light (``Layout.crossing_black_mm``).
+        for a neighbour passing a quarter of the light (``Layout.crossing_black_mm``).
 
     Returns
     -------

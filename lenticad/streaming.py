@@ -310,7 +310,8 @@ def optimize_streaming(
             from .simulate.crossing import typical_black_mm, with_crossing
 
             black = typical_black_mm(profile)
-            transfer = with_crossing(transfer, profile, U, black, "aspheric", "planar")
+            every = set(cands) | set(regular)
+            transfer = with_crossing(transfer, profile, U, black, "aspheric", "planar", neighbour_widths=every)
     check_viewer_model(error_model, viewer_distance_mm if viewing_zone_mm is None else viewing_zone_mm, viewer_path_mm)
     viewing = None
     if transfer is not None:

@@ -27,7 +27,9 @@ from .cross_section import cross_section
 from .trace import trace_section
 
 
-def _three_elements(designs: dict, w: int, nb: int, profile, black_left: float, black_right: float):
+def _three_elements(designs: dict, w: int, nb: int, profile, black_left: float, black_right: float, t_max: float):
+    """The cross-section nb | w | nb with black under the neighbours only; ``t_max`` fixes the print's height (the
+    same for every variant, so one set of rays serves them all)."""
     from ..cad.geometry import build_geometry
 
     n = 2 * nb + w
@@ -46,15 +48,16 @@ def _three_elements(designs: dict, w: int, nb: int, profile, black_left: float, 
     t = np.zeros((1, n))
     t[0, :nb] = black_left
     t[0, nb + w :] = black_right
-    t_max = max(black_left, black_right, profile.layer_mm)
-    return build_geometry(lay, {w: designs[w], nb: designs[nb]}, t, profile, max_black_mm=t_max)
+    used = {v: designs[v] for v in (w, nb) if designs.get(v) is not None}  # a bare pixel (width 1) has none
+    return build_geometry(lay, used, t, profile, max_black_mm=t_max)
 
 
 def crossing_losses(
     designs: dict, profile, angular_samples: int, black_mm: float, *, rays: int = 64, sub_angles: int = 8
 ) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    """Per lens width ``w`` of ``designs`` (pixels -> :class:`~lenticad.solver.lenses.LensDesign`), the (U, w)
-    losses at a step to a deeper left and right neighbour, in bin order (zero for the deepest lens)."""
+    """Per lens width ``w`` of ``designs`` (pixels -> :class:`~lenticad.solver.lenses.LensDesign`; ``None`` for the
+    bare pixel, width 1, whose top is flat and whose pixel sits under the profile's skin), the (U, w) losses at
+    a step to a deeper left and right neighbour, in bin order (zero for the deepest lens)."""
     from .trace_kernel import BACKLIGHT, IMAGE
 
     U = int(angular_samples)
@@ -64,18 +67,19 @@ def crossing_losses(
     q = (np.arange(U)[:, None] + (np.arange(sub_angles)[None, :] + 0.5) / sub_angles) / U
     theta = np.radians(-F / 2 + q * F).ravel()  # (U * sub_angles,) world angles of the bundles
     out = {}
-    depth = {w: d.thickness_mm for w, d in designs.items()}
+    depth = {w: (profile.no_lens_skin_mm if d is None else d.thickness_mm) for w, d in designs.items()}
     for w in sorted(designs):
-        deeper = [v for v in designs if depth[v] > depth[w] + 1e-9]
+        deeper = [v for v in designs if depth[v] > depth[w] + 1e-9 and designs[v] is not None]
         if not deeper:
             out[w] = (np.zeros((U, w)), np.zeros((U, w)))
             continue
         nb = min(deeper, key=lambda v: depth[v])  # the next deeper lens: the step a layout takes most
         sections = {}
         for key, (bl, br) in {"land": (0.0, 0.0), "left": (black_mm, 0.0), "right": (0.0, black_mm)}.items():
-            geom = _three_elements(designs, w, nb, profile, bl, br)
+            geom = _three_elements(designs, w, nb, profile, bl, br, max(black_mm, profile.layer_mm))
             sections[key] = (geom, cross_section(geom, 0, tolerance_mm=1e-3, exact=True, image_plane=key == "land"))
         geom, _ = sections["land"]
+        assert all(abs(g.z_top - geom.z_top) < 1e-12 for g, _ in sections.values())  # one height, one set of rays
         x0 = geom.x_pixels + nb * pitch
         xs = x0 + (np.arange(rays) + 0.5) / rays * w * pitch
         z_top = geom.z_top
@@ -112,22 +116,33 @@ def with_crossing(
     looked for among ``transfer``'s widths and ``neighbour_widths`` (a regular solve's candidates: the same
     charge as in the adaptive solve whose baseline it is)."""
     from ..layout import NO_LENS_WIDTH
+    from ..solver.landing import LensTransfer
     from ..solver.lenses import DesignSpec, design_lens
 
     widths = (set(transfer) | {int(w) for w in neighbour_widths}) - {NO_LENS_WIDTH}
-    designs = {
+    designs: dict = {
         w: design_lens(
             DesignSpec(profile.fov_deg, profile.clear_refractive_index, w, model, image_surface),
             w * profile.pixel_pitch_mm,
         )
         for w in sorted(widths)
     }
+    bare = NO_LENS_WIDTH in {int(w) for w in neighbour_widths}
+    if bare:
+        designs[NO_LENS_WIDTH] = None
     losses = crossing_losses(designs, profile, angular_samples, black_mm)
-    return {w: t._replace(cross_left=losses[w][0], cross_right=losses[w][1]) for w, t in transfer.items()}
+    out = {w: t._replace(cross_left=losses[w][0], cross_right=losses[w][1]) for w, t in transfer.items()}
+    if bare:  # the bare pixel shows its value at every angle (M = 1), and loses to a deeper neighbour too
+        U = int(angular_samples)
+        ones, zeros = np.ones((U, 1)), np.zeros((U, 1))
+        out[NO_LENS_WIDTH] = LensTransfer(ones, zeros, zeros, *losses[NO_LENS_WIDTH])
+    return out
 
 
-#: The transmittance the solve assumes of a neighbour's pixel (half the light): its black is what a step charges.
-NEIGHBOUR_TRANSMITTANCE = 0.5
+#: The transmittance the solve assumes of a neighbour's pixel: its black is what a step charges. Chosen by
+#: measurement (benchmarks/bench_trace_gain.py's light fields under the trace, printed): a quarter of the light
+#: beat half of it on three of four light fields (by 0.1-0.8 dB; 0.05 dB behind on the fourth).
+NEIGHBOUR_TRANSMITTANCE = 0.25
 
 
 def typical_black_mm(profile) -> float:

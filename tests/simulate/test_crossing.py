@@ -8,7 +8,7 @@ import pytest
 from helpers import SAMPLES
 
 from lenticad import load_lightfield, load_profile, optimize
-from lenticad.simulate.crossing import crossing_losses, typical_black_mm
+from lenticad.simulate.crossing import NEIGHBOUR_TRANSMITTANCE, crossing_losses, typical_black_mm
 from lenticad.solver.landing import transfer_matrix
 from lenticad.solver.lenses import DesignSpec, design_lens
 
@@ -23,6 +23,7 @@ def designs():
     return p, {w: design_lens(spec(w), w * p.pixel_pitch_mm) for w in WIDTHS}
 
 
+@pytest.mark.smoke
 def test_losses_are_physical_and_mirror_symmetric(designs):
     profile, ds = designs
     black = typical_black_mm(profile)
@@ -35,7 +36,8 @@ def test_losses_are_physical_and_mirror_symmetric(designs):
         # a lens is symmetric: what its left neighbour takes at +theta its right one takes at -theta
         np.testing.assert_allclose(left, right[::-1, ::-1], atol=0.02)
         # absorbed light is at most the light that lands there, and never more than the neighbour's black absorbs
-        assert np.all(left >= 0) and np.all(left.sum(axis=1) <= own.sum(axis=1) * (1 - 0.5) + 0.03)
+        assert np.all(left >= 0)
+        assert np.all(left.sum(axis=1) <= own.sum(axis=1) * (1 - NEIGHBOUR_TRANSMITTANCE) + 0.03)
         # rays towards the left neighbour come from viewers on the right (theta > 0): the left half of the field
         # loses nothing on the left
         assert np.all(left[: U // 2] < 1e-9)

@@ -98,6 +98,7 @@ def test_trace_agrees_with_the_exported_meshes_sliced(stepped, tmp_path):
     assert min(agreement) >= 40.0, agreement
 
 
+@pytest.mark.smoke
 def test_opaque_image_plane_shows_only_the_landing_pixel(stepped):
     """With an ideal (opaque) image plane a ray sees the pixel it lands on and nothing below: a uniform layout is
     seen uniform over its depth steps, but for the few rays lost at steep lens rims (they leave through a step
