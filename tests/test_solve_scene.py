@@ -48,3 +48,24 @@ def test_scene_and_viewer_options_together_are_refused(tmp_path, capsys):
     assert code == 2 and "--scene" in err and "pinhole" in err and not out.exists()
     code, _, err = run(["optimize", SAMPLES / "wall_and_discs", "-o", out, "--scene", tmp_path / "none.toml"], capsys)
     assert code == 2 and "none.toml" in err and not out.exists()
+
+
+def test_a_colour_backlit_print_is_scored_against_the_colour_light_field(tmp_path, monkeypatch):
+    """The colour backlight approximates the light field's colours: its views are held against the colour
+    reference, a gray print over white against the gray one."""
+    import lenticad.pipeline as pipeline
+    from lenticad import load_lightfield, load_profile
+    from lenticad.simulate import simulator
+    from lenticad.simulate.report import run_scene
+    from lenticad.simulate.scene import load_scene
+
+    asked = []
+    original = simulator.reference_views
+    monkeypatch.setattr(simulator, "reference_views", lambda *a: asked.append(a[-1]) or original(*a))
+    profile = load_profile()
+    layout, grid = pipeline.optimize(
+        load_lightfield(SAMPLES / "wall_and_discs"), profile, width_mm=20.0, progress=False
+    )
+    for name in ("colour_backlit", "gallery"):
+        run_scene(layout, profile, load_scene(SAMPLES / "scenes" / f"{name}.toml"), tmp_path / name, grid)
+    assert asked == [False, True]
