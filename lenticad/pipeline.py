@@ -243,6 +243,8 @@ def optimize(
         if crossing:
             from .simulate.crossing import typical_black_mm, with_crossing
 
+            if on_stage is not None:
+                on_stage("tracing each lens beside a deeper one: the light a width step loses", None)
             black = typical_black_mm(profile)
             U = problem.sampling.angular_samples
             every = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
