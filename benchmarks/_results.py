@@ -36,3 +36,21 @@ def update_section(name: str, text: str) -> None:
     else:
         new = old.rstrip() + "\n\n" + block + "\n"
     RESULTS.write_text(new, encoding="utf-8")
+
+
+def mean_psnr(values) -> float:
+    """Mean of the per-view PSNRs (dB), the identical views (None) left out; inf when every view is identical."""
+    import numpy as np
+
+    vals = [v for v in values if v is not None]
+    return float(np.mean(vals)) if vals else float("inf")
+
+
+def light_field_sources(quick: bool) -> list:
+    """(name, folder) of the shipped samples, and of ../shared/lightfields when present and not ``quick``."""
+    root = Path(__file__).resolve().parent.parent
+    out = [(p.name, p) for p in sorted((root / "samples").iterdir()) if p.is_dir() and p.name != "scenes"]
+    shared = root.parent / "shared" / "lightfields"
+    if not quick and shared.is_dir():
+        out += [(p.name, p) for p in sorted(shared.iterdir()) if p.is_dir()]
+    return out

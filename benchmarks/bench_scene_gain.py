@@ -11,11 +11,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
+from _results import mean_psnr as _mean  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
@@ -24,11 +23,6 @@ from lenticad.simulate.scene import load_scene  # noqa: E402
 
 ZONE_MM = (400.0, 2000.0)
 ZONE_PATH_MM = (-300.0, 300.0)
-
-
-def _mean(v) -> float:
-    v = [x for x in v if x is not None]
-    return float(np.mean(v)) if v else float("inf")
 
 
 def main() -> None:

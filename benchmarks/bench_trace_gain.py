@@ -23,7 +23,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import machine_line, update_section  # noqa: E402
+from _results import light_field_sources, machine_line, update_section  # noqa: E402
+from _results import mean_psnr as _mean  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.lightfield import linear_to_srgb  # noqa: E402
@@ -35,19 +36,6 @@ from lenticad.simulate.trace import trace_views  # noqa: E402
 from lenticad.solver.lenses import lens_designs  # noqa: E402
 
 APPEARANCES = ("printed", "ideal")
-
-
-def _mean(v) -> float:
-    v = [x for x in v if x is not None]
-    return float(np.mean(v)) if v else float("inf")
-
-
-def sources(quick: bool) -> list[tuple[str, Path]]:
-    out = [(p.name, p) for p in sorted((ROOT / "samples").iterdir()) if p.is_dir() and p.name != "scenes"]
-    shared = ROOT.parent / "shared" / "lightfields"
-    if not quick and shared.is_dir():
-        out += [(p.name, p) for p in sorted(shared.iterdir()) if p.is_dir()]
-    return out
 
 
 def decisions(on: set[str]) -> list[dict]:
@@ -132,7 +120,7 @@ def main() -> None:
         "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
     wins = {a: [0, 0, 0] for a in APPEARANCES}
-    for name, path in sources(args.quick):
+    for name, path in light_field_sources(args.quick):
         lf = load_lightfield(path)
         solved = {
             "adaptive": optimize(lf, profile, width_mm=100.0, progress=False),

@@ -23,7 +23,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import machine_line, update_section  # noqa: E402
+from _results import light_field_sources, machine_line, update_section  # noqa: E402
+from _results import mean_psnr as _mean  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
@@ -37,19 +38,6 @@ SCENES = {
     "to 15.8 deg": (-120.0, 120.0),  # the realistic scene: the edge of a 100 mm print seen at 15.8 deg
     "inside the field of view": (-100.0, 100.0),  # edge angle 14.0 deg
 }
-
-
-def _mean(v) -> float:
-    v = [x for x in v if x is not None]
-    return float(np.mean(v)) if v else float("inf")
-
-
-def sources(quick: bool) -> list[tuple[str, Path]]:
-    out = [(p.name, p) for p in sorted((ROOT / "samples").iterdir()) if p.is_dir() and p.name != "scenes"]
-    shared = ROOT.parent / "shared" / "lightfields"
-    if not quick and shared.is_dir():
-        out += [(p.name, p) for p in sorted(shared.iterdir()) if p.is_dir()]
-    return out
 
 
 def evaluate(profile, lf, path_mm, width_mm: float = 100.0) -> dict:
@@ -123,7 +111,7 @@ def main() -> None:
     ]
     wins = {"optics": [0, 0], "aware": [0, 0], "every": [0, 0]}
     total = 0
-    for name, path in sources(args.quick):
+    for name, path in light_field_sources(args.quick):
         lf = load_lightfield(path)
         for scene_name, p in list(SCENES.items())[: 1 if args.quick else None]:
             r = evaluate(profile, lf, p)
