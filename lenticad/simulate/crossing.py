@@ -18,7 +18,13 @@ the lens shows ``(M p)[u] - loss[u] @ p`` instead of ``(M p)[u]``.
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import json
 import math
+import os
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -130,7 +136,7 @@ def with_crossing(
     bare = NO_LENS_WIDTH in {int(w) for w in neighbour_widths}
     if bare:
         designs[NO_LENS_WIDTH] = None
-    losses = crossing_losses(designs, profile, angular_samples, black_mm)
+    losses = cached_crossing_losses(designs, profile, angular_samples, black_mm)
     out = {w: t._replace(cross_left=losses[w][0], cross_right=losses[w][1]) for w, t in transfer.items()}
     if bare:  # the bare pixel shows its value at every angle (M = 1), and loses to a deeper neighbour too
         U = int(angular_samples)
@@ -150,3 +156,73 @@ def typical_black_mm(profile) -> float:
     what the solve assumes a deeper neighbour holds (the same for every light field, in memory or streamed)."""
     t = -math.log(NEIGHBOUR_TRANSMITTANCE) / profile.black_attenuation_per_mm
     return float(min(t, profile.black_max_thickness_mm))
+
+
+# --------------------------------------------------------------------------- cache
+#
+# The losses are a pure function of the lens designs, the profile's geometry, the sampling and the neighbour's
+# black; measuring them traces every candidate width (about half a second for the default profile). They are kept
+# in this process and in the lens-design cache folder, keyed on all of that and on the source of every module
+# the measurement runs (an edit to the trace or the geometry measures them anew).
+
+_MEMO: dict[str, dict] = {}
+
+
+@functools.cache
+def _code_hash() -> str:
+    """A hash of the sources the measurement depends on: the trace, the cross-sections, the geometry, the designs."""
+    root = Path(__file__).resolve().parent.parent
+    files = sorted(
+        [*root.joinpath("simulate").glob("*.py"), *root.joinpath("optics").glob("*.py")]
+        + [root / "cad" / "geometry.py", root / "layout.py", root / "solver" / "lenses.py"]
+    )
+    h = hashlib.sha256()
+    for f in files:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _losses_key(designs: dict, profile, angular_samples: int, black_mm: float) -> str:
+    spec = {
+        "code": _code_hash(),
+        "profile": profile.to_dict(),
+        "U": int(angular_samples),
+        "black_mm": float(black_mm).hex(),
+        "designs": {str(w): None if d is None else [d.spec.key(), float(d.width_mm).hex()] for w, d in designs.items()},
+    }
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:24]
+
+
+def cached_crossing_losses(
+    designs: dict, profile, angular_samples: int, black_mm: float
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """:func:`crossing_losses`, measured once per machine: from this process's memo, else the lens-design cache
+    folder (``crossing-<key>.npz``), else measured and stored there (an unwritable cache only costs time)."""
+    from ..solver.lenses import cache_dir
+
+    key = _losses_key(designs, profile, angular_samples, black_mm)
+    if key in _MEMO:
+        return {w: (a.copy(), b.copy()) for w, (a, b) in _MEMO[key].items()}
+    path = cache_dir() / f"crossing-{key}.npz"
+    out = None
+    if path.is_file():
+        try:
+            with np.load(path) as z:
+                out = {int(w): (z[f"l{w}"], z[f"r{w}"]) for w in designs}
+        except (OSError, ValueError, KeyError):
+            out = None  # a damaged entry is measured anew
+    if out is None:
+        out = crossing_losses(designs, profile, angular_samples, black_mm)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **{f"l{w}": a for w, (a, _) in out.items()}, **{f"r{w}": b for w, (_, b) in out.items()})
+            os.replace(tmp, path)
+        except OSError:
+            pass
+    if len(_MEMO) > 256:
+        _MEMO.clear()
+    _MEMO[key] = out
+    return {w: (a.copy(), b.copy()) for w, (a, b) in out.items()}

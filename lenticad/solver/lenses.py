@@ -686,12 +686,13 @@ def cache_dir() -> Path:
 
 
 def clear_cache() -> int:
-    """Delete every cached design; returns how many files were removed."""
+    """Delete every cached design (and the crossing losses measured with them); returns how many files were
+    removed."""
     folder = cache_dir()
     _MEMO.clear()
     removed = 0
     if folder.is_dir():
-        for f in folder.glob("*.json"):
+        for f in [*folder.glob("*.json"), *folder.glob("crossing-*.npz")]:
             f.unlink(missing_ok=True)
             removed += 1
     return removed

@@ -8,7 +8,12 @@ import pytest
 from helpers import SAMPLES
 
 from lenticad import load_lightfield, load_profile, optimize
-from lenticad.simulate.crossing import NEIGHBOUR_TRANSMITTANCE, crossing_losses, typical_black_mm
+from lenticad.simulate.crossing import (
+    NEIGHBOUR_TRANSMITTANCE,
+    cached_crossing_losses,
+    crossing_losses,
+    typical_black_mm,
+)
 from lenticad.solver.landing import transfer_matrix
 from lenticad.solver.lenses import DesignSpec, design_lens
 
@@ -47,6 +52,39 @@ def test_losses_are_physical_and_mirror_symmetric(designs):
     # more black under the neighbour, more light absorbed
     thick = crossing_losses(ds, profile, U, 2 * black)
     assert thick[2][0].sum() > losses[2][0].sum()
+
+
+def test_losses_are_measured_once_per_machine(designs, tmp_path, monkeypatch):
+    """The losses come from the memo or the cache folder after the first measurement, equal to a fresh one, and a
+    different neighbour black (or an emptied cache) measures them anew."""
+    import importlib
+
+    crossing = importlib.import_module("lenticad.simulate.crossing")
+    profile, ds = designs
+    monkeypatch.setenv("LENTICAD_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(crossing, "_MEMO", {})
+    measured = []
+    real = crossing.crossing_losses
+    monkeypatch.setattr(crossing, "crossing_losses", lambda *a, **k: measured.append(1) or real(*a, **k))
+    black = typical_black_mm(profile)
+    first = cached_crossing_losses(ds, profile, U, black)
+    assert len(measured) == 1 and len(list(tmp_path.glob("crossing-*.npz"))) == 1
+    first[2][0][:] = -1.0  # a caller's edit does not reach the cache
+    again = cached_crossing_losses(ds, profile, U, black)
+    monkeypatch.setattr(crossing, "_MEMO", {})  # a new process: from the folder
+    from_disk = cached_crossing_losses(ds, profile, U, black)
+    assert len(measured) == 1
+    fresh = crossing_losses(ds, profile, U, black)
+    for w in WIDTHS:
+        for side in (0, 1):
+            np.testing.assert_array_equal(again[w][side], fresh[w][side])
+            np.testing.assert_array_equal(from_disk[w][side], fresh[w][side])
+    cached_crossing_losses(ds, profile, U, 0.5 * black)
+    assert len(measured) == 2
+    from lenticad.solver.lenses import clear_cache
+
+    clear_cache()
+    assert not list(tmp_path.glob("crossing-*.npz"))
 
 
 def test_the_solve_charges_steps_and_records_it():
