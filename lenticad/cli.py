@@ -74,7 +74,7 @@ def _make_console(stderr: bool) -> Console:
 console = _make_console(stderr=True)
 stdout = _make_console(stderr=False)
 
-from .output import check_name, staged_output  # noqa: E402  (the one owner of output files)
+from .output import check_name, check_output_folder, staged_output  # noqa: E402  (the one owner of output files)
 
 
 def _v(x):
@@ -542,6 +542,7 @@ def optimize_cmd(
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
     _json_mode(as_json)
+    check_output_folder(out, lightfield)
     t0 = time.perf_counter()
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
@@ -767,6 +768,7 @@ def run_cmd(
     from .summary import export_numbers, summary, write_summary_png, written_files
 
     _json_mode(as_json)
+    check_output_folder(out, lightfield)
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
     viewer_distance_mm, viewer_path_mm = viewer_of_scene(
@@ -1385,9 +1387,14 @@ def main(argv: list[str] | None = None) -> int:
     console = _make_console(stderr=True)  # -q/-v/--json of an earlier call in this process do not carry over
     stdout = _make_console(stderr=False)
     errors = _make_console(stderr=True)  # never quiet
+    args = sys.argv[1:] if argv is None else list(argv)
+    for i, a in enumerate(args):  # typer would read an empty -o as "." and write into the current folder
+        if (a in ("-o", "--out") and i + 1 < len(args) and not args[i + 1].strip()) or a == "--out=":
+            errors.print("lenticad: error: -o/--out: expected an output folder, got an empty name", markup=False)
+            return 2
     try:
         with recording_interrupts():
-            rv = app(args=argv, prog_name="lenticad", standalone_mode=False)
+            rv = app(args=args, prog_name="lenticad", standalone_mode=False)
             raise_if_interrupted()  # one a callback swallowed ("Exception ignored") is still an interrupt
     except KeyboardInterrupt:
         errors.print("lenticad: interrupted", markup=False)

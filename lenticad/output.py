@@ -135,6 +135,21 @@ def check_name(name: str, option: str = "--name") -> str:
     return name
 
 
+def check_output_folder(out_dir: Path, source: Path | None = None) -> Path:
+    """Refuse, before any work, an output folder the command cannot write or must not write into: a file, under
+    a file, not writable, or (``source``: the input light field) the input's own folder or a folder inside it,
+    where the outputs would mix with the views. Returns the absolute folder."""
+    out_dir = Path(os.path.abspath(out_dir))
+    _check_target(out_dir)
+    if source is not None:
+        src = Path(os.path.abspath(source))
+        home = src if src.is_dir() else src.parent
+        if out_dir == home or home in out_dir.parents:
+            where = "is the input light field's folder" if out_dir == home else f"lies inside the input's folder {home}"
+            raise OutputError(f"output folder {out_dir}: {where}; give another folder with -o")
+    return out_dir
+
+
 def _check_target(out_dir: Path) -> None:
     for parent in [out_dir, *out_dir.parents]:
         if parent.exists() and not parent.is_dir():

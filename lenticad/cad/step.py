@@ -101,6 +101,24 @@ def _box_segments(box: Box) -> list[_Segment]:
     return [_Segment(tuple(map(float, pts[i])), tuple(map(float, pts[(i + 1) % 4]))) for i in range(4)]
 
 
+def step_string(text: str) -> str:
+    """``text`` as the inside of an ISO 10303-21 string literal (plain ASCII on the page): ``'`` and ``\\`` doubled,
+    other characters outside printable ASCII as ``\\X2\\`` UTF-16 hex (``\\X4\\`` beyond the BMP) ... ``\\X0\\``
+    (ISO 10303-21, 6.4.3), so any ``--name`` makes a file every STEP reader takes."""
+    out = []
+    for ch in text:
+        code = ord(ch)
+        if ch in "'\\":
+            out.append(ch * 2)
+        elif 32 <= code < 127:
+            out.append(ch)
+        elif code <= 0xFFFF:
+            out.append(f"\\X2\\{code:04X}\\X0\\")
+        else:
+            out.append(f"\\X4\\{code:08X}\\X0\\")
+    return "".join(out)
+
+
 class StepFile:
     """An AP214 part file of prisms, streamed to ``fh`` (entity ids in writing order, references backward)."""
 
@@ -277,7 +295,7 @@ class StepFile:
 
     # -- file frame --------------------------------------------------------------------------------
     def _header(self) -> None:
-        stem = self.stem.replace("'", "''")
+        stem = step_string(self.stem)
         self.fh.write(
             "ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION(('lenticad print part'),'2;1');\n"
             f"FILE_NAME('{stem}','{STEP_TIMESTAMP}',(''),(''),'lenticad STEP writer','lenticad','');\n"

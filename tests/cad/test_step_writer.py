@@ -145,3 +145,31 @@ def test_a_clockwise_loop_is_written_outward(tmp_path):
     (solid,) = _read(path)
     assert volume == pytest.approx(6.0) and solid.volume == pytest.approx(6.0, rel=1e-12)
     assert check_valid([solid]) == []
+
+
+@pytest.mark.parametrize("stem", ["Würfel", "print's \\ back", "打印", "emoji\U0001f600"])
+def test_any_name_is_written_as_iso_10303_21_text(tmp_path, stem):
+    """A non-ASCII or quoting name (``--name``) is encoded as the standard says (``\\X2\\`` ... ``\\X0\\``), the
+    file stays ASCII, and OCCT's reader takes it and decodes the product's name."""
+    from OCP.STEPControl import STEPControl_Reader
+
+    square = [(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0)]
+    face = ProfileFace("black", tuple(Line(square[i], square[(i + 1) % 4]) for i in range(4)))
+    path = tmp_path / "named.step"
+    with open(path, "w", encoding="ascii") as fh:
+        step = StepFile(fh, stem)
+        step.prism(_segments(face), 0.0, 1.0)
+        step.close()
+    assert path.read_bytes().isascii()
+    reader = STEPControl_Reader()
+    assert int(reader.ReadFile(str(path))) == 1  # IFSelect_RetDone
+    model = reader.StepModel()
+    products = [
+        model.Value(i)
+        for i in range(1, model.NbEntities() + 1)
+        if model.Value(i).DynamicType().Name() == "StepBasic_Product"
+    ]
+    (product,) = products
+    assert product.Name().ToCString() == stem  # OCCT decodes the escapes to UTF-8
+    (solid,) = _read(path)
+    assert solid.volume == pytest.approx(2.0)
