@@ -446,6 +446,24 @@ def load_layout(path: str | Path) -> Layout:
     return layout
 
 
+def _check_viewing(v, where: str) -> None:
+    """``solver.viewing`` as written by the solve: None or a table of numbers (``distance_mm`` may be ``inf``)."""
+    if v is None:
+        return
+    if not isinstance(v, dict):
+        raise LayoutError(f"{where}: solver.viewing must be a table, got {type(v).__name__}")
+
+    def number(x) -> bool:
+        return isinstance(x, int | float) and not isinstance(x, bool)
+
+    if "distance_mm" in v and v["distance_mm"] is not None and not number(v["distance_mm"]):
+        raise LayoutError(f"{where}: solver.viewing.distance_mm must be a number (mm), got {v['distance_mm']!r}")
+    for key in ("path_mm", "zone_mm"):
+        x = v.get(key)
+        if x is not None and not (isinstance(x, list | tuple) and len(x) == 2 and all(number(a) for a in x)):
+            raise LayoutError(f"{where}: solver.viewing.{key} must be two numbers (mm), got {x!r}")
+
+
 def validate_layout(layout: Layout, where: str = "layout") -> None:
     """Raise :class:`LayoutError` when the arrays of a layout do not fit together."""
     s = layout.sampling
@@ -459,6 +477,9 @@ def validate_layout(layout: Layout, where: str = "layout") -> None:
         raise LayoutError(f"{where}: row offsets do not index the widths")
     if np.any(layout.widths < 1):
         raise LayoutError(f"{where}: element widths must be >= 1 pixel")
+    if layout.profile is not None and not isinstance(layout.profile, dict):
+        raise LayoutError(f"{where}: profile must be the embedded profile's table, got {type(layout.profile).__name__}")
+    _check_viewing(layout.viewing, where)
     if layout.error_model not in ("pinhole", "optics"):
         raise LayoutError(f"{where}: solver.error_model must be 'pinhole' or 'optics', got {layout.error_model!r}")
     if layout.lens_model not in ("spherical", "aspheric"):

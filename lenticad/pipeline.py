@@ -89,6 +89,11 @@ def prepare(
     cands = tuple(sorted(set(int(w) for w in (widths if widths is not None else profile.candidate_widths_px))))
     if not cands or min(cands) < 1:
         raise ParameterError(f"--widths-px: expected whole pixel widths >= 1, got {list(cands)}")
+    if max(cands) < 2:  # width 1 is the bare pixel: no lens would be printed at all
+        raise ParameterError(
+            f"--widths-px (widths): expected at least one lens width of 2 pixels or more (1 is a bare pixel, no "
+            f"lens), got {list(cands)}"
+        )
     columns, rows = print_size(lightfield, profile.pixel_pitch_mm, profile.scanline_height_mm, width_mm, height_mm)
     check_print_size(columns, rows, cands, profile, lightfield.num_views, lightfield.channels)
     U = min(max(cands), lightfield.num_views)

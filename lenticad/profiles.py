@@ -294,8 +294,8 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         )
     pitch = values["pixel_pitch_mm"]
     widths = values["widths_mm"]
-    if not widths and not values["no_lens"]:
-        raise ProfileError(f"{where} [lenses]: widths_mm is empty and no_lens is false: nothing to place")
+    if not widths:
+        raise ProfileError(f"{where} [lenses]: widths_mm is empty: a lenticular print needs at least one lens width")
     checked: list[float] = []
     for w in widths:
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not w > 0:

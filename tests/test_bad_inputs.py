@@ -35,6 +35,36 @@ def _embedded_profile_edit(tmp_path, key, value):
     return tmp_path / "solve" / "layout.json"
 
 
+def _profile_edit(tmp_path, key, toml_value):
+    """The shipped profile with ``key = toml_value``."""
+    import re as _re
+
+    from lenticad.profiles import DEFAULT_PROFILE, resolve_profile_path
+
+    text = resolve_profile_path(DEFAULT_PROFILE).read_text()
+    edited, n = _re.subn(rf"(?m)^{key}\s*=.*$", f"{key} = {toml_value}", text)
+    assert n == 1
+    path = tmp_path / "edited.toml"
+    path.write_text(edited)
+    return path
+
+
+def _layout_edit(tmp_path, keys, value):
+    """A saved layout whose ``layout.json`` holds ``value`` at the nested ``keys``."""
+    layout = make_layout([[1, 2, 5, 2]], seed=1)
+    save_layout(layout, tmp_path / "solve")
+    path = tmp_path / "solve" / "layout.json"
+    meta = json.loads(path.read_text())
+    node = meta
+    for k in keys[:-1]:
+        if not isinstance(node.get(k), dict):
+            node[k] = {}
+        node = node[k]
+    node[keys[-1]] = value
+    path.write_text(json.dumps(meta))
+    return path
+
+
 def _nan_npy(tmp_path):
     path = tmp_path / "nan.npy"
     data = np.random.default_rng(0).random((4, 8, 10, 3)).astype(np.float32)
@@ -84,6 +114,16 @@ CASES = {
     "viewer path with every direction alike": (
         lambda t: ["optimize", SAMPLES / "layered_planes", "--viewer-distance-mm", "inf", "--viewer-path-mm", "-1,1"],
         "--viewer-path-mm",
+    ),
+    "no lens width at all": (lambda t: ["run", SAMPLES / "layered_planes", "--widths-px", "1"], "--widths-px"),
+    "profile without lens widths": (
+        lambda t: ["optimize", SAMPLES / "layered_planes", "--profile", _profile_edit(t, "widths_mm", "[]")],
+        "widths_mm is empty",
+    ),
+    "layout whose profile is a string": (lambda t: ["export", _layout_edit(t, ["profile"], "objet")], "profile"),
+    "layout whose viewer distance is a string": (
+        lambda t: ["simulate", _layout_edit(t, ["solver", "viewing", "distance_mm"], "far")],
+        "distance_mm",
     ),
     "viewer with the pinhole model": (
         lambda t: [
