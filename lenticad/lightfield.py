@@ -140,8 +140,10 @@ def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndar
     """
     import OpenImageIO as oiio
 
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)  # the colour as stored: alpha is dropped, not multiplied in
     with c_stderr_silenced():
-        inp = oiio.ImageInput.open(str(path))
+        inp = oiio.ImageInput.open(str(path), config)
         if inp is None:
             raise LightFieldError(f"{path}: cannot read image ({_one_line(oiio.geterror()) or 'unknown format'})")
         try:
@@ -167,14 +169,23 @@ def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndar
     if pixels.shape[2] in (2, 4) or 0 <= alpha < pixels.shape[2]:
         keep = [c for c in range(pixels.shape[2]) if c != (alpha if alpha >= 0 else pixels.shape[2] - 1)]
         pixels = pixels[:, :, keep]
+    check_channels(pixels.shape[2], str(path), stored=data.shape[2])
     return pixels, is_integer
 
 
-def _validate_values(pixels: np.ndarray, where: str) -> None:
+#: Floating-point light above this is refused (a print shows at most white; half floats round 1 to 1 exactly).
+MAX_FLOAT_VALUE = 1.001
+
+
+def _validate_values(pixels: np.ndarray, where: str, floating: bool = True) -> None:
     if not np.all(np.isfinite(pixels)):
         raise LightFieldError(f"{where}: holds NaN or infinite values; expected finite light values")
     if np.any(pixels < 0):
         raise LightFieldError(f"{where}: holds negative values (min {pixels.min():g}); expected light values >= 0")
+    top = float(pixels.max()) if pixels.size else 0.0
+    if floating and top > MAX_FLOAT_VALUE:
+        hint = " (0..255 data: divide by 255 or store as uint8)" if top > 2 else ""
+        raise LightFieldError(f"{where}: floating-point values up to {top:g}; expected linear light in [0, 1]{hint}")
 
 
 def _finish(views: np.ndarray, integer: bool, linear: bool, reverse: bool, source: str) -> LightField:
@@ -215,7 +226,7 @@ def load_folder(folder: Path, *, linear: bool = False, reverse: bool = False) ->
                 f"{f}: view is {w}x{h} with {c} channel(s), expected {first_shape[1]}x{first_shape[0]} "
                 f"with {first_shape[2]} like {files[0].name}"
             )
-        _validate_values(pixels, str(f))
+        _validate_values(pixels, str(f), floating=not integer)
         kinds.add(integer)
         views.append(pixels)
     if len(kinds) > 1:
@@ -250,7 +261,7 @@ def load_grid_image(
     vh, vw = h // rows, w // cols
     strip = pixels[row * vh : (row + 1) * vh]
     views = np.stack([strip[:, c * vw : (c + 1) * vw] for c in range(cols)])
-    _validate_values(views, str(path))
+    _validate_values(views, str(path), floating=not integer)
     return _finish(views, integer, linear, reverse, f"{path} row {row}")
 
 
@@ -280,21 +291,34 @@ def load_array(path: Path, *, linear: bool = False, reverse: bool = False) -> Li
         arr = arr[..., None]
     if arr.ndim != 4:
         raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views, height, width[, channels])")
-    if arr.dtype.kind not in "uif":
-        raise LightFieldError(f"{path}: array of {arr.dtype}; expected integer or floating-point values")
+    check_array_dtype(arr.dtype, str(path))
     check_channels(arr.shape[3], str(path))
     integer = arr.dtype.kind in "ui"
     views = arr.astype(np.float64) / _INT_SCALE.get(arr.dtype, 1.0) if integer else arr.astype(np.float64)
     if min(views.shape[1:]) < 1:
         raise LightFieldError(f"{path}: array shaped {arr.shape} has an empty axis")
-    _validate_values(views, str(path))
-    return _finish(views, integer and arr.dtype in _INT_SCALE, linear, reverse, str(path))
+    _validate_values(views, str(path), floating=not integer)
+    return _finish(views, integer, linear, reverse, str(path))
 
 
-def check_channels(channels: int, where: str) -> None:
-    """A print is gray or colour: refuse arrays with another number of channels, naming the input."""
+def check_array_dtype(dtype, where: str) -> None:
+    """A NumPy light field holds uint8 or uint16 (scaled by their range) or floats (linear light in [0, 1]):
+    refuse any other kind, naming the input (the in-memory and the streaming readers alike)."""
+    dtype = np.dtype(dtype)
+    if dtype.kind == "f" or dtype in _INT_SCALE:
+        return
+    raise LightFieldError(
+        f"{where}: array of {dtype}; expected uint8 or uint16 (scaled by 255 or 65535) or floating-point linear "
+        "light in [0, 1]"
+    )
+
+
+def check_channels(channels: int, where: str, stored: int | None = None) -> None:
+    """A print is gray or colour: refuse arrays with another number of channels (``stored``: before the alpha
+    channel was dropped), naming the input."""
     if channels not in (1, 3):
-        raise LightFieldError(f"{where}: {channels} channels; expected 1 (gray) or 3 (RGB) per pixel")
+        what = f"{channels} channels" if stored in (None, channels) else f"{stored} channels ({channels} without alpha)"
+        raise LightFieldError(f"{where}: {what}; expected 1 (gray) or 3 (RGB) per pixel, with or without alpha")
 
 
 def load_lightfield(

@@ -137,16 +137,21 @@ def check_name(name: str, option: str = "--name") -> str:
 
 def check_output_folder(out_dir: Path, source: Path | None = None) -> Path:
     """Refuse, before any work, an output folder the command cannot write or must not write into: a file, under
-    a file, not writable, or (``source``: the input light field) the input's own folder or a folder inside it,
+    a file, not writable, or (``source``: the input light field) a folder of views itself or a folder inside it,
     where the outputs would mix with the views. Returns the absolute folder."""
     out_dir = Path(os.path.abspath(out_dir))
     _check_target(out_dir)
     if source is not None:
         src = Path(os.path.abspath(source))
-        home = src if src.is_dir() else src.parent
-        if out_dir == home or home in out_dir.parents:
-            where = "is the input light field's folder" if out_dir == home else f"lies inside the input's folder {home}"
+        if src.is_dir() and (out_dir == src or src in out_dir.parents):  # a folder of views: not among them
+            where = (
+                "is the input light field's folder of views"
+                if out_dir == src
+                else f"lies inside the input folder {src}"
+            )
             raise OutputError(f"output folder {out_dir}: {where}; give another folder with -o")
+        if not src.is_dir() and (out_dir == src or src in out_dir.parents):
+            raise OutputError(f"output folder {out_dir}: is the input file; give another folder with -o")
     return out_dir
 
 

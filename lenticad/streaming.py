@@ -33,6 +33,7 @@ from .lightfield import (
     _one_line,
     _validate_values,
     c_stderr_silenced,
+    check_array_dtype,
     check_channels,
     print_size,
     read_image,
@@ -90,12 +91,12 @@ class LazyViews:
             if block.ndim == 3:
                 block = block[..., None]
             block = block / _INT_SCALE.get(np.dtype(self.npy_dtype), 1.0) if self.integer else block
-            _validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}")
+            _validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}", floating=not self.integer)
         else:
             views = []
             for f in self.files:
                 px, _ = read_image(f, rows=(y0, y1))
-                _validate_values(px, f"{f} rows {y0}..{y1 - 1}")
+                _validate_values(px, f"{f} rows {y0}..{y1 - 1}", floating=not self.integer)
                 views.append(px)
             block = np.stack(views)
         if self.linear and self.integer:
@@ -124,6 +125,7 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
             spec = inp.spec()
             inp.close()
             ch = spec.nchannels - (1 if spec.nchannels in (2, 4) or spec.alpha_channel >= 0 else 0)
+            check_channels(ch, str(f), stored=spec.nchannels)
             shapes.add((spec.height, spec.width, ch))
             kinds.add(spec.format.basetype in (oiio.UINT8, oiio.UINT16, oiio.UINT32, oiio.INT8, oiio.INT16, oiio.INT32))
             if len(shapes) > 1:
@@ -140,8 +142,7 @@ def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False
         if arr.ndim not in (3, 4) or arr.shape[0] < 2:
             raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views >= 2, height, width[, channels])")
         c = arr.shape[3] if arr.ndim == 4 else 1
-        if arr.dtype.kind not in "uif":  # the same checks as the in-memory path (lightfield.load_array)
-            raise LightFieldError(f"{path}: array of {arr.dtype}; expected integer or floating-point values")
+        check_array_dtype(arr.dtype, str(path))  # the same checks as the in-memory path (lightfield.load_array)
         check_channels(c, str(path))
         return LazyViews(
             [path],

@@ -35,6 +35,28 @@ def _embedded_profile_edit(tmp_path, key, value):
     return tmp_path / "solve" / "layout.json"
 
 
+def _npy_values(tmp_path, dtype, top):
+    """A (4, 8, 10, 3) light field of whole numbers 0..``top`` stored as ``dtype``."""
+    path = tmp_path / "values.npy"
+    np.save(path, np.random.default_rng(0).integers(0, top + 1, (4, 8, 10, 3)).astype(dtype))
+    return path
+
+
+def _tiff_views(tmp_path, channels):
+    """A folder of 3 uint8 TIFF views with ``channels`` channels (written by OpenImageIO)."""
+    import OpenImageIO as oiio
+
+    folder = tmp_path / "tiffs"
+    folder.mkdir()
+    for i in range(3):
+        data = np.random.default_rng(i).integers(0, 256, (8, 10, channels)).astype(np.uint8)
+        out = oiio.ImageOutput.create(str(folder / f"v{i}.tif"))
+        out.open(str(folder / f"v{i}.tif"), oiio.ImageSpec(10, 8, channels, "uint8"))
+        out.write_image(data)
+        out.close()
+    return folder
+
+
 def _profile_edit(tmp_path, key, toml_value):
     """The shipped profile with ``key = toml_value``."""
     import re as _re
@@ -90,6 +112,15 @@ CASES = {
     "run: float npy with 2 channels": (lambda t: ["run", _npy(t, (4, 8, 10, 2)), "--no-export"], "2 channels"),
     "optimize: float npy with 5 channels": (lambda t: ["optimize", _npy(t, (4, 8, 10, 5))], "5 channels"),
     "streaming: 5 channels": (lambda t: ["optimize", _npy(t, (4, 8, 10, 5)), "--block-rows", "2"], "5 channels"),
+    "int64 npy (other than uint8/uint16)": (lambda t: ["optimize", _npy_values(t, np.int64, 255)], "int64"),
+    "streaming: int32 npy": (lambda t: ["optimize", _npy_values(t, np.int32, 255), "--block-rows", "2"], "int32"),
+    "float npy holding 0..255": (lambda t: ["run", _npy_values(t, np.float32, 255), "--no-export"], "divide by 255"),
+    "streaming: float npy holding 0..255": (
+        lambda t: ["optimize", _npy_values(t, np.float64, 255), "--block-rows", "2"],
+        "expected linear light in [0, 1]",
+    ),
+    "5-channel TIFF views": (lambda t: ["optimize", _tiff_views(t, 5)], "5 channels (4 without alpha)"),
+    "streaming: 5-channel TIFF views": (lambda t: ["optimize", _tiff_views(t, 5), "--block-rows", "2"], "5 channels"),
     "streaming: bool npy": (lambda t: ["optimize", _npy(t, (4, 8, 10, 3), bool), "--block-rows", "2"], "bool"),
     "export: embedded profile with layer_mm = 0": (
         lambda t: ["export", _embedded_profile_edit(t, "layer_mm", 0.0)],
@@ -285,3 +316,23 @@ def test_every_published_file_is_fsynced_before_its_rename(tmp_path, capsys, mon
     # each file was fsynced under its final name or a temporary one that was renamed to it
     for p in files:
         assert any(name == p.name or name.startswith(("." + p.name, p.stem)) for name in synced), p.name
+
+
+@pytest.mark.parametrize("mode", ["LA", "RGBA"])
+def test_alpha_is_dropped_not_multiplied_in(tmp_path, mode):
+    """A PNG with alpha 128 (written by imageio, not OpenImageIO) reads as its stored colour: the README says alpha
+    is dropped, so half-transparent views are not printed at half brightness."""
+    import imageio.v3 as iio
+
+    from lenticad import load_lightfield
+
+    rng = np.random.default_rng(3)
+    colour = rng.integers(0, 256, (2, 6, 7, 1 if mode == "LA" else 3)).astype(np.uint8)
+    folder = tmp_path / "views"
+    folder.mkdir()
+    for i in range(2):
+        rgba = np.concatenate([colour[i], np.full((6, 7, 1), 128, np.uint8)], axis=2)
+        iio.imwrite(folder / f"v{i}.png", rgba if mode == "RGBA" else rgba, mode=mode)
+    lf = load_lightfield(folder)
+    assert lf.channels == colour.shape[3]
+    np.testing.assert_allclose(lf.views, colour / 255.0, atol=1e-12)

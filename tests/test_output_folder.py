@@ -29,7 +29,7 @@ def test_the_input_folder_is_never_the_output(lightfield, capsys, command, where
     rc = main([command, str(lightfield), "-o", str(out), "--width-mm", "10"])
     err = capsys.readouterr().err
     assert rc == 2
-    assert "output folder" in err and "input" in err and "Traceback" not in err
+    assert "output folder" in err and "input" in err and "folder" in err.split(":", 2)[2] and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
     assert _files(lightfield) == before  # nothing written, nothing solved first
 
