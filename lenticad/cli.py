@@ -542,7 +542,7 @@ def optimize_cmd(
 ) -> None:
     """Solve the optimal lens layout; write DIR/layout.json and DIR/layout.npz."""
     _json_mode(as_json)
-    check_output_folder(out, lightfield)
+    check_output_folder(out, lightfield, command="optimize")
     t0 = time.perf_counter()
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
@@ -600,7 +600,7 @@ def optimize_cmd(
         from .executors import TreePeak
         from .streaming import _update_peak_memory
 
-        with TreePeak() as saving, staged_output(out) as tmp:
+        with TreePeak() as saving, staged_output(out, "optimize", [lightfield]) as tmp:
             save_layout(layout, tmp)
         mem = json.loads((work_dir / "peak_memory.json").read_text())
         mem["process_tree_peak_rss_mb"] = max(mem.get("process_tree_peak_rss_mb", 0.0), saving.mb)
@@ -638,7 +638,7 @@ def optimize_cmd(
         crossing=crossing,
         viewing_zone_mm=viewing_zone_mm,
     )
-    with staged_output(out) as tmp:
+    with staged_output(out, "optimize", [lightfield]) as tmp:
         save_layout(layout, tmp)
     console.print(f"wrote {out / 'layout.json'}")
     if as_json:
@@ -680,6 +680,7 @@ def simulate_cmd(
     from .layout import load_layout
     from .simulate import simulate_pinhole
 
+    check_output_folder(out, command="simulate")
     layout = load_layout(layout_path)
     grid = None
     sc = None
@@ -701,7 +702,7 @@ def simulate_cmd(
         lf = load_lightfield(source, linear=layout.values == "linear")
         s = layout.sampling
         grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
-    with staged_output(out) as tmp:
+    with staged_output(out, "simulate", [layout_path] + ([source] if source else [])) as tmp:
         with _stages() as stage:
             stage("simulating the pinhole views")
             table = simulate_pinhole(layout, tmp, grid=grid)
@@ -768,7 +769,7 @@ def run_cmd(
     from .summary import export_numbers, summary, write_summary_png, written_files
 
     _json_mode(as_json)
-    check_output_folder(out, lightfield)
+    check_output_folder(out, lightfield, command="run")
     widths = _renamed(widths, widths_old, "--widths-px", "--widths")
     _check_error_model(error_model)
     viewer_distance_mm, viewer_path_mm = viewer_of_scene(
@@ -812,7 +813,7 @@ def run_cmd(
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None
-    with staged_output(out) as tmp:
+    with staged_output(out, "run", [lightfield]) as tmp:
         t = time.perf_counter()
         with _stages() as stage:
             stage("scoring under the other error model, simulating the views")
@@ -942,7 +943,7 @@ def lenses_cmd(
         designs.append(design)
     from rich.progress import track
 
-    with staged_output(out) as tmp:
+    with staged_output(out, "lenses") as tmp:
         summary = []
         for d in track(designs, description="writing designs", console=console, transient=True):
             name = f"lens_{d.width_mm:g}mm"
@@ -1016,6 +1017,8 @@ def _export(
     step: bool = True,
     step_compress: bool = False,
     step_writer: str = "lenticad",
+    command: str | None = None,
+    inputs=(),
 ) -> dict:
     import warnings
 
@@ -1026,7 +1029,7 @@ def _export(
     check_name(name)  # before anything is staged: a stem with a path separator would leave -o
     model, image_surface, gray = _v(model), _v(image_surface), _v(gray)
     previous = _manifest_files(out)  # what an earlier export into -o wrote (never a user's own file)
-    staging = _resume_into(out) if resume else staged_output(out)
+    staging = _resume_into(out) if resume else staged_output(out, command, inputs)
     if resume:
         out.mkdir(parents=True, exist_ok=True)
     with (
@@ -1244,6 +1247,7 @@ def export_cmd(
     from .solver.lenses import LensRotation
 
     _json_mode(as_json)
+    check_output_folder(out, command="export")
     t0 = time.perf_counter()
     rotation = None if rotate_to_mm is None else LensRotation(rotate_to_mm, rotation_step_deg)
     layout = load_layout(layout_path)
@@ -1272,6 +1276,8 @@ def export_cmd(
             step,
             step_compress,
             _v(step_writer),
+            command="export",
+            inputs=[layout_path],
         )
     console.print(f"wrote print files into {out}")
     if as_json:
@@ -1309,8 +1315,24 @@ def calibrate_cmd(
     prof = load_profile(profile)
     layout = calibration_layout(prof, steps=steps)
     guide, csv_lines = calibration_guide(prof, layout)
-    _export(layout, prof, out, "calibration", 1e-3, False, False, None, "aspheric", "planar", "luminance", None, True)
-    with staged_output(out) as tmp:
+    check_output_folder(out, command="calibrate")
+    _export(
+        layout,
+        prof,
+        out,
+        "calibration",
+        1e-3,
+        False,
+        False,
+        None,
+        "aspheric",
+        "planar",
+        "luminance",
+        None,
+        True,
+        command="export",
+    )
+    with staged_output(out, "calibrate") as tmp:
         save_layout(layout, tmp)
         (tmp / "calibration.json").write_text(json.dumps(guide, indent=1) + "\n", encoding="utf-8")
         (tmp / "lens_profiles.csv").write_text("\n".join(csv_lines) + "\n", encoding="utf-8")
@@ -1392,6 +1414,9 @@ def main(argv: list[str] | None = None) -> int:
         if (a in ("-o", "--out") and i + 1 < len(args) and not args[i + 1].strip()) or a == "--out=":
             errors.print("lenticad: error: -o/--out: expected an output folder, got an empty name", markup=False)
             return 2
+    from . import run_record
+
+    run_record.ARGV = list(args)
     try:
         with recording_interrupts():
             rv = app(args=args, prog_name="lenticad", standalone_mode=False)
@@ -1413,6 +1438,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except typer.Exit as exc:
         return exc.exit_code
+    finally:
+        run_record.release_output_folder()  # the -o locks this command took (main may run again in this process)
+        run_record.ARGV = None
     # click returns the exit code instead of raising in this mode (130 after Ctrl-C): keep it
     return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
 

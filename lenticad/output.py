@@ -17,7 +17,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from .exceptions import LenticadError, ParameterError
@@ -135,10 +135,11 @@ def check_name(name: str, option: str = "--name") -> str:
     return name
 
 
-def check_output_folder(out_dir: Path, source: Path | None = None) -> Path:
+def check_output_folder(out_dir: Path, source: Path | None = None, command: str | None = None) -> Path:
     """Refuse, before any work, an output folder the command cannot write or must not write into: a file, under
     a file, not writable, or (``source``: the input light field) a folder of views itself or a folder inside it,
-    where the outputs would mix with the views. Returns the absolute folder."""
+    where the outputs would mix with the views. With ``command``, takes the folder's lock for the rest of the
+    command (:func:`lenticad.run_record.lock_output_folder`). Returns the absolute folder."""
     out_dir = Path(os.path.abspath(out_dir))
     _check_target(out_dir)
     if source is not None:
@@ -152,6 +153,10 @@ def check_output_folder(out_dir: Path, source: Path | None = None) -> Path:
             raise OutputError(f"output folder {out_dir}: {where}; give another folder with -o")
         if not src.is_dir() and (out_dir == src or src in out_dir.parents):
             raise OutputError(f"output folder {out_dir}: is the input file; give another folder with -o")
+    if command is not None:  # held until the command ends: a second command into this folder refuses at once
+        from .run_record import lock_output_folder
+
+        lock_output_folder(out_dir, command)
     return out_dir
 
 
@@ -210,13 +215,19 @@ def remove_stale_staging(out_dir: Path, older_than_s: float = STALE_STAGING_S) -
 
 
 @contextlib.contextmanager
-def staged_output(out_dir: Path) -> Iterator[Path]:
+def staged_output(out_dir: Path, command: str | None = None, inputs: Sequence[Path] = ()) -> Iterator[Path]:
     """Yield a temporary folder; on success move its contents into ``out_dir``, else delete it.
 
     Refuses (:class:`OutputError`, before any work) an ``out_dir`` that is a file, lies under a file,
-    or is not writable; never follows a symlink inside ``out_dir`` (a planted link is replaced, not
-    written through); fsyncs what it moved in.
+    or is not writable; holds the folder's lock (:func:`lenticad.run_record.lock_output_folder`) while it
+    publishes; never follows a symlink inside ``out_dir`` (a planted link is replaced, not written
+    through); fsyncs what it moved in. With ``command``, the folder's ``run.json`` records what it wrote
+    (and ``inputs``' sha256) and the files of the kinds it replaces that it did not write again are removed
+    (:mod:`lenticad.run_record`). The publish is all or nothing: on a failure while moving files in, every
+    file already moved is taken out and every old file put back, so the folder is as it was.
     """
+    from .run_record import lock_output_folder, release_output_folder
+
     out_dir = Path(os.path.abspath(out_dir))
     _check_target(out_dir)
     try:
@@ -226,30 +237,12 @@ def staged_output(out_dir: Path) -> Iterator[Path]:
         _write_owner(tmp)
     except PermissionError:
         raise OutputError(f"output folder {out_dir}: cannot create it or write beside it (permission denied)") from None
+    took_lock = False
     try:
+        took_lock = lock_output_folder(out_dir, command or "lenticad")
         yield tmp
         raise_if_interrupted()  # Ctrl-C that a library callback swallowed still publishes nothing
-        out_dir.mkdir(exist_ok=True)
-        for item in sorted(tmp.rglob("*")):
-            if item == tmp / OWNER_FILE:
-                continue
-            target = out_dir / item.relative_to(tmp)
-            if target.is_symlink():  # never write through a link planted in the output folder
-                target.unlink()
-            if item.is_dir():
-                if target.exists() and not target.is_dir():
-                    raise OutputError(
-                        f"output folder {out_dir}: {target.name} is in the way (a file where a folder goes)"
-                    )
-                target.mkdir(exist_ok=True)
-            else:
-                if target.is_dir():
-                    raise OutputError(f"output folder {out_dir}: {target.name} is a folder where a file goes")
-                target.parent.mkdir(parents=True, exist_ok=True)
-                _fsync_file(item)  # its bytes on disk before its name: a power cut leaves old or new
-                item.replace(target)
-        for folder in {out_dir, *(p.parent for p in out_dir.rglob("*") if p.is_file())}:
-            fsync_dir(folder)
+        _publish(tmp, out_dir, command, inputs)
     except OSError as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         if isinstance(exc, OSError) and exc.errno is not None:
@@ -263,3 +256,73 @@ def staged_output(out_dir: Path) -> Iterator[Path]:
         raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+        if took_lock:
+            release_output_folder(out_dir)
+
+
+def _publish(tmp: Path, out_dir: Path, command: str | None, inputs: Sequence[Path]) -> None:
+    """Move the staged files of ``tmp`` into ``out_dir``, all or nothing (see :func:`staged_output`)."""
+    import json
+
+    from .run_record import RUN_RECORD, read_record, stale_files, updated_record
+
+    staged = [p for p in sorted(tmp.rglob("*")) if p != tmp / OWNER_FILE]
+    files = [p.relative_to(tmp).as_posix() for p in staged if p.is_file() and not p.is_symlink()]
+    record = read_record(out_dir) if command is not None else None
+    stale = stale_files(record, command, files) if record is not None else []
+    if record is not None:
+        (tmp / RUN_RECORD).write_text(
+            json.dumps(updated_record(record, command, files, inputs), indent=1) + "\n", encoding="utf-8"
+        )
+        files.append(RUN_RECORD)
+    for p in staged:  # a folder where a file goes, or a file where a folder goes: refused before anything moves
+        target = out_dir / p.relative_to(tmp)
+        if p.is_dir() and target.exists() and not target.is_symlink() and not target.is_dir():
+            raise OutputError(f"output folder {out_dir}: {target.name} is in the way (a file where a folder goes)")
+        if p.is_file() and target.is_dir() and not target.is_symlink():
+            raise OutputError(f"output folder {out_dir}: {target.name} is a folder where a file goes")
+    backup = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".old.tmp", dir=out_dir.parent))
+    moved_away: list[str] = []  # old files (replaced or stale), now in backup
+    placed: list[str] = []
+    made_dirs: list[Path] = []
+    try:
+        if not out_dir.exists():
+            out_dir.mkdir()
+            made_dirs.append(out_dir)
+        for rel in [*stale, *files]:
+            target = out_dir / rel
+            if (target.exists() or target.is_symlink()) and not (target.is_dir() and not target.is_symlink()):
+                keep = backup / rel
+                keep.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(target, keep)  # a planted link is moved away too: never written through
+                moved_away.append(rel)
+        for rel in files:
+            item, target = tmp / rel, out_dir / rel
+            for parent in reversed(target.relative_to(out_dir).parents[:-1]):
+                d = out_dir / parent
+                if not d.exists():
+                    d.mkdir()
+                    made_dirs.append(d)
+            _fsync_file(item)  # its bytes on disk before its name: a power cut leaves old or new
+            os.replace(item, target)
+            placed.append(rel)
+        for folder in {out_dir, *((out_dir / rel).parent for rel in files)}:
+            fsync_dir(folder)
+        for rel in stale:  # folders left empty by stale files (an old views/ or print/)
+            for parent in (out_dir / rel).parents:
+                if parent == out_dir or not parent.is_dir() or any(parent.iterdir()):
+                    break
+                parent.rmdir()
+    except BaseException:
+        for rel in reversed(placed):
+            (out_dir / rel).unlink(missing_ok=True)
+        for rel in moved_away:
+            target = out_dir / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(backup / rel, target)
+        for d in reversed(made_dirs):
+            with contextlib.suppress(OSError):
+                d.rmdir()
+        raise
+    finally:
+        shutil.rmtree(backup, ignore_errors=True)

@@ -226,8 +226,9 @@ def test_staging_of_a_killed_run_is_removed_by_the_next_run(tmp_path, capsys):
     )
     done = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, timeout=120)
     assert done.returncode == -signal.SIGKILL
-    left = [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+    left = [p for p in tmp_path.iterdir() if p.name.startswith(".out.") and p.name.endswith(".tmp")]
     assert len(left) == 1 and (left[0] / "big.bin").is_file()  # what SIGKILL leaves behind
+    assert (tmp_path / ".out.lock").is_file()  # and the folder's lock file (the kernel released the lock itself)
     assert main(["optimize", str(SAMPLES / "layered_planes"), "-o", str(out), "--error-model", "pinhole"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # the dead run's staging is gone
     assert (out / "layout.json").is_file() and not (out / ".lenticad-staging.json").exists()

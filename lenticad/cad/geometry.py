@@ -274,7 +274,7 @@ class ScanlineSource:
             self,
             row0=row_start,
             widths=self.widths[e0:e1].copy(),
-            design_index=np.where(di >= 0, remap[np.maximum(di, 0)], -1),
+            design_index=np.where(di >= 0, remap[np.maximum(di, 0)], -1) if remap.size else np.full_like(di, -1),
             row_offsets=self.row_offsets[a : b + 1] - e0,
             thickness=self.thickness[a:b, lo - self.col0 : hi - self.col0].copy(),
             cuts=cuts.copy(),

@@ -1,0 +1,158 @@
+"""One run, one folder (issue 24): a lock on the output folder, a run.json of what each command wrote, the stale
+files of a rerun removed, and a failed publish leaving the folder as it was."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+from helpers import SAMPLES
+
+from lenticad.cli import main
+from lenticad.run_record import RUN_RECORD, file_kind, read_record
+
+SMALL = ["--width-mm", "10", "--height-mm", "3"]
+
+
+def _files(root):
+    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file())
+
+
+def _snapshot(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+def test_a_rerun_with_fewer_views_and_without_export_leaves_nothing_old(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL]) == 0
+    first = _files(out)
+    (out / "my_notes.txt").write_text("the shop's own file")  # not lenticad's: never touched
+    views_before = sorted((out / "views").iterdir())
+    assert any(f.startswith("print/") for f in first)
+    # fewer angular samples (widths up to 5 px: 5 views instead of 15), no export
+    assert (
+        main(["run", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL, "--widths-px", "1,2,5", "--no-export"])
+        == 0
+    )
+    now = _files(out)
+    assert not any(f.startswith("print/") for f in now) and not (out / "print").exists()
+    assert len(list((out / "views").iterdir())) < len(views_before)
+    assert (out / "my_notes.txt").read_text() == "the shop's own file"
+    record = read_record(out)
+    assert set(record["files"]) == set(now) - {"my_notes.txt", RUN_RECORD}  # exactly this run's files
+    run = record["commands"]["run"]
+    assert "--no-export" in run["argv"] and run["inputs"] and all("sha256" in v for v in run["inputs"].values())
+    capsys.readouterr()
+
+
+def test_a_new_layout_removes_what_was_made_from_the_old_one_and_simulate_keeps_the_layout(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL]) == 0
+    assert main(["optimize", str(SAMPLES / "layered_planes"), "-o", str(out), *SMALL]) == 0
+    files = _files(out)
+    assert set(files) == {"layout.json", "layout.npz", RUN_RECORD}  # the old views and print were of the old layout
+    assert main(["simulate", str(out / "layout.json"), "-o", str(out)]) == 0
+    after = _files(out)
+    assert {"layout.json", "layout.npz"} <= set(after) and any(f.startswith("views/") for f in after)
+    record = read_record(out)
+    assert set(record["commands"]) == {"optimize", "simulate"}
+    assert record["files"]["layout.json"]["kind"] == "layout"
+    assert all(record["files"][f]["kind"] == "simulation" for f in after if f.startswith("views/"))
+    capsys.readouterr()
+
+
+def test_a_failed_publish_leaves_the_folder_as_it_was(tmp_path, capsys, monkeypatch):
+    import os
+
+    out = tmp_path / "out"
+    assert main(["run", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL, "--no-export"]) == 0
+    capsys.readouterr()
+    before = _snapshot(out)
+    real = os.replace
+    moved = []
+
+    def failing(src, dst):  # the 5th file moved into the folder fails (a full disk, a yanked drive)
+        if str(dst).startswith(str(out)) and ".old.tmp" not in str(dst):
+            moved.append(dst)
+            if len(moved) == 5:
+                raise OSError(28, "No space left on device", str(dst))
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing)
+    code = main(["run", str(SAMPLES / "layered_planes"), "-o", str(out), *SMALL, "--no-export"])
+    err = capsys.readouterr().err
+    assert code == 2 and "output folder" in err and "No space left" in err, err
+    assert len([line for line in err.splitlines() if line.startswith("lenticad: error")]) == 1, err
+    assert len(moved) > 5  # the failure came after four files were already in (and the rollback moved them back)
+    assert _snapshot(out) == before  # every old file back, no new one
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]  # no staging or backup left
+
+
+def test_a_second_command_into_a_held_folder_refuses_at_once(tmp_path, capsys):
+    out = tmp_path / "out"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; from lenticad.run_record import lock_output_folder; "
+            f"lock_output_folder({str(out)!r}, 'run'); print('held', flush=True); time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        t0 = time.perf_counter()
+        code = main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL])
+        err = capsys.readouterr().err
+        assert code == 2 and f"pid {holder.pid}" in err and "in use by lenticad run" in err, err
+        assert time.perf_counter() - t0 < 5  # at once, before any work
+        assert not out.exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder is gone (killed: the kernel released its lock): the folder is free again
+    assert main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL]) == 0
+    capsys.readouterr()
+
+
+def test_two_concurrent_runs_into_one_folder_never_mix(tmp_path):
+    """Two real `lenticad run` processes started together into one folder: one runs, the other refuses, and the
+    folder holds one run's layout and that run's views."""
+    out = tmp_path / "out"
+    cmds = [
+        [sys.executable, "-m", "lenticad", "run", str(SAMPLES / lf), "-o", str(out), *SMALL, "--no-export"]
+        for lf in ("wall_and_discs", "layered_planes")
+    ]
+    procs = [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c in cmds]
+    results = [(p.wait(timeout=600), p.stderr.read()) for p in procs]
+    codes = sorted(c for c, _ in results)
+    assert codes in ([0, 2], [0, 0]), results  # [0, 0]: the first had finished before the second started
+    refused = [e for c, e in results if c == 2]
+    assert all("in use by lenticad run" in e for e in refused)
+    record = read_record(out)
+    (run,) = [record["commands"]["run"]]
+    layout = json.loads((out / "layout.json").read_text())
+    assert any(
+        str(SAMPLES / layout["source"].split("/")[-1]) in a or layout["source"].endswith(a.split("/")[-1])
+        for a in run["argv"]
+    )  # noqa: E501
+    assert set(record["files"]) == set(_files(out)) - {RUN_RECORD}
+
+
+@pytest.mark.parametrize(
+    "command, rel, kind",
+    [
+        ("run", "print/x_clear.stl", "print"),
+        ("run", "layout.npz", "layout"),
+        ("run", "views/view_1.png", "simulation"),
+        ("run", "summary.png", "summary"),
+        ("export", "x.3mf", "print"),
+        ("simulate", "report.md", "simulation"),
+    ],
+)
+def test_file_kinds(command, rel, kind):
+    assert file_kind(command, rel) == kind
