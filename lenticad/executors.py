@@ -265,3 +265,13 @@ class DaskCluster:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def available_memory_bytes() -> float | None:
+    """The memory available for new work now (psutil's ``available``: free plus reclaimable), None if unknown."""
+    try:
+        import psutil
+
+        return float(psutil.virtual_memory().available)
+    except Exception:  # pragma: no cover - psutil cannot read it on this system
+        return None

@@ -573,6 +573,34 @@ def write_inspect_scad(out_dir: Path, strips: list[dict], geometry: PrintGeometr
     return path
 
 
+#: The finest chordal tolerance accepted, as a part of the profile's layer (1/2000 of a 16 um layer: 8 nm).
+MIN_TOLERANCE_PER_LAYER = 5e-4
+
+
+def check_mesh_size(fab: Fabrication, tolerance_mm: float, jobs: int | None, memory_gb: float | None) -> int:
+    """Estimate the meshes' size before building any (:func:`~lenticad.cad.mesh.estimate_triangles`, the largest
+    strip) and refuse, in one line, an export whose meshing would not fit: ``jobs`` strips at once within
+    ``memory_gb`` (default: the memory available now). Returns the estimated triangles of the largest strip."""
+    from ..executors import available_memory_bytes
+    from .mesh import MESH_BYTES_PER_TRIANGLE, estimate_triangles
+
+    if not fab.strips:
+        return 0
+    largest = max(fab.strips, key=lambda st: st.row_end - st.row_start)
+    triangles = estimate_triangles(fab.geometry, largest, tolerance_mm)
+    workers = max(1, min(len(fab.strips), jobs or os.cpu_count() or 1))
+    need = triangles * MESH_BYTES_PER_TRIANGLE * workers
+    budget = memory_gb * 1e9 if memory_gb is not None else available_memory_bytes()
+    if budget is not None and need > budget:
+        where = f"--memory-gb {memory_gb:g}" if memory_gb is not None else f"the {budget / 1e9:.1f} GB available"
+        raise ParameterError(
+            f"--tolerance-mm {tolerance_mm:g}: the meshes would hold about {triangles / 1e6:.1f} million triangles per "
+            f"strip ({need / 1e9:.1f} GB for {workers} strip(s) at once), more than {where}; give a coarser "
+            "tolerance (default 0.001 mm), fewer --jobs or more memory"
+        )
+    return triangles
+
+
 def export_print(
     layout: Layout,
     profile,
@@ -598,6 +626,7 @@ def export_print(
     design_progress: Callable[[int, int], None] | None = None,
     assembly_colours: bool = False,
     tiles: set[int] | None = None,
+    memory_gb: float | None = None,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
@@ -640,9 +669,17 @@ def export_print(
     interrupted export into the same folder finished (recorded in ``.parts/``) are not run again.
     ``tiles`` exports only those tiles (strip indices; the manifest says the export is partial): a
     way to share one print's tiles between machines, or to check a few before the whole run.
+    ``memory_gb`` bounds the meshing's estimated memory (default: what is available now); an export that would
+    not fit, or a ``tolerance_mm`` finer than a printer resolves, is refused before any mesh is built.
     """
     if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
         raise ParameterError(f"--tolerance-mm: expected a positive chordal tolerance, got {tolerance_mm}")
+    floor = profile.layer_mm * MIN_TOLERANCE_PER_LAYER
+    if tolerance_mm < floor:
+        raise ParameterError(
+            f"--tolerance-mm: {tolerance_mm:g} mm is finer than any printer resolves (below {floor:g} mm, a "
+            f"{1 / MIN_TOLERANCE_PER_LAYER:g}th of the {profile.layer_mm:g} mm layer); the default is 0.001 mm"
+        )
     from ..output import check_name
 
     check_name(name, "name")
@@ -669,6 +706,7 @@ def export_print(
         if unknown:
             raise ParameterError(f"--tiles: the print has tiles 0..{len(all_strips) - 1}, not {unknown}")
         fab.strips = [s for s in all_strips if s.index in tiles]
+    check_mesh_size(fab, tolerance_mm, jobs, memory_gb)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}

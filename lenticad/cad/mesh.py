@@ -64,6 +64,28 @@ def face_polygon(face: ProfileFace, tol_mm: float, grid_mm: float | None = None)
     return np.concatenate(pts, axis=0), worst
 
 
+def estimate_triangles(geom: PrintGeometry, strip: Strip, tol_mm: float, samples: int = 8) -> int:
+    """About how many triangles the meshes of ``strip`` hold at chordal tolerance ``tol_mm``, before building them:
+    the cross-section vertices of up to ``samples`` of its scanlines (arcs sampled exactly as the meshes are), each
+    swept along its scanline (two triangles per vertex edge, both materials and the joint print mesh)."""
+    rows = list(range(strip.row_start, strip.row_end))
+    if not rows:
+        return 0
+    picks = sorted({rows[int(i)] for i in np.linspace(0, len(rows) - 1, min(samples, len(rows)))})
+    vertices = 0
+    for r in picks:
+        for slab in geom.source.build(r, strip.column).slabs:
+            for face in slab.faces:
+                vertices += len(face_polygon(face, tol_mm)[0])
+    return int(2 * 2 * vertices * len(rows) / len(picks))  # 2 triangles per edge; the print mesh again
+
+
+#: Bytes of memory per triangle a strip's meshing holds at its peak (vertices, indices, the manifold, the STL and
+#: 3MF writers), measured on the export at --tolerance-mm 1e-5 (benchmarks/bench_export.py's layout: about 1 kB,
+#: taken as 2 kB to be safe).
+MESH_BYTES_PER_TRIANGLE = 2048
+
+
 #: Half-width of the notch cut around a pinch (mm): far below the printer's resolution (42 um voxels).
 PINCH_NOTCH_MM = 1e-3
 
