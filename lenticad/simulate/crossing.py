@@ -136,6 +136,17 @@ def with_crossing(
     bare = NO_LENS_WIDTH in {int(w) for w in neighbour_widths}
     if bare:
         designs[NO_LENS_WIDTH] = None
+    # the solve charges a step by the pair of widths it joins, taking the wider element for the deeper one
+    depth = [profile.no_lens_skin_mm] if bare else []
+    depth += [designs[w].thickness_mm for w in sorted(widths)]
+    if any(b <= a for a, b in zip(depth, depth[1:])):
+        from ..exceptions import ParameterError
+
+        raise ParameterError(
+            "crossing: the charge at width steps takes a wider lens to sit deeper, but this profile's lenses (and "
+            f"its no_lens_skin_mm = {profile.no_lens_skin_mm:g}) are not deeper the wider they are; solve with "
+            "--no-crossing"
+        )
     losses = cached_crossing_losses(designs, profile, angular_samples, black_mm)
     out = {w: t._replace(cross_left=losses[w][0], cross_right=losses[w][1]) for w, t in transfer.items()}
     if bare:  # the bare pixel shows its value at every angle (M = 1), and loses to a deeper neighbour too

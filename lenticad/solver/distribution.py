@@ -66,13 +66,19 @@ PAPER_REGULAR_VIEWS = (2, 5, 10, 20)
 @numba.njit(cache=True, nogil=True)
 def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pragma: no cover - compiled
     """The DP with the last element's width as state: a step between elements of different widths (and
-    each print edge) adds ``rt`` of the element before it and ``lt`` of the element after it.
+    each print edge) adds a right step cost of the element before it and a left one of the element after it.
 
-    ``best`` (n+1, K), ``bk`` (n+1, K) int64 and ``top`` (n+1, 4) scratch; ``back`` (n,) receives the
+    ``lt`` / ``rt`` (2K, n): rows ``k`` are the costs beside a wider (deeper) neighbour, rows ``K + k`` beside a
+    narrower (shallower) one (:func:`~lenticad.solver.optics_model.optics_error_table`; ``widths`` ascending, so
+    a wider lens sits deeper); the print's edges read rows ``k``. So each step is charged for the pair of widths it
+    joins, exactly.
+
+    ``best`` (n+1, K), ``bk`` (n+1, K) int64 and ``top`` (n+1, 4K) scratch; ``back`` (n,) receives the
     width indices right to left, ``-1`` after the last. Returns the minimum total (inf when untileable).
     Ties go to the element before of the same width, then to the narrowest other width. For each end
-    ``e`` the cheapest and second cheapest step out of an element ending there are kept (``top``), so a
-    state costs O(1) instead of O(K): O(K n) in all.
+    ``e`` the cheapest step out of an element ending there is kept per width for the narrower elements (a prefix
+    minimum, ``top[e, :K]``, its width index at ``[e, K:2K]``) and for the wider ones (a suffix minimum,
+    ``[e, 2K:3K]`` and ``[e, 3K:]``), so a state costs O(1) instead of O(K): O(K n) in all.
     """
     K = widths.shape[0]
     for e in range(n + 1):
@@ -93,33 +99,46 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pra
             else:
                 c = best[e0, k]  # same width before: no step
                 arg = k
-                # the best other width ending at e0 (the first of equals), or the second best when that is k
-                alt = top[e0, 0] if int(top[e0, 1]) != k else top[e0, 2]
-                alt_k = int(top[e0, 1]) if int(top[e0, 1]) != k else int(top[e0, 3])
-                if alt_k >= 0:
-                    v = alt + lt[k, e0]
-                    if v < c:
-                        c = v
-                        arg = alt_k
+                # the cheapest narrower element ending at e0 (this lens is the deeper one: it pays its plain left
+                # cost, the narrower one its crossing right cost), then the cheapest wider one (the other way)
+                if k > 0:
+                    alt_k = int(top[e0, K + k - 1])
+                    if alt_k >= 0:
+                        v = top[e0, k - 1] + lt[K + k, e0]
+                        if v < c:
+                            c = v
+                            arg = alt_k
+                if k < K - 1:
+                    alt_k = int(top[e0, 3 * K + k + 1])
+                    if alt_k >= 0:
+                        v = top[e0, 2 * K + k + 1] + lt[k, e0]
+                        if v < c:
+                            c = v
+                            arg = alt_k
                 c += obj[k, e0]
             if c < best[e, k]:
                 best[e, k] = c
                 bk[e, k] = arg
-        # what a step after an element ending at e costs at best, over its widths: best and second best
-        v1 = v2 = np.inf
-        i1 = i2 = -1
+        # what a step after an element ending at e costs at best: over the widths up to each k (their crossing
+        # right cost: the next element is wider) and from each k up (their plain right cost)
+        v1 = np.inf
+        i1 = -1
         for k2 in range(K):
             if e < n and best[e, k2] < np.inf:
                 q = best[e, k2] + rt[k2, e - widths[k2]]
                 if q < v1:
-                    v2, i2 = v1, i1
                     v1, i1 = q, k2
-                elif q < v2:
-                    v2, i2 = q, k2
-        top[e, 0] = v1
-        top[e, 1] = i1
-        top[e, 2] = v2
-        top[e, 3] = i2
+            top[e, k2] = v1
+            top[e, K + k2] = i1
+        v1 = np.inf
+        i1 = -1
+        for k2 in range(K - 1, -1, -1):
+            if e < n and best[e, k2] < np.inf:
+                q = best[e, k2] + rt[K + k2, e - widths[k2]]
+                if q <= v1:  # the narrowest of equals
+                    v1, i1 = q, k2
+            top[e, 2 * K + k2] = v1
+            top[e, 3 * K + k2] = i1
     final = np.inf
     kf = -1
     for k in range(K):
@@ -288,11 +307,15 @@ def _choose_lenses(
         w = widths[k]
         elem_w[t, i] = w
         total += exact_r[k, s]
-        if steps:  # the backlight at width steps and the print's edges
-            if i == 0 or back[m - i] != k:
+        if steps:  # the backlight (and a deeper neighbour's black) at width steps, the backlight at the edges
+            if i == 0:
                 total += lrow[k, s]
-            if i == m - 1 or back[m - 2 - i] != k:
+            elif back[m - i] != k:
+                total += lrow[k if back[m - i] > k else K + k, s]
+            if i == m - 1:
                 total += rrow[k, s]
+            elif back[m - 2 - i] != k:
+                total += rrow[k if back[m - 2 - i] > k else K + k, s]
         s += w
     exact_error[t] = total
     for i in range(regular_k.shape[0]):
@@ -305,9 +328,12 @@ def _choose_lenses(
             if steps:
                 if s == 0:
                     acc += lrow[k, s]
-                if s + 2 * w > n:  # the last lens: the print's edge or a bare pixel beside it
-                    acc += rrow[k, s]
+                if s + 2 * w > n:  # the last lens: the print's edge, or bare pixels (shallower) beside it
+                    acc += rrow[k if s + w == n else K + k, s]
             s += w
+        if steps and s < n:  # the bare pixels after the last lens: a deeper neighbour on their left
+            acc += lrow[one_k, s]  # (s == 0, no lens fits: the print's edge, the same row)
+            acc += rrow[one_k, n - 1]
         while s < n:
             acc += exact_r[one_k, s]
             s += 1
@@ -361,8 +387,8 @@ def _solve_block(
     sizes = (
         rows * K * n,
         (rows if weighted else 0) * K * n,
-        (rows if steps else 0) * K * n,
-        (rows if steps else 0) * K * n,
+        (rows if steps else 0) * 2 * K * n,
+        (rows if steps else 0) * 2 * K * n,
         (targets if optics else 0) * C * U * (n + 1),
         rows * C,
     )
@@ -375,9 +401,9 @@ def _solve_block(
     off += sizes[0]
     wtab = buf[off : off + sizes[1]].reshape((rows if weighted else 0, K, n))
     off += sizes[1]
-    ltab = buf[off : off + sizes[2]].reshape((rows if steps else 0, K, n))
+    ltab = buf[off : off + sizes[2]].reshape((rows if steps else 0, 2 * K, n))  # beside deeper / shallower
     off += sizes[2]
-    rtab = buf[off : off + sizes[3]].reshape((rows if steps else 0, K, n))
+    rtab = buf[off : off + sizes[3]].reshape((rows if steps else 0, 2 * K, n))
     off += sizes[3]
     keep_pu = buf[off : off + sizes[4]].reshape((targets if optics else 0, C, U, n + 1))
     off += sizes[4]
@@ -442,11 +468,11 @@ def _solve_block(
         xbar2 = np.empty((C, U))
         pv2 = np.empty((C, max_w))
         gv2 = np.empty(scratch_size(max_w, U))
-        lsum = np.empty((K if (steps and window > 0) else 0, n))
-        rsum = np.empty((K if (steps and window > 0) else 0, n))
+        lsum = np.empty((2 * K if (steps and window > 0) else 0, n))
+        rsum = np.empty((2 * K if (steps and window > 0) else 0, n))
         sbest = np.empty((n + 1, K if steps else 0))
         sback = np.empty((n + 1, K if steps else 0), dtype=np.int64)
-        stop = np.empty((n + 1 if steps else 0, 4))
+        stop = np.empty((n + 1 if steps else 0, 4 * K))
         for t in range(ch, targets, chunks):
             r = target_lo + t
             if not finite[r]:
@@ -472,7 +498,7 @@ def _solve_block(
                 lt[:, :] = 0.0
                 rt[:, :] = 0.0
                 for q in range(max(0, r - window), min(rows, r + window + 1)):
-                    for k in range(K):
+                    for k in range(2 * K):
                         for s in range(n):
                             lt[k, s] += ltab[q, k, s]
                             rt[k, s] += rtab[q, k, s]
@@ -545,14 +571,14 @@ def _rows_scratch(threads, C, U, n, K, max_w, weighted, optics, steps):  # pragm
     tables = (
         np.empty((T, K, n)),
         np.empty((T, K if weighted else 0, n)),
-        np.empty((T, K if steps else 0, n)),
-        np.empty((T, K if steps else 0, n)),
+        np.empty((T, 2 * K if steps else 0, n)),  # step costs beside a deeper / a shallower neighbour
+        np.empty((T, 2 * K if steps else 0, n)),
         np.empty((T, n + 1)),
         np.empty((T, n + 1), dtype=np.int64),
         np.empty((T, n), dtype=np.int64),
         np.empty((T, n + 1, K if steps else 0)),
         np.empty((T, n + 1, K if steps else 0), dtype=np.int64),
-        np.empty((T, n + 1 if steps else 0, 4)),
+        np.empty((T, n + 1 if steps else 0, 4 * K)),
     )
     return scanline, tables
 
@@ -1170,7 +1196,7 @@ def regular_layout(
     ref = np.empty(C)
     pe = np.empty(n + 1)
     table = np.empty((all_widths.size, n))
-    lt, rt = np.zeros_like(table), np.zeros_like(table)
+    lt, rt = np.zeros((2 * table.shape[0], n)), np.zeros((2 * table.shape[0], n))  # beside deeper / shallower
     if tt is not None:
         max_w = int(all_widths.max())
         pu, xbar, pv, gv = (
@@ -1213,15 +1239,21 @@ def regular_layout(
 
 
 def sequence_error(table: np.ndarray, lt: np.ndarray, rt: np.ndarray, ks, starts, steps: bool) -> float:
-    """Error of one scanline's elements (width indices ``ks`` at ``starts``) from its tables (K, n): each
-    element's own error, plus with ``steps`` ``rt``/``lt`` at every width step and at the print's edges."""
+    """Error of one scanline's elements (width indices ``ks`` at ``starts``, widths ascending with the index) from
+    its tables (K, n): each element's own error, plus with ``steps`` its step costs (2K, n) at every width step
+    (row ``k`` beside a wider, deeper neighbour, row ``K + k`` beside a narrower one) and at the print's edges."""
+    K = table.shape[0]
     terms = [table[k, s] for k, s in zip(ks, starts)]
     if steps:
         for i, (k, s) in enumerate(zip(ks, starts)):
-            if i == 0 or ks[i - 1] != k:
+            if i == 0:
                 terms.append(lt[k, s])
-            if i == len(ks) - 1 or ks[i + 1] != k:
+            elif ks[i - 1] != k:
+                terms.append(lt[k if ks[i - 1] > k else K + k, s])
+            if i == len(ks) - 1:
                 terms.append(rt[k, s])
+            elif ks[i + 1] != k:
+                terms.append(rt[k if ks[i + 1] > k else K + k, s])
     return math.fsum(terms)
 
 
@@ -1251,7 +1283,7 @@ def layout_model_error(
     table = np.empty((all_widths.size, n))
     max_w = int(all_widths.max())
     pu, xbar, pv, gv = np.empty((C, U, n + 1)), np.empty((C, U)), np.empty((C, max_w)), np.empty(scratch_size(max_w, U))
-    lt, rt = np.zeros_like(table), np.zeros_like(table)
+    lt, rt = np.zeros((2 * table.shape[0], n)), np.zeros((2 * table.shape[0], n))  # beside deeper / shallower
     steps = tt is not None and bool(tt.steps[0])
     adaptive = np.zeros(rows)
     reg = np.zeros((rows, len(regular)))

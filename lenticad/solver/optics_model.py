@@ -604,10 +604,11 @@ def optics_error_table(
     :func:`~lenticad.solver.errors.energy_prefix`. Scratch: ``pu`` (C, U, n+1), ``xbar`` (C, U),
     ``p`` (C, max w), ``g`` (:func:`scratch_size`). With ``weighted`` also ``wout`` (K, n) =
     ``2a * spatial + 2(1 - a) * angular`` (``a = 0.5`` is the plain error). With spill tables ``lout`` /
-    ``rout`` (K, n) receive what the lens's error grows by when its left / right neighbour has another
-    width or is the print's edge (:func:`lens_solve`; zero for bare pixels): at a neighbour the spill's
-    backlight and the crossing losses (:attr:`TransferTables.sp_l`), at the print's edge (``lout[k, 0]``,
-    ``rout[k, n - w]``: a clear margin) the backlight only.
+    ``rout`` (2K, n) receive what the lens's error grows by when its left / right neighbour has another
+    width or is the print's edge (:func:`lens_solve`; zero for bare pixels): rows ``k`` beside a deeper (wider)
+    neighbour, the spill's backlight and the crossing losses (:attr:`TransferTables.sp_l`); rows ``K + k``
+    beside a shallower (narrower) one, the spill's backlight only (its black hangs above the lens's pixels);
+    at the print's edge (``[k, 0]``, ``[k, n - w]``, both rows: a clear margin) the backlight only.
 
     With a viewer (``tt.viewer``) every sample ``u`` of a lens counts by :func:`sample_weight` (how much of
     the path sees the lens in that direction, ``tt.view_wt``): its spatial spread, its angular residual
@@ -628,8 +629,13 @@ def optics_error_table(
     ang = np.empty(BLOCK)
     dlb = np.empty(BLOCK)
     drb = np.empty(BLOCK)
+    dlp = np.empty(BLOCK)
+    drp = np.empty(BLOCK)
     al = np.empty(BLOCK)
     ar = np.empty(BLOCK)
+    alp = np.empty(BLOCK)
+    arp = np.empty(BLOCK)
+    K = widths.shape[0]
     viewer = tt.viewer[0] != 0.0
     H = 2 * n + 1
     vwt = tt.view_wt
@@ -665,6 +671,8 @@ def optics_error_table(
             if tt.steps[0]:
                 lout[k, s] = 0.0
                 rout[k, s] = 0.0
+                lout[K + k, s] = 0.0
+                rout[K + k, s] = 0.0
         if w > n:
             continue
         inv_w = 1.0 / w
@@ -700,6 +708,8 @@ def optics_error_table(
                 ang[t] = 0.0
                 dlb[t] = 0.0
                 drb[t] = 0.0
+                dlp[t] = 0.0
+                drp[t] = 0.0
             # the print's ends (the lens at s = 0, the lens ending at n) border a clear margin: the spilled
             # light shows the backlight there, but no deeper neighbour absorbs anything
             tl = 0 if s0 == 0 else -1
@@ -777,6 +787,8 @@ def optics_error_table(
                         for t in range(nb):
                             al[t] = ru[t]
                             ar[t] = ru[t]
+                            alp[t] = ru[t]
+                            arp[t] = ru[t]
                         ale = ru[tl] if tl >= 0 else 0.0
                         are = ru[tr] if tr >= 0 else 0.0
                         while e < end and tt.sp_u[e] == u:
@@ -788,6 +800,8 @@ def optics_error_table(
                             for t in range(nb):
                                 al[t] += lv * pj[t] - lb
                                 ar[t] += rv * pj[t] - rb
+                                alp[t] += lb * (pj[t] - 1.0)
+                                arp[t] += rb * (pj[t] - 1.0)
                             if tl >= 0:
                                 ale += lb * (pj[tl] - 1.0)
                             if tr >= 0:
@@ -798,6 +812,8 @@ def optics_error_table(
                             r2 = ru[t] * ru[t]
                             dlb[t] += wts[t] * (al[t] * al[t] - r2)
                             drb[t] += wts[t] * (ar[t] * ar[t] - r2)
+                            dlp[t] += wts[t] * (alp[t] * alp[t] - r2)
+                            drp[t] += wts[t] * (arp[t] * arp[t] - r2)
                         if tl >= 0:
                             dle += wts[tl] * (ale * ale - ru[tl] * ru[tl])
                         if tr >= 0:
@@ -805,6 +821,8 @@ def optics_error_table(
             row_b = row[s0 : s0 + nb]
             lout_b = lout[k, s0 : s0 + nb]
             rout_b = rout[k, s0 : s0 + nb]
+            loutp_b = lout[K + k, s0 : s0 + nb]
+            routp_b = rout[K + k, s0 : s0 + nb]
             wout_b = wout[k, s0 : s0 + nb]
             for t in range(nb):
                 spatial = spat[t] if spat[t] > 0.0 and w > 1 else 0.0  # one column has no spatial spread
@@ -813,6 +831,8 @@ def optics_error_table(
                 if tt.steps[0]:
                     lout_b[t] = w * (dle if t == tl else dlb[t])
                     rout_b[t] = w * (dre if t == tr else drb[t])
+                    loutp_b[t] = w * (dle if t == tl else dlp[t])
+                    routp_b[t] = w * (dre if t == tr else drp[t])
                 if weighted:
                     wout_b[t] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
 

@@ -408,3 +408,75 @@ def test_viewer_weighted_dp_equals_brute_force_as_the_viewer_sees_it(seed):
     assert res.error == pytest.approx(tiling_error_with_steps(epi, got, transfer, view), rel=2e-4)
     plain = distribute(epi[:, None], widths, progress=False, error_model="optics", transfer=transfer)
     assert plain.error != pytest.approx(res.error, rel=1e-3)  # the weights matter here
+
+
+def crossing_transfer(U: int, w: int, rng):
+    """A spilling LensTransfer that also loses light to a deeper neighbour's black near the field's edges
+    (``cross_left``/``cross_right``, as :mod:`lenticad.simulate.crossing` measures); the bare pixel (w = 1) too."""
+    from lenticad.solver.landing import LensTransfer
+
+    if w == 1:
+        own, left, right = np.ones((U, 1)), np.zeros((U, 1)), np.zeros((U, 1))
+    else:
+        t = spill_transfer(U, w, rng)
+        own, left, right = t.periodic, t.left, t.right
+    cl, cr = np.zeros((U, w)), np.zeros((U, w))
+    cl[U - 2 :] = 0.2 * rng.random((2, w)) / w
+    cr[:2] = 0.2 * rng.random((2, w)) / w
+    return LensTransfer(own, left, right, cl, cr)
+
+
+def tiling_error_with_crossing(epi, combo, transfer) -> float:
+    """Independent error of one tiling under the pairwise charge: at every step the light reaching the neighbour
+    shows the backlight; beside a wider (deeper) neighbour the lens also loses what that neighbour's black takes
+    (``cross_*`` @ p); at the print's edges the backlight only."""
+    total, s = 0.0, 0
+    for i, w in enumerate(combo):
+        L = epi[:, s : s + w]
+        t = transfer[w]
+        _, P = lens_error_reference(L, t.periodic)
+        seen = t.periodic @ P
+        if i == 0 or combo[i - 1] != w:
+            seen = seen - t.left @ P + t.left.sum(axis=1, keepdims=True)
+            if i > 0 and combo[i - 1] > w:
+                seen = seen - t.cross_left @ P
+        if i == len(combo) - 1 or combo[i + 1] != w:
+            seen = seen - t.right @ P + t.right.sum(axis=1, keepdims=True)
+            if i < len(combo) - 1 and combo[i + 1] > w:
+                seen = seen - t.cross_right @ P
+        total += float(np.sum((L - seen[:, None, :]) ** 2))
+        s += w
+    return total
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pairwise_crossing_dp_equals_brute_force(seed):
+    """The DP charges each width step by the pair it joins (a deeper neighbour's black only beside a wider lens):
+    its optimum and its reported error are the brute force's over every tiling, computed independently."""
+    rng = np.random.default_rng(300 + seed)
+    U, n = 6, 8
+    epi = rng.random((U, n, 2))
+    widths = (1, 2, 3)
+    transfer = {w: crossing_transfer(U, w, rng) for w in widths}
+    errors = {combo: tiling_error_with_crossing(epi, combo, transfer) for combo in tilings(widths, n)}
+    res = distribute_scanline(epi, widths, error_model="optics", transfer=transfer)
+    chosen = tuple(int(w) for w in res.widths)
+    assert res.error == pytest.approx(min(errors.values()), rel=1e-7, abs=1e-10)
+    assert res.error == pytest.approx(errors[chosen], rel=1e-7, abs=1e-10)
+
+
+def test_regular_and_layout_errors_charge_the_same_pairs():
+    rng = np.random.default_rng(17)
+    U = 6
+    grid = rng.random((U, 2, 11, 3))
+    transfer = {w: crossing_transfer(U, w, rng) for w in (1, 2, 3, 5, 10)}
+    lay = distribute(grid, (1, 2, 3), progress=False, error_model="optics", transfer=transfer)
+    for w in (2, 3):
+        line = tuple([w] * (11 // w) + [1] * (11 % w))
+        expect = sum(tiling_error_with_crossing(grid[:, r], line, transfer) for r in range(2))
+        assert regular_layout(grid, w, error_model="optics", transfer=transfer).error == pytest.approx(expect, rel=1e-7)
+        assert lay.regular_error[w] == pytest.approx(expect, rel=1e-7)
+    layout_rows = [tuple(int(v) for v in lay.scanline_widths(r)) for r in range(2)]
+    expect = sum(tiling_error_with_crossing(grid[:, r], layout_rows[r], transfer) for r in range(2))
+    assert lay.error == pytest.approx(expect, rel=1e-7)
+    assert layout_model_error(grid, lay, error_model="optics", transfer=transfer)[0] == pytest.approx(expect, rel=1e-9)
