@@ -144,7 +144,8 @@ def fit_surface_smoothing(
     :class:`PrintedSurfaceModel` smoothing minimising the rms difference (bounded scalar search over
     [0, ``max_smoothing_mm``], default 10 voxels), the residual there, and the designed sag's for
     comparison (a smoothing that explains the trace no better than the design means the trace
-    cannot tell the layers apart).
+    cannot tell the layers apart). Raises ValueError for a trace too short to tell (fewer than 8 distinct x, or
+    less than half the lens) and when the best fit is the search limit (then it is not a measurement).
     """
     from scipy.optimize import minimize_scalar
 
@@ -156,6 +157,13 @@ def fit_surface_smoothing(
         raise ValueError("the measured profile holds NaN or infinite values")
     if np.any(np.abs(x) > half_width_mm + 1e-9):
         raise ValueError(f"x_mm reaches beyond the lens (|x| <= {half_width_mm:g} mm from its centre)")
+    distinct = np.unique(np.round(x, 9))
+    span = float(distinct[-1] - distinct[0]) if distinct.size else 0.0
+    if distinct.size < 8 or span < half_width_mm:
+        raise ValueError(
+            f"the trace covers {distinct.size} distinct x over {span:g} mm; trace at least half the lens "
+            f"({half_width_mm:g} mm of its {2 * half_width_mm:g} mm) at 8 or more points"
+        )
 
     def rms(model_sag: np.ndarray) -> float:
         d = z - model_sag
@@ -171,4 +179,10 @@ def fit_surface_smoothing(
     lo_b, hi_b = grid[max(0, i - 1)], grid[min(grid.size - 1, i + 1)]
     res = minimize_scalar(cost, bounds=(lo_b, hi_b), method="bounded", options={"xatol": 1e-6})
     best = float(res.x) if res.fun <= costs[i] else float(grid[i])
+    if best >= 0.999 * hi:
+        raise ValueError(
+            f"the fit ran to its search limit ({hi:g} mm of levelling, {hi / voxel_mm:g} voxels): the trace is "
+            "smoother than any levelling the model explains (a filtered trace, or the wrong lens width?); no value "
+            "to put in the profile"
+        )
     return best, cost(best), rms(designed.sag(x))

@@ -53,6 +53,18 @@ def test_fit_surface_command_and_its_refusals(tmp_path, capsys):
     wide.write_text("\n".join(f"{a * 3:.6f},{b:.6f}" for a, b in zip(x, z, strict=True)) + "\n")
     assert main(["fit-surface", str(wide), "--lens-width-mm", "5"]) == 2
     assert "beyond the lens" in capsys.readouterr().err
+    one = tmp_path / "one.csv"  # one x only: nothing to fit, and no recommendation
+    one.write_text("\n".join(f"0.1,{b:.6f}" for b in z[:20]) + "\n")
+    assert main(["fit-surface", str(one), "--lens-width-mm", "5"]) == 2
+    res = capsys.readouterr()
+    assert "distinct x" in res.err and "surface_smoothing_mm =" not in res.out
+    # a trace smoother than the design itself (the designed sag, filtered): the search limit is not a fit
+    smooth = tmp_path / "smooth.csv"
+    zs = d.surface.sag(x) + 0.0123
+    smooth.write_text("\n".join(f"{a:.6f},{b:.6f}" for a, b in zip(x, zs, strict=True)) + "\n")
+    assert main(["fit-surface", str(smooth), "--lens-width-mm", "5"]) == 2
+    res = capsys.readouterr()
+    assert "search limit" in res.err and "surface_smoothing_mm =" not in res.out
 
 
 def test_calibrate_writes_the_lens_strip_guide(tmp_path, capsys):
