@@ -99,7 +99,8 @@ def main() -> None:
         "",
         "Command: `python benchmarks/bench_trace_gain.py`. Printed 100 mm wide with `objet500_connex`: the default "
         "solve (optics model, viewer 600 mm away moving -120..120 mm, the crossing of deeper neighbours' black "
-        "charged at width steps), the same without that charge (`--no-crossing`, the per-lens model alone) and "
+        "charged at width steps, per pair of widths: to the narrower element only), the same without that charge "
+        "(`--no-crossing`, the per-lens model alone) and "
         "the pinhole-optimised solve (the paper's); regular lenticulars have their pixels solved as the default "
         "adaptive print's. Seen by that viewer, 9 positions, through the physical trace of the exported geometry "
         '(`simulate = ["trace", "gray"]` printed with `gray = "luminance"` over a white backlight; '
