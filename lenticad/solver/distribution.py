@@ -59,12 +59,19 @@ from .scheduling import fetch_add
 #: Error models the solver knows: the paper's pinhole box error, and what the built lenses show.
 ERROR_MODELS = ("pinhole", "optics")
 
+#: Two layouts whose objectives differ by less than this part of the scanline's all-bare-pixel objective (plus
+#: :data:`NOISE_PER_SAMPLE` per sample) are a tie: the difference is the sums' rounding, and the README's rule
+#: (the narrowest last element) decides, not the last bit.
+TIE_RELATIVE = 1e-12
+#: A squared error per sample below this (200 dB) is the arithmetic's noise, never a reason to prefer a layout.
+NOISE_PER_SAMPLE = 1e-20
+
 #: Regular lenticulars the paper compares against (Table 1): 2, 5, 10 and 20 views per lens.
 PAPER_REGULAR_VIEWS = (2, 5, 10, 20)
 
 
 @numba.njit(cache=True, nogil=True)
-def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pragma: no cover - compiled
+def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top, tol):  # pragma: no cover - compiled
     """The DP with the last element's width as state: a step between elements of different widths (and
     each print edge) adds a right step cost of the element before it and a left one of the element after it.
 
@@ -75,7 +82,8 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pra
 
     ``best`` (n+1, K), ``bk`` (n+1, K) int64 and ``top`` (n+1, 4K) scratch; ``back`` (n,) receives the
     width indices right to left, ``-1`` after the last. Returns the minimum total (inf when untileable).
-    Ties go to the element before of the same width, then to the narrowest other width. For each end
+    Ties (totals within ``tol`` of each other) go to the element before of the same width, then to the narrowest
+    other width. For each end
     ``e`` the cheapest step out of an element ending there is kept per width for the narrower elements (a prefix
     minimum, ``top[e, :K]``, its width index at ``[e, K:2K]``) and for the wider ones (a suffix minimum,
     ``[e, 2K:3K]`` and ``[e, 3K:]``), so a state costs O(1) instead of O(K): O(K n) in all.
@@ -105,14 +113,14 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pra
                     alt_k = int(top[e0, K + k - 1])
                     if alt_k >= 0:
                         v = top[e0, k - 1] + lt[K + k, e0]
-                        if v < c:
+                        if v < c - tol:
                             c = v
                             arg = alt_k
                 if k < K - 1:
                     alt_k = int(top[e0, 3 * K + k + 1])
                     if alt_k >= 0:
                         v = top[e0, 2 * K + k + 1] + lt[k, e0]
-                        if v < c:
+                        if v < c - tol:
                             c = v
                             arg = alt_k
                 c += obj[k, e0]
@@ -126,7 +134,7 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pra
         for k2 in range(K):
             if e < n and best[e, k2] < np.inf:
                 q = best[e, k2] + rt[k2, e - widths[k2]]
-                if q < v1:
+                if q < v1 - tol:
                     v1, i1 = q, k2
             top[e, k2] = v1
             top[e, K + k2] = i1
@@ -135,7 +143,7 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pra
         for k2 in range(K - 1, -1, -1):
             if e < n and best[e, k2] < np.inf:
                 q = best[e, k2] + rt[K + k2, e - widths[k2]]
-                if q <= v1:  # the narrowest of equals
+                if q <= v1 + tol:  # the narrowest of equals
                     v1, i1 = q, k2
             top[e, 2 * K + k2] = v1
             top[e, 3 * K + k2] = i1
@@ -144,7 +152,7 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top):  # pra
     for k in range(K):
         if best[n, k] < np.inf:
             v = best[n, k] + rt[k, n - widths[k]]
-            if v < final:
+            if v < final - tol:
                 final = v
                 kf = k
     for i in range(n):
@@ -252,6 +260,7 @@ def _choose_lenses(
     elem_w,
     exact_error,
     regular_error,
+    noise_floor,
 ):  # pragma: no cover - compiled
     """The dynamic program of one target scanline ``t`` over its objective ``obj`` (K, n) (step costs
     ``lt`` / ``rt`` with ``steps``), then its chosen widths, exact error (its own table ``exact_r`` and step
@@ -259,11 +268,20 @@ def _choose_lenses(
 
     ``back`` (n,) receives the chosen width indices right to left. Returns their count (0 when no layout
     has a finite objective, which the caller reports). Scratch: ``cost``, ``choice`` (n+1,) and, with
-    ``steps``, ``sbest``, ``sback`` (n+1, K) and ``stop`` (n+1, 4).
+    ``steps``, ``sbest``, ``sback`` (n+1, K) and ``stop`` (n+1, 4K).
+
+    Totals within ``tol = TIE_RELATIVE * (the all-bare-pixel objective) + noise_floor`` are equal (their
+    difference is the last bits of the sums): the narrowest last element wins, as the README says.
     """
     K, n = obj.shape
+    scale = 0.0
+    for s in range(n):
+        v = obj[one_k, s]
+        if v < np.inf:
+            scale += abs(v)
+    tol = TIE_RELATIVE * scale + noise_floor
     if steps:
-        final = _dp_with_steps(obj, lt, rt, widths, dp_mask, n, sbest, sback, back, stop)
+        final = _dp_with_steps(obj, lt, rt, widths, dp_mask, n, sbest, sback, back, stop, tol)
         objective[t] = final
         if not final < np.inf:
             elem_count[t] = 0
@@ -282,7 +300,7 @@ def _choose_lenses(
                 w = widths[k]
                 if w <= e:
                     c = cost[e - w] + obj[k, e - w]
-                    if c < best:
+                    if c < best - tol:
                         best = c
                         arg = k
             cost[e] = best
@@ -317,7 +335,7 @@ def _choose_lenses(
             elif back[m - 2 - i] != k:
                 total += rrow[k if back[m - 2 - i] > k else K + k, s]
         s += w
-    exact_error[t] = total
+    exact_error[t] = total if total > noise_floor else 0.0  # below the arithmetic's noise: a perfect match
     for i in range(regular_k.shape[0]):
         k = regular_k[i]
         w = widths[k]
@@ -337,7 +355,7 @@ def _choose_lenses(
         while s < n:
             acc += exact_r[one_k, s]
             s += 1
-        regular_error[t, i] = acc
+        regular_error[t, i] = acc if acc > noise_floor else 0.0
     return m
 
 
@@ -526,6 +544,7 @@ def _solve_block(
                 elem_w,
                 exact_error,
                 regular_error,
+                NOISE_PER_SAMPLE * U * n * C,
             )
             ref = refs[r]
             s = 0
@@ -615,6 +634,7 @@ def _solve_rows_on(
     one's tables, dynamic program and pixels in one pass in scratch chunk ``ch``, while its centred copy and
     tables are still in that core's cache. The same kernels in the same order as the two-phase form, so the
     same bits. Releases the GIL."""
+    U, _, n, C = grid.shape
     steps = optics and tt.steps[0] != 0
     (xc_t, ref_t, pre_t, pe_t, pu_t, acc_t, pg_t, xbar_t, pv_t, gv_t) = scratch[0]
     (exact_t, wtab_t, ltab_t, rtab_t, cost_t, choice_t, back_t, sbest_t, sback_t, stop_t) = scratch[1]
@@ -685,6 +705,7 @@ def _solve_rows_on(
                 elem_w,
                 exact_error,
                 regular_error,
+                NOISE_PER_SAMPLE * U * n * C,
             )
             s = 0
             for i in range(m):
