@@ -92,6 +92,10 @@ def main() -> None:
         '9 positions; `appearance = "ideal"`, `simulate = ["lenses", "fov_overflow", "voxels"]`. '
         "Mean PSNR (dB) / SSIM of the simulated views against the input light field.",
         "",
+        "**This table is the per-lens model's**, not the print's: the same comparison through the physical trace "
+        "of the exported geometry (printed gray and with an opaque image plane, with the model's numbers and "
+        "the two's agreement beside it) is `benchmarks/bench_trace_gain.py`'s section, *The print as built*.",
+        "",
     ]
     lines += [
         "Columns: **adaptive, default** is `lenticad optimize`'s default solve (the optics model, seen by the "
