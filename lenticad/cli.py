@@ -655,7 +655,7 @@ def _emit_optimize_json(out: Path, layout, t0: float) -> None:
             out,
             layout=layout,
             times_s={"optimize": time.perf_counter() - t0},
-            files=written_files(out, ["layout.json", "layout.npz"]),
+            files=written_files(out, ["layout.json", "layout.npz", "run.json"]),
         )
     )
 
@@ -853,6 +853,8 @@ def run_cmd(
         )
         written = written_files(tmp)  # the staging folder holds exactly what this run writes
     times["total"] = time.perf_counter() - t0
+    if (out / "run.json").is_file():  # the run record, written as the files were published
+        written["run.json"] = (out / "run.json").stat().st_size
     _print_psnr(table)
     console.print(f"wrote layout, simulation, summary.png{' and print files' if export else ''} into {out}")
     if as_json:
@@ -1292,7 +1294,7 @@ def export_cmd(
                 layer_mm=prof.layer_mm,
                 layer_time_s=prof.layer_time_s,
                 times_s={"export": time.perf_counter() - t0},
-                files=written_files(out, manifest_files(manifest)),
+                files=written_files(out, [*manifest_files(manifest), "run.json"]),
             )
         )
 

@@ -74,7 +74,7 @@ def test_optimize_and_export_json(tmp_path, capsys):
     )
     assert code == 0
     doc = json.loads(stdout)
-    assert doc["command"] == "optimize" and set(doc["files"]) == {"layout.json", "layout.npz"}
+    assert doc["command"] == "optimize" and set(doc["files"]) == {"layout.json", "layout.npz", "run.json"}
     assert doc["print"]["error_model"] == "pinhole" and "export" not in doc and "psnr" not in doc
     (tmp_path / "p").mkdir()
     (tmp_path / "p" / "notes.txt").write_text("the shop's own file")
