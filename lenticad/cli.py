@@ -53,9 +53,15 @@ def _root(
     verbose: bool = typer.Option(
         False, "-v", "--verbose", help="Progress bars and messages even when stderr is not a terminal."
     ),
+    wait: bool = typer.Option(
+        False, "--wait", help="When another lenticad command holds the output folder, wait for it instead of refusing."
+    ),
 ) -> None:
     """Content-adaptive lenticular prints: optimal lens layouts from a light field."""
     global console
+    from . import run_record
+
+    run_record.WAIT = wait
     if quiet and verbose:
         raise ParameterError("-q/--quiet and -v/--verbose: give one of them")
     if quiet:
@@ -1021,6 +1027,7 @@ def _export(
     step_writer: str = "lenticad",
     command: str | None = None,
     inputs=(),
+    memory_gb: float | None = None,
 ) -> dict:
     import warnings
 
@@ -1072,6 +1079,7 @@ def _export(
             step=step,
             step_compress=step_compress,
             step_writer=step_writer,
+            memory_gb=memory_gb,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -1217,6 +1225,9 @@ def export_cmd(
     step: bool = StepOpt,
     step_compress: bool = StepCompressOpt,
     step_writer: StepWriterChoice = StepWriterOpt,
+    memory_gb: float | None = typer.Option(
+        None, "--memory-gb", help="Refuse meshes whose estimated size exceeds this (default: the memory available)."
+    ),
     tiling: bool = typer.Option(True, "--tiling/--no-tiling", help="Split a print longer than a strip into strips."),
     dask: str | None = DaskOpt,
     resume: bool = typer.Option(
@@ -1280,6 +1291,7 @@ def export_cmd(
             _v(step_writer),
             command="export",
             inputs=[layout_path],
+            memory_gb=memory_gb,
         )
     console.print(f"wrote print files into {out}")
     if as_json:
@@ -1443,6 +1455,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         run_record.release_output_folder()  # the -o locks this command took (main may run again in this process)
         run_record.ARGV = None
+        run_record.WAIT = False
     # click returns the exit code instead of raising in this mode (130 after Ctrl-C): keep it
     return rv if isinstance(rv, int) and not isinstance(rv, bool) else 0
 

@@ -42,6 +42,8 @@ MAX_HASHED_BYTES = 2**30
 
 #: The command line recorded in ``run.json`` (set by the CLI's ``main``; ``sys.argv`` otherwise).
 ARGV: list[str] | None = None
+#: Wait for a held output folder instead of refusing (the CLI's ``--wait``).
+WAIT = False
 
 
 class FolderInUseError(LenticadError):
@@ -94,6 +96,16 @@ def lock_output_folder(out_dir: Path, command: str = "lenticad") -> bool:
                 holder = json.loads(os.read(fd, 4096).decode("utf-8") or "{}")
             except (OSError, ValueError):
                 holder = {}
+            if WAIT:  # until the holder ends (its lock goes with its process), then as if it had never been there
+                sys.stderr.write(
+                    f"lenticad: waiting for the output folder {out_dir}: in use by lenticad "
+                    f"{holder.get('command', '?')} (pid {holder.get('pid', '?')})\n"
+                )
+                sys.stderr.flush()
+                fcntl.flock(fd, fcntl.LOCK_EX)
+                fcntl.flock(fd, fcntl.LOCK_UN)
+                os.close(fd)
+                continue
             os.close(fd)
             who = f"lenticad {holder.get('command', '?')} (pid {holder.get('pid', '?')} on {holder.get('host', '?')}"
             since = holder.get("since")

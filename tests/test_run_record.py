@@ -156,3 +156,30 @@ def test_two_concurrent_runs_into_one_folder_never_mix(tmp_path):
 )
 def test_file_kinds(command, rel, kind):
     assert file_kind(command, rel) == kind
+
+
+def test_wait_takes_the_folder_once_its_holder_ends(tmp_path, capsys):
+    out = tmp_path / "out"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import time; from lenticad.run_record import lock_output_folder, release_output_folder; "
+            f"lock_output_folder({str(out)!r}, 'export'); print('held', flush=True); time.sleep(3); "
+            f"release_output_folder({str(out)!r})",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        t0 = time.perf_counter()
+        code = main(["--wait", "optimize", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL])
+        err = capsys.readouterr().err
+        assert code == 0, err
+        assert "waiting for the output folder" in err and f"pid {holder.pid}" in err
+        assert holder.wait(timeout=30) == 0 and time.perf_counter() - t0 >= 1.0  # it did wait for the holder
+        assert (out / "layout.json").is_file() and not (tmp_path / ".out.lock").exists()
+    finally:
+        holder.kill()
+        holder.wait()

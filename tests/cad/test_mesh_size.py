@@ -48,3 +48,12 @@ def test_meshes_that_would_not_fit_are_refused_before_any_is_built(tmp_path, lay
     with pytest.raises(ParameterError, match=r"million triangles per strip .* more than --memory-gb 0.001"):
         export_print(layout, profile, tmp_path / "o", tolerance_mm=1e-5, jobs=1, step=False, memory_gb=0.001)
     assert not (tmp_path / "o").exists()
+
+
+def test_export_memory_gb_bounds_the_meshes_from_the_command_line(tmp_path, layout, capsys):
+    save_layout(layout, tmp_path / "l")
+    argv = ["export", str(tmp_path / "l" / "layout.json"), "--tolerance-mm", "1e-5", "--memory-gb", "0.001"]
+    code = main([*argv, "-o", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "more than --memory-gb 0.001" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o").exists()
