@@ -91,20 +91,22 @@ def test_a_failed_publish_leaves_the_folder_as_it_was(tmp_path, capsys, monkeypa
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]  # no staging or backup left
 
 
+def _holder(out, command: str, seconds: float) -> subprocess.Popen:
+    """Another process holding ``out``'s lock as ``command`` for ``seconds`` (then releasing it), once it holds it."""
+    code = (
+        "import time; from lenticad.run_record import lock_output_folder, release_output_folder; "
+        f"lock_output_folder({str(out)!r}, {command!r}); print('held', flush=True); time.sleep({seconds}); "
+        f"release_output_folder({str(out)!r})"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "held"
+    return proc
+
+
 def test_a_second_command_into_a_held_folder_refuses_at_once(tmp_path, capsys):
     out = tmp_path / "out"
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import sys, time; from lenticad.run_record import lock_output_folder; "
-            f"lock_output_folder({str(out)!r}, 'run'); print('held', flush=True); time.sleep(60)",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    holder = _holder(out, "run", 60)
     try:
-        assert holder.stdout.readline().strip() == "held"
         t0 = time.perf_counter()
         code = main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL])
         err = capsys.readouterr().err
@@ -160,19 +162,8 @@ def test_file_kinds(command, rel, kind):
 
 def test_wait_takes_the_folder_once_its_holder_ends(tmp_path, capsys):
     out = tmp_path / "out"
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import time; from lenticad.run_record import lock_output_folder, release_output_folder; "
-            f"lock_output_folder({str(out)!r}, 'export'); print('held', flush=True); time.sleep(3); "
-            f"release_output_folder({str(out)!r})",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    holder = _holder(out, "export", 3)
     try:
-        assert holder.stdout.readline().strip() == "held"
         t0 = time.perf_counter()
         code = main(["--wait", "optimize", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL])
         err = capsys.readouterr().err
