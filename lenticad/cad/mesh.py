@@ -80,9 +80,9 @@ def estimate_triangles(geom: PrintGeometry, strip: Strip, tol_mm: float, samples
     return int(2 * 2 * vertices * len(rows) / len(picks))  # 2 triangles per edge; the print mesh again
 
 
-#: Bytes of memory per triangle a strip's meshing holds at its peak (vertices, indices, the manifold, the STL and
-#: 3MF writers), measured on the export at --tolerance-mm 1e-5 (benchmarks/bench_export.py's layout: about 1 kB,
-#: taken as 2 kB to be safe).
+#: Bytes of memory per triangle a strip's meshing may hold at its peak (float64 vertices and int64 indices, the
+#: manifold's copy, the STL and 3MF writers' buffers): a deliberately generous estimate, not a measurement; it only
+#: decides when an export is refused as too large for the memory.
 MESH_BYTES_PER_TRIANGLE = 2048
 
 
