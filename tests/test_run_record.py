@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from helpers import SAMPLES
@@ -130,18 +131,16 @@ def test_two_concurrent_runs_into_one_folder_never_mix(tmp_path):
         for lf in ("wall_and_discs", "layered_planes")
     ]
     procs = [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c in cmds]
-    results = [(p.wait(timeout=600), p.stderr.read()) for p in procs]
-    codes = sorted(c for c, _ in results)
+    results = [(p.communicate(timeout=600)[1], p.returncode) for p in procs]
+    codes = sorted(c for _, c in results)
     assert codes in ([0, 2], [0, 0]), results  # [0, 0]: the first had finished before the second started
-    refused = [e for c, e in results if c == 2]
-    assert all("in use by lenticad run" in e for e in refused)
+    assert all("in use by lenticad run" in e for e, c in results if c == 2)
     record = read_record(out)
-    (run,) = [record["commands"]["run"]]
+    run = record["commands"]["run"]
     layout = json.loads((out / "layout.json").read_text())
-    assert any(
-        str(SAMPLES / layout["source"].split("/")[-1]) in a or layout["source"].endswith(a.split("/")[-1])
-        for a in run["argv"]
-    )  # noqa: E501
+    # the layout is of the light field whose run the record holds, and so are the recorded inputs
+    assert Path(layout["source"]).name == Path(run["argv"][1]).name
+    assert run["inputs"] and all(k.startswith(layout["source"]) for k in run["inputs"])
     assert set(record["files"]) == set(_files(out)) - {RUN_RECORD}
 
 
