@@ -130,7 +130,10 @@ def test_two_concurrent_runs_into_one_folder_never_mix(tmp_path):
         [sys.executable, "-m", "lenticad", "run", str(SAMPLES / lf), "-o", str(out), *SMALL, "--no-export"]
         for lf in ("wall_and_discs", "layered_planes")
     ]
-    procs = [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c in cmds]
+    procs = [
+        subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, encoding="utf-8", errors="replace")
+        for c in cmds
+    ]  # UTF-8 whatever the locale (CI's is ASCII): the tables hold non-ASCII text
     results = [(p.communicate(timeout=600)[1], p.returncode) for p in procs]
     codes = sorted(c for _, c in results)
     assert codes in ([0, 2], [0, 0]), results  # [0, 0]: the first had finished before the second started
