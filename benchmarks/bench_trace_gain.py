@@ -1,12 +1,14 @@
 """The print as built: adaptive vs best regular vs pinhole-optimised under the physical trace.
 
 Each light field is printed 100 mm wide with the shipped profile (default solve: the optics model,
-viewer 600 mm away moving -120..120 mm) and seen by that viewer (9 positions) through the physical
-trace of the exported geometry (:mod:`lenticad.simulate.trace`): ``printed`` (black resin over a white
-backlight, ``--gray luminance``) and ``ideal`` (an opaque colour image plane under each lens). Every
-regular lenticular has its pixels solved the same way (``--regular-px``); the best one is shown. Beside
-each trace number: the per-lens model's number for the same print (``lenses`` + ``fov_overflow``, and
-``gray`` when printed) and how far the model's views are from the trace's (agreement, mean PSNR).
+viewer 600 mm away moving -120..120 mm; the crossing charge for the gray print, none for an opaque image
+plane) and seen by that viewer (9 positions) through the physical trace of the exported geometry
+(:mod:`lenticad.simulate.trace`): ``printed`` (black resin over a white backlight, ``--gray luminance``)
+and ``ideal`` (an opaque colour image plane under each lens), through the printed lens surface
+(``voxels``) and through the designed one. Every regular lenticular has its pixels solved the same way
+(``--regular-px``); the best one is shown. Beside each trace number: the per-lens model's number for the
+same print (``lenses`` + ``fov_overflow`` + ``voxels``, and ``gray`` when printed) and how far the model's
+views are from the trace's (agreement, mean PSNR).
 
     python benchmarks/bench_trace_gain.py            # samples + ../shared/lightfields (when present)
     python benchmarks/bench_trace_gain.py --quick    # the two samples
@@ -28,64 +30,102 @@ from _results import mean_psnr as _mean  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.lightfield import linear_to_srgb  # noqa: E402
+from lenticad.optics.printed import PrintedSurfaceModel  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
-from lenticad.simulate.report import regular_scene_metrics  # noqa: E402
+from lenticad.simulate.report import regular_scene_metrics, regular_scene_metrics_under  # noqa: E402
 from lenticad.simulate.scene import EFFECTS, Scene, validate_scene  # noqa: E402
 from lenticad.simulate.simulator import metrics, reference_views, simulate_views  # noqa: E402
 from lenticad.simulate.trace import trace_views  # noqa: E402
 from lenticad.solver.lenses import lens_designs  # noqa: E402
 
 APPEARANCES = ("printed", "ideal")
+#: The judges: the trace through the printed lens surface (the layer staircase the printer builds, levelled:
+#: ``voxels``) and through the designed one (the exported files as they are).
+JUDGES = ("printed_surface", "designed_surface")
 
 
 def decisions(on: set[str]) -> list[dict]:
     return [{"effect": e, "on": e in on, "reason": "benchmark"} for e in EFFECTS]
 
 
+def judge_decisions(appearance: str) -> dict[str, list[dict]]:
+    gray = {"gray"} if appearance == "printed" else set()
+    return {"printed_surface": decisions({"trace", "voxels"} | gray), "designed_surface": decisions({"trace"} | gray)}
+
+
+def _scored(views_linear: np.ndarray, ref: np.ndarray) -> dict:
+    m = metrics(linear_to_srgb(np.clip(views_linear, 0, 1)).astype(np.float32), ref)
+    return {"psnr": _mean(m["psnr_db"]), "ssim": float(np.mean(m["ssim"]))}
+
+
 def evaluate(profile, lf, appearance: str, solved: dict) -> dict:
+    """Every print of ``solved`` (name -> (layout, grid)) under both judges; ``default``'s regular lenticulars,
+    aligned image planes and lifted black too."""
     scene = validate_scene(Scene(appearance=appearance, gray="luminance", views=9))
     printed = appearance == "printed"
-    traced = decisions({"trace"} | ({"gray"} if printed else set()))
-    model = decisions({"lenses", "fov_overflow"} | ({"gray"} if printed else set()))
+    judges = judge_decisions(appearance)
+    model = decisions({"lenses", "fov_overflow", "voxels"} | ({"gray"} if printed else set()))
+    surface = PrintedSurfaceModel.from_profile(profile)
     row = {}
     for name, (layout, grid) in solved.items():
         designs = lens_designs(layout, profile)
         ref = reference_views(grid, layout, profile, scene, printed)
-        t0 = time.perf_counter()
-        sim = simulate_views(layout, profile, scene, designs, decisions=traced)
-        trace_s = time.perf_counter() - t0
-        m = metrics(sim.views, ref)
         per_lens = simulate_views(layout, profile, scene, designs, decisions=model)
-        mm = metrics(per_lens.views, ref)
-        agree = metrics(per_lens.views, sim.views)
-        row[name] = {
-            "psnr": _mean(m["psnr_db"]),
-            "ssim": float(np.mean(m["ssim"])),
-            "model_psnr": _mean(mm["psnr_db"]),
-            "agreement": _mean(agree["psnr_db"]),
-            "trace_s": trace_s,
-            "lost": sim.trace["lost_fraction"],
-        }
-        if name == "adaptive":  # the same print with aligned image planes (paper Figure 5a) instead
-            res = trace_views(layout, profile, scene, designs, printed=printed, align="image")
-            m5a = metrics(linear_to_srgb(np.clip(res.views_linear, 0, 1)).astype(np.float32), ref)
-            row["aligned_image"] = {"psnr": _mean(m5a["psnr_db"]), "ssim": float(np.mean(m5a["ssim"]))}
-            if printed:  # and with the black raised into each lens body (build_geometry(black_lift=1))
-                res = trace_views(layout, profile, scene, designs, printed=True, black_lift=1.0)
-                ml = metrics(linear_to_srgb(np.clip(res.views_linear, 0, 1)).astype(np.float32), ref)
-                row["lifted"] = {"psnr": _mean(ml["psnr_db"]), "ssim": float(np.mean(ml["ssim"]))}
-            reg = regular_scene_metrics(layout, profile, scene, grid, ref, traced)
-            best = max(reg, key=lambda w: _mean(reg[w]["psnr_db"]))
-            row["regular"] = {
-                "width": int(best),
-                "psnr": _mean(reg[best]["psnr_db"]),
-                "ssim": float(np.mean(reg[best]["ssim"])),
+        row[name] = {"model_psnr": _mean(metrics(per_lens.views, ref)["psnr_db"])}
+        for judge, dec in judges.items():
+            t0 = time.perf_counter()
+            sim = simulate_views(layout, profile, scene, designs, decisions=dec)
+            trace_s = time.perf_counter() - t0
+            m = metrics(sim.views, ref)
+            row[name][judge] = {
+                "psnr": _mean(m["psnr_db"]),
+                "ssim": float(np.mean(m["ssim"])),
+                "trace_s": trace_s,
+                "agreement": _mean(metrics(per_lens.views, sim.views)["psnr_db"]),
             }
+        if name == "default":  # the same print with aligned image planes (paper Figure 5a) instead
+            kw = dict(printed=printed, printed_surface=surface)
+            res = trace_views(layout, profile, scene, designs, align="image", **kw)
+            row["aligned_image"] = _scored(res.views_linear, ref)
+            if printed:  # and with the black raised into each lens body (build_geometry(black_lift=1))
+                res = trace_views(layout, profile, scene, designs, black_lift=1.0, **kw)
+                row["lifted"] = _scored(res.views_linear, ref)
+            reg = regular_scene_metrics_under(layout, profile, scene, grid, ref, judges)
+            for judge in JUDGES:
+                best = max(reg[judge], key=lambda w: _mean(reg[judge][w]["psnr_db"]))
+                row[f"regular_{judge}"] = {
+                    "width": int(best),
+                    "psnr": _mean(reg[judge][best]["psnr_db"]),
+                    "ssim": float(np.mean(reg[judge][best]["ssim"])),
+                }
             reg_model = regular_scene_metrics(layout, profile, scene, grid, ref, model)
             best_m = max(reg_model, key=lambda w: _mean(reg_model[w]["psnr_db"]))
             row["regular_model"] = {"width": int(best_m), "psnr": _mean(reg_model[best_m]["psnr_db"])}
             row["shape"] = (layout.sampling.columns, layout.rows, layout.sampling.angular_samples)
     return row
+
+
+COMMAND = (
+    "Command: `python benchmarks/bench_trace_gain.py`. Printed 100 mm wide with `objet500_connex`, solved for the "
+    "default viewer (600 mm away moving -120..120 mm). *default*: the default solve for that print: printed gray "
+    "(black columns over a backlight), the optics model with the crossing of deeper neighbours' black charged at "
+    'width steps per pair of widths; with an opaque image plane (`appearance = "ideal"`: nothing below a pixel '
+    "to cross) the optics model alone (`--no-crossing`). *other crossing setting*: the same print solved the "
+    "other way. *pinhole-optimised*: the paper's solve. Regular lenticulars have their pixels solved as the "
+    "default print's; the best one under each judge is shown. Seen by that viewer, 9 positions, through the "
+    'physical trace of the exported geometry (`simulate = ["trace", "gray"]` printed with '
+    '`gray = "luminance"` over a white backlight; `["trace"]` with the opaque colour image plane), '
+    'judged two ways: **through the printed lens surface** (`+ "voxels"`: the layer staircase over the '
+    "lateral voxels, levelled over the profile's `surface_smoothing_mm`, as the printer builds the files; the "
+    "surface the optics solve designs for; main columns) and through the designed surface (the files exactly). "
+    "Mean of the per-view PSNRs (dB) / SSIM against the input light field (converted to gray the same way for "
+    "the printed print). *model*: the per-lens model (`lenses`, `fov_overflow`, `voxels`[, `gray`]) for the "
+    "default print and the best regular one under it; *agreement*: the model's views against the printed-surface "
+    "trace's (mean PSNR). *aligned image planes*: the default layout built with every image surface on one plane "
+    'and the lens vertices stepped (`build_geometry(align="image")`); *black lifted*: each lens pixel\'s black '
+    "column raised above its image surface into the lens body as far as it has room "
+    "(`build_geometry(black_lift=1)`), printed only; both through the printed surface."
+)
 
 
 def main() -> None:
@@ -97,63 +137,58 @@ def main() -> None:
     lines = [
         machine_line(),
         "",
-        "Command: `python benchmarks/bench_trace_gain.py`. Printed 100 mm wide with `objet500_connex`: the default "
-        "solve (optics model, viewer 600 mm away moving -120..120 mm, the crossing of deeper neighbours' black "
-        "charged at width steps, per pair of widths: to the narrower element only), the same without that charge "
-        "(`--no-crossing`, the per-lens model alone) and "
-        "the pinhole-optimised solve (the paper's); regular lenticulars have their pixels solved as the default "
-        "adaptive print's. Seen by that viewer, 9 positions, through the physical trace of the exported geometry "
-        '(`simulate = ["trace", "gray"]` printed with `gray = "luminance"` over a white backlight; '
-        '`["trace"]` with `appearance = "ideal"`: an opaque colour image plane). Mean PSNR (dB) / SSIM '
-        "against the input light field (converted to gray the same way for the printed print). *model*: the "
-        "per-lens model's PSNR for the default print (`lenses`, `fov_overflow`[, `gray`]); *agreement*: the "
-        "model's views against the trace's (mean PSNR). *aligned image planes*: the same adaptive layout built with "
-        'every image surface on one plane and the lens vertices stepped (`build_geometry(align="image")`); '
-        "*black lifted*: the same layout with each lens pixel's black column raised above its image surface into "
-        "the lens body as far as it has room (`build_geometry(black_lift=1)`), printed only.",
+        COMMAND,
         "",
-        "| light field | appearance | print (cols × rows, U) | adaptive, default (trace) | "
-        "adaptive, `--no-crossing` (trace) | best regular (trace) | "
-        "pinhole-optimised (trace) | adaptive, aligned image planes (Fig. 5a, trace) | "
-        "adaptive, black lifted (trace) | "
-        "adaptive − regular (trace) | adaptive − regular (model) | "
-        "agreement adaptive / pinhole (dB) | trace s (adaptive) |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
+        "| light field | appearance | print (cols × rows, U) | adaptive, default | adaptive, other crossing setting | "
+        "best regular | pinhole-optimised | adaptive − regular | adaptive − pinhole | "
+        "designed surface: adaptive / regular / pinhole | adaptive − regular (model) | "
+        "aligned image planes (Fig. 5a) | black lifted | agreement model–trace, adaptive / pinhole (dB) | "
+        "trace s (adaptive) |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---|---:|",
     ]
-    wins = {a: [0, 0, 0] for a in APPEARANCES}
+    P, D = JUDGES
+    wins = {(a, j): [0, 0, 0] for a in APPEARANCES for j in JUDGES}
+    t_start = time.perf_counter()
     for name, path in light_field_sources(args.quick):
         lf = load_lightfield(path)
-        solved = {
-            "adaptive": optimize(lf, profile, width_mm=100.0, progress=False),
-            "per_lens": optimize(lf, profile, width_mm=100.0, progress=False, crossing=False),
-            "pinhole": optimize(lf, profile, width_mm=100.0, progress=False, error_model="pinhole"),
-        }
+        crossing = optimize(lf, profile, width_mm=100.0, progress=False)
+        no_crossing = optimize(lf, profile, width_mm=100.0, progress=False, crossing=False)
+        pinhole = optimize(lf, profile, width_mm=100.0, progress=False, error_model="pinhole")
         for appearance in APPEARANCES:
-            r = evaluate(profile, lf, appearance, solved)
+            default, other = (crossing, no_crossing) if appearance == "printed" else (no_crossing, crossing)
+            r = evaluate(profile, lf, appearance, {"default": default, "other": other, "pinhole": pinhole})
             c, rows, U = r["shape"]
-            a, g, p, q = r["adaptive"], r["regular"], r["pinhole"], r["per_lens"]
-            gain_model = a["model_psnr"] - r["regular_model"]["psnr"]
+            a, o, p = r["default"], r["other"], r["pinhole"]
+            g, gd = r[f"regular_{P}"], r[f"regular_{D}"]
+            rm = r["regular_model"]
             line = (
-                f"| {name} | {appearance} | {c} × {rows}, {U} | {a['psnr']:.2f} / {a['ssim']:.3f} | "
-                f"{q['psnr']:.2f} / {q['ssim']:.3f} | "
-                f"{g['psnr']:.2f} / {g['ssim']:.3f} ({g['width']} px) | {p['psnr']:.2f} / {p['ssim']:.3f} | "
-                f"{r['aligned_image']['psnr']:.2f} / {r['aligned_image']['ssim']:.3f} | "
-                + (f"{r['lifted']['psnr']:.2f} / {r['lifted']['ssim']:.3f} | " if "lifted" in r else "— | ")
-                + f"{a['psnr'] - g['psnr']:+.2f} | {gain_model:+.2f} ({r['regular_model']['width']} px) | "
-                f"{a['agreement']:.1f} / {p['agreement']:.1f} | {a['trace_s']:.2f} |"
+                f"| {name} | {appearance} | {c} × {rows}, {U} | {a[P]['psnr']:.2f} / {a[P]['ssim']:.3f} | "
+                f"{o[P]['psnr']:.2f} / {o[P]['ssim']:.3f} | "
+                f"{g['psnr']:.2f} / {g['ssim']:.3f} ({g['width']} px) | {p[P]['psnr']:.2f} / {p[P]['ssim']:.3f} | "
+                f"{a[P]['psnr'] - g['psnr']:+.2f} | {a[P]['psnr'] - p[P]['psnr']:+.2f} | "
+                f"{a[D]['psnr']:.2f} / {gd['psnr']:.2f} ({gd['width']} px) / {p[D]['psnr']:.2f} | "
+                f"{a['model_psnr'] - rm['psnr']:+.2f} ({rm['width']} px) | "
+                f"{r['aligned_image']['psnr']:.2f} | "
+                + (f"{r['lifted']['psnr']:.2f} | " if "lifted" in r else "— | ")
+                + f"{a[P]['agreement']:.1f} / {p[P]['agreement']:.1f} | {a[P]['trace_s']:.2f} |"
             )
             print(line, flush=True)
             lines.append(line)
-            wins[appearance][0] += 1
-            wins[appearance][1] += a["psnr"] >= g["psnr"]
-            wins[appearance][2] += a["psnr"] >= p["psnr"]
+            for judge, reg in ((P, g), (D, gd)):
+                w = wins[(appearance, judge)]
+                w[0] += 1
+                w[1] += a[judge]["psnr"] >= reg["psnr"]
+                w[2] += a[judge]["psnr"] >= p[judge]["psnr"]
     lines.append("")
-    for appearance, (n, over_regular, over_pinhole) in wins.items():
+    for (appearance, judge), (n, over_regular, over_pinhole) in wins.items():
+        surface = "printed" if judge == P else "designed"
         lines.append(
-            f"- {appearance}: adaptive ahead of the best regular lenticular on {over_regular} of {n} light fields, "
-            f"ahead of the pinhole-optimised print on {over_pinhole} of {n} (under the trace)."
+            f"- {appearance}, through the {surface} lens surface: the default adaptive print ahead of the best "
+            f"regular lenticular on {over_regular} of {n} light fields, ahead of the pinhole-optimised print on "
+            f"{over_pinhole} of {n}."
         )
-    print("\n".join(lines[-2:]))
+    lines.append(f"- whole benchmark: {time.perf_counter() - t_start:.0f} s on this machine.")
+    print("\n".join(lines[-5:]))
     if not args.no_write:
         update_section("The print as built: adaptive vs regular under the physical trace", "\n".join(lines))
 

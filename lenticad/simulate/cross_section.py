@@ -7,6 +7,11 @@ tolerance with facet normals (``exact = False``: the mesh as a shop prints it) o
 surface normal interpolated along each chord (``exact = True``: the designed lens). Segments are
 bucketed by x into bins an eighth of a pixel wide, so a ray only tests the segments of the bins it crosses.
 
+With ``printed`` (a :class:`~lenticad.optics.printed.PrintedSurfaceModel`) every lens arc is the surface the
+printer builds for it instead (the ``voxels`` effect: the layer staircase over the lateral voxels, levelled),
+the same polyline the solve's printed-surface landing tables trace (its nodes, facet normals; the arc's end
+points kept so that the faces stay closed).
+
 With ``image_plane`` the image surface under every pixel is added as *marker* segments (face ``-1``,
 ``column`` the physical pixel): an opaque image plane that ends a ray where it meets it.
 """
@@ -60,8 +65,30 @@ def _facet_normals(p: np.ndarray) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
-def _arc_points(arc: Arc, tol_mm: float, exact: bool) -> tuple[np.ndarray, np.ndarray, float]:
-    """Points (N, 2) along an arc in its loop's direction, the outward normal at each (N, 2), the deviation."""
+def _printed_points(arc: Arc, printed) -> np.ndarray:
+    """(N, 2) the printed surface of ``arc`` (:func:`~lenticad.optics.printed.printed_surface` of its design
+    over the design's aperture) from its start to its end point, both kept exactly."""
+    from ..optics.printed import printed_surface
+
+    d = arc.design
+    poly = printed_surface(d.surface, d.half_width_mm, printed)
+    x_aperture = arc.x_centre - d.decentre_mm  # the printed polyline's x is from the aperture's centre
+    lo, hi = sorted((arc.x_start, arc.x_end))
+    nodes = np.asarray(poly.xs) + x_aperture
+    inner = nodes[(nodes > lo + 1e-9) & (nodes < hi - 1e-9)]
+    xs = np.concatenate([[lo], inner, [hi]])
+    zs = arc.z_top - poly.sag(xs - x_aperture)
+    zs[0], zs[-1] = arc.z(lo), arc.z(hi)
+    p = np.stack([xs, zs], axis=1)
+    return p if arc.x_end > arc.x_start else p[::-1]
+
+
+def _arc_points(arc: Arc, tol_mm: float, exact: bool, printed=None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Points (N, 2) along an arc in its loop's direction, the outward normal at each (N, 2) (empty: use the
+    facets'), the deviation from the design."""
+    if printed is not None:
+        p = _printed_points(arc, printed)
+        return p, np.empty((0, 2)), float(np.max(np.abs(p[:, 1] - arc.z(p[:, 0]))))
     p, dev = sample_arc(arc, tol_mm)
     if not exact:
         return p, np.empty((0, 2)), dev
@@ -72,15 +99,15 @@ def _arc_points(arc: Arc, tol_mm: float, exact: bool) -> tuple[np.ndarray, np.nd
     return p, np.stack([t[:, 1], -t[:, 0]], axis=1), dev
 
 
-def _face_loop(face, tol_mm: float, exact: bool) -> tuple[np.ndarray, np.ndarray, float]:
+def _face_loop(face, tol_mm: float, exact: bool, printed=None) -> tuple[np.ndarray, np.ndarray, float]:
     """Segments (S, 4) and end normals (S, 4) of one face, oriented counter-clockwise."""
     segs, nrms, worst = [], [], 0.0
     for seg in face.segments:
         if isinstance(seg, Arc):
-            p, vn, dev = _arc_points(seg, tol_mm, exact)
+            p, vn, dev = _arc_points(seg, tol_mm, exact, printed)
             worst = max(worst, dev)
             s = np.concatenate([p[:-1], p[1:]], axis=1)
-            if exact:
+            if len(vn):
                 n = np.concatenate([vn[:-1], vn[1:]], axis=1)
             else:
                 fn = _facet_normals(p)
@@ -102,9 +129,10 @@ def _face_loop(face, tol_mm: float, exact: bool) -> tuple[np.ndarray, np.ndarray
 
 
 def cross_section(
-    geom: PrintGeometry, row: int, *, tolerance_mm: float, exact: bool, image_plane: bool
+    geom: PrintGeometry, row: int, *, tolerance_mm: float, exact: bool, image_plane: bool, printed=None
 ) -> CrossSection:
-    """The cross-section of scanline ``row`` at its centre (the content slab of every tile column)."""
+    """The cross-section of scanline ``row`` at its centre (the content slab of every tile column); lens arcs as
+    ``printed`` builds them when given (else designed: ``exact`` or chords of ``tolerance_mm``)."""
     src = geom.source
     segs, nrms, faces, mats = [], [], [], []
     worst = 0.0
@@ -114,7 +142,7 @@ def cross_section(
         loops += list(slab.faces)
     tol = EXACT_TOLERANCE_MM if exact else tolerance_mm
     for f in loops:
-        s, n, dev = _face_loop(f, tol, exact)
+        s, n, dev = _face_loop(f, tol, exact, printed)
         worst = max(worst, dev)
         segs.append(s)
         nrms.append(n)

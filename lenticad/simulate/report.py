@@ -281,6 +281,14 @@ def regular_scene_metrics(
 ) -> dict[str, Any]:
     """``{"<w>": {"psnr_db": [...], "ssim": [...]}}``: every regular lenticular of the layout's baselines, its
     pixels solved with the layout's error model, simulated under the same scene, effects and input."""
+    return regular_scene_metrics_under(layout, profile, scene, grid, ref, {"": decisions}, progress)[""]
+
+
+def regular_scene_metrics_under(
+    layout: Layout, profile, scene, grid: np.ndarray, ref: np.ndarray, decision_sets: dict, progress=None
+) -> dict[str, dict[str, Any]]:
+    """:func:`regular_scene_metrics` under several sets of effects at once (each regular layout solved once):
+    ``{name: {"<w>": metrics}}`` for every ``name: decisions`` of ``decision_sets``."""
     from ..solver.distribution import regular_layout
     from ..solver.landing import profile_transfer
     from ..solver.lenses import lens_designs
@@ -297,7 +305,7 @@ def regular_scene_metrics(
             profile, widths, layout.sampling.angular_samples, model=scene.model, image_surface=scene.image_surface
         )
         viewing = layout_viewing(layout, profile)
-    out: dict[str, Any] = {}
+    out: dict[str, dict[str, Any]] = {name: {} for name in decision_sets}
     for w in widths:
         reg = regular_layout(
             grid,
@@ -309,13 +317,11 @@ def regular_scene_metrics(
             values=layout.values,
             profile=layout.profile,
         )
-        reg_designs = (
-            lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface)
-            if needs_designs(decisions)
-            else {}
-        )
-        reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=[dict(d) for d in decisions])
-        out[str(w)] = metrics(reg_sim.views, ref)
+        need = any(needs_designs(d) for d in decision_sets.values())
+        reg_designs = lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface) if need else {}
+        for name, decisions in decision_sets.items():
+            reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=[dict(d) for d in decisions])
+            out[name][str(w)] = metrics(reg_sim.views, ref)
         if progress:
             progress()
     return out

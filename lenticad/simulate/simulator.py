@@ -70,8 +70,8 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     """
     if scene.simulate != "auto":
         asked = set(scene.simulate)
-        # both only exist in a ray trace (the physical trace handles dispersion itself)
-        needs = [e for e in ("dispersion", "voxels") if e in asked and not (e == "dispersion" and "trace" in asked)]
+        # both only exist in a ray trace (the physical trace handles both itself)
+        needs = [e for e in ("dispersion", "voxels") if e in asked and "trace" not in asked]
         out = []
         for e in EFFECTS:
             if e in asked:
@@ -116,6 +116,7 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
         rules["dispersion"] = (
             _dispersion_rule(scene, layout, designs, lens_widths, F) if lens_widths else (False, "no lenses")
         )
+        rules["voxels"] = _traced_voxels_rule(scene, layout, profile, designs, base, lens_widths)
         return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
     probe = layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
     thr = scene.auto_psnr_db
@@ -157,6 +158,22 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
         for e in ("lenses", "dispersion", "voxels"):
             rules[e] = (False, "no lenses in the layout")
     return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
+
+
+def _traced_voxels_rule(scene: Scene, layout: Layout, profile, designs: dict, base: set[str], lens_widths: list[int]):
+    """(on, why) for the printed lens surface under the trace: a probe (``PROBE_ROWS`` scanlines) traced through
+    the designed and through the printed surfaces."""
+    if not lens_widths:
+        return (False, "no lenses in the layout")
+    probe = layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
+    on = (base & {"gray", "baffles", "rotation"}) | {"trace"}
+    p = _probe_psnr(probe, profile, scene, designs, on, "voxels")
+    thr = scene.auto_psnr_db
+    return (
+        p < thr,
+        f"probe: traced through the designed vs the printed lens surface differ at {p:.1f} dB PSNR "
+        f"(threshold {thr:g} dB)",
+    )
 
 
 def _dispersion_rule(scene: Scene, layout: Layout, designs: dict, lens_widths: list[int], F: float):
@@ -370,6 +387,7 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
         backlight=backlight,
         exact=scene.trace_arcs == "exact",
         tolerance_mm=scene.trace_tolerance_mm,
+        printed_surface=PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None,
     )
     views = res.views_linear
     t0 = st.tick("trace", t0)

@@ -116,6 +116,7 @@ def trace_views(
     tolerance_mm: float = 1e-3,
     align: str = "lenses",
     black_lift: float = 0.0,
+    printed_surface=None,
     progress=None,
 ) -> TraceResult:
     """Trace every scanline of ``layout`` from each of ``scene``'s viewer positions.
@@ -123,7 +124,10 @@ def trace_views(
     ``indices``: the clear (and black) resin's refractive index per colour channel (one for all by default);
     ``backlight`` (rows, n, 3) linear light under each physical pixel (white if None); ``exact`` arcs or the
     export's ``tolerance_mm`` facets; ``align`` the print's (``"lenses"``: vertices on one plane, the export's;
-    ``"image"``: image surfaces on one plane). ``progress(done, total)`` is called per scanline.
+    ``"image"``: image surfaces on one plane); ``printed_surface`` (a
+    :class:`~lenticad.optics.printed.PrintedSurfaceModel`): every lens surface as the printer builds it (the
+    ``voxels`` effect; ``exact`` and ``tolerance_mm`` then do not apply). ``progress(done, total)`` is called
+    per scanline.
     """
     from .trace_kernel import BACKLIGHT, IMAGE
 
@@ -151,7 +155,9 @@ def trace_views(
     lost = 0
     worst = 0.0
     for r in range(rows):
-        cs = cross_section(geom, r, tolerance_mm=tolerance_mm, exact=exact, image_plane=not printed)
+        cs = cross_section(
+            geom, r, tolerance_mm=tolerance_mm, exact=exact, image_plane=not printed, printed=printed_surface
+        )
         worst = max(worst, cs.arc_deviation_mm)
         z_start = cs.z_top_mm + 1e-3
         for vi, xv in enumerate(positions):

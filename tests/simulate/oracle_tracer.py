@@ -103,19 +103,22 @@ def read_stl(path: Path) -> np.ndarray:
 
 
 def slice_stl(tris: np.ndarray, y: float) -> np.ndarray:
-    """(S, 4) segments x0, z0, x1, z1 where the plane ``y`` cuts the triangles."""
-    out = []
-    for t in tris:
-        d = t[:, 1] - y
-        pts = []
-        for a, b in ((0, 1), (1, 2), (2, 0)):
-            if (d[a] < 0) != (d[b] < 0):
-                f = d[a] / (d[a] - d[b])
-                p = t[a] + f * (t[b] - t[a])
-                pts.append((p[0], p[2]))
-        if len(pts) == 2:
-            out.append((*pts[0], *pts[1]))
-    return np.asarray(out)
+    """(S, 4) segments x0, z0, x1, z1 where the plane ``y`` cuts the triangles (those with two crossed edges)."""
+    d = tris[:, :, 1] - y  # (T, 3)
+    pts, crossed = [], []
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        c = (d[:, a] < 0) != (d[:, b] < 0)
+        f = np.where(c, d[:, a] / np.where(c, d[:, a] - d[:, b], 1.0), 0.0)
+        p = tris[:, a] + f[:, None] * (tris[:, b] - tris[:, a])
+        pts.append(p[:, [0, 2]])
+        crossed.append(c)
+    crossed = np.stack(crossed, axis=1)  # (T, 3)
+    keep = crossed.sum(axis=1) == 2
+    pts = np.stack(pts, axis=1)[keep]  # (K, 3 edges, 2)
+    order = np.argsort(~crossed[keep], axis=1, kind="stable")[:, :2]  # the two crossed edges, in edge order
+    first = np.take_along_axis(pts, order[:, :1, None], axis=1)[:, 0]
+    second = np.take_along_axis(pts, order[:, 1:, None], axis=1)[:, 0]
+    return np.concatenate([first, second], axis=1).reshape(-1, 4)
 
 
 def from_stl(clear: Path, black: Path, y_mm: float, profile, n: int) -> HeightField:
@@ -137,15 +140,14 @@ def from_stl(clear: Path, black: Path, y_mm: float, profile, n: int) -> HeightFi
     top[~np.isfinite(top)] = 0.0
     m, pitch = profile.margin_mm, profile.pixel_pitch_mm
     image, thick = np.zeros(n), np.zeros(n)
+    lo, hi = np.minimum(bs[:, 0], bs[:, 2]), np.maximum(bs[:, 0], bs[:, 2])
     for c in range(n):
         xc = m + (c + 0.5) * pitch
-        zs = []
-        for x0, z0, x1, z1 in bs:
-            lo, hi = min(x0, x1), max(x0, x1)
-            if lo <= xc <= hi and hi - lo > 1e-9:
-                zs.append(z0 + (z1 - z0) * (xc - x0) / (x1 - x0))
-        if zs:
-            image[c], thick[c] = max(zs), max(zs) - min(zs)
+        sel = (lo <= xc) & (xc <= hi) & (hi - lo > 1e-9)
+        if np.any(sel):
+            x0, z0, x1, z1 = bs[sel].T
+            zs = z0 + (z1 - z0) * (xc - x0) / (x1 - x0)
+            image[c], thick[c] = zs.max(), zs.max() - zs.min()
     return HeightField(x, top, width, m, pitch, image, thick)
 
 
@@ -193,27 +195,28 @@ def trace(hf: HeightField, eye, targets, n_resin: float, attenuation: float, ste
         mid = p[pi] + 0.5 * step_mm * d[pi]
         T[pi] *= np.where(inres[pi] & hf.black(mid[:, 0], mid[:, 1]), math.exp(-attenuation * step_mm), 1.0)
         p[pi] = p[pi] + step_mm * d[pi]
-        for j in idx[event]:
-            a, b = 0.0, step_mm  # inside(p + a d) == inres[j], inside(p + b d) != inres[j]
+        ev = idx[event]
+        if ev.size:
+            # bisection, all event rays at once: inside(p + a d) == inres, inside(p + b d) != inres
+            a, b = np.zeros(ev.size), np.full(ev.size, step_mm)
             for _ in range(60):
                 c = 0.5 * (a + b)
-                pc = p[j] + c * d[j]
-                if bool(hf.inside(np.array([pc[0]]), np.array([pc[1]]))[0]) == inres[j]:
-                    a = c
-                else:
-                    b = c
-            hit = p[j] + a * d[j]
-            if inres[j]:
-                nb = max(1, int(round(a / 1e-4)))
-                ts = (np.arange(nb) + 0.5) / nb * a
-                pts = p[j] + ts[:, None] * d[j]
-                T[j] *= math.exp(-attenuation * (a / nb) * np.count_nonzero(hf.black(pts[:, 0], pts[:, 1])))
-            nrm = hf.outward_normal(*hit)
-            if float(d[j] @ nrm) > 0:
-                nrm = -nrm
-            n1, n2 = (n_resin, 1.0) if inres[j] else (1.0, n_resin)
-            d[j], crossed = _refract(d[j], nrm, n1, n2)
-            if crossed:
-                inres[j] = not inres[j]
-            p[j] = hit + 1e-8 * d[j]
+                pc = p[ev] + c[:, None] * d[ev]
+                same = hf.inside(pc[:, 0], pc[:, 1]) == inres[ev]
+                a, b = np.where(same, c, a), np.where(same, b, c)
+            for j, aj in zip(ev.tolist(), a.tolist()):
+                hit = p[j] + aj * d[j]
+                if inres[j]:
+                    nb = max(1, int(round(aj / 1e-4)))
+                    ts = (np.arange(nb) + 0.5) / nb * aj
+                    pts = p[j] + ts[:, None] * d[j]
+                    T[j] *= math.exp(-attenuation * (aj / nb) * np.count_nonzero(hf.black(pts[:, 0], pts[:, 1])))
+                nrm = hf.outward_normal(*hit)
+                if float(d[j] @ nrm) > 0:
+                    nrm = -nrm
+                n1, n2 = (n_resin, 1.0) if inres[j] else (1.0, n_resin)
+                d[j], crossed = _refract(d[j], nrm, n1, n2)
+                if crossed:
+                    inres[j] = not inres[j]
+                p[j] = hit + 1e-8 * d[j]
     return value

@@ -91,9 +91,12 @@ def test_auto_is_close_to_all_effects_and_skips_what_does_not_matter(solved):
     auto = simulate_views(layout, profile, scene, designs)
     chosen = {d["effect"] for d in auto.decisions if d["on"]}
     # the print has depth steps (lenses of several widths and bare pixels): auto traces the printed geometry,
-    # which replaces the per-lens model's lenses, overflow and voxels
-    assert "trace" in chosen and not chosen & {"lenses", "fov_overflow", "voxels"}
-    every = ["trace", "baffles", "dispersion"]  # all physical effects of the trace of an ideal-colour print
+    # which replaces the per-lens model's lenses and overflow; the printed lens surface (voxels) is the trace's own
+    # effect then, chosen by a traced probe, with its reason saying so
+    assert "trace" in chosen and not chosen & {"lenses", "fov_overflow"}
+    vox = next(d for d in auto.decisions if d["effect"] == "voxels")
+    assert "traced through the designed vs the printed lens surface" in vox["reason"]
+    every = ["trace", "baffles", "dispersion", "voxels"]  # all physical effects of the trace of an ideal-colour print
     landing._TABLES.clear()
     again = simulate_views(layout, profile, scene, designs, decisions(chosen))  # auto's own simulation, no probes
     assert len(landing._TABLES) == 0 and "trace" in again.timings_s  # no per-lens tables: the trace ran
@@ -104,7 +107,9 @@ def test_auto_is_close_to_all_effects_and_skips_what_does_not_matter(solved):
     assert chosen < set(every)
     assert all(d["reason"] for d in auto.decisions)
     # and the per-lens model it replaced agrees with it on this ideal (opaque image plane) print
-    per_lens = simulate_views(layout, profile, scene, designs, decisions({"lenses", "fov_overflow", "baffles"}))
+    per_lens = simulate_views(
+        layout, profile, scene, designs, decisions({"lenses", "fov_overflow", "baffles"} | (chosen & {"voxels"}))
+    )
     assert psnr_db(float(np.mean((np.clip(per_lens.views, 0, 1) - np.clip(auto.views, 0, 1)) ** 2))) >= 30.0
 
 

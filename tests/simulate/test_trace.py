@@ -123,3 +123,59 @@ def test_dispersion_traces_one_index_per_channel(stepped):
     spread = trace_views(layout, profile, scene, designs, printed=False, indices=(1.40, 1.47, 1.55)).views_linear
     np.testing.assert_array_equal(spread[..., 1], base[..., 1])  # the middle channel keeps the clear's index
     assert not np.allclose(spread[..., 0], base[..., 0]) and not np.allclose(spread[..., 2], base[..., 2])
+
+
+def test_trace_through_the_printed_surface_agrees_with_an_independent_tracer(stepped):
+    """``voxels`` under the trace: every lens surface as the printer builds it (the layer staircase, levelled). The
+    oracle's height field takes the printed polyline's sag over each lens; the designed surface's trace must not
+    pass the same check (the printed surface is what is being tested)."""
+    from lenticad.optics.printed import PrintedSurfaceModel, printed_sag_mm
+
+    layout, profile, designs = stepped
+    model = PrintedSurfaceModel.from_profile(profile)
+    scene = validate_scene(Scene(views=3, rays_per_pixel=RAYS, gray="luminance", path_mm=(-150.0, 150.0)))
+    geom = printed_geometry(layout, profile, designs, gray="luminance", printed=True)
+    _, t_bins, _ = print_thickness_mm(layout.pixels, layout.values, profile, method="luminance")
+    hf = from_designs(layout, designs, t_bins, profile, geom.z_top)
+    s, pitch, m = 0, profile.pixel_pitch_mm, profile.margin_mm
+    for w in layout.scanline_widths(0).tolist():
+        if w > 1:
+            x0, x1 = m + s * pitch, m + (s + w) * pitch
+            sel = (hf.x_mm >= x0) & (hf.x_mm < x1)
+            d = designs[w]
+            hf.top_mm[sel] = geom.z_top - printed_sag_mm(
+                d.surface, d.half_width_mm, model, hf.x_mm[sel] - 0.5 * (x0 + x1)
+            )
+        s += w
+    eyes = [(hf.width_mm / 2 + x, geom.z_top + scene.viewer_distance_mm) for x in scene.positions_mm()]
+    oracle = _oracle_views(hf, profile, eyes)
+    printed = trace_views(layout, profile, scene, designs, printed=True, printed_surface=model).views_linear
+    designed = trace_views(layout, profile, scene, designs, printed=True).views_linear
+    agreement = _agreement_db(printed[:, 0, :, 0], oracle)
+    assert min(agreement) >= 40.0, agreement
+    assert np.mean(_agreement_db(designed[:, 0, :, 0], oracle)) < np.mean(agreement) - 3.0
+
+
+@pytest.mark.smoke
+def test_printed_cross_section_keeps_the_faces_closed_and_follows_the_printed_sag(stepped):
+    from lenticad.optics.printed import PrintedSurfaceModel, printed_sag_mm
+    from lenticad.simulate.cross_section import cross_section
+
+    layout, profile, designs = stepped
+    model = PrintedSurfaceModel.from_profile(profile)
+    geom = printed_geometry(layout, profile, designs, gray="luminance", printed=True)
+    cs = cross_section(geom, 0, tolerance_mm=1e-3, exact=True, image_plane=False, printed=model)
+    for f in np.unique(cs.face):
+        seg = cs.segments[cs.face == f]
+        np.testing.assert_allclose(seg[1:, :2], seg[:-1, 2:], atol=1e-12)  # each segment starts where one ended
+        np.testing.assert_allclose(seg[0, :2], seg[-1, 2:], atol=1e-12)  # and the loop closes
+    # a lens's top nodes lie on the printed surface, not on the design, somewhere by more than a micrometre
+    w, s = 6, 1 + 4 + 4 + 2  # the 6 px lens of ROW starts at physical pixel 11
+    x0 = profile.margin_mm + s * profile.pixel_pitch_mm
+    xc = x0 + 0.5 * w * profile.pixel_pitch_mm
+    d = designs[w]
+    top = cs.segments[(cs.segments[:, 0] > x0 + 1e-6) & (cs.segments[:, 0] < x0 + w * profile.pixel_pitch_mm - 1e-6)]
+    top = top[top[:, 1] > geom.z_top - d.sag_mm - 1e-6]
+    want = geom.z_top - printed_sag_mm(d.surface, d.half_width_mm, model, top[:, 0] - xc)
+    np.testing.assert_allclose(top[:, 1], want, atol=1e-9)
+    assert np.max(np.abs(top[:, 1] - (geom.z_top - d.base_surface.sag(top[:, 0] - xc)))) > 1e-3
