@@ -54,3 +54,17 @@ def light_field_sources(quick: bool) -> list:
     if not quick and shared.is_dir():
         out += [(p.name, p) for p in sorted(shared.iterdir()) if p.is_dir()]
     return out
+
+
+def bench_args(doc: str, quick: bool = True, extra=None):
+    """The arguments every light-field benchmark takes: ``--no-write`` (print only) and, with ``quick``,
+    ``--quick`` (the two samples); ``extra(parser)`` adds a benchmark's own."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    if quick:
+        ap.add_argument("--quick", action="store_true", help="the two shipped samples only")
+    ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
+    if extra is not None:
+        extra(ap)
+    return ap.parse_args()

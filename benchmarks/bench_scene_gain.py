@@ -6,14 +6,13 @@ regular lenticular, all seen through the scene (its effects as shipped; ``auto``
 
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import machine_line, update_section  # noqa: E402
+from _results import bench_args, machine_line, update_section  # noqa: E402
 from _results import mean_psnr as _mean  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
@@ -26,9 +25,7 @@ ZONE_PATH_MM = (-300.0, 300.0)
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
-    args = ap.parse_args()
+    args = bench_args(__doc__, quick=False)
     profile = load_profile()
     lines = [
         machine_line(),

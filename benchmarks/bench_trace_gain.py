@@ -16,7 +16,6 @@ views are from the trace's (agreement, mean PSNR).
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -25,7 +24,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _results import light_field_sources, machine_line, update_section  # noqa: E402
+from _results import bench_args, light_field_sources, machine_line, update_section  # noqa: E402
 from _results import mean_psnr as _mean  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
@@ -129,10 +128,7 @@ COMMAND = (
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
-    args = ap.parse_args()
+    args = bench_args(__doc__)
     profile = load_profile()
     lines = [
         machine_line(),

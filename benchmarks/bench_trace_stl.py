@@ -15,7 +15,6 @@ views, per view over the whole print, averaged over the 9 views of the default v
 
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 import time
@@ -26,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(ROOT / "tests" / "simulate"))
-from _results import light_field_sources, machine_line, update_section  # noqa: E402
+from _results import bench_args, light_field_sources, machine_line, update_section  # noqa: E402
 from oracle_tracer import from_stl, trace  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
@@ -60,10 +59,7 @@ def oracle_views(files: dict, layout, profile, scene) -> np.ndarray:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--no-write", action="store_true", help="print only; leave RESULTS.md alone")
-    args = ap.parse_args()
+    args = bench_args(__doc__)
     profile = load_profile()
     lines = [
         machine_line(),
