@@ -34,7 +34,12 @@ class HeightField:
     black_mm: np.ndarray  # (n,) black thickness below it
 
     def top(self, x):
-        return np.interp(x, self.x_mm, self.top_mm)
+        """The top surface at ``x``, linear between the table's points (a uniform grid), its end values beyond."""
+        step = self.x_mm[1] - self.x_mm[0]
+        f = np.clip((np.asarray(x, dtype=np.float64) - self.x_mm[0]) / step, 0.0, self.x_mm.size - 1.0)
+        i = np.minimum(f.astype(np.int64), self.x_mm.size - 2)
+        t = f - i
+        return self.top_mm[i] * (1.0 - t) + self.top_mm[i + 1] * t
 
     def inside(self, x, z):
         return (x >= 0) & (x <= self.width_mm) & (z >= 0) & (z <= self.top(x))
@@ -162,19 +167,23 @@ def _refract(d, nrm, n1, n2):
     return out / np.linalg.norm(out), True
 
 
-def trace(hf: HeightField, eye, targets, n_resin: float, attenuation: float, step_mm: float = 1e-3):
-    """Transmittance to a white backlight of rays from ``eye`` (x, z) through ``targets`` (R, 2)."""
-    eye = np.asarray(eye, dtype=np.float64)
+def trace(
+    hf: HeightField, eye, targets, n_resin: float, attenuation: float, step_mm: float = 1e-3, max_steps: int = 200000
+):
+    """Transmittance to a white backlight of rays from ``eye`` (x, z), or one eye per ray (R, 2), through
+    ``targets`` (R, 2). A ray still inside after ``max_steps`` steps (trapped in the base by total internal
+    reflection) brings back nothing."""
+    eye = np.broadcast_to(np.asarray(eye, dtype=np.float64), targets.shape)
     d = targets - eye
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     z0 = hf.top_mm.max() + 1e-3
-    p = eye + d * ((eye[1] - z0) / -d[:, 1])[:, None]
+    p = eye + d * ((eye[:, 1] - z0) / -d[:, 1])[:, None]
     R = len(p)
     inres = np.zeros(R, dtype=bool)
     T = np.ones(R)
     value = np.zeros(R)
     active = np.ones(R, dtype=bool)
-    for _ in range(200000):
+    for _ in range(max_steps):
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
@@ -199,7 +208,7 @@ def trace(hf: HeightField, eye, targets, n_resin: float, attenuation: float, ste
         if ev.size:
             # bisection, all event rays at once: inside(p + a d) == inres, inside(p + b d) != inres
             a, b = np.zeros(ev.size), np.full(ev.size, step_mm)
-            for _ in range(60):
+            for _ in range(45):  # 2e-3 mm / 2**45: below a double's resolution at 100 mm
                 c = 0.5 * (a + b)
                 pc = p[ev] + c[:, None] * d[ev]
                 same = hf.inside(pc[:, 0], pc[:, 1]) == inres[ev]
