@@ -39,6 +39,13 @@ def check_print_size(columns: int, rows: int, widths, profile: PrintProfile, vie
     machine's memory."""
     lenses = [w for w in widths if w > 1]
     pitch, line = profile.pixel_pitch_mm, profile.scanline_height_mm
+    tray_mm = float(profile.tray_mm[0])
+    too_wide = [w for w in lenses if w * pitch > tray_mm]
+    if too_wide:
+        raise ParameterError(
+            f"--widths-px: a {too_wide[0]} px lens is {too_wide[0] * pitch:g} mm wide, wider than the printer's "
+            f"{tray_mm:g} mm tray; give widths up to {int(tray_mm // pitch)} px"
+        )
     if lenses and columns < min(lenses):
         raise ParameterError(
             f"--width-mm: the print would be {columns} pixel(s) = {columns * pitch:g} mm wide, narrower than its "

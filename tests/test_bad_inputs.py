@@ -156,6 +156,29 @@ CASES = {
         lambda t: ["simulate", _layout_edit(t, ["solver", "viewing", "distance_mm"], "far")],
         "distance_mm",
     ),
+    "a negative viewer distance (the message names the field, not the Viewing object)": (
+        lambda t: [
+            "optimize",
+            SAMPLES / "layered_planes",
+            "--viewer-distance-mm",
+            "-5",
+            "--viewer-path-mm",
+            "-10,10",
+        ],
+        "viewer distance: expected a finite distance > 0 mm, got -5 mm",
+    ),
+    "a viewer path from > to": (
+        lambda t: ["optimize", SAMPLES / "layered_planes", "--viewer-distance-mm", "500", "--viewer-path-mm", "10,-10"],
+        "viewer path: expected finite positions from <= to (mm), got 10 .. -10",
+    ),
+    "a lens wider than the tray (no advice to print wider than the tray)": (
+        lambda t: ["optimize", SAMPLES / "layered_planes", "--widths-px", "1,1000"],
+        "wider than the printer's 490 mm tray; give widths up to 980 px",
+    ),
+    "a 179 deg field of view (a field-of-view problem, not a rotation one)": (
+        lambda t: ["optimize", SAMPLES / "layered_planes", "--profile", _profile_edit(t, "fov_deg", "179")],
+        "field of view 179 deg",
+    ),
     "viewer with the pinhole model": (
         lambda t: [
             "optimize",

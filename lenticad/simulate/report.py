@@ -354,7 +354,7 @@ def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None
     sim_s = time.perf_counter() - t0
     for name, sec in sim.timings_s.items():
         stages[f"simulation: {name}"] = (True, sec)
-    stages["simulation: effect choice and rest"] = (True, max(0.0, sim_s - sum(sim.timings_s.values())))
+    stages["simulation: rest"] = (True, max(0.0, sim_s - sum(sim.timings_s.values())))
     metrics_all: dict[str, Any] = {}
     if grid is not None:
         t0 = time.perf_counter()

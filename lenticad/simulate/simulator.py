@@ -251,8 +251,13 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
         designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
     designs = designs or {}
     el = elements_of(layout, designs, profile.pixel_pitch_mm, profile.scanline_height_mm, profile.no_lens_skin_mm)
+    t_choose = time.perf_counter()
+    chose = not decisions
     decisions = decisions or choose_effects(scene, layout, designs, profile, el)
+    choose_s = time.perf_counter() - t_choose
     st = Stages({d["effect"] for d in decisions if d["on"]})
+    if chose:  # auto's probes are work of their own, not setup
+        st.timings_s["effect choice (auto's probes)"] = choose_s
     rotation = _rotation(scene, "rotation" in st.on)
     # the design of every element: per width, or per (width, tilt) when the lenses are rotated
     tilt = np.zeros(el.width.size) if rotation is None else rotation.tilt_deg(el.x_centre_mm)
@@ -265,7 +270,7 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
         design_of = rotated_designs(designs, el.width, el.x_centre_mm, rotation)
         lens = el.width != NO_LENS_WIDTH
         el.depth_mm[lens] = [design_of[(int(w), float(t))].thickness_mm for w, t in zip(el.width[lens], tilt[lens])]
-    st.timings_s["setup"] = time.perf_counter() - t_start
+    st.timings_s["setup"] = time.perf_counter() - t_start - (choose_s if chose else 0.0)
     if "trace" in st.on:
         return _traced(layout, profile, scene, designs, el, st, rotation, decisions)
     enc = layout.values

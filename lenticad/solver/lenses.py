@@ -98,15 +98,21 @@ class DesignSpec:
         if int(self.views) != self.views or self.views < 1:
             raise ParameterError(f"views: expected a whole number >= 1, got {self.views}")
         if self.model not in MODELS:
-            raise ParameterError(f"--model: expected one of {', '.join(MODELS)}, got {self.model!r}")
+            raise ParameterError(f"lens model: expected one of {', '.join(MODELS)}, got {self.model!r}")
         if self.image_surface not in IMAGE_SURFACES:
             raise ParameterError(
-                f"--image-surface: expected one of {', '.join(IMAGE_SURFACES)}, got {self.image_surface!r}"
+                f"image surface: expected one of {', '.join(IMAGE_SURFACES)}, got {self.image_surface!r}"
             )
         if self.rays_per_view < 2:
             raise ParameterError(f"rays per view: expected >= 2, got {self.rays_per_view}")
         if not 1 <= self.asphere_terms <= 5:
             raise ParameterError(f"asphere terms: expected 1..5 (a4 .. a12), got {self.asphere_terms}")
+        if self.fov_deg / 2 >= MAX_RAY_ANGLE_DEG:
+            raise ParameterError(
+                f"field of view {self.fov_deg:g} deg: its outermost views would leave the lens at "
+                f"{self.fov_deg / 2:g} deg, beyond the {MAX_RAY_ANGLE_DEG:g} deg a lens is designed for; give a field "
+                f"of view below {2 * MAX_RAY_ANGLE_DEG:g} deg (a profile's [display] fov_deg)"
+            )
         if not (math.isfinite(self.rotation_deg) and abs(self.rotation_deg) + self.fov_deg / 2 < MAX_RAY_ANGLE_DEG):
             raise ParameterError(
                 f"lens rotation {self.rotation_deg:g} deg: with a {self.fov_deg:g} deg field of view the "

@@ -81,11 +81,20 @@ class Viewing:
     far_mm: float | None = None
 
     def __post_init__(self):
-        vals = (self.distance_mm, *self.path_mm, self.pitch_mm, self.fov_deg)
-        if not all(math.isfinite(v) for v in vals) or not self.distance_mm > 0 or self.path_mm[1] < self.path_mm[0]:
-            raise ValueError(f"viewing: expected a finite distance > 0 and a path from <= to, got {self}")
-        if self.far_mm is not None and not (math.isfinite(self.far_mm) and self.far_mm > self.distance_mm):
-            raise ValueError(f"viewing zone: expected a finite far distance > the near one, got {self}")
+        d, (a, b) = self.distance_mm, self.path_mm
+        if not (math.isfinite(d) and d > 0):
+            raise ValueError(f"viewer distance: expected a finite distance > 0 mm, got {d:g} mm")
+        if not (math.isfinite(a) and math.isfinite(b) and a <= b):
+            raise ValueError(f"viewer path: expected finite positions from <= to (mm), got {a:g} .. {b:g}")
+        if not (math.isfinite(self.pitch_mm) and math.isfinite(self.fov_deg)):
+            raise ValueError(
+                f"viewing: the pixel pitch and field of view must be finite, got {self.pitch_mm:g} mm, "
+                f"{self.fov_deg:g} deg"
+            )
+        if self.far_mm is not None and not (math.isfinite(self.far_mm) and self.far_mm > d):
+            raise ValueError(
+                f"viewing zone: expected a finite far distance > the near one ({d:g} mm), got {self.far_mm:g} mm"
+            )
 
     def distances_mm(self) -> tuple[float, ...]:
         """The viewer distances the weights average: the one distance, or the zone's midpoints."""
@@ -174,7 +183,7 @@ def viewing_for(sampling, profile, distance_mm: float | None, path_mm, zone_mm=N
             float(profile.fov_deg),
         )
     except (TypeError, ValueError, IndexError) as exc:
-        raise ParameterError(f"viewer: {exc}") from None
+        raise ParameterError(str(exc)) from None
 
 
 def check_viewer_model(error_model: str, distance_mm, path_mm) -> None:

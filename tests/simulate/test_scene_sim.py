@@ -180,6 +180,9 @@ def test_cli_scene_report(tmp_path, capsys, solved):
     assert (out / "crosstalk.png").exists() == lenses_on == (out / "viewing_angle.png").exists()
     stages = {st["stage"]: st for st in result["stages"]}
     assert stages["crosstalk figures"]["ran"] == lenses_on
+    # auto's probes are booked as their own stage, not as setup
+    assert stages["simulation: effect choice (auto's probes)"]["seconds"] > 0
+    assert "simulation: effect choice (auto's probes)" in report
     assert sum(st["seconds"] for st in result["stages"]) == pytest.approx(result["wall_s"], rel=1e-6)
     assert len(list((out / "scene_views").glob("*.png"))) == 4
     capsys.readouterr()
@@ -381,8 +384,8 @@ def test_shipped_example_scenes_run(tmp_path, capsys, solved, name):
     sc = load_scene(None if name == "auto" else scene)
     if sc.simulate != "auto":
         asked = set(sc.simulate)
-        # dispersion and voxels need the per-lens ray trace, unless the physical trace handles dispersion
-        if "voxels" in asked or ("dispersion" in asked and "trace" not in asked):
+        # dispersion and voxels need the per-lens ray trace, unless the physical trace handles them
+        if ("voxels" in asked or "dispersion" in asked) and "trace" not in asked:
             asked |= {"lenses"}
         assert {e for e, v in on.items() if v} == asked
     assert (out / "report.md").is_file() and len(result["metrics"]["adaptive"]["psnr_db"]) == sc.views
