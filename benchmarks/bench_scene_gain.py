@@ -31,11 +31,12 @@ def main() -> None:
         machine_line(),
         "",
         "Command: `python benchmarks/bench_scene_gain.py`. Each sample printed 100 mm wide; *solved for the scene*: "
-        "`lenticad optimize --scene SCENE.toml` (the scene's viewer); *default*: the default solve (600 mm, "
-        "-120..120 mm). Each is simulated as `lenticad simulate --scene SCENE.toml` does (the scene's effects as "
-        "shipped; the effects the adaptive print ran are used for every regular lenticular, whose pixels are "
-        "solved with the same model and viewer). *solved for the zone*: `--viewing-zone-mm 400-2000 "
-        "--viewer-path-mm -300,300` (a wall print's passers-by). Mean PSNR (dB) against the input light field.",
+        "`lenticad optimize --scene SCENE.toml` (the scene's viewer; the crossing charge for a gray print, none "
+        "under an opaque image plane); *default*: the default solve (600 mm, -120..120 mm, crossing charged). Each "
+        "is simulated as `lenticad simulate --scene SCENE.toml` does (the scene's effects as shipped; the effects "
+        "the adaptive print ran are used for every regular lenticular, whose pixels are solved with the same model "
+        "and viewer). *solved for the zone*: `--viewing-zone-mm 400-2000 --viewer-path-mm -300,300` (a wall "
+        "print's passers-by; crossing as for the scene). Mean PSNR (dB) against the input light field.",
         "",
         "| scene | sample | effects run (solved for the scene) | solved for the scene | best regular | "
         "default print | best regular (default's viewer) | solved for the zone | best regular (zone) |",
@@ -47,10 +48,14 @@ def main() -> None:
             scene = load_scene(scene_path)
             for sample in ("layered_planes", "wall_and_discs"):
                 lf = load_lightfield(ROOT / "samples" / sample)
-                told = dict(viewer_distance_mm=scene.viewer_distance_mm, viewer_path_mm=scene.path_mm)
+                # as `optimize --scene` does: no crossing charge under an opaque image plane (nothing to cross)
+                crossing = scene.appearance == "printed"
+                told = dict(
+                    viewer_distance_mm=scene.viewer_distance_mm, viewer_path_mm=scene.path_mm, crossing=crossing
+                )
                 cells = []
                 effects = ""
-                zone = dict(viewing_zone_mm=ZONE_MM, viewer_path_mm=ZONE_PATH_MM)
+                zone = dict(viewing_zone_mm=ZONE_MM, viewer_path_mm=ZONE_PATH_MM, crossing=crossing)
                 for kw in (told, {}, zone):
                     layout, grid = optimize(lf, profile, width_mm=100.0, progress=False, **kw)
                     res = run_scene(layout, profile, scene, Path(tmp) / f"{scene_path.stem}_{sample}", grid)

@@ -406,10 +406,12 @@ def parse_zone(text: str | None) -> tuple[float, float] | None:
 
 
 CrossingOpt = typer.Option(
-    True,
+    None,
     "--crossing/--no-crossing",
     help="With --error-model optics: charge at every width step the light a deeper neighbour's black absorbs "
-    "(the print as built, measured by the physical trace; default on).",
+    "(the print as built, measured by the physical trace). Default: on for a gray print (black columns over a "
+    "backlight); off when --scene prints an opaque image plane (appearance = \"ideal\": nothing below a pixel "
+    "to cross).",
 )
 SolveSceneOpt = typer.Option(
     None,
@@ -435,6 +437,18 @@ def viewer_of_scene(
 
     sc = load_scene(scene)
     return sc.viewer_distance_mm, f"{sc.path_mm[0]!r},{sc.path_mm[1]!r}"
+
+
+def crossing_of_scene(scene: Path | None, crossing: bool | None) -> bool:
+    """Whether the solve charges the crossing of deeper neighbours' black: as told, else on unless ``scene``
+    prints an opaque image plane (``appearance = "ideal"``), under which no ray reaches a neighbour's column."""
+    if crossing is not None:
+        return bool(crossing)
+    if scene is None:
+        return True
+    from .simulate.scene import load_scene
+
+    return load_scene(scene).appearance == "printed"
 
 
 ErrorModelOpt = typer.Option(
@@ -540,7 +554,7 @@ def optimize_cmd(
     viewer_path_mm: str | None = ViewerPathOpt,
     scene: Path | None = SolveSceneOpt,
     viewing_zone_mm: str | None = ViewingZoneOpt,
-    crossing: bool = CrossingOpt,
+    crossing: bool | None = CrossingOpt,
     regular_px: int | None = RegularPxOpt,
     model: ModelChoice = ModelOpt,
     image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
@@ -555,6 +569,7 @@ def optimize_cmd(
     viewer_distance_mm, viewer_path_mm = viewer_of_scene(
         scene, viewer_distance_mm, viewer_path_mm, error_model, viewing_zone_mm
     )
+    crossing = crossing_of_scene(scene, crossing)
     from .layout import save_layout
 
     if dask is not None and block_rows is None and memory_gb is None:
@@ -752,7 +767,7 @@ def run_cmd(
     viewer_path_mm: str | None = ViewerPathOpt,
     scene: Path | None = SolveSceneOpt,
     viewing_zone_mm: str | None = ViewingZoneOpt,
-    crossing: bool = CrossingOpt,
+    crossing: bool | None = CrossingOpt,
     regular_px: int | None = RegularPxOpt,
     name: str = NameOpt,
     tolerance_mm: float = ToleranceOpt,
@@ -781,6 +796,7 @@ def run_cmd(
     viewer_distance_mm, viewer_path_mm = viewer_of_scene(
         scene, viewer_distance_mm, viewer_path_mm, error_model, viewing_zone_mm
     )
+    crossing = crossing_of_scene(scene, crossing)
     check_name(name)
     if jobs is not None and jobs < 1:
         raise ParameterError(f"--jobs: expected >= 1, got {jobs}")

@@ -69,3 +69,20 @@ def test_a_colour_backlit_print_is_scored_against_the_colour_light_field(tmp_pat
     for name in ("colour_backlit", "gallery"):
         run_scene(layout, profile, load_scene(SAMPLES / "scenes" / f"{name}.toml"), tmp_path / name, grid)
     assert asked == [False, True]
+
+
+def test_a_scene_with_an_opaque_image_plane_is_solved_without_the_crossing_charge(tmp_path, capsys):
+    """No ray reaches a neighbour's black under an opaque image plane: solving for such a scene charges no
+    crossing unless told to; a gray scene (and no scene) charges it."""
+
+    def crossing(out, *extra):
+        argv = ["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / out, "--width-mm", "20", *extra]
+        code, _, err = run(argv, capsys)
+        assert code == 0, err
+        return json.loads((tmp_path / out / "layout.json").read_text())["solver"]["crossing_black_mm"]
+
+    opaque = SAMPLES / "scenes" / "dispersion.toml"  # appearance = "ideal"
+    assert crossing("ideal", "--scene", opaque) is None
+    assert crossing("ideal_told", "--scene", opaque, "--crossing") > 0
+    assert crossing("gray", "--scene", GALLERY) > 0  # appearance = "printed"
+    assert crossing("none") > 0 and crossing("none_off", "--no-crossing") is None
