@@ -104,7 +104,7 @@ def main() -> None:
                 ref = oracle_views(files, layout, profile, scene)
             ours = trace_views(layout, profile, scene, designs, printed=True, exact=False, tolerance_mm=tol)
             kept = np.arange(ROW_STEP // 2, layout.rows, ROW_STEP)
-            a = linear_to_srgb(np.clip(ours.views_linear[:, kept, :, 0], 0, 1))
+            a = linear_to_srgb(np.clip(ours.views_linear[..., 0][:, kept], 0, 1))  # (V, K, n): one index at a time
             b = linear_to_srgb(np.clip(ref[:, kept], 0, 1))
             per_view = [psnr_db(float(np.mean((a[v] - b[v]) ** 2))) for v in range(len(a))]
             worst_all = min(worst_all, float(np.mean(per_view)))
