@@ -410,7 +410,7 @@ CrossingOpt = typer.Option(
     "--crossing/--no-crossing",
     help="With --error-model optics: charge at every width step the light a deeper neighbour's black absorbs "
     "(the print as built, measured by the physical trace). Default: on for a gray print (black columns over a "
-    "backlight); off when --scene prints an opaque image plane (appearance = \"ideal\": nothing below a pixel "
+    'backlight); off when --scene prints an opaque image plane (appearance = "ideal": nothing below a pixel '
     "to cross).",
 )
 SolveSceneOpt = typer.Option(
