@@ -306,6 +306,7 @@ def regular_scene_metrics_under(
         )
         viewing = layout_viewing(layout, profile)
     out: dict[str, dict[str, Any]] = {name: {} for name in decision_sets}
+    need = any(needs_designs(d) for d in decision_sets.values())
     for w in widths:
         reg = regular_layout(
             grid,
@@ -317,7 +318,6 @@ def regular_scene_metrics_under(
             values=layout.values,
             profile=layout.profile,
         )
-        need = any(needs_designs(d) for d in decision_sets.values())
         reg_designs = lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface) if need else {}
         for name, decisions in decision_sets.items():
             reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=[dict(d) for d in decisions])

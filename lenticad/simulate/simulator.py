@@ -46,6 +46,11 @@ def layout_rows(layout: Layout, rows) -> Layout:
     )
 
 
+def _probe_rows(layout: Layout) -> Layout:
+    """The ``PROBE_ROWS`` scanlines spread over the print that ``auto``'s probes simulate."""
+    return layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
+
+
 def _probe_psnr(layout, profile, scene, designs, on: set[str], extra: str) -> float:
     """PSNR between the views of a few middle scanlines simulated with and without ``extra``."""
 
@@ -118,7 +123,7 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
         )
         rules["voxels"] = _traced_voxels_rule(scene, layout, profile, designs, base, lens_widths)
         return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
-    probe = layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
+    probe = _probe_rows(layout)
     thr = scene.auto_psnr_db
     if lens_widths:
         p = _probe_psnr(probe, profile, scene, designs, base, "lenses")
@@ -165,7 +170,7 @@ def _traced_voxels_rule(scene: Scene, layout: Layout, profile, designs: dict, ba
     the designed and through the printed surfaces."""
     if not lens_widths:
         return (False, "no lenses in the layout")
-    probe = layout_rows(layout, np.unique(np.rint(np.linspace(0, layout.rows - 1, min(layout.rows, PROBE_ROWS)))))
+    probe = _probe_rows(layout)
     on = (base & {"gray", "baffles", "rotation"}) | {"trace"}
     p = _probe_psnr(probe, profile, scene, designs, on, "voxels")
     thr = scene.auto_psnr_db
