@@ -18,6 +18,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from . import run_record  # with the CLI itself: a Ctrl-C in main() must not land in an unguarded import
 from .exceptions import LenticadError, ParameterError
 from .interrupts import raise_if_interrupted, recording_interrupts
 
@@ -59,7 +60,6 @@ def _root(
 ) -> None:
     """Content-adaptive lenticular prints: optimal lens layouts from a light field."""
     global console
-    from . import run_record
 
     run_record.WAIT = wait
     if quiet and verbose:
@@ -1444,8 +1444,6 @@ def main(argv: list[str] | None = None) -> int:
         if (a in ("-o", "--out") and i + 1 < len(args) and not args[i + 1].strip()) or a == "--out=":
             errors.print("lenticad: error: -o/--out: expected an output folder, got an empty name", markup=False)
             return 2
-    from . import run_record
-
     run_record.ARGV = list(args)
     try:
         with recording_interrupts():
