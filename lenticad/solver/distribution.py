@@ -196,7 +196,6 @@ def _scanline_tables(
     bin_wt,
     weighted,
     spatial_weight,
-    optics,
     steps,
     tt,
 ):  # pragma: no cover - compiled
@@ -207,7 +206,7 @@ def _scanline_tables(
     finite = centre_with_energy(grid, row, xc, ref, pe)
     if not finite:
         return False
-    if optics:
+    if bin_ptr is None:  # the optics model: see _solve_rows_on
         wout = wtab if weighted else exact  # the kernel writes these only when asked to
         lout = ltab if steps else exact
         rout = rtab if steps else exact
@@ -385,12 +384,12 @@ def _solve_block(
     pixels,
     finite,
     threads,
-    optics,
     tt,
     work,
 ):  # pragma: no cover - compiled
     """Solve the block of scanlines ``row0 .. row0+rows-1`` of ``grid`` (targets ``target_lo .. target_hi-1``
     of the block, the rest their window's halo)."""
+    optics = bin_ptr is None  # see _solve_rows_on
     U, _, n, C = grid.shape
     K = widths.shape[0]
     max_w = 1
@@ -472,7 +471,6 @@ def _solve_block(
                 bin_wt,
                 weighted,
                 spatial_weight,
-                optics,
                 steps,
                 tt,
             )
@@ -625,7 +623,6 @@ def _solve_rows_on(
     regular_error,
     pixels,
     finite,
-    optics,
     tt,
     scratch,
     taken,
@@ -633,7 +630,12 @@ def _solve_rows_on(
     """One thread's share of :func:`_solve_rows`: scanlines taken from ``taken`` until none is left, each
     one's tables, dynamic program and pixels in one pass in scratch chunk ``ch``, while its centred copy and
     tables are still in that core's cache. The same kernels in the same order as the two-phase form, so the
-    same bits. Releases the GIL."""
+    same bits. Releases the GIL.
+
+    The optics model is solved when ``bin_ptr`` (the pinhole model's angular bins) is None: numba then
+    prunes the pinhole model's branches before typing them, so a run compiles only its own model's kernels
+    (a flag argument would compile both)."""
+    optics = bin_ptr is None
     U, _, n, C = grid.shape
     steps = optics and tt.steps[0] != 0
     (xc_t, ref_t, pre_t, pe_t, pu_t, acc_t, pg_t, xbar_t, pv_t, gv_t) = scratch[0]
@@ -671,7 +673,6 @@ def _solve_rows_on(
             bin_wt,
             weighted,
             spatial_weight,
-            optics,
             steps,
             tt,
         )
@@ -919,13 +920,14 @@ def _run_block(
     pixels = np.zeros((t, n, C)) if pixels_out is None else pixels_out
     finite = np.ones(halo_hi - halo_lo, dtype=np.bool_)
     tt = transfer if transfer is not None else empty_tables()
-    common = (widths, width_ptr, bin_ptr, bin_u, bin_wt, dp_mask, weight is not None, 0.5 if weight is None else weight)
+    bins = None if transfer is not None else bin_ptr  # None: the optics model (see _solve_rows_on)
+    common = (widths, width_ptr, bins, bin_u, bin_wt, dp_mask, weight is not None, 0.5 if weight is None else weight)
     outputs = (elem_w, elem_count, objective, exact_error, regular_error, pixels, finite)
     if window == 0 and not two_phase:  # each scanline its own target: tables, program and pixels in one pass
         if scratch is None or scratch[0][0].shape[0] < numba.get_num_threads():
             scratch = rows_scratch(grid.shape, widths, weight is not None, transfer)
         taken = np.zeros(2, dtype=np.int64) if taken is None else taken
-        _solve_rows(block, row0, t, *common, regular_k, one_k, *outputs, transfer is not None, tt, scratch, taken)
+        _solve_rows(block, row0, t, *common, regular_k, one_k, *outputs, tt, scratch, taken)
     else:
         _solve_block(
             block,
@@ -939,7 +941,6 @@ def _run_block(
             one_k,
             *outputs,
             numba.get_num_threads(),
-            transfer is not None,
             tt,
             np.empty(0) if work is None else work,
         )

@@ -401,8 +401,11 @@ def column_prefix(xc, pu):  # pragma: no cover - compiled
     rows = pu.reshape((C * U, n + 1))
     src = xc.reshape((C * U, n))
     full = C * U - (C * U) % CHAINS
-    for r in range(C * U):
-        rows[r, 1:] = src[r]
+    for r in range(C * U):  # element by element: an array-to-slice copy compiles numba's shape-mismatch error
+        line = rows[r]
+        srow = src[r]
+        for col in range(n):
+            line[col + 1] = srow[col]
     for r0 in range(0, full, CHAINS):
         _prefix_chains(rows[r0 : r0 + CHAINS], n)
     for r in range(full, C * U):

@@ -415,15 +415,15 @@ def scratch_size(max_width: int, angular_samples: int) -> int:
 
 
 @numba.njit(cache=True, nogil=True)
-def box_qp(Hinv, h0, w, pstar, p, work, bound, warm, use_warm):  # pragma: no cover - compiled
+def box_qp(Hinv, h0, w, pstar, p, work, bound, warm):  # pragma: no cover - compiled
     """Minimise ``1/2 pᵀHp - gᵀp`` over ``0 <= p <= 1`` in place, from its unconstrained minimiser
     ``pstar`` (w,) ``= H⁻¹g`` and ``Hinv = H⁻¹`` (``Hinv[h0:h0+w*w]``, (w, w) SPD).
 
     Primal active-set method. With the variables ``B`` held at their bounds ``v``, the minimiser is
     ``z = pstar + H⁻¹[:, B] lam`` with ``H⁻¹[B, B] lam = v - pstar[B]``, and ``lam`` is the gradient on
     ``B`` (the KKT multipliers): each step costs a ``|B|``-sized solve, not a factorisation of the
-    free block. From the clipped start (or, with ``use_warm``, the bound set ``warm`` (w,) of the lens
-    one column to the left, -1/0/+1): step to the first bound ``z`` crosses and hold it there, or at
+    free block. From the bound set ``warm`` (w,: -1 at 0, +1 at 1, 0 free; the lens one column to the left's, or
+    zeros: the clipped start): step to the first bound ``z`` crosses and hold it there, or at
     ``z`` release the bound variable whose multiplier has the wrong sign; stop at the KKT point (finite
     for a strictly convex QP; capped, then clipped). ``work`` holds at least ``w*w + 6w`` floats and
     ``bound`` ``w`` int64; ``warm`` receives the final bound set. The result depends only on the final bound set.
@@ -435,7 +435,7 @@ def box_qp(Hinv, h0, w, pstar, p, work, bound, warm, use_warm):  # pragma: no co
     z = work[w * w + 4 * w : w * w + 5 * w]
     for j in range(w):
         v = pstar[j]
-        if use_warm and warm[j] != 0.0:
+        if warm[j] != 0.0:
             state[j] = warm[j]
             p[j] = 0.0 if warm[j] < 0.0 else 1.0
         elif not (v > 0.0):  # also NaN
@@ -541,15 +541,14 @@ def lens_solve(
     p,
     g,
     warm,
-    use_warm,
 ):  # pragma: no cover - compiled
     """Bounded pixel values ``p`` (C, >= w) of one lens of width index ``k`` from its column mean ``xbar`` (C, U),
     through the :class:`TransferTables` ``tt``.
 
     Returns ``sum_c sum_u (xbar - M p)**2``, the angular residual of one column (the pixel path; the error
     tables, step costs included, are :func:`optics_error_table`'s batched form of the same arithmetic).
-    ``g`` (:func:`scratch_size`) is scratch; ``warm`` (C, >= w) the active sets carried from the
-    previous lens of this width (:func:`box_qp`), used when ``use_warm``.
+    ``g`` (:func:`scratch_size`) is scratch; ``warm`` (C, >= w) the active sets to start from (:func:`box_qp`;
+    zeros: the clipped start), overwritten with the final ones.
     """
     C, U = xbar.shape
     m0 = tt.mat_ptr[k]
@@ -574,7 +573,7 @@ def lens_solve(
             pst = g[:w]
             for j in range(w):
                 pst[j] = pc[j]
-            box_qp(tt.Hinv, h0, w, pst, pc, g[w + U :], np.empty(w, np.int64), warm[c], use_warm)
+            box_qp(tt.Hinv, h0, w, pst, pc, g[w + U :], np.empty(w, np.int64), warm[c])
         res = g[r0 : r0 + U]
         for u in range(U):
             res[u] = xc_[u]
@@ -762,7 +761,7 @@ def optics_error_table(
                     if outside[t] != 0.0:  # the exact bounded solve for this position (NaN counts as outside)
                         for j in range(w):
                             pst[j] = P[j, t]
-                        box_qp(tt.Hinv, h0, w, pst, pcol, work, ibound, warm[c], True)
+                        box_qp(tt.Hinv, h0, w, pst, pcol, work, ibound, warm[c])
                         for j in range(w):
                             P[j, t] = pcol[j]
                 for u in range(U):  # R[u] = X[u] - sum_j M[u, j] P[j]
@@ -876,7 +875,6 @@ def optics_lens_pixels(
         p,
         g,
         warm,
-        False,
     )
     for j in range(w):
         for c in range(C):

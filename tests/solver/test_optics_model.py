@@ -375,9 +375,9 @@ def test_box_qp_finds_the_kkt_point_from_any_warm_start(w, seed, spread, warm_ki
         "all_high": np.ones(w),
     }[warm_kind]
     results = []
-    for use_warm, start in ((False, np.zeros(w)), (True, warm.copy())):
+    for start in (np.zeros(w), warm.copy()):  # the clipped start, then the warm bound set
         p = np.empty(w)
-        box_qp(Hinv.ravel(), 0, w, pstar, p, np.empty(w * w + 6 * w), np.empty(w, np.int64), start, use_warm)
+        box_qp(Hinv.ravel(), 0, w, pstar, p, np.empty(w * w + 6 * w), np.empty(w, np.int64), start)
         assert np.all((p >= 0) & (p <= 1))
         grad = H @ p - g
         scale = np.abs(g).max() + 1.0
