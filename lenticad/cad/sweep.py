@@ -169,6 +169,16 @@ def _clean_loops(pts, off):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _grown(a, n, size):  # pragma: no cover - compiled
+    """A new array of ``size`` elements of ``a``'s type holding ``a[:n]`` first (the rest unset). Element by
+    element: an array-to-slice copy compiles numba's shape-mismatch error formatting (seconds per kernel)."""
+    out = np.empty(size, a.dtype)
+    for i in range(n):
+        out[i] = a[i]
+    return out
+
+
+@numba.njit(cache=True)
 def _refine(U, order, xs_sorted, loop_idx, loop_off, eps):  # pragma: no cover - compiled
     """Split every edge of every loop at the plane's points lying on it.
 
@@ -208,19 +218,13 @@ def _refine(U, order, xs_sorted, loop_idx, loop_off, eps):  # pragma: no cover -
                 if cr * cr > 64.0 * eps * eps * L2:  # candidates: near the edge; kept below if near its piece
                     continue
                 if k == ts.shape[0]:
-                    ts2 = np.empty(2 * k, np.float64)
-                    ids2 = np.empty(2 * k, np.int64)
-                    ts2[:k] = ts
-                    ids2[:k] = ids
-                    ts, ids = ts2, ids2
+                    ts, ids = _grown(ts, k, 2 * k), _grown(ids, k, 2 * k)
                 ts[k] = t
                 ids[k] = q
                 k += 1
             if n + k + 2 > cap:
                 cap = 2 * (n + k + 2)
-                out2 = np.empty(cap, np.int64)
-                out2[:n] = out[:n]
-                out = out2
+                out = _grown(out, n, cap)
             start[e_out] = n
             e_out += 1
             out[n] = pa
@@ -263,9 +267,7 @@ def _refine(U, order, xs_sorted, loop_idx, loop_off, eps):  # pragma: no cover -
         e_out += 1
         if n + 1 > cap:
             cap = 2 * (n + 1)
-            out2 = np.empty(cap, np.int64)
-            out2[:n] = out[:n]
-            out = out2
+            out = _grown(out, n, cap)
         out[n] = loop_idx[a0]
         n += 1
     return out[:n], start

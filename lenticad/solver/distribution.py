@@ -545,7 +545,7 @@ def _solve_block(
                 NOISE_PER_SAMPLE * U * n * C,
             )
             ref = refs[r]
-            s = 0
+            s = np.int64(0)  # not the literal 0: one compiled optics_lens_pixels, not two
             for i in range(m):
                 k = back[m - 1 - i]
                 w = widths[k]
@@ -708,7 +708,7 @@ def _solve_rows_on(
                 regular_error,
                 NOISE_PER_SAMPLE * U * n * C,
             )
-            s = 0
+            s = np.int64(0)  # not the literal 0: one compiled optics_lens_pixels, not two
             for i in range(m):
                 k = back[m - 1 - i]
                 w = widths[k]

@@ -728,9 +728,11 @@ def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = Tr
         return design_lens(replace(spec, rotation_deg=-spec.rotation_deg), width_mm, use_cache=use_cache).mirrored()
     path = _cache_path(spec)
     design = _MEMO.get(str(path)) if use_cache else None
-    if design is None and use_cache and path.is_file():
+    for where in (path, shipped_path(spec)) if use_cache else ():
+        if design is not None or not where.is_file():
+            continue
         try:
-            design = LensDesign.from_dict(json.loads(path.read_text()))
+            design = LensDesign.from_dict(json.loads(where.read_text()))
         except (OSError, ValueError, KeyError, TypeError):
             design = None  # a damaged cache entry is simply redesigned
     if design is None:
@@ -789,7 +791,29 @@ def _cache_path(spec: DesignSpec) -> Path:
 
 def _is_cached(spec: DesignSpec) -> bool:
     path = _cache_path(spec)
-    return str(path) in _MEMO or path.is_file()
+    return str(path) in _MEMO or path.is_file() or shipped_path(spec).is_file()
+
+
+#: Designs that ship with the package: the upright lenses of every shipped print profile (its default lens model
+#: and image surface), made by ``python scripts/ship_lens_designs.py`` with this code and read like cached ones, so
+#: a first run on a new machine does not spend its first ~17 s designing them. ``tests/solver/test_shipped_designs.py``
+#: designs each again and holds the shipped one to it.
+SHIPPED_DESIGNS_DIR = Path(__file__).resolve().parent.parent / "data" / "lens_designs"
+
+
+def shipped_path(spec: DesignSpec) -> Path:
+    """Where the package's own design of ``spec`` would be (:data:`SHIPPED_DESIGNS_DIR`; it may not exist)."""
+    return SHIPPED_DESIGNS_DIR / f"{spec.key()}.json"
+
+
+def shipped_specs(profile) -> list[DesignSpec]:
+    """The specs whose designs ship for ``profile``: every lens width (> 1 px) of it, upright, with the
+    default lens model and image surface."""
+    return [
+        DesignSpec(profile.fov_deg, profile.clear_refractive_index, int(w))
+        for w in sorted(set(profile.candidate_widths_px))
+        if w > 1
+    ]
 
 
 @dataclass(frozen=True)
