@@ -297,7 +297,7 @@ def _optimize(
             viewing_zone_mm=parse_zone(viewing_zone_mm),
             while_compiling=None
             if while_compiling is None
-            else lambda: (stage("compiling the export's kernels, once (then cached)"), while_compiling()),
+            else lambda: (stage("compiling the export's and the scoring's kernels, once (then cached)"), while_compiling()),
         )
     s = layout.sampling
     v = layout.viewing or {}
@@ -804,11 +804,14 @@ def run_cmd(
     times: dict[str, float] = {}
     t0 = time.perf_counter()
 
-    def warm_export():  # while a second process compiles the solve's kernels: the export's, here
+    def warm_rest():  # while a second process compiles the solve's kernels: the rest of the run's, here
         from .cad.warmup import meshing_kernels_cached, warm_up_meshing
+        from .solver.warmup import warm_up_scoring
 
-        if not meshing_kernels_cached():
+        if export and not meshing_kernels_cached():
             warm_up_meshing(prof, gray=_v(gray))
+        if _v(error_model) == "optics":  # the layout is also scored under the pinhole model
+            warm_up_scoring(prof)
 
     layout, display_grid = _optimize(
         lightfield,
@@ -826,7 +829,7 @@ def run_cmd(
         error_model,
         viewer_distance_mm,
         viewer_path_mm,
-        while_compiling=warm_export if export else None,
+        while_compiling=warm_rest,
         regular_px=regular_px,
         model=model,
         image_surface=image_surface,

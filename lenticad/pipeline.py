@@ -181,7 +181,7 @@ def optimize(
         ``progress`` for the solve. With it, on a cold start the kernels compile in a second process while
         the lenses are designed here.
     while_compiling : callable(), optional
-        Work to do here while that second process compiles (``lenticad run``: the export's kernels).
+        Work to do here while that second process compiles (``lenticad run``: the export's and the scoring's kernels).
     regular_px : int, optional
         Instead of the adaptive layout, the regular lenticular of this lens width (``columns // w`` lenses
         from the left edge, bare pixels in the rest) with its pixels solved exactly as the adaptive print's

@@ -171,7 +171,7 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top, tol):  
     return final
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _scanline_tables(
     grid,
     row,
@@ -234,7 +234,7 @@ def _scanline_tables(
     return True
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _choose_lenses(
     obj,
     exact_r,

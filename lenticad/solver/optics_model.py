@@ -845,7 +845,7 @@ def optics_error_table(
                     wout_b[t] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def optics_lens_pixels(
     pu,
     ref,

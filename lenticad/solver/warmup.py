@@ -119,3 +119,51 @@ class BackgroundCompile:
         if kernels_cached() or (os.cpu_count() or 1) < 2 or unimportable_main() is not None:
             return None
         return cls(grid, widths, **kw)
+
+
+def tiny_layout(profile, channels: int = 3):
+    """A made-up two-scanline layout of ``profile``'s two narrowest lenses and bare pixels, (U, 2, n, C) grid
+    beside it: every kernel a real layout of the profile runs through (scoring, meshing) is compiled on it in
+    a fraction of a second of work, nothing of it is kept. None when the profile has no lens wider than 1 px."""
+    from ..layout import Layout, Sampling
+
+    lens = sorted(w for w in profile.candidate_widths_px if w > 1)[:2]
+    if not lens:
+        return None
+    a, b = lens[0], lens[-1]
+    rows_widths = [[a, 1, b, 1], [1, b, 1, a]]
+    n = sum(rows_widths[0])
+    U = max(lens)
+    sampling = Sampling(
+        columns=n,
+        rows=2,
+        angular_samples=U,
+        channels=channels,
+        pixel_pitch_mm=profile.pixel_pitch_mm,
+        scanline_height_mm=profile.scanline_height_mm,
+        fov_deg=profile.fov_deg,
+    )
+    layout = Layout(
+        sampling=sampling,
+        widths=np.asarray([w for r in rows_widths for w in r], dtype=np.int32),
+        row_offsets=np.array([0, 4, 8], dtype=np.int64),
+        pixels=np.linspace(0.05, 1.0, 2 * n * channels).reshape(2, n, channels),
+        row_error=np.zeros(2),
+        row_objective=np.zeros(2),
+        candidate_widths=tuple(int(w) for w in profile.candidate_widths_px),
+        regular_error={a: 0.0, b: 0.0},
+        values="srgb",
+    )
+    grid = np.linspace(0.0, 1.0, U * 2 * n * channels).reshape(U, 2, n, channels)
+    return layout, grid
+
+
+def warm_up_scoring(profile, channels: int = 3) -> None:
+    """Compile (or load) the pinhole model's scoring kernels, which ``lenticad run`` uses to report an optics
+    solve under the other model, on :func:`tiny_layout` (the answer is thrown away)."""
+    from .distribution import layout_model_error
+
+    made = tiny_layout(profile, channels)
+    if made is not None:
+        layout_model_error(made[1], made[0], error_model="pinhole")
+
