@@ -297,7 +297,10 @@ def _optimize(
             viewing_zone_mm=parse_zone(viewing_zone_mm),
             while_compiling=None
             if while_compiling is None
-            else lambda: (stage("compiling the export's and the scoring's kernels, once (then cached)"), while_compiling()),
+            else lambda: (
+                stage("compiling the export's and the scoring's kernels, once (then cached)"),
+                while_compiling(),
+            ),
         )
     s = layout.sampling
     v = layout.viewing or {}

@@ -166,4 +166,3 @@ def warm_up_scoring(profile, channels: int = 3) -> None:
     made = tiny_layout(profile, channels)
     if made is not None:
         layout_model_error(made[1], made[0], error_model="pinhole")
-
