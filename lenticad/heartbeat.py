@@ -52,7 +52,8 @@ def watch_compiles() -> Iterator[CompileCount]:
 
 class Heartbeat:
     """Lines on ``write`` for the current stage: when it has run ``delay_s``, then every ``interval_s`` without
-    one (so stderr is never silent for longer than ``max(delay_s, interval_s)`` plus a second).
+    one, whichever stage wrote the last (so stderr is never silent for longer than ``interval_s`` plus the half
+    second the thread sleeps between looks).
 
     Thread-safe: :meth:`stage` and :meth:`update` may be called from any thread; a daemon thread writes the
     periodic lines until :meth:`close`."""
@@ -109,7 +110,9 @@ class Heartbeat:
                 if self._name is None:
                     continue
                 now = time.monotonic()
-                due = now - self._started >= self.delay_s if not self._said else now - self._last >= self.interval_s
+                # a stage's first line after its delay, and a line whenever the last one (of any stage) is an
+                # interval old: a stage that starts just before the interval is up does not add its delay to it
+                due = (not self._said and now - self._started >= self.delay_s) or now - self._last >= self.interval_s
                 if due:
                     self.write(self._line_locked())
                     self._last, self._said = now, True

@@ -31,6 +31,22 @@ def test_a_line_once_a_stage_has_run_a_while_then_one_every_interval():
     assert len(lines) == count  # closed: no more lines
 
 
+def test_a_stage_that_starts_late_in_the_interval_does_not_add_its_delay_to_the_silence():
+    # the cold start's log went 9.7 s without a line: a stage began 7.7 s after the last line and waited its
+    # own 2 s delay; the interval counts from the last line of any stage
+    stamps: list[float] = []
+    t0 = time.monotonic()
+    with Heartbeat(lambda line: stamps.append(time.monotonic() - t0), interval_s=1.0, delay_s=2.0) as beat:
+        beat.stage("first")
+        while not stamps:
+            time.sleep(0.01)
+        time.sleep(0.9)  # just before the next interval line
+        beat.stage("second")
+        time.sleep(2.5)
+    gaps = np.diff([0.0, *stamps])
+    assert len(stamps) >= 3 and gaps[1:].max() < 1.0 + 0.5 + 0.3, stamps  # interval + a look's sleep + slack
+
+
 def test_compiles_are_counted_with_the_kernel_compiling_now():
     import numba
 
@@ -48,7 +64,17 @@ def test_a_piped_run_says_what_it_does(tmp_path):
     """``lenticad optimize`` with stderr a pipe: a long stage is named on stderr while it runs."""
     env = {**os.environ, "LENTICAD_CACHE_DIR": str(tmp_path / "lenses")}
     done = subprocess.run(
-        [sys.executable, "-m", "lenticad", "optimize", str(SAMPLES / "layered_planes"), "-o", str(tmp_path / "o")],
+        [  # spherical lenses: their designs do not ship with the package, so they are designed here, for seconds
+            sys.executable,
+            "-m",
+            "lenticad",
+            "optimize",
+            str(SAMPLES / "layered_planes"),
+            "--model",
+            "spherical",
+            "-o",
+            str(tmp_path / "o"),
+        ],
         capture_output=True,
         text=True,
         timeout=600,
@@ -65,6 +91,8 @@ def test_a_piped_run_says_what_it_does(tmp_path):
             "-q",
             "optimize",
             str(SAMPLES / "layered_planes"),
+            "--model",
+            "spherical",
             "-o",
             str(tmp_path / "q"),
         ],
