@@ -1060,9 +1060,7 @@ def _export(
     check_name(name)  # before anything is staged: a stem with a path separator would leave -o
     model, image_surface, gray = _v(model), _v(image_surface), _v(gray)
     previous = _manifest_files(out)  # what an earlier export into -o wrote (never a user's own file)
-    staging = _resume_into(out) if resume else staged_output(out, command, inputs)
-    if resume:
-        out.mkdir(parents=True, exist_ok=True)
+    staging = _resume_into(out, command) if resume else staged_output(out, command, inputs)
     with (
         staging as tmp,
         Progress(console=console, transient=True, disable=_piped()) as bar,
@@ -1108,6 +1106,11 @@ def _export(
     stale = sorted(previous - _manifest_files(out))
     for rel in stale:  # an earlier export's files this one did not write again (fewer tiles, another name)
         (out / rel).unlink(missing_ok=True)
+    if resume and command is not None:  # written in place: the folder's record follows here (staging does it else)
+        from .run_record import record_in_place
+
+        written = sorted(_manifest_files(out) | {"manifest.json"})
+        stale = sorted({*stale, *record_in_place(out, command, written, inputs)})
     if stale:
         console.print(
             f"removed {len(stale)} file(s) of the previous export in {out}: {', '.join(stale[:4])}"
@@ -1139,12 +1142,20 @@ def _export(
 
 
 @contextlib.contextmanager
-def _resume_into(out: Path):
-    """``export --resume`` writes straight into ``out`` (finished strips are kept for the next try)."""
+def _resume_into(out: Path, command: str | None):
+    """``export --resume`` writes straight into ``out`` (finished strips are kept for the next try), holding the
+    folder's lock like a staged command."""
     from .output import disk_full_reported
+    from .run_record import lock_output_folder, release_output_folder
 
-    with disk_full_reported(out):
-        yield out
+    took = lock_output_folder(out, command or "lenticad")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with disk_full_reported(out):
+            yield out
+    finally:
+        if took:
+            release_output_folder(out)
 
 
 def _find_source(source: str, layout_path: Path) -> Path | None:

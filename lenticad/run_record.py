@@ -214,3 +214,21 @@ def updated_record(record: dict, command: str, written: Iterable[str], inputs: I
         "inputs": _inputs_digest(inputs),
     }
     return {"schema": RECORD_SCHEMA, "files": dict(sorted(files.items())), "commands": commands}
+
+
+def record_in_place(out_dir: Path, command: str, written: Iterable[str], inputs: Iterable[Path] = ()) -> list[str]:
+    """``run.json`` of ``out_dir`` after ``command`` wrote ``written`` (POSIX paths) straight into the folder, as
+    ``export --resume`` does (it keeps finished strips between tries instead of staging them): the command and its
+    files recorded, the files of the kinds it replaces that it did not write again removed (lenticad's own, as
+    recorded), the record replaced atomically. Returns the removed files."""
+    out_dir = Path(out_dir)
+    record = read_record(out_dir)
+    written = sorted(set(written))
+    stale = stale_files(record, command, written)
+    for rel in stale:
+        (out_dir / rel).unlink(missing_ok=True)
+    text = json.dumps(updated_record(record, command, written, inputs), indent=1) + "\n"
+    tmp = out_dir / f".{RUN_RECORD}.tmp"
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, out_dir / RUN_RECORD)
+    return stale

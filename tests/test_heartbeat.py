@@ -64,14 +64,16 @@ def test_a_piped_run_says_what_it_does(tmp_path):
     """``lenticad optimize`` with stderr a pipe: a long stage is named on stderr while it runs."""
     env = {**os.environ, "LENTICAD_CACHE_DIR": str(tmp_path / "lenses")}
     done = subprocess.run(
-        [  # spherical lenses: their designs do not ship with the package, so they are designed here, for seconds
+        [  # lenses on patches: their designs do not ship with the package, so they are designed here (~6 s)
             sys.executable,
             "-m",
             "lenticad",
             "optimize",
             str(SAMPLES / "layered_planes"),
-            "--model",
-            "spherical",
+            "--image-surface",
+            "patches",
+            "--widths-px",
+            "1,5,10",
             "-o",
             str(tmp_path / "o"),
         ],
@@ -91,8 +93,10 @@ def test_a_piped_run_says_what_it_does(tmp_path):
             "-q",
             "optimize",
             str(SAMPLES / "layered_planes"),
-            "--model",
-            "spherical",
+            "--image-surface",
+            "patches",
+            "--widths-px",
+            "1,5,10",
             "-o",
             str(tmp_path / "q"),
         ],

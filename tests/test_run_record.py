@@ -176,3 +176,27 @@ def test_wait_takes_the_folder_once_its_holder_ends(tmp_path, capsys):
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_export_resume_records_its_files_and_holds_the_folder(tmp_path, capsys):
+    # --resume writes straight into -o (finished strips survive an interrupted try): the record follows all the
+    # same, the previous export's files it did not write again go, and a second command is refused meanwhile
+    lay = tmp_path / "lay"
+    assert main(["optimize", str(SAMPLES / "wall_and_discs"), "-o", str(lay), *SMALL]) == 0
+    out = tmp_path / "print"
+    assert main(["export", str(lay / "layout.json"), "-o", str(out), "--name", "old", "--no-step"]) == 0
+    (out / "my_notes.txt").write_text("the shop's own file")
+    assert main(["export", str(lay / "layout.json"), "-o", str(out), "--name", "new", "--resume", "--no-step"]) == 0
+    files = set(_files(out))
+    record = read_record(out)
+    assert set(record["files"]) == files - {"my_notes.txt", RUN_RECORD}  # exactly the resumed export's files
+    assert not any(f.startswith("old") for f in files) and any(f.startswith("new") for f in files)
+    assert "--resume" in record["commands"]["export"]["argv"]
+    assert all(meta["kind"] == "print" for meta in record["files"].values())
+    holder = _holder(out, "export", 3)
+    try:
+        code = main(["export", str(lay / "layout.json"), "-o", str(out), "--resume", "--no-step"])
+        assert code == 2 and "in use by lenticad export" in capsys.readouterr().err
+    finally:
+        holder.kill()
+        holder.wait()
