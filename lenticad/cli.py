@@ -696,7 +696,8 @@ def simulate_cmd(
     lightfield: Path | None = typer.Option(
         None,
         "--lightfield",
-        help="The input light field, for PSNR/SSIM (default: the layout's source, if it still exists).",
+        help="The input light field, for PSNR/SSIM (default: the layout's source, if it still exists); read as the "
+        "layout records its solve read it (--reverse, --grid).",
     ),
     profile: str | None = ExportProfileOpt,
 ) -> None:
@@ -712,7 +713,8 @@ def simulate_cmd(
         from .simulate.scene import load_scene
 
         sc = load_scene(scene)
-    source = lightfield or _find_source(layout.source, layout_path)
+    reading = layout.source_reading  # how the solve read its input (--reverse, --grid): read the same way here
+    source = lightfield or _find_source(reading.get("path", layout.source), layout_path)
     if source is None and layout.source:
         console.print(
             f"lenticad: warning: the layout's input {layout.source} is not found from here or beside "
@@ -723,7 +725,13 @@ def simulate_cmd(
     if source is not None:  # the input, whenever it can be found: input-vs-output EPI and the scene's metrics
         from .lightfield import load_lightfield, to_display_grid
 
-        lf = load_lightfield(source, linear=layout.values == "linear")
+        lf = load_lightfield(
+            source,
+            linear=layout.values == "linear",
+            reverse=bool(reading.get("reverse", False)),
+            grid=None if "grid" not in reading else tuple(reading["grid"]),
+            grid_row=reading.get("grid_row"),
+        )
         s = layout.sampling
         grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
     with staged_output(out, "simulate", [layout_path] + ([source] if source else [])) as tmp:

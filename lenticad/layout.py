@@ -172,6 +172,7 @@ class Layout:
     values: str = "encoded"
     profile: dict[str, Any] | None = None
     source: str = ""
+    source_reading: dict[str, Any] = field(default_factory=dict)
 
     @property
     def rows(self) -> int:
@@ -277,6 +278,7 @@ def _json_head(layout: Layout) -> dict[str, Any]:
         "schema": SCHEMA,
         "schema_version": SCHEMA_VERSION,
         "source": layout.source,
+        **({"source_reading": layout.source_reading} if layout.source_reading else {}),
         "values": layout.values,
         "profile": layout.profile,
         "sampling": {
@@ -435,6 +437,7 @@ def load_layout(path: str | Path) -> Layout:
             values=str(meta.get("values", "encoded")),
             profile=meta.get("profile"),
             source=str(meta.get("source", "")),
+            source_reading=_source_reading(meta.get("source_reading", {}), str(p)),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise LayoutError(f"layout {p}: missing or invalid field ({exc})") from None
@@ -493,3 +496,27 @@ def validate_layout(layout: Layout, where: str = "layout") -> None:
         raise LayoutError(f"{where}: every scanline's widths must sum to {s.columns} columns")
     if not np.all(np.isfinite(layout.pixels)):
         raise LayoutError(f"{where}: pixel values hold NaN or infinity")
+
+
+def _source_reading(value: Any, where: str) -> dict[str, Any]:
+    """``source_reading`` of a layout file, checked field by field (how its input was read: see
+    :attr:`lenticad.lightfield.LightField.reading`)."""
+    if not isinstance(value, dict):
+        raise LayoutError(f"layout {where}: source_reading: expected a table, got {value!r}")
+    out: dict[str, Any] = {}
+    if "reverse" in value:
+        if not isinstance(value["reverse"], bool):
+            got = value["reverse"]
+            raise LayoutError(f"layout {where}: source_reading.reverse: expected true or false, got {got!r}")
+        out["reverse"] = value["reverse"]
+    if "grid" in value:
+        grid = value["grid"]
+        if not (isinstance(grid, list) and len(grid) == 2 and all(isinstance(v, int) and v >= 1 for v in grid)):
+            raise LayoutError(f"layout {where}: source_reading.grid: expected [rows, cols], got {grid!r}")
+        row, path = value.get("grid_row"), value.get("path")
+        if not (isinstance(row, int) and 0 <= row < grid[0]):
+            raise LayoutError(f"layout {where}: source_reading.grid_row: expected 0..{grid[0] - 1}, got {row!r}")
+        if not isinstance(path, str):
+            raise LayoutError(f"layout {where}: source_reading.path: expected the grid image's path, got {path!r}")
+        out.update(grid=list(grid), grid_row=row, path=path)
+    return out

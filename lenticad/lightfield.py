@@ -27,7 +27,7 @@ import os
 import re
 import sys
 import threading
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -51,11 +51,16 @@ class LightField:
         "srgb" (values as stored in integer images) or "linear".
     source : str
         Where it was read from.
+    reading : dict
+        How, beyond the file itself (what :func:`load_lightfield` needs to read it again the same way):
+        ``reverse`` (True when the views were reversed), ``grid`` ([rows, cols]), ``grid_row`` and ``path``
+        (the grid image) for a row of a grid image; empty when read as stored.
     """
 
     views: np.ndarray
     encoding: str = "srgb"
     source: str = ""
+    reading: dict = field(default_factory=dict)
 
     @property
     def num_views(self) -> int:
@@ -79,7 +84,10 @@ class LightField:
 
     def reversed(self) -> LightField:
         """The same views in the opposite order (for rigs that move right to left)."""
-        return replace(self, views=self.views[::-1].copy())
+        reading = {k: v for k, v in self.reading.items() if k != "reverse"}
+        if not self.reading.get("reverse"):
+            reading["reverse"] = True
+        return replace(self, views=self.views[::-1].copy(), reading=reading)
 
 
 def natural_key(name: str) -> tuple:
@@ -188,14 +196,18 @@ def _validate_values(pixels: np.ndarray, where: str, floating: bool = True) -> N
         raise LightFieldError(f"{where}: floating-point values up to {top:g}; expected linear light in [0, 1]{hint}")
 
 
-def _finish(views: np.ndarray, integer: bool, linear: bool, reverse: bool, source: str) -> LightField:
+def _finish(
+    views: np.ndarray, integer: bool, linear: bool, reverse: bool, source: str, reading: dict | None = None
+) -> LightField:
     if views.shape[0] < 2:
         raise LightFieldError(f"{source}: {views.shape[0]} view(s); a light field needs at least 2")
     encoding = "srgb" if integer else "linear"
     if linear and integer:
         views = srgb_to_linear(views)
         encoding = "linear"
-    lf = LightField(views=np.ascontiguousarray(views, dtype=np.float64), encoding=encoding, source=source)
+    lf = LightField(
+        views=np.ascontiguousarray(views, dtype=np.float64), encoding=encoding, source=source, reading=reading or {}
+    )
     return lf.reversed() if reverse else lf
 
 
@@ -262,7 +274,8 @@ def load_grid_image(
     strip = pixels[row * vh : (row + 1) * vh]
     views = np.stack([strip[:, c * vw : (c + 1) * vw] for c in range(cols)])
     _validate_values(views, str(path), floating=not integer)
-    return _finish(views, integer, linear, reverse, f"{path} row {row}")
+    reading = {"grid": [rows, cols], "grid_row": int(row), "path": str(Path(path).resolve())}
+    return _finish(views, integer, linear, reverse, f"{path} row {row}", reading)
 
 
 def load_array(path: Path, *, linear: bool = False, reverse: bool = False) -> LightField:

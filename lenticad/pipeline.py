@@ -276,7 +276,7 @@ def optimize(
         if on_stage is not None:
             on_stage(f"solving the pixels of the regular {regular_px} px lenticular", None)
         layout = regular_layout(problem.grid, regular_px, **solve)
-        return _recorded(layout, black), problem.grid
+        return _recorded(layout, black, lightfield.reading), problem.grid
     if on_stage is not None:
         from .solver.warmup import kernels_cached, warm_up
 
@@ -289,14 +289,17 @@ def optimize(
         warm_up(problem.grid, problem.widths, weight=weight, window=window, error_model=error_model, transfer=transfer)
         progress = on_stage("solving scanlines", problem.sampling.rows)
     layout = distribute(problem.grid, problem.widths, weight=weight, window=window, progress=progress, **solve)
-    return _recorded(layout, black), problem.grid
+    return _recorded(layout, black, lightfield.reading), problem.grid
 
 
-def _recorded(layout: Layout, black_mm: float | None) -> Layout:
-    """``layout`` recording the neighbour black its solve charged at width steps (None: not charged)."""
+def _recorded(layout: Layout, black_mm: float | None, reading: dict | None = None) -> Layout:
+    """``layout`` recording the neighbour black its solve charged at width steps (None: not charged) and how its
+    input was read (``--reverse``, ``--grid``: :attr:`LightField.reading`), so ``simulate`` reads it the same way."""
     from dataclasses import replace
 
-    return layout if black_mm is None else replace(layout, crossing_black_mm=float(black_mm))
+    if black_mm is not None:
+        layout = replace(layout, crossing_black_mm=float(black_mm))
+    return replace(layout, source_reading=dict(reading)) if reading else layout
 
 
 def other_model_errors(

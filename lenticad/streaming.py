@@ -521,6 +521,7 @@ def assemble(
         values=encoding,
         profile=profile.to_dict(),
         source=settings["source"],
+        source_reading={"reverse": True} if settings.get("reverse") else {},
     )
     (work / "peak_memory.json").write_text(
         json.dumps(

@@ -94,3 +94,24 @@ def test_saving_a_layout_does_not_hold_its_pixels_twice(tmp_path):
     assert layout.pixels.nbytes > 20e6 and peak < 0.8 * layout.pixels.nbytes, (peak, layout.pixels.nbytes)
     assert load_layout(tmp_path / "lay").pixels.tobytes() == layout.pixels.tobytes()
     assert sorted(p.name for p in (tmp_path / "lay").iterdir()) == ["layout.json", "layout.npz"]
+
+
+@pytest.mark.parametrize(
+    "reading, field",
+    [
+        ({"reverse": "yes"}, "source_reading.reverse"),
+        ({"grid": [2], "grid_row": 0, "path": "q.png"}, "source_reading.grid"),
+        ({"grid": [2, 3], "grid_row": 2, "path": "q.png"}, "source_reading.grid_row"),
+        ({"grid": [2, 3], "grid_row": 1}, "source_reading.path"),
+        ("reverse", "source_reading"),
+    ],
+)
+def test_a_hand_edited_source_reading_is_refused_by_field(tmp_path, reading, field):
+    from helpers import make_layout
+
+    save_layout(make_layout([[2, 1, 2]] * 2), tmp_path)
+    meta = json.loads((tmp_path / "layout.json").read_text())
+    meta["source_reading"] = reading
+    (tmp_path / "layout.json").write_text(json.dumps(meta))
+    with pytest.raises(LayoutError, match=field.replace(".", r"\.")):
+        load_layout(tmp_path / "layout.json")

@@ -200,3 +200,66 @@ def test_export_resume_records_its_files_and_holds_the_folder(tmp_path, capsys):
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_simulate_reads_the_input_as_the_solve_did(tmp_path, capsys):
+    # a --reverse run's layout was solved for the reversed views: simulate's reference must be reversed too (it
+    # compared the print with the views in stored order, a silent wrong answer); a --grid run's input is found
+    import shutil
+
+    import numpy as np
+
+    from lenticad.layout import load_layout
+
+    src = SAMPLES / "wall_and_discs"
+    out = tmp_path / "rev"
+    assert main(["run", str(src), "-o", str(out), *SMALL, "--reverse", "--no-export"]) == 0
+    assert load_layout(out / "layout.json").source_reading == {"reverse": True}
+    # the same views, stored in reverse order: the reference simulate must use
+    flipped = tmp_path / "flipped"
+    flipped.mkdir()
+    names = [p.name for p in sorted(src.glob("*.png"), key=lambda p: int(p.stem.split("_")[-1]))]
+    for i, name in enumerate(reversed(names)):
+        shutil.copy(src / name, flipped / f"view_{i + 1}.png")
+    scene = SAMPLES / "scenes" / "gallery.toml"
+    assert main(["simulate", str(out / "layout.json"), "-o", str(tmp_path / "a"), "--scene", str(scene)]) == 0
+    direct = ["simulate", str(out / "layout.json"), "-o", str(tmp_path / "b"), "--scene", str(scene)]
+    fwd = tmp_path / "fwd_layout"
+    shutil.copytree(out, fwd)
+    meta = json.loads((fwd / "layout.json").read_text())
+    meta["source"], meta["source_reading"] = str(flipped), {}
+    (fwd / "layout.json").write_text(json.dumps(meta))
+    direct[1] = str(fwd / "layout.json")
+    assert main(direct) == 0
+    meta["source"] = str(src)  # the stored order, as simulate read it before: another (wrong) reference
+    (fwd / "layout.json").write_text(json.dumps(meta))
+    direct[3] = str(tmp_path / "c")
+    assert main(direct) == 0
+
+    def psnr(folder):
+        return np.asarray(json.loads((tmp_path / folder / "scene.json").read_text())["metrics"]["adaptive"]["psnr_db"])
+
+    assert np.allclose(psnr("a"), psnr("b"), atol=1e-9)  # per view
+    assert abs(psnr("a").mean() - psnr("c").mean()) > 0.05  # the stored order is measurably another reference
+    capsys.readouterr()
+
+
+def test_simulate_finds_a_grid_runs_input_and_reads_the_same_row(tmp_path, capsys):
+    # a --grid run's source is "IMAGE row R" (no such file): simulate reads the recorded image, grid and row
+    import numpy as np
+    from helpers import write_image
+
+    from lenticad.lightfield import load_lightfield
+
+    lf = load_lightfield(SAMPLES / "wall_and_discs")
+    v = (lf.views[:12] * 255).round().astype(np.uint8)  # 12 views as a 2x6 quilt, row 1 the last six
+    quilt = np.concatenate([np.concatenate(list(v[r * 6 : r * 6 + 6]), axis=1) for r in range(2)], axis=0)
+    write_image(tmp_path / "quilt.png", quilt, "uint8")
+    out = tmp_path / "g"
+    args = ["optimize", str(tmp_path / "quilt.png"), "--grid", "2x6", "--grid-row", "1", "-o", str(out), *SMALL]
+    assert main(args) == 0
+    meta = json.loads((out / "layout.json").read_text())
+    assert meta["source_reading"] == {"grid": [2, 6], "grid_row": 1, "path": str((tmp_path / "quilt.png").resolve())}
+    assert main(["simulate", str(out / "layout.json"), "-o", str(tmp_path / "s")]) == 0
+    err = capsys.readouterr().err
+    assert "is not found" not in err and (tmp_path / "s" / "epi_input_vs_output.png").is_file()
