@@ -267,6 +267,8 @@ def _optimize(
     image_surface="planar",
     crossing=True,
     viewing_zone_mm=None,
+    scale=None,
+    background=None,
 ):
     filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
@@ -274,7 +276,9 @@ def _optimize(
     if window < 0:
         raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
     prof = load_profile(profile)
-    lf = load_lightfield(lightfield, grid=grid, grid_row=grid_row, linear=linear, reverse=reverse)
+    lf = load_lightfield(
+        lightfield, grid=grid, grid_row=grid_row, linear=linear, reverse=reverse, scale=scale, background=background
+    )
     t0 = time.perf_counter()
     with _stages() as stage:
         layout, display_grid = optimize(
@@ -373,6 +377,18 @@ LinearOpt = typer.Option(
     False, "--linear", help="Solve on linear light (decode sRGB images) instead of values as stored."
 )
 FilterOpt = typer.Option(FilterChoice.cubic, "--filter", help="Resampling filter.")
+ScaleOpt = typer.Option(
+    None,
+    "--scale",
+    help="Divide floating-point views by this (255 for floats holding 0..255, the peak of HDR views); without it "
+    "floats must lie in 0..1. Integer images are scaled by their range.",
+)
+BackgroundOpt = typer.Option(
+    None,
+    "--background",
+    help="Composite views with alpha over this colour, 'G' or 'R,G,B' (sRGB-encoded, 0..1), in linear light; "
+    "without it alpha is dropped.",
+)
 OutOpt = typer.Option(..., "-o", "--out", help="Output folder.")
 ViewerDistanceOpt = typer.Option(
     None,
@@ -538,6 +554,8 @@ def optimize_cmd(
     reverse: bool = ReverseOpt,
     linear: bool = LinearOpt,
     filter: FilterChoice = FilterOpt,
+    scale: float | None = ScaleOpt,
+    background: str | None = BackgroundOpt,
     block_rows: int | None = typer.Option(
         None,
         "--block-rows",
@@ -618,6 +636,8 @@ def optimize_cmd(
                 viewer_path_mm=parse_path(viewer_path_mm),
                 crossing=crossing,
                 viewing_zone_mm=parse_zone(viewing_zone_mm),
+                scale=scale,
+                background=background,
             )
         for w in caught:
             console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -661,6 +681,8 @@ def optimize_cmd(
         image_surface=image_surface,
         crossing=crossing,
         viewing_zone_mm=viewing_zone_mm,
+        scale=scale,
+        background=background,
     )
     with staged_output(out, "optimize", [lightfield]) as tmp:
         save_layout(layout, tmp)
@@ -731,6 +753,8 @@ def simulate_cmd(
             reverse=bool(reading.get("reverse", False)),
             grid=None if "grid" not in reading else tuple(reading["grid"]),
             grid_row=reading.get("grid_row"),
+            scale=reading.get("scale"),
+            background=reading.get("background"),
         )
         s = layout.sampling
         grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
@@ -770,6 +794,8 @@ def run_cmd(
     reverse: bool = ReverseOpt,
     linear: bool = LinearOpt,
     filter: FilterChoice = FilterOpt,
+    scale: float | None = ScaleOpt,
+    background: str | None = BackgroundOpt,
     export: bool = typer.Option(
         True, "--export/--no-export", help="Also write the print files (STEP, 3MF, STL, scad)."
     ),
@@ -846,6 +872,8 @@ def run_cmd(
         image_surface=image_surface,
         crossing=crossing,
         viewing_zone_mm=viewing_zone_mm,
+        scale=scale,
+        background=background,
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None

@@ -509,6 +509,19 @@ def _source_reading(value: Any, where: str) -> dict[str, Any]:
             got = value["reverse"]
             raise LayoutError(f"layout {where}: source_reading.reverse: expected true or false, got {got!r}")
         out["reverse"] = value["reverse"]
+    if "scale" in value:
+        sc = value["scale"]
+        if not (isinstance(sc, (int, float)) and not isinstance(sc, bool) and math.isfinite(sc) and sc > 0):
+            raise LayoutError(f"layout {where}: source_reading.scale: expected a number > 0, got {sc!r}")
+        out["scale"] = float(sc)
+    if "background" in value:
+        bg = value["background"]
+        ok = isinstance(bg, list) and len(bg) in (1, 3)
+        if not (ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v <= 1 for v in bg)):
+            raise LayoutError(
+                f"layout {where}: source_reading.background: expected 1 or 3 values in [0, 1], got {bg!r}"
+            )
+        out["background"] = [float(v) for v in bg]
     if "grid" in value:
         grid = value["grid"]
         if not (isinstance(grid, list) and len(grid) == 2 and all(isinstance(v, int) and v >= 1 for v in grid)):

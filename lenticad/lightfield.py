@@ -23,10 +23,12 @@ Arrays are shaped (views, rows, cols, channels) and float64.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import sys
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -137,12 +139,17 @@ def _one_line(message: str) -> str:
     return next((line.strip() for line in message.splitlines() if line.strip()), "")
 
 
-def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndarray, bool]:
+def read_image(
+    path: Path, rows: tuple[int, int] | None = None, background: tuple[float, ...] | None = None
+) -> tuple[np.ndarray, bool]:
     """Read one image with OpenImageIO (only the scanlines ``rows = (y0, y1)`` when given).
+
+    Alpha is dropped, or with ``background`` (sRGB-encoded values in [0, 1], one per colour channel or one for all)
+    the colour is composited over it (:func:`composite_over`).
 
     Returns
     -------
-    pixels : (H, W, C) float64, alpha dropped, integers normalised to [0, 1]
+    pixels : (H, W, C) float64, alpha dropped or composited, integers normalised to [0, 1]
     is_integer : bool
         Whether the file stores integer samples (so holds an encoded signal).
     """
@@ -163,6 +170,7 @@ def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndar
             if data is None:
                 raise LightFieldError(f"{path}: corrupt or truncated image ({_one_line(inp.geterror())})")
             alpha = spec.alpha_channel
+            associated = not spec.get_int_attribute("oiio:UnassociatedAlpha", 0)
         finally:
             inp.close()
     data = np.asarray(data)
@@ -175,10 +183,64 @@ def read_image(path: Path, rows: tuple[int, int] | None = None) -> tuple[np.ndar
     else:
         pixels = data.astype(np.float64)
     if pixels.shape[2] in (2, 4) or 0 <= alpha < pixels.shape[2]:
-        keep = [c for c in range(pixels.shape[2]) if c != (alpha if alpha >= 0 else pixels.shape[2] - 1)]
+        a = alpha if alpha >= 0 else pixels.shape[2] - 1
+        keep = [c for c in range(pixels.shape[2]) if c != a]
+        coverage = pixels[:, :, a : a + 1]
         pixels = pixels[:, :, keep]
+        check_channels(pixels.shape[2], str(path), stored=data.shape[2])
+        if background is not None:
+            pixels = composite_over(pixels, coverage, background, encoded=is_integer, associated=associated)
     check_channels(pixels.shape[2], str(path), stored=data.shape[2])
     return pixels, is_integer
+
+
+def parse_background(text: str | Sequence[float] | None) -> tuple[float, ...] | None:
+    """``--background``: "G" or "R,G,B" (sRGB-encoded, each in [0, 1]) -> a tuple; None stays None."""
+    if text is None:
+        return None
+    parts = text.split(",") if isinstance(text, str) else list(text)
+    try:
+        values = tuple(float(v) for v in parts)
+    except (TypeError, ValueError):
+        values = ()
+    if len(values) not in (1, 3) or not all(math.isfinite(v) and 0 <= v <= 1 for v in values):
+        raise ParameterError(
+            f"--background (background): expected one gray or three R,G,B values in [0, 1] (sRGB-encoded), got {text!r}"
+        )
+    return values
+
+
+def check_scale(scale: float | None) -> float | None:
+    """``--scale``: a finite divisor > 0 for floating-point light, or None."""
+    if scale is None:
+        return None
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
+        raise ParameterError(
+            f"--scale (scale): expected a finite number > 0 to divide floating-point light by, got {scale!r}"
+        )
+    return float(scale)
+
+
+def composite_over(
+    colour: np.ndarray, alpha: np.ndarray, background: Sequence[float], *, encoded: bool, associated: bool = False
+) -> np.ndarray:
+    """``colour`` (H, W, C) with coverage ``alpha`` (H, W, 1) over a flat ``background`` (sRGB-encoded, one value
+    per channel or one for all), in linear light: ``c a + b (1 - a)`` (``c + b (1 - a)`` for associated,
+    premultiplied alpha as EXR stores it). ``encoded`` values (integer images: sRGB) are decoded first and encoded
+    again after."""
+    bg = np.asarray(background, dtype=np.float64)
+    if bg.size not in (1, colour.shape[2]):
+        raise ParameterError(
+            f"--background (background): {bg.size} values for an image with {colour.shape[2]} colour channel(s)"
+        )
+    bg_lin = srgb_to_linear(bg).reshape(1, 1, -1)
+    a = np.clip(alpha, 0.0, 1.0)
+    if associated:  # premultiplied: stored as is, blended in the space it is stored in
+        b = bg_lin if not encoded else bg.reshape(1, 1, -1)
+        return colour + b * (1.0 - a)
+    lin = srgb_to_linear(colour) if encoded else colour
+    out = lin * a + bg_lin * (1.0 - a)
+    return linear_to_srgb(out) if encoded else out
 
 
 #: Floating-point light above this is refused (a print shows at most white; half floats round 1 to 1 exactly).
@@ -194,6 +256,28 @@ def _validate_values(pixels: np.ndarray, where: str, floating: bool = True) -> N
     if floating and top > MAX_FLOAT_VALUE:
         hint = " (0..255 data: divide by 255 or store as uint8)" if top > 2 else ""
         raise LightFieldError(f"{where}: floating-point values up to {top:g}; expected linear light in [0, 1]{hint}")
+
+
+def scaled_values(pixels: np.ndarray, integer: bool, scale: float | None, where: str) -> np.ndarray:
+    """Floating-point light divided by ``scale`` (``--scale``, e.g. 255 for 0..255 data, the peak of HDR views);
+    integer data is already scaled by its range: refused with a scale."""
+    if scale is None:
+        return pixels
+    if integer:
+        raise LightFieldError(
+            f"{where}: stores integers (scaled by their range, 255 or 65535); --scale (scale) applies to "
+            "floating-point light only"
+        )
+    return pixels / scale
+
+
+def _reading(scale: float | None, background: tuple | None) -> dict:
+    out: dict = {}
+    if scale is not None:
+        out["scale"] = scale
+    if background is not None:
+        out["background"] = list(background)
+    return out
 
 
 def _finish(
@@ -217,8 +301,15 @@ def view_files(folder: Path) -> list[Path]:
     return sorted(files, key=lambda p: natural_key(p.name))
 
 
-def load_folder(folder: Path, *, linear: bool = False, reverse: bool = False) -> LightField:
-    """Load a folder of views (see the module docstring)."""
+def load_folder(
+    folder: Path,
+    *,
+    linear: bool = False,
+    reverse: bool = False,
+    scale: float | None = None,
+    background: tuple[float, ...] | None = None,
+) -> LightField:
+    """Load a folder of views (see the module docstring; ``scale``, ``background``: :func:`load_lightfield`)."""
     files = view_files(folder)
     if not files:
         kinds = ", ".join(sorted(IMAGE_SUFFIXES))
@@ -229,7 +320,8 @@ def load_folder(folder: Path, *, linear: bool = False, reverse: bool = False) ->
     kinds = set()
     first_shape = None
     for f in files:
-        pixels, integer = read_image(f)
+        pixels, integer = read_image(f, background=background)
+        pixels = scaled_values(pixels, integer, scale, str(f))
         if first_shape is None:
             first_shape = pixels.shape
         elif pixels.shape != first_shape:
@@ -243,7 +335,7 @@ def load_folder(folder: Path, *, linear: bool = False, reverse: bool = False) ->
         views.append(pixels)
     if len(kinds) > 1:
         raise LightFieldError(f"{folder}: mixes integer and floating-point images; expected one kind")
-    return _finish(np.stack(views), kinds.pop(), linear, reverse, str(folder))
+    return _finish(np.stack(views), kinds.pop(), linear, reverse, str(folder), _reading(scale, background))
 
 
 def parse_grid(text: str) -> tuple[int, int]:
@@ -255,14 +347,22 @@ def parse_grid(text: str) -> tuple[int, int]:
 
 
 def load_grid_image(
-    path: Path, grid: tuple[int, int], row: int | None = None, *, linear: bool = False, reverse: bool = False
+    path: Path,
+    grid: tuple[int, int],
+    row: int | None = None,
+    *,
+    linear: bool = False,
+    reverse: bool = False,
+    scale: float | None = None,
+    background: tuple[float, ...] | None = None,
 ) -> LightField:
     """Load one row of a grid ("quilt") image of ``grid = (rows, cols)`` views.
 
     ``row`` counts from the top, from 0; by default the middle row. Views are read left to right.
     """
     rows, cols = grid
-    pixels, integer = read_image(path)
+    pixels, integer = read_image(path, background=background)
+    pixels = scaled_values(pixels, integer, scale, str(path))
     h, w, _ = pixels.shape
     if h % rows or w % cols:
         raise LightFieldError(f"{path}: {w}x{h} pixels do not split into a {rows}x{cols} grid of equal views")
@@ -275,10 +375,11 @@ def load_grid_image(
     views = np.stack([strip[:, c * vw : (c + 1) * vw] for c in range(cols)])
     _validate_values(views, str(path), floating=not integer)
     reading = {"grid": [rows, cols], "grid_row": int(row), "path": str(Path(path).resolve())}
+    reading.update(_reading(scale, background))
     return _finish(views, integer, linear, reverse, f"{path} row {row}", reading)
 
 
-def load_array(path: Path, *, linear: bool = False, reverse: bool = False) -> LightField:
+def load_array(path: Path, *, linear: bool = False, reverse: bool = False, scale: float | None = None) -> LightField:
     """Load a ``.npy`` or ``.npz`` light field shaped (views, height, width[, channels]).
 
     A ``.npz`` must hold one array, or one named ``lightfield``. uint8/uint16 arrays are
@@ -310,8 +411,9 @@ def load_array(path: Path, *, linear: bool = False, reverse: bool = False) -> Li
     views = arr.astype(np.float64) / _INT_SCALE.get(arr.dtype, 1.0) if integer else arr.astype(np.float64)
     if min(views.shape[1:]) < 1:
         raise LightFieldError(f"{path}: array shaped {arr.shape} has an empty axis")
+    views = scaled_values(views, integer, scale, str(path))
     _validate_values(views, str(path), floating=not integer)
-    return _finish(views, integer, linear, reverse, str(path))
+    return _finish(views, integer, linear, reverse, str(path), _reading(scale, None))
 
 
 def check_array_dtype(dtype, where: str) -> None:
@@ -341,6 +443,8 @@ def load_lightfield(
     grid_row: int | None = None,
     linear: bool = False,
     reverse: bool = False,
+    scale: float | None = None,
+    background: str | Sequence[float] | None = None,
 ) -> LightField:
     """Load a light field from a folder of views, a grid image, or a NumPy file.
 
@@ -356,7 +460,15 @@ def load_lightfield(
         Decode sRGB integer images to linear light before solving.
     reverse : bool
         Reverse the view order.
+    scale : float, optional
+        Divide floating-point light by this (``--scale``): 255 for floats holding 0..255, the peak of HDR
+        views; without it floats must lie in [0, 1]. Integer images are scaled by their range and refuse it.
+    background : "G", "R,G,B" or a sequence, optional
+        Composite views with alpha over this flat colour (sRGB-encoded, in [0, 1]; ``--background``), in
+        linear light; without it alpha is dropped (the colour as stored). Arrays have no alpha.
     """
+    scale = check_scale(scale)
+    background = parse_background(background)
     path = Path(source)
     if not path.exists():
         raise LightFieldError(f"{path}: no such file or folder")
@@ -364,11 +476,19 @@ def load_lightfield(
         shape = parse_grid(grid) if isinstance(grid, str) else tuple(grid)
         if path.is_dir():
             raise LightFieldError(f"{path}: --grid expects one grid image, got a folder")
-        return load_grid_image(path, shape, grid_row, linear=linear, reverse=reverse)  # type: ignore[arg-type]
+        return load_grid_image(
+            path,
+            shape,  # type: ignore[arg-type]
+            grid_row,
+            linear=linear,
+            reverse=reverse,
+            scale=scale,
+            background=background,
+        )
     if path.is_dir():
-        return load_folder(path, linear=linear, reverse=reverse)
+        return load_folder(path, linear=linear, reverse=reverse, scale=scale, background=background)
     if path.suffix.lower() in (".npy", ".npz"):
-        return load_array(path, linear=linear, reverse=reverse)
+        return load_array(path, linear=linear, reverse=reverse, scale=scale)
     if path.suffix.lower() in IMAGE_SUFFIXES:
         raise LightFieldError(f"{path}: a single image is one view; pass --grid ROWSxCOLS if it is a grid of views")
     raise LightFieldError(f"{path}: expected a folder of views, a grid image or a .npy/.npz file")

@@ -35,10 +35,13 @@ from .lightfield import (
     c_stderr_silenced,
     check_array_dtype,
     check_channels,
+    check_scale,
+    parse_background,
     print_size,
     read_image,
     resample_axis,
     resampling_matrix,
+    scaled_values,
     srgb_to_linear,
     view_files,
 )
@@ -69,6 +72,8 @@ class LazyViews:
     reverse: bool = False
     npy_dtype: str | None = None  # set for a .npy source (mapped afresh for each block, never pickled)
     views: int = 0
+    scale: float | None = None  # floating-point light divided by this (--scale)
+    background: tuple[float, ...] | None = None  # alpha composited over this (--background)
 
     @property
     def num_views(self) -> int:
@@ -91,11 +96,13 @@ class LazyViews:
             if block.ndim == 3:
                 block = block[..., None]
             block = block / _INT_SCALE.get(np.dtype(self.npy_dtype), 1.0) if self.integer else block
+            block = scaled_values(block, self.integer, self.scale, str(self.files[0]))
             _validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}", floating=not self.integer)
         else:
             views = []
             for f in self.files:
-                px, _ = read_image(f, rows=(y0, y1))
+                px, _ = read_image(f, rows=(y0, y1), background=self.background)
+                px = scaled_values(px, self.integer, self.scale, str(f))
                 _validate_values(px, f"{f} rows {y0}..{y1 - 1}", floating=not self.integer)
                 views.append(px)
             block = np.stack(views)
@@ -104,8 +111,28 @@ class LazyViews:
         return block[::-1] if self.reverse else block
 
 
-def open_lazy(source: str | Path, *, linear: bool = False, reverse: bool = False) -> LazyViews:
-    """Open a folder of views or a .npy file without reading its pixels."""
+def open_lazy(
+    source: str | Path,
+    *,
+    linear: bool = False,
+    reverse: bool = False,
+    scale: float | None = None,
+    background: str | tuple[float, ...] | None = None,
+) -> LazyViews:
+    """Open a folder of views or a .npy file without reading its pixels (``scale``, ``background``: as
+    :func:`lenticad.lightfield.load_lightfield` reads them)."""
+    from dataclasses import replace
+
+    scale, background = check_scale(scale), parse_background(background)
+    lazy = _open_lazy(source, linear, reverse)
+    if lazy.integer and scale is not None:
+        scaled_values(np.zeros(0), True, scale, str(source))  # refused: one message for every reader
+    if background is not None and lazy.npy_dtype is not None:
+        raise LightFieldError(f"{source}: an array has no alpha to composite over --background (background)")
+    return replace(lazy, scale=scale, background=background)
+
+
+def _open_lazy(source: str | Path, linear: bool, reverse: bool) -> LazyViews:
     path = Path(source)
     if path.is_dir():
         import OpenImageIO as oiio
@@ -274,8 +301,12 @@ def optimize_streaming(
     viewer_path_mm: tuple[float, float] | None = None,
     crossing: bool = True,
     viewing_zone_mm: tuple[float, float] | None = None,
+    scale: float | None = None,
+    background: str | tuple[float, ...] | None = None,
 ) -> Layout:
     """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
+
+    ``scale`` and ``background`` read the views as :func:`lenticad.lightfield.load_lightfield` does.
 
     ``map_blocks(func, jobs)`` runs the block tasks (default: one after the other in this process,
     each using every core through numba); it may run them anywhere that sees ``work_dir``. With
@@ -291,7 +322,7 @@ def optimize_streaming(
     weight = check_weight(weight)
     if int(window) != window or window < 0:
         raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
-    views = open_lazy(source, linear=linear, reverse=reverse)
+    views = open_lazy(source, linear=linear, reverse=reverse, scale=scale, background=background)
     cands = _check_widths(widths if widths is not None else profile.candidate_widths_px)
 
     class _Shape:  # print_size only needs width and height
@@ -348,6 +379,8 @@ def optimize_streaming(
         "block_rows": int(block_rows),
         "linear": linear,
         "reverse": reverse,
+        "scale": views.scale,
+        "background": None if views.background is None else list(views.background),
         "error_model": error_model,
         "viewing": viewing_record(viewing) if error_model == "optics" else None,
         "crossing_black_mm": black,
@@ -521,7 +554,15 @@ def assemble(
         values=encoding,
         profile=profile.to_dict(),
         source=settings["source"],
-        source_reading={"reverse": True} if settings.get("reverse") else {},
+        source_reading={
+            k: v
+            for k, v in (
+                ("reverse", bool(settings.get("reverse")) or None),
+                ("scale", settings.get("scale")),
+                ("background", settings.get("background")),
+            )
+            if v is not None
+        },
     )
     (work / "peak_memory.json").write_text(
         json.dumps(

@@ -104,6 +104,8 @@ def test_saving_a_layout_does_not_hold_its_pixels_twice(tmp_path):
         ({"grid": [2, 3], "grid_row": 2, "path": "q.png"}, "source_reading.grid_row"),
         ({"grid": [2, 3], "grid_row": 1}, "source_reading.path"),
         ("reverse", "source_reading"),
+        ({"scale": 0}, "source_reading.scale"),
+        ({"background": [0.5, 2.0, 0.0]}, "source_reading.background"),
     ],
 )
 def test_a_hand_edited_source_reading_is_refused_by_field(tmp_path, reading, field):

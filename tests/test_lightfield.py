@@ -213,3 +213,59 @@ def test_resampling_mirrors_the_edges_like_matlab_imresize(old, new, filter):
         w = kernel((c - pos) / widen)
         out[i] = np.sum(w * padded) / np.sum(w)
     assert np.allclose(resampling_matrix(old, new, filter) @ x, out, atol=1e-12)
+
+
+def test_scale_divides_floating_point_light_and_is_refused_for_integers(tmp_path):
+    from lenticad.lightfield import load_lightfield
+
+    v8 = (views() * 255).round().astype(np.uint8)
+    np.save(tmp_path / "u8.npy", v8)
+    np.save(tmp_path / "f255.npy", v8.astype(np.float32))  # floats holding 0..255
+    with pytest.raises(LightFieldError, match="divide by 255"):
+        load_lightfield(tmp_path / "f255.npy")
+    lf = load_lightfield(tmp_path / "f255.npy", scale=255)
+    np.testing.assert_allclose(lf.views, load_lightfield(tmp_path / "u8.npy").views, rtol=0, atol=1e-12)
+    assert lf.encoding == "linear" and lf.reading == {"scale": 255.0}
+    with pytest.raises(LightFieldError, match="--scale"):
+        load_lightfield(tmp_path / "u8.npy", scale=255)
+    for bad in (0, -1.0, float("inf"), float("nan")):
+        with pytest.raises(ParameterError, match="--scale"):
+            load_lightfield(tmp_path / "f255.npy", scale=bad)
+
+
+def test_background_composites_alpha_in_linear_light(tmp_path):
+    from lenticad.lightfield import linear_to_srgb, load_lightfield, srgb_to_linear
+    from lenticad.streaming import open_lazy
+
+    rgb = (views(V=2, H=3, W=4) * 255).round()
+    alpha = np.full(rgb.shape[:3] + (1,), 128.0)
+    alpha[:, 0, 0] = 255.0  # an opaque corner: its colour as stored
+    import OpenImageIO as oiio
+
+    for i in range(2):  # the colour stored as given (unassociated), not divided by alpha on the way out
+        spec = oiio.ImageSpec(4, 3, 4, "uint8")
+        spec.attribute("oiio:UnassociatedAlpha", 1)
+        out = oiio.ImageOutput.create(str(tmp_path / f"{i}.png"))
+        assert out.open(str(tmp_path / f"{i}.png"), spec)
+        assert out.write_image(np.ascontiguousarray(np.concatenate([rgb[i], alpha[i]], axis=2).astype(np.uint8)))
+        out.close()
+    dropped = load_lightfield(tmp_path)
+    np.testing.assert_allclose(dropped.views, rgb / 255, atol=1e-12)  # alpha dropped: the colour as stored
+    over = load_lightfield(tmp_path, background="1,0.5,0")
+    a = 128 / 255
+    bg = srgb_to_linear(np.array([1.0, 0.5, 0.0]))
+    want = linear_to_srgb(srgb_to_linear(rgb / 255) * a + bg * (1 - a))
+    want[:, 0, 0] = rgb[:, 0, 0] / 255
+    np.testing.assert_allclose(over.views, want, atol=1e-12)
+    assert over.reading == {"background": [1.0, 0.5, 0.0]}
+    lazy = open_lazy(tmp_path, background="1,0.5,0")  # the streaming reader reads the same values
+    np.testing.assert_allclose(lazy.read_rows(0, 3), over.views, atol=0)
+    gray = load_lightfield(tmp_path, background="0.25")  # one value: every channel
+    np.testing.assert_allclose(
+        gray.views[:, 1, 1], load_lightfield(tmp_path, background="0.25,0.25,0.25").views[:, 1, 1]
+    )
+    with pytest.raises(ParameterError, match="--background"):
+        load_lightfield(tmp_path, background="1,0")
+    with pytest.raises(LightFieldError, match="no alpha"):
+        np.save(tmp_path / "a.npy", rgb.astype(np.uint8))
+        open_lazy(tmp_path / "a.npy", background="1")

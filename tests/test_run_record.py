@@ -263,3 +263,25 @@ def test_simulate_finds_a_grid_runs_input_and_reads_the_same_row(tmp_path, capsy
     assert main(["simulate", str(out / "layout.json"), "-o", str(tmp_path / "s")]) == 0
     err = capsys.readouterr().err
     assert "is not found" not in err and (tmp_path / "s" / "epi_input_vs_output.png").is_file()
+
+
+def test_simulate_reads_a_scaled_input_as_the_solve_did(tmp_path, capsys):
+    # HDR views (floats up to 2) solved with --scale 2: simulate must divide them too, or it refuses its own input
+    import numpy as np
+    from helpers import write_image
+
+    from lenticad.lightfield import load_lightfield, srgb_to_linear
+
+    lf = load_lightfield(SAMPLES / "wall_and_discs")
+    hdr = tmp_path / "hdr"
+    hdr.mkdir()
+    for i, v in enumerate(lf.views[:6]):
+        write_image(hdr / f"view_{i}.exr", (2.0 * srgb_to_linear(v)).astype(np.float32), "float")
+    out = tmp_path / "o"
+    assert main(["run", str(hdr), "-o", str(out), *SMALL, "--scale", "2", "--no-export"]) == 0
+    assert json.loads((out / "layout.json").read_text())["source_reading"] == {"scale": 2.0}
+    assert main(["simulate", str(out / "layout.json"), "-o", str(tmp_path / "s")]) == 0
+    err = capsys.readouterr().err
+    assert "lenticad: error" not in err and (tmp_path / "s" / "epi_input_vs_output.png").is_file()
+    assert main(["run", str(hdr), "-o", str(tmp_path / "n"), *SMALL, "--no-export"]) == 2  # without: refused
+    assert "expected linear light in [0, 1]" in capsys.readouterr().err
