@@ -148,15 +148,72 @@ def release_output_folder(out_dir: Path | None = None) -> None:
 
 
 def read_record(out_dir: Path) -> dict:
-    """The folder's ``run.json`` (an empty record when there is none or it is not lenticad's)."""
+    """The folder's ``run.json``; a folder lenticad wrote before ``run.json`` existed is read by its files
+    (:func:`legacy_record`); an empty record when there is neither or the record is not lenticad's."""
     try:
         rec = json.loads((Path(out_dir) / RUN_RECORD).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return legacy_record(Path(out_dir))
     except (OSError, ValueError):
         return {"schema": RECORD_SCHEMA, "files": {}, "commands": {}}
     if not isinstance(rec, dict) or rec.get("schema") != RECORD_SCHEMA or not isinstance(rec.get("files"), dict):
         return {"schema": RECORD_SCHEMA, "files": {}, "commands": {}}
     rec.setdefault("commands", {})
     return rec
+
+
+#: The files ``run``, ``optimize`` and ``simulate`` wrote at the top of a folder before ``run.json`` existed, and the
+#: folders of their ``view_NNN.png``; an export's files are the ones its ``manifest.json`` lists.
+LEGACY_FILES = (
+    "layout.json",
+    "layout.npz",
+    "psnr.json",
+    "psnr.png",
+    "epi_input_vs_output.png",
+    "epi_output.png",
+    "summary.png",
+    "report.md",
+    "scene.json",
+    "scene_epi.png",
+    "scene_psnr.png",
+    "parallax.gif",
+)
+LEGACY_FOLDERS = ("views", "scene_views")
+
+
+def _manifest_listed(folder: Path) -> list[str]:
+    """The files a lenticad ``manifest.json`` in ``folder`` lists (itself included), or none."""
+    from .summary import manifest_files
+
+    try:
+        m = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    if not isinstance(m, dict) or m.get("schema") != "lenticad.manifest":
+        return []
+    return [n for n in manifest_files(m) if (folder / n).is_file()]
+
+
+def legacy_record(out_dir: Path) -> dict:
+    """The record of a folder lenticad wrote before ``run.json`` existed, read from its files: when its
+    ``layout.json`` is lenticad's, the files of :data:`LEGACY_FILES` and :data:`LEGACY_FOLDERS` present and the
+    print its ``print/manifest.json`` lists; when the folder is an export's (a lenticad ``manifest.json``), the files
+    that manifest lists. A rerun into it then removes its stale files as in any recorded folder; a shop's own files
+    are never among them. Empty for any other folder."""
+    files: dict[str, dict] = {}
+    try:
+        layout = json.loads((out_dir / "layout.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        layout = None
+    if isinstance(layout, dict) and layout.get("schema") == "lenticad.layout":
+        rels = [n for n in LEGACY_FILES if (out_dir / n).is_file()]
+        for folder in LEGACY_FOLDERS:  # lenticad's views: view_NNN.png, nothing else in them
+            rels += sorted(f"{folder}/{p.name}" for p in (out_dir / folder).glob("view_*.png") if p.is_file())
+        rels += [f"print/{n}" for n in _manifest_listed(out_dir / "print")]
+        files = {rel: {"kind": file_kind("run", rel), "command": "before run.json"} for rel in rels}
+    else:
+        files = {rel: {"kind": "print", "command": "before run.json"} for rel in _manifest_listed(out_dir)}
+    return {"schema": RECORD_SCHEMA, "files": dict(sorted(files.items())), "commands": {}}
 
 
 def stale_files(record: dict, command: str, written: Iterable[str]) -> list[str]:

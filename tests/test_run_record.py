@@ -285,3 +285,21 @@ def test_simulate_reads_a_scaled_input_as_the_solve_did(tmp_path, capsys):
     assert "lenticad: error" not in err and (tmp_path / "s" / "epi_input_vs_output.png").is_file()
     assert main(["run", str(hdr), "-o", str(tmp_path / "n"), *SMALL, "--no-export"]) == 2  # without: refused
     assert "expected linear light in [0, 1]" in capsys.readouterr().err
+
+
+def test_a_folder_written_before_run_json_existed_is_read_by_its_files(tmp_path, capsys):
+    # no run.json (a folder from before it existed): a rerun with fewer views and no export still leaves nothing
+    # old, and the shop's own files stay
+    out = tmp_path / "out"
+    assert main(["run", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL]) == 0
+    (out / RUN_RECORD).unlink()
+    (out / "my_notes.txt").write_text("the shop's own file")
+    (out / "views" / "my_sketch.txt").write_text("not named like lenticad's views: kept")
+    views_before = len(list((out / "views").glob("*.png")))
+    assert set(read_record(out)["files"]) == set(_files(out)) - {"my_notes.txt", "views/my_sketch.txt"}
+    args = ["run", str(SAMPLES / "wall_and_discs"), "-o", str(out), *SMALL, "--widths-px", "1,2,5", "--no-export"]
+    assert main(args) == 0
+    assert not (out / "print").exists() and len(list((out / "views").glob("*.png"))) < views_before
+    assert (out / "my_notes.txt").read_text() == "the shop's own file" and (out / "views" / "my_sketch.txt").is_file()
+    assert set(read_record(out)["files"]) == set(_files(out)) - {"my_notes.txt", "views/my_sketch.txt", RUN_RECORD}
+    capsys.readouterr()
