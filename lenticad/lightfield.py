@@ -187,8 +187,8 @@ def read_image(
         keep = [c for c in range(pixels.shape[2]) if c != a]
         coverage = pixels[:, :, a : a + 1]
         pixels = pixels[:, :, keep]
-        check_channels(pixels.shape[2], str(path), stored=data.shape[2])
         if background is not None:
+            check_channels(pixels.shape[2], str(path), stored=data.shape[2])  # before the background's size is read
             pixels = composite_over(pixels, coverage, background, encoded=is_integer, associated=associated)
     check_channels(pixels.shape[2], str(path), stored=data.shape[2])
     return pixels, is_integer

@@ -63,46 +63,17 @@ def test_compiles_are_counted_with_the_kernel_compiling_now():
 def test_a_piped_run_says_what_it_does(tmp_path):
     """``lenticad optimize`` with stderr a pipe: a long stage is named on stderr while it runs."""
     env = {**os.environ, "LENTICAD_CACHE_DIR": str(tmp_path / "lenses")}
-    done = subprocess.run(
-        [  # lenses on patches: their designs do not ship with the package, so they are designed here (~6 s)
-            sys.executable,
-            "-m",
-            "lenticad",
-            "optimize",
-            str(SAMPLES / "layered_planes"),
-            "--image-surface",
-            "patches",
-            "--widths-px",
-            "1,5,10",
-            "-o",
-            str(tmp_path / "o"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env=env,
-    )
+    # lenses on patches: their designs do not ship with the package, so they are designed here (~6 s)
+    solve = ["optimize", str(SAMPLES / "layered_planes"), "--image-surface", "patches", "--widths-px", "1,5,10"]
+
+    def lenticad(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "lenticad", *args], capture_output=True, text=True, timeout=600, env=env
+        )
+
+    done = lenticad(*solve, "-o", str(tmp_path / "o"))
     assert done.returncode == 0, done.stderr[-2000:]
     # designing lenses into an empty cache takes seconds: said (Rich draws nothing on a pipe)
     assert "lenticad: designing lenses (cached after the first run): " in done.stderr
-    quiet = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "lenticad",
-            "-q",
-            "optimize",
-            str(SAMPLES / "layered_planes"),
-            "--image-surface",
-            "patches",
-            "--widths-px",
-            "1,5,10",
-            "-o",
-            str(tmp_path / "q"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env=env,
-    )
+    quiet = lenticad("-q", *solve, "-o", str(tmp_path / "q"))
     assert quiet.returncode == 0 and "lenticad: " not in quiet.stderr
