@@ -32,15 +32,17 @@ def main() -> None:
         "",
         "Command: `python benchmarks/bench_scene_gain.py`. Each sample printed 100 mm wide; *solved for the scene*: "
         "`lenticad optimize --scene SCENE.toml` (the scene's viewer; the crossing charge for a gray print, none "
-        "under an opaque image plane); *default*: the default solve (600 mm, -120..120 mm, crossing charged). Each "
+        "under an opaque image plane; every scanline checked under the scene against the regular lenticulars and "
+        "taken from whichever it shows best, as `--scene` does by default; *scanlines from* says how many came from "
+        "where); *default*: the default solve (600 mm, -120..120 mm, crossing charged). Each "
         "is simulated as `lenticad simulate --scene SCENE.toml` does (the scene's effects as shipped; the effects "
         "the adaptive print ran are used for every regular lenticular, whose pixels are solved with the same model "
         "and viewer). *solved for the zone*: `--viewing-zone-mm 400-2000 --viewer-path-mm -300,300` (a wall "
         "print's passers-by; crossing as for the scene). Mean PSNR (dB) against the input light field.",
         "",
-        "| scene | sample | effects run (solved for the scene) | solved for the scene | best regular | "
-        "default print | best regular (default's viewer) | solved for the zone | best regular (zone) |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|",
+        "| scene | sample | effects run (solved for the scene) | solved for the scene | scanlines from | "
+        "best regular | default print | best regular (default's viewer) | solved for the zone | best regular (zone) |",
+        "|---|---|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     wins = [0, 0, 0, 0]
     with tempfile.TemporaryDirectory() as tmp:
@@ -51,13 +53,18 @@ def main() -> None:
                 # as `optimize --scene` does: no crossing charge under an opaque image plane (nothing to cross)
                 crossing = scene.appearance == "printed"
                 told = dict(
-                    viewer_distance_mm=scene.viewer_distance_mm, viewer_path_mm=scene.path_mm, crossing=crossing
+                    viewer_distance_mm=scene.viewer_distance_mm,
+                    viewer_path_mm=scene.path_mm,
+                    crossing=crossing,
+                    check_scene=scene,
                 )
                 cells = []
                 effects = ""
                 zone = dict(viewing_zone_mm=ZONE_MM, viewer_path_mm=ZONE_PATH_MM, crossing=crossing)
                 for kw in (told, {}, zone):
                     layout, grid = optimize(lf, profile, width_mm=100.0, progress=False, **kw)
+                    if kw is told:
+                        taken = ", ".join(f"{k}: {n}" for k, n in layout.scanline_check["scanlines_from"].items())
                     res = run_scene(layout, profile, scene, Path(tmp) / f"{scene_path.stem}_{sample}", grid)
                     m = res["metrics"]
                     cells.append((_mean(m["adaptive"]["psnr_db"]), _mean(m["regular"]["psnr_db"]), m["regular_width"]))
@@ -65,15 +72,15 @@ def main() -> None:
                         effects = ", ".join(d["effect"] for d in res["effects"] if d["on"])
                 (a, g, gw), (d, dg, dgw), (z, zg, zgw) = cells
                 line = (
-                    f"| {scene_path.name} | {sample} | {effects} | {a:.2f} | {g:.2f} ({gw} px) | {d:.2f} | "
+                    f"| {scene_path.name} | {sample} | {effects} | {a:.2f} | {taken} | {g:.2f} ({gw} px) | {d:.2f} | "
                     f"{dg:.2f} ({dgw} px) | {z:.2f} | {zg:.2f} ({zgw} px) |"
                 )
                 print(line, flush=True)
                 lines.append(line)
                 wins[0] += 1
-                wins[1] += a >= g
-                wins[2] += d >= dg
-                wins[3] += z >= zg
+                wins[1] += a > g
+                wins[2] += d > dg
+                wins[3] += z > zg
     lines += [
         "",
         f"- solved for the scene's viewer: ahead of the best regular lenticular on {wins[1]} of {wins[0]}; "

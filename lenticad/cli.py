@@ -269,6 +269,7 @@ def _optimize(
     viewing_zone_mm=None,
     scale=None,
     background=None,
+    check_scene=None,
 ):
     filter, error_model = _v(filter), _v(error_model)
     from . import load_lightfield, load_profile, optimize
@@ -299,6 +300,7 @@ def _optimize(
             image_surface=_v(image_surface),
             crossing=crossing,
             viewing_zone_mm=parse_zone(viewing_zone_mm),
+            check_scene=check_scene,
             while_compiling=None
             if while_compiling is None
             else lambda: (
@@ -324,7 +326,25 @@ def _optimize(
         f"{what} ({error_model} error model{seen}) in "
         f"{time.perf_counter() - t0:.2f} s"
     )
+    if layout.scanline_check:
+        console.print(scanline_check_line(layout.scanline_check), markup=False, highlight=False)
     return layout, display_grid
+
+
+def scanline_check_line(record: dict) -> str:
+    """One line on what ``--check-scanlines`` found (:mod:`lenticad.simulate.scanline_check`'s record)."""
+    psnr = record["candidates_psnr_db"]
+    regular = {k: v for k, v in psnr.items() if k != "adaptive"}
+    best = max(regular, key=regular.get) if regular else None
+    taken = ", ".join(
+        f"{n} from {'the adaptive solve' if k == 'adaptive' else k + ' px'}"
+        for k, n in record["scanlines_from"].items()
+    )
+    rival = f", best regular ({best} px) {regular[best]:.2f} dB" if best else ""
+    return (
+        f"checked every scanline under {Path(record['scene']).name} ({', '.join(record['effects'])}): {taken}; "
+        f"mean view PSNR {record['checked_psnr_db']:.2f} dB (adaptive solve {psnr['adaptive']:.2f} dB{rival})"
+    )
 
 
 ProfileOpt = typer.Option("objet500_connex", "--profile", help="Shipped profile name or path to a .toml profile.")
@@ -438,6 +458,30 @@ SolveSceneOpt = typer.Option(
     help="Solve for this scene's viewer (its [viewer] distance_mm and path_mm), instead of --viewer-distance-mm "
     "and --viewer-path-mm.",
 )
+
+
+CheckScanlinesOpt = typer.Option(
+    None,
+    "--check-scanlines/--no-check-scanlines",
+    help="With --scene: simulate the solved print under the scene (the physical trace for a print with depth steps) "
+    "beside every regular lenticular, pixels solved alike, and take each scanline from whichever the scene shows "
+    "best. Default: on with --scene (in memory; not with --block-rows or --regular-px).",
+)
+
+
+def check_scene_of(scene: Path | None, check: bool | None, regular_px: int | None, streaming: bool = False):
+    """The scene every scanline is checked under (``--check-scanlines``), or None."""
+    if check is False or (check is None and (scene is None or regular_px is not None or streaming)):
+        return None
+    if scene is None:
+        raise ParameterError("--check-scanlines: give --scene SCENE.toml, the scene each scanline is judged under")
+    if regular_px is not None:
+        raise ParameterError("--check-scanlines: a --regular-px print has no adaptive scanlines to check")
+    if streaming:
+        raise ParameterError("--check-scanlines: checked in memory; leave out --block-rows/--memory-gb")
+    from .simulate.scene import load_scene
+
+    return load_scene(scene)
 
 
 def viewer_of_scene(
@@ -576,6 +620,7 @@ def optimize_cmd(
     scene: Path | None = SolveSceneOpt,
     viewing_zone_mm: str | None = ViewingZoneOpt,
     crossing: bool | None = CrossingOpt,
+    check_scanlines: bool | None = CheckScanlinesOpt,
     regular_px: int | None = RegularPxOpt,
     model: ModelChoice = ModelOpt,
     image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
@@ -591,6 +636,9 @@ def optimize_cmd(
         scene, viewer_distance_mm, viewer_path_mm, error_model, viewing_zone_mm
     )
     crossing = crossing_of_scene(scene, crossing)
+    check_scene = check_scene_of(
+        scene, check_scanlines, regular_px, streaming=block_rows is not None or memory_gb is not None
+    )
     from .layout import save_layout
 
     if dask is not None and block_rows is None and memory_gb is None:
@@ -683,6 +731,7 @@ def optimize_cmd(
         viewing_zone_mm=viewing_zone_mm,
         scale=scale,
         background=background,
+        check_scene=check_scene,
     )
     with staged_output(out, "optimize", [lightfield]) as tmp:
         save_layout(layout, tmp)
@@ -805,6 +854,7 @@ def run_cmd(
     scene: Path | None = SolveSceneOpt,
     viewing_zone_mm: str | None = ViewingZoneOpt,
     crossing: bool | None = CrossingOpt,
+    check_scanlines: bool | None = CheckScanlinesOpt,
     regular_px: int | None = RegularPxOpt,
     name: str = NameOpt,
     tolerance_mm: float = ToleranceOpt,
@@ -834,6 +884,7 @@ def run_cmd(
         scene, viewer_distance_mm, viewer_path_mm, error_model, viewing_zone_mm
     )
     crossing = crossing_of_scene(scene, crossing)
+    check_scene = check_scene_of(scene, check_scanlines, regular_px)
     check_name(name)
     if jobs is not None and jobs < 1:
         raise ParameterError(f"--jobs: expected >= 1, got {jobs}")
@@ -874,6 +925,7 @@ def run_cmd(
         viewing_zone_mm=viewing_zone_mm,
         scale=scale,
         background=background,
+        check_scene=check_scene,
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None

@@ -144,6 +144,10 @@ class Layout:
     crossing_black_mm : float or None
         The neighbour black (mm) for which the optics solve charged the light a deeper neighbour absorbs at
         width steps (``optimize(crossing=True)``); None when it did not.
+    scanline_check : dict or None
+        When each scanline was checked under a scene against the regular lenticulars
+        (:mod:`lenticad.simulate.scanline_check`): the judge, every candidate's PSNR, how many scanlines
+        come from each; None when not checked.
     regular_px : int or None
         The lens width of a regular lenticular (``optimize --regular-px``: every scanline ``columns // w``
         lenses of that width from the left edge, bare pixels in the rest, pixels solved as the adaptive
@@ -167,6 +171,7 @@ class Layout:
     viewing: dict[str, Any] | None = None
     regular_px: int | None = None
     crossing_black_mm: float | None = None
+    scanline_check: dict[str, Any] | None = None
     lens_model: str = "aspheric"
     image_surface: str = "planar"
     values: str = "encoded"
@@ -301,6 +306,7 @@ def _json_head(layout: Layout) -> dict[str, Any]:
             "viewing": layout.viewing,
             "regular_px": layout.regular_px,
             "crossing_black_mm": layout.crossing_black_mm,
+            **({"scanline_check": layout.scanline_check} if layout.scanline_check else {}),
             "lens_model": layout.lens_model,
             "image_surface": layout.image_surface,
             "total_error": layout.error,
@@ -431,6 +437,7 @@ def load_layout(path: str | Path) -> Layout:
             viewing=solver.get("viewing"),
             regular_px=None if solver.get("regular_px") is None else int(solver["regular_px"]),
             crossing_black_mm=None if solver.get("crossing_black_mm") is None else float(solver["crossing_black_mm"]),
+            scanline_check=_scanline_check(solver.get("scanline_check"), str(p)),
             # layouts written before these were recorded were solved for the then only lenses
             lens_model=str(solver.get("lens_model", "aspheric")),
             image_surface=str(solver.get("image_surface", "planar")),
@@ -496,6 +503,15 @@ def validate_layout(layout: Layout, where: str = "layout") -> None:
         raise LayoutError(f"{where}: every scanline's widths must sum to {s.columns} columns")
     if not np.all(np.isfinite(layout.pixels)):
         raise LayoutError(f"{where}: pixel values hold NaN or infinity")
+
+
+def _scanline_check(value: Any, where: str) -> dict[str, Any] | None:
+    """``solver.scanline_check`` of a layout file (what :mod:`lenticad.simulate.scanline_check` recorded), or None."""
+    if value is None:
+        return None
+    if not isinstance(value, dict) or not isinstance(value.get("scanlines_from"), dict):
+        raise LayoutError(f"layout {where}: solver.scanline_check: expected the table the check writes, got {value!r}")
+    return value
 
 
 def _source_reading(value: Any, where: str) -> dict[str, Any]:

@@ -139,6 +139,7 @@ def optimize(
     while_compiling: Callable[[], None] | None = None,
     regular_px: int | None = None,
     crossing: bool = True,
+    check_scene=None,
 ) -> tuple[Layout, np.ndarray]:
     """Optimal content-adaptive layout of ``lightfield`` printed with ``profile``.
 
@@ -193,6 +194,11 @@ def optimize(
         ``optics`` only (default on): also charge at every width step the light a deeper neighbour's black
         absorbs below (the print as built, measured by the physical trace: :mod:`lenticad.simulate.crossing`),
         for a neighbour passing a quarter of the light (``Layout.crossing_black_mm``).
+    check_scene : Scene, optional
+        Check every scanline under this scene (its simulation, the physical trace for a print with depth
+        steps, is the judge): a scanline is taken from the adaptive solve or from the same scanline of a
+        regular lenticular (pixels solved alike), whichever the scene shows best
+        (:mod:`lenticad.simulate.scanline_check`; recorded as ``Layout.scanline_check``).
 
     Returns
     -------
@@ -289,6 +295,15 @@ def optimize(
         warm_up(problem.grid, problem.widths, weight=weight, window=window, error_model=error_model, transfer=transfer)
         progress = on_stage("solving scanlines", problem.sampling.rows)
     layout = distribute(problem.grid, problem.widths, weight=weight, window=window, progress=progress, **solve)
+    if check_scene is not None:
+        from .simulate.scanline_check import check_scanlines
+        from .solver.distribution import regular_layout
+
+        steps = len(layout.regular_error) + 2
+        tick = None if on_stage is None else on_stage("checking every scanline under the scene (regular rivals)", steps)
+        layout, _ = check_scanlines(
+            layout, problem.grid, profile, check_scene, lambda w: regular_layout(problem.grid, w, **solve), tick
+        )
     return _recorded(layout, black, lightfield.reading), problem.grid
 
 

@@ -105,7 +105,22 @@ def crosstalk_figures(
 
 
 def solved_viewer_line(layout: Layout, scene) -> str:
-    """One sentence: the viewer the layout was solved for, and how far the scene's viewer is from it."""
+    """The viewer the layout was solved for, how far the scene's viewer is from it, and the scanline check."""
+    line = _solved_viewer(layout, scene)
+    chk = layout.scanline_check
+    if chk:
+        taken = ", ".join(
+            f"{n} from {'the adaptive solve' if k == 'adaptive' else 'the regular ' + k + ' px'}"
+            for k, n in chk["scanlines_from"].items()
+        )
+        line += (
+            f" Every scanline was checked under {Path(chk['scene']).name} ({', '.join(chk['effects'])}) against the "
+            f"regular lenticulars and taken from whichever that scene shows best: {taken}."
+        )
+    return line
+
+
+def _solved_viewer(layout: Layout, scene) -> str:
     v = layout.viewing or {}
     if layout.error_model != "optics":
         return (
