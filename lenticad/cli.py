@@ -118,6 +118,7 @@ class GrayChoice(enum.StrEnum):
 
     color2gray = "color2gray"
     luminance = "luminance"
+    value = "value"
 
 
 class StepWriterChoice(enum.StrEnum):
@@ -540,7 +541,12 @@ ModelOpt = typer.Option(ModelChoice.aspheric, "--model", help="Lens model.")
 ImageSurfaceOpt = typer.Option(
     ImageSurfaceChoice.planar, "--image-surface", help="Image surface shape (curve is not exported)."
 )
-GrayOpt = typer.Option(GrayChoice.color2gray, "--gray", help="Colour to gray.")
+GrayOpt = typer.Option(
+    GrayChoice.color2gray,
+    "--gray",
+    help="Colour to gray: Color2Gray, luminance, or value (each pixel's largest channel: for a print over the "
+    "colour backlight, which supplies the hue and saturation).",
+)
 StepOpt = typer.Option(
     True,
     "--step/--no-step",

@@ -243,7 +243,7 @@ def test_ctrl_c_exits_130_and_leaves_nothing(tmp_path):
         ("optimize", "--filter", "<cubic|linear|box|lanczos3>"),
         ("optimize", "--error-model", "<optics|pinhole>"),
         ("export", "--model", "<spherical|aspheric>"),
-        ("export", "--gray", "<color2gray|luminance>"),
+        ("export", "--gray", "<color2gray|luminance|value>"),
         ("lenses", "--image-surface", "<planar|patches|facets|curve>"),
     ],
 )

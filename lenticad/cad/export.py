@@ -113,7 +113,7 @@ def prepare(
             f"print is {depth:g} mm long, the tray holds {profile.tray_mm[1]:g} mm; enable tiling to print it in strips"
         )
     if gray not in GRAY_METHODS:
-        raise ParameterError(f"--gray: expected color2gray or luminance, got {gray!r}")
+        raise ParameterError(f"--gray: expected one of {', '.join(GRAY_METHODS)}, got {gray!r}")
     g, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max)
     designs = lens_designs(layout, profile, model=model, image_surface=image_surface)
     geom = build_geometry(

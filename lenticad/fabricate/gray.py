@@ -229,8 +229,11 @@ def thickness_mm(
     return t, report
 
 
-#: How colour pixels become one gray: Color2Gray (the export's default) or plain luminance.
-GRAY_METHODS = ("color2gray", "luminance")
+#: How colour pixels become one gray: Color2Gray (the export's default), plain luminance, or ``value`` (each
+#: pixel's largest channel: for a print over the colour backlight, which supplies hue and saturation scaled to a
+#: largest channel of 1 (:func:`lenticad.fabricate.backlight.backlight_image`), so the two multiply back to the
+#: colour where a lens's pixels share one chromaticity).
+GRAY_METHODS = ("color2gray", "luminance", "value")
 
 
 def print_gray(pixels: np.ndarray, encoding: str, method: str = "color2gray") -> np.ndarray:
@@ -239,6 +242,8 @@ def print_gray(pixels: np.ndarray, encoding: str, method: str = "color2gray") ->
     if method not in GRAY_METHODS:
         raise ParameterError(f"gray: expected one of {', '.join(GRAY_METHODS)}, got {method!r}")
     if pixels.shape[2] == 3:
+        if method == "value":  # the largest channel: the same in linear light and encoded (both monotone)
+            return np.max(np.asarray(pixels, dtype=np.float64), axis=2)
         return color2gray(pixels, encoding=encoding) if method == "color2gray" else luminance(pixels, encoding)
     return np.asarray(pixels[..., 0], dtype=np.float64)
 

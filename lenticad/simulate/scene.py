@@ -10,7 +10,8 @@ views = 9                    # simulated positions along the path
 [print]
 appearance = "printed"       # "printed": black-resin gray over the backlight; "ideal": colour pixels
 backlight = "white"          # "white" or "colour" (the approximated-colour backlight of Section 5)
-gray = "color2gray"          # colour to gray as `lenticad export --gray` makes it: "color2gray" or "luminance"
+gray = "color2gray"          # colour to gray as `lenticad export --gray` makes it: "color2gray", "luminance" or
+                             # "value" (largest channel: over the colour backlight, which supplies the hue)
 model = "aspheric"           # lens designs to ray trace (default: the layout's, the lenses it was solved for)
 image_surface = "planar"     # (default: the layout's)
 rotated = false              # lenses tilted towards a viewer at distance_mm (paper "Lens Rotation")
@@ -156,8 +157,10 @@ def validate_scene(s: Scene) -> Scene:
         raise SceneError(f"{src}: [print] appearance must be 'printed' or 'ideal', got {s.appearance!r}")
     if s.backlight not in ("white", "colour"):
         raise SceneError(f"{src}: [print] backlight must be 'white' or 'colour', got {s.backlight!r}")
-    if s.gray not in ("color2gray", "luminance"):
-        raise SceneError(f"{src}: [print] gray must be 'color2gray' or 'luminance', got {s.gray!r}")
+    from ..fabricate.gray import GRAY_METHODS
+
+    if s.gray not in GRAY_METHODS:
+        raise SceneError(f"{src}: [print] gray must be one of {', '.join(GRAY_METHODS)}, got {s.gray!r}")
     if not isinstance(s.rotated, bool):
         raise SceneError(f"{src}: [print] rotated must be true or false")
     step = _num(src, "[print] rotation_step_deg", s.rotation_step_deg, 0, 10)
