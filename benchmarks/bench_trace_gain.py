@@ -1,8 +1,9 @@
 """The print as built: adaptive vs best regular vs pinhole-optimised under the physical trace.
 
 Each light field is printed 100 mm wide with the shipped profile (default solve: the optics model,
-viewer 600 mm away moving -120..120 mm; the crossing charge for the gray print, none for an opaque image
-plane) and seen by that viewer (9 positions) through the physical trace of the exported geometry
+the default viewing zone; the crossing charge for the gray print, none for an opaque image
+plane) and seen by the default scene's viewer (600 mm, -120..120 mm, 9 positions) through the physical
+trace of the exported geometry
 (:mod:`lenticad.simulate.trace`): ``printed`` (black resin over a white backlight, ``--gray luminance``)
 and ``ideal`` (an opaque colour image plane under each lens), through the printed lens surface
 (``voxels``) and through the designed one. Every regular lenticular has its pixels solved the same way
@@ -106,12 +107,13 @@ def evaluate(profile, lf, appearance: str, solved: dict) -> dict:
 
 COMMAND = (
     "Command: `python benchmarks/bench_trace_gain.py`. Printed 100 mm wide with `objet500_connex`, solved for the "
-    "default viewer (600 mm away moving -120..120 mm). *default*: the default solve for that print: printed gray "
+    "default viewing zone (a viewer anywhere 400-2000 mm away on -300..300 mm), seen by the default scene's viewer "
+    "(600 mm away moving -120..120 mm, inside the zone). *default*: the default solve for that print: printed gray "
     "(black columns over a backlight), the optics model with the crossing of deeper neighbours' black charged at "
     'width steps per pair of widths; with an opaque image plane (`appearance = "ideal"`: nothing below a pixel '
     "to cross) the optics model alone (`--no-crossing`). *other crossing setting*: the same print solved the "
     "other way. *pinhole-optimised*: the paper's solve. Regular lenticulars have their pixels solved as the "
-    "default print's; the best one under each judge is shown. Seen by that viewer, 9 positions, through the "
+    "default print's; the best one under each judge is shown. Seen by the scene's viewer, 9 positions, through the "
     'physical trace of the exported geometry (`simulate = ["trace", "gray"]` printed with '
     '`gray = "luminance"` over a white backlight; `["trace"]` with the opaque colour image plane), '
     'judged two ways: **through the printed lens surface** (`+ "voxels"`: the layer staircase over the '

@@ -416,7 +416,8 @@ ViewerDistanceOpt = typer.Option(
     "--viewer-distance-mm",
     help="With --error-model optics: where the viewer will be, in front of the print centre (with --viewer-path-mm); "
     "every angular sample of a lens counts by how much of the path sees it. "
-    "Default: the default scene's viewer, 600 mm away moving -120..120 mm. 'inf': every direction alike.",
+    "Default: a wall print's passers-by, anywhere 400..2000 mm away walking -300..300 mm (see --viewing-zone-mm). "
+    "'inf': every direction alike.",
 )
 RegularPxOpt = typer.Option(
     None,
@@ -430,7 +431,8 @@ ViewingZoneOpt = typer.Option(
     None,
     "--viewing-zone-mm",
     help="With --error-model optics, instead of --viewer-distance-mm: a viewer anywhere from NEAR to FAR mm "
-    "away ('NEAR-FAR', e.g. 400-2000), on --viewer-path-mm (default -120,120), every distance alike.",
+    "away ('NEAR-FAR', e.g. 400-2000), on --viewer-path-mm (default -300,300), every distance alike. "
+    "Default (no viewer option): 400-2000 on -300,300.",
 )
 
 

@@ -171,11 +171,12 @@ def optimize(
         Trace the lenses as printed (:mod:`lenticad.optics.printed`) rather than as designed.
     viewer_distance_mm, viewer_path_mm : float, (float, float), optional
         Where the viewer will be (``optics`` only): every angular sample of a lens counts by how much of
-        this path sees it (:class:`~lenticad.solver.optics_model.Viewing`). Neither given: the default
-        scene's viewer (600 mm, -120..120 mm); ``viewer_distance_mm=inf``: every direction alike.
+        this path sees it (:class:`~lenticad.solver.optics_model.Viewing`). No viewer given: the default
+        viewing zone (a viewer anywhere 400..2000 mm away on -300..300 mm); ``viewer_distance_mm=inf``: every
+        direction alike.
     viewing_zone_mm : (float, float), optional
         Instead of ``viewer_distance_mm``: a viewer anywhere from near to far away (mm) on ``viewer_path_mm``
-        (default: the default viewer's path), every distance alike (``optics`` only).
+        (default: -300..300 mm, the default zone's path), every distance alike (``optics`` only).
     on_stage : callable(name, total) -> callable(done, total), optional
         Told when a stage starts ("designing lenses", "compiling kernels, once" / "loading kernels",
         "solving scanlines"); returns the progress callback of that stage. Takes over from

@@ -303,13 +303,17 @@ def test_simulate_finds_the_input_from_any_folder_and_says_when_it_cannot(tmp_pa
     assert not (elsewhere / "sim2" / "epi_input_vs_output.png").exists()
 
 
-def test_the_solve_assumes_the_default_scenes_viewer_unless_told(tmp_path, capsys):
-    # optimize's default is the viewer `simulate --scene` simulates by default; 'inf' counts every direction
-    # alike; the layout says which, the console too, and streaming (--block-rows) solves the same way
+def test_the_solve_assumes_the_default_viewing_zone_unless_told(tmp_path, capsys):
+    # optimize's default is a wall print's passers-by (a zone of distances and a path) that holds the viewer
+    # `simulate --scene` simulates by default; 'inf' counts every direction alike; the layout says which, the
+    # console too, and streaming (--block-rows) solves the same way
     from lenticad.layout import load_layout
     from lenticad.simulate.scene import Scene
+    from lenticad.solver.optics_model import DEFAULT_VIEWING_ZONE_MM, DEFAULT_ZONE_PATH_MM
 
+    (near, far), (a, b) = DEFAULT_VIEWING_ZONE_MM, DEFAULT_ZONE_PATH_MM
     scene = Scene()
+    assert near <= scene.viewer_distance_mm <= far and a <= scene.path_mm[0] < scene.path_mm[1] <= b
     layouts = {}
     for name, extra in (("default", []), ("every", ["--viewer-distance-mm", "inf"]), ("stream", ["--block-rows", "8"])):
         code, _, err = run(
@@ -318,10 +322,10 @@ def test_the_solve_assumes_the_default_scenes_viewer_unless_told(tmp_path, capsy
         assert code == 0, err
         layouts[name] = load_layout(tmp_path / name / "layout.json")
         if name == "default":
-            assert f"viewer {scene.viewer_distance_mm:g} mm away, {scene.path_mm[0]:g}..{scene.path_mm[1]:g} mm" in err
+            assert f"viewer {near:g}..{far:g} mm away, {a:g}..{b:g} mm" in err
         if name == "every":
             assert "every direction alike" in err
-    want = {"distance_mm": scene.viewer_distance_mm, "path_mm": list(scene.path_mm)}
+    want = {"distance_mm": near, "path_mm": [a, b], "zone_mm": [near, far]}
     assert layouts["default"].viewing == want and layouts["stream"].viewing == want
     assert layouts["every"].viewing == {"every_direction": True}
     assert np.array_equal(layouts["default"].widths, layouts["stream"].widths)

@@ -73,7 +73,8 @@ def test_leaving_out_a_modelled_effect_is_seen():
     """The agreement is not loose: simulating the lenses as designed instead of as printed (no ``voxels``) moves the
     simulation away from the solve by more than the tolerance."""
     lf, profile = load_lightfield(SAMPLES / "wall_and_discs"), load_profile()
-    layout, grid = optimize(lf, profile, width_mm=30.0, progress=False, crossing=False)
+    viewer = dict(viewer_distance_mm=600.0, viewer_path_mm=(-120.0, 120.0))  # the simulated path's viewer
+    layout, grid = optimize(lf, profile, width_mm=30.0, progress=False, crossing=False, **viewer)
     solved = psnr_db(layout.mse(layout.error))
     assert abs(solved - _path_psnr(layout, grid, profile, MODELLED)) <= TOLERANCE_DB
     assert abs(solved - _path_psnr(layout, grid, profile, ("lenses", "fov_overflow"))) > 2 * TOLERANCE_DB

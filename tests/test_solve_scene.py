@@ -22,12 +22,37 @@ def test_the_solve_takes_the_scenes_viewer_and_the_report_says_so(tmp_path, caps
     assert code == 0, err
     report = (tmp_path / "s" / "report.md").read_text()
     assert "Solved for this scene's viewer: 1500 mm away, path -300 .. 300 mm." in report
-    # the default solve, seen by the gallery visitor: the report names both viewers and the distance between them
+    assert "Every scanline was checked under gallery.toml" in report  # --scene checks every scanline under it
+    # the default solve (a viewing zone), seen by the gallery visitor: the report says the visitor is inside it
     code, _, _ = run(["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "d", "--width-mm", "30"], capsys)
     assert code == 0
     code, _, _ = run(["simulate", tmp_path / "d" / "layout.json", "--scene", GALLERY, "-o", tmp_path / "t"], capsys)
     assert code == 0
     report = (tmp_path / "t" / "report.md").read_text()
+    assert (
+        "Solved for a viewing zone 400 .. 2000 mm away, path -300 .. 300 mm; this scene's viewer is 1500 mm away "
+        "(inside the zone), path -300 .. 300 mm (0 mm of it outside the solve's path)." in report
+    )
+    # solved for one viewer elsewhere: the report names both viewers and the distance between them
+    code, _, _ = run(
+        [
+            "optimize",
+            SAMPLES / "wall_and_discs",
+            "-o",
+            tmp_path / "v",
+            "--width-mm",
+            "30",
+            "--viewer-distance-mm",
+            "600",
+            "--viewer-path-mm",
+            "-120,120",
+        ],
+        capsys,
+    )
+    assert code == 0
+    code, _, _ = run(["simulate", tmp_path / "v" / "layout.json", "--scene", GALLERY, "-o", tmp_path / "u"], capsys)
+    assert code == 0
+    report = (tmp_path / "u" / "report.md").read_text()
     assert "Solved for a viewer 600 mm away, path -120 .. 120 mm; this scene's viewer is 1500 mm away (2.50x" in report
     assert "360 mm of it outside the solve's path" in report
     # the adaptive print has depth steps: auto traced the print as exported, and says so

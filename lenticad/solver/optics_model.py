@@ -130,10 +130,15 @@ class Viewing:
 #: Distances a viewing zone's weights average (evenly spread over the zone).
 ZONE_DISTANCES = 8
 
-#: The viewer the optics solve assumes unless told: the default scene's, 600 mm in front of the print
-#: centre, moving from 120 mm left to 120 mm right of it (:class:`lenticad.simulate.scene.Scene`).
+#: The default scene's viewer (:class:`lenticad.simulate.scene.Scene`): 600 mm in front of the print centre,
+#: moving from 120 mm left to 120 mm right of it; inside the default viewing zone.
 DEFAULT_VIEWER_DISTANCE_MM = 600.0
 DEFAULT_VIEWER_PATH_MM = (-120.0, 120.0)
+#: The viewers the optics solve assumes unless told: a wall print's passers-by, anywhere from 400 mm to 2 m in
+#: front of it, walking from 300 mm left to 300 mm right of its centre (every distance alike). Chosen by
+#: measurement under the physical trace (``benchmarks/bench_scene_gain.py``, ``bench_trace_gain.py``).
+DEFAULT_VIEWING_ZONE_MM = (400.0, 2000.0)
+DEFAULT_ZONE_PATH_MM = (-300.0, 300.0)
 #: ``Layout.viewing`` of an optics layout solved with every direction of each lens's field alike.
 EVERY_DIRECTION = {"every_direction": True}
 
@@ -141,28 +146,29 @@ EVERY_DIRECTION = {"every_direction": True}
 def viewing_for(sampling, profile, distance_mm: float | None, path_mm, zone_mm=None) -> Viewing | None:
     """The :class:`Viewing` of a print's ``sampling`` and ``profile``.
 
-    Neither given: the default viewer (:data:`DEFAULT_VIEWER_DISTANCE_MM`, :data:`DEFAULT_VIEWER_PATH_MM`);
+    Nothing given: the default viewing zone (:data:`DEFAULT_VIEWING_ZONE_MM` on :data:`DEFAULT_ZONE_PATH_MM`);
     ``distance_mm = inf`` (no path): None, every direction of each lens's field alike (a viewer
     infinitely far away, sweeping the whole field); otherwise both are needed. ``zone_mm`` (near, far)
     instead of ``distance_mm``: a viewer anywhere from near to far away, on ``path_mm`` (default: the default
-    viewer's path).
+    zone's path).
     """
     from ..exceptions import ParameterError
+
+    if zone_mm is None and distance_mm is None and path_mm is None:
+        zone_mm = DEFAULT_VIEWING_ZONE_MM
 
     if zone_mm is not None:
         if distance_mm is not None:
             raise ParameterError("--viewing-zone-mm: give it instead of --viewer-distance-mm, not with it")
         try:
             near, far = (float(v) for v in zone_mm)
-            path = DEFAULT_VIEWER_PATH_MM if path_mm is None else (float(path_mm[0]), float(path_mm[1]))
+            path = DEFAULT_ZONE_PATH_MM if path_mm is None else (float(path_mm[0]), float(path_mm[1]))
             return Viewing(
                 near, path, int(sampling.columns), float(profile.pixel_pitch_mm), float(profile.fov_deg), far_mm=far
             )
         except (TypeError, ValueError, IndexError) as exc:
             raise ParameterError(f"--viewing-zone-mm: expected NEAR-FAR in mm with 0 < NEAR < FAR ({exc})") from None
 
-    if distance_mm is None and path_mm is None:
-        distance_mm, path_mm = DEFAULT_VIEWER_DISTANCE_MM, DEFAULT_VIEWER_PATH_MM
     if distance_mm is not None and math.isinf(float(distance_mm)) and float(distance_mm) > 0:
         if path_mm is not None:
             raise ParameterError(
