@@ -566,6 +566,13 @@ StepWriterOpt = typer.Option(
     "about twice the size and several times the time; --pcurves always uses it).",
 )
 MaxBlackOpt = typer.Option(None, "--max-black-mm", help="Thickest black (default and limit: the profile's).")
+BlackLiftOpt = typer.Option(
+    0.0,
+    "--black-lift",
+    help="Raise this part (0 to 1) of each lens pixel's black above its image surface into the lens body, as far "
+    "as it has room: shorter columns below the image surface, crossed by fewer rays on their way to the "
+    "backlight. Simulate the print with the scene's [print] black_lift set the same.",
+)
 
 
 def _check_error_model(error_model: str) -> None:
@@ -872,6 +879,7 @@ def run_cmd(
     image_surface: ImageSurfaceChoice = ImageSurfaceOpt,
     gray: GrayChoice = GrayOpt,
     max_black_mm: float | None = MaxBlackOpt,
+    black_lift: float = BlackLiftOpt,
     step: bool = StepOpt,
     step_compress: bool = StepCompressOpt,
     step_writer: StepWriterChoice = StepWriterOpt,
@@ -894,6 +902,10 @@ def run_cmd(
     crossing = crossing_of_scene(scene, crossing)
     check_scene = check_scene_of(scene, check_scanlines, regular_px)
     check_name(name)
+    if export:
+        from .cad.export import check_black_lift
+
+        check_black_lift(black_lift)
     if jobs is not None and jobs < 1:
         raise ParameterError(f"--jobs: expected >= 1, got {jobs}")
     prof = _load_profile(profile)
@@ -964,6 +976,7 @@ def run_cmd(
                 step=step,
                 step_compress=step_compress,
                 step_writer=_v(step_writer),
+                black_lift=black_lift,
             )
             times["export"] = time.perf_counter() - t
         exported = None if manifest is None else export_numbers(manifest, prof.layer_mm, prof.layer_time_s)
@@ -1146,6 +1159,7 @@ def _export(
     command: str | None = None,
     inputs=(),
     memory_gb: float | None = None,
+    black_lift: float = 0.0,
 ) -> dict:
     import warnings
 
@@ -1196,6 +1210,7 @@ def _export(
             step_compress=step_compress,
             step_writer=step_writer,
             memory_gb=memory_gb,
+            black_lift=black_lift,
         )
     for w in caught:
         console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
@@ -1351,6 +1366,7 @@ def export_cmd(
     ),
     gray: GrayChoice = GrayOpt,
     max_black_mm: float | None = MaxBlackOpt,
+    black_lift: float = BlackLiftOpt,
     step: bool = StepOpt,
     step_compress: bool = StepCompressOpt,
     step_writer: StepWriterChoice = StepWriterOpt,
@@ -1421,6 +1437,7 @@ def export_cmd(
             command="export",
             inputs=[layout_path],
             memory_gb=memory_gb,
+            black_lift=black_lift,
         )
     console.print(f"wrote print files into {out}")
     if as_json:

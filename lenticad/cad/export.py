@@ -63,6 +63,7 @@ def prepare(
     tiling: bool = True,
     rotation=None,
     progress: Callable[[int, int], None] | None = None,
+    black_lift: float = 0.0,
 ) -> Fabrication:
     """Check that the profile can make the layout, then compute gray, thickness, designs, geometry, strips.
 
@@ -117,10 +118,31 @@ def prepare(
     g, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max)
     designs = lens_designs(layout, profile, model=model, image_surface=image_surface)
     geom = build_geometry(
-        layout, designs, t, profile, max_black_mm=report.max_thickness_mm, rotation=rotation, progress=progress
+        layout,
+        designs,
+        t,
+        profile,
+        max_black_mm=report.max_thickness_mm,
+        rotation=rotation,
+        progress=progress,
+        black_lift=check_black_lift(black_lift),
     )
     strips = plan_strips(geom, profile, tiling=tiling)
     return Fabrication(geom, strips, designs, t, report, g)
+
+
+def check_black_lift(black_lift) -> float:
+    """``black_lift`` as a float in [0, 1], or a one-line :class:`ParameterError` naming ``--black-lift``."""
+    try:
+        f = float(black_lift)
+    except (TypeError, ValueError):
+        f = math.nan
+    if not 0.0 <= f <= 1.0:  # also NaN
+        raise ParameterError(
+            f"--black-lift: expected the part of each lens pixel's black raised into the lens body, 0 to 1, "
+            f"got {black_lift!r}"
+        )
+    return f
 
 
 # --------------------------------------------------------------------------- writers
@@ -627,6 +649,7 @@ def export_print(
     assembly_colours: bool = False,
     tiles: set[int] | None = None,
     memory_gb: float | None = None,
+    black_lift: float = 0.0,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
@@ -651,10 +674,15 @@ def export_print(
         Parallel processes (default: one per core).
     model, image_surface : str
         Lens model and image surface to build.
-    gray : "color2gray" or "luminance"
+    gray : "color2gray", "luminance" or "value"
         Colour-to-gray conversion of colour layouts.
     max_black_mm : float, optional
         Thickest black (default and limit: the profile's).
+    black_lift : float in [0, 1]
+        The part of each lens pixel's black column raised above its image surface into the lens body, as far
+        as the body has room (0: the column hangs below the image surface, the paper's print; see
+        :func:`lenticad.cad.geometry.scanline_faces`). A lifted column is shorter below the image surface, so
+        fewer rays on their way to the backlight cross it (``benchmarks/bench_trace_gain.py``).
     tiling : bool
         Split a print longer than a strip (or wider than the tray) into tiles.
     progress, design_progress : callable(done, total), optional
@@ -698,6 +726,7 @@ def export_print(
         tiling=tiling,
         rotation=rotation,
         progress=design_progress,
+        black_lift=black_lift,
     )
     prepare_s = time.perf_counter() - t_start
     all_strips = fab.strips
@@ -725,6 +754,7 @@ def export_print(
         max_black_mm=max_black_mm,
         tiling=tiling,
         rotation=None if rotation is None else [rotation.viewer_distance_mm, rotation.step_deg],
+        **({"black_lift": float(black_lift)} if black_lift else {}),
     )
     fingerprint = export_fingerprint(layout, profile, options)
     task_options = (
@@ -826,6 +856,8 @@ def export_print(
             "darkest_transmittance": rep.min_transmittance,
             "darkest_gray": rep.min_gray,
             "clipped_fraction": rep.clipped_fraction,
+            # the part of each lens pixel's black raised above its image surface into the lens body
+            "black_lift": float(black_lift),
         },
         "tiles": {
             "columns": fab.geometry.columns,

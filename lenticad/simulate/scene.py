@@ -16,6 +16,7 @@ model = "aspheric"           # lens designs to ray trace (default: the layout's,
 image_surface = "planar"     # (default: the layout's)
 rotated = false              # lenses tilted towards a viewer at distance_mm (paper "Lens Rotation")
 rotation_step_deg = 1.0      # rotated lenses are designed for their tilt rounded to this step (as exported)
+black_lift = 0.0             # black raised into each lens body, as `lenticad export --black-lift` (the trace)
 
 [effects]
 simulate = "auto"   # or a list: ["lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels",
@@ -66,6 +67,7 @@ class Scene:
     image_surface: str | None = None  # None: the layout's
     rotated: bool = False
     rotation_step_deg: float = 1.0
+    black_lift: float = 0.0  # the print's `export --black-lift`: black raised into each lens body (the trace)
     simulate: Any = "auto"  # "auto" or tuple of effect names
     rays_per_pixel: int = 16
     trace_arcs: str = "exact"
@@ -98,6 +100,7 @@ _FIELDS = {
         "image_surface": "image_surface",
         "rotated": "rotated",
         "rotation_step_deg": "rotation_step_deg",
+        "black_lift": "black_lift",
     },
     "effects": {
         "simulate": "simulate",
@@ -164,6 +167,9 @@ def validate_scene(s: Scene) -> Scene:
     if not isinstance(s.rotated, bool):
         raise SceneError(f"{src}: [print] rotated must be true or false")
     step = _num(src, "[print] rotation_step_deg", s.rotation_step_deg, 0, 10)
+    lift = _num(src, "[print] black_lift", s.black_lift)
+    if not 0.0 <= lift <= 1.0:
+        raise SceneError(f"{src}: [print] black_lift must be in [0, 1] (as export --black-lift), got {lift!r}")
     sim = s.simulate
     if sim != "auto":
         if not isinstance(sim, (list, tuple)) or any(e not in EFFECTS for e in sim):
@@ -185,6 +191,7 @@ def validate_scene(s: Scene) -> Scene:
         s,
         viewer_distance_mm=d,
         rotation_step_deg=step,
+        black_lift=float(lift),
         path_mm=path,
         views=views,
         vertical_offset_mm=vert,

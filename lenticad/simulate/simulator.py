@@ -202,7 +202,13 @@ TRACE_BLACK_LAYERS = 3
 
 def _trace_rule(scene: Scene, layout: Layout, profile, el: Elements) -> tuple[bool, str]:
     """(on, why) for the physical trace: whenever the print has depth steps (elements whose image surfaces
-    lie at different depths) or, printed, black columns thicker than ``TRACE_BLACK_LAYERS`` layers."""
+    lie at different depths), printed black raised into the lens bodies (``black_lift``) or, printed, black
+    columns thicker than ``TRACE_BLACK_LAYERS`` layers."""
+    if scene.black_lift > 0 and scene.appearance == "printed":
+        return (
+            True,
+            f"the black is raised into the lens bodies (black_lift {scene.black_lift:g}): only the trace sees it",
+        )
     depths = np.unique(np.round(el.depth_mm[np.isfinite(el.depth_mm)], 6))
     if depths.size > 1:
         return True, f"the print has depth steps (image surfaces {depths[0]:.3f} .. {depths[-1]:.3f} mm deep)"
@@ -398,6 +404,7 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
         exact=scene.trace_arcs == "exact",
         tolerance_mm=scene.trace_tolerance_mm,
         printed_surface=PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None,
+        black_lift=scene.black_lift if printed else 0.0,
     )
     views = res.views_linear
     t0 = st.tick("trace", t0)

@@ -73,11 +73,15 @@ def test_trace_agrees_with_an_independent_tracer(stepped, distance_mm, path_mm):
     assert np.ptp(ours) > 0.5
 
 
-def test_trace_agrees_with_the_exported_meshes_sliced(stepped, tmp_path):
+@pytest.mark.parametrize("black_lift", [0.0, 1.0])  # as the paper prints it; black raised into the lens bodies
+def test_trace_agrees_with_the_exported_meshes_sliced(stepped, tmp_path, black_lift):
     from lenticad.cad.export import export_print
 
     layout, profile, designs = stepped
-    manifest = export_print(layout, profile, tmp_path, name="t", jobs=1, step=False, gray="luminance")
+    manifest = export_print(
+        layout, profile, tmp_path, name="t", jobs=1, step=False, gray="luminance", black_lift=black_lift
+    )
+    assert manifest["gray"]["black_lift"] == black_lift
     files = {k: tmp_path / v["path"] for k, v in manifest["strips"][0]["files"].items()}
     y_centre = profile.margin_mm + 0.5 * profile.scanline_height_mm
     hf = from_stl(files["stl_clear"], files["stl_black"], y_centre, profile, layout.sampling.columns)
@@ -90,12 +94,16 @@ def test_trace_agrees_with_the_exported_meshes_sliced(stepped, tmp_path):
             trace_tolerance_mm=manifest.get("chordal_mm", 1e-3),
         )
     )
-    res = trace_views(layout, profile, scene, designs, printed=True, exact=False, tolerance_mm=1e-3)
+    kw = dict(printed=True, exact=False, tolerance_mm=1e-3)
+    res = trace_views(layout, profile, scene, designs, black_lift=black_lift, **kw)
     z_top = float(hf.top_mm.max())
     eyes = [(hf.width_mm / 2 + x, z_top + scene.viewer_distance_mm) for x in scene.positions_mm()]
     oracle = _oracle_views(hf, profile, eyes)
     agreement = _agreement_db(res.views_linear[:, 0, :, 0], oracle)
     assert min(agreement) >= 40.0, agreement
+    if black_lift:  # the lift is in the files: the meshes disagree with the unlifted print's trace
+        flat = trace_views(layout, profile, scene, designs, **kw).views_linear[:, 0, :, 0]
+        assert max(_agreement_db(flat, oracle)) < min(agreement) - 3.0
 
 
 @pytest.mark.smoke
