@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-import types
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
@@ -14,7 +12,7 @@ if TYPE_CHECKING:  # the names below, for type checkers and IDEs; at run time th
     from .lightfield import LightField, load_lightfield
     from .pipeline import optimize, prepare
     from .profiles import PrintProfile, load_profile
-    from .simulate import simulate_pinhole as simulate
+    from .simulate import simulate_pinhole as simulate  # at run time the subpackage, callable as this
     from .solver.lenses import DesignSpec, LensDesign, design_lens, design_lenses
 
 # public name -> (module, attribute). Loaded lazily (PEP 562): importing the package, or the CLI, costs
@@ -39,7 +37,6 @@ _LAZY: dict[str, tuple[str, str]] = {
     "prepare": (".pipeline", "prepare"),
     "PrintProfile": (".profiles", "PrintProfile"),
     "load_profile": (".profiles", "load_profile"),
-    "simulate": (".simulate", "simulate_pinhole"),
     "DesignSpec": (".solver.lenses", "DesignSpec"),
     "LensDesign": (".solver.lenses", "LensDesign"),
     "design_lens": (".solver.lenses", "design_lens"),
@@ -79,27 +76,6 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     """The module's names, the lazily loaded public ones included."""
     return sorted(set(globals()) | set(_LAZY))
-
-
-class _Package(types.ModuleType):
-    """The package's module type: a public name spelled like a submodule keeps its meaning.
-
-    ``lenticad.simulate`` is the function ``simulate_pinhole`` and also the name of the subpackage
-    ``lenticad/simulate``. Importing a submodule makes Python set it as an attribute of its package,
-    which would hide the function once anything had imported ``lenticad.simulate.*``. (Eager imports hid
-    the clash: the function was bound after the subpackage had loaded.) The import system's attribute is
-    dropped here; the submodule stays in :data:`sys.modules`, where ``from lenticad.simulate import ...``
-    finds it.
-    """
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        """Set an attribute, except a submodule over the public name of the same spelling."""
-        if name in _LAZY and isinstance(value, types.ModuleType) and value.__name__ == f"{__name__}.{name}":
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [

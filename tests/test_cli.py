@@ -377,15 +377,32 @@ def test_every_public_name_and_submodule_loads_on_first_use():
     )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=300)
     assert done.returncode == 0, done.stderr
-    # `simulate` is a function and a subpackage: the function wins whichever loads first
+    # `simulate` is the subpackage, callable as simulate_pinhole, whichever loads first; every import form works
     for first in ("import lenticad.simulate.render", "import lenticad; lenticad.simulate"):
         probe = (
             f"{first}; import lenticad.simulate.effects, lenticad; from lenticad import simulate; "
-            "from lenticad.simulate import simulate_pinhole; "
-            "assert lenticad.simulate is simulate is simulate_pinhole, lenticad.simulate"
+            "import lenticad.simulate.simulator as S; from lenticad.simulate import simulate_pinhole, scene; "
+            "assert lenticad.simulate is simulate and callable(simulate) and S.simulate_views and scene.Scene; "
+            "import inspect; assert inspect.signature(simulate.__call__) and simulate_pinhole.__module__ "
+            "== 'lenticad.simulate.render'"
         )
         done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=300)
         assert done.returncode == 0, (first, done.stderr)
+
+
+def test_calling_lenticad_simulate_runs_the_pinhole_simulation(tmp_path):
+    # the README's Python example: lenticad.simulate(layout, out) is simulate_pinhole, with its parameters shown
+    import inspect
+
+    from helpers import make_layout
+
+    import lenticad
+    from lenticad.simulate import simulate_pinhole
+
+    table = lenticad.simulate(make_layout([[2, 3], [5]]), tmp_path / "s")
+    assert (tmp_path / "s" / "psnr.json").is_file() and (tmp_path / "s" / "views").is_dir() and "adaptive_db" in table
+    assert inspect.signature(lenticad.simulate) == inspect.signature(simulate_pinhole)
+    assert "grid : (U, rows, n, C)" in inspect.getdoc(lenticad.simulate)
 
 
 @pytest.mark.parametrize("delay_s", [0.15, 0.3, 0.5, 1.0, 2.0])
