@@ -337,10 +337,9 @@ def scanline_check_line(record: dict) -> str:
     psnr = record["candidates_psnr_db"]
     regular = {k: v for k, v in psnr.items() if k != "adaptive"}
     best = max(regular, key=regular.get) if regular else None
-    taken = ", ".join(
-        f"{n} from {'the adaptive solve' if k == 'adaptive' else k + ' px'}"
-        for k, n in record["scanlines_from"].items()
-    )
+    from .simulate.scanline_check import sources_text
+
+    taken = sources_text(record)
     rival = f", best regular ({best} px) {regular[best]:.2f} dB" if best else ""
     return (
         f"checked every scanline under {Path(record['scene']).name} ({', '.join(record['effects'])}): {taken}; "

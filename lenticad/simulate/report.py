@@ -109,10 +109,9 @@ def solved_viewer_line(layout: Layout, scene) -> str:
     line = _solved_viewer(layout, scene)
     chk = layout.scanline_check
     if chk:
-        taken = ", ".join(
-            f"{n} from {'the adaptive solve' if k == 'adaptive' else 'the regular ' + k + ' px'}"
-            for k, n in chk["scanlines_from"].items()
-        )
+        from .scanline_check import sources_text
+
+        taken = sources_text(chk, "the regular {} px")
         line += (
             f" Every scanline was checked under {Path(chk['scene']).name} ({', '.join(chk['effects'])}) against the "
             f"regular lenticulars and taken from whichever that scene shows best: {taken}."

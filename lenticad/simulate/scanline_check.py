@@ -92,6 +92,15 @@ def compose_rows(layouts: list[Layout], choice: np.ndarray) -> Layout:
     )
 
 
+def sources_text(record: dict[str, Any], regular: str = "{} px") -> str:
+    """ "13 from the adaptive solve, 14 from 4 px": where a checked print's scanlines came from (its record's
+    ``scanlines_from``); ``regular`` spells a regular lenticular's width."""
+    return ", ".join(
+        f"{n} from {'the adaptive solve' if k == ADAPTIVE else regular.format(k)}"
+        for k, n in record["scanlines_from"].items()
+    )
+
+
 def check_scanlines(
     layout: Layout,
     grid: np.ndarray,
@@ -161,7 +170,11 @@ def check_scanlines(
     start = int(np.argmax(scores))
     choice = choose_rows(errors, start)
     checked = compose_rows(layouts, choice)
-    checked_score = mean_view_psnr_db(scanline_errors(simulate(checked, decisions).views, ref))
+    # a print taken whole from one candidate was simulated already
+    mixed = bool(np.any(choice != start))
+    checked_score = (
+        mean_view_psnr_db(scanline_errors(simulate(checked, decisions).views, ref)) if mixed else scores[start]
+    )
     tick()
     if checked_score < scores[start]:  # composing changed what the judge sees beyond the scanlines taken
         choice = np.full(layout.rows, start, dtype=np.int64)
