@@ -19,7 +19,7 @@ from rich.console import Console
 from rich.table import Table
 
 from . import run_record  # with the CLI itself: a Ctrl-C in main() must not land in an unguarded import
-from .exceptions import LenticadError, ParameterError
+from .exceptions import LenticadError, ParameterError, with_flags
 from .interrupts import raise_if_interrupted, recording_interrupts
 
 app = typer.Typer(
@@ -81,6 +81,37 @@ console = _make_console(stderr=True)
 stdout = _make_console(stderr=False)
 
 from .output import check_name, check_output_folder, staged_output  # noqa: E402  (the one owner of output files)
+
+#: Library parameters whose flag belongs to a command parameter of another name.
+FLAG_ALIASES = {"rotation.viewer_distance_mm": "rotate_to_mm", "rotation.step_deg": "rotation_step_deg"}
+
+
+def parameter_flags(command: str | None = None) -> dict[str, tuple[str, str | None]]:
+    """The flags of ``command``'s options by the parameter they set (every command's where None), for
+    :func:`~lenticad.exceptions.with_flags`: name -> (flag, the flag that turns an on/off option off, "" where
+    leaving it out does, None for a valued option). A library message's `width_mm` is shown as --width-mm."""
+    group = typer.main.get_command(app) if isinstance(app, typer.Typer) else None
+    known = getattr(group, "commands", {})
+    commands = [known[command]] if command in known else list(known.values())
+    flags: dict[str, tuple[str, str | None]] = {}
+    for cmd in commands:
+        for p in cmd.params:
+            if p.param_type_name != "option" or p.name in flags:
+                continue
+            longs = [o for o in p.opts if o.startswith("--")] or list(p.opts)
+            off = (p.secondary_opts[0] if p.secondary_opts else "") if p.is_flag else None
+            flags[p.name] = (longs[0], off)
+    flags.update({alias: flags[name] for alias, name in FLAG_ALIASES.items() if name in flags})
+    return flags
+
+
+#: The command now running (``main`` sets it): library messages are shown with its flags.
+COMMAND: str | None = None
+
+
+def for_user(message) -> str:
+    """A library message as the CLI shows it: parameters named by the running command's flags."""
+    return with_flags(str(message), parameter_flags(COMMAND))
 
 
 def _v(x):
@@ -702,7 +733,7 @@ def optimize_cmd(
                 background=background,
             )
         for w in caught:
-            console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
+            console.print(f"lenticad: warning: {for_user(w.message)}", markup=False, highlight=False)
         from .executors import TreePeak
         from .streaming import _update_peak_memory
 
@@ -1212,7 +1243,7 @@ def _export(
             black_lift=black_lift,
         )
     for w in caught:
-        console.print(f"lenticad: warning: {w.message}", markup=False, highlight=False)
+        console.print(f"lenticad: warning: {for_user(w.message)}", markup=False, highlight=False)
     stale = sorted(previous - _manifest_files(out))
     for rel in stale:  # an earlier export's files this one did not write again (fewer tiles, another name)
         (out / rel).unlink(missing_ok=True)
@@ -1564,7 +1595,7 @@ def _header_rows(path: Path) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning user mistakes into one line and exit code 2."""
-    global console, stdout
+    global console, stdout, COMMAND
     console = _make_console(stderr=True)  # -q/-v/--json of an earlier call in this process do not carry over
     stdout = _make_console(stderr=False)
     errors = _make_console(stderr=True)  # never quiet
@@ -1574,6 +1605,7 @@ def main(argv: list[str] | None = None) -> int:
             errors.print("lenticad: error: -o/--out: expected an output folder, got an empty name", markup=False)
             return 2
     run_record.ARGV = list(args)
+    COMMAND = next((a for a in args if not a.startswith("-")), None)  # the root's own options take no value
     try:
         with recording_interrupts():
             rv = app(args=args, prog_name="lenticad", standalone_mode=False)
@@ -1582,7 +1614,7 @@ def main(argv: list[str] | None = None) -> int:
         errors.print("lenticad: interrupted", markup=False)
         return 130
     except LenticadError as exc:
-        errors.print(f"lenticad: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        errors.print(f"lenticad: error: {for_user(exc)}", markup=False, highlight=False, soft_wrap=True)
         return 2
     except typer.TyperException as exc:  # usage errors: unknown option, missing argument, bad value
         if type(exc).__name__ == "NoArgsIsHelpError":  # a bare `lenticad`: the help it asks for, no error

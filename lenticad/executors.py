@@ -139,7 +139,7 @@ def death_cause(exit_codes: list[int | None]) -> str:
 
     codes = [c for c in exit_codes if c is not None and c != -signal.SIGTERM]
     if any(c == -signal.SIGKILL for c in codes):
-        return "killed by SIGKILL (the kernel's out-of-memory killer, or kill -9): try fewer --jobs or more memory"
+        return "killed by SIGKILL (the kernel's out-of-memory killer, or kill -9): try fewer `jobs` or more memory"
     signals = sorted({-c for c in codes if c < 0})
     if signals:
         names = ", ".join(signal.Signals(n).name if n in signal.Signals._value2member_map_ else str(n) for n in signals)
@@ -177,7 +177,7 @@ class ProcessPool:
             raise WorkerError(
                 f"worker processes cannot start: each re-imports the main module, and {main!r} is no file (a "
                 "script read from standard input?); save the script to a file and run that, or use one job "
-                "(--jobs 1, jobs=1)"
+                "(`jobs=1`)"
             )
         pending = dict(enumerate(jobs))
         deaths = 0
@@ -206,7 +206,7 @@ class ProcessPool:
                 if started.value == 0:
                     raise WorkerError(
                         f"worker processes could not start: they {cause.split(' (')[0]}; the error above says "
-                        "why (often an import error in the worker); run with --jobs 1 to see it in this process"
+                        "why (often an import error in the worker); run with `jobs=1` to see it in this process"
                     ) from None
                 deaths += 1
                 if deaths > self.retries:
@@ -230,7 +230,7 @@ class DaskCluster:
         try:
             from distributed import Client, LocalCluster
         except ImportError:
-            raise ParameterError("--dask: dask.distributed is not installed (pip install 'lenticad[dask]')") from None
+            raise ParameterError("`dask`: dask.distributed is not installed (pip install 'lenticad[dask]')") from None
         self.retries = retries
         self._cluster = None
         if address == "local":
@@ -243,7 +243,7 @@ class DaskCluster:
                 self.client = Client(address, timeout=30)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise ParameterError(
-                    f"--dask: cannot reach the scheduler at {address!r} ({exc}); "
+                    f"`dask`: cannot reach the scheduler at {address!r} ({exc}); "
                     "give an address such as tcp://host:8786, or 'local'"
                 ) from None
 

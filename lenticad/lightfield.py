@@ -205,7 +205,7 @@ def parse_background(text: str | Sequence[float] | None) -> tuple[float, ...] | 
         values = ()
     if len(values) not in (1, 3) or not all(math.isfinite(v) and 0 <= v <= 1 for v in values):
         raise ParameterError(
-            f"--background (background): expected one gray or three R,G,B values in [0, 1] (sRGB-encoded), got {text!r}"
+            f"`background`: expected one gray or three R,G,B values in [0, 1] (sRGB-encoded), got {text!r}"
         )
     return values
 
@@ -215,9 +215,7 @@ def check_scale(scale: float | None) -> float | None:
     if scale is None:
         return None
     if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
-        raise ParameterError(
-            f"--scale (scale): expected a finite number > 0 to divide floating-point light by, got {scale!r}"
-        )
+        raise ParameterError(f"`scale`: expected a finite number > 0 to divide floating-point light by, got {scale!r}")
     return float(scale)
 
 
@@ -230,9 +228,7 @@ def composite_over(
     again after."""
     bg = np.asarray(background, dtype=np.float64)
     if bg.size not in (1, colour.shape[2]):
-        raise ParameterError(
-            f"--background (background): {bg.size} values for an image with {colour.shape[2]} colour channel(s)"
-        )
+        raise ParameterError(f"`background`: {bg.size} values for an image with {colour.shape[2]} colour channel(s)")
     bg_lin = srgb_to_linear(bg).reshape(1, 1, -1)
     a = np.clip(alpha, 0.0, 1.0)
     if associated:  # premultiplied: stored as is, blended in the space it is stored in
@@ -265,7 +261,7 @@ def scaled_values(pixels: np.ndarray, integer: bool, scale: float | None, where:
         return pixels
     if integer:
         raise LightFieldError(
-            f"{where}: stores integers (scaled by their range, 255 or 65535); --scale (scale) applies to "
+            f"{where}: stores integers (scaled by their range, 255 or 65535); `scale` applies to "
             "floating-point light only"
         )
     return pixels / scale
@@ -342,7 +338,7 @@ def parse_grid(text: str) -> tuple[int, int]:
     """``"ROWSxCOLS"`` -> (rows, cols)."""
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text or "")
     if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1:
-        raise ParameterError(f"--grid: expected ROWSxCOLS such as 5x9, got {text!r}")
+        raise ParameterError(f"`grid`: expected ROWSxCOLS such as 5x9, got {text!r}")
     return int(m.group(1)), int(m.group(2))
 
 
@@ -369,7 +365,7 @@ def load_grid_image(
     if row is None:
         row = rows // 2
     if not 0 <= row < rows:
-        raise ParameterError(f"--grid-row: expected 0..{rows - 1} for a {rows}x{cols} grid, got {row}")
+        raise ParameterError(f"`grid_row`: expected 0..{rows - 1} for a {rows}x{cols} grid, got {row}")
     vh, vw = h // rows, w // cols
     strip = pixels[row * vh : (row + 1) * vh]
     views = np.stack([strip[:, c * vw : (c + 1) * vw] for c in range(cols)])
@@ -475,7 +471,7 @@ def load_lightfield(
     if grid is not None:
         shape = parse_grid(grid) if isinstance(grid, str) else tuple(grid)
         if path.is_dir():
-            raise LightFieldError(f"{path}: --grid expects one grid image, got a folder")
+            raise LightFieldError(f"{path}: `grid` expects one grid image, got a folder")
         return load_grid_image(
             path,
             shape,  # type: ignore[arg-type]
@@ -490,7 +486,7 @@ def load_lightfield(
     if path.suffix.lower() in (".npy", ".npz"):
         return load_array(path, linear=linear, reverse=reverse, scale=scale)
     if path.suffix.lower() in IMAGE_SUFFIXES:
-        raise LightFieldError(f"{path}: a single image is one view; pass --grid ROWSxCOLS if it is a grid of views")
+        raise LightFieldError(f"{path}: a single image is one view; pass `grid` ROWSxCOLS if it is a grid of views")
     raise LightFieldError(f"{path}: expected a folder of views, a grid image or a .npy/.npz file")
 
 
@@ -515,7 +511,7 @@ def _kernel(name: str):
 
     kernels = {"cubic": (cubic, 2.0), "linear": (linear, 1.0), "box": (box, 0.5), "lanczos3": (lanczos3, 3.0)}
     if name not in kernels:
-        raise ParameterError(f"resampling filter: expected one of {', '.join(kernels)}, got {name!r}")
+        raise ParameterError(f"resampling `filter`: expected one of {', '.join(kernels)}, got {name!r}")
     return kernels[name]
 
 
@@ -591,7 +587,7 @@ def print_size(
     By default one print column per input column; a missing height keeps the views' aspect ratio.
     Returns (columns, rows) = (round(width / pitch), round(height / scanline height)), each >= 1.
     """
-    for name, v in (("--width-mm", width_mm), ("--height-mm", height_mm)):
+    for name, v in (("`width_mm`", width_mm), ("`height_mm`", height_mm)):
         if v is not None and not (np.isfinite(v) and v > 0):
             raise ParameterError(f"{name}: expected a positive size in mm, got {v}")
     if width_mm is None:

@@ -66,7 +66,7 @@ def disk_full_reported(out_dir: Path) -> Iterator[None]:
             ) from None
         raise
     except Exception as exc:
-        _raise_if_disk_full(exc, out_dir, _free_bytes(out_dir), "free some space and rerun with --resume")
+        _raise_if_disk_full(exc, out_dir, _free_bytes(out_dir), "free some space and rerun with `resume=True`")
         raise
 
 
@@ -125,7 +125,7 @@ def published(path: Path, tmp: Path | None = None) -> Iterator[Path]:
     fsync_dir(path.parent)
 
 
-def check_name(name: str, option: str = "--name") -> str:
+def check_name(name: str, option: str = "`name`") -> str:
     """``name`` as a file-name stem inside the output folder, or :class:`ParameterError`."""
     bad = not name or name in (".", "..") or any(c in name for c in ("/", "\\", "\0")) or name.startswith(".")
     if bad or os.sep in name or (os.altsep and os.altsep in name):

@@ -43,12 +43,12 @@ def check_print_size(columns: int, rows: int, widths, profile: PrintProfile, vie
     too_wide = [w for w in lenses if w * pitch > tray_mm]
     if too_wide:
         raise ParameterError(
-            f"--widths-px: a {too_wide[0]} px lens is {too_wide[0] * pitch:g} mm wide, wider than the printer's "
+            f"`widths`: a {too_wide[0]} px lens is {too_wide[0] * pitch:g} mm wide, wider than the printer's "
             f"{tray_mm:g} mm tray; give widths up to {int(tray_mm // pitch)} px"
         )
     if lenses and columns < min(lenses):
         raise ParameterError(
-            f"--width-mm: the print would be {columns} pixel(s) = {columns * pitch:g} mm wide, narrower than its "
+            f"`width_mm`: the print would be {columns} pixel(s) = {columns * pitch:g} mm wide, narrower than its "
             f"smallest lens ({min(lenses)} px = {min(lenses) * pitch:g} mm); give at least {min(lenses) * pitch:g} mm"
         )
     U = min(max(widths), views)
@@ -56,9 +56,9 @@ def check_print_size(columns: int, rows: int, widths, profile: PrintProfile, vie
     have = _total_memory_bytes()
     if need > have:
         raise ParameterError(
-            f"--width-mm/--height-mm: the print would be {columns} x {rows} pixels ({columns * pitch / 1000:g} x "
+            f"`width_mm`/`height_mm`: the print would be {columns} x {rows} pixels ({columns * pitch / 1000:g} x "
             f"{rows * line / 1000:g} m); solving it in memory needs about {need / 1e9:.1f} GB, this machine has "
-            f"{have / 1e9:.1f} GB: solve it in blocks (optimize --memory-gb) or check the size"
+            f"{have / 1e9:.1f} GB: solve it in blocks (`memory_gb`, optimize_streaming) or check the size"
         )
 
 
@@ -95,10 +95,10 @@ def prepare(
     """
     cands = tuple(sorted(set(int(w) for w in (widths if widths is not None else profile.candidate_widths_px))))
     if not cands or min(cands) < 1:
-        raise ParameterError(f"--widths-px: expected whole pixel widths >= 1, got {list(cands)}")
+        raise ParameterError(f"`widths`: expected whole pixel widths >= 1, got {list(cands)}")
     if max(cands) < 2:  # width 1 is the bare pixel: no lens would be printed at all
         raise ParameterError(
-            f"--widths-px (widths): expected at least one lens width of 2 pixels or more (1 is a bare pixel, no "
+            f"`widths`: expected at least one lens width of 2 pixels or more (1 is a bare pixel, no "
             f"lens), got {list(cands)}"
         )
     columns, rows = print_size(lightfield, profile.pixel_pitch_mm, profile.scanline_height_mm, width_mm, height_mm)
@@ -213,14 +213,12 @@ def optimize(
         except (TypeError, ValueError):
             ok = False
         if not ok:
-            raise ParameterError(
-                f"--regular-px (regular_px): expected a whole lens width >= 1 pixel, got {regular_px!r}"
-            )
+            raise ParameterError(f"`regular_px`: expected a whole lens width >= 1 pixel, got {regular_px!r}")
         regular_px = int(regular_px)
     problem = prepare(lightfield, profile, widths=widths, width_mm=width_mm, height_mm=height_mm, filter=filter)
     if regular_px is not None and regular_px > problem.sampling.columns:
         raise ParameterError(
-            f"--regular-px (regular_px): {regular_px} px is wider than the print's {problem.sampling.columns} columns"
+            f"`regular_px`: {regular_px} px is wider than the print's {problem.sampling.columns} columns"
         )
     # every mistake in the options is found before the long work (lens designs, compiling): one line, at once
     from .solver.distribution import check_tileable, check_weight

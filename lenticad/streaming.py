@@ -128,7 +128,7 @@ def open_lazy(
     if lazy.integer and scale is not None:
         scaled_values(np.zeros(0), True, scale, str(source))  # refused: one message for every reader
     if background is not None and lazy.npy_dtype is not None:
-        raise LightFieldError(f"{source}: an array has no alpha to composite over --background (background)")
+        raise LightFieldError(f"{source}: an array has no alpha to composite over `background`")
     return replace(lazy, scale=scale, background=background)
 
 
@@ -204,13 +204,13 @@ def block_bytes_per_row(views: LazyViews, rows: int, columns: int, U: int, n_wid
 def block_rows_for(memory_gb: float, views: LazyViews, rows: int, columns: int, U: int, n_widths: int) -> int:
     """The most scanlines per block that keep a block process within ``memory_gb``."""
     if not (np.isfinite(memory_gb) and memory_gb > 0):
-        raise ParameterError(f"--memory-gb: expected a positive budget in GB, got {memory_gb}")
+        raise ParameterError(f"`memory_gb`: expected a positive budget in GB, got {memory_gb}")
     per_row = block_bytes_per_row(views, rows, columns, U, n_widths)
     fit = int((memory_gb * 1e9 - PROCESS_BASE_BYTES) // per_row)
     if fit < 1:
         need = (PROCESS_BASE_BYTES + per_row) / 1e9
         raise ParameterError(
-            f"--memory-gb {memory_gb:g}: one scanline of this light field needs about {need:.2f} GB; give more"
+            f"`memory_gb` {memory_gb:g}: one scanline of this light field needs about {need:.2f} GB; give more"
         )
     return min(rows, fit)
 
@@ -315,13 +315,13 @@ def optimize_streaming(
     The viewer (or ``viewing_zone_mm``) and ``crossing`` (``optics`` only) are as in :func:`lenticad.pipeline.optimize`.
     """
     if memory_gb is not None and block_rows is not None:
-        raise ParameterError("--memory-gb and --block-rows: give one of them (the budget chooses the block size)")
+        raise ParameterError("`memory_gb` and `block_rows`: give one of them (the budget chooses the block size)")
     if memory_gb is None and (block_rows is None or block_rows < 1):
-        raise ParameterError(f"--block-rows: expected >= 1, got {block_rows}")
+        raise ParameterError(f"`block_rows`: expected >= 1, got {block_rows}")
     # the in-memory solve's checks (distribute), made before any block is read or written
     weight = check_weight(weight)
     if int(window) != window or window < 0:
-        raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
+        raise ParameterError(f"`window`: expected a whole number >= 0, got {window}")
     views = open_lazy(source, linear=linear, reverse=reverse, scale=scale, background=background)
     cands = _check_widths(widths if widths is not None else profile.candidate_widths_px)
 
@@ -360,8 +360,8 @@ def optimize_streaming(
     assembly_gb = (PROCESS_BASE_BYTES + assembled_bytes(rows, columns, views.channels, len(regular))) / 1e9
     if memory_gb is not None and assembly_gb > memory_gb:
         raise ParameterError(
-            f"--memory-gb {memory_gb:g}: the assembled layout of {columns} x {rows} pixels needs about "
-            f"{assembly_gb:.2f} GB in the main process (the blocks fit); give --memory-gb "
+            f"`memory_gb` {memory_gb:g}: the assembled layout of {columns} x {rows} pixels needs about "
+            f"{assembly_gb:.2f} GB in the main process (the blocks fit); give `memory_gb` "
             f"{math.ceil(assembly_gb * 100) / 100:g} or more, or print it smaller"
         )
     work = Path(work_dir)

@@ -85,7 +85,7 @@ def test_a_script_on_stdin_gets_one_line_on_why_workers_cannot_start(tmp_path):
     done = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "ERROR worker processes cannot start" in done.stdout
-    assert "'<stdin>' is no file" in done.stdout and "--jobs 1" in done.stdout
+    assert "'<stdin>' is no file" in done.stdout and "`jobs=1`" in done.stdout
     assert "out of memory" not in done.stdout
 
 

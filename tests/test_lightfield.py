@@ -99,7 +99,7 @@ def test_grid_image(tmp_path):
     write_image(tmp_path / "quilt.exr", quilt.astype(np.float32), "float")
     lf = load_lightfield(tmp_path / "quilt.exr", grid="2x3", grid_row=1)
     np.testing.assert_allclose(lf.views, v[3:], atol=1e-7)
-    with pytest.raises(ParameterError, match="--grid-row"):
+    with pytest.raises(ParameterError, match="`grid_row`"):
         load_lightfield(tmp_path / "quilt.exr", grid="2x3", grid_row=2)
     with pytest.raises(LightFieldError, match="do not split"):
         load_lightfield(tmp_path / "quilt.exr", grid="3x3")
@@ -226,10 +226,10 @@ def test_scale_divides_floating_point_light_and_is_refused_for_integers(tmp_path
     lf = load_lightfield(tmp_path / "f255.npy", scale=255)
     np.testing.assert_allclose(lf.views, load_lightfield(tmp_path / "u8.npy").views, rtol=0, atol=1e-12)
     assert lf.encoding == "linear" and lf.reading == {"scale": 255.0}
-    with pytest.raises(LightFieldError, match="--scale"):
+    with pytest.raises(LightFieldError, match="`scale`"):
         load_lightfield(tmp_path / "u8.npy", scale=255)
     for bad in (0, -1.0, float("inf"), float("nan")):
-        with pytest.raises(ParameterError, match="--scale"):
+        with pytest.raises(ParameterError, match="`scale`"):
             load_lightfield(tmp_path / "f255.npy", scale=bad)
 
 
@@ -264,7 +264,7 @@ def test_background_composites_alpha_in_linear_light(tmp_path):
     np.testing.assert_allclose(
         gray.views[:, 1, 1], load_lightfield(tmp_path, background="0.25,0.25,0.25").views[:, 1, 1]
     )
-    with pytest.raises(ParameterError, match="--background"):
+    with pytest.raises(ParameterError, match="`background`"):
         load_lightfield(tmp_path, background="1,0")
     with pytest.raises(LightFieldError, match="no alpha"):
         np.save(tmp_path / "a.npy", rgb.astype(np.uint8))

@@ -105,7 +105,7 @@ def test_a_symlink_planted_in_the_output_folder_is_replaced_not_followed(tmp_pat
 def test_check_name():
     assert check_name("print") == "print"
     for bad in ("a/b", "a\\b", "..", ".x", ""):
-        with pytest.raises(Exception, match="--name"):
+        with pytest.raises(Exception, match="`name`"):
             check_name(bad)
 
 

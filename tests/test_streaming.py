@@ -110,7 +110,7 @@ def test_a_memory_budget_chooses_the_block_size(tmp_path, capsys):
         <= 0.32e9
         < streaming.PROCESS_BASE_BYTES + (narrow + 1) * per_row
     )
-    with pytest.raises(Exception, match="--memory-gb 0.3: one scanline"):
+    with pytest.raises(Exception, match="`memory_gb` 0.3: one scanline"):
         streaming.block_rows_for(0.3, views, 100, 100, U, 13)
     with pytest.raises(Exception, match="give one of them"):
         optimize_streaming(SAMPLES / "wall_and_discs", profile, tmp_path / "w", block_rows=4, memory_gb=1.0)

@@ -32,9 +32,9 @@ def test_zone_weights_are_the_mean_of_its_distances():
     table = zone.weight_table(15).reshape(15, 2 * 60 + 1)
     centre = 60  # a lens at the print's centre
     assert table[:, centre].sum() == pytest.approx(15.0, rel=1e-9)
-    with pytest.raises(ParameterError, match="viewing-zone"):
+    with pytest.raises(ParameterError, match="`viewing_zone_mm`"):
         viewing_for(s, profile, 600.0, None, zone_mm=(400.0, 2000.0))
-    with pytest.raises(ParameterError, match="viewing-zone"):
+    with pytest.raises(ParameterError, match="`viewing_zone_mm`"):
         viewing_for(s, profile, None, None, zone_mm=(2000.0, 400.0))
 
 

@@ -94,12 +94,12 @@ def prepare(
     black_max = profile.black_max_thickness_mm if max_black_mm is None else float(max_black_mm)
     if not black_max > 0:  # also NaN
         raise ManufacturingError(
-            f"--max-black-mm {black_max:g}: expected a thickness > 0 mm (no black at all makes no gray; "
+            f"`max_black_mm` {black_max:g}: expected a thickness > 0 mm (no black at all makes no gray; "
             f"at most {profile.black_max_thickness_mm:g} mm, the profile's)"
         )
     if black_max > profile.black_max_thickness_mm + 1e-12:
         raise ManufacturingError(
-            f"--max-black-mm {black_max:g}: black thicker than the profile allows "
+            f"`max_black_mm` {black_max:g}: black thicker than the profile allows "
             f"({profile.black_max_thickness_mm:g} mm)"
         )
     width = 2 * profile.margin_mm + s.columns * profile.pixel_pitch_mm
@@ -114,7 +114,7 @@ def prepare(
             f"print is {depth:g} mm long, the tray holds {profile.tray_mm[1]:g} mm; enable tiling to print it in strips"
         )
     if gray not in GRAY_METHODS:
-        raise ParameterError(f"--gray: expected one of {', '.join(GRAY_METHODS)}, got {gray!r}")
+        raise ParameterError(f"`gray`: expected one of {', '.join(GRAY_METHODS)}, got {gray!r}")
     g, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max)
     designs = lens_designs(layout, profile, model=model, image_surface=image_surface)
     geom = build_geometry(
@@ -132,14 +132,14 @@ def prepare(
 
 
 def check_black_lift(black_lift) -> float:
-    """``black_lift`` as a float in [0, 1], or a one-line :class:`ParameterError` naming ``--black-lift``."""
+    """``black_lift`` as a float in [0, 1], or a one-line :class:`ParameterError` naming it."""
     try:
         f = float(black_lift)
     except (TypeError, ValueError):
         f = math.nan
     if not 0.0 <= f <= 1.0:  # also NaN
         raise ParameterError(
-            f"--black-lift: expected the part of each lens pixel's black raised into the lens body, 0 to 1, "
+            f"`black_lift`: expected the part of each lens pixel's black raised into the lens body, 0 to 1, "
             f"got {black_lift!r}"
         )
     return f
@@ -497,13 +497,13 @@ def finished_part(out: Path, name: str, strip_index: int, part: str, fingerprint
     label = f"tile {strip_index} ({part})"
     if fingerprint is not None and result.get("fingerprint") != fingerprint:
         warnings.warn(
-            f"--resume: {label} in {out} was made from another layout, profile or options; redoing it", stacklevel=2
+            f"`resume`: {label} in {out} was made from another layout, profile or options; redoing it", stacklevel=2
         )
         return None
     for f in result.get("files", {}).values():
         path = out / f["path"]
         if path.is_symlink() or not path.is_file() or path.stat().st_size != f["bytes"] or _sha256(path) != f["sha256"]:
-            warnings.warn(f"--resume: {label}: {f['path']} is missing or changed; redoing it", stacklevel=2)
+            warnings.warn(f"`resume`: {label}: {f['path']} is missing or changed; redoing it", stacklevel=2)
             return None
     return result
 
@@ -614,11 +614,11 @@ def check_mesh_size(fab: Fabrication, tolerance_mm: float, jobs: int | None, mem
     need = triangles * MESH_BYTES_PER_TRIANGLE * workers
     budget = memory_gb * 1e9 if memory_gb is not None else available_memory_bytes()
     if budget is not None and need > budget:
-        where = f"--memory-gb {memory_gb:g}" if memory_gb is not None else f"the {budget / 1e9:.1f} GB available"
+        where = f"`memory_gb` {memory_gb:g}" if memory_gb is not None else f"the {budget / 1e9:.1f} GB available"
         raise ParameterError(
-            f"--tolerance-mm {tolerance_mm:g}: the meshes would hold about {triangles / 1e6:.1f} million triangles per "
+            f"`tolerance_mm` {tolerance_mm:g}: the meshes would hold about {triangles / 1e6:.1f} million triangles per "
             f"strip ({need / 1e9:.1f} GB for {workers} strip(s) at once), more than {where}; give a coarser "
-            "tolerance (default 0.001 mm), fewer --jobs or more memory"
+            "tolerance (default 0.001 mm), fewer `jobs` or more memory"
         )
     return triangles
 
@@ -701,18 +701,18 @@ def export_print(
     not fit, or a ``tolerance_mm`` finer than a printer resolves, is refused before any mesh is built.
     """
     if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
-        raise ParameterError(f"--tolerance-mm: expected a positive chordal tolerance, got {tolerance_mm}")
+        raise ParameterError(f"`tolerance_mm`: expected a positive chordal tolerance, got {tolerance_mm}")
     floor = profile.layer_mm * MIN_TOLERANCE_PER_LAYER
     if tolerance_mm < floor:
         raise ParameterError(
-            f"--tolerance-mm: {tolerance_mm:g} mm is finer than any printer resolves (below {floor:g} mm, a "
+            f"`tolerance_mm`: {tolerance_mm:g} mm is finer than any printer resolves (below {floor:g} mm, a "
             f"{1 / MIN_TOLERANCE_PER_LAYER:g}th of the {profile.layer_mm:g} mm layer); the default is 0.001 mm"
         )
     from ..output import check_name
 
-    check_name(name, "name")
+    check_name(name)
     if step_writer not in ("lenticad", "occt"):
-        raise ParameterError(f"--step-writer: expected lenticad or occt, got {step_writer!r}")
+        raise ParameterError(f"`step_writer`: expected lenticad or occt, got {step_writer!r}")
     if pcurves:
         step_writer = "occt"  # parametric curves come from OCCT's translator
     t_start = time.perf_counter()
@@ -733,7 +733,7 @@ def export_print(
     if tiles is not None:
         unknown = sorted(set(tiles) - {s.index for s in all_strips})
         if unknown:
-            raise ParameterError(f"--tiles: the print has tiles 0..{len(all_strips) - 1}, not {unknown}")
+            raise ParameterError(f"`tiles`: the print has tiles 0..{len(all_strips) - 1}, not {unknown}")
         fab.strips = [s for s in all_strips if s.index in tiles]
     check_mesh_size(fab, tolerance_mm, jobs, memory_gb)
     out = Path(out_dir)

@@ -240,7 +240,7 @@ def print_gray(pixels: np.ndarray, encoding: str, method: str = "color2gray") ->
     """(rows, n) gray of the layout's pixels (rows, n, C) as the print makes it (one function for the
     export and the simulator, so the simulated print is the exported one)."""
     if method not in GRAY_METHODS:
-        raise ParameterError(f"gray: expected one of {', '.join(GRAY_METHODS)}, got {method!r}")
+        raise ParameterError(f"`gray`: expected one of {', '.join(GRAY_METHODS)}, got {method!r}")
     if pixels.shape[2] == 3:
         if method == "value":  # the largest channel: the same in linear light and encoded (both monotone)
             return np.max(np.asarray(pixels, dtype=np.float64), axis=2)

@@ -143,9 +143,9 @@ def with_crossing(
         from ..exceptions import ParameterError
 
         raise ParameterError(
-            "crossing: the charge at width steps takes a wider lens to sit deeper, but this profile's lenses (and "
+            "`crossing`: the charge at width steps takes a wider lens to sit deeper, but this profile's lenses (and "
             f"its no_lens_skin_mm = {profile.no_lens_skin_mm:g}) are not deeper the wider they are; solve with "
-            "--no-crossing"
+            "`crossing=False`"
         )
     losses = cached_crossing_losses(designs, profile, angular_samples, black_mm)
     out = {w: t._replace(cross_left=losses[w][0], cross_right=losses[w][1]) for w, t in transfer.items()}

@@ -169,7 +169,7 @@ def validate_scene(s: Scene) -> Scene:
     step = _num(src, "[print] rotation_step_deg", s.rotation_step_deg, 0, 10)
     lift = _num(src, "[print] black_lift", s.black_lift)
     if not 0.0 <= lift <= 1.0:
-        raise SceneError(f"{src}: [print] black_lift must be in [0, 1] (as export --black-lift), got {lift!r}")
+        raise SceneError(f"{src}: [print] black_lift must be in [0, 1] (as the export's `black_lift`), got {lift!r}")
     sim = s.simulate
     if sim != "auto":
         if not isinstance(sim, (list, tuple)) or any(e not in EFFECTS for e in sim):

@@ -795,11 +795,11 @@ def _check_widths(widths: Sequence[int]) -> tuple[int, ...]:
     try:
         values = [int(w) for w in widths]
     except (TypeError, ValueError):
-        raise ParameterError(f"widths: expected whole numbers of pixels, got {widths!r}") from None
+        raise ParameterError(f"`widths`: expected whole numbers of pixels, got {widths!r}") from None
     if not values:
-        raise ParameterError("widths: at least one candidate width is needed")
+        raise ParameterError("`widths`: at least one candidate width is needed")
     if any(w < 1 for w in values) or any(int(w) != float(w) for w in widths):
-        raise ParameterError(f"widths: each width must be a whole number of pixels >= 1, got {list(widths)}")
+        raise ParameterError(f"`widths`: each width must be a whole number of pixels >= 1, got {list(widths)}")
     return tuple(sorted(set(values)))
 
 
@@ -820,16 +820,16 @@ def check_weight(weight: float | None) -> float | None:
         return None
     w = float(weight)
     if not 0.0 <= w <= 1.0:
-        raise ParameterError(f"--weight (weight): the spatial/angular factor must be in [0, 1], got {weight}")
+        raise ParameterError(f"`weight`: the spatial/angular factor must be in [0, 1], got {weight}")
     return w
 
 
 def check_error_model(error_model: str, transfer) -> str:
     """Validate the ``error_model`` keyword (and that ``transfer`` goes with the optics model)."""
     if error_model not in ERROR_MODELS:
-        raise ParameterError(f"error_model: expected one of {', '.join(ERROR_MODELS)}, got {error_model!r}")
+        raise ParameterError(f"`error_model`: expected one of {', '.join(ERROR_MODELS)}, got {error_model!r}")
     if error_model == "pinhole" and transfer is not None:
-        raise ParameterError("transfer: transfer matrices apply to error_model='optics' only")
+        raise ParameterError("transfer: transfer matrices apply to `error_model=optics` only")
     return error_model
 
 
@@ -1107,11 +1107,11 @@ def distribute(
     candidates = _check_widths(widths)
     weight = check_weight(weight)
     if int(window) != window or window < 0:
-        raise ParameterError(f"window: expected a whole number >= 0, got {window}")
+        raise ParameterError(f"`window`: expected a whole number >= 0, got {window}")
     window = int(window)
     check_error_model(error_model, transfer)
     if block_rows < 1:
-        raise ParameterError(f"block_rows: expected >= 1, got {block_rows}")
+        raise ParameterError(f"`block_rows`: expected >= 1, got {block_rows}")
     U, rows, n, C = grid.shape
     check_tileable(candidates, n)
     regular = regular_widths(candidates, n)

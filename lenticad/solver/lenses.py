@@ -98,7 +98,7 @@ class DesignSpec:
         if int(self.views) != self.views or self.views < 1:
             raise ParameterError(f"views: expected a whole number >= 1, got {self.views}")
         if self.model not in MODELS:
-            raise ParameterError(f"lens model: expected one of {', '.join(MODELS)}, got {self.model!r}")
+            raise ParameterError(f"lens `model`: expected one of {', '.join(MODELS)}, got {self.model!r}")
         if self.image_surface not in IMAGE_SURFACES:
             raise ParameterError(
                 f"image surface: expected one of {', '.join(IMAGE_SURFACES)}, got {self.image_surface!r}"
@@ -723,7 +723,7 @@ def design_lens(spec: DesignSpec, width_mm: float = 1.0, *, use_cache: bool = Tr
     """
     spec = spec.validate()
     if not (math.isfinite(width_mm) and width_mm > 0):
-        raise ParameterError(f"--width-mm: expected a positive lens width, got {width_mm}")
+        raise ParameterError(f"`width_mm`: expected a positive lens width, got {width_mm}")
     if spec.rotation_deg < 0:
         return design_lens(replace(spec, rotation_deg=-spec.rotation_deg), width_mm, use_cache=use_cache).mirrored()
     path = _cache_path(spec)
@@ -830,12 +830,12 @@ class LensRotation:
     def __post_init__(self):
         if not (math.isfinite(self.viewer_distance_mm) and self.viewer_distance_mm > 0):
             raise ParameterError(
-                f"lens rotation (--rotate-to-viewer-mm, scene [viewer] distance_mm): expected a viewer distance "
+                f"`rotation.viewer_distance_mm` (scene [viewer] distance_mm): expected a viewer distance "
                 f"> 0 mm, got {self.viewer_distance_mm}"
             )
         if not (math.isfinite(self.step_deg) and 0 < self.step_deg <= 10):
             raise ParameterError(
-                f"lens rotation step (--rotation-step-deg, scene [print] rotation_step_deg): expected 0 < step "
+                f"`rotation.step_deg` (scene [print] rotation_step_deg): expected 0 < step "
                 f"<= 10 degrees, got {self.step_deg}"
             )
 

@@ -159,7 +159,7 @@ def viewing_for(sampling, profile, distance_mm: float | None, path_mm, zone_mm=N
 
     if zone_mm is not None:
         if distance_mm is not None:
-            raise ParameterError("--viewing-zone-mm: give it instead of --viewer-distance-mm, not with it")
+            raise ParameterError("`viewing_zone_mm`: give it instead of `viewer_distance_mm`, not with it")
         try:
             near, far = (float(v) for v in zone_mm)
             path = DEFAULT_ZONE_PATH_MM if path_mm is None else (float(path_mm[0]), float(path_mm[1]))
@@ -167,18 +167,18 @@ def viewing_for(sampling, profile, distance_mm: float | None, path_mm, zone_mm=N
                 near, path, int(sampling.columns), float(profile.pixel_pitch_mm), float(profile.fov_deg), far_mm=far
             )
         except (TypeError, ValueError, IndexError) as exc:
-            raise ParameterError(f"--viewing-zone-mm: expected NEAR-FAR in mm with 0 < NEAR < FAR ({exc})") from None
+            raise ParameterError(f"`viewing_zone_mm`: expected NEAR-FAR in mm with 0 < NEAR < FAR ({exc})") from None
 
     if distance_mm is not None and math.isinf(float(distance_mm)) and float(distance_mm) > 0:
         if path_mm is not None:
             raise ParameterError(
-                "--viewer-path-mm: not used with --viewer-distance-mm inf (every direction alike); leave it out"
+                "`viewer_path_mm`: not used with `viewer_distance_mm` inf (every direction alike); leave it out"
             )
         return None
     if distance_mm is None or path_mm is None:
         raise ParameterError(
-            "viewer: give both the distance (--viewer-distance-mm) and the path (--viewer-path-mm), "
-            "or --viewer-distance-mm inf for every direction alike"
+            "viewer: give both the distance (`viewer_distance_mm`) and the path (`viewer_path_mm`), "
+            "or `viewer_distance_mm` inf for every direction alike"
         )
     try:
         return Viewing(
@@ -198,7 +198,7 @@ def check_viewer_model(error_model: str, distance_mm, path_mm) -> None:
 
     if error_model == "pinhole" and (distance_mm is not None or path_mm is not None):
         raise ParameterError(
-            "--viewer-distance-mm/--viewer-path-mm: they weight the optics model; not used with --error-model pinhole"
+            "`viewer_distance_mm`/`viewer_path_mm`: they weight the optics model; not used with `error_model` pinhole"
         )
 
 

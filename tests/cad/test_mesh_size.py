@@ -45,7 +45,7 @@ def test_a_tolerance_no_printer_resolves_is_refused_at_once(tmp_path, layout, ca
 
 def test_meshes_that_would_not_fit_are_refused_before_any_is_built(tmp_path, layout):
     profile = load_profile()
-    with pytest.raises(ParameterError, match=r"million triangles per strip .* more than --memory-gb 0.001"):
+    with pytest.raises(ParameterError, match=r"million triangles per strip .* more than `memory_gb` 0.001"):
         export_print(layout, profile, tmp_path / "o", tolerance_mm=1e-5, jobs=1, step=False, memory_gb=0.001)
     assert not (tmp_path / "o").exists()
 

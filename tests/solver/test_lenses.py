@@ -133,7 +133,7 @@ def test_rotated_designs_stay_stable_and_improve_on_their_start(model, views, ti
 def test_rotation_beyond_the_last_usable_angle_is_refused():
     with pytest.raises(L.ParameterError, match="lens rotation 70 deg"):
         design_lens(DesignSpec(30.0, 1.47, 5, "spherical", rotation_deg=70.0), 1.0)
-    with pytest.raises(L.ParameterError, match="--rotate-to-viewer-mm"):
+    with pytest.raises(L.ParameterError, match="`rotation.viewer_distance_mm`"):
         L.LensRotation(0.0)
     r = L.LensRotation(600.0, 1.0)
     np.testing.assert_array_equal(r.tilt_deg(np.array([-200.0, 0.0, 3.0, 200.0])), [18.0, 0.0, 0.0, -18.0])
