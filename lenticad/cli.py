@@ -829,8 +829,7 @@ def simulate_cmd(
         from .simulate.scene import load_scene
 
         sc = load_scene(scene)
-    reading = layout.source_reading  # how the solve read its input (--reverse, --grid): read the same way here
-    source = lightfield or _find_source(reading.get("path", layout.source), layout_path)
+    source = lightfield or _layout_source(layout, layout_path)
     if source is None and layout.source:
         console.print(
             f"lenticad: warning: the layout's input {layout.source} is not found from here or beside "
@@ -839,17 +838,9 @@ def simulate_cmd(
             highlight=False,
         )
     if source is not None:  # the input, whenever it can be found: input-vs-output EPI and the scene's metrics
-        from .lightfield import load_lightfield, to_display_grid
+        from .lightfield import to_display_grid
 
-        lf = load_lightfield(
-            source,
-            linear=layout.values == "linear",
-            reverse=bool(reading.get("reverse", False)),
-            grid=None if "grid" not in reading else tuple(reading["grid"]),
-            grid_row=reading.get("grid_row"),
-            scale=reading.get("scale"),
-            background=reading.get("background"),
-        )
+        lf = _read_as_solved(layout, source)
         s = layout.sampling
         grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
     with staged_output(out, "simulate", [layout_path] + ([source] if source else [])) as tmp:
@@ -1190,6 +1181,7 @@ def _export(
     inputs=(),
     memory_gb: float | None = None,
     black_lift: float = 0.0,
+    layout_files: bool = False,
 ) -> dict:
     import warnings
 
@@ -1241,6 +1233,7 @@ def _export(
             step_writer=step_writer,
             memory_gb=memory_gb,
             black_lift=black_lift,
+            layout_files=layout_files,
         )
     for w in caught:
         console.print(f"lenticad: warning: {for_user(w.message)}", markup=False, highlight=False)
@@ -1297,6 +1290,62 @@ def _resume_into(out: Path, command: str | None):
     finally:
         if took:
             release_output_folder(out)
+
+
+def _layout_source(layout, layout_path: Path) -> Path | None:
+    """The input ``layout`` was solved from, if it is still found (from here, or beside the layout)."""
+    return _find_source(layout.source_reading.get("path", layout.source), layout_path)
+
+
+def _read_as_solved(layout, source: Path):
+    """The light field at ``source`` read as ``layout`` records its solve read it (--reverse, --grid, ...)."""
+    from .lightfield import load_lightfield
+
+    reading = layout.source_reading
+    return load_lightfield(
+        source,
+        linear=layout.values == "linear",
+        reverse=bool(reading.get("reverse", False)),
+        grid=None if "grid" not in reading else tuple(reading["grid"]),
+        grid_row=reading.get("grid_row"),
+        scale=reading.get("scale"),
+        background=reading.get("background"),
+    )
+
+
+def _resolved(layout, layout_path: Path, lightfield: Path | None, prof, model, image_surface):
+    """``export --resolve``: the layout solved again for the lenses ``--model``/``--image-surface`` name (its
+    input read as the solve read it), or the layout itself when they are its own lenses."""
+    model = layout.lens_model if model is None else _v(model)
+    image_surface = layout.image_surface if image_surface is None else _v(image_surface)
+    if (model, image_surface) == (layout.lens_model, layout.image_surface):
+        console.print(
+            f"lenticad: --resolve: {layout_path} was solved for these lenses ({model}, {image_surface} image "
+            "surface): nothing to solve again",
+            markup=False,
+            highlight=False,
+        )
+        return layout, False
+    source = lightfield or _layout_source(layout, layout_path)
+    if source is None:
+        raise ParameterError(
+            f"--resolve: the layout's input {layout.source or '(none recorded)'} is not found from here or beside "
+            f"{layout_path}; give --lightfield"
+        )
+    from .pipeline import resolve
+
+    lf = _read_as_solved(layout, source)
+    t0 = time.perf_counter()
+    with _stages() as stage:
+        new, _ = resolve(layout, lf, prof, model=model, image_surface=image_surface, on_stage=stage)
+    console.print(
+        f"solved {layout_path} again for {model} lenses on a {image_surface} image surface in "
+        f"{time.perf_counter() - t0:.2f} s (total error {layout.error:.6g} for its own lenses, {new.error:.6g} "
+        "for these); the print folder holds this layout (layout.json)",
+        markup=False,
+        highlight=False,
+    )
+    return new, True
 
 
 def _find_source(source: str, layout_path: Path) -> Path | None:
@@ -1362,7 +1411,7 @@ def _solved_lenses(layout, layout_path: Path, model, image_surface) -> tuple[str
             raise ParameterError(
                 f"{flag} {asked}: {layout_path} was solved for {layout.lens_model} lenses on a "
                 f"{layout.image_surface} image surface, and its pixels are right for those only; solve again with "
-                f"lenticad optimize {flag} {asked} (or leave {flag} out)"
+                f"lenticad optimize {flag} {asked}, or export with --resolve (or leave {flag} out)"
             )
         chosen.append(asked)
     return chosen[0], chosen[1]
@@ -1389,10 +1438,13 @@ def export_cmd(
     model: ModelChoice | None = typer.Option(
         None,
         "--model",
-        help="Lens model (default: the layout's; another one is refused: the pixels were solved for it).",
+        help="Lens model (default: the layout's; another one is refused, the pixels were solved for it, unless "
+        "--resolve).",
     ),
     image_surface: ImageSurfaceChoice | None = typer.Option(
-        None, "--image-surface", help="Image surface shape (default: the layout's; another one is refused)."
+        None,
+        "--image-surface",
+        help="Image surface shape (default: the layout's; another one is refused unless --resolve).",
     ),
     gray: GrayChoice = GrayOpt,
     max_black_mm: float | None = MaxBlackOpt,
@@ -1428,6 +1480,15 @@ def export_cmd(
         help="Export only these tiles, e.g. '0-3,7' (to share a print between machines; the manifest says it is "
         "partial).",
     ),
+    resolve: bool = typer.Option(
+        False,
+        "--resolve",
+        help="With --model/--image-surface naming other lenses than the layout's: solve the layout again for them "
+        "(its input read as its solve read it; the print folder then holds the new layout.json).",
+    ),
+    lightfield: Path | None = typer.Option(
+        None, "--lightfield", help="The layout's input, for --resolve (default: its recorded source, if it exists)."
+    ),
     as_json: bool = JsonOpt,
 ) -> None:
     """Write STEP per material (--assembly: both as parts), 3MF, STL, inspect.scad, backlight, manifest.json."""
@@ -1439,8 +1500,13 @@ def export_cmd(
     t0 = time.perf_counter()
     rotation = None if rotate_to_mm is None else LensRotation(rotate_to_mm, rotation_step_deg)
     layout = load_layout(layout_path)
-    model, image_surface = _solved_lenses(layout, layout_path, model, image_surface)
     prof = _profile_for(layout, profile)
+    resolved = False
+    if lightfield is not None and not resolve:
+        raise ParameterError("--lightfield: the input is read only to solve the layout again; give --resolve too")
+    if resolve and _v(image_surface) != "curve":  # curve: the export's own refusal says it is never built
+        layout, resolved = _resolved(layout, layout_path, lightfield, prof, model, image_surface)
+    model, image_surface = _solved_lenses(layout, layout_path, model, image_surface)
     with _executor(dask) as map_tasks:
         manifest = _export(
             layout,
@@ -1468,6 +1534,7 @@ def export_cmd(
             inputs=[layout_path],
             memory_gb=memory_gb,
             black_lift=black_lift,
+            layout_files=resolved,
         )
     console.print(f"wrote print files into {out}")
     if as_json:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -345,3 +346,66 @@ def other_model_errors(
         )
         viewing = layout_viewing(layout, profile)
     return {other: layout_model_error(grid, layout, error_model=other, transfer=transfer, viewing=viewing)}
+
+
+def resolve(
+    layout: Layout,
+    lightfield: LightField,
+    profile: PrintProfile,
+    *,
+    model: str,
+    image_surface: str,
+    filter: str = "cubic",
+    on_stage: Callable[[str, int | None], Callable[[int, int], None]] | None = None,
+) -> tuple[Layout, np.ndarray]:
+    """``layout`` solved again for other lenses (``model`` on an ``image_surface``), as ``export --resolve``
+    does: the same light field, print size, candidate widths, weight, window, error model, viewer and crossing
+    charge as the layout records, with the new lenses traced by the optics model. The lens distribution is
+    solved again with the pixels (the best one for the new lenses), so the layout's pixels are right for the
+    lenses the export builds. ``lightfield`` is the layout's input, read as its ``source_reading`` says.
+
+    Returns the new layout and its grid (U, rows, columns, C), as :func:`optimize`.
+    """
+    s = layout.sampling
+    if lightfield.channels != s.channels:
+        raise ParameterError(
+            f"`resolve`: the light field {lightfield.source} has {lightfield.channels} channel(s), the layout "
+            f"{s.channels}: not the input it was solved from"
+        )
+    v = layout.viewing or {}
+    viewer: dict = {}
+    if layout.error_model == "optics":
+        if v.get("every_direction"):
+            viewer = {"viewer_distance_mm": math.inf}
+        elif v.get("zone_mm"):
+            viewer = {"viewing_zone_mm": tuple(v["zone_mm"]), "viewer_path_mm": tuple(v["path_mm"])}
+        elif v:
+            viewer = {"viewer_distance_mm": v["distance_mm"], "viewer_path_mm": tuple(v["path_mm"])}
+        else:  # an optics layout from before the default viewer: solved for every direction alike
+            viewer = {"viewer_distance_mm": math.inf}
+    new, grid = optimize(
+        lightfield,
+        profile,
+        widths=layout.candidate_widths,
+        weight=layout.weight,
+        window=layout.window,
+        width_mm=s.columns * profile.pixel_pitch_mm,
+        height_mm=s.rows * profile.scanline_height_mm,
+        filter=filter,
+        progress=False,
+        error_model=layout.error_model,
+        model=model,
+        image_surface=image_surface,
+        on_stage=on_stage,
+        regular_px=layout.regular_px,
+        crossing=layout.crossing_black_mm is not None,
+        **viewer,
+    )
+    got = new.sampling
+    if (got.columns, got.rows, got.angular_samples) != (s.columns, s.rows, s.angular_samples):
+        raise ParameterError(
+            f"`resolve`: the light field {lightfield.source} gives a {got.columns} x {got.rows} print of "
+            f"{got.angular_samples} views per lens, the layout is {s.columns} x {s.rows} of {s.angular_samples}: "
+            "not the input (or profile) it was solved with"
+        )
+    return new, grid

@@ -64,3 +64,49 @@ def test_a_scene_simulates_the_layouts_lenses_unless_it_names_others():
     assert (for_layout(Scene(), layout).model, for_layout(Scene(), layout).image_surface) == ("spherical", "patches")
     asked = for_layout(Scene(model="aspheric", image_surface="facets"), layout)
     assert (asked.model, asked.image_surface) == ("aspheric", "facets")
+
+
+def test_export_resolve_prints_the_layout_solved_for_the_lenses_it_builds(tmp_path, capsys):
+    # --resolve: the layout solved again for the asked lenses, exactly what `optimize --model ...` gives for the same
+    # input and options, printed with those lenses, and on record in the print folder
+    import numpy as np
+
+    lf = SAMPLES / "wall_and_discs"
+    small = [*SMALL, "--height-mm", "5", "--reverse"]  # a reading the solve records (read again the same way)
+    assert run(["optimize", lf, "-o", tmp_path / "asph", *small], capsys)[0] == 0
+    argv = ["optimize", lf, "-o", tmp_path / "sph", *small, "--model", "spherical", "--image-surface", "patches"]
+    assert run(argv, capsys)[0] == 0
+    out = tmp_path / "files"
+    lenses = ["--model", "spherical", "--image-surface", "patches"]
+    code, _, err = run(["export", tmp_path / "asph" / "layout.json", "-o", out, *lenses, "--no-step"], capsys)
+    assert code == 2 and "--resolve" in err and not out.exists()
+    code, _, err = run(
+        ["export", tmp_path / "asph" / "layout.json", "-o", out, *lenses, "--resolve", "--no-step"], capsys
+    )
+    assert code == 0, err
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["layout"]["file"] == "layout.json"
+    assert {"layout.json", "layout.npz"} <= set(manifest["other_files"])
+    assert all(d["model"] == "spherical" and d["image_surface"] == "patches" for d in manifest["lenses"].values())
+    printed, direct = load_layout(out), load_layout(tmp_path / "sph")
+    assert (printed.lens_model, printed.image_surface) == ("spherical", "patches")
+    assert printed.source_reading == direct.source_reading and printed.source_reading.get("reverse") is True
+    np.testing.assert_array_equal(printed.widths, direct.widths)
+    np.testing.assert_array_equal(printed.pixels, direct.pixels)
+    assert printed.error == direct.error and printed.regular_error == direct.regular_error
+    # an export of the original layout into the same folder leaves no re-solved layout behind
+    assert run(["export", tmp_path / "asph" / "layout.json", "-o", out, "--no-step"], capsys)[0] == 0
+    assert not (out / "layout.json").exists() and not (out / "layout.npz").exists()
+
+
+def test_export_resolve_refusals_are_one_line(tmp_path, capsys):
+    save_layout(make_layout([[1, 2, 5, 2]], seed=5), tmp_path / "solve")  # its input is recorded nowhere
+    layout, out = tmp_path / "solve" / "layout.json", tmp_path / "files"
+    code, _, err = run(["export", layout, "-o", out, "--model", "spherical", "--resolve"], capsys)
+    said = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(said) == 1 and "--resolve" in said[0] and "--lightfield" in said[0], err
+    code, _, err = run(["export", layout, "-o", out, "--lightfield", SAMPLES / "wall_and_discs"], capsys)
+    assert code == 2 and "--resolve" in err and not out.exists()
+    # the layout's own lenses: nothing to solve again, the plain export
+    code, _, err = run(["export", layout, "-o", out, "--resolve", "--no-step", "--jobs", "1"], capsys)
+    assert code == 0 and "nothing to solve again" in err and not (out / "layout.json").exists()

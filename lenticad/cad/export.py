@@ -650,6 +650,7 @@ def export_print(
     tiles: set[int] | None = None,
     memory_gb: float | None = None,
     black_lift: float = 0.0,
+    layout_files: bool = False,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
@@ -683,6 +684,9 @@ def export_print(
         as the body has room (0: the column hangs below the image surface, the paper's print; see
         :func:`lenticad.cad.geometry.scanline_faces`). A lifted column is shorter below the image surface, so
         fewer rays on their way to the backlight cross it (``benchmarks/bench_trace_gain.py``).
+    layout_files : bool
+        Also write ``layout`` itself (``layout.json``, ``layout.npz``) and name it in the manifest: for a layout
+        solved again for the lenses built here (``export --resolve``), so the print's pixels are on record.
     tiling : bool
         Split a print longer than a strip (or wider than the tray) into tiles.
     progress, design_progress : callable(done, total), optional
@@ -814,6 +818,12 @@ def export_print(
 
     backlight = write_backlight(layout, out)
     scad = write_inspect_scad(out, entries, fab.geometry, profile)
+    printed_layout = []
+    if layout_files:  # the layout printed here is not the one given on the command line (export --resolve)
+        from ..layout import save_layout
+
+        save_layout(layout, out)
+        printed_layout = [out / "layout.json", out / "layout.npz"]
     rep = fab.thickness_report
     manifest = {
         "schema": "lenticad.manifest",
@@ -868,8 +878,17 @@ def export_print(
         },
         "strips": entries,
         "backlight": backlight_geometry(layout),
-        "other_files": {p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight, scad]},
+        "other_files": {
+            p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight, scad, *printed_layout]
+        },
     }
+    if layout_files:
+        manifest["layout"] = {
+            "file": "layout.json",
+            "lens_model": layout.lens_model,
+            "image_surface": layout.image_surface,
+            "note": "the layout these files print, solved again for their lenses (export --resolve)",
+        }
     measured = ("timings_s", "peak_rss_mb")  # per strip: what this run measured, not what it made
     on_disk = {**manifest, "strips": [{k: v for k, v in e.items() if k not in measured} for e in entries]}
     # no times in it: reruns are identical
