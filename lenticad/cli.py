@@ -842,7 +842,7 @@ def simulate_cmd(
 
         lf = _read_as_solved(layout, source)
         s = layout.sampling
-        grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns)
+        grid = to_display_grid(lf, s.angular_samples, s.rows, s.columns, layout.source_reading.get("filter", "cubic"))
     with staged_output(out, "simulate", [layout_path] + ([source] if source else [])) as tmp:
         with _stages() as stage:
             stage("simulating the pinhole views")

@@ -548,4 +548,11 @@ def _source_reading(value: Any, where: str) -> dict[str, Any]:
         if not isinstance(path, str):
             raise LayoutError(f"layout {where}: source_reading.path: expected the grid image's path, got {path!r}")
         out.update(grid=list(grid), grid_row=row, path=path)
+    if "filter" in value:
+        from .lightfield import RESAMPLING_FILTERS as FILTERS
+
+        if value["filter"] not in FILTERS:
+            got, names = value["filter"], ", ".join(FILTERS)
+            raise LayoutError(f"layout {where}: source_reading.filter: expected one of {names}, got {got!r}")
+        out["filter"] = value["filter"]
     return out

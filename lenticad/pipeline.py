@@ -272,6 +272,8 @@ def optimize(
         if lightfield.source and Path(lightfield.source).exists()
         else lightfield.source
     )
+    # how the input was read, for `simulate` and `export --resolve` to read it again so (a filter other than cubic)
+    reading = {**lightfield.reading, **({"filter": filter} if filter != "cubic" else {})}
     # what the regular and the adaptive solve alike are told and record
     solve = dict(error_model=error_model, transfer=transfer, viewing=viewing, sampling=problem.sampling)
     solve.update(profile=profile.to_dict(), values=lightfield.encoding, source=source)
@@ -282,7 +284,7 @@ def optimize(
         if on_stage is not None:
             on_stage(f"solving the pixels of the regular {regular_px} px lenticular", None)
         layout = regular_layout(problem.grid, regular_px, **solve)
-        return _recorded(layout, black, lightfield.reading), problem.grid
+        return _recorded(layout, black, reading), problem.grid
     if on_stage is not None:
         from .solver.warmup import kernels_cached, warm_up
 
@@ -304,7 +306,7 @@ def optimize(
         layout, _ = check_scanlines(
             layout, problem.grid, profile, check_scene, lambda w: regular_layout(problem.grid, w, **solve), tick
         )
-    return _recorded(layout, black, lightfield.reading), problem.grid
+    return _recorded(layout, black, reading), problem.grid
 
 
 def _recorded(layout: Layout, black_mm: float | None, reading: dict | None = None) -> Layout:
@@ -355,14 +357,15 @@ def resolve(
     *,
     model: str,
     image_surface: str,
-    filter: str = "cubic",
+    filter: str | None = None,
     on_stage: Callable[[str, int | None], Callable[[int, int], None]] | None = None,
 ) -> tuple[Layout, np.ndarray]:
     """``layout`` solved again for other lenses (``model`` on an ``image_surface``), as ``export --resolve``
     does: the same light field, print size, candidate widths, weight, window, error model, viewer and crossing
     charge as the layout records, with the new lenses traced by the optics model. The lens distribution is
     solved again with the pixels (the best one for the new lenses), so the layout's pixels are right for the
-    lenses the export builds. ``lightfield`` is the layout's input, read as its ``source_reading`` says.
+    lenses the export builds. ``lightfield`` is the layout's input, read as its ``source_reading`` says;
+    ``filter`` the resampling filter (default: the one the layout records, cubic if none).
 
     Returns the new layout and its grid (U, rows, columns, C), as :func:`optimize`.
     """
@@ -391,7 +394,7 @@ def resolve(
         window=layout.window,
         width_mm=s.columns * profile.pixel_pitch_mm,
         height_mm=s.rows * profile.scanline_height_mm,
-        filter=filter,
+        filter=layout.source_reading.get("filter", "cubic") if filter is None else filter,
         progress=False,
         error_model=layout.error_model,
         model=model,

@@ -560,6 +560,7 @@ def assemble(
                 ("reverse", bool(settings.get("reverse")) or None),
                 ("scale", settings.get("scale")),
                 ("background", settings.get("background")),
+                ("filter", None if settings.get("filter", "cubic") == "cubic" else settings["filter"]),
             )
             if v is not None
         },

@@ -106,6 +106,7 @@ def test_saving_a_layout_does_not_hold_its_pixels_twice(tmp_path):
         ("reverse", "source_reading"),
         ({"scale": 0}, "source_reading.scale"),
         ({"background": [0.5, 2.0, 0.0]}, "source_reading.background"),
+        ({"filter": "bicubic"}, "source_reading.filter"),
     ],
 )
 def test_a_hand_edited_source_reading_is_refused_by_field(tmp_path, reading, field):

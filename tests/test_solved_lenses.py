@@ -72,7 +72,7 @@ def test_export_resolve_prints_the_layout_solved_for_the_lenses_it_builds(tmp_pa
     import numpy as np
 
     lf = SAMPLES / "wall_and_discs"
-    small = [*SMALL, "--height-mm", "5", "--reverse"]  # a reading the solve records (read again the same way)
+    small = [*SMALL, "--height-mm", "5", "--reverse", "--filter", "box"]  # recorded by the solve, read again so
     assert run(["optimize", lf, "-o", tmp_path / "asph", *small], capsys)[0] == 0
     argv = ["optimize", lf, "-o", tmp_path / "sph", *small, "--model", "spherical", "--image-surface", "patches"]
     assert run(argv, capsys)[0] == 0
@@ -90,7 +90,7 @@ def test_export_resolve_prints_the_layout_solved_for_the_lenses_it_builds(tmp_pa
     assert all(d["model"] == "spherical" and d["image_surface"] == "patches" for d in manifest["lenses"].values())
     printed, direct = load_layout(out), load_layout(tmp_path / "sph")
     assert (printed.lens_model, printed.image_surface) == ("spherical", "patches")
-    assert printed.source_reading == direct.source_reading and printed.source_reading.get("reverse") is True
+    assert printed.source_reading == direct.source_reading == {"reverse": True, "filter": "box"}
     np.testing.assert_array_equal(printed.widths, direct.widths)
     np.testing.assert_array_equal(printed.pixels, direct.pixels)
     assert printed.error == direct.error and printed.regular_error == direct.regular_error
