@@ -113,3 +113,21 @@ def test_cli_shows_an_option_objects_field_as_its_flag(tmp_path, capsys):
     code = main(["export", str(tmp_path / "layout.json"), "-o", str(tmp_path / "p"), "--rotate-to-viewer-mm", "-5"])
     err = capsys.readouterr().err
     assert code == 2 and "--rotate-to-viewer-mm" in err and "`" not in err, err
+
+
+def test_export_refuses_no_workers_in_one_line(tmp_path, capsys):
+    # --jobs 0 was taken as "the default" by the export (every core): a silent reading of a mistake
+    from helpers import make_layout
+
+    from lenticad.cad.export import export_print
+    from lenticad.layout import save_layout
+    from lenticad.profiles import load_profile
+
+    layout = make_layout([[1, 2, 5, 2]], seed=5)
+    with pytest.raises(ParameterError, match="`jobs`"):
+        export_print(layout, load_profile(), tmp_path / "api", jobs=0)
+    save_layout(layout, tmp_path / "solve")
+    code = main(["export", str(tmp_path / "solve" / "layout.json"), "-o", str(tmp_path / "p"), "--jobs", "0"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--jobs: expected a whole number" in err and not (tmp_path / "p").exists(), err
+    assert not (tmp_path / "api").exists()

@@ -715,6 +715,8 @@ def export_print(
     from ..output import check_name
 
     check_name(name)
+    if jobs is not None and not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
+        raise ParameterError(f"`jobs`: expected a whole number of worker processes >= 1, got {jobs!r}")
     if step_writer not in ("lenticad", "occt"):
         raise ParameterError(f"`step_writer`: expected lenticad or occt, got {step_writer!r}")
     if pcurves:
@@ -887,7 +889,7 @@ def export_print(
             "file": "layout.json",
             "lens_model": layout.lens_model,
             "image_surface": layout.image_surface,
-            "note": "the layout these files print, solved again for their lenses (export --resolve)",
+            "note": "the layout these files print, solved again for their lenses by lenticad export --resolve",
         }
     measured = ("timings_s", "peak_rss_mb")  # per strip: what this run measured, not what it made
     on_disk = {**manifest, "strips": [{k: v for k, v in e.items() if k not in measured} for e in entries]}
