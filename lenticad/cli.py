@@ -31,7 +31,7 @@ app = typer.Typer(
     rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
     epilog="Exit codes: 0 done; 2 a user error (bad file or option; nothing written); 130 interrupted "
-    "(Ctrl-C); 1 an internal error (please report it with the command line).",
+    "(Ctrl-C); 1 an internal error (please report it with the log file it names).",
 )
 
 
@@ -1660,6 +1660,40 @@ def _header_rows(path: Path) -> int:
         return 1
 
 
+def crash_log_dir() -> Path:
+    """Where a crash's traceback is written: ``$LENTICAD_LOG_DIR``, else platformdirs' user log folder."""
+    import os
+
+    from platformdirs import user_log_dir
+
+    return Path(os.environ.get("LENTICAD_LOG_DIR") or user_log_dir("lenticad", appauthor=False))
+
+
+def _crash_line(exc: BaseException, args: list[str]) -> str:
+    """The one line a crash prints; its traceback (with the command and versions) goes to a log file, or to
+    stderr when no log can be written."""
+    import os
+    import platform
+    import traceback
+
+    from . import __version__
+
+    what = f"{type(exc).__name__}: {exc}"
+    text = (
+        f"lenticad {__version__}, Python {platform.python_version()}, {platform.platform()}\n"
+        f"command: lenticad {' '.join(args)}\n\n" + "".join(traceback.format_exception(exc))
+    )
+    try:
+        folder = crash_log_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        log = folder / f"crash-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
+        log.write_text(text, encoding="utf-8")
+    except OSError:
+        sys.stderr.write(text)
+        return f"lenticad: internal error: {for_user(what)}; please report it with the traceback above"
+    return f"lenticad: internal error: {for_user(what)}; please report it with the log {log}"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turning user mistakes into one line and exit code 2."""
     global console, stdout, COMMAND
@@ -1694,6 +1728,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except typer.Exit as exc:
         return exc.exit_code
+    except Exception as exc:  # a crash (InternalError, or a bug): not the user's doing
+        errors.print(_crash_line(exc, args), markup=False, highlight=False, soft_wrap=True)
+        return 1
     finally:
         run_record.release_output_folder()  # the -o locks this command took (main may run again in this process)
         run_record.ARGV = None

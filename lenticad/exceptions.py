@@ -1,4 +1,6 @@
-"""Errors a user can cause. The CLI prints their message on one line and exits with code 2.
+"""Every error class of the package. Errors a user can cause (:class:`LenticadError`): the CLI prints their
+message on one line and exits with code 2. Crashes (:class:`InternalError`, and any other exception): one line
+asking for a report, the traceback in a log file, exit code 1.
 
 Library messages name the API's parameters, never CLI flags. A parameter is written between backticks:
 `width_mm`, an option object's field as `rotation.step_deg`, a value to pass as `jobs=1` or `crossing=False`.
@@ -53,3 +55,35 @@ class LayoutError(LenticadError):
 
 class ParameterError(LenticadError):
     """A parameter (CLI option or API argument) is out of its valid range; the message names it in backticks."""
+
+
+class OutputError(LenticadError):
+    """The output folder cannot be written (it is a file, lies under a file, or is not writable)."""
+
+
+class FolderInUseError(LenticadError):
+    """Another lenticad command holds the output folder."""
+
+
+class SceneError(LenticadError):
+    """A scene file is unreadable or has an invalid field."""
+
+
+class LensDesignError(LenticadError):
+    """A lens could not be designed (the optimiser failed to improve on its start)."""
+
+
+class ManufacturingError(LenticadError):
+    """A lens breaks a limit of the print profile."""
+
+
+class InternalError(Exception):
+    """Not caused by the input: a crash (worker processes dying, a bug). The CLI asks for a report, exit code 1."""
+
+
+class WorkerError(InternalError):
+    """Worker processes kept dying, or could not start: the tasks could not be finished."""
+
+
+class WorkerStartError(WorkerError, LenticadError):
+    """Worker processes cannot start in this setup (the main module cannot be imported again): the caller's to fix."""

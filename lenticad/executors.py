@@ -15,11 +15,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any
 
-from .exceptions import LenticadError, ParameterError
-
-
-class WorkerError(LenticadError):
-    """Worker processes kept dying: the tasks could not be finished."""
+from .exceptions import ParameterError, WorkerError, WorkerStartError
 
 
 def peak_rss_mb() -> float:
@@ -174,7 +170,7 @@ class ProcessPool:
             return
         main = unimportable_main()
         if main is not None:
-            raise WorkerError(
+            raise WorkerStartError(
                 f"worker processes cannot start: each re-imports the main module, and {main!r} is no file (a "
                 "script read from standard input?); save the script to a file and run that, or use one job "
                 "(`jobs=1`)"

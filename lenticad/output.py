@@ -20,7 +20,7 @@ import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-from .exceptions import LenticadError, ParameterError
+from .exceptions import LenticadError, OutputError, ParameterError
 from .interrupts import raise_if_interrupted
 
 #: A staging folder older than this, left by a killed run, is removed by the next run into the same place
@@ -28,10 +28,6 @@ from .interrupts import raise_if_interrupted
 STALE_STAGING_S = 6 * 3600
 #: Written into each staging folder (never published): the process and machine that own it.
 OWNER_FILE = ".lenticad-staging.json"
-
-
-class OutputError(LenticadError):
-    """The output folder cannot be written (it is a file, lies under a file, or is not writable)."""
 
 
 #: A write error with less free space than this on the output's device is reported as a full disk.

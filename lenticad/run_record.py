@@ -22,7 +22,7 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
-from .exceptions import LenticadError
+from .exceptions import FolderInUseError
 
 RUN_RECORD = "run.json"
 RECORD_SCHEMA = "lenticad.run"
@@ -44,10 +44,6 @@ MAX_HASHED_BYTES = 2**30
 ARGV: list[str] | None = None
 #: Wait for a held output folder instead of refusing (the CLI's ``--wait``).
 WAIT = False
-
-
-class FolderInUseError(LenticadError):
-    """Another lenticad command holds the output folder."""
 
 
 def file_kind(command: str, rel: str) -> str:

@@ -192,15 +192,47 @@ def test_cli_reports_an_interrupt_that_broke_a_library_as_the_interrupt(tmp_path
     assert "lenticad: interrupted" in err and "Traceback" not in err and "Exception ignored" not in err
 
 
-def test_an_error_without_an_interrupt_is_not_reported_as_one(monkeypatch, python_sigint):
+def test_an_error_without_an_interrupt_is_not_reported_as_one(monkeypatch, python_sigint, tmp_path, capsys):
+    # a bug is a crash: one line asking for a report, the traceback in a log file, exit code 1 (not 130, not 2)
     import lenticad.cli as cli
 
     def failing_app(**kwargs):
         raise RuntimeError("a real bug")
 
+    monkeypatch.setenv("LENTICAD_LOG_DIR", str(tmp_path / "logs"))
     monkeypatch.setattr(cli, "app", failing_app)
-    with pytest.raises(RuntimeError, match="a real bug"):
-        cli.main(["version"])
+    assert cli.main(["version"]) == 1
+    err = capsys.readouterr().err
+    said = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(said) == 1 and "internal error: RuntimeError: a real bug" in said[0] and "please report" in said[0]
+    assert "interrupted" not in err and "Traceback" not in err
+    (log,) = (tmp_path / "logs").glob("crash-*.log")
+    assert str(log) in said[0]
+    text = log.read_text()
+    assert "command: lenticad version" in text and "Traceback" in text and "RuntimeError: a real bug" in text
+
+
+def test_worker_crashes_exit_1_and_a_setup_the_user_can_fix_exits_2(monkeypatch, tmp_path, capsys):
+    import lenticad.cli as cli
+    from lenticad.exceptions import WorkerError, WorkerStartError
+
+    monkeypatch.setenv("LENTICAD_LOG_DIR", str(tmp_path / "logs"))
+    for error, code in ((WorkerError("a worker process died 4 times"), 1), (WorkerStartError("save the script"), 2)):
+
+        def failing_app(error=error, **kwargs):
+            raise error
+
+        monkeypatch.setattr(cli, "app", failing_app)
+        assert cli.main(["export"]) == code
+        err = capsys.readouterr().err
+        assert str(error) in err and ("please report" in err) == (code == 1), err
+    # unwritable log folder: the traceback goes to stderr instead, still exit 1
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("LENTICAD_LOG_DIR", str(tmp_path / "file" / "logs"))
+    monkeypatch.setattr(cli, "app", lambda **kwargs: 1 / 0)
+    assert cli.main(["run"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "ZeroDivisionError" in err and "with the traceback above" in err
 
 
 def test_ctrl_c_inside_numbas_compile_callback_exits_130_without_a_traceback(tmp_path):

@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import ManufacturingError, ParameterError
 from ..layout import NO_LENS_WIDTH, Layout
 from ..output import atomic_write_bytes, published
-from ..solver.lenses import ManufacturingError, lens_designs
+from ..solver.lenses import lens_designs
 from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry, margin_boxes
 from .tiles import Strip, plan_strips
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..solver.lenses import ManufacturingError
+from ..exceptions import ManufacturingError
 
 
 @dataclass(frozen=True)

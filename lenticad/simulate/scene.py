@@ -39,16 +39,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import LenticadError
+from ..exceptions import SceneError
 from ..solver.optics_model import DEFAULT_VIEWER_DISTANCE_MM, DEFAULT_VIEWER_PATH_MM
 
 EFFECTS = ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels", "trace")
 #: Effects of the per-lens model that the physical trace replaces (it follows the printed geometry instead).
 PER_LENS_EFFECTS = ("lenses", "fov_overflow", "voxels")
-
-
-class SceneError(LenticadError):
-    """A scene file is unreadable or has an invalid field."""
 
 
 @dataclass(frozen=True)

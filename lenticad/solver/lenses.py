@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..exceptions import LenticadError, ParameterError
+from ..exceptions import LensDesignError, ManufacturingError, ParameterError
 from ..layout import NO_LENS_WIDTH, Layout
 from ..optics.raytrace import MISS, OK, Placed, intersect, refract
 from ..optics.surfaces import Decentred, EvenAsphere, EvenPolynomial, Polyline
@@ -46,14 +46,6 @@ DESIGN_VERSION = 2
 _GRAPH_MARGIN = 1e-6  # (1+k) c² r² stays below 1 - margin
 MAX_RAY_ANGLE_DEG = 75.0  # the outermost view of a rotated lens arrives at most this far from the normal
 _MAX_DECENTRE = 2.0  # a steered lens's vertex stays within two widths of its aperture centre
-
-
-class LensDesignError(LenticadError):
-    """A lens could not be designed (the optimiser failed to improve on its start)."""
-
-
-class ManufacturingError(LenticadError):
-    """A lens breaks a limit of the print profile."""
 
 
 @dataclass(frozen=True)
