@@ -334,7 +334,7 @@ def _savez_streamed(path: Path, **arrays) -> None:
                 flat = arr.reshape(-1)
                 step = max(1, (4 << 20) // max(1, arr.itemsize))
                 for i in range(0, flat.size, step):
-                    member.write(memoryview(flat[i : i + step]).cast("B"))
+                    member.write(memoryview(flat[i : i + step]).cast("B"))  # type: ignore[arg-type]  # ndarray is a buffer
 
 
 def save_layout(layout: Layout, out_dir: str | Path) -> Path:

@@ -313,7 +313,7 @@ def load_folder(
     if len(files) < 2:
         raise LightFieldError(f"{folder}: only 1 view ({files[0].name}); a light field needs at least 2")
     views = []
-    kinds = set()
+    integer_kinds: set[bool] = set()
     first_shape = None
     for f in files:
         pixels, integer = read_image(f, background=background)
@@ -327,11 +327,11 @@ def load_folder(
                 f"with {first_shape[2]} like {files[0].name}"
             )
         _validate_values(pixels, str(f), floating=not integer)
-        kinds.add(integer)
+        integer_kinds.add(integer)
         views.append(pixels)
-    if len(kinds) > 1:
+    if len(integer_kinds) > 1:
         raise LightFieldError(f"{folder}: mixes integer and floating-point images; expected one kind")
-    return _finish(np.stack(views), kinds.pop(), linear, reverse, str(folder), _reading(scale, background))
+    return _finish(np.stack(views), integer_kinds.pop(), linear, reverse, str(folder), _reading(scale, background))
 
 
 def parse_grid(text: str) -> tuple[int, int]:

@@ -7,6 +7,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -275,7 +276,7 @@ def optimize(
     # how the input was read, for `simulate` and `export --resolve` to read it again so (a filter other than cubic)
     reading = {**lightfield.reading, **({"filter": filter} if filter != "cubic" else {})}
     # what the regular and the adaptive solve alike are told and record
-    solve = dict(error_model=error_model, transfer=transfer, viewing=viewing, sampling=problem.sampling)
+    solve: dict[str, Any] = dict(error_model=error_model, transfer=transfer, viewing=viewing, sampling=problem.sampling)
     solve.update(profile=profile.to_dict(), values=lightfield.encoding, source=source)
     solve.update(lens_model=model, image_surface=image_surface)
     if regular_px is not None:

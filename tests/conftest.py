@@ -23,3 +23,13 @@ def shared_dir() -> Path:
             f"../shared/lightfields not found at {SHARED_LIGHTFIELDS}: real-data tests need the project's shared folder"
         )
     return SHARED_LIGHTFIELDS
+
+
+CAD_TESTS = Path(__file__).resolve().parent / "cad"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Every test under tests/cad is marked ``cad`` (B-rep, meshes, STEP/3MF/STL, their independent readers)."""
+    for item in items:
+        if CAD_TESTS in Path(str(item.path)).resolve().parents:
+            item.add_marker(pytest.mark.cad)

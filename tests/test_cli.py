@@ -38,6 +38,7 @@ def test_run_on_sample(tmp_path, capsys):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
 
 
+@pytest.mark.slow
 @pytest.mark.smoke
 def test_optimize_then_simulate(tmp_path, capsys):
     code, _, _ = run(

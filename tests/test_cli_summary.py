@@ -24,6 +24,7 @@ def _files_on_disk(out):
     return {p.relative_to(out).as_posix(): p.stat().st_size for p in sorted(out.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow
 def test_run_json_summary_and_export_options(tmp_path, capsys):
     out = tmp_path / "out"
     argv = ["run", SAMPLES / "wall_and_discs", "-o", out, "--json", "--name", "shop", "--assembly", "--jobs", "1"]

@@ -35,6 +35,7 @@ def cluster():
         yield c
 
 
+@pytest.mark.slow
 @pytest.mark.smoke
 def test_streaming_on_a_cluster_matches_local(tmp_path, cluster):
     profile = load_profile()

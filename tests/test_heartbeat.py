@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from lenticad.heartbeat import Heartbeat, watch_compiles
 
@@ -60,6 +61,7 @@ def test_compiles_are_counted_with_the_kernel_compiling_now():
     assert count.done >= 1 and count.text().startswith(f"{count.done} compiled")
 
 
+@pytest.mark.slow
 def test_a_piped_run_says_what_it_does(tmp_path):
     """``lenticad optimize`` with stderr a pipe: a long stage is named on stderr while it runs."""
     env = {**os.environ, "LENTICAD_CACHE_DIR": str(tmp_path / "lenses")}

@@ -16,7 +16,8 @@ ROOT = Path(__file__).resolve().parent.parent
 def _requirements() -> list[Requirement]:
     project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     texts = list(project["dependencies"]) + [r for group in project["optional-dependencies"].values() for r in group]
-    return [Requirement(t) for t in texts]
+    # an extra that names another extra of lenticad itself (dev = lenticad[test] + ...) is bounded by that one
+    return [r for r in map(Requirement, texts) if canonicalize_name(r.name) != canonicalize_name(project["name"])]
 
 
 def test_every_dependency_has_an_upper_and_a_lower_bound():

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from helpers import SAMPLES
 from helpers import run_cli as run
 
 GALLERY = SAMPLES / "scenes" / "gallery.toml"
 
 
+@pytest.mark.slow
 def test_the_solve_takes_the_scenes_viewer_and_the_report_says_so(tmp_path, capsys):
     code, _, err = run(
         ["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "g", "--width-mm", "30", "--scene", GALLERY], capsys
@@ -96,6 +98,7 @@ def test_a_colour_backlit_print_is_scored_against_the_colour_light_field(tmp_pat
     assert asked == [False, True]
 
 
+@pytest.mark.slow
 def test_a_scene_with_an_opaque_image_plane_is_solved_without_the_crossing_charge(tmp_path, capsys):
     """No ray reaches a neighbour's black under an opaque image plane: solving for such a scene charges no
     crossing unless told to; a gray scene (and no scene) charges it."""

@@ -368,6 +368,7 @@ def export_part(job: dict) -> dict:
     if part == "mesh":
         mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"], whole=True)
         arrays = mesh.arrays
+        assert arrays is not None  # strip_meshes fills them
         result["timings_s"]["mesh_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         files["3mf"] = out / f"{stem}.3mf"
@@ -396,7 +397,7 @@ def export_part(job: dict) -> dict:
             result["mesher_fallback"] = mesh.fallback_reasons  # per boolean mesh, why the sweep did not close
     else:  # "step": both materials' STEP files, then the assembly
         occt = job.get("step_writer", "lenticad") == "occt"
-        solids = None
+        solids: dict = {}
         if occt or job["assembly"]:  # OCCT's translators need the solids built (once for all three files)
             solids = strip_solids(geom, strip, boxes)
             result["timings_s"]["brep_s"] = time.perf_counter() - t0
@@ -777,7 +778,7 @@ def export_print(
     # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
     # two cores stay busy on one strip too; each task gets only its strip's scanlines
     parts = ["mesh"] + (["step"] if step else [])
-    tasks = []
+    tasks: list[dict[str, Any]] = []
     from dataclasses import replace
 
     from .geometry import DIRECT_STEP_CHUNK

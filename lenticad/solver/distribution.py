@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -55,6 +56,9 @@ from .optics_model import (
     viewing_record,
 )
 from .scheduling import fetch_add
+
+if TYPE_CHECKING:  # for annotations only (landing imports this package's kernels)
+    from .landing import LensTransfer
 
 #: Error models the solver knows: the paper's pinhole box error, and what the built lenses show.
 ERROR_MODELS = ("pinhole", "optics")
@@ -1011,7 +1015,7 @@ def distribute_scanline(
     widths: Sequence[int],
     *,
     error_model: str = "pinhole",
-    transfer: dict[int, np.ndarray] | None = None,
+    transfer: Mapping[int, np.ndarray | LensTransfer] | None = None,
 ) -> ScanlineLayout:
     """Optimal elements of one scanline under the exact box error (or the optics model).
 
@@ -1062,7 +1066,7 @@ def distribute(
     block_rows: int = 32,
     progress: Callable[[int, int], None] | bool = True,
     error_model: str = "pinhole",
-    transfer: dict[int, np.ndarray] | None = None,
+    transfer: Mapping[int, np.ndarray | LensTransfer] | None = None,
     viewing=None,
     **layout_fields,
 ) -> Layout:
@@ -1195,7 +1199,7 @@ def regular_layout(
     width: int,
     *,
     error_model: str = "pinhole",
-    transfer: dict[int, np.ndarray] | None = None,
+    transfer: Mapping[int, np.ndarray | LensTransfer] | None = None,
     viewing=None,
     **layout_fields,
 ) -> Layout:
@@ -1284,7 +1288,7 @@ def layout_model_error(
     layout: Layout,
     *,
     error_model: str = "pinhole",
-    transfer: dict[int, np.ndarray] | None = None,
+    transfer: Mapping[int, np.ndarray | LensTransfer] | None = None,
     viewing=None,
 ) -> tuple[float, dict[int, float]]:
     """Total error of ``layout``'s elements and of each regular lenticular of ``layout.regular_error``

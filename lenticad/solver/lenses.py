@@ -413,6 +413,7 @@ def trace_lens(
         ix, iz = hx + np.where(ok, t, 0.0) * rx, hz + np.where(ok, t, 0.0) * rz
         st = np.where((st == OK) & ~ok, MISS, st)
     else:
+        surf: Polyline | EvenPolynomial
         if image.kind == "facets":
             surf = Polyline(tuple(np.linspace(-r, r, len(image.params))), tuple(image.params))
         else:

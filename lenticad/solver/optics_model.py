@@ -39,14 +39,18 @@ so that the weights of a lens sum to ``U`` (even viewing of every direction give
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
 
 from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
 from .errors import angular_bins, column_prefix
+
+if TYPE_CHECKING:  # for annotations only (landing imports this package's kernels)
+    from .landing import LensTransfer
 
 #: Lens positions solved together by :func:`optics_error_table` (the vectorised inner length). Its three
 #: (U, BLOCK) float64 work matrices stay in the core's L2; on the 2-core machine 128 was faster than 64
@@ -315,7 +319,7 @@ def _bin_means(angular_samples: int, width: int) -> np.ndarray:
 def build_tables(
     widths: np.ndarray,
     angular_samples: int,
-    transfer: dict[int, np.ndarray] | None,
+    transfer: Mapping[int, np.ndarray | LensTransfer] | None,
     regularisation: float = REGULARISATION,
     viewing: Viewing | None = None,
 ) -> TransferTables:

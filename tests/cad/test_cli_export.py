@@ -289,6 +289,7 @@ def _edge_check(path, mesh=None):
     return weld_counts(v, t0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "sample, width_mm", [("wall_and_discs", None), ("layered_planes", None), ("wall_and_discs", 560.0)]
 )  # wider than the tray: two tiles

@@ -61,6 +61,7 @@ def _mean(values):
     return float(np.mean([v for v in values if v is not None]))
 
 
+@pytest.mark.slow
 def test_the_checked_print_is_what_the_scene_then_shows(tmp_path, capsys):
     """Solved for a close viewer under an opaque image plane: some scanlines come from a regular lenticular, and
     an independent `simulate --scene` of the written layout scores what the check recorded, ahead of every

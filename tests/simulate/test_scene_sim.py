@@ -357,6 +357,7 @@ def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_pa
         assert not np.array_equal(plain.views, simulator.simulate_views(layout, profile, scene).views)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["gallery", "close_outside_fov", "colour_backlit", "dispersion", "auto"])
 def test_shipped_example_scenes_run(tmp_path, capsys, solved, name):
     """Each scene in samples/scenes (and --scene auto) loads, simulates only what it asks and writes its report."""

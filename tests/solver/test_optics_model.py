@@ -199,6 +199,7 @@ def test_bad_transfer_and_model_are_refused():
         distribute(grid, (1, 2), progress=False, error_model="optics", transfer={2: np.ones((3, 2))})
 
 
+@pytest.mark.slow
 def test_pinhole_outputs_are_unchanged_bit_for_bit():
     """Hashes recorded with the solver before the optics model existed (commit 482f0b5)."""
     expected = [

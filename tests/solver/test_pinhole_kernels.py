@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -175,6 +176,7 @@ def test_grids_read_in_place_or_copied_by_block_solve_alike():
     assert np.array_equal(r1.pixels, r2.pixels) and np.array_equal(r1.objective, r2.objective)
 
 
+@pytest.mark.slow
 def test_one_pass_and_two_phase_solves_give_the_same_bits():
     # without a window every scanline is solved in one pass (_solve_rows); the windowed kernel (_solve_block)
     # run with a zero window must give the same bits: both paths share the tables, program and pixel kernels
