@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import LayoutError
+from .metrics import psnr_db  # noqa: F401  (also lenticad.layout.psnr_db, as before)
 
 SCHEMA = "lenticad.layout"
 SCHEMA_VERSION = 1
@@ -236,13 +237,6 @@ def physical_pixels(layout: Layout, values: np.ndarray) -> np.ndarray:
     cols = np.arange(layout.sampling.columns)[None, :]
     src = 2 * start + width - 1 - cols
     return np.take_along_axis(values, src[..., None], axis=1)
-
-
-def psnr_db(mse: float, peak: float = 1.0) -> float:
-    """10·log10(peak² / mse); ``inf`` for a perfect reproduction."""
-    if mse <= 0.0:
-        return math.inf
-    return 10.0 * math.log10(peak * peak / mse)
 
 
 # --------------------------------------------------------------------------- disk

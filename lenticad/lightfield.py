@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse
 
+from .color import linear_to_srgb, srgb_to_linear  # noqa: F401  (also lenticad.lightfield.srgb_to_linear, as before)
 from .exceptions import LightFieldError, ParameterError
 
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".exr"})
@@ -96,18 +97,6 @@ def natural_key(name: str) -> tuple:
     """Sort key that orders embedded numbers by value: ``8_2`` < ``8_10``."""
     parts = re.split(r"(\d+)", name)
     return tuple((0, int(p), p) if p.isdigit() else (1, p.lower(), p) for p in parts if p != "")
-
-
-def srgb_to_linear(x: np.ndarray) -> np.ndarray:
-    """sRGB decoding (IEC 61966-2-1) of values in [0, 1]."""
-    x = np.asarray(x, dtype=np.float64)
-    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
-
-
-def linear_to_srgb(x: np.ndarray) -> np.ndarray:
-    """sRGB encoding of linear values, clipped to [0, 1]."""
-    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
-    return np.where(x <= 0.0031308, x * 12.92, 1.055 * x ** (1 / 2.4) - 0.055)
 
 
 _FD2_LOCK = threading.Lock()  # one redirection of fd 2 at a time (threads share it)

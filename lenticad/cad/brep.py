@@ -164,13 +164,6 @@ def _topods_face(face: ProfileFace, y: float):
     return maker.Face()
 
 
-def face_brep(face: ProfileFace, y: float):
-    """A planar build123d Face in the plane y = ``y``."""
-    from build123d import Face
-
-    return Face(_topods_face(face, y))
-
-
 def extrude_face(face: ProfileFace, y0: float, y1: float):
     """The solid swept by ``face`` from y0 to y1 (one prism)."""
     from build123d import Solid

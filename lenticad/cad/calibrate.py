@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
+from ..color import linear_to_srgb
 from ..layout import Layout, Sampling
-from ..lightfield import linear_to_srgb
 
 
 def calibration_layout(profile, *, steps: int = 11, columns: int = 100, wedge_rows: int = 2) -> Layout:

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..color import srgb_to_linear
 from ..layout import Layout
-from ..lightfield import srgb_to_linear
 
 
 def backlight_image(layout: Layout, *, floor: float = 1e-4) -> np.ndarray:
@@ -63,7 +63,7 @@ def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight", *, r
     image (6000 x 4000 pixels) never exists at full size in memory."""
     import OpenImageIO as oiio
 
-    from ..lightfield import linear_to_srgb
+    from ..color import linear_to_srgb
 
     img = backlight_image(layout)
     geo = backlight_geometry(layout)

@@ -34,49 +34,10 @@ from scipy import ndimage
 from scipy.sparse.linalg import LinearOperator, cg
 
 from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
+from ..color import from_linear as _from_linear
+from ..color import lightness_to_gray, luminance, rgb_to_lab  # noqa: F401  (lenticad.fabricate.luminance)
+from ..color import to_linear as _to_linear
 from ..exceptions import ParameterError
-from ..lightfield import linear_to_srgb, srgb_to_linear
-
-_REC709 = np.array([0.2126, 0.7152, 0.0722])
-_XYZ = np.array(
-    [[0.4124564, 0.3575761, 0.1804375], [0.2126729, 0.7151522, 0.0721750], [0.0193339, 0.1191920, 0.9503041]]
-)
-_WHITE = _XYZ.sum(axis=1)
-
-
-def _to_linear(rgb: np.ndarray, encoding: str) -> np.ndarray:
-    return (
-        srgb_to_linear(np.clip(rgb, 0, 1))
-        if encoding == "srgb"
-        else np.clip(np.asarray(rgb, dtype=np.float64), 0, None)
-    )
-
-
-def _from_linear(y: np.ndarray, encoding: str) -> np.ndarray:
-    return linear_to_srgb(y) if encoding == "srgb" else y
-
-
-def luminance(rgb: np.ndarray, encoding: str = "srgb") -> np.ndarray:
-    """(..., 3) or (..., 1) -> (...) gray in the same encoding (Rec. 709 luminance of linear light)."""
-    rgb = np.asarray(rgb, dtype=np.float64)
-    if rgb.shape[-1] == 1:
-        return rgb[..., 0].copy()
-    return _from_linear(_to_linear(rgb, encoding) @ _REC709, encoding)
-
-
-def rgb_to_lab(rgb: np.ndarray, encoding: str = "srgb") -> np.ndarray:
-    """(..., 3) RGB -> (..., 3) CIELAB (D65)."""
-    xyz = _to_linear(rgb, encoding) @ _XYZ.T / _WHITE
-    eps = (6 / 29) ** 3
-    f = np.where(xyz > eps, np.cbrt(xyz), xyz / (3 * (6 / 29) ** 2) + 4 / 29)
-    return np.stack([116 * f[..., 1] - 16, 500 * (f[..., 0] - f[..., 1]), 200 * (f[..., 1] - f[..., 2])], axis=-1)
-
-
-def lightness_to_gray(L: np.ndarray, encoding: str = "srgb") -> np.ndarray:
-    """CIELAB lightness (0..100) -> gray value in ``encoding``."""
-    f = (np.clip(L, 0, 100) + 16) / 116
-    y = np.where(f > 6 / 29, f**3, 3 * (6 / 29) ** 2 * (f - 4 / 29))
-    return _from_linear(y, encoding)
 
 
 @numba.njit(parallel=True, cache=True)

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..layout import Layout, psnr_db
+from ..layout import Layout
+from ..metrics import psnr_db
 from ..solver.reference import bin_overlaps
 
 
@@ -85,7 +86,7 @@ def _json_safe(table: Any) -> Any:
 
 
 def _display(values: np.ndarray, encoding: str) -> np.ndarray:
-    from ..lightfield import linear_to_srgb
+    from ..color import linear_to_srgb
 
     v = np.asarray(values, dtype=np.float64)
     return linear_to_srgb(v) if encoding == "linear" else np.clip(v, 0.0, 1.0)

@@ -9,8 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from ..layout import NO_LENS_WIDTH, Layout, psnr_db
-from ..lightfield import linear_to_srgb, srgb_to_linear
+from ..color import linear_to_srgb, srgb_to_linear
+from ..layout import NO_LENS_WIDTH, Layout
+from ..metrics import psnr_db
 from ..optics.printed import PrintedSurfaceModel
 from ..solver.lenses import LensRotation, rotated_designs
 from .effects import Elements, Stages, element_angles, elements_of, gather, landing_table, physical_pixels

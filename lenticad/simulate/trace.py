@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..color import srgb_to_linear
 from ..layout import Layout, physical_pixels
-from ..lightfield import srgb_to_linear
 from .cross_section import AIR, BLACK_M, CLEAR_M, cross_section
 
 #: Boundaries a ray may cross before it is counted lost.

@@ -465,10 +465,6 @@ def _mean_square(res: np.ndarray) -> float:
 # --------------------------------------------------------------------------- optimisation
 
 
-def _n_coeffs(spec: DesignSpec) -> int:
-    return spec.asphere_terms if spec.model == "aspheric" else 0
-
-
 def _image_count(spec: DesignSpec) -> int:
     return {"planar": 1, "patches": spec.views, "facets": spec.views + 1, "curve": 3}[spec.image_surface]
 
