@@ -11,6 +11,7 @@ Faces are built on OCP, build123d's kernel, with shared vertices and edges added
 
 from __future__ import annotations
 
+import functools
 from math import comb
 
 import numpy as np
@@ -19,12 +20,22 @@ from .geometry import Arc, Box, Line, PrintGeometry, ProfileFace
 from .tiles import Strip
 
 
+@functools.cache
+def _bern_product_weights(m: int, n: int) -> np.ndarray:
+    """(m+1, n+1): C(m, i) C(n, j) / C(m+n, i+j), each the correctly rounded quotient of the exact integers."""
+    return np.array([[comb(m, i) * comb(n, j) / comb(m + n, i + j) for j in range(n + 1)] for i in range(m + 1)])
+
+
 def _bern_mul(f: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """The Bernstein coefficients of the product of two polynomials in Bernstein form (degrees m and n).
+
+    Row by row in i: each ``out[k]`` sums its terms in increasing i, and each term is ``(weight * f[i]) * g[j]``,
+    the same operations in the same order as the plain double loop (the STEP files' poles keep their bits)."""
     m, n = f.size - 1, g.size - 1
+    weights = _bern_product_weights(m, n)
     out = np.zeros(m + n + 1)
     for i in range(m + 1):
-        for j in range(n + 1):
-            out[i + j] += comb(m, i) * comb(n, j) / comb(m + n, i + j) * f[i] * g[j]
+        out[i : i + n + 1] += weights[i] * f[i] * g
     return out
 
 
@@ -73,25 +84,35 @@ def conic_quadratic(c: float, k: float, xa: float, xb: float) -> tuple[np.ndarra
     return np.array([xa, w1 * x1, xb]), np.array([sa, w1 * s1, sb]), w
 
 
-def arc_poles(arc: Arc) -> tuple[np.ndarray, np.ndarray]:
-    """Control points (N, 2) in (x, z) and weights (N,) of the exact rational Bézier of ``arc``."""
-    d = arc.design
-    xa, xb = arc.x_start - arc.x_centre, arc.x_end - arc.x_centre
-    X, S, w = conic_quadratic(d.c, d.k, xa, xb)
-    powers = [4 + 2 * i for i, a in enumerate(d.coeffs) if a != 0.0]
+@functools.lru_cache(maxsize=4096)
+def _arc_shape(c: float, k: float, coeffs: tuple[float, ...], xa: float, xb: float) -> tuple[np.ndarray, ...]:
+    """The rational Bézier of the lens sag on [xa, xb] about its vertex: the x and sag numerators and the
+    weights (each (N,), read-only). Every lens of one design and span has the same: computed once."""
+    X, S, w = conic_quadratic(c, k, xa, xb)
+    powers = [4 + 2 * i for i, a in enumerate(coeffs) if a != 0.0]
     P = max(powers) if powers else 1
     wp1 = _bern_pow(w, P - 1)
     den = _bern_pow(w, P)
     num_x = _bern_mul(X, wp1)
     num_s = _bern_mul(S, wp1)
-    for i, a in enumerate(d.coeffs):
+    for i, a in enumerate(coeffs):
         p = 4 + 2 * i
         if a != 0.0:
             num_s = num_s + a * _bern_mul(_bern_pow(X, p), _bern_pow(w, P - p))
     deg = 2 * P
-    num_x, num_s, den = (_bern_elevate(v, deg) for v in (num_x, num_s, den))
+    out = tuple(_bern_elevate(v, deg) for v in (num_x, num_s, den))
+    for v in out:
+        v.flags.writeable = False
+    return out
+
+
+def arc_poles(arc: Arc) -> tuple[np.ndarray, np.ndarray]:
+    """Control points (N, 2) in (x, z) and weights (N,) of the exact rational Bézier of ``arc``."""
+    d = arc.design
+    xa, xb = arc.x_start - arc.x_centre, arc.x_end - arc.x_centre
+    num_x, num_s, den = _arc_shape(float(d.c), float(d.k), tuple(float(a) for a in d.coeffs), float(xa), float(xb))
     pts = np.stack([arc.x_centre + num_x / den, arc.z_top - num_s / den], axis=1)
-    return pts, den
+    return pts, den.copy()
 
 
 def eval_rational(points: np.ndarray, weights: np.ndarray, t: np.ndarray) -> np.ndarray:

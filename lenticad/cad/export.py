@@ -352,7 +352,7 @@ def export_part(job: dict) -> dict:
     ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
     from .brep import strip_solids
     from .mesh import strip_meshes
-    from .step import write_step_direct
+    from .step import write_steps_direct
     from .sweep import mesh_volume
 
     geom: PrintGeometry = job["geometry"]
@@ -405,11 +405,13 @@ def export_part(job: dict) -> dict:
         volumes = {}
         for mat in (CLEAR, BLACK):
             files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
-            if occt:
+        if occt:
+            for mat in (CLEAR, BLACK):
                 write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=job["pcurves"])
                 volumes[mat] = float(sum(x.volume for x in solids[mat]))
-            else:
-                volumes[mat] = write_step_direct(files[f"step_{mat}"], geom, strip, boxes, mat)
+        else:  # both files in one pass over the cross-sections
+            volumes = write_steps_direct({mat: files[f"step_{mat}"] for mat in (CLEAR, BLACK)}, geom, strip, boxes)
+        for mat in (CLEAR, BLACK):
             if job.get("step_compress"):
                 files[f"step_{mat}"] = compress_step(files[f"step_{mat}"])
         result["step_volume_mm3"] = volumes

@@ -337,19 +337,32 @@ class StepFile:
 
 def write_step_direct(path: Path, geom: PrintGeometry, strip: Strip, boxes: list[Box], material: str) -> float:
     """One material's solids of a strip as a STEP file, written directly; returns their volume (mm³)."""
+    return write_steps_direct({material: path}, geom, strip, boxes)[material]
+
+
+def write_steps_direct(paths: dict[str, Path], geom: PrintGeometry, strip: Strip, boxes: list[Box]) -> dict[str, float]:
+    """Each material's solids of a strip as its STEP file (``paths``: material -> file), written directly in one
+    pass over the strip's cross-sections (each file as :func:`write_step_direct` writes it alone, byte for byte);
+    returns each material's volume (mm³)."""
+    from contextlib import ExitStack
+
     from ..output import published
 
-    volume = 0.0
-    with published(path, path.with_suffix(".tmp.step")) as tmp:
-        with open(tmp, "w", encoding="ascii", newline="\n") as fh:
-            step = StepFile(fh, path.stem)
-            for line in geom.strip_scanlines(strip):
-                for slab in line.slabs:
-                    for face in slab.faces:
-                        if face.material == material:
-                            volume += step.prism(_segments(face), slab.y0, slab.y1)
-            for box in boxes:
-                if box.material == material:
-                    volume += step.prism(_box_segments(box), box.lo[1], box.hi[1])
+    volume = dict.fromkeys(paths, 0.0)
+    with ExitStack() as stack:
+        steps = {}
+        for mat, path in paths.items():
+            tmp = stack.enter_context(published(path, path.with_suffix(".tmp.step")))
+            fh = stack.enter_context(open(tmp, "w", encoding="ascii", newline="\n"))
+            steps[mat] = StepFile(fh, path.stem)
+        for line in geom.strip_scanlines(strip):
+            for slab in line.slabs:
+                for face in slab.faces:
+                    if face.material in steps:
+                        volume[face.material] += steps[face.material].prism(_segments(face), slab.y0, slab.y1)
+        for box in boxes:
+            if box.material in steps:
+                volume[box.material] += steps[box.material].prism(_box_segments(box), box.lo[1], box.hi[1])
+        for step in steps.values():
             step.close()
     return volume

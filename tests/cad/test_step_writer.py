@@ -173,3 +173,37 @@ def test_any_name_is_written_as_iso_10303_21_text(tmp_path, stem):
     assert product.Name().ToCString() == stem  # OCCT decodes the escapes to UTF-8
     (solid,) = _read(path)
     assert solid.volume == pytest.approx(2.0)
+
+
+def test_both_materials_in_one_pass_are_the_files_written_one_by_one(tmp_path, small_layout, profile):
+    from lenticad.cad.step import write_steps_direct
+
+    fab = _fab(small_layout, profile)
+    g, strip = fab.geometry, fab.strips[0]
+    boxes = margin_boxes(g, strip)
+    (tmp_path / "one").mkdir()
+    alone = {m: write_step_direct(tmp_path / "one" / f"{m}.step", g, strip, boxes, m) for m in ("clear", "black")}
+    both = write_steps_direct({m: tmp_path / f"{m}.step" for m in ("clear", "black")}, g, strip, boxes)
+    assert both == alone
+    for m in ("clear", "black"):
+        assert (tmp_path / f"{m}.step").read_bytes() == (tmp_path / "one" / f"{m}.step").read_bytes()
+    assert not list(tmp_path.glob("*.tmp.step"))
+
+
+@given(
+    st.lists(st.floats(-10, 10), min_size=1, max_size=14),
+    st.lists(st.floats(-10, 10), min_size=1, max_size=14),
+)
+def test_bernstein_products_keep_the_bits_of_the_double_loop(f, g):
+    # the STEP files' poles come from these products: the row-wise form must do the plain loop's operations
+    from math import comb
+
+    from lenticad.cad.brep import _bern_mul
+
+    f, g = np.array(f), np.array(g)
+    m, n = f.size - 1, g.size - 1
+    plain = np.zeros(m + n + 1)
+    for i in range(m + 1):
+        for j in range(n + 1):
+            plain[i + j] += comb(m, i) * comb(n, j) / comb(m + n, i + j) * f[i] * g[j]
+    assert np.array_equal(_bern_mul(f, g), plain)
