@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from lenticad.profiles import load_profile  # noqa: E402
 from lenticad.solver import distribute, regular_widths  # noqa: E402
-from lenticad.solver.distribution import _tables  # noqa: E402
+from lenticad.solver.distribution import width_tables  # noqa: E402
 from lenticad.solver.errors import CHAINS, centre_with_energy, centred_lens_pixels, table_with_scratch  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -82,7 +82,7 @@ def main() -> None:
     U, n, rows = 25, 1916, args.rows
     widths = load_profile().candidate_widths_px
     grid = synthetic_grid(U, rows, n)
-    tables, *_ = _tables(tuple(widths), regular_widths(widths, n), U)
+    tables, *_ = width_tables(tuple(widths), regular_widths(widths, n), U)
     layout = distribute(grid, widths, progress=False)
     index = {int(w): i for i, w in enumerate(tables[0])}
     lens_w = layout.widths.astype(np.int64)

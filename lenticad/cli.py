@@ -21,6 +21,7 @@ from rich.table import Table
 from . import run_record  # with the CLI itself: a Ctrl-C in main() must not land in an unguarded import
 from .exceptions import LenticadError, ParameterError, with_flags
 from .interrupts import raise_if_interrupted, recording_interrupts
+from .kinds import ErrorModel, GrayMethod, ImageSurfaceKind, LensModel, ResamplingFilter, StepWriter
 
 app = typer.Typer(
     name="lenticad",
@@ -119,51 +120,13 @@ def _v(x):
     return x.value if isinstance(x, enum.Enum) else x
 
 
-class FilterChoice(enum.StrEnum):
-    """``--filter``: resampling filter."""
-
-    cubic = "cubic"
-    linear = "linear"
-    box = "box"
-    lanczos3 = "lanczos3"
-
-
-class ModelChoice(enum.StrEnum):
-    """``--model``: lens model."""
-
-    spherical = "spherical"
-    aspheric = "aspheric"
-
-
-class ImageSurfaceChoice(enum.StrEnum):
-    """``--image-surface``: image surface shape."""
-
-    planar = "planar"
-    patches = "patches"
-    facets = "facets"
-    curve = "curve"
-
-
-class GrayChoice(enum.StrEnum):
-    """``--gray``: colour to gray conversion."""
-
-    color2gray = "color2gray"
-    luminance = "luminance"
-    value = "value"
-
-
-class StepWriterChoice(enum.StrEnum):
-    """``--step-writer``: who writes the STEP files."""
-
-    lenticad = "lenticad"
-    occt = "occt"
-
-
-class ErrorModelChoice(enum.StrEnum):
-    """``--error-model``: what the solver minimises."""
-
-    optics = "optics"
-    pinhole = "pinhole"
+# the choices are the library's own enums (lenticad.kinds): one set of names for both
+FilterChoice = ResamplingFilter
+ModelChoice = LensModel
+ImageSurfaceChoice = ImageSurfaceKind
+GrayChoice = GrayMethod
+StepWriterChoice = StepWriter
+ErrorModelChoice = ErrorModel
 
 
 LIGHTFIELD_HELP = "A folder of views, a grid image (with --grid), or a .npy/.npz array."

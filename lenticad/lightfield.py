@@ -37,9 +37,11 @@ import scipy.sparse
 
 from .color import linear_to_srgb, srgb_to_linear  # noqa: F401  (also lenticad.lightfield.srgb_to_linear, as before)
 from .exceptions import LightFieldError, ParameterError
+from .kinds import ResamplingFilter, names
 
 IMAGE_SUFFIXES = frozenset({".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".exr"})
-_INT_SCALE = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
+#: Integer image types read as their range: stored value / this = the light value in [0, 1].
+INT_SCALE = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
 
 
 @dataclass(frozen=True)
@@ -123,7 +125,7 @@ def c_stderr_silenced():
             os.close(saved)
 
 
-def _one_line(message: str) -> str:
+def one_line(message: str) -> str:
     """The first non-empty line of a library's (possibly multi-line) error."""
     return next((line.strip() for line in message.splitlines() if line.strip()), "")
 
@@ -149,7 +151,7 @@ def read_image(
     with c_stderr_silenced():
         inp = oiio.ImageInput.open(str(path), config)
         if inp is None:
-            raise LightFieldError(f"{path}: cannot read image ({_one_line(oiio.geterror()) or 'unknown format'})")
+            raise LightFieldError(f"{path}: cannot read image ({one_line(oiio.geterror()) or 'unknown format'})")
         try:
             spec = inp.spec()
             if rows is None:
@@ -157,7 +159,7 @@ def read_image(
             else:
                 data = inp.read_scanlines(0, 0, rows[0], rows[1], 0, 0, spec.nchannels, "unknown")
             if data is None:
-                raise LightFieldError(f"{path}: corrupt or truncated image ({_one_line(inp.geterror())})")
+                raise LightFieldError(f"{path}: corrupt or truncated image ({one_line(inp.geterror())})")
             alpha = spec.alpha_channel
             associated = not spec.get_int_attribute("oiio:UnassociatedAlpha", 0)
         finally:
@@ -167,7 +169,7 @@ def read_image(
         data = data[:, :, None]
     is_integer = data.dtype.kind in "ui"
     if is_integer:
-        scale = _INT_SCALE.get(data.dtype, float(np.iinfo(data.dtype).max))
+        scale = INT_SCALE.get(data.dtype, float(np.iinfo(data.dtype).max))
         pixels = data.astype(np.float64) / scale
     else:
         pixels = data.astype(np.float64)
@@ -232,7 +234,9 @@ def composite_over(
 MAX_FLOAT_VALUE = 1.001
 
 
-def _validate_values(pixels: np.ndarray, where: str, floating: bool = True) -> None:
+def validate_values(pixels: np.ndarray, where: str, floating: bool = True) -> None:
+    """Refuse (one :class:`LightFieldError` naming ``where``) light that is not finite, negative, or (for
+    ``floating`` values) above 1 as stored."""
     if not np.all(np.isfinite(pixels)):
         raise LightFieldError(f"{where}: holds NaN or infinite values; expected finite light values")
     if np.any(pixels < 0):
@@ -315,7 +319,7 @@ def load_folder(
                 f"{f}: view is {w}x{h} with {c} channel(s), expected {first_shape[1]}x{first_shape[0]} "
                 f"with {first_shape[2]} like {files[0].name}"
             )
-        _validate_values(pixels, str(f), floating=not integer)
+        validate_values(pixels, str(f), floating=not integer)
         integer_kinds.add(integer)
         views.append(pixels)
     if len(integer_kinds) > 1:
@@ -358,7 +362,7 @@ def load_grid_image(
     vh, vw = h // rows, w // cols
     strip = pixels[row * vh : (row + 1) * vh]
     views = np.stack([strip[:, c * vw : (c + 1) * vw] for c in range(cols)])
-    _validate_values(views, str(path), floating=not integer)
+    validate_values(views, str(path), floating=not integer)
     reading = {"grid": [rows, cols], "grid_row": int(row), "path": str(Path(path).resolve())}
     reading.update(_reading(scale, background))
     return _finish(views, integer, linear, reverse, f"{path} row {row}", reading)
@@ -393,11 +397,11 @@ def load_array(path: Path, *, linear: bool = False, reverse: bool = False, scale
     check_array_dtype(arr.dtype, str(path))
     check_channels(arr.shape[3], str(path))
     integer = arr.dtype.kind in "ui"
-    views = arr.astype(np.float64) / _INT_SCALE.get(arr.dtype, 1.0) if integer else arr.astype(np.float64)
+    views = arr.astype(np.float64) / INT_SCALE.get(arr.dtype, 1.0) if integer else arr.astype(np.float64)
     if min(views.shape[1:]) < 1:
         raise LightFieldError(f"{path}: array shaped {arr.shape} has an empty axis")
     views = scaled_values(views, integer, scale, str(path))
-    _validate_values(views, str(path), floating=not integer)
+    validate_values(views, str(path), floating=not integer)
     return _finish(views, integer, linear, reverse, str(path), _reading(scale, None))
 
 
@@ -405,7 +409,7 @@ def check_array_dtype(dtype, where: str) -> None:
     """A NumPy light field holds uint8 or uint16 (scaled by their range) or floats (linear light in [0, 1]):
     refuse any other kind, naming the input (the in-memory and the streaming readers alike)."""
     dtype = np.dtype(dtype)
-    if dtype.kind == "f" or dtype in _INT_SCALE:
+    if dtype.kind == "f" or dtype in INT_SCALE:
         return
     raise LightFieldError(
         f"{where}: array of {dtype}; expected uint8 or uint16 (scaled by 255 or 65535) or floating-point linear "
@@ -504,7 +508,7 @@ def _kernel(name: str):
     return kernels[name]
 
 
-RESAMPLING_FILTERS = ("cubic", "linear", "box", "lanczos3")
+RESAMPLING_FILTERS = names(ResamplingFilter)
 
 
 def resampling_matrix(old: int, new: int, filter: str = "cubic") -> scipy.sparse.csr_matrix:

@@ -24,37 +24,37 @@ from pathlib import Path
 
 import numpy as np
 
+from .color import srgb_to_linear
 from .exceptions import LenticadError, LightFieldError, ParameterError
 from .executors import TreePeak, peak_rss_mb
 from .layout import Layout, Sampling
 from .lightfield import (
-    _INT_SCALE,
     IMAGE_SUFFIXES,
-    _one_line,
-    _validate_values,
+    INT_SCALE,
     c_stderr_silenced,
     check_array_dtype,
     check_channels,
     check_scale,
+    one_line,
     parse_background,
     print_size,
     read_image,
     resample_axis,
     resampling_matrix,
     scaled_values,
-    srgb_to_linear,
+    validate_values,
     view_files,
 )
 from .profiles import PrintProfile
 from .solver.distribution import (
-    _check_widths,
-    _run_block,
-    _tables,
     check_error_model,
     check_tileable,
     check_weight,
+    check_widths,
     regular_widths,
+    run_block,
     transfer_tables,
+    width_tables,
 )
 from .solver.optics_model import check_viewer_model, viewing_for, viewing_record
 
@@ -95,15 +95,15 @@ class LazyViews:
             del arr
             if block.ndim == 3:
                 block = block[..., None]
-            block = block / _INT_SCALE.get(np.dtype(self.npy_dtype), 1.0) if self.integer else block
+            block = block / INT_SCALE.get(np.dtype(self.npy_dtype), 1.0) if self.integer else block
             block = scaled_values(block, self.integer, self.scale, str(self.files[0]))
-            _validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}", floating=not self.integer)
+            validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}", floating=not self.integer)
         else:
             views = []
             for f in self.files:
                 px, _ = read_image(f, rows=(y0, y1), background=self.background)
                 px = scaled_values(px, self.integer, self.scale, str(f))
-                _validate_values(px, f"{f} rows {y0}..{y1 - 1}", floating=not self.integer)
+                validate_values(px, f"{f} rows {y0}..{y1 - 1}", floating=not self.integer)
                 views.append(px)
             block = np.stack(views)
         if self.linear and self.integer:
@@ -148,7 +148,7 @@ def _open_lazy(source: str | Path, linear: bool, reverse: bool) -> LazyViews:
             with c_stderr_silenced():
                 inp = oiio.ImageInput.open(str(f))
             if inp is None:
-                raise LightFieldError(f"{f}: cannot read image ({_one_line(oiio.geterror()) or 'unknown format'})")
+                raise LightFieldError(f"{f}: cannot read image ({one_line(oiio.geterror()) or 'unknown format'})")
             spec = inp.spec()
             inp.close()
             ch = spec.nchannels - (1 if spec.nchannels in (2, 4) or spec.alpha_channel >= 0 else 0)
@@ -176,7 +176,7 @@ def _open_lazy(source: str | Path, linear: bool, reverse: bool) -> LazyViews:
             arr.shape[1],
             arr.shape[2],
             c,
-            arr.dtype in _INT_SCALE,
+            arr.dtype in INT_SCALE,
             linear,
             reverse,
             npy_dtype=str(arr.dtype),
@@ -248,9 +248,9 @@ def _block_task(job: dict) -> str:
         block = resample_axis(block, 0, U, job["filter"])
         block = resample_axis(block, 2, cols, job["filter"])
     grid = np.ascontiguousarray(block, dtype=np.float64)
-    tables, dp_mask, regular_k, one_k = _tables(job["widths"], job["regular"], U)
+    tables, dp_mask, regular_k, one_k = width_tables(job["widths"], job["regular"], U)
     tt = job.get("tt")  # built once by the caller: LAPACK in a worker (other thread count) may round otherwise
-    res = _run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job["weight"], regular_k, one_k, tt)
+    res = run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job["weight"], regular_k, one_k, tt)
     counts = np.array([w.size for w in res.widths], dtype=np.int64)
     out = Path(job["path"])
     _atomic_save(
@@ -323,7 +323,7 @@ def optimize_streaming(
     if int(window) != window or window < 0:
         raise ParameterError(f"`window`: expected a whole number >= 0, got {window}")
     views = open_lazy(source, linear=linear, reverse=reverse, scale=scale, background=background)
-    cands = _check_widths(widths if widths is not None else profile.candidate_widths_px)
+    cands = check_widths(widths if widths is not None else profile.candidate_widths_px)
 
     class _Shape:  # print_size only needs width and height
         width, height = views.width, views.height
@@ -352,7 +352,7 @@ def optimize_streaming(
         viewing = viewing_for(
             SimpleNamespace(columns=columns), profile, viewer_distance_mm, viewer_path_mm, viewing_zone_mm
         )
-    tt = transfer_tables(_tables(cands, regular, U)[0][0], U, error_model, transfer, viewing)
+    tt = transfer_tables(width_tables(cands, regular, U)[0][0], U, error_model, transfer, viewing)
     if memory_gb is not None:
         block_rows = block_rows_for(memory_gb, views, rows, columns, U, len(cands))
     assert block_rows is not None

@@ -11,7 +11,7 @@ PACKAGE = Path(lenticad.__file__).parent
 
 #: The layers of README's Architecture section, bottom first: a module imports from its own layer or below.
 LAYERS = [
-    {"exceptions", "interrupts", "heartbeat", "kernel_cache", "color", "metrics", "optics"},
+    {"exceptions", "interrupts", "heartbeat", "kernel_cache", "kinds", "color", "metrics", "optics"},
     {"lightfield", "profiles", "executors"},
     {"layout", "output", "run_record", "summary"},
     {"solver"},

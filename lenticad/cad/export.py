@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ManufacturingError, ParameterError
+from ..kinds import StepWriter
+from ..kinds import names as kind_names
 from ..layout import NO_LENS_WIDTH, Layout
 from ..output import atomic_write_bytes, published
 from ..solver.lenses import lens_designs
@@ -720,8 +722,8 @@ def export_print(
     check_name(name)
     if jobs is not None and not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
         raise ParameterError(f"`jobs`: expected a whole number of worker processes >= 1, got {jobs!r}")
-    if step_writer not in ("lenticad", "occt"):
-        raise ParameterError(f"`step_writer`: expected lenticad or occt, got {step_writer!r}")
+    if step_writer not in kind_names(StepWriter):
+        raise ParameterError(f"`step_writer`: expected one of {', '.join(kind_names(StepWriter))}, got {step_writer!r}")
     if pcurves:
         step_writer = "occt"  # parametric curves come from OCCT's translator
     t_start = time.perf_counter()

@@ -38,6 +38,7 @@ from ..color import from_linear as _from_linear
 from ..color import lightness_to_gray, luminance, rgb_to_lab  # noqa: F401  (lenticad.fabricate.luminance)
 from ..color import to_linear as _to_linear
 from ..exceptions import ParameterError
+from ..kinds import GrayMethod, names
 
 
 @numba.njit(parallel=True, cache=True)
@@ -194,7 +195,7 @@ def thickness_mm(
 #: pixel's largest channel: for a print over the colour backlight, which supplies hue and saturation scaled to a
 #: largest channel of 1 (:func:`lenticad.fabricate.backlight.backlight_image`), so the two multiply back to the
 #: colour where a lens's pixels share one chromaticity).
-GRAY_METHODS = ("color2gray", "luminance", "value")
+GRAY_METHODS = names(GrayMethod)
 
 
 def print_gray(pixels: np.ndarray, encoding: str, method: str = "color2gray") -> np.ndarray:

@@ -35,6 +35,7 @@ from numba import prange
 
 from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
 from ..exceptions import ParameterError
+from ..kinds import ErrorModel, names
 from ..layout import Layout, Sampling, ScanlineLayout
 from .errors import (
     CHAINS,
@@ -61,7 +62,7 @@ if TYPE_CHECKING:  # for annotations only (landing imports this package's kernel
     from .landing import LensTransfer
 
 #: Error models the solver knows: the paper's pinhole box error, and what the built lenses show.
-ERROR_MODELS = ("pinhole", "optics")
+ERROR_MODELS = names(ErrorModel)
 
 #: Two layouts whose objectives differ by less than this part of the scanline's all-bare-pixel objective (plus
 #: :data:`NOISE_PER_SAMPLE` per sample) are a tie: the difference is the sums' rounding, and the README's rule
@@ -795,7 +796,8 @@ def check_tileable(widths: Sequence[int], columns: int) -> None:
         )
 
 
-def _check_widths(widths: Sequence[int]) -> tuple[int, ...]:
+def check_widths(widths: Sequence[int]) -> tuple[int, ...]:
+    """Candidate widths as sorted unique whole pixel counts >= 1, or a one-line :class:`ParameterError`."""
     try:
         values = [int(w) for w in widths]
     except (TypeError, ValueError):
@@ -880,7 +882,7 @@ def rows_scratch(grid_shape, widths: np.ndarray, weighted: bool, tt: TransferTab
     return _rows_scratch(threads, C, U, n, len(widths), int(max(widths)), weighted, tt is not None, steps)
 
 
-def _run_block(
+def run_block(
     grid,
     lo,
     hi,
@@ -1001,7 +1003,10 @@ def solve_with_progress(
     return out["result"]  # type: ignore[return-value]
 
 
-def _tables(candidates: tuple[int, ...], regular: tuple[int, ...], U: int):
+def width_tables(candidates: tuple[int, ...], regular: tuple[int, ...], U: int):
+    """The kernels' width tables for ``candidates`` and the ``regular`` baselines (the bare pixel always in):
+    ((all widths, width_ptr, bin_ptr, bin_u, bin_wt), the DP's mask of candidates, the regular widths' indices,
+    the bare pixel's index)."""
     all_widths = np.asarray(sorted(set(candidates) | set(regular) | {1}), dtype=np.int64)
     width_ptr, bin_ptr, bin_u, bin_wt = angular_bins(U, all_widths)
     dp_mask = np.isin(all_widths, candidates)
@@ -1043,13 +1048,13 @@ def distribute_scanline(
     if epi.ndim != 3:
         raise ParameterError(f"epi: expected an array shaped (U, n, C), got shape {epi.shape}")
     grid = _check_grid(epi[:, None], "epi")
-    candidates = _check_widths(widths)
+    candidates = check_widths(widths)
     check_error_model(error_model, transfer)
     n = grid.shape[2]
     check_tileable(candidates, n)
-    tables, dp_mask, regular_k, one_k = _tables(candidates, (), grid.shape[0])
+    tables, dp_mask, regular_k, one_k = width_tables(candidates, (), grid.shape[0])
     tt = transfer_tables(tables[0], grid.shape[0], error_model, transfer)
-    res = _run_block(grid, 0, 1, 0, tables, dp_mask, None, regular_k, one_k, tt)
+    res = run_block(grid, 0, 1, 0, tables, dp_mask, None, regular_k, one_k, tt)
     w = res.widths[0].astype(np.int64)
     starts = np.concatenate(([0], np.cumsum(w)[:-1]))
     pixels = [res.pixels[0, s : s + wi].copy() for s, wi in zip(starts, w)]
@@ -1108,7 +1113,7 @@ def distribute(
         Passed to :class:`~lenticad.layout.Layout` (``profile``, ``values``, ``source``).
     """
     grid = _check_grid(grid)
-    candidates = _check_widths(widths)
+    candidates = check_widths(widths)
     weight = check_weight(weight)
     if int(window) != window or window < 0:
         raise ParameterError(f"`window`: expected a whole number >= 0, got {window}")
@@ -1119,7 +1124,7 @@ def distribute(
     U, rows, n, C = grid.shape
     check_tileable(candidates, n)
     regular = regular_widths(candidates, n)
-    tables, dp_mask, regular_k, one_k = _tables(candidates, regular, U)
+    tables, dp_mask, regular_k, one_k = width_tables(candidates, regular, U)
     tt = transfer_tables(tables[0], U, error_model, transfer, viewing)
 
     all_widths: list[np.ndarray] = []
@@ -1133,7 +1138,7 @@ def distribute(
 
             def solve(taken: np.ndarray) -> _BlockResult:
                 common = (tables, dp_mask, weight, regular_k, one_k, tt)
-                return _run_block(grid, 0, rows, 0, *common, None, pixels, None, taken=taken)
+                return run_block(grid, 0, rows, 0, *common, None, pixels, None, taken=taken)
 
             if progress is False:  # nobody to tell: solved in this thread (no worker to start, ~1 ms)
                 res = solve(np.zeros(2, dtype=np.int64))
@@ -1149,7 +1154,7 @@ def distribute(
         elem_buf = np.empty((min(block_rows, rows), n), dtype=np.int32)
         for lo in range(0, rows, block_rows):
             hi = min(rows, lo + block_rows)
-            res = _run_block(
+            res = run_block(
                 grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt, work, pixels[lo:hi], elem_buf
             )
             all_widths.extend(res.widths)
@@ -1212,7 +1217,7 @@ def regular_layout(
     if not 1 <= width <= n:
         raise ParameterError(f"regular width: expected 1..{n}, got {width}")
     line = [width] * (n // width) + [1] * (n % width)
-    tables, dp_mask, regular_k, one_k = _tables((1, width), (), U)
+    tables, dp_mask, regular_k, one_k = width_tables((1, width), (), U)
     all_widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
     tt = transfer_tables(all_widths, U, error_model, transfer, viewing)
     index = {int(w): i for i, w in enumerate(all_widths)}
@@ -1301,7 +1306,7 @@ def layout_model_error(
     U, rows, n, C = grid.shape
     regular = tuple(sorted(layout.regular_error))
     widths_used = {int(w) for w in np.unique(layout.widths)}
-    tables, _, _, _ = _tables(tuple(sorted(widths_used | {1})), regular, U)
+    tables, _, _, _ = width_tables(tuple(sorted(widths_used | {1})), regular, U)
     all_widths, width_ptr, bin_ptr, bin_u, bin_wt = tables
     tt = transfer_tables(all_widths, U, error_model, transfer, viewing)
     index = {int(w): i for i, w in enumerate(all_widths)}

@@ -36,12 +36,13 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..exceptions import LensDesignError, ManufacturingError, ParameterError
+from ..kinds import ImageSurfaceKind, LensModel, names
 from ..layout import NO_LENS_WIDTH, Layout
 from ..optics.raytrace import MISS, OK, Placed, intersect, refract
 from ..optics.surfaces import Decentred, EvenAsphere, EvenPolynomial, Polyline
 
-MODELS = ("spherical", "aspheric")
-IMAGE_SURFACES = ("planar", "patches", "facets", "curve")
+MODELS = names(LensModel)
+IMAGE_SURFACES = names(ImageSurfaceKind)
 DESIGN_VERSION = 2
 _GRAPH_MARGIN = 1e-6  # (1+k) c² r² stays below 1 - margin
 MAX_RAY_ANGLE_DEG = 75.0  # the outermost view of a rotated lens arrives at most this far from the normal

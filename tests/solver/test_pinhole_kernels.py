@@ -160,7 +160,7 @@ def test_grids_read_in_place_or_copied_by_block_solve_alike():
     # a C-contiguous grid is read in place, any other is copied block by block; the work buffer is
     # reused across blocks (and the kernel allocates its own when handed a short one)
     from lenticad.solver import distribute
-    from lenticad.solver.distribution import _run_block, _tables, block_work_size
+    from lenticad.solver.distribution import block_work_size, run_block, width_tables
 
     rng = np.random.default_rng(3)
     grid = rng.random((6, 7, 30, 3))
@@ -169,10 +169,10 @@ def test_grids_read_in_place_or_copied_by_block_solve_alike():
         b = distribute(np.asfortranarray(grid), (1, 2, 3, 5), progress=False, block_rows=3, **kw)
         for x, y in ((a.widths, b.widths), (a.pixels, b.pixels), (a.row_error, b.row_error)):
             assert np.array_equal(x, y)
-    tables, dp_mask, regular_k, one_k = _tables((1, 2, 3, 5), (2, 3, 5), 6)
+    tables, dp_mask, regular_k, one_k = width_tables((1, 2, 3, 5), (2, 3, 5), 6)
     full = block_work_size(7, 0, len(tables[0]), grid.shape, False, None)
-    r1 = _run_block(grid, 0, 7, 0, tables, dp_mask, None, regular_k, one_k, None, np.empty(full))
-    r2 = _run_block(grid, 0, 7, 0, tables, dp_mask, None, regular_k, one_k, None, np.empty(3))
+    r1 = run_block(grid, 0, 7, 0, tables, dp_mask, None, regular_k, one_k, None, np.empty(full))
+    r2 = run_block(grid, 0, 7, 0, tables, dp_mask, None, regular_k, one_k, None, np.empty(3))
     assert np.array_equal(r1.pixels, r2.pixels) and np.array_equal(r1.objective, r2.objective)
 
 
@@ -180,14 +180,14 @@ def test_grids_read_in_place_or_copied_by_block_solve_alike():
 def test_one_pass_and_two_phase_solves_give_the_same_bits():
     # without a window every scanline is solved in one pass (_solve_rows); the windowed kernel (_solve_block)
     # run with a zero window must give the same bits: both paths share the tables, program and pixel kernels
-    from lenticad.solver.distribution import _run_block, _tables, regular_widths, transfer_tables
+    from lenticad.solver.distribution import regular_widths, run_block, transfer_tables, width_tables
     from lenticad.solver.landing import LensTransfer
 
     rng = np.random.default_rng(11)
     U, rows, n = 6, 5, 31
     grid = rng.random((U, rows, n, 3)).astype(np.float32)
     cand = (1, 2, 3, 5)
-    tables, dp_mask, regular_k, one_k = _tables(cand, regular_widths(cand, n), U)
+    tables, dp_mask, regular_k, one_k = width_tables(cand, regular_widths(cand, n), U)
     spill = {}
     for w in tables[0]:
         own = rng.random((U, int(w)))
@@ -199,8 +199,8 @@ def test_one_pass_and_two_phase_solves_give_the_same_bits():
     assert int(optics.steps[0]) == 1  # the light that reaches a neighbour: the step costs are charged
     cases = [(None, None), (0.4, None), (None, optics)]
     for weight, tt in cases:
-        a = _run_block(grid, 0, rows, 0, tables, dp_mask, weight, regular_k, one_k, tt)
-        b = _run_block(grid, 0, rows, 0, tables, dp_mask, weight, regular_k, one_k, tt, two_phase=True)
+        a = run_block(grid, 0, rows, 0, tables, dp_mask, weight, regular_k, one_k, tt)
+        b = run_block(grid, 0, rows, 0, tables, dp_mask, weight, regular_k, one_k, tt, two_phase=True)
         assert all(np.array_equal(x, y) for x, y in zip(a.widths, b.widths, strict=True))
         for x, y in ((a.objective, b.objective), (a.exact_error, b.exact_error)):
             assert np.array_equal(x, y)

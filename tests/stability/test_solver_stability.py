@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from lenticad.solver import distribute, distribute_scanline
-from lenticad.solver.distribution import _tables
+from lenticad.solver.distribution import width_tables
 from lenticad.solver.errors import centre_scanline, energy_prefix, exact_error_table, weighted_error_table
 
 WIDTHS = [1, 2, 3, 5, 8, 13]
@@ -65,7 +65,7 @@ def test_float32_and_float64_give_same_layout():
 
 
 def _tables_of(epi, widths, weight=None):
-    (w, wp, bp, bu, bw), _, _, _ = _tables(tuple(widths), (), epi.shape[0])
+    (w, wp, bp, bu, bw), _, _, _ = width_tables(tuple(widths), (), epi.shape[0])
     U, n, C = epi.shape
     grid = epi[:, None]
     xc = np.empty((C, U, n))
