@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -16,7 +15,7 @@ from .layout import Layout, Sampling
 from .lightfield import LightField, print_size, to_display_grid
 from .profiles import PrintProfile
 from .solver import distribute
-from .solver.optics_model import check_viewer_model, layout_viewing, viewing_for
+from .solver.optics_model import check_viewer_model, layout_viewing, recorded_viewer, viewing_for
 
 
 @dataclass(frozen=True)
@@ -376,17 +375,10 @@ def resolve(
             f"`resolve`: the light field {lightfield.source} has {lightfield.channels} channel(s), the layout "
             f"{s.channels}: not the input it was solved from"
         )
-    v = layout.viewing or {}
     viewer: dict = {}
-    if layout.error_model == "optics":
-        if v.get("every_direction"):
-            viewer = {"viewer_distance_mm": math.inf}
-        elif v.get("zone_mm"):
-            viewer = {"viewing_zone_mm": tuple(v["zone_mm"]), "viewer_path_mm": tuple(v["path_mm"])}
-        elif v:
-            viewer = {"viewer_distance_mm": v["distance_mm"], "viewer_path_mm": tuple(v["path_mm"])}
-        else:  # an optics layout from before the default viewer: solved for every direction alike
-            viewer = {"viewer_distance_mm": math.inf}
+    if layout.error_model == "optics":  # optimize's names for the recorded viewer's keywords
+        names = {"distance_mm": "viewer_distance_mm", "path_mm": "viewer_path_mm", "zone_mm": "viewing_zone_mm"}
+        viewer = {names[k]: v for k, v in recorded_viewer(layout.viewing).items()}
     new, grid = optimize(
         lightfield,
         profile,

@@ -86,3 +86,7 @@ def test_the_solver_never_imports_the_simulator_and_optics_imports_nothing():
         assert not [t for _, t in _imports(path) if _unit(t) == "simulate"], path
     for path in sorted((PACKAGE / "optics").rglob("*.py")):
         assert all(_unit(t) == "optics" for _, t in _imports(path)), path
+
+
+def test_tests_outside_tests_cad_are_not_marked_cad(request):
+    assert request.node.get_closest_marker("cad") is None

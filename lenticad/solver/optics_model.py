@@ -216,18 +216,25 @@ def viewing_record(viewing: Viewing | None) -> dict:
     return out
 
 
+def recorded_viewer(record: dict | None) -> dict:
+    """The viewer keywords of :func:`viewing_for` (``distance_mm``, ``path_mm``, ``zone_mm``) that give the
+    viewer a layout records (:func:`viewing_record`); none recorded (an optics layout from before the default
+    viewer existed): every direction alike."""
+    v = record or EVERY_DIRECTION
+    if v.get("every_direction"):
+        return {"distance_mm": math.inf, "path_mm": None}
+    if v.get("zone_mm"):
+        return {"distance_mm": None, "path_mm": tuple(v["path_mm"]), "zone_mm": tuple(v["zone_mm"])}
+    return {"distance_mm": v["distance_mm"], "path_mm": tuple(v["path_mm"])}
+
+
 def layout_viewing(layout, profile) -> Viewing | None:
     """The viewer to score ``layout`` (and its regular baselines) for under the optics model: the one it
     was solved for; the default viewer for a pinhole layout (like the default optics solve). An optics
     layout that records none was solved before the default viewer existed: every direction alike."""
-    v = layout.viewing
-    if v is None:
-        return viewing_for(layout.sampling, profile, None, None) if layout.error_model == "pinhole" else None
-    if v.get("every_direction"):
-        return None
-    if v.get("zone_mm"):
-        return viewing_for(layout.sampling, profile, None, v.get("path_mm"), zone_mm=v["zone_mm"])
-    return viewing_for(layout.sampling, profile, v.get("distance_mm"), v.get("path_mm"))
+    if layout.viewing is None and layout.error_model == "pinhole":
+        return viewing_for(layout.sampling, profile, None, None)
+    return viewing_for(layout.sampling, profile, **recorded_viewer(layout.viewing))
 
 
 @numba.njit(cache=True, nogil=True)

@@ -390,3 +390,8 @@ def test_prints_wider_than_the_tray_are_cut_into_interlocking_tiles(profile, tmp
         read = import_step(str(path)).solids()
         assert len(read) == len(solids[mat]) and check_valid(read) == []
         assert sum(x.volume for x in read) == pytest.approx(sum(x.volume for x in solids[mat]), rel=1e-11)
+
+
+def test_the_tests_here_carry_the_cad_marker(request):
+    # README: `pytest -m cad` selects tests/cad (set by tests/conftest.py)
+    assert request.node.get_closest_marker("cad") is not None
