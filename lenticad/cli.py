@@ -21,7 +21,7 @@ from rich.table import Table
 from . import run_record  # with the CLI itself: a Ctrl-C in main() must not land in an unguarded import
 from .exceptions import LenticadError, ParameterError, with_flags
 from .interrupts import raise_if_interrupted, recording_interrupts
-from .kinds import ErrorModel, GrayMethod, ImageSurfaceKind, LensModel, ResamplingFilter, StepWriter
+from .kinds import BacklightFit, ErrorModel, GrayMethod, ImageSurfaceKind, LensModel, ResamplingFilter, StepWriter
 
 app = typer.Typer(
     name="lenticad",
@@ -126,6 +126,7 @@ ModelChoice = LensModel
 ImageSurfaceChoice = ImageSurfaceKind
 GrayChoice = GrayMethod
 StepWriterChoice = StepWriter
+BacklightChoice = BacklightFit
 ErrorModelChoice = ErrorModel
 
 
@@ -567,6 +568,15 @@ BlackLiftOpt = typer.Option(
     "backlight. Simulate the print with the scene's [print] black_lift set the same.",
 )
 
+BacklightOpt = typer.Option(
+    BacklightChoice.traced,
+    "--backlight",
+    help="The colour backlight's colours (backlight.png/.exr, for a print lit through a colour image): traced: "
+    "fitted through the print as built for the viewers the layout was solved for (each column the colour that "
+    "best reproduces the pixels the rays through it are focused on); per-lens: each lens's mean colour (the "
+    "paper's). Simulate with the scene's [print] backlight = 'colour' or 'colour_per_lens' to match.",
+)
+
 
 def _check_error_model(error_model: str) -> None:
     if error_model not in ("optics", "pinhole"):
@@ -867,6 +877,7 @@ def run_cmd(
     step: bool = StepOpt,
     step_compress: bool = StepCompressOpt,
     step_writer: StepWriterChoice = StepWriterOpt,
+    backlight: BacklightChoice = BacklightOpt,
     as_json: bool = JsonOpt,
 ) -> None:
     """Optimize, simulate and export: layout, views, EPIs, PSNR table, summary.png and print files in one go."""
@@ -961,6 +972,7 @@ def run_cmd(
                 step_compress=step_compress,
                 step_writer=_v(step_writer),
                 black_lift=black_lift,
+                backlight_fit=_v(backlight),
             )
             times["export"] = time.perf_counter() - t
         exported = None if manifest is None else export_numbers(manifest, prof.layer_mm, prof.layer_time_s)
@@ -1145,6 +1157,7 @@ def _export(
     memory_gb: float | None = None,
     black_lift: float = 0.0,
     layout_files: bool = False,
+    backlight_fit: str = "traced",
 ) -> dict:
     import warnings
 
@@ -1165,6 +1178,26 @@ def _export(
         warnings.simplefilter("always")
         lens_task = bar.add_task("designing rotated lenses", total=None, visible=rotation is not None)
         task = bar.add_task("exporting strips", total=None)
+        backlight = None
+        if layout.sampling.channels == 3 and backlight_fit == BacklightChoice.traced:
+            from .simulate.backlight_fit import traced_backlight
+            from .solver.lenses import lens_designs
+
+            fit_task = bar.add_task("fitting the colour backlight through the print", total=layout.rows)
+            fit_tick = beat.stage("fitting the colour backlight through the print") if beat else None
+            backlight = traced_backlight(
+                layout,
+                prof,
+                lens_designs(layout, prof, model=model, image_surface=image_surface),
+                gray=gray,
+                rotation=rotation,
+                black_lift=black_lift,
+                progress=lambda done, total: (
+                    bar.update(fit_task, completed=done, total=total),
+                    fit_tick and fit_tick(done, total),
+                ),
+            )
+            bar.update(fit_task, visible=False)
         tick = (
             beat.stage("exporting strips (meshes, 3MF, STL, STEP; each worker compiles its kernels once)")
             if beat
@@ -1197,6 +1230,8 @@ def _export(
             memory_gb=memory_gb,
             black_lift=black_lift,
             layout_files=layout_files,
+            backlight=backlight,
+            backlight_fit=_v(backlight_fit) if layout.sampling.channels == 3 else "none (a gray layout: white)",
         )
     for w in caught:
         console.print(f"lenticad: warning: {for_user(w.message)}", markup=False, highlight=False)
@@ -1415,6 +1450,7 @@ def export_cmd(
     step: bool = StepOpt,
     step_compress: bool = StepCompressOpt,
     step_writer: StepWriterChoice = StepWriterOpt,
+    backlight: BacklightChoice = BacklightOpt,
     memory_gb: float | None = typer.Option(
         None, "--memory-gb", help="Refuse meshes whose estimated size exceeds this (default: the memory available)."
     ),
@@ -1498,6 +1534,7 @@ def export_cmd(
             memory_gb=memory_gb,
             black_lift=black_lift,
             layout_files=resolved,
+            backlight_fit=_v(backlight),
         )
     console.print(f"wrote print files into {out}")
     if as_json:

@@ -57,6 +57,13 @@ class StepWriter(enum.StrEnum):
     occt = "occt"
 
 
+class BacklightFit(enum.StrEnum):
+    """How the colour backlight's colours are chosen (``backlight_fit``, ``--backlight``)."""
+
+    traced = "traced"  # fitted through the print as built, for the viewers the layout was solved for
+    per_lens = "per-lens"  # the paper's: each lens's mean colour
+
+
 def names(kind: type[enum.StrEnum]) -> tuple[str, ...]:
     """The plain strings of an enum's members, in declaration order."""
     return tuple(member.value for member in kind)

@@ -656,6 +656,8 @@ def export_print(
     memory_gb: float | None = None,
     black_lift: float = 0.0,
     layout_files: bool = False,
+    backlight: np.ndarray | None = None,
+    backlight_fit: str = "per-lens",
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
@@ -689,6 +691,12 @@ def export_print(
         as the body has room (0: the column hangs below the image surface, the paper's print; see
         :func:`lenticad.cad.geometry.scanline_faces`). A lifted column is shorter below the image surface, so
         fewer rays on their way to the backlight cross it (``benchmarks/bench_trace_gain.py``).
+    backlight : ndarray (rows, columns, 3), optional
+        The colour backlight to write (linear RGB under each physical pixel column), made by ``backlight_fit``
+        (:class:`~lenticad.kinds.BacklightFit`; ``"traced"``: :func:`lenticad.simulate.backlight_fit.traced_backlight`,
+        which the CLI passes); the paper's per-lens colours if None.
+    backlight_fit : str
+        How ``backlight`` was made, for the manifest.
     layout_files : bool
         Also write ``layout`` itself (``layout.json``, ``layout.npz``) and name it in the manifest: for a layout
         solved again for the lenses built here (``export --resolve``), so the print's pixels are on record.
@@ -823,7 +831,7 @@ def export_print(
         entries.append(_merge(strip, [results[k * len(parts) + j] for j in range(len(parts))]))
     from ..fabricate.backlight import backlight_geometry, write_backlight
 
-    backlight = write_backlight(layout, out)
+    backlight_files = write_backlight(layout, out, image=backlight)
     scad = write_inspect_scad(out, entries, fab.geometry, profile)
     printed_layout = []
     if layout_files:  # the layout printed here is not the one given on the command line (export --resolve)
@@ -884,9 +892,9 @@ def export_print(
             "partial": len(fab.strips) < len(all_strips),
         },
         "strips": entries,
-        "backlight": backlight_geometry(layout),
+        "backlight": {**backlight_geometry(layout), "fit": str(backlight_fit)},
         "other_files": {
-            p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight, scad, *printed_layout]
+            p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight_files, scad, *printed_layout]
         },
     }
     if layout_files:

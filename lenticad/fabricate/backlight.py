@@ -57,15 +57,28 @@ def backlight_geometry(layout: Layout) -> dict:
     return out
 
 
-def write_backlight(layout: Layout, out_dir: Path, stem: str = "backlight", *, rows_per_chunk: int = 64) -> list[Path]:
+def write_backlight(
+    layout: Layout,
+    out_dir: Path,
+    stem: str = "backlight",
+    *,
+    rows_per_chunk: int = 64,
+    image: np.ndarray | None = None,
+) -> list[Path]:
     """Write the backlight as ``stem.png`` (sRGB, 8-bit) and ``stem.exr`` (linear, half) with OpenImageIO,
     scanlines repeated to their physical aspect. Written in chunks of scanlines, so a billboard's
-    image (6000 x 4000 pixels) never exists at full size in memory."""
+    image (6000 x 4000 pixels) never exists at full size in memory.
+
+    ``image`` (rows, columns, 3) linear RGB in [0, 1] under each physical pixel column (e.g. the
+    backlight fitted through the print, :func:`lenticad.simulate.backlight_fit.traced_backlight`);
+    :func:`backlight_image` (the paper's per-lens colours) if None."""
     import OpenImageIO as oiio
 
     from ..color import linear_to_srgb
 
-    img = backlight_image(layout)
+    img = backlight_image(layout) if image is None else np.asarray(image, dtype=np.float64)
+    if img.shape != (layout.rows, layout.sampling.columns, 3):
+        raise ValueError(f"backlight image: expected {(layout.rows, layout.sampling.columns, 3)}, got {img.shape}")
     geo = backlight_geometry(layout)
     rep = geo["scanline_repeat"]
     height, width = img.shape[0] * rep, img.shape[1]

@@ -374,7 +374,7 @@ def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None
         t0 = time.perf_counter()
         # a gray print over a white backlight is scored against the gray light field; over the colour backlight
         # (which approximates the colours) against the colour one
-        gray = any(d["effect"] == "gray" and d["on"] for d in sim.decisions) and scene.backlight != "colour"
+        gray = any(d["effect"] == "gray" and d["on"] for d in sim.decisions) and scene.backlight == "white"
         ref = reference_views(grid, layout, profile, scene, gray)
         metrics_all["adaptive"] = metrics(sim.views, ref)
         metrics_all["error_model"] = layout.error_model

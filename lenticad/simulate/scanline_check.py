@@ -154,7 +154,7 @@ def check_scanlines(
 
     sim = simulate(layout, None)
     decisions = sim.decisions
-    gray = any(d["effect"] == "gray" and d["on"] for d in decisions) and scene.backlight != "colour"
+    gray = any(d["effect"] == "gray" and d["on"] for d in decisions) and scene.backlight == "white"
     ref = reference_views(grid, layout, profile, scene, gray)
     names: list[str] = [ADAPTIVE]
     layouts = [layout]

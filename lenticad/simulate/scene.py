@@ -9,7 +9,9 @@ views = 9                    # simulated positions along the path
 
 [print]
 appearance = "printed"       # "printed": black-resin gray over the backlight; "ideal": colour pixels
-backlight = "white"          # "white" or "colour" (the approximated-colour backlight of Section 5)
+backlight = "white"          # "white"; "colour": the colour backlight `lenticad export` writes (fitted through
+                             # the print as built); "colour_per_lens": the paper's (Section 5), one colour per lens
+                             # (`lenticad export --backlight per-lens`)
 gray = "color2gray"          # colour to gray as `lenticad export --gray` makes it: "color2gray", "luminance" or
                              # "value" (largest channel: over the colour backlight, which supplies the hue)
 model = "aspheric"           # lens designs to ray trace (default: the layout's, the lenses it was solved for)
@@ -45,6 +47,13 @@ from ..solver.optics_model import DEFAULT_VIEWER_DISTANCE_MM, DEFAULT_VIEWER_PAT
 EFFECTS = ("lenses", "fov_overflow", "gray", "baffles", "rotation", "dispersion", "voxels", "trace")
 #: Effects of the per-lens model that the physical trace replaces (it follows the printed geometry instead).
 PER_LENS_EFFECTS = ("lenses", "fov_overflow", "voxels")
+
+
+#: ``[print] backlight``: white, the colour backlight the export writes by default (``--backlight traced``) and
+#: the paper's per-lens colours (``--backlight per-lens``).
+BACKLIGHTS = ("white", "colour", "colour_per_lens")
+#: The export's ``--backlight`` of each colour backlight.
+BACKLIGHT_FIT = {"colour": "traced", "colour_per_lens": "per-lens"}
 
 
 @dataclass(frozen=True)
@@ -154,8 +163,8 @@ def validate_scene(s: Scene) -> Scene:
     vert = _num(src, "[viewer] vertical_offset_mm", s.vertical_offset_mm)
     if s.appearance not in ("printed", "ideal"):
         raise SceneError(f"{src}: [print] appearance must be 'printed' or 'ideal', got {s.appearance!r}")
-    if s.backlight not in ("white", "colour"):
-        raise SceneError(f"{src}: [print] backlight must be 'white' or 'colour', got {s.backlight!r}")
+    if s.backlight not in BACKLIGHTS:
+        raise SceneError(f"{src}: [print] backlight must be one of {', '.join(BACKLIGHTS)}, got {s.backlight!r}")
     from ..fabricate.gray import GRAY_METHODS
 
     if s.gray not in GRAY_METHODS:

@@ -290,12 +290,14 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     leak = 1.0
     t0 = time.perf_counter()
     if "gray" in st.on:
-        from ..fabricate.backlight import backlight_image
         from ..fabricate.gray import print_thickness_mm
 
         _, t, _ = print_thickness_mm(values, enc, profile, method=scene.gray)  # the export's own conversion
         T = np.exp(-profile.black_attenuation_per_mm * t)[..., None]
-        light = backlight_image(layout) if scene.backlight == "colour" else np.ones(values.shape[:2] + (3,))
+        if scene.backlight == "white":
+            light = np.ones(values.shape[:2] + (3,))
+        else:  # under each pixel (bin order: the physical columns mirrored back)
+            light = physical_pixels(layout, _scene_backlight(layout, profile, scene, designs, rotation))
         values = _enc(T * light, enc)
         t0 = st.tick("gray", t0)
     phys = physical_pixels(layout, values)
@@ -389,10 +391,8 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
     dispersion = "dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3
     printed = "gray" in st.on
     backlight = None
-    if printed and scene.backlight == "colour":
-        from ..fabricate.backlight import backlight_image
-
-        backlight = backlight_image(layout)  # constant over each element: physical order = bin order
+    if printed and scene.backlight != "white":
+        backlight = _scene_backlight(layout, profile, scene, designs, rotation)
     res = trace_views(
         layout,
         profile,
@@ -416,6 +416,19 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
     out = _enc(views, layout.values).astype(np.float32)
     info = {"rays": res.rays, "lost_fraction": res.lost_fraction, "arc_deviation_mm": res.arc_deviation_mm}
     return Simulation(out, scene.positions_mm(), decisions, st.timings_s, info)
+
+
+def _scene_backlight(layout: Layout, profile, scene: Scene, designs: dict, rotation) -> np.ndarray:
+    """(rows, n, 3) the colour backlight the export writes for the scene's print (``export --backlight`` of
+    :data:`~lenticad.simulate.scene.BACKLIGHT_FIT`, its gray, rotation and black lift), physical column order."""
+    from ..solver.lenses import lens_designs
+    from .backlight_fit import backlight_for
+    from .scene import BACKLIGHT_FIT
+
+    fit = BACKLIGHT_FIT[scene.backlight]
+    if fit == "traced" and not designs:
+        designs = lens_designs(layout, profile, model=scene.model, image_surface=scene.image_surface)
+    return backlight_for(layout, profile, designs, fit, gray=scene.gray, rotation=rotation, black_lift=scene.black_lift)
 
 
 def reference_views(grid: np.ndarray, layout: Layout, profile, scene: Scene, gray: bool) -> np.ndarray:
