@@ -17,6 +17,7 @@ from __future__ import annotations
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -70,18 +71,27 @@ def main() -> None:
     lines += [
         "### Colour backlight, `layered_planes`, solved for `colour_backlit.toml`'s viewer (no scanline check)",
         "",
-        "| candidate widths | adaptive (dB) | best regular of the same candidates (dB) |",
-        "|---|---:|---:|",
+        "The backlight fitted through the print (`export --backlight traced`, the default; the scene's "
+        '`backlight = "colour"`) and the paper\'s, one colour per lens (`--backlight per-lens`, '
+        '`"colour_per_lens"`).',
+        "",
+        "| candidate widths | adaptive, traced backlight (dB) | best regular, traced (dB) | "
+        "adaptive, per-lens backlight (dB) | best regular, per-lens (dB) |",
+        "|---|---:|---:|---:|---:|",
     ]
+    per_lens = replace(scene, backlight="colour_per_lens")
     with tempfile.TemporaryDirectory() as tmp:
         for widths in (None, [1, 2, 3, 4, 5, 6], [1, 2, 3, 4], [1, 2, 3]):
             layout, grid = optimize(lf, profile, widths=widths, **VIEWER_600, **kw)
-            m = run_scene(layout, profile, scene, Path(tmp) / str(widths), grid)["metrics"]
             label = "the profile's" if widths is None else ",".join(map(str, widths))
-            lines.append(
-                f"| {label} | {_mean(m['adaptive']['psnr_db']):.2f} | "
-                f"{_mean(m['regular']['psnr_db']):.2f} ({m['regular_width']} px) |"
-            )
+            cells = []
+            for judge in (scene, per_lens):
+                m = run_scene(layout, profile, judge, Path(tmp) / f"{widths}{judge.backlight}", grid)["metrics"]
+                cells += [
+                    f"{_mean(m['adaptive']['psnr_db']):.2f}",
+                    f"{_mean(m['regular']['psnr_db']):.2f} ({m['regular_width']} px)",
+                ]
+            lines.append(f"| {label} | {' | '.join(cells)} |")
             print(lines[-1], flush=True)
     lines += ["", f"Whole benchmark: {time.perf_counter() - t0:.0f} s on this machine."]
     text = "\n".join(lines)
