@@ -9,7 +9,8 @@ viewer on an opaque image plane, and what the colour backlight costs wide lenses
    default scene's viewer alone (600 mm, -120..120 mm), and the pinhole model; each seen by that 600 mm viewer
    through the physical trace (printed and designed lens surface), as ``bench_trace_gain.py`` judges.
 2. ``layered_planes`` under ``samples/scenes/colour_backlit.toml``, solved for its viewer (no scanline check) with
-   every candidate width and with the widths capped, against the best regular lenticular of the same candidates.
+   every candidate width and with the widths capped, against the best regular lenticular (the layout's baselines:
+   every candidate width and the paper's 2/5/10/20 views).
 """
 
 from __future__ import annotations
@@ -28,8 +29,10 @@ from bench_trace_gain import JUDGES, evaluate  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
+from lenticad.simulate.backlight_fit import fit_viewpoints, traced_backlight  # noqa: E402
 from lenticad.simulate.report import run_scene  # noqa: E402
 from lenticad.simulate.scene import load_scene  # noqa: E402
+from lenticad.solver.lenses import lens_designs  # noqa: E402
 
 VIEWER_600 = dict(viewer_distance_mm=600.0, viewer_path_mm=(-120.0, 120.0))
 
@@ -71,6 +74,7 @@ def main() -> None:
     lines += [
         "### Colour backlight, `layered_planes`, solved for `colour_backlit.toml`'s viewer (no scanline check)",
         "",
+        "Best regular: of the layout's regular baselines (every candidate width and the paper's 2/5/10/20 views). "
         "The backlight fitted through the print (`export --backlight traced`, the default; the scene's "
         '`backlight = "colour"`) and the paper\'s, one colour per lens (`--backlight per-lens`, '
         '`"colour_per_lens"`).',
@@ -93,6 +97,19 @@ def main() -> None:
                 ]
             lines.append(f"| {label} | {' | '.join(cells)} |")
             print(lines[-1], flush=True)
+    # what the traced backlight costs the export: the default print of the section above (its lens designs cached)
+    layout, _ = optimize(lf, profile, **kw)
+    designs = lens_designs(layout, profile)
+    traced_backlight(layout, profile, designs, gray="value")  # the trace kernels compiled or loaded
+    t_fit = time.perf_counter()
+    traced_backlight(layout, profile, designs, gray="value")
+    fit_s = time.perf_counter() - t_fit
+    eyes = len(fit_viewpoints(layout, profile))
+    lines += [
+        "",
+        f"The traced backlight of the default `layered_planes` print ({layout.sampling.columns} x {layout.rows} "
+        f"pixels, {eyes} viewpoints of the default zone, 2 rays per pixel column): {fit_s:.2f} s.",
+    ]
     lines += ["", f"Whole benchmark: {time.perf_counter() - t0:.0f} s on this machine."]
     text = "\n".join(lines)
     print(text)
