@@ -21,8 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import machine_line, update_section  # noqa: E402
 from bench_export import train_layout  # noqa: E402
 
-from lenticad.cad.export import prepare, write_step_plain  # noqa: E402
+from lenticad.cad.export import prepare  # noqa: E402
 from lenticad.cad.geometry import margin_boxes  # noqa: E402
+from lenticad.cad.step_occt import write_step_plain  # noqa: E402
 from lenticad.profiles import load_profile  # noqa: E402
 
 

@@ -22,13 +22,13 @@ def text_error_steps(scale_mm: float, precision: int, n: int = 30000, seed: int 
     at ``scale_mm``."""
     import lib3mf
 
-    from lenticad.cad.export import _set_mesh  # the export's own way of handing lib3mf a mesh
+    from lenticad.cad.threemf import set_mesh  # the export's own way of handing lib3mf a mesh
 
     v = (np.random.default_rng(seed).random((n, 3)) * scale_mm).astype(np.float32)
     w = lib3mf.get_wrapper()
     model = w.CreateModel()
     obj = model.AddMeshObject()
-    _set_mesh(w, obj, v, np.arange(n, dtype=np.uint32).reshape(-1, 3))
+    set_mesh(w, obj, v, np.arange(n, dtype=np.uint32).reshape(-1, 3))
     model.AddBuildItem(obj, w.GetIdentityTransform())
     writer = model.QueryWriter("3mf")
     writer.SetDecimalPrecision(precision)

@@ -14,8 +14,12 @@ from lenticad.exceptions import PARAMETER_NAME, ParameterError, with_flags
 
 PACKAGE = Path(lenticad.__file__).parent
 FLAG = re.compile(r"(?<![\w-])--[a-z][a-z-]+")
-#: Modules that are the CLI's own presentation: they may name its flags.
-CLI_MODULES = {"cli.py", "summary.py"}
+#: Modules that are the CLI's own presentation (the ``cli`` package and these): they may name its flags.
+CLI_MODULES = {"summary.py"}
+
+
+def _is_cli(path: Path) -> bool:
+    return path.relative_to(PACKAGE).parts[0] == "cli" or path.name in CLI_MODULES
 
 
 def _docstrings(tree: ast.AST) -> set[int]:
@@ -33,7 +37,7 @@ def _docstrings(tree: ast.AST) -> set[int]:
 def _library_strings():
     """(module, line, text) of every string literal in the library outside docstrings and the CLI's modules."""
     for path in sorted(PACKAGE.rglob("*.py")):
-        if path.name in CLI_MODULES:
+        if _is_cli(path):
             continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
         docs = _docstrings(tree)
@@ -70,7 +74,7 @@ def test_every_parameter_a_library_message_names_has_a_flag():
         {
             f"{m}:{line}: `{match.group(1)}`"
             for m, line, s in _message_strings()
-            if m.name != "cli.py"
+            if m.parts[0] != "cli"
             for match in PARAMETER_NAME.finditer(s)
             if match.group(1) not in flags
         }

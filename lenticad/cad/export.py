@@ -14,9 +14,6 @@ boxes, triangle counts, tolerances). Strips are built and written in parallel pr
 
 from __future__ import annotations
 
-import ctypes
-import hashlib
-import json
 import math
 import os
 import time
@@ -31,15 +28,12 @@ from ..exceptions import ManufacturingError, ParameterError
 from ..kinds import StepWriter
 from ..kinds import names as kind_names
 from ..layout import NO_LENS_WIDTH, Layout
-from ..output import atomic_write_bytes, published
 from ..solver.lenses import lens_designs
-from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry, margin_boxes
+from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry
+from .manifest import print_manifest, write_manifest
+from .scad import write_inspect_scad
+from .tasks import export_fingerprint, merge_strip_parts, plan_tasks, run_tasks
 from .tiles import Strip, plan_strips
-
-COLOURS = {CLEAR: (0.80, 0.90, 1.00, 0.45), BLACK: (0.08, 0.08, 0.08, 1.0), "print": (0.6, 0.6, 0.6, 1.0)}
-#: 2: every lens design in full (``lens_designs``) and the backlight's physical size (``backlight``); no run times.
-MANIFEST_SCHEMA_VERSION = 2
-STEP_TIMESTAMP = "2000-01-01T00:00:00"  # fixed, so exports are byte-for-byte reproducible
 
 
 @dataclass
@@ -147,460 +141,6 @@ def check_black_lift(black_lift) -> float:
     return f
 
 
-# --------------------------------------------------------------------------- writers
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def _set_mesh(wrapper, obj, vertices: np.ndarray, triangles: np.ndarray) -> None:
-    """Hand lib3mf numpy buffers directly (its per-vertex calls are slow)."""
-    import lib3mf
-
-    v = np.ascontiguousarray(vertices, dtype=np.float32)
-    t = np.ascontiguousarray(triangles, dtype=np.uint32)
-    vbuf = (lib3mf.Position * len(v)).from_buffer(v)
-    tbuf = (lib3mf.Triangle * len(t)).from_buffer(t)
-    wrapper.checkError(
-        obj,
-        wrapper.lib.lib3mf_meshobject_setgeometry(
-            obj._handle, ctypes.c_uint64(len(v)), vbuf, ctypes.c_uint64(len(t)), tbuf
-        ),
-    )
-
-
-def write_3mf(
-    path: Path, meshes: dict[str, tuple[np.ndarray, np.ndarray]], names: dict[str, str], fmt: str = "3mf"
-) -> None:
-    """Write meshes as objects of one 3MF (or STL) file, each with a base material named after its resin."""
-    import uuid
-
-    import lib3mf
-
-    w = lib3mf.get_wrapper()
-    model = w.CreateModel()
-    model.SetUnit(lib3mf.ModelUnit.MilliMeter)
-    # deterministic UUIDs (lib3mf draws random ones): the same inputs give the same bytes
-    ident = lambda *parts: str(uuid.uuid5(uuid.NAMESPACE_URL, "lenticad:" + ":".join(parts)))  # noqa: E731
-    model.SetBuildUUID(ident(path.name, "build"))
-    group = model.AddBaseMaterialGroup()
-    for mat, (verts, tris) in meshes.items():
-        r, g, b, a = COLOURS[mat]
-        idx = group.AddMaterial(names[mat], w.RGBAToColor(int(r * 255), int(g * 255), int(b * 255), int(a * 255)))
-        obj = model.AddMeshObject()
-        obj.SetName(names[mat])
-        _set_mesh(w, obj, verts, tris)
-        obj.SetObjectLevelProperty(group.GetResourceID(), idx)
-        obj.SetUUID(ident(path.name, mat))
-        item = model.AddBuildItem(obj, w.GetIdentityTransform())
-        item.SetUUID(ident(path.name, mat, "item"))
-    # 3MF holds decimal text, which lib3mf formats up to ~1 float32 step off at any precision: the meshes'
-    # vertices are kept 4 steps apart (cad.sweep.mesh_grid_mm), so no two are read back as one
-    with published(path, path.with_suffix(path.suffix + ".tmp")) as tmp:
-        model.QueryWriter(fmt).WriteToFile(str(tmp))
-
-
-def _bbox(verts: np.ndarray) -> list[list[float]]:
-    return [verts.min(axis=0).tolist(), verts.max(axis=0).tolist()] if len(verts) else [[0, 0, 0], [0, 0, 0]]
-
-
-def compress_step(path: Path) -> Path:
-    """Gzip ``path`` (a written ``.step``) into ``.stpZ`` beside it (FreeCAD's compressed STEP) and
-    remove the ``.step``. The gzip header carries no name or time: the same STEP gives the same bytes."""
-    import gzip
-    import shutil as _shutil
-
-    target = path.with_suffix(".stpZ")
-    with published(target, target.with_name(f".{target.name}.tmp")) as tmp:
-        with open(path, "rb") as src, open(tmp, "wb") as raw:
-            with gzip.GzipFile(filename="", mode="wb", fileobj=raw, compresslevel=6, mtime=0) as gz:
-                _shutil.copyfileobj(src, gz, 1 << 22)
-    path.unlink()
-    return target
-
-
-def write_step_plain(path: Path, solids, *, pcurves: bool) -> None:
-    """One material's solids as a STEP file with OCCT's plain writer (no XDE document: faster)."""
-    from build123d import Compound
-    from OCP.Interface import Interface_Static
-    from OCP.Message import Message, Message_Gravity
-    from OCP.STEPControl import STEPControl_StepModelType, STEPControl_Writer
-
-    for printer in Message.DefaultMessenger_s().Printers():  # OCCT's translation statistics stay off stdout
-        printer.SetTraceLevel(Message_Gravity.Message_Fail)
-    from OCP.APIHeaderSection import APIHeaderSection_MakeHeader
-    from OCP.TCollection import TCollection_HAsciiString
-
-    writer = STEPControl_Writer()
-    Interface_Static.SetIVal_s("write.surfacecurve.mode", int(pcurves))
-    Interface_Static.SetCVal_s("write.step.unit", "MM")
-    # one product holding every solid (not a sub-assembly per solid, which OCCT would name after a
-    # per-process counter), named after the file
-    Interface_Static.SetIVal_s("write.step.assembly", 0)
-    Interface_Static.SetCVal_s("write.step.product.name", path.stem)
-    writer.Transfer(Compound(solids).wrapped, STEPControl_StepModelType.STEPControl_AsIs)
-    header = APIHeaderSection_MakeHeader(writer.Model())
-    header.SetName(TCollection_HAsciiString(path.stem))
-    header.SetTimeStamp(TCollection_HAsciiString(STEP_TIMESTAMP))  # the same inputs give the same bytes
-    with published(path, path.with_suffix(".tmp.step")) as tmp:
-        if int(writer.Write(str(tmp))) != 1:  # IFSelect_RetDone
-            raise OSError(f"cannot write {path}")
-        _drop_session_counter(tmp, path.stem)
-
-
-def _drop_session_counter(path: Path, stem: str) -> None:
-    """OCCT appends a per-process translation counter to the product name ('stem 3'); remove it so
-    the same solids give the same bytes in any process. Only the file's head is rewritten."""
-    import re
-    import shutil as _shutil
-
-    with open(path, "rb") as fh:
-        head = fh.read(1 << 16)
-        pattern = re.compile(
-            rb"PRODUCT\('" + re.escape(stem.encode()) + rb" \d+','" + re.escape(stem.encode()) + rb" \d+'"
-        )
-        fixed = pattern.sub(b"PRODUCT('" + stem.encode() + b"','" + stem.encode() + b"'", head, count=1)
-        if fixed == head:
-            return
-        out = path.with_suffix(".fix")
-        try:
-            with open(out, "wb") as dst:
-                dst.write(fixed)
-                _shutil.copyfileobj(fh, dst, 1 << 22)
-        except BaseException:
-            out.unlink(missing_ok=True)
-            raise
-    os.replace(out, path)
-
-
-def _init_step_controllers() -> None:
-    """Initialise OCCT's STEP controllers before any writer exists. build123d initialises them only
-    after creating its writer, so the first assembly a process writes would carry its colours in a
-    different structure from every later one (same model, other bytes)."""
-    from OCP.IGESControl import IGESControl_Controller
-    from OCP.STEPCAFControl import STEPCAFControl_Controller
-    from OCP.STEPControl import STEPControl_Controller
-
-    STEPCAFControl_Controller.Init_s()
-    STEPControl_Controller.Init_s()
-    IGESControl_Controller.Init_s()
-
-
-def _renumber_occurrences(src: Path, dst: Path) -> None:
-    """Copy a STEP file, numbering its NEXT_ASSEMBLY_USAGE_OCCURRENCE ids 1, 2, ... in file order.
-
-    OCCT takes those ids from a counter that lives as long as the process, so the same assembly
-    written by another process (or after other assemblies) would differ in them, and in where
-    OCCT wrapped those records' lines (a longer id moves the break). Each such record is written
-    back on one line. Streamed in chunks cut after whole records, so memory stays small.
-    """
-    import re
-
-    pattern = re.compile(rb"NEXT_ASSEMBLY_USAGE_OCCURRENCE\('\d+'([^;]*);", re.DOTALL)
-    count = 0
-
-    def number(match) -> bytes:
-        nonlocal count
-        count += 1
-        rest = re.sub(rb"\r?\n[ \t]*", b"", match.group(1))
-        return b"NEXT_ASSEMBLY_USAGE_OCCURRENCE('%d'" % count + rest + b";"
-
-    with open(src, "rb") as fin, open(dst, "wb") as fout:
-        rest = b""
-        while True:
-            chunk = fin.read(1 << 22)
-            if not chunk:
-                fout.write(pattern.sub(number, rest))
-                break
-            chunk = rest + chunk
-            cut = chunk.rfind(b";\n") + 2
-            if cut == 1:  # no record ends in this chunk yet
-                rest = chunk
-                continue
-            fout.write(pattern.sub(number, chunk[:cut]))
-            rest = chunk[cut:]
-
-
-def write_step_assembly(
-    path: Path, solids: dict, names: dict, stem: str, *, pcurves: bool, colours: bool = False
-) -> None:
-    """Both materials as named parts of one assembly STEP (build123d's XDE writer).
-
-    Without ``colours`` the bytes depend only on the solids: not on the process, nor on what it
-    wrote before. With them, OCCT writes the colour styles in the order of a hash map keyed by
-    memory addresses, so the same model comes out in a different entity order from run to run
-    (same content, other bytes); the per-material files and the 3MF carry the materials anyway.
-    """
-    from build123d import Color, Compound, export_step
-
-    _init_step_controllers()
-    parts = [Compound(solids[m], label=names[m], color=Color(*COLOURS[m]) if colours else None) for m in (CLEAR, BLACK)]
-    raw = path.with_suffix(".raw.step")
-    try:
-        with published(path, path.with_suffix(".tmp.step")) as tmp:
-            export_step(Compound(children=parts, label=stem), str(raw), write_pcurves=pcurves, timestamp=STEP_TIMESTAMP)
-            _renumber_occurrences(raw, tmp)
-    finally:
-        raw.unlink(missing_ok=True)
-
-
-def export_part(job: dict) -> dict:
-    """One task of a strip (runs in a worker process): ``part`` is ``mesh`` (3MF and STLs) or
-    ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
-    from .brep import strip_solids
-    from .mesh import strip_meshes
-    from .step import write_steps_direct
-    from .sweep import mesh_volume
-
-    geom: PrintGeometry = job["geometry"]
-    strip: Strip = job["strip"]
-    part = job["part"]
-    out = Path(job["out_dir"])
-    stem = f"{job['name']}_t{strip.index:02d}"
-    names = job["names"]
-    boxes = margin_boxes(geom, strip)
-    files: dict[str, Path] = {}
-    result: dict[str, Any] = {"timings_s": {}}
-    t0 = time.perf_counter()
-    if part == "mesh":
-        mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"], whole=True)
-        arrays = mesh.arrays
-        assert arrays is not None  # strip_meshes fills them
-        result["timings_s"]["mesh_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        files["3mf"] = out / f"{stem}.3mf"
-        write_3mf(files["3mf"], {mat: arrays[mat] for mat in (CLEAR, BLACK)}, names)
-        for mat in (CLEAR, BLACK):
-            files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
-            write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
-        # both materials as one solid, for inspection only (OpenSCAD's F6 cannot union the two touching
-        # meshes itself: CGAL fails on them); its volume is the sum of the two (up to its own pinch notches)
-        files["stl_print"] = out / f"{stem}_print.stl"
-        write_3mf(files["stl_print"], {"print": arrays["print"]}, {**names, "print": "print (inspection)"}, fmt="stl")
-        result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
-        result["materials"] = {
-            mat: {
-                "name": names[mat],
-                "mesh_volume_mm3": mesh_volume(*arrays[mat]),
-                "triangles": int(len(arrays[mat][1])),
-                "bounding_box_mm": _bbox(arrays[mat][0]),
-            }
-            for mat in (CLEAR, BLACK)
-        }
-        result["chordal_deviation_mm"] = mesh.deviation_mm
-        result["pinch_notches"] = mesh.pinches  # where scanlines only touched along an edge (see cad.sweep)
-        result["mesher"] = mesh.mesher  # per mesh: "sweep" (built from the profiles) or "boolean" (fallback)
-        if mesh.fallback_reasons:
-            result["mesher_fallback"] = mesh.fallback_reasons  # per boolean mesh, why the sweep did not close
-    else:  # "step": both materials' STEP files, then the assembly
-        occt = job.get("step_writer", "lenticad") == "occt"
-        solids: dict = {}
-        if occt or job["assembly"]:  # OCCT's translators need the solids built (once for all three files)
-            solids = strip_solids(geom, strip, boxes)
-            result["timings_s"]["brep_s"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-        volumes = {}
-        for mat in (CLEAR, BLACK):
-            files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
-        if occt:
-            for mat in (CLEAR, BLACK):
-                write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=job["pcurves"])
-                volumes[mat] = float(sum(x.volume for x in solids[mat]))
-        else:  # both files in one pass over the cross-sections
-            volumes = write_steps_direct({mat: files[f"step_{mat}"] for mat in (CLEAR, BLACK)}, geom, strip, boxes)
-        for mat in (CLEAR, BLACK):
-            if job.get("step_compress"):
-                files[f"step_{mat}"] = compress_step(files[f"step_{mat}"])
-        result["step_volume_mm3"] = volumes
-        if job["assembly"]:
-            files["step_assembly"] = out / f"{stem}_assembly.step"
-            write_step_assembly(
-                files["step_assembly"],
-                solids,
-                names,
-                stem,
-                pcurves=job["pcurves"],
-                colours=job.get("assembly_colours", False),
-            )
-            if job.get("step_compress"):
-                files["step_assembly"] = compress_step(files["step_assembly"])
-        result["timings_s"]["step_s"] = time.perf_counter() - t0
-    result["files"] = {k: {"path": p.name, "bytes": p.stat().st_size, "sha256": _sha256(p)} for k, p in files.items()}
-    from ..executors import peak_rss_mb
-
-    result["peak_rss_mb"] = peak_rss_mb()  # of the process that ran it
-    # the record that this task is done (written last, atomically): a resumed export skips it
-    result["fingerprint"] = job.get("fingerprint")
-    done = out / ".parts" / f"{stem}_{part}.json"
-    done.parent.mkdir(exist_ok=True)
-    atomic_write_bytes(done, json.dumps(result).encode("utf-8"))
-    return result
-
-
-def _warm_meshing_meanwhile(map_tasks, todo: list[dict], profile, gray: str):
-    """On a cold start, compile the meshing kernels here (a thread of this process) while the local workers
-    write the STEP files, which need none: the workers then load them from numba's cache when they reach their
-    mesh tasks, instead of each compiling them at once (on the train-scale print, two workers compiled for
-    about 12 s each). Returns the thread, or None when there is nothing to gain (kernels cached, one worker or
-    another executor, no STEP task first)."""
-    from ..executors import ProcessPool
-
-    if not (isinstance(map_tasks, ProcessPool) and map_tasks.workers > 1 and todo and todo[0]["part"] == "step"):
-        return None
-    if not any(t["part"] == "mesh" for t in todo):
-        return None
-    from .warmup import meshing_kernels_cached, warm_up_meshing
-
-    if meshing_kernels_cached():
-        return None
-    import threading
-
-    def warm() -> None:
-        try:
-            warm_up_meshing(profile, gray=gray)
-        except Exception:  # noqa: BLE001 - a failed warm-up costs time, not results: the workers compile instead
-            pass
-
-    thread = threading.Thread(target=warm, name="lenticad-warm-meshing", daemon=True)
-    thread.start()
-    return thread
-
-
-def export_fingerprint(layout: Layout, profile, options: dict) -> str:
-    """sha256 of everything an export's files depend on: the layout's arrays, the profile and the options."""
-    h = hashlib.sha256()
-    for a in (layout.widths, layout.row_offsets, layout.pixels):
-        arr = np.ascontiguousarray(a)
-        h.update(str((arr.dtype.str, arr.shape)).encode())
-        h.update(arr.tobytes())
-    h.update(
-        json.dumps(
-            {"values": layout.values, "profile": profile.to_dict(), "options": options}, sort_keys=True, default=str
-        ).encode()
-    )
-    return h.hexdigest()
-
-
-def finished_part(out: Path, name: str, strip_index: int, part: str, fingerprint: str | None = None) -> dict | None:
-    """The recorded result of a task a previous (interrupted) export finished, if it was made from the same
-    layout, profile and options (``fingerprint``) and its files are intact (size and sha256); else None,
-    with a warning saying why it is redone."""
-    import warnings
-
-    done = out / ".parts" / f"{name}_t{strip_index:02d}_{part}.json"
-    if not done.is_file() or done.is_symlink():
-        return None
-    try:
-        result = json.loads(done.read_text())
-    except (OSError, ValueError):
-        return None
-    label = f"tile {strip_index} ({part})"
-    if fingerprint is not None and result.get("fingerprint") != fingerprint:
-        warnings.warn(
-            f"`resume`: {label} in {out} was made from another layout, profile or options; redoing it", stacklevel=2
-        )
-        return None
-    for f in result.get("files", {}).values():
-        path = out / f["path"]
-        if path.is_symlink() or not path.is_file() or path.stat().st_size != f["bytes"] or _sha256(path) != f["sha256"]:
-            warnings.warn(f"`resume`: {label}: {f['path']} is missing or changed; redoing it", stacklevel=2)
-            return None
-    return result
-
-
-def indexed_export_part(job: dict) -> tuple[int, dict]:
-    """:func:`export_part` tagged with the task's index (executors may return results in any order)."""
-    return job["_index"], export_part(job)
-
-
-def _merge(strip: Strip, pieces: list[dict]) -> dict:
-    entry: dict[str, Any] = {
-        "index": strip.index,
-        "rows": [strip.row_start, strip.row_end],
-        "y_mm": [strip.y0, strip.y1],
-        "column": strip.column,
-        "row_strip": strip.row_strip,
-        "files": {},
-        "timings_s": {},
-    }
-    for piece in pieces:
-        entry["files"].update(piece["files"])
-        for k, v in piece["timings_s"].items():
-            entry["timings_s"][k] = entry["timings_s"].get(k, 0.0) + v
-        if "materials" in piece:
-            entry["materials"] = piece["materials"]
-            entry["chordal_deviation_mm"] = piece["chordal_deviation_mm"]
-            entry["pinch_notches"] = piece["pinch_notches"]
-            entry["mesher"] = piece.get("mesher")
-            if piece.get("mesher_fallback"):
-                entry["mesher_fallback"] = piece["mesher_fallback"]
-                import warnings
-
-                for mat, why in piece["mesher_fallback"].items():
-                    warnings.warn(
-                        f"strip {strip.index} ({mat}): meshed by manifold3d's 3-D boolean, slower, because the "
-                        f"direct sweep did not close: {why}",
-                        stacklevel=2,
-                    )
-    for piece in pieces:
-        for mat, vol in piece.get("step_volume_mm3", {}).items():
-            entry["materials"][mat]["step_volume_mm3"] = vol
-    return entry
-
-
-def write_inspect_scad(out_dir: Path, strips: list[dict], geometry: PrintGeometry, profile) -> Path:
-    """``inspect.scad``: the print in OpenSCAD, black first (visible under the translucent clear in the
-    preview), one solid per tile for rendering, and an optional section through one scanline."""
-    W, D, H = geometry.width_mm, geometry.depth_mm, geometry.z_top
-    rows = geometry.rows
-    m, sh = profile.margin_mm, profile.scanline_height_mm
-    rgba = {k: "[" + ", ".join(f"{c:g}" for c in v) + "]" for k, v in COLOURS.items()}
-    lines = [
-        f"// lenticad print: {W:g} x {D:g} x {H:.3f} mm (x across, y along the scanlines, z up), {len(strips)} "
-        f"tile(s).",
-        "// F5 (preview): the black resin (pixel columns of their gray's thickness, and the baffles between",
-        "//   scanlines) is drawn first, dark and opaque, so it shows through the translucent clear resin",
-        "//   (lenses on top, clear base underneath, clear frame around).",
-        "// F6 (render), or `openscad -o print.stl inspect.scad`: each tile as one solid, both materials together",
-        "//   (<name>_tNN_print.stl; its volume is clear + black). The printer takes the per-material files",
-        "//   (<name>_tNN.3mf or the _clear/_black STL or STEP files), not this one.",
-        "// cut = true shows a slice through scanline cut_row (1 mm thin across x): lens profiles over their",
-        "//   pixel columns.",
-        "cut = false;",
-        f"cut_row = {rows // 2};  // 0 .. {rows - 1}",
-        "",
-        "module section() {",
-        "    if (cut)",
-        "        intersection() {",
-        "            children();",
-        f"            translate([-1, {m:g} + cut_row * {sh:g} + {sh / 2 - 0.5:g}, -1]) cube([{W + 2:g}, 1, "
-        f"{H + 2:g}]);",
-        "        }",
-        "    else",
-        "        children();",
-        "}",
-        "",
-        "if ($preview) {",
-    ]
-    for s in strips:
-        lines.append(f'    section() color({rgba[BLACK]}) import("{s["files"]["stl_black"]["path"]}");')
-    for s in strips:
-        lines.append(f'    section() color({rgba[CLEAR]}) import("{s["files"]["stl_clear"]["path"]}");')
-    lines.append("} else {")
-    for s in strips:
-        lines.append(f'    section() import("{s["files"]["stl_print"]["path"]}");')
-    lines.append("}")
-    path = out_dir / "inspect.scad"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
-#: The finest chordal tolerance accepted, as a part of the profile's layer (1/2000 of a 16 um layer: 8 nm).
 MIN_TOLERANCE_PER_LAYER = 5e-4
 
 
@@ -626,6 +166,27 @@ def check_mesh_size(fab: Fabrication, tolerance_mm: float, jobs: int | None, mem
             "tolerance (default 0.001 mm), fewer `jobs` or more memory"
         )
     return triangles
+
+
+def check_export_options(profile, name: str, tolerance_mm: float, jobs, step_writer: str, pcurves: bool) -> str:
+    """Refuse a bad file stem, tolerance, job count or STEP writer in one line naming it; returns the STEP
+    writer that will write (``occt`` with ``pcurves``: parametric curves come from OCCT's translator)."""
+    if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
+        raise ParameterError(f"`tolerance_mm`: expected a positive chordal tolerance, got {tolerance_mm}")
+    floor = profile.layer_mm * MIN_TOLERANCE_PER_LAYER
+    if tolerance_mm < floor:
+        raise ParameterError(
+            f"`tolerance_mm`: {tolerance_mm:g} mm is finer than any printer resolves (below {floor:g} mm, a "
+            f"{1 / MIN_TOLERANCE_PER_LAYER:g}th of the {profile.layer_mm:g} mm layer); the default is 0.001 mm"
+        )
+    from ..output import check_name
+
+    check_name(name)
+    if jobs is not None and not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
+        raise ParameterError(f"`jobs`: expected a whole number of worker processes >= 1, got {jobs!r}")
+    if step_writer not in kind_names(StepWriter):
+        raise ParameterError(f"`step_writer`: expected one of {', '.join(kind_names(StepWriter))}, got {step_writer!r}")
+    return "occt" if pcurves else step_writer
 
 
 def export_print(
@@ -707,7 +268,7 @@ def export_print(
     rotation : LensRotation, optional
         Turn the lenses towards a viewer.
     assembly_colours : bool
-        Colour the assembly's parts (not byte-reproducible; see :func:`write_step_assembly`).
+        Colour the assembly's parts (not byte-reproducible; see :func:`lenticad.cad.step_occt.write_step_assembly`).
 
     ``map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
     processes; see :mod:`lenticad.executors` for dask.distributed). With ``resume``, tasks that an
@@ -717,23 +278,7 @@ def export_print(
     ``memory_gb`` bounds the meshing's estimated memory (default: what is available now); an export that would
     not fit, or a ``tolerance_mm`` finer than a printer resolves, is refused before any mesh is built.
     """
-    if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
-        raise ParameterError(f"`tolerance_mm`: expected a positive chordal tolerance, got {tolerance_mm}")
-    floor = profile.layer_mm * MIN_TOLERANCE_PER_LAYER
-    if tolerance_mm < floor:
-        raise ParameterError(
-            f"`tolerance_mm`: {tolerance_mm:g} mm is finer than any printer resolves (below {floor:g} mm, a "
-            f"{1 / MIN_TOLERANCE_PER_LAYER:g}th of the {profile.layer_mm:g} mm layer); the default is 0.001 mm"
-        )
-    from ..output import check_name
-
-    check_name(name)
-    if jobs is not None and not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
-        raise ParameterError(f"`jobs`: expected a whole number of worker processes >= 1, got {jobs!r}")
-    if step_writer not in kind_names(StepWriter):
-        raise ParameterError(f"`step_writer`: expected one of {', '.join(kind_names(StepWriter))}, got {step_writer!r}")
-    if pcurves:
-        step_writer = "occt"  # parametric curves come from OCCT's translator
+    step_writer = check_export_options(profile, name, tolerance_mm, jobs, step_writer, pcurves)
     t_start = time.perf_counter()
     fab = prepare(
         layout,
@@ -776,60 +321,13 @@ def export_print(
         **({"black_lift": float(black_lift)} if black_lift else {}),
     )
     fingerprint = export_fingerprint(layout, profile, options)
-    task_options = (
-        "name",
-        "tolerance_mm",
-        "pcurves",
-        "step",
-        "step_compress",
-        "step_writer",
-        "assembly",
-        "assembly_colours",
-    )
-    base = dict(out_dir=str(out), names=names, fingerprint=fingerprint, **{k: options[k] for k in task_options})
-    # tasks: per strip the meshes and the STEP files (whose B-rep is built once for all three), so
-    # two cores stay busy on one strip too; each task gets only its strip's scanlines
-    parts = ["mesh"] + (["step"] if step else [])
-    tasks: list[dict[str, Any]] = []
-    from dataclasses import replace
-
-    from .geometry import DIRECT_STEP_CHUNK
-
-    for strip in fab.strips:
-        sub = fab.geometry.for_strip(strip)
-        for part in parts:
-            geom = sub
-            if part == "step" and step_writer == "lenticad":
-                geom = replace(sub, source=replace(sub.source, lower_chunk_px=DIRECT_STEP_CHUNK))
-            tasks.append({**base, "geometry": geom, "strip": strip, "part": part})
-    order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step")  # longest first
-    for i in order:
-        tasks[i]["_index"] = i
-    if map_tasks is None:
-        from ..executors import ProcessPool, in_process
-
-        jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
-        map_tasks = in_process if jobs == 1 else ProcessPool(jobs, share_cores=True)
-    results: dict[int, dict] = {}
-    if resume:
-        for i in order:
-            prior = finished_part(out, name, tasks[i]["strip"].index, tasks[i]["part"], fingerprint)
-            if prior is not None:
-                results[i] = prior
-    todo = [tasks[i] for i in order if i not in results]
-    warming = _warm_meshing_meanwhile(map_tasks, todo, profile, gray)
-    try:
-        for done, (i, result) in enumerate(map_tasks(indexed_export_part, todo), start=len(results) + 1):
-            results[i] = result
-            if progress:
-                progress(done, len(tasks))
-    finally:
-        if warming is not None:
-            warming.join()
+    tasks = plan_tasks(fab, out, names, options, fingerprint)
+    results = run_tasks(tasks, map_tasks, jobs, fingerprint if resume else None, profile, gray, progress)
+    parts = 1 + int(bool(step))
     entries = []
     for k, strip in enumerate(fab.strips):  # tasks were made strip by strip, parts in order
-        entries.append(_merge(strip, [results[k * len(parts) + j] for j in range(len(parts))]))
-    from ..fabricate.backlight import backlight_geometry, write_backlight
+        entries.append(merge_strip_parts(strip, [results[k * parts + j] for j in range(parts)]))
+    from ..fabricate.backlight import write_backlight
 
     backlight_files = write_backlight(layout, out, image=backlight)
     scad = write_inspect_scad(out, entries, fab.geometry, profile)
@@ -839,78 +337,17 @@ def export_print(
 
         save_layout(layout, out)
         printed_layout = [out / "layout.json", out / "layout.npz"]
-    rep = fab.thickness_report
-    manifest = {
-        "schema": "lenticad.manifest",
-        "schema_version": MANIFEST_SCHEMA_VERSION,
-        "name": name,
-        "profile": profile.name,
-        "frame": "x across the print, y along it (scanline r at y = margin + r * scanline height), z up; mm",
-        "print_mm": {"width": fab.geometry.width_mm, "depth": fab.geometry.depth_mm, "height": fab.geometry.z_top},
-        "materials": {CLEAR: profile.clear_name, BLACK: profile.black_name},
-        "tolerances": {
-            "chordal_mm": tolerance_mm,
-            "step_pcurves": pcurves,
-            "step_writer": step_writer,
-            "lens_arcs": "exact rational Bezier in STEP",
-        },
-        "lenses": {
-            str(w): {
-                "width_mm": d.width_mm,
-                "model": d.spec.model,
-                "image_surface": d.image.kind,
-                "rms_focus_error_px": d.rms_px,
-            }
-            for w, d in fab.designs.items()
-        },
-        # every design the geometry uses, complete (coefficients in mm, image surface, spec and cache key):
-        # a reader can check the lens faces without lenticad
-        "lens_designs": [{"design_key": d.spec.key(), **d.to_dict()} for d in fab.geometry.source.designs],
-        "lens_rotation": None
-        if rotation is None
-        else {
-            "viewer_distance_mm": rotation.viewer_distance_mm,
-            "step_deg": rotation.step_deg,
-            "note": "each lens is designed for its tilt towards the viewer, rounded to the step; "
-            "'lenses' lists the upright designs",
-        },
-        "gray": {
-            "method": gray if layout.sampling.channels == 3 else "as stored",
-            "max_black_mm": rep.max_thickness_mm,
-            "layers": rep.levels,
-            "darkest_transmittance": rep.min_transmittance,
-            "darkest_gray": rep.min_gray,
-            "clipped_fraction": rep.clipped_fraction,
-            # the part of each lens pixel's black raised above its image surface into the lens body
-            "black_lift": float(black_lift),
-        },
-        "tiles": {
-            "columns": fab.geometry.columns,
-            "row_strips": 1 + max(s.row_strip for s in all_strips),
-            "total": len(all_strips),
-            "exported": [s.index for s in fab.strips],
-            "partial": len(fab.strips) < len(all_strips),
-        },
-        "strips": entries,
-        "backlight": {**backlight_geometry(layout), "fit": str(backlight_fit)},
-        "other_files": {
-            p.name: {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in [*backlight_files, scad, *printed_layout]
-        },
-    }
-    if layout_files:
-        manifest["layout"] = {
-            "file": "layout.json",
-            "lens_model": layout.lens_model,
-            "image_surface": layout.image_surface,
-            "note": "the layout these files print, solved again for their lenses by lenticad export --resolve",
-        }
-    measured = ("timings_s", "peak_rss_mb")  # per strip: what this run measured, not what it made
-    on_disk = {**manifest, "strips": [{k: v for k, v in e.items() if k not in measured} for e in entries]}
-    # no times in it: reruns are identical
-    atomic_write_bytes(out / "manifest.json", (json.dumps(on_disk, indent=1) + "\n").encode("utf-8"))
-    import shutil
-
-    shutil.rmtree(out / ".parts", ignore_errors=True)  # the export is complete: nothing left to resume
+    manifest = print_manifest(
+        layout,
+        profile,
+        fab,
+        all_strips,
+        entries,
+        {**options, "rotation": rotation},
+        [*backlight_files, scad, *printed_layout],
+        backlight_fit,
+    )
+    write_manifest(out, manifest)
     # what this run measured: returned (and printed by the CLI), not written, so every file is reproducible
     manifest["wall_time_s"] = time.perf_counter() - t_start
     manifest["prepare_s"] = prepare_s

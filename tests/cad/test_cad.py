@@ -306,7 +306,7 @@ def test_rotated_lenses_are_built_as_designed(small_layout, profile):
 def test_assembly_bytes_do_not_depend_on_the_process_history(tmp_path, small_layout, profile):
     """OCCT numbers assembly occurrences from a process-wide counter and initialises its STEP
     controllers lazily; the same solids written twice in one process give the same bytes."""
-    from lenticad.cad.export import write_step_assembly
+    from lenticad.cad.step_occt import write_step_assembly
 
     fab = _fab(small_layout, profile, model="spherical", gray="luminance")
     strip = fab.strips[0]

@@ -137,13 +137,14 @@ def test_export_resume_skips_finished_strips(tmp_path, monkeypatch):
     import dataclasses
 
     from lenticad.cad import export as ex
+    from lenticad.cad import tasks
     from lenticad.profiles import load_profile
 
     layout = make_layout([[5, 5]] * 20, seed=7)
     profile = dataclasses.replace(load_profile(), max_strip_height_mm=20.0)
     reference = ex.export_print(layout, profile, tmp_path / "ref", jobs=1, gray="luminance", assembly=False)
     calls = []
-    real = ex.export_part
+    real = tasks.export_part
 
     def interrupted(job):
         if len(calls) == 2:
@@ -151,12 +152,17 @@ def test_export_resume_skips_finished_strips(tmp_path, monkeypatch):
         calls.append((job["strip"].index, job["part"]))
         return real(job)
 
-    monkeypatch.setattr(ex, "export_part", interrupted)
+    monkeypatch.setattr(tasks, "export_part", interrupted)
     with pytest.raises(KeyboardInterrupt):
         ex.export_print(layout, profile, tmp_path / "out", jobs=1, gray="luminance", assembly=False, resume=True)
     assert not (tmp_path / "out" / "manifest.json").exists()
     again = []
-    monkeypatch.setattr(ex, "export_part", lambda job: (again.append((job["strip"].index, job["part"])), real(job))[1])
+
+    def counted(job):
+        again.append((job["strip"].index, job["part"]))
+        return real(job)
+
+    monkeypatch.setattr(tasks, "export_part", counted)
     manifest = ex.export_print(layout, profile, tmp_path / "out", jobs=1, gray="luminance", assembly=False, resume=True)
     assert not set(again) & set(calls) and len(again) + 2 == 2 * len(reference["strips"])
     for a, b in zip(reference["strips"], manifest["strips"]):  # identical files, STEP included
@@ -337,13 +343,14 @@ def test_resume_with_another_layout_or_options_redoes_the_parts_it_cannot_use(tm
     import warnings
 
     from lenticad.cad import export as ex
+    from lenticad.cad import tasks
     from lenticad.profiles import load_profile
 
     profile = dataclasses.replace(load_profile(), max_strip_height_mm=20.0)
     a = make_layout([[5, 5]] * 12, seed=7)
     b = make_layout([[5, 5]] * 12, seed=8)  # same shape, other pixels
     reference = ex.export_print(b, profile, tmp_path / "ref", jobs=1, gray="luminance", assembly=False)
-    real = ex.export_part
+    real = tasks.export_part
     calls = []
 
     def interrupted(job):
@@ -352,10 +359,10 @@ def test_resume_with_another_layout_or_options_redoes_the_parts_it_cannot_use(tm
         calls.append(1)
         return real(job)
 
-    monkeypatch.setattr(ex, "export_part", interrupted)
+    monkeypatch.setattr(tasks, "export_part", interrupted)
     with pytest.raises(KeyboardInterrupt):
         ex.export_print(a, profile, tmp_path / "out", jobs=1, gray="luminance", assembly=False, resume=True)
-    monkeypatch.setattr(ex, "export_part", real)
+    monkeypatch.setattr(tasks, "export_part", real)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         manifest = ex.export_print(b, profile, tmp_path / "out", jobs=1, gray="luminance", assembly=False, resume=True)

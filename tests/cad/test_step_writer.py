@@ -113,7 +113,7 @@ def test_lens_faces_lie_on_the_designed_sag(tmp_path, small_layout, profile):
 
 
 def test_direct_step_is_byte_identical_and_smaller_than_occts(tmp_path, small_layout, profile):
-    from lenticad.cad.export import write_step_plain
+    from lenticad.cad.step_occt import write_step_plain
 
     fab = _fab(small_layout, profile)
     g, strip = fab.geometry, fab.strips[0]

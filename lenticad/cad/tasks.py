@@ -1,0 +1,313 @@
+"""The export's tasks: one per strip and part (meshes with 3MF/STL, or STEP), run in worker processes; their
+resume records and fingerprints, and the merge of a strip's parts into its manifest entry."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..layout import Layout
+from ..output import atomic_write_bytes
+from .geometry import BLACK, CLEAR, PrintGeometry, margin_boxes
+from .step_occt import compress_step, write_step_assembly, write_step_plain
+from .threemf import write_3mf
+from .tiles import Strip
+
+
+def file_sha256(path: Path) -> str:
+    """The sha256 of a file's bytes (hex), read a MiB at a time."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _bbox(verts: np.ndarray) -> list[list[float]]:
+    return [verts.min(axis=0).tolist(), verts.max(axis=0).tolist()] if len(verts) else [[0, 0, 0], [0, 0, 0]]
+
+
+def export_part(job: dict) -> dict:
+    """One task of a strip (runs in a worker process): ``part`` is ``mesh`` (3MF and STLs) or
+    ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
+    from .brep import strip_solids
+    from .mesh import strip_meshes
+    from .step import write_steps_direct
+    from .sweep import mesh_volume
+
+    geom: PrintGeometry = job["geometry"]
+    strip: Strip = job["strip"]
+    part = job["part"]
+    out = Path(job["out_dir"])
+    stem = f"{job['name']}_t{strip.index:02d}"
+    names = job["names"]
+    boxes = margin_boxes(geom, strip)
+    files: dict[str, Path] = {}
+    result: dict[str, Any] = {"timings_s": {}}
+    t0 = time.perf_counter()
+    if part == "mesh":
+        mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"], whole=True)
+        arrays = mesh.arrays
+        assert arrays is not None  # strip_meshes fills them
+        result["timings_s"]["mesh_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        files["3mf"] = out / f"{stem}.3mf"
+        write_3mf(files["3mf"], {mat: arrays[mat] for mat in (CLEAR, BLACK)}, names)
+        for mat in (CLEAR, BLACK):
+            files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
+            write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
+        # both materials as one solid, for inspection only (OpenSCAD's F6 cannot union the two touching
+        # meshes itself: CGAL fails on them); its volume is the sum of the two (up to its own pinch notches)
+        files["stl_print"] = out / f"{stem}_print.stl"
+        write_3mf(files["stl_print"], {"print": arrays["print"]}, {**names, "print": "print (inspection)"}, fmt="stl")
+        result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
+        result["materials"] = {
+            mat: {
+                "name": names[mat],
+                "mesh_volume_mm3": mesh_volume(*arrays[mat]),
+                "triangles": int(len(arrays[mat][1])),
+                "bounding_box_mm": _bbox(arrays[mat][0]),
+            }
+            for mat in (CLEAR, BLACK)
+        }
+        result["chordal_deviation_mm"] = mesh.deviation_mm
+        result["pinch_notches"] = mesh.pinches  # where scanlines only touched along an edge (see cad.sweep)
+        result["mesher"] = mesh.mesher  # per mesh: "sweep" (built from the profiles) or "boolean" (fallback)
+        if mesh.fallback_reasons:
+            result["mesher_fallback"] = mesh.fallback_reasons  # per boolean mesh, why the sweep did not close
+    else:  # "step": both materials' STEP files, then the assembly
+        occt = job.get("step_writer", "lenticad") == "occt"
+        solids: dict = {}
+        if occt or job["assembly"]:  # OCCT's translators need the solids built (once for all three files)
+            solids = strip_solids(geom, strip, boxes)
+            result["timings_s"]["brep_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+        volumes = {}
+        for mat in (CLEAR, BLACK):
+            files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
+        if occt:
+            for mat in (CLEAR, BLACK):
+                write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=job["pcurves"])
+                volumes[mat] = float(sum(x.volume for x in solids[mat]))
+        else:  # both files in one pass over the cross-sections
+            volumes = write_steps_direct({mat: files[f"step_{mat}"] for mat in (CLEAR, BLACK)}, geom, strip, boxes)
+        for mat in (CLEAR, BLACK):
+            if job.get("step_compress"):
+                files[f"step_{mat}"] = compress_step(files[f"step_{mat}"])
+        result["step_volume_mm3"] = volumes
+        if job["assembly"]:
+            files["step_assembly"] = out / f"{stem}_assembly.step"
+            write_step_assembly(
+                files["step_assembly"],
+                solids,
+                names,
+                stem,
+                pcurves=job["pcurves"],
+                colours=job.get("assembly_colours", False),
+            )
+            if job.get("step_compress"):
+                files["step_assembly"] = compress_step(files["step_assembly"])
+        result["timings_s"]["step_s"] = time.perf_counter() - t0
+    result["files"] = {
+        k: {"path": p.name, "bytes": p.stat().st_size, "sha256": file_sha256(p)} for k, p in files.items()
+    }
+    from ..executors import peak_rss_mb
+
+    result["peak_rss_mb"] = peak_rss_mb()  # of the process that ran it
+    # the record that this task is done (written last, atomically): a resumed export skips it
+    result["fingerprint"] = job.get("fingerprint")
+    done = out / ".parts" / f"{stem}_{part}.json"
+    done.parent.mkdir(exist_ok=True)
+    atomic_write_bytes(done, json.dumps(result).encode("utf-8"))
+    return result
+
+
+def warm_meshing_meanwhile(map_tasks, todo: list[dict], profile, gray: str):
+    """On a cold start, compile the meshing kernels here (a thread of this process) while the local workers
+    write the STEP files, which need none: the workers then load them from numba's cache when they reach their
+    mesh tasks, instead of each compiling them at once (on the train-scale print, two workers compiled for
+    about 12 s each). Returns the thread, or None when there is nothing to gain (kernels cached, one worker or
+    another executor, no STEP task first)."""
+    from ..executors import ProcessPool
+
+    if not (isinstance(map_tasks, ProcessPool) and map_tasks.workers > 1 and todo and todo[0]["part"] == "step"):
+        return None
+    if not any(t["part"] == "mesh" for t in todo):
+        return None
+    from .warmup import meshing_kernels_cached, warm_up_meshing
+
+    if meshing_kernels_cached():
+        return None
+    import threading
+
+    def warm() -> None:
+        try:
+            warm_up_meshing(profile, gray=gray)
+        except Exception:  # noqa: BLE001 - a failed warm-up costs time, not results: the workers compile instead
+            pass
+
+    thread = threading.Thread(target=warm, name="lenticad-warm-meshing", daemon=True)
+    thread.start()
+    return thread
+
+
+def export_fingerprint(layout: Layout, profile, options: dict) -> str:
+    """sha256 of everything an export's files depend on: the layout's arrays, the profile and the options."""
+    h = hashlib.sha256()
+    for a in (layout.widths, layout.row_offsets, layout.pixels):
+        arr = np.ascontiguousarray(a)
+        h.update(str((arr.dtype.str, arr.shape)).encode())
+        h.update(arr.tobytes())
+    h.update(
+        json.dumps(
+            {"values": layout.values, "profile": profile.to_dict(), "options": options}, sort_keys=True, default=str
+        ).encode()
+    )
+    return h.hexdigest()
+
+
+def finished_part(out: Path, name: str, strip_index: int, part: str, fingerprint: str | None = None) -> dict | None:
+    """The recorded result of a task a previous (interrupted) export finished, if it was made from the same
+    layout, profile and options (``fingerprint``) and its files are intact (size and sha256); else None,
+    with a warning saying why it is redone."""
+    import warnings
+
+    done = out / ".parts" / f"{name}_t{strip_index:02d}_{part}.json"
+    if not done.is_file() or done.is_symlink():
+        return None
+    try:
+        result = json.loads(done.read_text())
+    except (OSError, ValueError):
+        return None
+    label = f"tile {strip_index} ({part})"
+    if fingerprint is not None and result.get("fingerprint") != fingerprint:
+        warnings.warn(
+            f"`resume`: {label} in {out} was made from another layout, profile or options; redoing it", stacklevel=2
+        )
+        return None
+    for f in result.get("files", {}).values():
+        path = out / f["path"]
+        if (
+            path.is_symlink()
+            or not path.is_file()
+            or path.stat().st_size != f["bytes"]
+            or file_sha256(path) != f["sha256"]
+        ):
+            warnings.warn(f"`resume`: {label}: {f['path']} is missing or changed; redoing it", stacklevel=2)
+            return None
+    return result
+
+
+def indexed_export_part(job: dict) -> tuple[int, dict]:
+    """:func:`export_part` tagged with the task's index (executors may return results in any order)."""
+    return job["_index"], export_part(job)
+
+
+def merge_strip_parts(strip: Strip, pieces: list[dict]) -> dict:
+    """A strip's manifest entry from its tasks' results (``pieces``, in part order); warns of a boolean mesh."""
+    entry: dict[str, Any] = {
+        "index": strip.index,
+        "rows": [strip.row_start, strip.row_end],
+        "y_mm": [strip.y0, strip.y1],
+        "column": strip.column,
+        "row_strip": strip.row_strip,
+        "files": {},
+        "timings_s": {},
+    }
+    for piece in pieces:
+        entry["files"].update(piece["files"])
+        for k, v in piece["timings_s"].items():
+            entry["timings_s"][k] = entry["timings_s"].get(k, 0.0) + v
+        if "materials" in piece:
+            entry["materials"] = piece["materials"]
+            entry["chordal_deviation_mm"] = piece["chordal_deviation_mm"]
+            entry["pinch_notches"] = piece["pinch_notches"]
+            entry["mesher"] = piece.get("mesher")
+            if piece.get("mesher_fallback"):
+                entry["mesher_fallback"] = piece["mesher_fallback"]
+                import warnings
+
+                for mat, why in piece["mesher_fallback"].items():
+                    warnings.warn(
+                        f"strip {strip.index} ({mat}): meshed by manifold3d's 3-D boolean, slower, because the "
+                        f"direct sweep did not close: {why}",
+                        stacklevel=2,
+                    )
+    for piece in pieces:
+        for mat, vol in piece.get("step_volume_mm3", {}).items():
+            entry["materials"][mat]["step_volume_mm3"] = vol
+    return entry
+
+
+#: The export options every task carries (the rest shape the geometry, built before the tasks).
+TASK_OPTIONS = (
+    "name",
+    "tolerance_mm",
+    "pcurves",
+    "step",
+    "step_compress",
+    "step_writer",
+    "assembly",
+    "assembly_colours",
+)
+
+
+def plan_tasks(fab, out: Path, names: dict[str, str], options: dict, fingerprint: str) -> list[dict[str, Any]]:
+    """The tasks of an export: per strip of ``fab`` (a :class:`~lenticad.cad.export.Fabrication`) the meshes
+    and, with ``options["step"]``, the STEP files (whose B-rep is built once for all three), so two cores stay
+    busy on one strip too; each task gets only its strip's scanlines. Each carries its ``_index``."""
+    from dataclasses import replace
+
+    from .geometry import DIRECT_STEP_CHUNK
+
+    base = dict(out_dir=str(out), names=names, fingerprint=fingerprint, **{k: options[k] for k in TASK_OPTIONS})
+    parts = ["mesh"] + (["step"] if options["step"] else [])
+    tasks: list[dict[str, Any]] = []
+    for strip in fab.strips:
+        sub = fab.geometry.for_strip(strip)
+        for part in parts:
+            geom = sub
+            if part == "step" and options["step_writer"] == "lenticad":
+                geom = replace(sub, source=replace(sub.source, lower_chunk_px=DIRECT_STEP_CHUNK))
+            tasks.append({**base, "geometry": geom, "strip": strip, "part": part, "_index": len(tasks)})
+    return tasks
+
+
+def run_tasks(
+    tasks: list[dict], map_tasks, jobs: int | None, resume: str | None, profile, gray: str, progress
+) -> dict[int, dict]:
+    """Every task's result by its index, the STEP tasks (the longest) first, by ``map_tasks`` (default: a local
+    pool of ``jobs`` processes). ``resume``: the export's fingerprint, whose finished tasks' records are taken
+    instead of running them again (:func:`finished_part`); ``profile`` and ``gray`` warm the meshing kernels up
+    meanwhile (:func:`warm_meshing_meanwhile`). ``progress(done, total)`` after each task."""
+    import os
+
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step")  # longest first
+    if map_tasks is None:
+        from ..executors import ProcessPool, in_process
+
+        jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
+        map_tasks = in_process if jobs == 1 else ProcessPool(jobs, share_cores=True)
+    results: dict[int, dict] = {}
+    if resume is not None:
+        for i in order:
+            t = tasks[i]
+            prior = finished_part(Path(t["out_dir"]), t["name"], t["strip"].index, t["part"], resume)
+            if prior is not None:
+                results[i] = prior
+    todo = [tasks[i] for i in order if i not in results]
+    warming = warm_meshing_meanwhile(map_tasks, todo, profile, gray)
+    try:
+        for done, (i, result) in enumerate(map_tasks(indexed_export_part, todo), start=len(results) + 1):
+            results[i] = result
+            if progress:
+                progress(done, len(tasks))
+    finally:
+        if warming is not None:
+            warming.join()
+    return results

@@ -1,0 +1,63 @@
+"""``lenticad calibrate``: the calibration print."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+
+from ..exceptions import ParameterError
+from ..output import check_output_folder, staged_output
+from .export import _export
+from .options import (
+    OutOpt,
+    ProfileOpt,
+)
+from .ui import (
+    console,
+)
+
+
+def calibrate_cmd(
+    out: Path = OutOpt,
+    profile: str = ProfileOpt,
+    steps: int = typer.Option(11, "--steps", help="Steps of the black-thickness wedge."),
+) -> None:
+    """Write a test print: a black step wedge and the lens strip (one scanline of every lens width), with its guide."""
+    from ..cad.calibrate import calibration_layout
+    from ..layout import save_layout
+    from ..profiles import load_profile
+
+    if steps < 2:
+        raise ParameterError(f"--steps: expected >= 2, got {steps}")
+    from ..cad.calibrate import calibration_guide
+
+    prof = load_profile(profile)
+    layout = calibration_layout(prof, steps=steps)
+    guide, csv_lines = calibration_guide(prof, layout)
+    check_output_folder(out, command="calibrate")
+    _export(
+        layout,
+        prof,
+        out,
+        "calibration",
+        1e-3,
+        False,
+        False,
+        None,
+        "aspheric",
+        "planar",
+        "luminance",
+        None,
+        True,
+        command="export",
+    )
+    with staged_output(out, "calibrate") as tmp:
+        save_layout(layout, tmp)
+        (tmp / "calibration.json").write_text(json.dumps(guide, indent=1) + "\n", encoding="utf-8")
+        (tmp / "lens_profiles.csv").write_text("\n".join(csv_lines) + "\n", encoding="utf-8")
+    console.print(
+        f"wrote the calibration print into {out}: the step wedge and the lens strip (calibration.json says where "
+        "each row is; lens_profiles.csv the predicted lens profiles; measure one lens, then lenticad fit-surface)"
+    )
