@@ -63,12 +63,12 @@ def traced_backlight(
     rotation=None,
     black_lift: float = 0.0,
     viewpoints: list[tuple[float, float]] | None = None,
-    rays_per_pixel: int = FIT_RAYS_PER_PIXEL,
     progress=None,
 ) -> np.ndarray:
     """(rows, n, 3) linear RGB backlight under each physical pixel column, fitted through the print that
     ``export --gray gray`` builds (its lens surfaces as the printer levels them, ``rotation`` and
-    ``black_lift`` as exported) for ``viewpoints`` (:func:`fit_viewpoints` by default).
+    ``black_lift`` as exported) for ``viewpoints`` (:func:`fit_viewpoints` by default), with
+    :data:`FIT_RAYS_PER_PIXEL` rays across each pixel column.
 
     A gray layout (one channel) gets white, like :func:`~lenticad.fabricate.backlight.backlight_image`.
     ``progress(done, total)`` is called per scanline.
@@ -87,7 +87,7 @@ def traced_backlight(
     target = _linear(physical_pixels(layout, layout.pixels), layout.values)
     rows, n = layout.rows, layout.sampling.columns
     pitch = profile.pixel_pitch_mm
-    R = int(rays_per_pixel)
+    R = FIT_RAYS_PER_PIXEL
     offsets = ((np.arange(n)[:, None] + (np.arange(R)[None, :] + 0.5) / R) * pitch).ravel()
     index, atten = profile.clear_refractive_index, profile.black_attenuation_per_mm
     out = per_lens.copy()
