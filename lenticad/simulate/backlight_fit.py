@@ -20,11 +20,12 @@ import math
 
 import numpy as np
 
+from ..color import to_linear
 from ..kinds import BacklightFit
 from ..layout import Layout, physical_pixels
 from ..optics.printed import PrintedSurfaceModel
 from .cross_section import cross_section
-from .trace import _linear, printed_geometry, trace_section
+from .trace import eye_rays, printed_geometry, trace_section
 
 #: Rays per pixel column and viewpoint of the fit (stratified across the column).
 FIT_RAYS_PER_PIXEL = 2
@@ -84,7 +85,7 @@ def traced_backlight(
     printed = printed_geometry(layout, profile, designs, printed=True, **common)
     plane = printed_geometry(layout, profile, designs, printed=False, **common)
     surface = PrintedSurfaceModel.from_profile(profile)
-    target = _linear(physical_pixels(layout, layout.pixels), layout.values)
+    target = to_linear(physical_pixels(layout, layout.pixels), layout.values)
     rows, n = layout.rows, layout.sampling.columns
     pitch = profile.pixel_pitch_mm
     R = FIT_RAYS_PER_PIXEL
@@ -101,12 +102,7 @@ def traced_backlight(
         for distance_mm, x_mm in eyes:
             res = []
             for g, cs in zip((printed, plane), sections):
-                sample_x = g.x_pixels + offsets
-                eye = np.array([g.width_mm / 2 + x_mm, cs.z_top_mm + distance_mm])
-                d = np.stack([sample_x - eye[0], np.full(sample_x.size, cs.z_top_mm) - eye[1]], axis=1)
-                d /= np.linalg.norm(d, axis=1, keepdims=True)
-                z_start = cs.z_top_mm + 1e-3  # just above the print, on the line from the eye
-                origin = eye[None, :] + d * ((eye[1] - z_start) / -d[:, 1])[:, None]
+                origin, d = eye_rays(cs, g.x_pixels + offsets, g.width_mm / 2 + x_mm, distance_mm)
                 res.append(trace_section(cs, origin, d, index, atten))
             down, seen = res
             ok = (down[:, 0] == BACKLIGHT) & (seen[:, 0] == IMAGE)

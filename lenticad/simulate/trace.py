@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..color import srgb_to_linear
+from ..color import to_linear
 from ..layout import Layout, physical_pixels
 from .cross_section import AIR, BLACK_M, CLEAR_M, cross_section
 
@@ -97,9 +97,16 @@ def trace_section(cs, origin: np.ndarray, direction: np.ndarray, n_resin: float,
     return out
 
 
-def _linear(values: np.ndarray, encoding: str) -> np.ndarray:
-    v = np.clip(values, 0, 1) if encoding == "srgb" else np.clip(values, 0, None)
-    return srgb_to_linear(v) if encoding == "srgb" else v
+def eye_rays(cs, sample_x: np.ndarray, eye_x_mm: float, distance_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """(origin (R, 2), unit direction (R, 2)) of the rays from an eye ``distance_mm`` above the cross-section's
+    top plane at ``eye_x_mm`` through the points ``sample_x`` (R,) of that plane, each starting just above the
+    print on its line from the eye (nothing lies above the top plane)."""
+    eye = np.array([eye_x_mm, cs.z_top_mm + distance_mm])
+    d = np.stack([sample_x - eye[0], np.full(sample_x.size, cs.z_top_mm) - eye[1]], axis=1)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    z_start = cs.z_top_mm + 1e-3
+    origin = eye[None, :] + d * ((eye[1] - z_start) / -d[:, 1])[:, None]
+    return origin, d
 
 
 def trace_views(
@@ -146,7 +153,7 @@ def trace_views(
     pitch = profile.pixel_pitch_mm
     R = int(scene.rays_per_pixel)
     idx = tuple(indices) if indices else (profile.clear_refractive_index,)
-    colour = None if printed else _linear(physical_pixels(layout, layout.pixels), layout.values)
+    colour = None if printed else to_linear(physical_pixels(layout, layout.pixels), layout.values)
     positions = scene.positions_mm()
     V = positions.size
     out = np.zeros((V, rows, n, C))
@@ -159,13 +166,8 @@ def trace_views(
             geom, r, tolerance_mm=tolerance_mm, exact=exact, image_plane=not printed, printed=printed_surface
         )
         worst = max(worst, cs.arc_deviation_mm)
-        z_start = cs.z_top_mm + 1e-3
         for vi, xv in enumerate(positions):
-            eye = np.array([x_centre + xv, cs.z_top_mm + scene.viewer_distance_mm])
-            d = np.stack([sample_x - eye[0], np.full(sample_x.size, cs.z_top_mm) - eye[1]], axis=1)
-            d /= np.linalg.norm(d, axis=1, keepdims=True)
-            # start just above the print, on the line from the eye (nothing lies above its top plane)
-            origin = eye[None, :] + d * ((eye[1] - z_start) / -d[:, 1])[:, None]
+            origin, d = eye_rays(cs, sample_x, x_centre + xv, scene.viewer_distance_mm)
             per_index = {}
             for ci in range(C):
                 n_c = idx[ci] if len(idx) == C else idx[0]
