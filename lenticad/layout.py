@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import LayoutError
+from .kinds import ImageSurfaceKind, LensModel, names
 from .metrics import psnr_db  # noqa: F401  (also lenticad.layout.psnr_db, as before)
 
 SCHEMA = "lenticad.layout"
@@ -486,9 +487,9 @@ def validate_layout(layout: Layout, where: str = "layout") -> None:
     _check_viewing(layout.viewing, where)
     if layout.error_model not in ("pinhole", "optics"):
         raise LayoutError(f"{where}: solver.error_model must be 'pinhole' or 'optics', got {layout.error_model!r}")
-    if layout.lens_model not in ("spherical", "aspheric"):
+    if layout.lens_model not in names(LensModel):
         raise LayoutError(f"{where}: solver.lens_model must be 'spherical' or 'aspheric', got {layout.lens_model!r}")
-    if layout.image_surface not in ("planar", "patches", "facets", "curve"):
+    if layout.image_surface not in names(ImageSurfaceKind):
         raise LayoutError(
             f"{where}: solver.image_surface must be planar, patches, facets or curve, got {layout.image_surface!r}"
         )

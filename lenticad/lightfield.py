@@ -167,7 +167,7 @@ def read_image(
     data = np.asarray(data)
     if data.ndim == 2:
         data = data[:, :, None]
-    is_integer = data.dtype.kind in "ui"
+    is_integer = np.issubdtype(data.dtype, np.integer)
     if is_integer:
         scale = INT_SCALE.get(data.dtype, float(np.iinfo(data.dtype).max))
         pixels = data.astype(np.float64) / scale
@@ -396,7 +396,7 @@ def load_array(path: Path, *, linear: bool = False, reverse: bool = False, scale
         raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views, height, width[, channels])")
     check_array_dtype(arr.dtype, str(path))
     check_channels(arr.shape[3], str(path))
-    integer = arr.dtype.kind in "ui"
+    integer = np.issubdtype(arr.dtype, np.integer)
     views = arr.astype(np.float64) / INT_SCALE.get(arr.dtype, 1.0) if integer else arr.astype(np.float64)
     if min(views.shape[1:]) < 1:
         raise LightFieldError(f"{path}: array shaped {arr.shape} has an empty axis")
@@ -409,7 +409,7 @@ def check_array_dtype(dtype, where: str) -> None:
     """A NumPy light field holds uint8 or uint16 (scaled by their range) or floats (linear light in [0, 1]):
     refuse any other kind, naming the input (the in-memory and the streaming readers alike)."""
     dtype = np.dtype(dtype)
-    if dtype.kind == "f" or dtype in INT_SCALE:
+    if np.issubdtype(dtype, np.floating) or dtype in INT_SCALE:
         return
     raise LightFieldError(
         f"{where}: array of {dtype}; expected uint8 or uint16 (scaled by 255 or 65535) or floating-point linear "

@@ -27,6 +27,7 @@ import numpy as np
 from .color import srgb_to_linear
 from .exceptions import LenticadError, LightFieldError, ParameterError
 from .executors import TreePeak, peak_rss_mb
+from .kinds import ImageSurfaceKind, LensModel
 from .layout import Layout, Sampling
 from .lightfield import (
     IMAGE_SUFFIXES,
@@ -57,6 +58,9 @@ from .solver.distribution import (
     width_tables,
 )
 from .solver.optics_model import check_viewer_model, viewing_for, viewing_record
+
+#: The lenses a streaming solve charges (its transfer tables are built for these alone): lens model, image surface
+STREAMING_LENSES = (LensModel.aspheric.value, ImageSurfaceKind.planar.value)
 
 
 @dataclass
@@ -343,7 +347,7 @@ def optimize_streaming(
 
             black = typical_black_mm(profile)
             every = set(cands) | set(regular)
-            transfer = with_crossing(transfer, profile, U, black, "aspheric", "planar", neighbour_widths=every)
+            transfer = with_crossing(transfer, profile, U, black, *STREAMING_LENSES, neighbour_widths=every)
     check_viewer_model(error_model, viewer_distance_mm if viewing_zone_mm is None else viewing_zone_mm, viewer_path_mm)
     viewing = None
     if transfer is not None:

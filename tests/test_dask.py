@@ -83,7 +83,7 @@ def die_midway_once(marker: str, func, job):
     """Kill the worker of the first export task after it has left half-written files behind."""
     if not Path(marker).exists():
         Path(marker).touch()
-        out = Path(job["out_dir"])
+        out = Path(job.out_dir)
         (out / "print_t00.3mf").write_bytes(b"half a file")
         (out / "print_t00_clear.tmp.step").write_bytes(b"ISO-10303-21;\nHEADER;")
         os._exit(1)

@@ -14,7 +14,6 @@ boxes, triangle counts, tolerances). Strips are built and written in parallel pr
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Callable
@@ -25,12 +24,11 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ManufacturingError, ParameterError
-from ..kinds import StepWriter
-from ..kinds import names as kind_names
 from ..layout import NO_LENS_WIDTH, Layout
 from ..solver.lenses import lens_designs
 from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry
 from .manifest import print_manifest, write_manifest
+from .options import ExportOptions, ExportRun, split_export_keywords
 from .scad import write_inspect_scad
 from .tasks import export_fingerprint, merge_strip_parts, plan_tasks, run_tasks
 from .tiles import Strip, plan_strips
@@ -51,24 +49,23 @@ class Fabrication:
 def prepare(
     layout: Layout,
     profile,
+    options: ExportOptions | None = None,
     *,
-    model: str = "aspheric",
-    image_surface: str = "planar",
-    gray: str = "color2gray",
-    max_black_mm: float | None = None,
-    tiling: bool = True,
-    rotation=None,
     progress: Callable[[int, int], None] | None = None,
-    black_lift: float = 0.0,
+    **fields: Any,
 ) -> Fabrication:
     """Check that the profile can make the layout, then compute gray, thickness, designs, geometry, strips.
 
     Raises a clear error before any geometry is built when a lens is narrower than the printer's
     minimum, black would be thicker than allowed, or the print does not fit the tray. With
     ``rotation`` (a :class:`~lenticad.solver.lenses.LensRotation`) every lens is designed for its
-    tilt towards the viewer; ``progress(done, total)`` follows those designs.
+    tilt towards the viewer; ``progress(done, total)`` follows those designs. ``fields`` name fields of
+    :class:`~lenticad.cad.options.ExportOptions` (``gray="luminance"``) applied to ``options``.
     """
     from ..fabricate.gray import GRAY_METHODS, print_thickness_mm
+
+    options, _ = split_export_keywords(options, None, fields)
+    gray, tiling, max_black_mm = options.gray, options.tiling, options.max_black_mm
 
     s = layout.sampling
     if s.pixel_pitch_mm is not None and abs(s.pixel_pitch_mm - profile.pixel_pitch_mm) > 1e-12:
@@ -112,36 +109,19 @@ def prepare(
     if gray not in GRAY_METHODS:
         raise ParameterError(f"`gray`: expected one of {', '.join(GRAY_METHODS)}, got {gray!r}")
     g, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max)
-    designs = lens_designs(layout, profile, model=model, image_surface=image_surface)
+    designs = lens_designs(layout, profile, model=options.model, image_surface=options.image_surface)
     geom = build_geometry(
         layout,
         designs,
         t,
         profile,
         max_black_mm=report.max_thickness_mm,
-        rotation=rotation,
+        rotation=options.rotation,
         progress=progress,
-        black_lift=check_black_lift(black_lift),
+        black_lift=options.black_lift,
     )
     strips = plan_strips(geom, profile, tiling=tiling)
     return Fabrication(geom, strips, designs, t, report, g)
-
-
-def check_black_lift(black_lift) -> float:
-    """``black_lift`` as a float in [0, 1], or a one-line :class:`ParameterError` naming it."""
-    try:
-        f = float(black_lift)
-    except (TypeError, ValueError):
-        f = math.nan
-    if not 0.0 <= f <= 1.0:  # also NaN
-        raise ParameterError(
-            f"`black_lift`: expected the part of each lens pixel's black raised into the lens body, 0 to 1, "
-            f"got {black_lift!r}"
-        )
-    return f
-
-
-MIN_TOLERANCE_PER_LAYER = 5e-4
 
 
 def check_mesh_size(fab: Fabrication, tolerance_mm: float, jobs: int | None, memory_gb: float | None) -> int:
@@ -168,65 +148,24 @@ def check_mesh_size(fab: Fabrication, tolerance_mm: float, jobs: int | None, mem
     return triangles
 
 
-def check_export_options(profile, name: str, tolerance_mm: float, jobs, step_writer: str, pcurves: bool) -> str:
-    """Refuse a bad file stem, tolerance, job count or STEP writer in one line naming it; returns the STEP
-    writer that will write (``occt`` with ``pcurves``: parametric curves come from OCCT's translator)."""
-    if not (math.isfinite(tolerance_mm) and tolerance_mm > 0):
-        raise ParameterError(f"`tolerance_mm`: expected a positive chordal tolerance, got {tolerance_mm}")
-    floor = profile.layer_mm * MIN_TOLERANCE_PER_LAYER
-    if tolerance_mm < floor:
-        raise ParameterError(
-            f"`tolerance_mm`: {tolerance_mm:g} mm is finer than any printer resolves (below {floor:g} mm, a "
-            f"{1 / MIN_TOLERANCE_PER_LAYER:g}th of the {profile.layer_mm:g} mm layer); the default is 0.001 mm"
-        )
-    from ..output import check_name
-
-    check_name(name)
-    if jobs is not None and not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
-        raise ParameterError(f"`jobs`: expected a whole number of worker processes >= 1, got {jobs!r}")
-    if step_writer not in kind_names(StepWriter):
-        raise ParameterError(f"`step_writer`: expected one of {', '.join(kind_names(StepWriter))}, got {step_writer!r}")
-    return "occt" if pcurves else step_writer
-
-
 def export_print(
     layout: Layout,
     profile,
     out_dir: str | Path,
+    options: ExportOptions | None = None,
+    run: ExportRun | None = None,
     *,
-    name: str = "print",
-    tolerance_mm: float = 1e-3,
-    pcurves: bool = False,
-    step: bool = True,
-    step_compress: bool = False,
-    step_writer: str = "lenticad",
-    assembly: bool = False,
-    jobs: int | None = None,
-    model: str = "aspheric",
-    image_surface: str = "planar",
-    gray: str = "color2gray",
-    max_black_mm: float | None = None,
-    tiling: bool = True,
-    progress: Callable[[int, int], None] | None = None,
-    map_tasks: Callable | None = None,
-    resume: bool = False,
-    rotation=None,
-    design_progress: Callable[[int, int], None] | None = None,
-    assembly_colours: bool = False,
-    tiles: set[int] | None = None,
-    memory_gb: float | None = None,
-    black_lift: float = 0.0,
-    layout_files: bool = False,
     backlight: np.ndarray | None = None,
-    backlight_fit: str = "per-lens",
+    **fields: Any,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
 
-    Parameters
-    ----------
-    layout : Layout
-    profile : PrintProfile
-    out_dir : str or Path
+    What is built comes from ``options`` (:class:`~lenticad.cad.options.ExportOptions`), how the export runs
+    from ``run`` (:class:`~lenticad.cad.options.ExportRun`); ``fields`` naming fields of either are applied on
+    top (``export_print(layout, profile, out, tolerance_mm=0.002, jobs=2)``), and an unknown one is refused.
+
+    Options
+    -------
     name : str
         File name stem (``<name>_tNN_clear.step`` ...).
     tolerance_mm : float
@@ -239,8 +178,6 @@ def export_print(
         Who writes the per-material STEP files: lenticad's direct writer (:mod:`lenticad.cad.step`,
         the default) or OCCT's translator from the built solids (the same solids, about twice the
         size and several times the time; always used with ``pcurves``).
-    jobs : int, optional
-        Parallel processes (default: one per core).
     model, image_surface : str
         Lens model and image surface to build.
     gray : "color2gray", "luminance" or "value"
@@ -252,10 +189,6 @@ def export_print(
         as the body has room (0: the column hangs below the image surface, the paper's print; see
         :func:`lenticad.cad.geometry.scanline_faces`). A lifted column is shorter below the image surface, so
         fewer rays on their way to the backlight cross it (``benchmarks/bench_trace_gain.py``).
-    backlight : ndarray (rows, columns, 3), optional
-        The colour backlight to write (linear RGB under each physical pixel column), made by ``backlight_fit``
-        (:class:`~lenticad.kinds.BacklightFit`; ``"traced"``: :func:`lenticad.simulate.backlight_fit.traced_backlight`,
-        which the CLI passes); the paper's per-lens colours if None.
     backlight_fit : str
         How ``backlight`` was made, for the manifest.
     layout_files : bool
@@ -263,95 +196,64 @@ def export_print(
         solved again for the lenses built here (``export --resolve``), so the print's pixels are on record.
     tiling : bool
         Split a print longer than a strip (or wider than the tray) into tiles.
-    progress, design_progress : callable(done, total), optional
-        Told after each tile / each rotated design.
     rotation : LensRotation, optional
         Turn the lenses towards a viewer.
     assembly_colours : bool
         Colour the assembly's parts (not byte-reproducible; see :func:`lenticad.cad.step_occt.write_step_assembly`).
 
-    ``map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
-    processes; see :mod:`lenticad.executors` for dask.distributed). With ``resume``, tasks that an
+    Parameters
+    ----------
+    backlight : ndarray (rows, columns, 3), optional
+        The colour backlight to write (linear RGB under each physical pixel column), made by ``backlight_fit``
+        (:class:`~lenticad.kinds.BacklightFit`; ``"traced"``: :func:`lenticad.simulate.backlight_fit.traced_backlight`,
+        which the CLI passes); the paper's per-lens colours if None.
+
+    ``run.map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
+    processes; see :mod:`lenticad.executors` for dask.distributed). With ``run.resume``, tasks that an
     interrupted export into the same folder finished (recorded in ``.parts/``) are not run again.
-    ``tiles`` exports only those tiles (strip indices; the manifest says the export is partial): a
+    ``run.tiles`` exports only those tiles (strip indices; the manifest says the export is partial): a
     way to share one print's tiles between machines, or to check a few before the whole run.
-    ``memory_gb`` bounds the meshing's estimated memory (default: what is available now); an export that would
-    not fit, or a ``tolerance_mm`` finer than a printer resolves, is refused before any mesh is built.
+    ``run.memory_gb`` bounds the meshing's estimated memory (default: what is available now); an export that
+    would not fit, or a ``tolerance_mm`` finer than a printer resolves, is refused before any mesh is built.
     """
-    step_writer = check_export_options(profile, name, tolerance_mm, jobs, step_writer, pcurves)
+    options, run = split_export_keywords(options, run, fields)
+    options.check_for(profile)
     t_start = time.perf_counter()
-    fab = prepare(
-        layout,
-        profile,
-        model=model,
-        image_surface=image_surface,
-        gray=gray,
-        max_black_mm=max_black_mm,
-        tiling=tiling,
-        rotation=rotation,
-        progress=design_progress,
-        black_lift=black_lift,
-    )
+    fab = prepare(layout, profile, options, progress=run.design_progress)
     prepare_s = time.perf_counter() - t_start
     all_strips = fab.strips
-    if tiles is not None:
-        unknown = sorted(set(tiles) - {s.index for s in all_strips})
+    if run.tiles is not None:
+        unknown = sorted(set(run.tiles) - {s.index for s in all_strips})
         if unknown:
             raise ParameterError(f"`tiles`: the print has tiles 0..{len(all_strips) - 1}, not {unknown}")
-        fab.strips = [s for s in all_strips if s.index in tiles]
-    check_mesh_size(fab, tolerance_mm, jobs, memory_gb)
+        fab.strips = [s for s in all_strips if s.index in run.tiles]
+    check_mesh_size(fab, options.tolerance_mm, run.jobs, run.memory_gb)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
-    options = dict(
-        name=name,
-        tolerance_mm=tolerance_mm,
-        pcurves=pcurves,
-        step=step,
-        step_compress=step_compress,
-        step_writer=step_writer,
-        assembly=assembly,
-        assembly_colours=assembly_colours,
-        model=model,
-        image_surface=image_surface,
-        gray=gray,
-        max_black_mm=max_black_mm,
-        tiling=tiling,
-        rotation=None if rotation is None else [rotation.viewer_distance_mm, rotation.step_deg],
-        **({"black_lift": float(black_lift)} if black_lift else {}),
-    )
-    fingerprint = export_fingerprint(layout, profile, options)
+    fingerprint = export_fingerprint(layout, profile, options.record())
     tasks = plan_tasks(fab, out, names, options, fingerprint)
-    results = run_tasks(tasks, map_tasks, jobs, fingerprint if resume else None, profile, gray, progress)
-    parts = 1 + int(bool(step))
-    entries = []
-    for k, strip in enumerate(fab.strips):  # tasks were made strip by strip, parts in order
-        entries.append(merge_strip_parts(strip, [results[k * parts + j] for j in range(parts)]))
+    results = run_tasks(tasks, run, fingerprint, profile, options.gray)
+    entries = [
+        merge_strip_parts(strip, [r for t, r in zip(tasks, results, strict=True) if t.strip is strip])
+        for strip in fab.strips
+    ]
     from ..fabricate.backlight import write_backlight
 
     backlight_files = write_backlight(layout, out, image=backlight)
     scad = write_inspect_scad(out, entries, fab.geometry, profile)
     printed_layout = []
-    if layout_files:  # the layout printed here is not the one given on the command line (export --resolve)
+    if options.layout_files:  # the layout printed here is not the one given on the command line (export --resolve)
         from ..layout import save_layout
 
         save_layout(layout, out)
         printed_layout = [out / "layout.json", out / "layout.npz"]
-    manifest = print_manifest(
-        layout,
-        profile,
-        fab,
-        all_strips,
-        entries,
-        {**options, "rotation": rotation},
-        [*backlight_files, scad, *printed_layout],
-        backlight_fit,
-    )
+    record = {**options.record(), "rotation": options.rotation}
+    files = [*backlight_files, scad, *printed_layout]
+    manifest = print_manifest(layout, profile, fab, all_strips, entries, record, files, options.backlight_fit)
     write_manifest(out, manifest)
     # what this run measured: returned (and printed by the CLI), not written, so every file is reproducible
     manifest["wall_time_s"] = time.perf_counter() - t_start
     manifest["prepare_s"] = prepare_s
-    manifest["largest_task_process_peak_rss_mb"] = (
-        max(r.get("peak_rss_mb", 0.0) for r in results.values()) if results else 0.0
-    )
+    manifest["largest_task_process_peak_rss_mb"] = max((r.get("peak_rss_mb", 0.0) for r in results), default=0.0)
     return manifest

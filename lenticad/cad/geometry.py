@@ -389,18 +389,12 @@ def _image_tops_exact(design: LensDesign | None, pitch: float, count: int, z_top
         z = np.full(count, z_top - skin)
         return z, z.copy()
     img = design.image
-    if img.kind == "planar":
-        z = np.full(count, z_top - img.params[0])
-        return z, z.copy()
-    if img.kind == "patches":
-        z = z_top - np.asarray(img.params)
-        return z, z.copy()
-    if img.kind == "facets":
-        z = z_top - np.asarray(img.params)
-        return z[:-1], z[1:]
-    raise ParameterError(
-        f"image surface {img.kind!r}: the CAD export supports planar, patches and facets image surfaces"
-    )
+    if not img.type.printable:
+        raise ParameterError(
+            f"image surface {img.kind!r}: the CAD export supports planar, patches and facets image surfaces"
+        )
+    left, right = img.type.pixel_edge_depths(img.params, count)
+    return z_top - left, z_top - right
 
 
 def _terrain(xs: np.ndarray, left: np.ndarray, right: np.ndarray) -> list[tuple[float, float]]:
@@ -619,7 +613,7 @@ def build_geometry(
     z_top = float(np.round((base + deepest + t_max) / GRID_MM) * GRID_MM)
     vertex = None
     if align == "image":
-        if any(d.image.kind != "planar" for d in used):
+        if any(d.image.type.shaped for d in used):
             raise ParameterError("align 'image': aligned image planes need planar image surfaces")
         vertex = VertexHeights(z_top, "image", z_top - deepest, skin)
     rims = [(z_top if vertex is None else vertex(d)) - d.sag_mm for d in used]

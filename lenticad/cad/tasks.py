@@ -6,8 +6,9 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from .geometry import BLACK, CLEAR, PrintGeometry, margin_boxes
 from .step_occt import compress_step, write_step_assembly, write_step_plain
 from .threemf import write_3mf
 from .tiles import Strip
+
+if TYPE_CHECKING:
+    from .options import ExportOptions, ExportRun
 
 
 def file_sha256(path: Path) -> str:
@@ -32,26 +36,62 @@ def _bbox(verts: np.ndarray) -> list[list[float]]:
     return [verts.min(axis=0).tolist(), verts.max(axis=0).tolist()] if len(verts) else [[0, 0, 0], [0, 0, 0]]
 
 
-def export_part(job: dict) -> dict:
-    """One task of a strip (runs in a worker process): ``part`` is ``mesh`` (3MF and STLs) or
+@dataclass(frozen=True)
+class PartTask:
+    """One task of an export, the payload a worker process gets.
+
+    Attributes
+    ----------
+    geometry : PrintGeometry
+        The print's geometry cut to the strip's scanlines.
+    strip : Strip
+        The strip (tile) the task writes files of.
+    part : "mesh" or "step"
+        The meshes with the 3MF and STL files, or both materials' STEP files and the assembly.
+    out_dir : str
+        The folder the files go to.
+    names : dict of str to str
+        The resins' names by material (``clear``, ``black``).
+    options : ExportOptions
+        What the export builds (tolerance, STEP writer, assembly ...).
+    fingerprint : str or None
+        The export's fingerprint, recorded with the task's result (a resumed export checks it).
+    index : int
+        The task's place in the export's plan (executors may return results in any order).
+    """
+
+    geometry: PrintGeometry
+    strip: Strip
+    part: str
+    out_dir: str
+    names: dict[str, str]
+    options: ExportOptions
+    fingerprint: str | None
+    index: int
+
+    @property
+    def stem(self) -> str:
+        """The file-name stem of the task's strip: ``<name>_tNN``."""
+        return f"{self.options.name}_t{self.strip.index:02d}"
+
+
+def export_part(task: PartTask) -> dict:
+    """One task of a strip (runs in a worker process): ``task.part`` is ``mesh`` (3MF and STLs) or
     ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
     from .brep import strip_solids
     from .mesh import strip_meshes
     from .step import write_steps_direct
     from .sweep import mesh_volume
 
-    geom: PrintGeometry = job["geometry"]
-    strip: Strip = job["strip"]
-    part = job["part"]
-    out = Path(job["out_dir"])
-    stem = f"{job['name']}_t{strip.index:02d}"
-    names = job["names"]
+    geom, strip, part, names, options = task.geometry, task.strip, task.part, task.names, task.options
+    out = Path(task.out_dir)
+    stem = task.stem
     boxes = margin_boxes(geom, strip)
     files: dict[str, Path] = {}
     result: dict[str, Any] = {"timings_s": {}}
     t0 = time.perf_counter()
     if part == "mesh":
-        mesh = strip_meshes(geom, strip, boxes, job["tolerance_mm"], whole=True)
+        mesh = strip_meshes(geom, strip, boxes, options.tolerance_mm, whole=True)
         arrays = mesh.arrays
         assert arrays is not None  # strip_meshes fills them
         result["timings_s"]["mesh_s"] = time.perf_counter() - t0
@@ -81,9 +121,9 @@ def export_part(job: dict) -> dict:
         if mesh.fallback_reasons:
             result["mesher_fallback"] = mesh.fallback_reasons  # per boolean mesh, why the sweep did not close
     else:  # "step": both materials' STEP files, then the assembly
-        occt = job.get("step_writer", "lenticad") == "occt"
+        occt = options.writer == "occt"
         solids: dict = {}
-        if occt or job["assembly"]:  # OCCT's translators need the solids built (once for all three files)
+        if occt or options.assembly:  # OCCT's translators need the solids built (once for all three files)
             solids = strip_solids(geom, strip, boxes)
             result["timings_s"]["brep_s"] = time.perf_counter() - t0
             t0 = time.perf_counter()
@@ -92,25 +132,25 @@ def export_part(job: dict) -> dict:
             files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
         if occt:
             for mat in (CLEAR, BLACK):
-                write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=job["pcurves"])
+                write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=options.pcurves)
                 volumes[mat] = float(sum(x.volume for x in solids[mat]))
         else:  # both files in one pass over the cross-sections
             volumes = write_steps_direct({mat: files[f"step_{mat}"] for mat in (CLEAR, BLACK)}, geom, strip, boxes)
         for mat in (CLEAR, BLACK):
-            if job.get("step_compress"):
+            if options.step_compress:
                 files[f"step_{mat}"] = compress_step(files[f"step_{mat}"])
         result["step_volume_mm3"] = volumes
-        if job["assembly"]:
+        if options.assembly:
             files["step_assembly"] = out / f"{stem}_assembly.step"
             write_step_assembly(
                 files["step_assembly"],
                 solids,
                 names,
                 stem,
-                pcurves=job["pcurves"],
-                colours=job.get("assembly_colours", False),
+                pcurves=options.pcurves,
+                colours=options.assembly_colours,
             )
-            if job.get("step_compress"):
+            if options.step_compress:
                 files["step_assembly"] = compress_step(files["step_assembly"])
         result["timings_s"]["step_s"] = time.perf_counter() - t0
     result["files"] = {
@@ -120,14 +160,14 @@ def export_part(job: dict) -> dict:
 
     result["peak_rss_mb"] = peak_rss_mb()  # of the process that ran it
     # the record that this task is done (written last, atomically): a resumed export skips it
-    result["fingerprint"] = job.get("fingerprint")
+    result["fingerprint"] = task.fingerprint
     done = out / ".parts" / f"{stem}_{part}.json"
     done.parent.mkdir(exist_ok=True)
     atomic_write_bytes(done, json.dumps(result).encode("utf-8"))
     return result
 
 
-def warm_meshing_meanwhile(map_tasks, todo: list[dict], profile, gray: str):
+def warm_meshing_meanwhile(map_tasks, todo: list[PartTask], profile, gray: str):
     """On a cold start, compile the meshing kernels here (a thread of this process) while the local workers
     write the STEP files, which need none: the workers then load them from numba's cache when they reach their
     mesh tasks, instead of each compiling them at once (on the train-scale print, two workers compiled for
@@ -135,9 +175,9 @@ def warm_meshing_meanwhile(map_tasks, todo: list[dict], profile, gray: str):
     another executor, no STEP task first)."""
     from ..executors import ProcessPool
 
-    if not (isinstance(map_tasks, ProcessPool) and map_tasks.workers > 1 and todo and todo[0]["part"] == "step"):
+    if not (isinstance(map_tasks, ProcessPool) and map_tasks.workers > 1 and todo and todo[0].part == "step"):
         return None
-    if not any(t["part"] == "mesh" for t in todo):
+    if not any(t.part == "mesh" for t in todo):
         return None
     from .warmup import meshing_kernels_cached, warm_up_meshing
 
@@ -203,9 +243,9 @@ def finished_part(out: Path, name: str, strip_index: int, part: str, fingerprint
     return result
 
 
-def indexed_export_part(job: dict) -> tuple[int, dict]:
+def indexed_export_part(task: PartTask) -> tuple[int, dict]:
     """:func:`export_part` tagged with the task's index (executors may return results in any order)."""
-    return job["_index"], export_part(job)
+    return task.index, export_part(task)
 
 
 def merge_strip_parts(strip: Strip, pieces: list[dict]) -> dict:
@@ -244,60 +284,46 @@ def merge_strip_parts(strip: Strip, pieces: list[dict]) -> dict:
     return entry
 
 
-#: The export options every task carries (the rest shape the geometry, built before the tasks).
-TASK_OPTIONS = (
-    "name",
-    "tolerance_mm",
-    "pcurves",
-    "step",
-    "step_compress",
-    "step_writer",
-    "assembly",
-    "assembly_colours",
-)
-
-
-def plan_tasks(fab, out: Path, names: dict[str, str], options: dict, fingerprint: str) -> list[dict[str, Any]]:
+def plan_tasks(fab, out: Path, names: dict[str, str], options: ExportOptions, fingerprint: str) -> list[PartTask]:
     """The tasks of an export: per strip of ``fab`` (a :class:`~lenticad.cad.export.Fabrication`) the meshes
-    and, with ``options["step"]``, the STEP files (whose B-rep is built once for all three), so two cores stay
-    busy on one strip too; each task gets only its strip's scanlines. Each carries its ``_index``."""
+    and, with ``options.step``, the STEP files (whose B-rep is built once for all three), so two cores stay
+    busy on one strip too; each task gets only its strip's scanlines."""
     from dataclasses import replace
 
     from .geometry import DIRECT_STEP_CHUNK
 
-    base = dict(out_dir=str(out), names=names, fingerprint=fingerprint, **{k: options[k] for k in TASK_OPTIONS})
-    parts = ["mesh"] + (["step"] if options["step"] else [])
-    tasks: list[dict[str, Any]] = []
+    parts = ["mesh"] + (["step"] if options.step else [])
+    tasks: list[PartTask] = []
     for strip in fab.strips:
         sub = fab.geometry.for_strip(strip)
         for part in parts:
             geom = sub
-            if part == "step" and options["step_writer"] == "lenticad":
+            if part == "step" and options.writer == "lenticad":
                 geom = replace(sub, source=replace(sub.source, lower_chunk_px=DIRECT_STEP_CHUNK))
-            tasks.append({**base, "geometry": geom, "strip": strip, "part": part, "_index": len(tasks)})
+            tasks.append(PartTask(geom, strip, part, str(out), names, options, fingerprint, len(tasks)))
     return tasks
 
 
-def run_tasks(
-    tasks: list[dict], map_tasks, jobs: int | None, resume: str | None, profile, gray: str, progress
-) -> dict[int, dict]:
-    """Every task's result by its index, the STEP tasks (the longest) first, by ``map_tasks`` (default: a local
-    pool of ``jobs`` processes). ``resume``: the export's fingerprint, whose finished tasks' records are taken
-    instead of running them again (:func:`finished_part`); ``profile`` and ``gray`` warm the meshing kernels up
-    meanwhile (:func:`warm_meshing_meanwhile`). ``progress(done, total)`` after each task."""
+def run_tasks(tasks: list[PartTask], run: ExportRun, fingerprint: str, profile, gray: str) -> list[dict]:
+    """Every task's result, in the tasks' order, the STEP tasks (the longest) run first by ``run.map_tasks``
+    (default: a local pool of ``run.jobs`` processes). With ``run.resume`` the tasks an earlier export with this
+    ``fingerprint`` finished are taken from their records instead of running again (:func:`finished_part`);
+    ``profile`` and ``gray`` warm the meshing kernels up meanwhile (:func:`warm_meshing_meanwhile`).
+    ``run.progress(done, total)`` after each task."""
     import os
 
-    order = sorted(range(len(tasks)), key=lambda i: tasks[i]["part"] != "step")  # longest first
+    order = sorted(range(len(tasks)), key=lambda i: tasks[i].part != "step")  # longest first
+    map_tasks = run.map_tasks
     if map_tasks is None:
         from ..executors import ProcessPool, in_process
 
-        jobs = max(1, min(len(tasks), jobs or os.cpu_count() or 1))
+        jobs = max(1, min(len(tasks), run.jobs or os.cpu_count() or 1))
         map_tasks = in_process if jobs == 1 else ProcessPool(jobs, share_cores=True)
     results: dict[int, dict] = {}
-    if resume is not None:
+    if run.resume:
         for i in order:
             t = tasks[i]
-            prior = finished_part(Path(t["out_dir"]), t["name"], t["strip"].index, t["part"], resume)
+            prior = finished_part(Path(t.out_dir), t.options.name, t.strip.index, t.part, fingerprint)
             if prior is not None:
                 results[i] = prior
     todo = [tasks[i] for i in order if i not in results]
@@ -305,9 +331,9 @@ def run_tasks(
     try:
         for done, (i, result) in enumerate(map_tasks(indexed_export_part, todo), start=len(results) + 1):
             results[i] = result
-            if progress:
-                progress(done, len(tasks))
+            if run.progress:
+                run.progress(done, len(tasks))
     finally:
         if warming is not None:
             warming.join()
-    return results
+    return [results[i] for i in range(len(tasks))]

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from ..cad.options import ExportOptions
 from ..exceptions import ParameterError
 from ..output import check_output_folder, staged_output
 from .export import _export
@@ -37,22 +38,7 @@ def calibrate_cmd(
     layout = calibration_layout(prof, steps=steps)
     guide, csv_lines = calibration_guide(prof, layout)
     check_output_folder(out, command="calibrate")
-    _export(
-        layout,
-        prof,
-        out,
-        "calibration",
-        1e-3,
-        False,
-        False,
-        None,
-        "aspheric",
-        "planar",
-        "luminance",
-        None,
-        True,
-        command="export",
-    )
+    _export(layout, prof, out, ExportOptions(name="calibration", gray="luminance"), command="export")
     with staged_output(out, "calibrate") as tmp:
         save_layout(layout, tmp)
         (tmp / "calibration.json").write_text(json.dumps(guide, indent=1) + "\n", encoding="utf-8")

@@ -11,7 +11,7 @@ import typer
 from rich.table import Table
 
 from ..exceptions import ParameterError
-from ..output import check_name, check_output_folder, staged_output
+from ..output import check_output_folder, staged_output
 from .layouts import _layout_source, _profile_for, _read_as_solved
 from .options import (
     AssemblyOpt,
@@ -49,43 +49,20 @@ from .ui import (
 )
 
 
-def _export(
-    layout,
-    prof,
-    out: Path,
-    name: str,
-    tolerance_mm: float,
-    pcurves: bool,
-    assembly: bool,
-    jobs: int | None,
-    model: str,
-    image_surface: str,
-    gray: str,
-    max_black_mm: float | None,
-    tiling: bool,
-    map_tasks=None,
-    resume: bool = False,
-    rotation=None,
-    assembly_colours: bool = False,
-    tiles=None,
-    step: bool = True,
-    step_compress: bool = False,
-    step_writer: str = "lenticad",
-    command: str | None = None,
-    inputs=(),
-    memory_gb: float | None = None,
-    black_lift: float = 0.0,
-    layout_files: bool = False,
-    backlight_fit: str = "traced",
-) -> dict:
+def _export(layout, prof, out: Path, options, run=None, *, command: str | None = None, inputs=()) -> dict:
+    """Export ``layout`` into ``out`` (staged; ``run.resume``: in place) with ``options`` (an
+    :class:`~lenticad.cad.options.ExportOptions`) and ``run`` (an :class:`~lenticad.cad.options.ExportRun`, whose
+    progress this fills in), showing progress bars and the strips' table; returns the manifest."""
     import warnings
+    from dataclasses import replace
 
     from rich.progress import Progress
 
     from ..cad.export import export_print
+    from ..cad.options import ExportRun
 
-    check_name(name)  # before anything is staged: a stem with a path separator would leave -o
-    model, image_surface, gray = _v(model), _v(image_surface), _v(gray)
+    run = ExportRun() if run is None else run
+    resume, rotation, name = run.resume, options.rotation, options.name
     previous = _manifest_files(out)  # what an earlier export into -o wrote (never a user's own file)
     staging = _resume_into(out, command) if resume else staged_output(out, command, inputs)
     with (
@@ -98,7 +75,7 @@ def _export(
         lens_task = bar.add_task("designing rotated lenses", total=None, visible=rotation is not None)
         task = bar.add_task("exporting strips", total=None)
         backlight = None
-        if layout.sampling.channels == 3 and backlight_fit == BacklightChoice.traced:
+        if layout.sampling.channels == 3 and options.backlight_fit == BacklightChoice.traced:
             from ..simulate.backlight_fit import traced_backlight
             from ..solver.lenses import lens_designs
 
@@ -107,10 +84,10 @@ def _export(
             backlight = traced_backlight(
                 layout,
                 prof,
-                lens_designs(layout, prof, model=model, image_surface=image_surface),
-                gray=gray,
+                lens_designs(layout, prof, model=options.model, image_surface=options.image_surface),
+                gray=options.gray,
                 rotation=rotation,
-                black_lift=black_lift,
+                black_lift=options.black_lift,
                 progress=lambda done, total: (
                     bar.update(fit_task, completed=done, total=total),
                     fit_tick and fit_tick(done, total),
@@ -122,36 +99,14 @@ def _export(
             if beat
             else None
         )
-        manifest = export_print(
-            layout,
-            prof,
-            tmp,
-            name=name,
-            tolerance_mm=tolerance_mm,
-            pcurves=pcurves,
-            assembly=assembly,
-            jobs=jobs,
-            model=model,
-            image_surface=image_surface,
-            gray=gray,
-            max_black_mm=max_black_mm,
-            tiling=tiling,
+        if layout.sampling.channels != 3:
+            options = replace(options, backlight_fit="none (a gray layout: white)")
+        run = replace(
+            run,
             progress=lambda done, total: (bar.update(task, completed=done, total=total), tick and tick(done, total)),
-            map_tasks=map_tasks,
-            resume=resume,
-            rotation=rotation,
             design_progress=lambda done, total: bar.update(lens_task, completed=done, total=total),
-            assembly_colours=assembly_colours,
-            tiles=tiles,
-            step=step,
-            step_compress=step_compress,
-            step_writer=step_writer,
-            memory_gb=memory_gb,
-            black_lift=black_lift,
-            layout_files=layout_files,
-            backlight=backlight,
-            backlight_fit=_v(backlight_fit) if layout.sampling.channels == 3 else "none (a gray layout: white)",
         )
+        manifest = export_print(layout, prof, tmp, options, run, backlight=backlight)
     for w in caught:
         console.print(f"lenticad: warning: {for_user(w.message)}", markup=False, highlight=False)
     stale = sorted(previous - _manifest_files(out))
@@ -274,6 +229,13 @@ def _tile_set(spec: str | None) -> set[int] | None:
     return out
 
 
+def _buildable(image_surface: str | None) -> bool:
+    """False for an image surface the CAD export never builds (its own refusal then says so); True otherwise."""
+    from ..optics.image_surfaces import image_surface_kind
+
+    return image_surface is None or image_surface_kind(image_surface).printable
+
+
 def _solved_lenses(layout, layout_path: Path, model, image_surface) -> tuple[str, str]:
     """The lens model and image surface to build: the layout's own (what its pixels were solved for); a
     ``--model`` / ``--image-surface`` naming other lenses is a mistake (the printed view would not be the
@@ -284,7 +246,7 @@ def _solved_lenses(layout, layout_path: Path, model, image_surface) -> tuple[str
         ("--image-surface", image_surface, layout.image_surface),
     ):
         asked = solved if asked is None else _v(asked)
-        if asked != solved and asked != "curve":  # curve: the export's own refusal says it is never built
+        if asked != solved and _buildable(asked if flag == "--image-surface" else None):
             raise ParameterError(
                 f"{flag} {asked}: {layout_path} was solved for {layout.lens_model} lenses on a "
                 f"{layout.image_surface} image surface, and its pixels are right for those only; solve again with "
@@ -369,6 +331,9 @@ def export_cmd(
     as_json: bool = JsonOpt,
 ) -> None:
     """Write STEP per material (--assembly: both as parts), 3MF, STL, inspect.scad, backlight, manifest.json."""
+    from dataclasses import replace
+
+    from ..cad.options import ExportOptions, ExportRun
     from ..layout import load_layout
     from ..solver.lenses import LensRotation
 
@@ -381,38 +346,32 @@ def export_cmd(
     resolved = False
     if lightfield is not None and not resolve:
         raise ParameterError("--lightfield: the input is read only to solve the layout again; give --resolve too")
-    if resolve and _v(image_surface) != "curve":  # curve: the export's own refusal says it is never built
+    if resolve and _buildable(_v(image_surface)):
         layout, resolved = _resolved(layout, layout_path, lightfield, prof, model, image_surface)
     model, image_surface = _solved_lenses(layout, layout_path, model, image_surface)
+    options = ExportOptions(
+        name=name,
+        tolerance_mm=tolerance_mm,
+        pcurves=pcurves,
+        step=step,
+        step_compress=step_compress,
+        step_writer=_v(step_writer),
+        assembly=assembly,
+        assembly_colours=assembly_colours,
+        model=model,
+        image_surface=image_surface,
+        gray=_v(gray),
+        max_black_mm=max_black_mm,
+        tiling=tiling,
+        rotation=rotation,
+        black_lift=black_lift,
+        layout_files=resolved,
+        backlight_fit=_v(backlight),
+    )
+    run = ExportRun(jobs=jobs, resume=resume, tiles=_tile_set(tiles), memory_gb=memory_gb)
     with _executor(dask) as map_tasks:
         manifest = _export(
-            layout,
-            prof,
-            out,
-            name,
-            tolerance_mm,
-            pcurves,
-            assembly,
-            jobs,
-            model,
-            image_surface,
-            gray,
-            max_black_mm,
-            tiling,
-            map_tasks,
-            resume,
-            rotation,
-            assembly_colours,
-            _tile_set(tiles),
-            step,
-            step_compress,
-            _v(step_writer),
-            command="export",
-            inputs=[layout_path],
-            memory_gb=memory_gb,
-            black_lift=black_lift,
-            layout_files=resolved,
-            backlight_fit=_v(backlight),
+            layout, prof, out, options, replace(run, map_tasks=map_tasks), command="export", inputs=[layout_path]
         )
     console.print(f"wrote print files into {out}")
     if as_json:

@@ -226,11 +226,11 @@ def optimize_cmd(
         raise ParameterError("--dask: give --block-rows or --memory-gb too (the blocks are the tasks the cluster runs)")
     if block_rows is not None or memory_gb is not None:
         from ..profiles import load_profile
-        from ..streaming import optimize_streaming
+        from ..streaming import STREAMING_LENSES, optimize_streaming
 
         if regular_px is not None:
             raise ParameterError("--regular-px: solved in memory; leave out --block-rows/--memory-gb")
-        if (_v(model), _v(image_surface)) != ("aspheric", "planar"):
+        if (_v(model), _v(image_surface)) != STREAMING_LENSES:
             raise ParameterError(
                 "--model/--image-surface: streaming solves for aspheric lenses on a planar image surface; "
                 "leave out --block-rows/--memory-gb for other lenses"

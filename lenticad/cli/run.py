@@ -117,6 +117,7 @@ def run_cmd(
     as_json: bool = JsonOpt,
 ) -> None:
     """Optimize, simulate and export: layout, views, EPIs, PSNR table, summary.png and print files in one go."""
+    from ..cad.options import ExportOptions, ExportRun
     from ..layout import save_layout
     from ..pipeline import other_model_errors
     from ..profiles import load_profile as _load_profile
@@ -133,10 +134,22 @@ def run_cmd(
     crossing = crossing_of_scene(scene, crossing)
     check_scene = check_scene_of(scene, check_scanlines, regular_px)
     check_name(name)
-    if export:
-        from ..cad.export import check_black_lift
-
-        check_black_lift(black_lift)
+    export_options: ExportOptions | None = None
+    if export:  # checked before the solve: a bad export option is refused at once
+        export_options = ExportOptions(
+            name=name,
+            tolerance_mm=tolerance_mm,
+            step=step,
+            step_compress=step_compress,
+            step_writer=_v(step_writer),
+            assembly=assembly,
+            model=_v(model),
+            image_surface=_v(image_surface),
+            gray=_v(gray),
+            max_black_mm=max_black_mm,
+            black_lift=black_lift,
+            backlight_fit=_v(backlight),
+        )
     if jobs is not None and jobs < 1:
         raise ParameterError(f"--jobs: expected >= 1, got {jobs}")
     prof = _load_profile(profile)
@@ -188,28 +201,9 @@ def run_cmd(
             save_layout(layout, tmp)
             table = simulate_pinhole(layout, tmp, grid=display_grid, other=other)
         times["simulate"] = time.perf_counter() - t
-        if export:
+        if export_options is not None:
             t = time.perf_counter()
-            manifest = _export(
-                layout,
-                prof,
-                tmp / "print",
-                name,
-                tolerance_mm,
-                False,
-                assembly,
-                jobs,
-                model,
-                image_surface,
-                gray,
-                max_black_mm,
-                True,
-                step=step,
-                step_compress=step_compress,
-                step_writer=_v(step_writer),
-                black_lift=black_lift,
-                backlight_fit=_v(backlight),
-            )
+            manifest = _export(layout, prof, tmp / "print", export_options, ExportRun(jobs=jobs))
             times["export"] = time.perf_counter() - t
         exported = None if manifest is None else export_numbers(manifest, prof.layer_mm, prof.layer_time_s)
         write_summary_png(

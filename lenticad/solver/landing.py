@@ -22,7 +22,7 @@ import numpy as np
 
 from ..optics.printed import PrintedSurfaceModel, printed_surface
 from ..optics.raytrace import OK
-from ..optics.surfaces import EvenPolynomial, Polyline, Surface
+from ..optics.surfaces import Surface
 from .lenses import LensDesign, trace_lens
 
 #: Angles of the simulator's landing tables over -F .. F (F the full field of view).
@@ -31,22 +31,7 @@ ANGLE_STEPS = 481
 
 def image_graph(design: LensDesign) -> Surface:
     """The design's image surface as a graph (sag = depth below the vertex) any ray can meet."""
-    r = design.half_width_mm
-    img = design.image
-    v = design.spec.views
-    if img.kind == "planar":
-        return Polyline((-r, r), (img.params[0], img.params[0]))
-    if img.kind == "facets":
-        return Polyline(tuple(np.linspace(-r, r, len(img.params))), tuple(img.params))
-    if img.kind == "patches":
-        edges = np.linspace(-r, r, v + 1)
-        eps = 1e-7 * design.width_mm
-        xs, zs = [], []
-        for i, dpt in enumerate(img.params):
-            xs += [edges[i] + (eps if i else 0.0), edges[i + 1] - (eps if i < v - 1 else 0.0)]
-            zs += [dpt, dpt]
-        return Polyline(tuple(xs), tuple(zs))
-    return EvenPolynomial(tuple(img.params))
+    return design.image.type.graph(design.image.params, design.half_width_mm, design.spec.views)
 
 
 def lens_surface(design: LensDesign, printed: PrintedSurfaceModel | None) -> Surface:

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ..optics.lens_models import lens_model
 from ..optics.raytrace import OK
 from .lenses import IMAGE_SURFACES, MODELS, DesignSpec, LensDesign, design_lens, trace_lens, view_angles_deg
 
@@ -38,7 +39,7 @@ def plot_ray_diagram(design: LensDesign, path: Path, rays_shown: int = 11) -> No
     depth = design.image.depth(x, r)
     ax.fill_between(x, -design.surface.sag(x), -depth, color="#d8ecf7", zorder=0)
     ax.plot(x, -design.surface.sag(x), color="k", lw=1.2)
-    ax.plot(x, -depth, color="0.25", lw=2.0, drawstyle="steps-mid" if design.image.kind == "patches" else "default")
+    ax.plot(x, -depth, color="0.25", lw=2.0, drawstyle="steps-mid" if design.image.type.stepped else "default")
     colours = plt.cm.viridis(np.linspace(0, 1, spec.views))
     top = 0.6 * design.width_mm
     for j in range(spec.views):
@@ -80,7 +81,7 @@ def comparison(fov_deg: float, index: float, views: int, width_mm: float, **spec
         planar = None
         for surface in IMAGE_SURFACES:
             d = design_lens(DesignSpec(fov_deg, index, views, model, surface, **spec_kw), width_mm)
-            if surface == "planar":
+            if not d.image.type.shaped:  # the first, the planar design the others are compared with
                 planar = d
             reduction = 100.0 * (1.0 - d.rms_px / planar.rms_px) if planar.rms_px > 0 else 0.0
             rows.append(
@@ -91,7 +92,9 @@ def comparison(fov_deg: float, index: float, views: int, width_mm: float, **spec
                     "mean_view_rms_px": float(np.mean(d.per_view_rms_px)),
                     "worst_view_rms_px": float(np.max(d.per_view_rms_px)),
                     "reduction_vs_planar_percent": reduction,
-                    "paper_reduction_percent": PAPER_REDUCTION_PERCENT.get(surface) if model == "aspheric" else None,
+                    "paper_reduction_percent": PAPER_REDUCTION_PERCENT.get(surface)
+                    if lens_model(model).conic
+                    else None,
                 }
             )
     return rows

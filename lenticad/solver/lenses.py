@@ -38,13 +38,15 @@ from scipy.optimize import least_squares
 from ..exceptions import LensDesignError, ManufacturingError, ParameterError
 from ..kinds import ImageSurfaceKind, LensModel, names
 from ..layout import NO_LENS_WIDTH, Layout
+from ..optics.image_surfaces import ImageSurfaceKind as ImageSurfaceType
+from ..optics.image_surfaces import image_surface_kind
+from ..optics.lens_models import lens_model
 from ..optics.raytrace import MISS, OK, Placed, intersect, refract
-from ..optics.surfaces import Decentred, EvenAsphere, EvenPolynomial, Polyline
+from ..optics.surfaces import Decentred, EvenAsphere
 
 MODELS = names(LensModel)
 IMAGE_SURFACES = names(ImageSurfaceKind)
 DESIGN_VERSION = 2
-_GRAPH_MARGIN = 1e-6  # (1+k) c² r² stays below 1 - margin
 MAX_RAY_ANGLE_DEG = 75.0  # the outermost view of a rotated lens arrives at most this far from the normal
 _MAX_DECENTRE = 2.0  # a steered lens's vertex stays within two widths of its aperture centre
 
@@ -134,29 +136,23 @@ class ImageSurface:
     kind: str
     params: tuple[float, ...]
 
+    @property
+    def type(self) -> ImageSurfaceType:
+        """The kind's entry in the registry (:mod:`lenticad.optics.image_surfaces`): what the shape means."""
+        return image_surface_kind(self.kind)
+
     def depth(self, x: np.ndarray, half_width: float) -> np.ndarray:
         """Depth below the vertex at ``x`` (mm)."""
-        x = np.asarray(x, dtype=np.float64)
-        p = np.asarray(self.params)
-        if self.kind == "planar":
-            return np.full_like(x, p[0])
-        if self.kind == "patches":
-            v = p.size
-            i = np.clip(np.floor((x + half_width) / (2 * half_width) * v).astype(int), 0, v - 1)
-            return p[i]
-        if self.kind == "facets":
-            xs = np.linspace(-half_width, half_width, p.size)
-            return np.interp(x, xs, p)
-        return p[0] + p[1] * x**2 + p[2] * x**4
+        return self.type.depth(np.asarray(self.params), np.asarray(x, dtype=np.float64), half_width)
 
     def scaled(self, factor: float) -> ImageSurface:
         """The image surface scaled by ``factor`` (designs are made at 1 mm and scaled to their width)."""
-        p = np.asarray(self.params, dtype=np.float64)
-        if self.kind == "curve":  # d + b2 x² + b4 x⁴: b2 ~ 1/length, b4 ~ 1/length³
-            p = np.array([p[0] * factor, p[1] / factor, p[2] / factor**3])
-        else:
-            p = p * factor
+        p = self.type.scaled(np.asarray(self.params, dtype=np.float64), factor)
         return ImageSurface(self.kind, tuple(float(v) for v in p))
+
+    def mirrored(self) -> ImageSurface:
+        """The image surface reflected in x = 0."""
+        return ImageSurface(self.kind, self.type.mirrored(self.params))
 
 
 @dataclass(frozen=True)
@@ -270,13 +266,11 @@ class LensDesign:
 
     def mirrored(self) -> LensDesign:
         """The design reflected in x = 0: rotation, decentre and the image surface change side."""
-        img = self.image
-        params = img.params[::-1] if img.kind in ("patches", "facets") else img.params
         return replace(
             self,
             spec=replace(self.spec, rotation_deg=-self.spec.rotation_deg),
             decentre_mm=-self.decentre_mm,
-            image=ImageSurface(img.kind, params),
+            image=self.image.mirrored(),
             per_view_rms_px=self.per_view_rms_px[::-1],
         )
 
@@ -294,7 +288,7 @@ class LensDesign:
             },
             "image_surface": {
                 "kind": self.image.kind,
-                "depths_mm" if self.image.kind != "curve" else "d_b2_b4_mm": list(self.image.params),
+                self.image.type.parameter_key: list(self.image.params),
             },
             "thickness_mm": self.thickness_mm,
             "pixel_mm": self.pixel_mm,
@@ -403,23 +397,13 @@ def trace_lens(
         # reaching over both neighbours so light past the aperture lands on their pixels
         _, ix, iz, st3 = intersect(Placed(image_graph, half_width=3 * r), hx, hz, rx, rz)
         st = np.where(st == OK, st3, st)
-    elif image.kind in ("planar", "patches"):
-        if image.kind == "planar":
-            depth = np.full(v * N, image.params[0])
-        else:  # each view is aimed at its own pixel's patch
-            pix = np.repeat(np.arange(v)[::-1], N) if len(image.params) == v else np.zeros(v * N, int)
-            depth = np.asarray(image.params)[pix]
+    elif (depth := image.type.aim_depths(image.params, v, N)) is not None:  # flat: planar, or each view's patch
         t = (-depth - hz) / rz
         ok = np.isfinite(t) & (t > 0)
         ix, iz = hx + np.where(ok, t, 0.0) * rx, hz + np.where(ok, t, 0.0) * rz
         st = np.where((st == OK) & ~ok, MISS, st)
     else:
-        surf: Polyline | EvenPolynomial
-        if image.kind == "facets":
-            surf = Polyline(tuple(np.linspace(-r, r, len(image.params))), tuple(image.params))
-        else:
-            surf = EvenPolynomial(tuple(image.params))
-        placed = Placed(surf, half_width=r if column_only else 3 * r)
+        placed = Placed(image.type.design_graph(image.params, r), half_width=r if column_only else 3 * r)
         _, ix, iz, st3 = intersect(placed, hx, hz, rx, rz)
         st = np.where(st == OK, st3, st)
     if image_graph is None and column_only:
@@ -467,12 +451,12 @@ def _mean_square(res: np.ndarray) -> float:
 
 
 def _image_count(spec: DesignSpec) -> int:
-    return {"planar": 1, "patches": spec.views, "facets": spec.views + 1, "curve": 3}[spec.image_surface]
+    return image_surface_kind(spec.image_surface).count(spec.views)
 
 
 def _n_lens(spec: DesignSpec) -> int:
     """Parameters of the lens surface, the decentre of a rotated lens included."""
-    return 1 + (1 + spec.asphere_terms if spec.model == "aspheric" else 0) + (spec.rotation_deg != 0.0)
+    return lens_model(spec.model).count(spec.asphere_terms) + (spec.rotation_deg != 0.0)
 
 
 def _unpack(spec: DesignSpec, p: np.ndarray, r: float) -> tuple[EvenAsphere, float, ImageSurface]:
@@ -486,37 +470,19 @@ def _unpack(spec: DesignSpec, p: np.ndarray, r: float) -> tuple[EvenAsphere, flo
     m = _n_lens(spec)
     s = float(p[m - 1]) if steered else 0.0
     reach = r + abs(s)
-    c = float(p[0])
-    if spec.model == "aspheric":
-        q = float(p[1])
-        k = q / (c * c * reach * reach) - 1.0
-        coeffs = tuple(float(a) for a in p[2 : 2 + spec.asphere_terms])
-    else:
-        c = c / reach if steered else c
-        k, coeffs = 0.0, ()
+    c, k, coeffs = lens_model(spec.model).surface(p, spec.asphere_terms, steered, reach)
     image = ImageSurface(spec.image_surface, tuple(float(a) for a in p[m:]))
     return EvenAsphere(c, k, coeffs), s, image
 
 
 def _bounds(spec: DesignSpec, r: float) -> tuple[np.ndarray, np.ndarray]:
     steered = spec.rotation_deg != 0.0
-    lo, hi = [1e-6], [(1 - _GRAPH_MARGIN) / r]
-    if spec.model == "aspheric":
-        lo += [-50.0] + [-1e3] * spec.asphere_terms
-        hi += [1 - _GRAPH_MARGIN] + [1e3] * spec.asphere_terms
-    elif steered:
-        hi = [1 - _GRAPH_MARGIN]  # u = c (r + |s|)
+    lo, hi = lens_model(spec.model).bounds(r, spec.asphere_terms, steered)
     if steered:
         lo += [-_MAX_DECENTRE * 2 * r]
         hi += [_MAX_DECENTRE * 2 * r]
-    m = _image_count(spec)
-    if spec.image_surface == "curve":
-        lo += [1e-4, -1e3, -1e4]
-        hi += [1e3, 1e3, 1e4]
-    else:
-        lo += [1e-4] * m
-        hi += [1e3] * m
-    return np.asarray(lo), np.asarray(hi)
+    image_lo, image_hi = image_surface_kind(spec.image_surface).bounds(spec.views)
+    return np.asarray(lo + image_lo), np.asarray(hi + image_hi)
 
 
 def _evaluate(spec: DesignSpec, p: np.ndarray, width: float = 1.0) -> tuple[np.ndarray, Trace]:
@@ -543,7 +509,7 @@ def _mse(spec: DesignSpec, p: np.ndarray) -> float:
 
 def _fit(spec: DesignSpec, p0: np.ndarray, depth: float | None = None) -> tuple[np.ndarray, int]:
     lo, hi = _bounds(spec, 0.5)
-    if depth is not None and spec.image_surface in ("patches", "facets"):
+    if depth is not None and (kind := image_surface_kind(spec.image_surface)).shaped and kind.depths_only:
         # shaped image surfaces stay within +-50 % of the planar design's depth: far from the lens,
         # and no spikes where few rays land
         m = _image_count(spec)
@@ -577,8 +543,7 @@ def _paraxial_start(spec: DesignSpec) -> tuple[float, float]:
 
 
 def _image_start(spec: DesignSpec, d: float) -> list[float]:
-    m = _image_count(spec)
-    return [d, 0.0, 0.0] if spec.image_surface == "curve" else [d] * m
+    return image_surface_kind(spec.image_surface).start(d, spec.views)
 
 
 def _design_normalised(spec: DesignSpec) -> LensDesign:
@@ -592,7 +557,7 @@ def _design_normalised(spec: DesignSpec) -> LensDesign:
     start_mse = _mse(sph, start)
     p_sph, nfev = _fit(sph, start)
     best_spec, best = sph, p_sph
-    if spec.model == "aspheric":
+    if lens_model(spec.model).conic:
         zeros = [0.0] * spec.asphere_terms
         from_sphere = np.array([p_sph[0], p_sph[0] ** 2 * r * r] + zeros + [p_sph[1]])
         q_ellipse = (1 - 1 / spec.index**2) * c0 * c0 * r * r
@@ -621,11 +586,7 @@ def _design_rotated(spec: DesignSpec) -> LensDesign:
     R, d = 1.0 / up.c, float(up.image.params[0])
     s0, d0 = (d - R) * math.sin(phi), d * math.cos(phi) + R * (1 - math.cos(phi))
     reach = r + abs(s0)
-    if spec.model == "aspheric":
-        q0 = (1 + up.k) * up.c**2 * reach**2
-        p0 = np.array([up.c, min(q0, 1 - 10 * _GRAPH_MARGIN), *up.coeffs, s0, d0])
-    else:
-        p0 = np.array([min(up.c * reach, 1 - 10 * _GRAPH_MARGIN), s0, d0])
+    p0 = np.array([*lens_model(spec.model).rotated_start(up.c, up.k, up.coeffs, reach), s0, d0])
     lo, hi = _bounds(planar, r)
     p0 = np.clip(p0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
     best, nfev = _fit(planar, p0)
@@ -635,7 +596,7 @@ def _design_rotated(spec: DesignSpec) -> LensDesign:
 def _finish(spec: DesignSpec, best_spec: DesignSpec, best: np.ndarray, start_mse: float, nfev: int) -> LensDesign:
     """Fit the shaped image surface (if any) on top of the planar design ``best``; check; build the design."""
     r = 0.5
-    if spec.image_surface != "planar":
+    if image_surface_kind(spec.image_surface).shaped:
         lens_part = best[:-1]
         p_img, n2 = _fit(spec, np.concatenate([lens_part, _image_start(spec, float(best[-1]))]), depth=float(best[-1]))
         nfev += n2

@@ -149,7 +149,7 @@ def test_export_resume_skips_finished_strips(tmp_path, monkeypatch):
     def interrupted(job):
         if len(calls) == 2:
             raise KeyboardInterrupt
-        calls.append((job["strip"].index, job["part"]))
+        calls.append((job.strip.index, job.part))
         return real(job)
 
     monkeypatch.setattr(tasks, "export_part", interrupted)
@@ -159,7 +159,7 @@ def test_export_resume_skips_finished_strips(tmp_path, monkeypatch):
     again = []
 
     def counted(job):
-        again.append((job["strip"].index, job["part"]))
+        again.append((job.strip.index, job.part))
         return real(job)
 
     monkeypatch.setattr(tasks, "export_part", counted)
