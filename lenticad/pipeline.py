@@ -15,7 +15,8 @@ from .layout import Layout, Sampling
 from .lightfield import LightField, print_size, to_display_grid
 from .profiles import PrintProfile
 from .solver import distribute
-from .solver.optics_model import check_viewer_model, layout_viewing, recorded_viewer, viewing_for
+from .solver.optics_model import layout_viewing, recorded_viewer, viewing_for
+from .solver.options import SolveOptions, solve_options
 
 
 @dataclass(frozen=True)
@@ -121,28 +122,18 @@ def prepare(
 def optimize(
     lightfield: LightField,
     profile: PrintProfile,
+    options: SolveOptions | None = None,
     *,
-    widths: Sequence[int] | None = None,
-    weight: float | None = None,
-    window: int = 0,
-    width_mm: float | None = None,
-    height_mm: float | None = None,
-    filter: str = "cubic",
     progress: Callable[[int, int], None] | bool = True,
-    error_model: str = "optics",
-    model: str = "aspheric",
-    image_surface: str = "planar",
-    printed_surface: bool = True,
-    viewer_distance_mm: float | None = None,
-    viewer_path_mm: tuple[float, float] | None = None,
-    viewing_zone_mm: tuple[float, float] | None = None,
     on_stage: Callable[[str, int | None], Callable[[int, int], None]] | None = None,
     while_compiling: Callable[[], None] | None = None,
-    regular_px: int | None = None,
-    crossing: bool = True,
-    check_scene=None,
+    **fields: Any,
 ) -> tuple[Layout, np.ndarray]:
     """Optimal content-adaptive layout of ``lightfield`` printed with ``profile``.
+
+    What is solved for comes from ``options`` (:class:`~lenticad.solver.options.SolveOptions`, validated where
+    made); ``fields`` naming its fields are applied on top (``optimize(lf, profile, weight=0.5)``), an unknown
+    one is refused.
 
     Parameters
     ----------
@@ -150,6 +141,22 @@ def optimize(
         The views (one row), as :func:`lenticad.load_lightfield` reads them.
     profile : PrintProfile
         Printer and display numbers (pixel pitch, scanline height, field of view, lens set).
+    options : SolveOptions, optional
+        What is solved for (the fields below; default: their defaults).
+    **fields
+        Fields of :class:`~lenticad.solver.options.SolveOptions`, applied on top of ``options``.
+    progress : bool or callable(done, total)
+        Progress bar (True), a callback, or nothing.
+    on_stage : callable(name, total) -> callable(done, total), optional
+        Told when a stage starts ("designing lenses", "compiling kernels, once" / "loading kernels",
+        "solving scanlines"); returns the progress callback of that stage. Takes over from
+        ``progress`` for the solve. With it, on a cold start the kernels compile in a second process while
+        the lenses are designed here.
+    while_compiling : callable(), optional
+        Work to do here while that second process compiles (``lenticad run``: the export's and the scoring's kernels).
+
+    Options
+    -------
     widths : sequence of int, optional
         Candidate element widths in pixels (default: the profile's; 1 = a bare pixel).
     weight : float in [0, 1], optional
@@ -160,8 +167,6 @@ def optimize(
         Print size (default: one column per input column, the views' aspect ratio).
     filter : str
         Resampling filter: cubic, linear, box or lanczos3.
-    progress : bool or callable(done, total)
-        Progress bar (True), a callback, or nothing.
     error_model : "optics" or "pinhole"
         ``optics`` (default): each lens's error is what a viewer sees through the lens the export builds
         (its design ``model``/``image_surface`` ray traced, through the printed surface when
@@ -178,13 +183,6 @@ def optimize(
     viewing_zone_mm : (float, float), optional
         Instead of ``viewer_distance_mm``: a viewer anywhere from near to far away (mm) on ``viewer_path_mm``
         (default: -300..300 mm, the default zone's path), every distance alike (``optics`` only).
-    on_stage : callable(name, total) -> callable(done, total), optional
-        Told when a stage starts ("designing lenses", "compiling kernels, once" / "loading kernels",
-        "solving scanlines"); returns the progress callback of that stage. Takes over from
-        ``progress`` for the solve. With it, on a cold start the kernels compile in a second process while
-        the lenses are designed here.
-    while_compiling : callable(), optional
-        Work to do here while that second process compiles (``lenticad run``: the export's and the scoring's kernels).
     regular_px : int, optional
         Instead of the adaptive layout, the regular lenticular of this lens width (``columns // w`` lenses
         from the left edge, bare pixels in the rest) with its pixels solved exactly as the adaptive print's
@@ -207,106 +205,135 @@ def optimize(
     (Layout, (U, rows, n, C) float array)
         The layout and the display grid it was solved on.
     """
-    check_viewer_model(error_model, viewer_distance_mm if viewing_zone_mm is None else viewing_zone_mm, viewer_path_mm)
-    if regular_px is not None:
-        try:
-            ok = int(regular_px) == regular_px and int(regular_px) >= 1
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
-            raise ParameterError(f"`regular_px`: expected a whole lens width >= 1 pixel, got {regular_px!r}")
-        regular_px = int(regular_px)
-    problem = prepare(lightfield, profile, widths=widths, width_mm=width_mm, height_mm=height_mm, filter=filter)
-    if regular_px is not None and regular_px > problem.sampling.columns:
+    opts = solve_options(options, fields)
+    problem = prepare(
+        lightfield, profile, widths=opts.widths, width_mm=opts.width_mm, height_mm=opts.height_mm, filter=opts.filter
+    )
+    if opts.regular_px is not None and opts.regular_px > problem.sampling.columns:
         raise ParameterError(
-            f"`regular_px`: {regular_px} px is wider than the print's {problem.sampling.columns} columns"
+            f"`regular_px`: {opts.regular_px} px is wider than the print's {problem.sampling.columns} columns"
         )
     # every mistake in the options is found before the long work (lens designs, compiling): one line, at once
-    from .solver.distribution import check_tileable, check_weight
+    from .solver.distribution import check_tileable
 
-    check_weight(weight)
     check_tileable(problem.widths, problem.sampling.columns)
     viewing = (
-        viewing_for(problem.sampling, profile, viewer_distance_mm, viewer_path_mm, viewing_zone_mm)
-        if error_model == "optics"
+        viewing_for(problem.sampling, profile, opts.viewer_distance_mm, opts.viewer_path_mm, opts.viewing_zone_mm)
+        if opts.optics
         else None
     )
     background = None
-    if on_stage is not None and error_model == "optics" and regular_px is None:
+    if on_stage is not None and opts.optics and opts.regular_px is None:
         from .solver.warmup import BackgroundCompile
 
         # the kernels compile in another process while this one designs the lenses (a cold start's two
         # longest steps, at once on two cores)
         background = BackgroundCompile.start_if_useful(
-            problem.grid, problem.widths, weight=weight, window=window, error_model=error_model
+            problem.grid, problem.widths, weight=opts.weight, window=opts.window, error_model=opts.error_model
         )
-    transfer = black = None
-    if error_model == "optics":
-        from .solver import regular_widths
-        from .solver.landing import profile_transfer
+    transfer, black = _transfer_for(problem, profile, opts, on_stage)
+    # how the input was read, for `simulate` and `export --resolve` to read it again so (a filter other than cubic)
+    reading = {**lightfield.reading, **({"filter": opts.filter} if opts.filter != "cubic" else {})}
+    solve = _solve_record(lightfield, problem, profile, opts, transfer, viewing)
+    if opts.regular_px is not None:
+        from .solver.distribution import regular_layout
 
-        # the regular baselines are built with the same kind of lenses: like for like
-        needed = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
-        if regular_px is not None:
-            needed = {regular_px} - {1}
-        transfer = profile_transfer(
-            profile,
-            needed,
-            problem.sampling.angular_samples,
-            model=model,
-            image_surface=image_surface,
-            printed=printed_surface,
-            progress=None if on_stage is None else on_stage("designing lenses (cached after the first run)", None),
-        )
-        if crossing:
-            from .simulate.crossing import typical_black_mm, with_crossing
+        if on_stage is not None:
+            on_stage(f"solving the pixels of the regular {opts.regular_px} px lenticular", None)
+        layout = regular_layout(problem.grid, opts.regular_px, **solve)
+        return _recorded(layout, black, reading), problem.grid
+    if on_stage is not None:
+        progress = _kernels_ready(problem, opts, transfer, background, while_compiling, on_stage)
+    layout = distribute(
+        problem.grid, problem.widths, weight=opts.weight, window=opts.window, progress=progress, **solve
+    )
+    if opts.check_scene is not None:
+        layout = _checked_scanlines(layout, problem, profile, opts.check_scene, solve, on_stage)
+    return _recorded(layout, black, reading), problem.grid
 
-            if on_stage is not None:
-                on_stage("tracing each lens beside a deeper one: the light a width step loses", None)
-            black = typical_black_mm(profile)
-            U = problem.sampling.angular_samples
-            every = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
-            transfer = with_crossing(transfer, profile, U, black, model, image_surface, neighbour_widths=every)
+
+def _transfer_for(problem: Problem, profile: PrintProfile, opts: SolveOptions, on_stage) -> tuple[Any, float | None]:
+    """(transfer tables, neighbour black in mm) of an optics solve: the lenses of every width it and its regular
+    rivals use, with the light a deeper neighbour absorbs at width steps (``opts.crossing``); (None, None) for the
+    pinhole model."""
+    if not opts.optics:
+        return None, None
+    from .solver import regular_widths
+    from .solver.landing import profile_transfer
+
+    # the regular baselines are built with the same kind of lenses: like for like
+    every = set(problem.widths) | set(regular_widths(problem.widths, problem.sampling.columns))
+    needed = every if opts.regular_px is None else {opts.regular_px} - {1}
+    transfer = profile_transfer(
+        profile,
+        needed,
+        problem.sampling.angular_samples,
+        model=opts.model,
+        image_surface=opts.image_surface,
+        printed=opts.printed_surface,
+        progress=None if on_stage is None else on_stage("designing lenses (cached after the first run)", None),
+    )
+    if not opts.crossing:
+        return transfer, None
+    from .simulate.crossing import typical_black_mm, with_crossing
+
+    if on_stage is not None:
+        on_stage("tracing each lens beside a deeper one: the light a width step loses", None)
+    black = typical_black_mm(profile)
+    U = problem.sampling.angular_samples
+    transfer = with_crossing(transfer, profile, U, black, opts.model, opts.image_surface, neighbour_widths=every)
+    return transfer, black
+
+
+def _solve_record(
+    lightfield: LightField, problem: Problem, profile: PrintProfile, opts: SolveOptions, transfer, viewing
+) -> dict[str, Any]:
+    """What the regular and the adaptive solve alike are told and record (keywords of ``distribute``)."""
     source = (  # resolved, so `lenticad simulate` finds the input from any folder
         str(Path(lightfield.source).resolve())
         if lightfield.source and Path(lightfield.source).exists()
         else lightfield.source
     )
-    # how the input was read, for `simulate` and `export --resolve` to read it again so (a filter other than cubic)
-    reading = {**lightfield.reading, **({"filter": filter} if filter != "cubic" else {})}
-    # what the regular and the adaptive solve alike are told and record
-    solve: dict[str, Any] = dict(error_model=error_model, transfer=transfer, viewing=viewing, sampling=problem.sampling)
+    solve: dict[str, Any] = dict(
+        error_model=opts.error_model, transfer=transfer, viewing=viewing, sampling=problem.sampling
+    )
     solve.update(profile=profile.to_dict(), values=lightfield.encoding, source=source)
-    solve.update(lens_model=model, image_surface=image_surface)
-    if regular_px is not None:
-        from .solver.distribution import regular_layout
+    solve.update(lens_model=opts.model, image_surface=opts.image_surface)
+    return solve
 
-        if on_stage is not None:
-            on_stage(f"solving the pixels of the regular {regular_px} px lenticular", None)
-        layout = regular_layout(problem.grid, regular_px, **solve)
-        return _recorded(layout, black, reading), problem.grid
-    if on_stage is not None:
-        from .solver.warmup import kernels_cached, warm_up
 
-        if background is not None:
-            if while_compiling is not None:
-                while_compiling()
-            on_stage("compiling kernels, once (then cached), in a second process", None)
-            background.wait()
-        on_stage("loading kernels" if kernels_cached() else "compiling kernels, once (then cached)", None)
-        warm_up(problem.grid, problem.widths, weight=weight, window=window, error_model=error_model, transfer=transfer)
-        progress = on_stage("solving scanlines", problem.sampling.rows)
-    layout = distribute(problem.grid, problem.widths, weight=weight, window=window, progress=progress, **solve)
-    if check_scene is not None:
-        from .simulate.scanline_check import check_scanlines
-        from .solver.distribution import regular_layout
+def _kernels_ready(problem: Problem, opts: SolveOptions, transfer, background, while_compiling, on_stage):
+    """Compile (or load) the solve's kernels, saying so through ``on_stage``; returns the solve's progress."""
+    from .solver.warmup import kernels_cached, warm_up
 
-        steps = len(layout.regular_error) + 2
-        tick = None if on_stage is None else on_stage("checking every scanline under the scene (regular rivals)", steps)
-        layout, _ = check_scanlines(
-            layout, problem.grid, profile, check_scene, lambda w: regular_layout(problem.grid, w, **solve), tick
-        )
-    return _recorded(layout, black, reading), problem.grid
+    if background is not None:
+        if while_compiling is not None:
+            while_compiling()
+        on_stage("compiling kernels, once (then cached), in a second process", None)
+        background.wait()
+    on_stage("loading kernels" if kernels_cached() else "compiling kernels, once (then cached)", None)
+    warm_up(
+        problem.grid,
+        problem.widths,
+        weight=opts.weight,
+        window=opts.window,
+        error_model=opts.error_model,
+        transfer=transfer,
+    )
+    return on_stage("solving scanlines", problem.sampling.rows)
+
+
+def _checked_scanlines(layout: Layout, problem: Problem, profile: PrintProfile, scene, solve: dict, on_stage):
+    """``layout`` with every scanline checked under ``scene`` against the regular rivals' same scanline."""
+    from .simulate.scanline_check import check_scanlines
+    from .solver.distribution import regular_layout
+
+    steps = len(layout.regular_error) + 2
+    tick = None if on_stage is None else on_stage("checking every scanline under the scene (regular rivals)", steps)
+    layout, _ = check_scanlines(
+        layout, problem.grid, profile, scene, lambda w: regular_layout(problem.grid, w, **solve), tick
+    )
+    return layout
 
 
 def _recorded(layout: Layout, black_mm: float | None, reading: dict | None = None) -> Layout:

@@ -203,6 +203,16 @@ def export_print(
 
     Parameters
     ----------
+    layout : Layout
+    profile : PrintProfile
+    out_dir : str or Path
+    options : ExportOptions, optional
+        What is built (the fields below; default: their defaults).
+    run : ExportRun, optional
+        How the export runs: ``jobs``, ``resume``, ``tiles``, ``memory_gb``, ``map_tasks``, ``progress``,
+        ``design_progress`` (default: a local pool of one process per core, every tile).
+    **fields
+        Fields of either, applied on top of ``options`` and ``run``.
     backlight : ndarray (rows, columns, 3), optional
         The colour backlight to write (linear RGB under each physical pixel column), made by ``backlight_fit``
         (:class:`~lenticad.kinds.BacklightFit`; ``"traced"``: :func:`lenticad.simulate.backlight_fit.traced_backlight`,

@@ -91,9 +91,27 @@ def _optimize(
 ):
     filter, error_model = _v(filter), _v(error_model)
     from .. import load_lightfield, load_profile, optimize
+    from ..solver.options import SolveOptions
 
     if window < 0:
         raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
+    options = SolveOptions(
+        widths=parse_widths(widths),
+        weight=weight,
+        window=window,
+        width_mm=width_mm,
+        height_mm=height_mm,
+        filter=filter,
+        error_model=error_model,
+        viewer_distance_mm=viewer_distance_mm,
+        viewer_path_mm=parse_path(viewer_path_mm),
+        regular_px=regular_px,
+        model=_v(model),
+        image_surface=_v(image_surface),
+        crossing=crossing,
+        viewing_zone_mm=parse_zone(viewing_zone_mm),
+        check_scene=check_scene,
+    )
     prof = load_profile(profile)
     lf = load_lightfield(
         lightfield, grid=grid, grid_row=grid_row, linear=linear, reverse=reverse, scale=scale, background=background
@@ -103,22 +121,8 @@ def _optimize(
         layout, display_grid = optimize(
             lf,
             prof,
-            widths=parse_widths(widths),
-            weight=weight,
-            window=window,
-            width_mm=width_mm,
-            height_mm=height_mm,
-            filter=filter,
-            error_model=error_model,
-            viewer_distance_mm=viewer_distance_mm,
-            viewer_path_mm=parse_path(viewer_path_mm),
+            options,
             on_stage=stage,
-            regular_px=regular_px,
-            model=_v(model),
-            image_surface=_v(image_surface),
-            crossing=crossing,
-            viewing_zone_mm=parse_zone(viewing_zone_mm),
-            check_scene=check_scene,
             while_compiling=None
             if while_compiling is None
             else lambda: (

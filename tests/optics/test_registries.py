@@ -113,7 +113,7 @@ def test_no_module_dispatches_on_a_kind_name():
     """Image-surface kinds and lens models are asked through the registries, never by comparing names."""
     offenders = []
     for path in sorted(PACKAGE.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.Compare) and any(isinstance(o, (ast.Eq, ast.NotEq, ast.In)) for o in node.ops):
                 operands = [node.left, *node.comparators]
                 kind_attr = any(isinstance(o, ast.Attribute) and o.attr in ("kind", "image_surface") for o in operands)
