@@ -21,6 +21,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -48,16 +49,15 @@ from .lightfield import (
 )
 from .profiles import PrintProfile
 from .solver.distribution import (
-    check_error_model,
     check_tileable,
-    check_weight,
     check_widths,
     regular_widths,
     run_block,
     transfer_tables,
     width_tables,
 )
-from .solver.optics_model import check_viewer_model, viewing_for, viewing_record
+from .solver.optics_model import viewing_for, viewing_record
+from .solver.options import SolveOptions
 
 #: The lenses a streaming solve charges (its transfer tables are built for these alone): lens model, image surface
 STREAMING_LENSES = (LensModel.aspheric.value, ImageSurfaceKind.planar.value)
@@ -229,34 +229,76 @@ def _atomic_save(path: Path, **arrays) -> None:
         np.savez(t, **arrays)
 
 
-def _block_task(job: dict) -> str:
+@dataclass(frozen=True)
+class BlockTask:
+    """One block of a streaming solve, the payload a block process gets.
+
+    Attributes
+    ----------
+    views : LazyViews
+        The input, read lazily.
+    r0, r1 : int
+        The block's output scanlines ``[r0, r1)``.
+    window, rows, columns, U : int
+        The multi-scanline window, and the print's rows, columns and angular samples.
+    filter : str
+        The resampling filter.
+    widths, regular : tuple of int
+        Candidate widths and the regular baselines' widths.
+    weight : float or None
+        The spatial/angular weight.
+    path : str
+        The block's npz.
+    error_model : str
+        The error model.
+    tt : TransferTables or None
+        The optics model's tables, built once by the caller (LAPACK in a worker, with another thread count, may
+        round otherwise).
+    """
+
+    views: LazyViews
+    r0: int
+    r1: int
+    window: int
+    rows: int
+    columns: int
+    U: int
+    filter: str
+    widths: tuple[int, ...]
+    regular: tuple[int, ...]
+    weight: float | None
+    path: str
+    error_model: str
+    tt: Any
+
+
+def _block_task(job: BlockTask) -> str:
     """Read, resample and solve one block of output scanlines; write its npz. Returns the path."""
-    views: LazyViews = job["views"]
-    r0, r1, k = job["r0"], job["r1"], job["window"]
-    rows, cols, U = job["rows"], job["columns"], job["U"]
+    views = job.views
+    r0, r1, k = job.r0, job.r1, job.window
+    rows, cols, U = job.rows, job.columns, job.U
     h0, h1 = max(0, r0 - k), min(rows, r1 + k)  # the window's halo comes along
     if views.height != rows:
-        m = resampling_matrix(views.height, rows, job["filter"])[h0:h1]
+        m = resampling_matrix(views.height, rows, job.filter)[h0:h1]
         used = np.unique(m.indices)
         y0, y1 = int(used.min()), int(used.max()) + 1
         # the same order as the in-memory path (views, rows, columns), so the sums round alike
-        block = resample_axis(views.read_rows(y0, y1), 0, U, job["filter"])
+        block = resample_axis(views.read_rows(y0, y1), 0, U, job.filter)
         sub = m[:, y0:y1]
         moved = np.moveaxis(block, 1, 0)
         block = np.moveaxis(
             np.asarray(sub @ moved.reshape(moved.shape[0], -1)).reshape((h1 - h0,) + moved.shape[1:]), 0, 1
         )
-        block = resample_axis(block, 2, cols, job["filter"])
+        block = resample_axis(block, 2, cols, job.filter)
     else:
         block = views.read_rows(h0, h1)
-        block = resample_axis(block, 0, U, job["filter"])
-        block = resample_axis(block, 2, cols, job["filter"])
+        block = resample_axis(block, 0, U, job.filter)
+        block = resample_axis(block, 2, cols, job.filter)
     grid = np.ascontiguousarray(block, dtype=np.float64)
-    tables, dp_mask, regular_k, one_k = width_tables(job["widths"], job["regular"], U)
-    tt = job.get("tt")  # built once by the caller: LAPACK in a worker (other thread count) may round otherwise
-    res = run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job["weight"], regular_k, one_k, tt)
+    tables, dp_mask, regular_k, one_k = width_tables(job.widths, job.regular, U)
+    res = run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job.weight, regular_k, one_k, job.tt)
     counts = np.array([w.size for w in res.widths], dtype=np.int64)
-    out = Path(job["path"])
+    out = Path(job.path)
     _atomic_save(
         out,
         widths=np.concatenate(res.widths).astype(np.int32),
@@ -283,177 +325,286 @@ def source_fingerprint(source: str | Path) -> str:
     return h.hexdigest()
 
 
+@dataclass(frozen=True)
+class StreamRun:
+    """How a streaming solve runs (none of it changes the layout).
+
+    Attributes
+    ----------
+    block_rows : int, optional
+        Output scanlines per block (default 64); None with ``memory_gb``.
+    memory_gb : float, optional
+        Instead of ``block_rows``: the memory each block process keeps within; the block size is chosen to fit
+        (the choice is in ``<work>/peak_memory.json`` beside the measured peak).
+    map_blocks : callable(func, tasks), optional
+        Runs the block tasks (default: one after the other here, each using every core through numba); it may
+        run them anywhere that sees the work folder (:mod:`lenticad.executors`).
+    progress : callable(done, total), optional
+        Told after each block.
+    """
+
+    block_rows: int | None = 64
+    memory_gb: float | None = None
+    map_blocks: Callable | None = None
+    progress: Callable[[int, int], None] | None = None
+
+    def __post_init__(self) -> None:
+        if self.memory_gb is not None and self.block_rows is not None:
+            raise ParameterError("`memory_gb` and `block_rows`: give one of them (the budget chooses the block size)")
+        if self.memory_gb is None and (self.block_rows is None or self.block_rows < 1):
+            raise ParameterError(f"`block_rows`: expected >= 1, got {self.block_rows}")
+
+
+@dataclass(frozen=True)
+class ViewReading:
+    """How the views are read, as :func:`lenticad.lightfield.load_lightfield` reads them: ``linear`` (already
+    linear light), ``reverse`` (views right to left), ``scale`` and ``background``."""
+
+    linear: bool = False
+    reverse: bool = False
+    scale: float | None = None
+    background: str | tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What a streaming solve computed before reading a block: sampling, widths, tables and block size."""
+
+    views: LazyViews
+    cands: tuple[int, ...]
+    regular: tuple[int, ...]
+    rows: int
+    columns: int
+    U: int
+    viewing: Any
+    black: float | None
+    tt: Any
+    block_rows: int
+    estimate_gb: float
+    assembly_gb: float
+
+
+def _streaming_options(
+    options: SolveOptions | None, run: StreamRun | None, reading: ViewReading | None, keywords: dict[str, Any]
+) -> tuple[SolveOptions, StreamRun, ViewReading]:
+    """The three option objects with ``keywords`` naming their fields applied; what streaming does not solve is
+    refused in one line."""
+    from dataclasses import fields as fields_of
+    from dataclasses import replace
+
+    from .solver.options import solve_options
+
+    run_keys = {f.name for f in fields_of(StreamRun)} & set(keywords)
+    reading_keys = {f.name for f in fields_of(ViewReading)} & set(keywords)
+    mine = {k: v for k, v in keywords.items() if k not in run_keys | reading_keys}
+    opts = solve_options(options, mine)
+    run = replace(run or StreamRun(), **{k: keywords[k] for k in run_keys})
+    reading = replace(reading or ViewReading(), **{k: keywords[k] for k in reading_keys})
+    if opts.regular_px is not None:
+        raise ParameterError("`regular_px`: a regular lenticular is solved in memory (optimize), not in blocks")
+    if opts.check_scene is not None:
+        raise ParameterError("`check_scene`: the scanline check runs on an in-memory solve (optimize)")
+    if (opts.model, opts.image_surface) != STREAMING_LENSES:
+        raise ParameterError(
+            "`model`/`image_surface`: streaming solves for aspheric lenses on a planar image surface; "
+            "solve in memory (optimize) for other lenses"
+        )
+    return opts, run, reading
+
+
 def optimize_streaming(
     source: str | Path,
     profile: PrintProfile,
     work_dir: str | Path,
-    *,
-    widths=None,
-    weight: float | None = None,
-    window: int = 0,
-    width_mm: float | None = None,
-    height_mm: float | None = None,
-    filter: str = "cubic",
-    block_rows: int | None = 64,
-    linear: bool = False,
-    reverse: bool = False,
-    map_blocks: Callable | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    memory_gb: float | None = None,
-    error_model: str = "optics",
-    viewer_distance_mm: float | None = None,
-    viewer_path_mm: tuple[float, float] | None = None,
-    crossing: bool = True,
-    viewing_zone_mm: tuple[float, float] | None = None,
-    scale: float | None = None,
-    background: str | tuple[float, ...] | None = None,
+    options: SolveOptions | None = None,
+    run: StreamRun | None = None,
+    reading: ViewReading | None = None,
+    **fields: Any,
 ) -> Layout:
     """Solve ``source`` block by block into ``work_dir`` (resumable) and return the assembled Layout.
 
-    ``scale`` and ``background`` read the views as :func:`lenticad.lightfield.load_lightfield` does.
-
-    ``map_blocks(func, jobs)`` runs the block tasks (default: one after the other in this process,
-    each using every core through numba); it may run them anywhere that sees ``work_dir``. With
-    ``memory_gb`` the block size is chosen to keep each block process within that budget (then
-    ``block_rows`` must be None); the choice is in ``<work>/peak_memory.json`` beside the measured peak.
-    The viewer (or ``viewing_zone_mm``) and ``crossing`` (``optics`` only) are as in :func:`lenticad.pipeline.optimize`.
+    Parameters
+    ----------
+    source : str or Path
+        A folder of views or a .npy file.
+    profile : PrintProfile
+    work_dir : str or Path
+        The folder of solved blocks (``blocks/``, ``progress.json``, ``peak_memory.json``); rerun to resume.
+    options : SolveOptions, optional
+        What is solved for, as :func:`lenticad.pipeline.optimize` (the viewer or ``viewing_zone_mm`` and
+        ``crossing`` for ``optics`` only); aspheric lenses on a planar image surface, adaptive layouts only.
+    run : StreamRun, optional
+        Block size or memory budget, who runs the blocks, progress.
+    reading : ViewReading, optional
+        How the views are read (``linear``, ``reverse``, ``scale``, ``background``).
+    **fields
+        Fields of any of the three, applied on top (``block_rows=32, weight=0.5``).
     """
-    if memory_gb is not None and block_rows is not None:
-        raise ParameterError("`memory_gb` and `block_rows`: give one of them (the budget chooses the block size)")
-    if memory_gb is None and (block_rows is None or block_rows < 1):
-        raise ParameterError(f"`block_rows`: expected >= 1, got {block_rows}")
-    # the in-memory solve's checks (distribute), made before any block is read or written
-    weight = check_weight(weight)
-    if int(window) != window or window < 0:
-        raise ParameterError(f"`window`: expected a whole number >= 0, got {window}")
-    views = open_lazy(source, linear=linear, reverse=reverse, scale=scale, background=background)
-    cands = check_widths(widths if widths is not None else profile.candidate_widths_px)
+    opts, run, reading = _streaming_options(options, run, reading, fields)
+    views = open_lazy(
+        source, linear=reading.linear, reverse=reading.reverse, scale=reading.scale, background=reading.background
+    )
+    plan = _stream_plan(views, profile, opts, run)
+    work = Path(work_dir)
+    created = not work.exists()  # a work folder this run made is removed again if the input is bad
+    (work / "blocks").mkdir(parents=True, exist_ok=True)
+    settings = _stream_settings(source, plan, opts, reading, profile)
+    _forget_other_blocks(work, settings)
+    tasks = []
+    for b, r0 in enumerate(range(0, plan.rows, plan.block_rows)):
+        path = work / "blocks" / f"block_{b:05d}.npz"
+        if not path.is_file():
+            r1 = min(plan.rows, r0 + plan.block_rows)
+            tasks.append(
+                BlockTask(
+                    views,
+                    r0,
+                    r1,
+                    int(opts.window),
+                    plan.rows,
+                    plan.columns,
+                    plan.U,
+                    opts.filter,
+                    plan.cands,
+                    plan.regular,
+                    opts.weight,
+                    str(path),
+                    opts.error_model,
+                    plan.tt,
+                )
+            )
+    return _solve_blocks(work, tasks, settings, profile, plan, run, created)
+
+
+def _stream_plan(views: LazyViews, profile: PrintProfile, opts: SolveOptions, run: StreamRun) -> _Plan:
+    """The print's sampling, the widths, the optics tables and the block size: everything before a block is read."""
+    if int(opts.window) != opts.window or opts.window < 0:
+        raise ParameterError(f"`window`: expected a whole number >= 0, got {opts.window}")
+    cands = check_widths(opts.widths if opts.widths is not None else profile.candidate_widths_px)
 
     class _Shape:  # print_size only needs width and height
         width, height = views.width, views.height
 
-    columns, rows = print_size(_Shape, profile.pixel_pitch_mm, profile.scanline_height_mm, width_mm, height_mm)  # type: ignore[arg-type]
+    pitch, line = profile.pixel_pitch_mm, profile.scanline_height_mm
+    columns, rows = print_size(_Shape, pitch, line, opts.width_mm, opts.height_mm)  # type: ignore[arg-type]
     U = min(max(cands), views.num_views)
     check_tileable(cands, columns)
-    regular = regular_widths(cands, columns)
-    check_error_model(error_model, None)
-    transfer = black = None
-    if error_model == "optics":
+    regular = tuple(regular_widths(cands, columns))
+    transfer = black = viewing = None
+    if opts.optics:
+        from types import SimpleNamespace
+
         from .solver.landing import profile_transfer
 
-        transfer = profile_transfer(profile, set(cands) | set(regular), U)
-        if crossing:  # as the in-memory solve: the light a deeper neighbour absorbs, charged at width steps
+        transfer = profile_transfer(profile, set(cands) | set(regular), U, printed=opts.printed_surface)
+        if opts.crossing:  # as the in-memory solve: the light a deeper neighbour absorbs, charged at width steps
             from .simulate.crossing import typical_black_mm, with_crossing
 
             black = typical_black_mm(profile)
             every = set(cands) | set(regular)
             transfer = with_crossing(transfer, profile, U, black, *STREAMING_LENSES, neighbour_widths=every)
-    check_viewer_model(error_model, viewer_distance_mm if viewing_zone_mm is None else viewing_zone_mm, viewer_path_mm)
-    viewing = None
-    if transfer is not None:
-        from types import SimpleNamespace
-
         viewing = viewing_for(
-            SimpleNamespace(columns=columns), profile, viewer_distance_mm, viewer_path_mm, viewing_zone_mm
+            SimpleNamespace(columns=columns),
+            profile,
+            opts.viewer_distance_mm,
+            opts.viewer_path_mm,
+            opts.viewing_zone_mm,
         )
-    tt = transfer_tables(width_tables(cands, regular, U)[0][0], U, error_model, transfer, viewing)
-    if memory_gb is not None:
-        block_rows = block_rows_for(memory_gb, views, rows, columns, U, len(cands))
+    tt = transfer_tables(width_tables(cands, regular, U)[0][0], U, opts.error_model, transfer, viewing)
+    block_rows = run.block_rows
+    if run.memory_gb is not None:
+        block_rows = block_rows_for(run.memory_gb, views, rows, columns, U, len(cands))
     assert block_rows is not None
     estimate_gb = (PROCESS_BASE_BYTES + block_rows * block_bytes_per_row(views, rows, columns, U, len(cands))) / 1e9
     assembly_gb = (PROCESS_BASE_BYTES + assembled_bytes(rows, columns, views.channels, len(regular))) / 1e9
-    if memory_gb is not None and assembly_gb > memory_gb:
+    if run.memory_gb is not None and assembly_gb > run.memory_gb:
         raise ParameterError(
-            f"`memory_gb` {memory_gb:g}: the assembled layout of {columns} x {rows} pixels needs about "
+            f"`memory_gb` {run.memory_gb:g}: the assembled layout of {columns} x {rows} pixels needs about "
             f"{assembly_gb:.2f} GB in the main process (the blocks fit); give `memory_gb` "
             f"{math.ceil(assembly_gb * 100) / 100:g} or more, or print it smaller"
         )
-    work = Path(work_dir)
-    created = not work.exists()  # a work folder this run made is removed again if the input is bad
-    (work / "blocks").mkdir(parents=True, exist_ok=True)
-    settings = {
+    return _Plan(views, cands, regular, rows, columns, U, viewing, black, tt, int(block_rows), estimate_gb, assembly_gb)
+
+
+def _stream_settings(source, plan: _Plan, opts: SolveOptions, reading: ViewReading, profile: PrintProfile) -> dict:
+    """Everything the blocks depend on, as ``progress.json`` records it (blocks of other settings are not reused)."""
+    views = plan.views
+    return {
         "source": str(Path(source).resolve()),
-        "rows": rows,
-        "columns": columns,
-        "U": U,
-        "widths": list(cands),
-        "weight": weight,
-        "window": int(window),
-        "filter": filter,
-        "block_rows": int(block_rows),
-        "linear": linear,
-        "reverse": reverse,
+        "rows": plan.rows,
+        "columns": plan.columns,
+        "U": plan.U,
+        "widths": list(plan.cands),
+        "weight": opts.weight,
+        "window": int(opts.window),
+        "filter": opts.filter,
+        "block_rows": plan.block_rows,
+        "linear": reading.linear,
+        "reverse": reading.reverse,
         "scale": views.scale,
         "background": None if views.background is None else list(views.background),
-        "error_model": error_model,
-        "viewing": viewing_record(viewing) if error_model == "optics" else None,
-        "crossing_black_mm": black,
+        "error_model": opts.error_model,
+        "viewing": viewing_record(plan.viewing) if opts.optics else None,
+        "crossing_black_mm": plan.black,
         "source_fingerprint": source_fingerprint(source),
         "profile": profile.to_dict(),
     }
-    progress_path = work / "progress.json"
-    if progress_path.is_file():
-        try:
-            old = json.loads(progress_path.read_text())
-        except (OSError, ValueError):
-            old = {}
-        if old.get("settings") != settings:
-            # blocks of another input, profile or option: never mixed in; this folder is ours (progress.json)
-            import shutil
-            import warnings
 
-            warnings.warn(
-                f"{work}: its blocks were solved from other views, profile or options; solving again", stacklevel=2
-            )
-            shutil.rmtree(work / "blocks", ignore_errors=True)
-            progress_path.unlink(missing_ok=True)
-            (work / "blocks").mkdir(parents=True, exist_ok=True)
-    jobs = []
-    for b, r0 in enumerate(range(0, rows, block_rows)):
-        path = work / "blocks" / f"block_{b:05d}.npz"
-        if path.is_file():
-            continue
-        jobs.append(
-            {
-                "views": views,
-                "r0": r0,
-                "r1": min(rows, r0 + block_rows),
-                "window": int(window),
-                "rows": rows,
-                "columns": columns,
-                "U": U,
-                "filter": filter,
-                "widths": cands,
-                "regular": regular,
-                "weight": weight,
-                "path": str(path),
-                "error_model": error_model,
-                "tt": tt,
-            }
+
+def _forget_other_blocks(work: Path, settings: dict) -> None:
+    """Remove the blocks ``work`` holds from other views, profile or options (warning that they are solved again)."""
+    progress_path = work / "progress.json"
+    if not progress_path.is_file():
+        return
+    try:
+        old = json.loads(progress_path.read_text())
+    except (OSError, ValueError):
+        old = {}
+    if old.get("settings") != settings:
+        # blocks of another input, profile or option: never mixed in; this folder is ours (progress.json)
+        import shutil
+        import warnings
+
+        warnings.warn(
+            f"{work}: its blocks were solved from other views, profile or options; solving again", stacklevel=3
         )
-    done = []
+        shutil.rmtree(work / "blocks", ignore_errors=True)
+        progress_path.unlink(missing_ok=True)
+        (work / "blocks").mkdir(parents=True, exist_ok=True)
+
+
+def _solve_blocks(
+    work: Path, tasks: list[BlockTask], settings: dict, profile: PrintProfile, plan: _Plan, run: StreamRun, created
+) -> Layout:
+    """Run the block tasks (recording each in ``progress.json``) and assemble the layout; a user's mistake found in
+    a block removes a work folder this run ``created``."""
+    progress_path = work / "progress.json"
+
+    def finished() -> list[str]:
+        return sorted(p.name for p in (work / "blocks").glob("block_*.npz"))
 
     def record(path: str) -> None:
-        done.append(path)
-        state = {"settings": settings, "blocks_done": sorted(p.name for p in (work / "blocks").glob("block_*.npz"))}
+        state = {"settings": settings, "blocks_done": finished()}
         tmp = progress_path.with_suffix(".tmp")
         tmp.write_text(json.dumps(state, indent=1))
         os.replace(tmp, progress_path)
-        if progress:
-            progress(len(list((work / "blocks").glob("block_*.npz"))), -(-rows // block_rows))
+        if run.progress:
+            run.progress(len(finished()), -(-plan.rows // plan.block_rows))
 
-    record_state = {"settings": settings, "blocks_done": sorted(p.name for p in (work / "blocks").glob("block_*.npz"))}
-    progress_path.write_text(json.dumps(record_state, indent=1))
+    progress_path.write_text(json.dumps({"settings": settings, "blocks_done": finished()}, indent=1))
+    views = plan.views
     tree = TreePeak()
     try:
         with tree:
-            if map_blocks is None:
-                for job in jobs:
-                    record(_block_task(job))
+            if run.map_blocks is None:
+                for task in tasks:
+                    record(_block_task(task))
             else:
-                for path in map_blocks(_block_task, jobs):
+                for path in run.map_blocks(_block_task, tasks):
                     record(path)
-            layout = assemble(work, settings, profile, views.encoding, views.channels, estimate_gb, assembly_gb)
+            layout = assemble(
+                work, settings, profile, views.encoding, views.channels, plan.estimate_gb, plan.assembly_gb
+            )
     except LenticadError:
         # a user's mistake found in a block (NaN views, ...): nothing of this run is kept. (An interrupt
         # keeps the finished blocks: rerunning resumes.)

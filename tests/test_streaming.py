@@ -50,7 +50,7 @@ def test_resume_writes_only_the_missing_blocks(tmp_path, monkeypatch):
     def failing(job):
         if len(calls) == 3:
             raise KeyboardInterrupt  # the user stops the run
-        calls.append(job["r0"])
+        calls.append(job.r0)
         return real(job)
 
     monkeypatch.setattr(streaming, "_block_task", failing)
@@ -59,7 +59,7 @@ def test_resume_writes_only_the_missing_blocks(tmp_path, monkeypatch):
     assert len(list((work / "blocks").glob("*.npz"))) == 3
     assert len(json.loads((work / "progress.json").read_text())["blocks_done"]) == 3
     resumed = []
-    monkeypatch.setattr(streaming, "_block_task", lambda job: (resumed.append(job["r0"]), real(job))[1])
+    monkeypatch.setattr(streaming, "_block_task", lambda job: (resumed.append(job.r0), real(job))[1])
     layout = optimize_streaming(SAMPLES / "wall_and_discs", profile, work, block_rows=4)
     assert not set(resumed) & set(calls) and len(resumed) + 3 == -(-layout.rows // 4)
     ref, _ = optimize(load_lightfield(SAMPLES / "wall_and_discs"), profile, progress=False)

@@ -230,7 +230,8 @@ def optimize_cmd(
         raise ParameterError("--dask: give --block-rows or --memory-gb too (the blocks are the tasks the cluster runs)")
     if block_rows is not None or memory_gb is not None:
         from ..profiles import load_profile
-        from ..streaming import STREAMING_LENSES, optimize_streaming
+        from ..solver.options import SolveOptions
+        from ..streaming import STREAMING_LENSES, StreamRun, ViewReading, optimize_streaming
 
         if regular_px is not None:
             raise ParameterError("--regular-px: solved in memory; leave out --block-rows/--memory-gb")
@@ -253,24 +254,21 @@ def optimize_cmd(
                 lightfield,
                 load_profile(profile),
                 work_dir,
-                widths=parse_widths(widths),
-                weight=weight,
-                window=window,
-                width_mm=width_mm,
-                height_mm=height_mm,
-                filter=filter,
-                block_rows=block_rows,
-                linear=linear,
-                reverse=reverse,
-                map_blocks=map_blocks,
-                memory_gb=memory_gb,
-                error_model=error_model,
-                viewer_distance_mm=viewer_distance_mm,
-                viewer_path_mm=parse_path(viewer_path_mm),
-                crossing=crossing,
-                viewing_zone_mm=parse_zone(viewing_zone_mm),
-                scale=scale,
-                background=background,
+                SolveOptions(
+                    widths=parse_widths(widths),
+                    weight=weight,
+                    window=window,
+                    width_mm=width_mm,
+                    height_mm=height_mm,
+                    filter=_v(filter),
+                    error_model=_v(error_model),
+                    viewer_distance_mm=viewer_distance_mm,
+                    viewer_path_mm=parse_path(viewer_path_mm),
+                    crossing=crossing,
+                    viewing_zone_mm=parse_zone(viewing_zone_mm),
+                ),
+                StreamRun(block_rows=block_rows, memory_gb=memory_gb, map_blocks=map_blocks),
+                ViewReading(linear=linear, reverse=reverse, scale=scale, background=background),
             )
         for w in caught:
             console.print(f"lenticad: warning: {for_user(w.message)}", markup=False, highlight=False)
