@@ -403,7 +403,7 @@ def _streaming_options(
     if opts.regular_px is not None:
         raise ParameterError("`regular_px`: a regular lenticular is solved in memory (optimize), not in blocks")
     if opts.check_scene is not None:
-        raise ParameterError("`check_scene`: the scanline check runs on an in-memory solve (optimize)")
+        raise ParameterError("the scanline check under a scene (check_scene) runs on an in-memory solve (optimize)")
     if (opts.model, opts.image_surface) != STREAMING_LENSES:
         raise ParameterError(
             "`model`/`image_surface`: streaming solves for aspheric lenses on a planar image surface; "

@@ -62,60 +62,48 @@ from .ui import (
     for_user,
 )
 
+#: The flags of ``optimize``/``run`` that become :class:`~lenticad.solver.options.SolveOptions` fields, as named there
+_SOLVE_FLAGS = (
+    "weight",
+    "window",
+    "width_mm",
+    "height_mm",
+    "viewer_distance_mm",
+    "regular_px",
+    "crossing",
+    "check_scene",
+)
 
-def _optimize(
-    lightfield,
-    profile,
-    widths,
-    weight,
-    window,
-    width_mm,
-    height_mm,
-    grid,
-    grid_row,
-    reverse,
-    linear,
-    filter,
-    error_model="optics",
-    viewer_distance_mm=None,
-    viewer_path_mm=None,
-    while_compiling=None,
-    regular_px=None,
-    model="aspheric",
-    image_surface="planar",
-    crossing=True,
-    viewing_zone_mm=None,
-    scale=None,
-    background=None,
-    check_scene=None,
-):
-    filter, error_model = _v(filter), _v(error_model)
-    from .. import load_lightfield, load_profile, optimize
+#: The flags that say how the light field is read (:func:`lenticad.load_lightfield`'s keywords)
+_READING_FLAGS = ("grid", "grid_row", "linear", "reverse", "scale", "background")
+
+
+def solve_options_of(flags: dict):
+    """The :class:`~lenticad.solver.options.SolveOptions` of a command's flag values (``flags``, by parameter name;
+    a command passes ``locals()``): widths, viewer path and zone parsed, choices as their plain values."""
     from ..solver.options import SolveOptions
 
-    if window < 0:
-        raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
-    options = SolveOptions(
-        widths=parse_widths(widths),
-        weight=weight,
-        window=window,
-        width_mm=width_mm,
-        height_mm=height_mm,
-        filter=filter,
-        error_model=error_model,
-        viewer_distance_mm=viewer_distance_mm,
-        viewer_path_mm=parse_path(viewer_path_mm),
-        regular_px=regular_px,
-        model=_v(model),
-        image_surface=_v(image_surface),
-        crossing=crossing,
-        viewing_zone_mm=parse_zone(viewing_zone_mm),
-        check_scene=check_scene,
+    return SolveOptions(
+        widths=parse_widths(flags["widths"]),
+        filter=_v(flags["filter"]),
+        error_model=_v(flags["error_model"]),
+        model=_v(flags["model"]),
+        image_surface=_v(flags["image_surface"]),
+        viewer_path_mm=parse_path(flags["viewer_path_mm"]),
+        viewing_zone_mm=parse_zone(flags["viewing_zone_mm"]),
+        **{name: flags[name] for name in _SOLVE_FLAGS},
     )
+
+
+def _optimize(lightfield, profile, options, reading: dict, while_compiling=None):
+    """Solve ``lightfield`` (read with ``reading``, :data:`_READING_FLAGS`) for ``options`` with the stages shown;
+    returns (layout, display grid)."""
+    from .. import load_lightfield, load_profile, optimize
+
+    if options.window < 0:
+        raise ParameterError(f"--window: expected a whole number >= 0, got {options.window}")
     prof = load_profile(profile)
-    lf = load_lightfield(
-        lightfield, grid=grid, grid_row=grid_row, linear=linear, reverse=reverse, scale=scale, background=background
-    )
+    lf = load_lightfield(lightfield, **reading)
     t0 = time.perf_counter()
     with _stages() as stage:
         layout, display_grid = optimize(
@@ -145,7 +133,7 @@ def _optimize(
     )
     console.print(
         f"solved {s.rows} scanlines x {s.columns} columns, U={s.angular_samples}, "
-        f"{what} ({error_model} error model{seen}) in "
+        f"{what} ({options.error_model} error model{seen}) in "
         f"{time.perf_counter() - t0:.2f} s"
     )
     if layout.scanline_check:
@@ -230,7 +218,6 @@ def optimize_cmd(
         raise ParameterError("--dask: give --block-rows or --memory-gb too (the blocks are the tasks the cluster runs)")
     if block_rows is not None or memory_gb is not None:
         from ..profiles import load_profile
-        from ..solver.options import SolveOptions
         from ..streaming import STREAMING_LENSES, StreamRun, ViewReading, optimize_streaming
 
         if regular_px is not None:
@@ -254,19 +241,7 @@ def optimize_cmd(
                 lightfield,
                 load_profile(profile),
                 work_dir,
-                SolveOptions(
-                    widths=parse_widths(widths),
-                    weight=weight,
-                    window=window,
-                    width_mm=width_mm,
-                    height_mm=height_mm,
-                    filter=_v(filter),
-                    error_model=_v(error_model),
-                    viewer_distance_mm=viewer_distance_mm,
-                    viewer_path_mm=parse_path(viewer_path_mm),
-                    crossing=crossing,
-                    viewing_zone_mm=parse_zone(viewing_zone_mm),
-                ),
+                solve_options_of(locals()),
                 StreamRun(block_rows=block_rows, memory_gb=memory_gb, map_blocks=map_blocks),
                 ViewReading(linear=linear, reverse=reverse, scale=scale, background=background),
             )
@@ -291,31 +266,8 @@ def optimize_cmd(
         if as_json:
             _emit_optimize_json(out, layout, t0)
         return
-    layout, _ = _optimize(
-        lightfield,
-        profile,
-        widths,
-        weight,
-        window,
-        width_mm,
-        height_mm,
-        grid,
-        grid_row,
-        reverse,
-        linear,
-        filter,
-        error_model,
-        viewer_distance_mm,
-        viewer_path_mm,
-        regular_px=regular_px,
-        model=model,
-        image_surface=image_surface,
-        crossing=crossing,
-        viewing_zone_mm=viewing_zone_mm,
-        scale=scale,
-        background=background,
-        check_scene=check_scene,
-    )
+    flags = locals()
+    layout, _ = _optimize(lightfield, profile, solve_options_of(flags), {k: flags[k] for k in _READING_FLAGS})
     with staged_output(out, "optimize", [lightfield]) as tmp:
         save_layout(layout, tmp)
     console.print(f"wrote {out / 'layout.json'}")

@@ -10,7 +10,7 @@ import typer
 from ..exceptions import ParameterError
 from ..output import check_name, check_output_folder, staged_output
 from .export import _export
-from .optimize import _optimize
+from .optimize import _READING_FLAGS, _optimize, solve_options_of
 from .options import (
     LIGHTFIELD_HELP,
     AssemblyOpt,
@@ -165,31 +165,13 @@ def run_cmd(
         if _v(error_model) == "optics":  # the layout is also scored under the pinhole model
             warm_up_scoring(prof)
 
+    flags = locals()
     layout, display_grid = _optimize(
         lightfield,
         profile,
-        widths,
-        weight,
-        window,
-        width_mm,
-        height_mm,
-        grid,
-        grid_row,
-        reverse,
-        linear,
-        filter,
-        error_model,
-        viewer_distance_mm,
-        viewer_path_mm,
+        solve_options_of(flags),
+        {k: flags[k] for k in _READING_FLAGS},
         while_compiling=warm_rest,
-        regular_px=regular_px,
-        model=model,
-        image_surface=image_surface,
-        crossing=crossing,
-        viewing_zone_mm=viewing_zone_mm,
-        scale=scale,
-        background=background,
-        check_scene=check_scene,
     )
     times["optimize"] = time.perf_counter() - t0
     manifest = None
