@@ -27,7 +27,7 @@ import math
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
@@ -73,6 +73,58 @@ NOISE_PER_SAMPLE = 1e-20
 
 #: Regular lenticulars the paper compares against (Table 1): 2, 5, 10 and 20 views per lens.
 PAPER_REGULAR_VIEWS = (2, 5, 10, 20)
+
+
+class BlockOutputs(NamedTuple):
+    """What the solve kernels write per target scanline ``t`` of a block (``finite``: per block row).
+
+    ``elem_w`` (t, n) int32 the chosen widths left to right, ``elem_count`` (t,) how many, ``objective`` (t,) the
+    DP's total, ``exact_error`` (t,) the layout's own error, ``regular_error`` (t, R) the regular baselines',
+    ``pixels`` (t, n, C) the pixel values, ``finite`` (rows,) bool whether each block row's tables are finite.
+    """
+
+    elem_w: np.ndarray
+    elem_count: np.ndarray
+    objective: np.ndarray
+    exact_error: np.ndarray
+    regular_error: np.ndarray
+    pixels: np.ndarray
+    finite: np.ndarray
+
+
+class DpScratch(NamedTuple):
+    """One scanline's dynamic-program scratch: ``cost`` (n+1,), ``choice`` (n+1,) int64, ``back`` (n,) int64 (the
+    chosen width indices, right to left) and, with step costs, ``sbest``/``sback`` (n+1, K) and ``stop`` (n+1, 4K)."""
+
+    cost: np.ndarray
+    choice: np.ndarray
+    back: np.ndarray
+    sbest: np.ndarray
+    sback: np.ndarray
+    stop: np.ndarray
+
+
+class RowScratch(NamedTuple):
+    """Per-thread scratch of the one-pass solve (leading axis: the thread's chunk), made once per solve by
+    :func:`rows_scratch`: the scanline's centred copy ``xc`` (T, C, U, n), its reference ``ref`` (T, C), the error
+    tables' prefix sums (``pre``, ``pe``, ``pu``, ``acc``, ``pg``), the pixel solve's ``xbar``, ``pv``, ``gv``, the
+    tables ``exact``, ``wtab`` (weighted), ``ltab``/``rtab`` (step costs) and the DP's scratch ``dp``."""
+
+    xc: np.ndarray
+    ref: np.ndarray
+    pre: np.ndarray
+    pe: np.ndarray
+    pu: np.ndarray
+    acc: np.ndarray
+    pg: np.ndarray
+    xbar: np.ndarray
+    pv: np.ndarray
+    gv: np.ndarray
+    exact: np.ndarray
+    wtab: np.ndarray
+    ltab: np.ndarray
+    rtab: np.ndarray
+    dp: DpScratch
 
 
 @numba.njit(cache=True, nogil=True)
@@ -252,12 +304,7 @@ def _choose_lenses(
     dp_mask,
     regular_k,
     one_k,
-    cost,
-    choice,
-    back,
-    sbest,
-    sback,
-    stop,
+    dp,
     t,
     objective,
     elem_count,
@@ -268,15 +315,16 @@ def _choose_lenses(
 ):  # pragma: no cover - compiled
     """The dynamic program of one target scanline ``t`` over its objective ``obj`` (K, n) (step costs
     ``lt`` / ``rt`` with ``steps``), then its chosen widths, exact error (its own table ``exact_r`` and step
-    costs ``lrow`` / ``rrow``) and regular baselines' errors into the block's outputs.
+    costs ``lrow`` / ``rrow``) and regular baselines' errors into the block's outputs (:class:`BlockOutputs`'
+    fields).
 
-    ``back`` (n,) receives the chosen width indices right to left. Returns their count (0 when no layout
-    has a finite objective, which the caller reports). Scratch: ``cost``, ``choice`` (n+1,) and, with
-    ``steps``, ``sbest``, ``sback`` (n+1, K) and ``stop`` (n+1, 4K).
+    ``dp.back`` (n,) receives the chosen width indices right to left. Returns their count (0 when no layout
+    has a finite objective, which the caller reports). Scratch: ``dp`` (:class:`DpScratch`).
 
     Totals within ``tol = TIE_RELATIVE * (the all-bare-pixel objective) + noise_floor`` are equal (their
     difference is the last bits of the sums): the narrowest last element wins, as the README says.
     """
+    cost, choice, back, sbest, sback, stop = dp.cost, dp.choice, dp.back, dp.sbest, dp.sback, dp.stop
     K, n = obj.shape
     scale = 0.0
     for s in range(n):
@@ -363,6 +411,19 @@ def _choose_lenses(
     return m
 
 
+@numba.njit(cache=True, nogil=True)
+def _dp_scratch(n, K, steps):  # pragma: no cover - compiled
+    """A fresh :class:`DpScratch` for one thread's scanlines of ``n`` pixels over ``K`` widths."""
+    return DpScratch(
+        np.empty(n + 1),
+        np.empty(n + 1, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty((n + 1, K if steps else 0)),
+        np.empty((n + 1, K if steps else 0), dtype=np.int64),
+        np.empty((n + 1 if steps else 0, 4 * K)),
+    )
+
+
 @numba.njit(parallel=True, cache=True)
 def _solve_block(
     grid,
@@ -393,7 +454,8 @@ def _solve_block(
     work,
 ):  # pragma: no cover - compiled
     """Solve the block of scanlines ``row0 .. row0+rows-1`` of ``grid`` (targets ``target_lo .. target_hi-1``
-    of the block, the rest their window's halo)."""
+    of the block, the rest their window's halo) into the outputs (:class:`BlockOutputs`' fields, one argument
+    each: arrays that reach a prange body inside a tuple lose their writes there, in numba's parfor lowering)."""
     optics = bin_ptr is None  # see _solve_rows_on
     U, _, n, C = grid.shape
     K = widths.shape[0]
@@ -483,17 +545,13 @@ def _solve_block(
     chunks = max(1, min(targets, threads))
     for ch in prange(chunks):
         obj_sum = np.empty((K if window > 0 else 0, n))
-        cost = np.empty(n + 1)
-        choice = np.empty(n + 1, dtype=np.int64)
-        back = np.empty(n, dtype=np.int64)
+        dp = _dp_scratch(n, K, steps)  # a call: numba's parfor does not hoist it out of the prange (shared)
+        back = dp.back
         xbar2 = np.empty((C, U))
         pv2 = np.empty((C, max_w))
         gv2 = np.empty(scratch_size(max_w, U))
         lsum = np.empty((2 * K if (steps and window > 0) else 0, n))
         rsum = np.empty((2 * K if (steps and window > 0) else 0, n))
-        sbest = np.empty((n + 1, K if steps else 0))
-        sback = np.empty((n + 1, K if steps else 0), dtype=np.int64)
-        stop = np.empty((n + 1 if steps else 0, 4 * K))
         for t in range(ch, targets, chunks):
             r = target_lo + t
             if not finite[r]:
@@ -535,12 +593,7 @@ def _solve_block(
                 dp_mask,
                 regular_k,
                 one_k,
-                cost,
-                choice,
-                back,
-                sbest,
-                sback,
-                stop,
+                dp,
                 t,
                 objective,
                 elem_count,
@@ -578,7 +631,15 @@ def _rows_scratch(threads, C, U, n, K, max_w, weighted, optics, steps):  # pragm
     allocated once per solve: fresh megabyte buffers per block cost page faults, which two threads take in
     turn. Fewer chunks than threads is allowed (the kernel then runs that many)."""
     T = max(1, threads)
-    scanline = (
+    dp = DpScratch(
+        np.empty((T, n + 1)),
+        np.empty((T, n + 1), dtype=np.int64),
+        np.empty((T, n), dtype=np.int64),
+        np.empty((T, n + 1, K if steps else 0)),
+        np.empty((T, n + 1, K if steps else 0), dtype=np.int64),
+        np.empty((T, n + 1 if steps else 0, 4 * K)),
+    )
+    return RowScratch(
         np.empty((T, C, U, n)),
         np.empty((T, C)),
         np.empty((T, CHAINS, n + 1)),
@@ -589,20 +650,12 @@ def _rows_scratch(threads, C, U, n, K, max_w, weighted, optics, steps):  # pragm
         np.empty((T, C, U)),
         np.empty((T, C, max_w)),
         np.empty((T, scratch_size(max_w, U))),
-    )
-    tables = (
         np.empty((T, K, n)),
         np.empty((T, K if weighted else 0, n)),
         np.empty((T, 2 * K if steps else 0, n)),  # step costs beside a deeper / a shallower neighbour
         np.empty((T, 2 * K if steps else 0, n)),
-        np.empty((T, n + 1)),
-        np.empty((T, n + 1), dtype=np.int64),
-        np.empty((T, n), dtype=np.int64),
-        np.empty((T, n + 1, K if steps else 0)),
-        np.empty((T, n + 1, K if steps else 0), dtype=np.int64),
-        np.empty((T, n + 1 if steps else 0, 4 * K)),
+        dp,
     )
-    return scanline, tables
 
 
 @numba.njit(cache=True, nogil=True)
@@ -621,13 +674,7 @@ def _solve_rows_on(
     spatial_weight,
     regular_k,
     one_k,
-    elem_w,
-    elem_count,
-    objective,
-    exact_error,
-    regular_error,
-    pixels,
-    finite,
+    out,
     tt,
     scratch,
     taken,
@@ -643,13 +690,13 @@ def _solve_rows_on(
     optics = bin_ptr is None
     U, _, n, C = grid.shape
     steps = optics and tt.steps[0] != 0
-    (xc_t, ref_t, pre_t, pe_t, pu_t, acc_t, pg_t, xbar_t, pv_t, gv_t) = scratch[0]
-    (exact_t, wtab_t, ltab_t, rtab_t, cost_t, choice_t, back_t, sbest_t, sback_t, stop_t) = scratch[1]
-    xc, ref, pre, pe, pu = xc_t[ch], ref_t[ch], pre_t[ch], pe_t[ch], pu_t[ch]
-    acc, pg, xbar, pv, gv = acc_t[ch], pg_t[ch], xbar_t[ch], pv_t[ch], gv_t[ch]
-    exact, wtab, ltab, rtab = exact_t[ch], wtab_t[ch], ltab_t[ch], rtab_t[ch]
-    cost, choice, back = cost_t[ch], choice_t[ch], back_t[ch]
-    sbest, sback, stop = sbest_t[ch], sback_t[ch], stop_t[ch]
+    objective, elem_count, pixels, finite = out.objective, out.elem_count, out.pixels, out.finite
+    xc, ref, pre, pe, pu = scratch.xc[ch], scratch.ref[ch], scratch.pre[ch], scratch.pe[ch], scratch.pu[ch]
+    acc, pg, xbar, pv, gv = scratch.acc[ch], scratch.pg[ch], scratch.xbar[ch], scratch.pv[ch], scratch.gv[ch]
+    exact, wtab, ltab, rtab = scratch.exact[ch], scratch.wtab[ch], scratch.ltab[ch], scratch.rtab[ch]
+    d = scratch.dp
+    dp = DpScratch(d.cost[ch], d.choice[ch], d.back[ch], d.sbest[ch], d.sback[ch], d.stop[ch])
+    back = dp.back
     while True:
         r = fetch_add(taken, 0, 1)
         if r >= rows:
@@ -699,18 +746,13 @@ def _solve_rows_on(
                 dp_mask,
                 regular_k,
                 one_k,
-                cost,
-                choice,
-                back,
-                sbest,
-                sback,
-                stop,
+                dp,
                 r,
                 objective,
                 elem_count,
-                elem_w,
-                exact_error,
-                regular_error,
+                out.elem_w,
+                out.exact_error,
+                out.regular_error,
                 NOISE_PER_SAMPLE * U * n * C,
             )
             s = np.int64(0)  # not the literal 0: one compiled optics_lens_pixels, not two
@@ -750,7 +792,7 @@ def _solve_rows(grid, row0, rows, *args) -> None:
     (an atomic counter) and bits, and numba's parallel lowering, which took 40 % of a cold start's compile
     time, is not needed."""
     scratch, taken = args[-2], args[-1]
-    chunks = max(1, min(rows, scratch[0][0].shape[0]))
+    chunks = max(1, min(rows, scratch.xc.shape[0]))
     errors: list[BaseException] = []
 
     def share(ch: int) -> None:
@@ -928,12 +970,12 @@ def run_block(
     tt = transfer if transfer is not None else empty_tables()
     bins = None if transfer is not None else bin_ptr  # None: the optics model (see _solve_rows_on)
     common = (widths, width_ptr, bins, bin_u, bin_wt, dp_mask, weight is not None, 0.5 if weight is None else weight)
-    outputs = (elem_w, elem_count, objective, exact_error, regular_error, pixels, finite)
+    outputs = BlockOutputs(elem_w, elem_count, objective, exact_error, regular_error, pixels, finite)
     if window == 0 and not two_phase:  # each scanline its own target: tables, program and pixels in one pass
-        if scratch is None or scratch[0][0].shape[0] < numba.get_num_threads():
+        if scratch is None or scratch.xc.shape[0] < numba.get_num_threads():
             scratch = rows_scratch(grid.shape, widths, weight is not None, transfer)
         taken = np.zeros(2, dtype=np.int64) if taken is None else taken
-        _solve_rows(block, row0, t, *common, regular_k, one_k, *outputs, tt, scratch, taken)
+        _solve_rows(block, row0, t, *common, regular_k, one_k, outputs, tt, scratch, taken)
     else:
         _solve_block(
             block,
