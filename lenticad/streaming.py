@@ -25,27 +25,16 @@ from typing import Any
 
 import numpy as np
 
-from .color import srgb_to_linear
-from .exceptions import LenticadError, LightFieldError, ParameterError
+from .exceptions import LenticadError, ParameterError
 from .executors import TreePeak, peak_rss_mb
 from .kinds import ImageSurfaceKind, LensModel
 from .layout import Layout, Sampling
-from .lightfield import (
-    IMAGE_SUFFIXES,
-    INT_SCALE,
-    c_stderr_silenced,
-    check_array_dtype,
-    check_channels,
-    check_scale,
-    one_line,
-    parse_background,
+from .lightfield import (  # noqa: F401  (LazyViews, open_lazy: also lenticad.streaming.*, as before)
+    LazyViews,
+    open_lazy,
     print_size,
-    read_image,
     resample_axis,
     resampling_matrix,
-    scaled_values,
-    validate_values,
-    view_files,
 )
 from .profiles import PrintProfile
 from .solver.distribution import (
@@ -61,132 +50,6 @@ from .solver.options import SolveOptions
 
 #: The lenses a streaming solve charges (its transfer tables are built for these alone): lens model, image surface
 STREAMING_LENSES = (LensModel.aspheric.value, ImageSurfaceKind.planar.value)
-
-
-@dataclass
-class LazyViews:
-    """A folder of views (or a .npy) read a range of rows at a time. Shape (V, H, W, C)."""
-
-    files: list[Path]
-    height: int
-    width: int
-    channels: int
-    integer: bool
-    linear: bool = False
-    reverse: bool = False
-    npy_dtype: str | None = None  # set for a .npy source (mapped afresh for each block, never pickled)
-    views: int = 0
-    scale: float | None = None  # floating-point light divided by this (--scale)
-    background: tuple[float, ...] | None = None  # alpha composited over this (--background)
-
-    @property
-    def num_views(self) -> int:
-        """Number of views."""
-        return self.views if self.npy_dtype is not None else len(self.files)
-
-    @property
-    def encoding(self) -> str:
-        """'srgb' for integer images (encoded values), 'linear' for float ones."""
-        return "linear" if (self.linear or not self.integer) else "srgb"
-
-    def read_rows(self, y0: int, y1: int) -> np.ndarray:
-        """(V, y1-y0, W, C) float64 rows of every view, validated."""
-        if self.npy_dtype is not None:
-            # map the file afresh for every block: pages of earlier blocks are unmapped again, so the
-            # resident set stays at one block however large the file
-            arr = np.load(self.files[0], mmap_mode="r", allow_pickle=False)
-            block = np.asarray(arr[:, y0:y1], dtype=np.float64)
-            del arr
-            if block.ndim == 3:
-                block = block[..., None]
-            block = block / INT_SCALE.get(np.dtype(self.npy_dtype), 1.0) if self.integer else block
-            block = scaled_values(block, self.integer, self.scale, str(self.files[0]))
-            validate_values(block, f"{self.files[0]} rows {y0}..{y1 - 1}", floating=not self.integer)
-        else:
-            views = []
-            for f in self.files:
-                px, _ = read_image(f, rows=(y0, y1), background=self.background)
-                px = scaled_values(px, self.integer, self.scale, str(f))
-                validate_values(px, f"{f} rows {y0}..{y1 - 1}", floating=not self.integer)
-                views.append(px)
-            block = np.stack(views)
-        if self.linear and self.integer:
-            block = srgb_to_linear(block)
-        return block[::-1] if self.reverse else block
-
-
-def open_lazy(
-    source: str | Path,
-    *,
-    linear: bool = False,
-    reverse: bool = False,
-    scale: float | None = None,
-    background: str | tuple[float, ...] | None = None,
-) -> LazyViews:
-    """Open a folder of views or a .npy file without reading its pixels (``scale``, ``background``: as
-    :func:`lenticad.lightfield.load_lightfield` reads them)."""
-    from dataclasses import replace
-
-    scale, background = check_scale(scale), parse_background(background)
-    lazy = _open_lazy(source, linear, reverse)
-    if lazy.integer and scale is not None:
-        scaled_values(np.zeros(0), True, scale, str(source))  # refused: one message for every reader
-    if background is not None and lazy.npy_dtype is not None:
-        raise LightFieldError(f"{source}: an array has no alpha to composite over `background`")
-    return replace(lazy, scale=scale, background=background)
-
-
-def _open_lazy(source: str | Path, linear: bool, reverse: bool) -> LazyViews:
-    path = Path(source)
-    if path.is_dir():
-        import OpenImageIO as oiio
-
-        files = view_files(path)
-        if len(files) < 2:
-            raise LightFieldError(
-                f"{path}: {len(files)} view image(s); a light field needs at least 2 "
-                f"(files ending in {', '.join(sorted(IMAGE_SUFFIXES))})"
-            )
-        shapes, kinds = set(), set()
-        for f in files:
-            with c_stderr_silenced():
-                inp = oiio.ImageInput.open(str(f))
-            if inp is None:
-                raise LightFieldError(f"{f}: cannot read image ({one_line(oiio.geterror()) or 'unknown format'})")
-            spec = inp.spec()
-            inp.close()
-            ch = spec.nchannels - (1 if spec.nchannels in (2, 4) or spec.alpha_channel >= 0 else 0)
-            check_channels(ch, str(f), stored=spec.nchannels)
-            shapes.add((spec.height, spec.width, ch))
-            kinds.add(spec.format.basetype in (oiio.UINT8, oiio.UINT16, oiio.UINT32, oiio.INT8, oiio.INT16, oiio.INT32))
-            if len(shapes) > 1:
-                raise LightFieldError(f"{f}: view size or channels differ from {files[0].name}")
-        if len(kinds) > 1:
-            raise LightFieldError(f"{path}: mixes integer and floating-point images; expected one kind")
-        h, w, c = shapes.pop()
-        return LazyViews(files, h, w, c, kinds.pop(), linear, reverse)
-    if path.suffix.lower() == ".npy":
-        try:
-            arr = np.load(path, mmap_mode="r", allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise LightFieldError(f"{path}: not a readable NumPy file ({exc})") from None
-        if arr.ndim not in (3, 4) or arr.shape[0] < 2:
-            raise LightFieldError(f"{path}: array shaped {arr.shape}; expected (views >= 2, height, width[, channels])")
-        c = arr.shape[3] if arr.ndim == 4 else 1
-        check_array_dtype(arr.dtype, str(path))  # the same checks as the in-memory path (lightfield.load_array)
-        check_channels(c, str(path))
-        return LazyViews(
-            [path],
-            arr.shape[1],
-            arr.shape[2],
-            c,
-            arr.dtype in INT_SCALE,
-            linear,
-            reverse,
-            npy_dtype=str(arr.dtype),
-            views=int(arr.shape[0]),
-        )
-    raise LightFieldError(f"{path}: streaming reads a folder of views or a .npy file")
 
 
 PROCESS_BASE_BYTES = 300e6  # a block process before its first block: Python, numpy, numba, OpenImageIO

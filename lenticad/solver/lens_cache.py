@@ -44,10 +44,12 @@ _MEMO: dict[str, LensDesign] = {}  # designs read or made in this process, by ca
 
 
 def cache_path(spec: DesignSpec) -> Path:
+    """Where the design of ``spec`` is cached (it may not exist)."""
     return cache_dir() / f"{spec.key()}.json"
 
 
 def is_cached(spec: DesignSpec) -> bool:
+    """Whether the design of ``spec`` is at hand: in this process's memo, the cache or the shipped designs."""
     path = cache_path(spec)
     return str(path) in _MEMO or path.is_file() or shipped_path(spec).is_file()
 
