@@ -74,8 +74,8 @@ def timed(fn, repeat: int = 1):
 
 
 def simulation_rows(layout, profile, grid, quick: bool) -> tuple[list[Row], str]:
-    from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
-    from lenticad.simulate.simulator import metrics, simulate_views
+    from lenticad.simulation.scene import EFFECTS, Scene, validate_scene
+    from lenticad.simulation.simulator import metrics, simulate_views
     from lenticad.solver import landing
     from lenticad.solver.lenses import lens_designs
 
@@ -120,9 +120,9 @@ def simulation_rows(layout, profile, grid, quick: bool) -> tuple[list[Row], str]
 
 
 def trace_rows(layout, profile, quick: bool) -> tuple[list[Row], str]:
-    from lenticad.simulate.scene import Scene, validate_scene
-    from lenticad.simulate.simulator import metrics
-    from lenticad.simulate.trace import trace_views
+    from lenticad.simulation.scene import Scene, validate_scene
+    from lenticad.simulation.simulator import metrics
+    from lenticad.simulation.trace import trace_views
     from lenticad.solver.lenses import lens_designs
 
     designs = lens_designs(layout, profile)

@@ -24,15 +24,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _results import bench_args, machine_line, update_section  # noqa: E402
 from _results import mean_psnr as _mean  # noqa: E402
 
-import lenticad.simulate.backlight_fit as fit  # noqa: E402
+import lenticad.simulation.backlight_fit as fit  # noqa: E402
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.color import linear_to_srgb  # noqa: E402
 from lenticad.fabricate.backlight import backlight_image  # noqa: E402
 from lenticad.optics.printed import PrintedSurfaceModel  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
-from lenticad.simulate.scene import for_layout, load_scene  # noqa: E402
-from lenticad.simulate.simulator import metrics, reference_views  # noqa: E402
-from lenticad.simulate.trace import trace_views  # noqa: E402
+from lenticad.simulation.scene import for_layout, load_scene  # noqa: E402
+from lenticad.simulation.simulator import metrics, reference_views  # noqa: E402
+from lenticad.simulation.trace import trace_views  # noqa: E402
 from lenticad.solver.lenses import lens_designs  # noqa: E402
 from lenticad.solver.optics_model import layout_viewing  # noqa: E402
 

@@ -18,8 +18,8 @@ from _results import mean_psnr as _mean  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
-from lenticad.simulate.report import run_scene  # noqa: E402
-from lenticad.simulate.scene import load_scene  # noqa: E402
+from lenticad.simulation.report import run_scene  # noqa: E402
+from lenticad.simulation.scene import load_scene  # noqa: E402
 from lenticad.solver.optics_model import DEFAULT_VIEWING_ZONE_MM, DEFAULT_ZONE_PATH_MM  # noqa: E402
 
 #: The default viewer before 2026-12-21 (one viewer; now the default scene's, inside the default zone).

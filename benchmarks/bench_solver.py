@@ -109,8 +109,8 @@ def main() -> None:
     from dataclasses import replace as _replace
 
     from lenticad.layout import Sampling
-    from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
-    from lenticad.simulate.simulator import simulate_views
+    from lenticad.simulation.scene import EFFECTS, Scene, validate_scene
+    from lenticad.simulation.simulator import simulate_views
     from lenticad.solver.lenses import lens_designs
 
     profile = load_profile()

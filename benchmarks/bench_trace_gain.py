@@ -4,7 +4,7 @@ Each light field is printed 100 mm wide with the shipped profile (default solve:
 the default viewing zone; the crossing charge for the gray print, none for an opaque image
 plane) and seen by the default scene's viewer (600 mm, -120..120 mm, 9 positions) through the physical
 trace of the exported geometry
-(:mod:`lenticad.simulate.trace`): ``printed`` (black resin over a white backlight, ``--gray luminance``)
+(:mod:`lenticad.simulation.trace`): ``printed`` (black resin over a white backlight, ``--gray luminance``)
 and ``ideal`` (an opaque colour image plane under each lens), through the printed lens surface
 (``voxels``) and through the designed one. Every regular lenticular has its pixels solved the same way
 (``--regular-px``); the best one is shown. Beside each trace number: the per-lens model's number for the
@@ -32,10 +32,10 @@ from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.lightfield import linear_to_srgb  # noqa: E402
 from lenticad.optics.printed import PrintedSurfaceModel  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
-from lenticad.simulate.report import regular_scene_metrics, regular_scene_metrics_under  # noqa: E402
-from lenticad.simulate.scene import EFFECTS, Scene, validate_scene  # noqa: E402
-from lenticad.simulate.simulator import metrics, reference_views, simulate_views  # noqa: E402
-from lenticad.simulate.trace import trace_views  # noqa: E402
+from lenticad.simulation.report import regular_scene_metrics, regular_scene_metrics_under  # noqa: E402
+from lenticad.simulation.scene import EFFECTS, Scene, validate_scene  # noqa: E402
+from lenticad.simulation.simulator import metrics, reference_views, simulate_views  # noqa: E402
+from lenticad.simulation.trace import trace_views  # noqa: E402
 from lenticad.solver.lenses import lens_designs  # noqa: E402
 
 APPEARANCES = ("printed", "ideal")

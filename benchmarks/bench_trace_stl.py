@@ -4,7 +4,7 @@ of the trace benchmark.
 Each light field is printed 100 mm wide (the default solve, the pinhole-optimised one and a regular 2 px
 lenticular with its pixels solved as the default's), exported as STL (``--gray luminance``), and every
 third scanline's two meshes (clear, black) are sliced at the scanline's centre and traced by
-``tests/simulate/oracle_tracer.py`` (fixed steps along each ray over a height-field description read back
+``tests/simulation/oracle_tracer.py`` (fixed steps along each ray over a height-field description read back
 from the slices; no lenticad code). The project's trace runs through the same print with the arcs as meshed
 at the export's chordal tolerance (``trace_arcs = "meshed"``). Agreement: the PSNR between the two traces'
 views, per view over those scanlines, averaged over the 9 views of the default viewer (4 rays per pixel).
@@ -23,7 +23,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(ROOT / "tests" / "simulate"))
+sys.path.insert(0, str(ROOT / "tests" / "simulation"))
 from _results import bench_args, light_field_sources, machine_line, update_section  # noqa: E402
 from oracle_tracer import from_stl, trace  # noqa: E402
 
@@ -32,8 +32,8 @@ from lenticad.cad.export import export_print  # noqa: E402
 from lenticad.layout import psnr_db  # noqa: E402
 from lenticad.lightfield import linear_to_srgb  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
-from lenticad.simulate.scene import Scene, validate_scene  # noqa: E402
-from lenticad.simulate.trace import trace_views  # noqa: E402
+from lenticad.simulation.scene import Scene, validate_scene  # noqa: E402
+from lenticad.simulation.trace import trace_views  # noqa: E402
 from lenticad.solver.lenses import lens_designs  # noqa: E402
 
 RAYS = 4  # rays per pixel column, both tracers

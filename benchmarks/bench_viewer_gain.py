@@ -27,10 +27,10 @@ from _results import mean_psnr as _mean  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
-from lenticad.simulate.report import regular_scene_metrics_under  # noqa: E402
-from lenticad.simulate.scene import EFFECTS as ALL_EFFECTS  # noqa: E402
-from lenticad.simulate.scene import Scene, validate_scene  # noqa: E402
-from lenticad.simulate.simulator import metrics, reference_views, simulate_views  # noqa: E402
+from lenticad.simulation.report import regular_scene_metrics_under  # noqa: E402
+from lenticad.simulation.scene import EFFECTS as ALL_EFFECTS  # noqa: E402
+from lenticad.simulation.scene import Scene, validate_scene  # noqa: E402
+from lenticad.simulation.simulator import metrics, reference_views, simulate_views  # noqa: E402
 from lenticad.solver.lenses import lens_designs  # noqa: E402
 
 EFFECTS = ("lenses", "fov_overflow", "voxels")

@@ -29,9 +29,9 @@ from bench_trace_gain import JUDGES, evaluate  # noqa: E402
 
 from lenticad import load_lightfield, load_profile  # noqa: E402
 from lenticad.pipeline import optimize  # noqa: E402
-from lenticad.simulate.backlight_fit import fit_viewpoints, traced_backlight  # noqa: E402
-from lenticad.simulate.report import run_scene  # noqa: E402
-from lenticad.simulate.scene import load_scene  # noqa: E402
+from lenticad.simulation.backlight_fit import fit_viewpoints, traced_backlight  # noqa: E402
+from lenticad.simulation.report import run_scene  # noqa: E402
+from lenticad.simulation.scene import load_scene  # noqa: E402
 from lenticad.solver.lenses import lens_designs  # noqa: E402
 
 VIEWER_600 = dict(viewer_distance_mm=600.0, viewer_path_mm=(-120.0, 120.0))

@@ -12,7 +12,7 @@ if TYPE_CHECKING:  # the names below, for type checkers and IDEs; at run time th
     from .lightfield import LightField, load_lightfield
     from .pipeline import optimize, prepare
     from .profiles import PrintProfile, load_profile
-    from .simulate import simulate_pinhole as simulate  # at run time the subpackage, callable as this
+    from .simulation import simulate_pinhole as simulate
     from .solver.lenses import DesignSpec, LensDesign, design_lens, design_lenses
 
 # public name -> (module, attribute). Loaded lazily (PEP 562): importing the package, or the CLI, costs
@@ -41,6 +41,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "LensDesign": (".solver.lenses", "LensDesign"),
     "design_lens": (".solver.lenses", "design_lens"),
     "design_lenses": (".solver.lenses", "design_lenses"),
+    "simulate": (".simulation", "simulate_pinhole"),
 }
 
 

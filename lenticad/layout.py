@@ -148,7 +148,7 @@ class Layout:
         width steps (``optimize(crossing=True)``); None when it did not.
     scanline_check : dict or None
         When each scanline was checked under a scene against the regular lenticulars
-        (:mod:`lenticad.simulate.scanline_check`): the judge, every candidate's PSNR, how many scanlines
+        (:mod:`lenticad.simulation.scanline_check`): the judge, every candidate's PSNR, how many scanlines
         come from each; None when not checked.
     regular_px : int or None
         The lens width of a regular lenticular (``optimize --regular-px``: every scanline ``columns // w``
@@ -501,7 +501,7 @@ def validate_layout(layout: Layout, where: str = "layout") -> None:
 
 
 def _scanline_check(value: Any, where: str) -> dict[str, Any] | None:
-    """``solver.scanline_check`` of a layout file (what :mod:`lenticad.simulate.scanline_check` recorded), or None."""
+    """``solver.scanline_check`` of a layout file (what :mod:`lenticad.simulation.scanline_check` recorded), or None."""
     if value is None:
         return None
     if not isinstance(value, dict) or not isinstance(value.get("scanlines_from"), dict):

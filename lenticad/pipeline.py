@@ -192,13 +192,13 @@ def optimize(
         ``weight`` and ``window`` do not apply.
     crossing : bool
         ``optics`` only (default on): also charge at every width step the light a deeper neighbour's black
-        absorbs below (the print as built, measured by the physical trace: :mod:`lenticad.simulate.crossing`),
+        absorbs below (the print as built, measured by the physical trace: :mod:`lenticad.simulation.crossing`),
         for a neighbour passing a quarter of the light (``Layout.crossing_black_mm``).
     check_scene : Scene, optional
         Check every scanline under this scene (its simulation, the physical trace for a print with depth
         steps, is the judge): a scanline is taken from the adaptive solve or from the same scanline of a
         regular lenticular (pixels solved alike), whichever the scene shows best
-        (:mod:`lenticad.simulate.scanline_check`; recorded as ``Layout.scanline_check``).
+        (:mod:`lenticad.simulation.scanline_check`; recorded as ``Layout.scanline_check``).
 
     Returns
     -------
@@ -275,7 +275,7 @@ def _transfer_for(problem: Problem, profile: PrintProfile, opts: SolveOptions, o
     )
     if not opts.crossing:
         return transfer, None
-    from .simulate.crossing import typical_black_mm, with_crossing
+    from .simulation.crossing import typical_black_mm, with_crossing
 
     if on_stage is not None:
         on_stage("tracing each lens beside a deeper one: the light a width step loses", None)
@@ -325,7 +325,7 @@ def _kernels_ready(problem: Problem, opts: SolveOptions, transfer, background, w
 
 def _checked_scanlines(layout: Layout, problem: Problem, profile: PrintProfile, scene, solve: dict, on_stage):
     """``layout`` with every scanline checked under ``scene`` against the regular rivals' same scanline."""
-    from .simulate.scanline_check import check_scanlines
+    from .simulation.scanline_check import check_scanlines
     from .solver.distribution import regular_layout
 
     steps = len(layout.regular_error) + 2
@@ -356,7 +356,7 @@ def other_model_errors(
     printed_surface: bool = True,
 ) -> dict[str, tuple[float, dict]]:
     """The layout and its regular baselines scored under the error model it was *not* solved with:
-    ``{name: (adaptive error, {width: regular error})}`` for :func:`lenticad.simulate.psnr_table`."""
+    ``{name: (adaptive error, {width: regular error})}`` for :func:`lenticad.simulation.psnr_table`."""
     from .solver.distribution import layout_model_error
 
     other = "pinhole" if layout.error_model == "optics" else "optics"

@@ -361,7 +361,7 @@ def _stream_plan(views: LazyViews, profile: PrintProfile, opts: SolveOptions, ru
 
         transfer = profile_transfer(profile, set(cands) | set(regular), U, printed=opts.printed_surface)
         if opts.crossing:  # as the in-memory solve: the light a deeper neighbour absorbs, charged at width steps
-            from .simulate.crossing import typical_black_mm, with_crossing
+            from .simulation.crossing import typical_black_mm, with_crossing
 
             black = typical_black_mm(profile)
             every = set(cands) | set(regular)

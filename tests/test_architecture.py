@@ -17,7 +17,7 @@ LAYERS = [
     {"solver"},
     {"fabricate"},
     {"cad"},
-    {"simulate"},
+    {"simulation"},
     {"pipeline", "streaming"},
     {"cli", "__main__"},
 ]
@@ -83,7 +83,7 @@ def test_imports_point_down_the_layers():
 
 def test_the_solver_never_imports_the_simulator_and_optics_imports_nothing():
     for path in sorted((PACKAGE / "solver").rglob("*.py")):
-        assert not [t for _, t in _imports(path) if _unit(t) == "simulate"], path
+        assert not [t for _, t in _imports(path) if _unit(t) == "simulation"], path
     for path in sorted((PACKAGE / "optics").rglob("*.py")):
         assert all(_unit(t) == "optics" for _, t in _imports(path)), path
 

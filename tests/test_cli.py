@@ -309,7 +309,7 @@ def test_the_solve_assumes_the_default_viewing_zone_unless_told(tmp_path, capsys
     # `simulate --scene` simulates by default; 'inf' counts every direction alike; the layout says which, the
     # console too, and streaming (--block-rows) solves the same way
     from lenticad.layout import load_layout
-    from lenticad.simulate.scene import Scene
+    from lenticad.simulation.scene import Scene
     from lenticad.solver.optics_model import DEFAULT_VIEWING_ZONE_MM, DEFAULT_ZONE_PATH_MM
 
     (near, far), (a, b) = DEFAULT_VIEWING_ZONE_MM, DEFAULT_ZONE_PATH_MM
@@ -378,14 +378,15 @@ def test_every_public_name_and_submodule_loads_on_first_use():
     )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=300)
     assert done.returncode == 0, done.stderr
-    # `simulate` is the subpackage, callable as simulate_pinhole, whichever loads first; every import form works
-    for first in ("import lenticad.simulate.render", "import lenticad; lenticad.simulate"):
+    # `simulate` is the function, `simulation` the package (a plain module: no custom module type), whichever
+    # loads first; every import form works
+    for first in ("import lenticad.simulation.render", "import lenticad; lenticad.simulate"):
         probe = (
-            f"{first}; import lenticad.simulate.effects, lenticad; from lenticad import simulate; "
-            "import lenticad.simulate.simulator as S; from lenticad.simulate import simulate_pinhole, scene; "
-            "assert lenticad.simulate is simulate and callable(simulate) and S.simulate_views and scene.Scene; "
-            "import inspect; assert inspect.signature(simulate.__call__) and simulate_pinhole.__module__ "
-            "== 'lenticad.simulate.render'"
+            f"{first}; import lenticad.simulation.effects, lenticad; from lenticad import simulate; "
+            "import lenticad.simulation.simulator as S; from lenticad.simulation import simulate_pinhole, scene; "
+            "assert lenticad.simulate is simulate is simulate_pinhole and S.simulate_views and scene.Scene; "
+            "import types; assert type(lenticad.simulation) is types.ModuleType and not callable(lenticad.simulation); "
+            "assert simulate_pinhole.__module__ == 'lenticad.simulation.render'"
         )
         done = subprocess.run([sys.executable, "-c", probe], capture_output=True, encoding="utf-8", timeout=300)
         assert done.returncode == 0, (first, done.stderr)
@@ -398,7 +399,7 @@ def test_calling_lenticad_simulate_runs_the_pinhole_simulation(tmp_path):
     from helpers import make_layout
 
     import lenticad
-    from lenticad.simulate import simulate_pinhole
+    from lenticad.simulation import simulate_pinhole
 
     table = lenticad.simulate(make_layout([[2, 3], [5]]), tmp_path / "s")
     assert (tmp_path / "s" / "psnr.json").is_file() and (tmp_path / "s" / "views").is_dir() and "adaptive_db" in table

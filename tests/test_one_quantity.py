@@ -20,8 +20,8 @@ from helpers import SAMPLES
 
 from lenticad import load_lightfield, load_profile, optimize
 from lenticad.layout import psnr_db
-from lenticad.simulate.scene import Scene, validate_scene
-from lenticad.simulate.simulator import reference_views, simulate_views
+from lenticad.simulation.scene import Scene, validate_scene
+from lenticad.simulation.simulator import reference_views, simulate_views
 from lenticad.solver.lenses import lens_designs
 
 MODELLED = ("lenses", "voxels", "fov_overflow")

@@ -82,9 +82,9 @@ def test_a_colour_backlit_print_is_scored_against_the_colour_light_field(tmp_pat
     reference, a gray print over white against the gray one."""
     import lenticad.pipeline as pipeline
     from lenticad import load_lightfield, load_profile
-    from lenticad.simulate import simulator
-    from lenticad.simulate.report import run_scene
-    from lenticad.simulate.scene import load_scene
+    from lenticad.simulation import simulator
+    from lenticad.simulation.report import run_scene
+    from lenticad.simulation.scene import load_scene
 
     asked = []
     original = simulator.reference_views

@@ -58,7 +58,7 @@ def test_a_layout_from_before_the_lenses_were_recorded_reads_as_aspheric_planar(
 def test_a_scene_simulates_the_layouts_lenses_unless_it_names_others():
     from dataclasses import replace
 
-    from lenticad.simulate.scene import Scene, for_layout
+    from lenticad.simulation.scene import Scene, for_layout
 
     layout = replace(make_layout([[1, 2, 5, 2]]), lens_model="spherical", image_surface="patches")
     assert (for_layout(Scene(), layout).model, for_layout(Scene(), layout).image_surface) == ("spherical", "patches")

@@ -215,8 +215,9 @@ def export_print(
         Fields of either, applied on top of ``options`` and ``run``.
     backlight : ndarray (rows, columns, 3), optional
         The colour backlight to write (linear RGB under each physical pixel column), made by ``backlight_fit``
-        (:class:`~lenticad.kinds.BacklightFit`; ``"traced"``: :func:`lenticad.simulate.backlight_fit.traced_backlight`,
-        which the CLI passes); the paper's per-lens colours if None.
+        (:class:`~lenticad.kinds.BacklightFit`; ``"traced"``:
+        :func:`lenticad.simulation.backlight_fit.traced_backlight`, which the CLI passes); the paper's per-lens
+        colours if None.
 
     ``run.map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
     processes; see :mod:`lenticad.executors` for dask.distributed). With ``run.resume``, tasks that an

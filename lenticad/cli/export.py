@@ -76,7 +76,7 @@ def _export(layout, prof, out: Path, options, run=None, *, command: str | None =
         task = bar.add_task("exporting strips", total=None)
         backlight = None
         if layout.sampling.channels == 3 and options.backlight_fit == BacklightChoice.traced:
-            from ..simulate.backlight_fit import traced_backlight
+            from ..simulation.backlight_fit import traced_backlight
             from ..solver.lenses import lens_designs
 
             fit_task = bar.add_task("fitting the colour backlight through the print", total=layout.rows)

@@ -142,11 +142,11 @@ def _optimize(lightfield, profile, options, reading: dict, while_compiling=None)
 
 
 def scanline_check_line(record: dict) -> str:
-    """One line on what ``--check-scanlines`` found (:mod:`lenticad.simulate.scanline_check`'s record)."""
+    """One line on what ``--check-scanlines`` found (:mod:`lenticad.simulation.scanline_check`'s record)."""
     psnr = record["candidates_psnr_db"]
     regular = {k: v for k, v in psnr.items() if k != "adaptive"}
     best = max(regular, key=regular.get) if regular else None
-    from ..simulate.scanline_check import sources_text
+    from ..simulation.scanline_check import sources_text
 
     taken = sources_text(record)
     rival = f", best regular ({best} px) {regular[best]:.2f} dB" if best else ""

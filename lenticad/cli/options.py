@@ -170,7 +170,7 @@ def check_scene_of(scene: Path | None, check: bool | None, regular_px: int | Non
         raise ParameterError("--check-scanlines: a --regular-px print has no adaptive scanlines to check")
     if streaming:
         raise ParameterError("--check-scanlines: checked in memory; leave out --block-rows/--memory-gb")
-    from ..simulate.scene import load_scene
+    from ..simulation.scene import load_scene
 
     return load_scene(scene)
 
@@ -187,7 +187,7 @@ def viewer_of_scene(
         )
     if _v(error_model) == "pinhole":
         raise ParameterError("--scene: its viewer weights the optics model; not used with --error-model pinhole")
-    from ..simulate.scene import load_scene
+    from ..simulation.scene import load_scene
 
     sc = load_scene(scene)
     return sc.viewer_distance_mm, f"{sc.path_mm[0]!r},{sc.path_mm[1]!r}"
@@ -200,7 +200,7 @@ def crossing_of_scene(scene: Path | None, crossing: bool | None) -> bool:
         return bool(crossing)
     if scene is None:
         return True
-    from ..simulate.scene import load_scene
+    from ..simulation.scene import load_scene
 
     return load_scene(scene).appearance == "printed"
 

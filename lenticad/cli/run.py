@@ -121,7 +121,7 @@ def run_cmd(
     from ..layout import save_layout
     from ..pipeline import other_model_errors
     from ..profiles import load_profile as _load_profile
-    from ..simulate import simulate_pinhole
+    from ..simulation import simulate_pinhole
     from ..summary import export_numbers, summary, write_summary_png, written_files
 
     _json_mode(as_json)

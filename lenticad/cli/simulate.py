@@ -39,14 +39,14 @@ def simulate_cmd(
 ) -> None:
     """Simulate the print: pinhole views, EPIs, psnr.json/png; with --scene the chosen physical effects and a report."""
     from ..layout import load_layout
-    from ..simulate import simulate_pinhole
+    from ..simulation import simulate_pinhole
 
     check_output_folder(out, command="simulate")
     layout = load_layout(layout_path)
     grid = None
     sc = None
     if scene is not None:
-        from ..simulate.scene import load_scene
+        from ..simulation.scene import load_scene
 
         sc = load_scene(scene)
     source = lightfield or _layout_source(layout, layout_path)
@@ -68,7 +68,7 @@ def simulate_cmd(
             stage("simulating the pinhole views")
             table = simulate_pinhole(layout, tmp, grid=grid)
             if sc is not None:
-                from ..simulate.report import run_scene
+                from ..simulation.report import run_scene
 
                 stage("simulating the scene (designs, landing tables, effects, report)")
                 result = run_scene(layout, _profile_for(layout, profile), sc, tmp, grid)

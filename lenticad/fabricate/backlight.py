@@ -70,7 +70,7 @@ def write_backlight(
     image (6000 x 4000 pixels) never exists at full size in memory.
 
     ``image`` (rows, columns, 3) linear RGB in [0, 1] under each physical pixel column (e.g. the
-    backlight fitted through the print, :func:`lenticad.simulate.backlight_fit.traced_backlight`);
+    backlight fitted through the print, :func:`lenticad.simulation.backlight_fit.traced_backlight`);
     :func:`backlight_image` (the paper's per-lens colours) if None."""
     import OpenImageIO as oiio
 

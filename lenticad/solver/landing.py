@@ -115,9 +115,9 @@ class LensTransfer(NamedTuple):
     same-width neighbour's pixels counted as if the neighbour held the same values (a regular array).
     ``left`` / ``right`` (U, w): the parts of ``periodic`` that actually land on the left / right
     neighbour's pixels; where that neighbour has another width (another image depth) or is the print's
-    edge, that light is the backlight instead (:mod:`lenticad.simulate.effects`, ``fov_overflow``).
+    edge, that light is the backlight instead (:mod:`lenticad.simulation.effects`, ``fov_overflow``).
     ``cross_left`` / ``cross_right`` (U, w), when known: the light of each own pixel that a step to a deeper
-    left / right neighbour absorbs in that neighbour's black below (:mod:`lenticad.simulate.crossing`); at such
+    left / right neighbour absorbs in that neighbour's black below (:mod:`lenticad.simulation.crossing`); at such
     a step the lens shows ``periodic @ p - cross @ p`` (and the spill's backlight).
     """
 

@@ -134,7 +134,7 @@ class Viewing:
 #: Distances a viewing zone's weights average (evenly spread over the zone).
 ZONE_DISTANCES = 8
 
-#: The default scene's viewer (:class:`lenticad.simulate.scene.Scene`): 600 mm in front of the print centre,
+#: The default scene's viewer (:class:`lenticad.simulation.scene.Scene`): 600 mm in front of the print centre,
 #: moving from 120 mm left to 120 mm right of it; inside the default viewing zone.
 DEFAULT_VIEWER_DISTANCE_MM = 600.0
 DEFAULT_VIEWER_PATH_MM = (-120.0, 120.0)

@@ -49,7 +49,7 @@ class SolveOptions:
     viewing_zone_mm: tuple[float, float] | None = None
     regular_px: int | None = None
     crossing: bool = True
-    check_scene: Any = None  # a Scene (lenticad.simulate.scene) every scanline is checked under, or None
+    check_scene: Any = None  # a Scene (lenticad.simulation.scene) every scanline is checked under, or None
 
     def __post_init__(self) -> None:
         if self.widths is not None:

@@ -13,9 +13,9 @@ import pytest
 from helpers import SAMPLES
 from helpers import run_cli as run
 
-from lenticad.simulate.scene import SceneError, scene_from_dict
+from lenticad.simulation.scene import SceneError, scene_from_dict
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "simulate"))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "simulation"))
 from oracle_tracer import read_stl  # noqa: E402
 
 
@@ -69,7 +69,7 @@ def test_a_scene_traces_the_lifted_print():
     from helpers import make_layout
 
     from lenticad import load_profile
-    from lenticad.simulate.simulator import simulate_views
+    from lenticad.simulation.simulator import simulate_views
 
     with pytest.raises(SceneError, match="black_lift"):
         scene_from_dict({"print": {"black_lift": 1.5}}, "s.toml")

@@ -413,7 +413,7 @@ def test_viewer_weighted_dp_equals_brute_force_as_the_viewer_sees_it(seed):
 
 def crossing_transfer(U: int, w: int, rng):
     """A spilling LensTransfer that also loses light to a deeper neighbour's black near the field's edges
-    (``cross_left``/``cross_right``, as :mod:`lenticad.simulate.crossing` measures); the bare pixel (w = 1) too."""
+    (``cross_left``/``cross_right``, as :mod:`lenticad.simulation.crossing` measures); the bare pixel (w = 1) too."""
     from lenticad.solver.landing import LensTransfer
 
     if w == 1:

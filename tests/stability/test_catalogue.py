@@ -130,8 +130,8 @@ def test_degenerate_prints_give_valid_solids(rows, fill, tmp_path):
 
 
 def test_viewer_at_a_grazing_position_stays_finite():
-    from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
-    from lenticad.simulate.simulator import simulate_views
+    from lenticad.simulation.scene import EFFECTS, Scene, validate_scene
+    from lenticad.simulation.simulator import simulate_views
     from lenticad.solver.lenses import lens_designs
 
     layout = make_layout([[1, 5, 10, 2, 1, 1], [10, 10]])

@@ -7,8 +7,8 @@ import pytest
 
 from lenticad.exceptions import ParameterError
 from lenticad.profiles import load_profile
-from lenticad.simulate.scene import EFFECTS, Scene, validate_scene
-from lenticad.simulate.simulator import simulate_views
+from lenticad.simulation.scene import EFFECTS, Scene, validate_scene
+from lenticad.simulation.simulator import simulate_views
 from lenticad.solver import distribute
 from lenticad.solver.lenses import lens_designs
 

@@ -1,4 +1,4 @@
-"""The light a deeper neighbour's black absorbs at a width step (lenticad.simulate.crossing), and the solve that
+"""The light a deeper neighbour's black absorbs at a width step (lenticad.simulation.crossing), and the solve that
 charges it (optimize(crossing=True), the default)."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import pytest
 from helpers import SAMPLES
 
 from lenticad import load_lightfield, load_profile, optimize
-from lenticad.simulate.crossing import (
+from lenticad.simulation.crossing import (
     NEIGHBOUR_TRANSMITTANCE,
     cached_crossing_losses,
     crossing_losses,
@@ -59,7 +59,7 @@ def test_losses_are_measured_once_per_machine(designs, tmp_path, monkeypatch):
     different neighbour black (or an emptied cache) measures them anew."""
     import importlib
 
-    crossing = importlib.import_module("lenticad.simulate.crossing")
+    crossing = importlib.import_module("lenticad.simulation.crossing")
     profile, ds = designs
     monkeypatch.setenv("LENTICAD_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(crossing, "_MEMO", {})

@@ -1,4 +1,4 @@
-"""The colour backlight fitted through the print as built (lenticad.simulate.backlight_fit)."""
+"""The colour backlight fitted through the print as built (lenticad.simulation.backlight_fit)."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from lenticad.cli import main
 from lenticad.fabricate.backlight import backlight_image
 from lenticad.layout import save_layout
 from lenticad.pipeline import optimize
-from lenticad.simulate.backlight_fit import fit_viewpoints, traced_backlight
-from lenticad.simulate.scene import Scene, validate_scene
-from lenticad.simulate.simulator import metrics, reference_views, simulate_views
+from lenticad.simulation.backlight_fit import fit_viewpoints, traced_backlight
+from lenticad.simulation.scene import Scene, validate_scene
+from lenticad.simulation.simulator import metrics, reference_views, simulate_views
 from lenticad.solver.lenses import lens_designs
 
 SAMPLES = Path(__file__).resolve().parents[2] / "samples"

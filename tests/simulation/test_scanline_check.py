@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lenticad.layout import LayoutError, load_layout, save_layout, validate_layout
-from lenticad.simulate.scanline_check import choose_rows, compose_rows, mean_view_psnr_db
+from lenticad.simulation.scanline_check import choose_rows, compose_rows, mean_view_psnr_db
 
 SCENE = SAMPLES / "scenes" / "close_outside_fov.toml"
 

@@ -383,7 +383,7 @@ def _baffle_factor(scene: Scene, profile, el: Elements) -> np.ndarray:
 
 
 def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, st: Stages, rotation, decisions):
-    """The views by the physical trace (:mod:`lenticad.simulate.trace`) of the print as exported."""
+    """The views by the physical trace (:mod:`lenticad.simulation.trace`) of the print as exported."""
     from .trace import trace_views
 
     t0 = time.perf_counter()
@@ -420,7 +420,7 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
 
 def _scene_backlight(layout: Layout, profile, scene: Scene, designs: dict, rotation) -> np.ndarray:
     """(rows, n, 3) the colour backlight the export writes for the scene's print (``export --backlight`` of
-    :data:`~lenticad.simulate.scene.BACKLIGHT_FIT`, its gray, rotation and black lift), physical column order."""
+    :data:`~lenticad.simulation.scene.BACKLIGHT_FIT`, its gray, rotation and black lift), physical column order."""
     from ..solver.lenses import lens_designs
     from .backlight_fit import backlight_for
     from .scene import BACKLIGHT_FIT

@@ -1,4 +1,4 @@
-"""The 2-D ray walk through a :class:`~lenticad.simulate.cross_section.CrossSection` (numba, float64).
+"""The 2-D ray walk through a :class:`~lenticad.simulation.cross_section.CrossSection` (numba, float64).
 
 A ray starts in air above the print and walks from boundary to boundary. At each hit the medium beyond
 is found by looking straight up from a point just past the hit (the nearest segment above a point is

@@ -1,6 +1,6 @@
 """An independent 2-D tracer of a lenticular print's cross-section, for the tests only.
 
-It shares no code with :mod:`lenticad.simulate.trace` and walks rays another way: fixed small steps
+It shares no code with :mod:`lenticad.simulation.trace` and walks rays another way: fixed small steps
 along the ray (not boundary to boundary), black absorption by the midpoint rule over each step, and a
 boundary found by bisection on "is this point in resin". The print is a height field: a top surface
 ``top(x)`` tabulated on a fine grid (lens arcs, flat tops, vertical steps where neighbouring rims

@@ -2,11 +2,11 @@
 
 Rays leave the viewer's eye (a point ``distance_mm`` in front of the print's top plane) through
 ``rays_per_pixel`` stratified points across every pixel column of every scanline, and walk through the
-scanline's cross-section at its centre (:mod:`lenticad.simulate.cross_section`: the same
+scanline's cross-section at its centre (:mod:`lenticad.simulation.cross_section`: the same
 :mod:`lenticad.cad.geometry` profiles the STEP and the meshes are made of) with refraction at every
 clear–air boundary, total internal reflection, Beer–Lambert absorption along the whole path through
 every black column below (a deeper neighbour's included), side walls and the print's ends
-(:mod:`lenticad.simulate.trace_kernel`). What a ray brings back:
+(:mod:`lenticad.simulation.trace_kernel`). What a ray brings back:
 
 * ``printed``: its transmittance times the backlight where it leaves the print's bottom (white, or the
   colour backlight image under that pixel column); nothing (a dark room) where it leaves otherwise;
@@ -68,7 +68,7 @@ def printed_geometry(
 
 def trace_section(cs, origin: np.ndarray, direction: np.ndarray, n_resin: float, attenuation_per_mm: float):
     """(R, 4) what became of rays ``origin`` (R, 2) along unit ``direction`` (R, 2) in the cross-section ``cs``
-    (:func:`~lenticad.simulate.trace_kernel.trace_rays`' columns), both resins of index ``n_resin``, the black
+    (:func:`~lenticad.simulation.trace_kernel.trace_rays`' columns), both resins of index ``n_resin``, the black
     absorbing ``attenuation_per_mm``."""
     from .trace_kernel import trace_rays
 

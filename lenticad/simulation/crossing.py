@@ -4,7 +4,7 @@ All lens vertices share one plane (aligned lens surfaces), so a narrower lens's 
 its wider neighbour's. A ray that leaves the narrower lens's pixel on its way down to the backlight can
 cross, lower down, the black column of the deeper neighbour and be absorbed there (the paper's
 "multiple stacks of neighbouring pixels"). The per-lens model cannot see this; this module measures it
-with the physical trace (:mod:`lenticad.simulate.trace_kernel`) so the optics-aware solve can charge it
+with the physical trace (:mod:`lenticad.simulation.trace_kernel`) so the optics-aware solve can charge it
 at every width step, beside the backlight a step shows beyond the field (``LensTransfer.left``/``right``).
 
 For each lens width ``w`` and angular sample ``u`` (the transfer matrices' sampling), a bundle of
@@ -184,7 +184,7 @@ def _code_hash() -> str:
     """A hash of the sources the measurement depends on: the trace, the cross-sections, the geometry, the designs."""
     root = Path(__file__).resolve().parent.parent
     files = sorted(
-        [*root.joinpath("simulate").glob("*.py"), *root.joinpath("optics").glob("*.py")]
+        [*root.joinpath("simulation").glob("*.py"), *root.joinpath("optics").glob("*.py")]
         + [root / "cad" / "geometry.py", root / "layout.py", root / "solver" / "lenses.py"]
     )
     h = hashlib.sha256()

@@ -11,9 +11,9 @@ from helpers import SAMPLES
 from lenticad import load_lightfield, load_profile, optimize
 from lenticad.cli import main
 from lenticad.layout import psnr_db, save_layout
-from lenticad.simulate import effects
-from lenticad.simulate.scene import EFFECTS, Scene, SceneError, load_scene, validate_scene
-from lenticad.simulate.simulator import simulate_views
+from lenticad.simulation import effects
+from lenticad.simulation.scene import EFFECTS, Scene, SceneError, load_scene, validate_scene
+from lenticad.simulation.simulator import simulate_views
 from lenticad.solver import landing
 
 
@@ -201,7 +201,7 @@ def test_rotated_lenses_show_the_viewer_its_views(solved):
     from dataclasses import replace
 
     layout, grid, profile, _ = solved
-    from lenticad.simulate.simulator import choose_effects
+    from lenticad.simulation.simulator import choose_effects
     from lenticad.solver.lenses import lens_designs
 
     designs = lens_designs(layout, profile, model="spherical")
@@ -296,7 +296,7 @@ def test_simulated_gray_is_the_exported_gray(solved, gray):
 def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_path, monkeypatch, solved, asked):
     """Counted from outside: lens designs, ray-traced landing tables and crosstalk figures run only for the
     effects that need them; dispersion and voxels alone imply the ray-traced lenses and change the views."""
-    from lenticad.simulate import report, simulator
+    from lenticad.simulation import report, simulator
     from lenticad.solver import landing as landing_mod
     from lenticad.solver import lenses as lenses_mod
 

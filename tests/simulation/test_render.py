@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from lenticad.layout import Sampling
-from lenticad.simulate import emitted_lightfield, psnr_table, simulate_pinhole
+from lenticad.simulation import emitted_lightfield, psnr_table, simulate_pinhole
 from lenticad.solver import distribute
 
 

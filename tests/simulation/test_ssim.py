@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lenticad.simulate.simulator import ssim
+from lenticad.simulation.simulator import ssim
 
 skimage_metrics = pytest.importorskip("skimage.metrics", reason="scikit-image (a test dependency) is not installed")
 

@@ -1,4 +1,4 @@
-"""The physical trace against an independent tracer (tests/simulate/oracle_tracer.py: no code shared), on a
+"""The physical trace against an independent tracer (tests/simulation/oracle_tracer.py: no code shared), on a
 cross-section with depth steps, black up to the profile's maximum, bare pixels and the print's ends; and
 against the exported STL meshes, sliced independently."""
 
@@ -13,8 +13,8 @@ from lenticad import load_profile
 from lenticad.fabricate.gray import print_thickness_mm
 from lenticad.layout import psnr_db
 from lenticad.lightfield import linear_to_srgb
-from lenticad.simulate.scene import Scene, validate_scene
-from lenticad.simulate.trace import printed_geometry, trace_views
+from lenticad.simulation.scene import Scene, validate_scene
+from lenticad.simulation.trace import printed_geometry, trace_views
 from lenticad.solver.lenses import lens_designs
 
 #: bare pixels (1), lenses of six widths side by side: depth steps everywhere
@@ -167,7 +167,7 @@ def test_trace_through_the_printed_surface_agrees_with_an_independent_tracer(ste
 @pytest.mark.smoke
 def test_printed_cross_section_keeps_the_faces_closed_and_follows_the_printed_sag(stepped):
     from lenticad.optics.printed import PrintedSurfaceModel, printed_sag_mm
-    from lenticad.simulate.cross_section import cross_section
+    from lenticad.simulation.cross_section import cross_section
 
     layout, profile, designs = stepped
     model = PrintedSurfaceModel.from_profile(profile)

@@ -6,7 +6,7 @@ the print's bottom, not on the lenses' image surfaces: a ray focused on pixel ``
 black below it (and a deeper neighbour's) and meets the backlight somewhere else, farther the shallower its
 lens. Here the backlight is instead the one that reproduces the layout's colours best *through the print*:
 rays from the viewers the layout was solved for are traced twice through each scanline's cross-section
-(:mod:`lenticad.simulate.trace`), once to the opaque image plane (the pixel the ray is focused on: its target
+(:mod:`lenticad.simulation.trace`), once to the opaque image plane (the pixel the ray is focused on: its target
 colour ``c``) and once through the printed black to the bottom (its transmittance ``T`` and the backlight
 column ``b`` it meets). Each column's colour is the least-squares answer to ``T * light[b] = c`` over the rays
 that meet it, ``sum(T c) / sum(T^2)``, clipped to ``[0, 1]`` per channel (a backlight cannot be brighter than

@@ -10,7 +10,7 @@ import pytest
 from lenticad import load_profile
 from lenticad.optics.printed import PrintedSurfaceModel
 from lenticad.optics.raytrace import OK
-from lenticad.simulate.report import crosstalk_figures
+from lenticad.simulation.report import crosstalk_figures
 from lenticad.solver.landing import image_graph, lens_surface
 from lenticad.solver.lenses import DesignSpec, design_lens, focus_residuals_px, trace_lens
 
