@@ -384,7 +384,7 @@ def _baffle_factor(scene: Scene, profile, el: Elements) -> np.ndarray:
 
 def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, st: Stages, rotation, decisions):
     """The views by the physical trace (:mod:`lenticad.simulation.trace`) of the print as exported."""
-    from .trace import trace_views
+    from .trace import TraceSettings, trace_views
 
     t0 = time.perf_counter()
     C = layout.sampling.channels
@@ -393,20 +393,16 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
     backlight = None
     if printed and scene.backlight != "white":
         backlight = _scene_backlight(layout, profile, scene, designs, rotation)
-    res = trace_views(
-        layout,
-        profile,
-        scene,
-        designs,
+    settings = TraceSettings(
         rotation=rotation,
         indices=tuple(scene.indices_rgb) if dispersion else None,
         printed=printed,
-        backlight=backlight,
         exact=scene.trace_arcs == "exact",
         tolerance_mm=scene.trace_tolerance_mm,
         printed_surface=PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None,
         black_lift=scene.black_lift if printed else 0.0,
     )
+    res = trace_views(layout, profile, scene, designs, settings, backlight=backlight)
     views = res.views_linear
     t0 = st.tick("trace", t0)
     if "baffles" in st.on:

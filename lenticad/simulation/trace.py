@@ -19,6 +19,7 @@ A view pixel is the mean of its rays in linear light, encoded like the layout's 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -109,85 +110,149 @@ def eye_rays(cs, sample_x: np.ndarray, eye_x_mm: float, distance_mm: float) -> t
     return origin, d
 
 
+@dataclass(frozen=True)
+class TraceSettings:
+    """How :func:`trace_views` builds and traces the print.
+
+    Attributes
+    ----------
+    rotation : LensRotation, optional
+        Lenses turned towards a viewer (as exported).
+    indices : tuple of float, optional
+        The clear (and black) resin's refractive index per colour channel (one for all by default: the profile's).
+    printed : bool
+        The print as printed: black resin over the backlight (else an ideal image plane of the layout's colours).
+    exact : bool
+        Exact lens arcs, or the export's facets at ``tolerance_mm``.
+    tolerance_mm : float
+        The export's chordal tolerance, for the facets.
+    align : "lenses" or "image"
+        The print's alignment (``"lenses"``: vertices on one plane, the export's; ``"image"``: image surfaces on
+        one plane).
+    black_lift : float
+        The part of each black column raised into the lens body (as exported).
+    printed_surface : PrintedSurfaceModel, optional
+        Every lens surface as the printer builds it (the ``voxels`` effect; ``exact`` and ``tolerance_mm`` then
+        do not apply).
+    """
+
+    rotation: Any = None
+    indices: tuple[float, ...] | None = None
+    printed: bool = True
+    exact: bool = True
+    tolerance_mm: float = 1e-3
+    align: str = "lenses"
+    black_lift: float = 0.0
+    printed_surface: Any = None
+
+
 def trace_views(
     layout: Layout,
     profile,
     scene,
     designs: dict,
+    settings: TraceSettings | None = None,
     *,
-    rotation=None,
-    indices: tuple[float, ...] | None = None,
-    printed: bool = True,
     backlight: np.ndarray | None = None,
-    exact: bool = True,
-    tolerance_mm: float = 1e-3,
-    align: str = "lenses",
-    black_lift: float = 0.0,
-    printed_surface=None,
     progress=None,
+    **fields: Any,
 ) -> TraceResult:
     """Trace every scanline of ``layout`` from each of ``scene``'s viewer positions.
 
-    ``indices``: the clear (and black) resin's refractive index per colour channel (one for all by default);
-    ``backlight`` (rows, n, 3) linear light under each physical pixel (white if None); ``exact`` arcs or the
-    export's ``tolerance_mm`` facets; ``align`` the print's (``"lenses"``: vertices on one plane, the export's;
-    ``"image"``: image surfaces on one plane); ``printed_surface`` (a
-    :class:`~lenticad.optics.printed.PrintedSurfaceModel`): every lens surface as the printer builds it (the
-    ``voxels`` effect; ``exact`` and ``tolerance_mm`` then do not apply). ``progress(done, total)`` is called
-    per scanline.
+    ``settings`` (:class:`TraceSettings`; ``fields`` naming its fields are applied on top) say how the print is
+    built and traced; ``backlight`` (rows, n, 3) is the linear light under each physical pixel (white if None);
+    ``progress(done, total)`` is called per scanline.
     """
-    from .trace_kernel import BACKLIGHT, IMAGE
+    from dataclasses import replace
 
+    settings = replace(settings or TraceSettings(), **fields) if fields else (settings or TraceSettings())
     geom = printed_geometry(
         layout,
         profile,
         designs,
         gray=scene.gray,
-        printed=printed,
-        rotation=rotation,
-        align=align,
-        black_lift=black_lift,
+        printed=settings.printed,
+        rotation=settings.rotation,
+        align=settings.align,
+        black_lift=settings.black_lift,
     )
     rows, n = layout.rows, layout.sampling.columns
-    C = 3 if printed else layout.sampling.channels  # a printed view is light through resin: RGB, as the gray stage
-    pitch = profile.pixel_pitch_mm
+    C = 3 if settings.printed else layout.sampling.channels  # a printed view is light through resin: RGB
     R = int(scene.rays_per_pixel)
-    idx = tuple(indices) if indices else (profile.clear_refractive_index,)
-    colour = None if printed else to_linear(physical_pixels(layout, layout.pixels), layout.values)
+    idx = tuple(settings.indices) if settings.indices else (profile.clear_refractive_index,)
+    colour = None if settings.printed else to_linear(physical_pixels(layout, layout.pixels), layout.values)
     positions = scene.positions_mm()
-    V = positions.size
-    out = np.zeros((V, rows, n, C))
-    x_centre = geom.width_mm / 2
+    out = np.zeros((positions.size, rows, n, C))
+    pitch = profile.pixel_pitch_mm
     sample_x = geom.x_pixels + ((np.arange(n)[:, None] + (np.arange(R)[None, :] + 0.5) / R) * pitch).ravel()
+    lighting = _Lighting(idx, C, profile.black_attenuation_per_mm, geom.x_pixels, pitch, R, backlight, colour)
     lost = 0
     worst = 0.0
     for r in range(rows):
         cs = cross_section(
-            geom, r, tolerance_mm=tolerance_mm, exact=exact, image_plane=not printed, printed=printed_surface
+            geom,
+            r,
+            tolerance_mm=settings.tolerance_mm,
+            exact=settings.exact,
+            image_plane=not settings.printed,
+            printed=settings.printed_surface,
         )
         worst = max(worst, cs.arc_deviation_mm)
         for vi, xv in enumerate(positions):
-            origin, d = eye_rays(cs, sample_x, x_centre + xv, scene.viewer_distance_mm)
-            per_index = {}
-            for ci in range(C):
-                n_c = idx[ci] if len(idx) == C else idx[0]
-                if n_c not in per_index:
-                    per_index[n_c] = trace_section(cs, origin, d, n_c, profile.black_attenuation_per_mm)
-                res = per_index[n_c]
-                status, T, xe, col = res[:, 0], res[:, 1], res[:, 2], res[:, 3].astype(np.int64)
-                if ci == 0:
-                    lost += int(np.count_nonzero(status == 0))
-                value = np.zeros(sample_x.size)
-                on_back = status == BACKLIGHT
-                if backlight is None:
-                    value[on_back] = T[on_back]
-                else:
-                    bc = np.clip(np.floor((xe[on_back] - geom.x_pixels) / pitch).astype(np.int64), 0, n - 1)
-                    value[on_back] = T[on_back] * backlight[r, bc, min(ci, backlight.shape[2] - 1)]
-                if colour is not None:
-                    on_img = status == IMAGE
-                    value[on_img] = T[on_img] * colour[r, col[on_img], min(ci, colour.shape[2] - 1)]
-                out[vi, r, :, ci] = value.reshape(n, R).mean(axis=1)
+            origin, d = eye_rays(cs, sample_x, geom.width_mm / 2 + xv, scene.viewer_distance_mm)
+            out[vi, r], row_lost = _row_light(cs, origin, d, r, lighting)
+            lost += row_lost
         if progress is not None:
             progress(r + 1, rows)
-    return TraceResult(out, rows * n * R * V, lost / max(1, rows * n * R * V), worst)
+    total = rows * n * R * positions.size
+    return TraceResult(out, total, lost / max(1, total), worst)
+
+
+@dataclass(frozen=True)
+class _Lighting:
+    """What a traced ray's light is made of: per channel the index ``idx`` (one for all, or C), the black's
+    ``attenuation_per_mm``, the pixel grid (``x_pixels``, ``pitch_mm``, ``rays`` per pixel), the ``backlight``
+    (rows, n, 3) or white (None) and the image plane's ``colour`` (rows, n, C) or none (the print as printed)."""
+
+    idx: tuple[float, ...]
+    channels: int
+    attenuation_per_mm: float
+    x_pixels: float
+    pitch_mm: float
+    rays: int
+    backlight: np.ndarray | None
+    colour: np.ndarray | None
+
+
+def _row_light(cs, origin: np.ndarray, d: np.ndarray, r: int, lighting: _Lighting) -> tuple[np.ndarray, int]:
+    """((n, C) light each pixel of scanline ``r`` sends along the rays ``origin``/``d`` (R per pixel, averaged),
+    rays lost) through cross-section ``cs``, per colour channel with its refractive index: the backlight (or
+    white) where a ray reaches it, the image plane's colour where it meets that."""
+    from .trace_kernel import BACKLIGHT, IMAGE
+
+    idx, C, pitch = lighting.idx, lighting.channels, lighting.pitch_mm
+    backlight, colour = lighting.backlight, lighting.colour
+    n = origin.shape[0] // lighting.rays
+    out = np.zeros((n, C))
+    lost = 0
+    per_index: dict[float, np.ndarray] = {}
+    for ci in range(C):
+        n_c = idx[ci] if len(idx) == C else idx[0]
+        if n_c not in per_index:
+            per_index[n_c] = trace_section(cs, origin, d, n_c, lighting.attenuation_per_mm)
+        res = per_index[n_c]
+        status, T, xe, col = res[:, 0], res[:, 1], res[:, 2], res[:, 3].astype(np.int64)
+        if ci == 0:
+            lost += int(np.count_nonzero(status == 0))
+        value = np.zeros(origin.shape[0])
+        on_back = status == BACKLIGHT
+        if backlight is None:
+            value[on_back] = T[on_back]
+        else:
+            bc = np.clip(np.floor((xe[on_back] - lighting.x_pixels) / pitch).astype(np.int64), 0, n - 1)
+            value[on_back] = T[on_back] * backlight[r, bc, min(ci, backlight.shape[2] - 1)]
+        if colour is not None:
+            on_img = status == IMAGE
+            value[on_img] = T[on_img] * colour[r, col[on_img], min(ci, colour.shape[2] - 1)]
+        out[:, ci] = value.reshape(n, lighting.rays).mean(axis=1)
+    return out, lost
