@@ -6,7 +6,7 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -152,24 +152,77 @@ def _solved_viewer(layout: Layout, scene) -> str:
     )
 
 
+class StageClock(NamedTuple):
+    """The seconds each stage of a scene's simulation took (name -> (ran, seconds)) and when it started
+    (``time.perf_counter()``; None: the table accounts for the stages alone)."""
+
+    stages: dict[str, tuple[bool, float]]
+    t_start: float | None = None
+
+
 def write_scene_report(
     out: Path,
     layout: Layout,
     profile,
     scene,
     sim,
-    ref,
-    regular_sim,
     metrics_all: dict,
     designs: dict,
-    stages: dict[str, tuple[bool, float]] | None = None,
-    t_start: float | None = None,
+    clock: StageClock | None = None,
 ) -> dict[str, Any]:
     """Write views, animation, EPI, PSNR plot, crosstalk figures (only when lenses were simulated),
-    ``scene.json`` and ``report.md``. ``stages`` (name -> (ran, seconds)) is completed with the figures'
-    time; with ``t_start`` the table accounts for the whole wall time since then."""
+    ``scene.json`` and ``report.md``. ``clock.stages`` (name -> (ran, seconds)) is completed with the figures'
+    time; with ``clock.t_start`` the table accounts for the whole wall time since then."""
     t_fig = time.perf_counter()
-    stages = dict(stages or {})
+    stages = dict(clock.stages) if clock else {}
+    _write_view_figures(out, layout, profile, sim, metrics_all)
+    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
+    lenses_on = any(d["effect"] == "lenses" and d["on"] for d in sim.decisions)
+    stages["figures"] = (True, time.perf_counter() - t_fig)
+    crosstalk = {}
+    t0 = time.perf_counter()
+    if lenses_on and lens_widths:  # the figures come from ray traces: only when the lenses were traced
+        from ..optics.printed import PrintedSurfaceModel
+
+        voxels_on = any(d["effect"] == "voxels" and d["on"] for d in sim.decisions)
+        crosstalk = crosstalk_figures(
+            designs,
+            lens_widths,
+            profile.clear_refractive_index,
+            scene.rays_per_pixel,
+            out,
+            printed=PrintedSurfaceModel.from_profile(profile) if voxels_on else None,
+            angle_steps=scene.angle_steps,
+        )
+    stages["crosstalk figures"] = (bool(lenses_on and lens_widths), time.perf_counter() - t0)
+    wall_s = None
+    if clock is not None and clock.t_start is not None:
+        wall_s = time.perf_counter() - clock.t_start
+        accounted = sum(v for _, v in stages.values())
+        stages["other (bookkeeping between stages)"] = (True, max(0.0, wall_s - accounted))
+    result = {
+        "scene": {k: (list(v) if isinstance(v, tuple) else v) for k, v in scene.__dict__.items()},
+        "effects": sim.decisions,
+        "timings_s": sim.timings_s,
+        "stages": [{"stage": k, "ran": ran, "seconds": sec} for k, (ran, sec) in stages.items()],
+        "metrics": metrics_all,
+        "crosstalk": crosstalk,
+        "trace": getattr(sim, "trace", None),
+    }
+    if wall_s is not None:
+        result["wall_s"] = wall_s  # up to writing scene.json and report.md
+    (out / "scene.json").write_text(json.dumps(result, indent=1, default=float) + "\n", encoding="utf-8")
+    lines = _report_lines(layout, scene, sim, result, stages) + _metrics_lines(metrics_all)
+    figures = "`scene_views/`, `parallax.gif`, `scene_epi.png`, `scene_psnr.png`"
+    if crosstalk:
+        figures += ", `crosstalk.png`, `viewing_angle.png`"
+    lines += ["", f"Figures: {figures}."]
+    (out / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return result
+
+
+def _write_view_figures(out: Path, layout: Layout, profile, sim, metrics_all: dict) -> None:
+    """The scene's views (PNG each), ``parallax.gif``, ``scene_epi.png`` and ``scene_psnr.png`` into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "scene_views").mkdir(exist_ok=True)
     frames = []
@@ -199,42 +252,11 @@ def write_scene_report(
     fig.tight_layout()
     fig.savefig(out / "scene_psnr.png")
     plt.close(fig)
-    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
-    lenses_on = any(d["effect"] == "lenses" and d["on"] for d in sim.decisions)
-    stages["figures"] = (True, time.perf_counter() - t_fig)
-    crosstalk = {}
-    t0 = time.perf_counter()
-    if lenses_on and lens_widths:  # the figures come from ray traces: only when the lenses were traced
-        from ..optics.printed import PrintedSurfaceModel
 
-        voxels_on = any(d["effect"] == "voxels" and d["on"] for d in sim.decisions)
-        crosstalk = crosstalk_figures(
-            designs,
-            lens_widths,
-            profile.clear_refractive_index,
-            scene.rays_per_pixel,
-            out,
-            printed=PrintedSurfaceModel.from_profile(profile) if voxels_on else None,
-            angle_steps=scene.angle_steps,
-        )
-    stages["crosstalk figures"] = (bool(lenses_on and lens_widths), time.perf_counter() - t0)
-    wall_s = None
-    if t_start is not None:
-        wall_s = time.perf_counter() - t_start
-        accounted = sum(v for _, v in stages.values())
-        stages["other (bookkeeping between stages)"] = (True, max(0.0, wall_s - accounted))
-    result = {
-        "scene": {k: (list(v) if isinstance(v, tuple) else v) for k, v in scene.__dict__.items()},
-        "effects": sim.decisions,
-        "timings_s": sim.timings_s,
-        "stages": [{"stage": k, "ran": ran, "seconds": sec} for k, (ran, sec) in stages.items()],
-        "metrics": metrics_all,
-        "crosstalk": crosstalk,
-        "trace": getattr(sim, "trace", None),
-    }
-    if wall_s is not None:
-        result["wall_s"] = wall_s  # up to writing scene.json and report.md
-    (out / "scene.json").write_text(json.dumps(result, indent=1, default=float) + "\n", encoding="utf-8")
+
+def _report_lines(layout: Layout, scene, sim, result: dict, stages: dict) -> list[str]:
+    """``report.md`` up to the metrics: the scene, the viewer the layout was solved for, the trace, the effects
+    and the time per stage."""
     lines = [
         "# Simulation report",
         "",
@@ -262,7 +284,13 @@ def write_scene_report(
     lines += [f"| {k} | {'yes' if ran else 'no'} | {sec:.3f} |" for k, (ran, sec) in stages.items()]
     if "wall_s" in result:
         lines.append(f"| **total (wall)** | | **{result['wall_s']:.3f}** |")
-    lines += ["", "## Against the input light field", "", "| print | mean PSNR (dB) | mean SSIM |", "|---|---:|---:|"]
+    return lines
+
+
+def _metrics_lines(metrics_all: dict) -> list[str]:
+    """``report.md``'s tables against the input light field: the adaptive print, the best regular one and every
+    regular lenticular under the same scene."""
+    lines = ["", "## Against the input light field", "", "| print | mean PSNR (dB) | mean SSIM |", "|---|---:|---:|"]
     for key in ("adaptive", "regular"):
         if key in metrics_all:
             ps = [p for p in metrics_all[key]["psnr_db"] if p is not None]
@@ -282,12 +310,7 @@ def write_scene_report(
         for w, m in metrics_all["regular_by_width"].items():
             star = " (best)" if int(w) == metrics_all["regular_width"] else ""
             lines.append(f"| {w}{star} | {_mean(m['psnr_db']):.2f} | {np.mean(m['ssim']):.4f} |")
-    figures = "`scene_views/`, `parallax.gif`, `scene_epi.png`, `scene_psnr.png`"
-    if crosstalk:
-        figures += ", `crosstalk.png`, `viewing_angle.png`"
-    lines += ["", f"Figures: {figures}."]
-    (out / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return result
+    return lines
 
 
 def regular_scene_metrics(
@@ -387,4 +410,4 @@ def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None
             metrics_all["regular"] = by_width[best]
             metrics_all["regular_width"] = int(best)
         stages["regular lenticulars (same scene)"] = (bool(layout.regular_error), time.perf_counter() - t0)
-    return write_scene_report(out, layout, profile, scene, sim, None, None, metrics_all, designs, stages, t_start)
+    return write_scene_report(out, layout, profile, scene, sim, metrics_all, designs, StageClock(stages, t_start))
