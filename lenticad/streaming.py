@@ -158,8 +158,7 @@ def _block_task(job: BlockTask) -> str:
         block = resample_axis(block, 0, U, job.filter)
         block = resample_axis(block, 2, cols, job.filter)
     grid = np.ascontiguousarray(block, dtype=np.float64)
-    tables, dp_mask, regular_k, one_k = width_tables(job.widths, job.regular, U)
-    res = run_block(grid, r0 - h0, r1 - h0, k, tables, dp_mask, job.weight, regular_k, one_k, job.tt)
+    res = run_block(grid, (r0 - h0, r1 - h0), k, width_tables(job.widths, job.regular, U), job.weight, job.tt)
     counts = np.array([w.size for w in res.widths], dtype=np.int64)
     out = Path(job.path)
     _atomic_save(

@@ -127,6 +127,32 @@ class RowScratch(NamedTuple):
     dp: DpScratch
 
 
+class WidthSet(NamedTuple):
+    """A solve's widths as the kernels take them (:func:`width_tables`): ``tables`` (all widths, width_ptr,
+    bin_ptr, bin_u, bin_wt), the DP's mask of candidates ``dp_mask``, the regular baselines' indices
+    ``regular_k`` and the bare pixel's index ``one_k``."""
+
+    tables: tuple
+    dp_mask: np.ndarray
+    regular_k: np.ndarray
+    one_k: int
+
+
+class BlockBuffers(NamedTuple):
+    """Memory a caller of :func:`run_block` keeps across blocks (each None: made for the call).
+
+    ``work`` (:func:`block_work_size` floats) the windowed kernel's tables; ``pixels_out`` ((hi - lo, n, C), e.g.
+    the layout's own rows) receives the pixels; ``elem_buf`` (>= (hi - lo, n) int32) the chosen widths before they
+    are copied out; ``scratch`` (:func:`rows_scratch`) the one-pass kernel's per-thread scratch; ``taken`` (2,)
+    int64 the counters of :func:`_solve_rows` (a progress bar reads ``taken[1]``)."""
+
+    work: np.ndarray | None = None
+    pixels_out: np.ndarray | None = None
+    elem_buf: np.ndarray | None = None
+    scratch: RowScratch | None = None
+    taken: np.ndarray | None = None
+
+
 @numba.njit(cache=True, nogil=True)
 def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top, tol):  # pragma: no cover - compiled
     """The DP with the last element's width as state: a step between elements of different widths (and
@@ -926,30 +952,21 @@ def rows_scratch(grid_shape, widths: np.ndarray, weighted: bool, tt: TransferTab
 
 def run_block(
     grid,
-    lo,
-    hi,
-    window,
-    tables,
-    dp_mask,
+    span: tuple[int, int],
+    window: int,
+    widths: WidthSet,
     weight,
-    regular_k,
-    one_k,
     transfer: TransferTables | None = None,
-    work: np.ndarray | None = None,
-    pixels_out: np.ndarray | None = None,
-    elem_buf: np.ndarray | None = None,
+    buffers: BlockBuffers | None = None,
     two_phase: bool = False,
-    scratch=None,
-    taken: np.ndarray | None = None,
 ) -> _BlockResult:
-    """Solve target scanlines ``lo .. hi-1`` of ``grid``; ``transfer`` given selects the optics model.
-    ``work`` (:func:`block_work_size` floats, reused across blocks) holds the block's tables. ``pixels_out``
-    ((hi - lo, n, C), e.g. the layout's own rows) receives the pixels in place of a fresh array, and
-    ``elem_buf`` (>= (hi - lo, n) int32, reused across blocks) the chosen widths before they are copied out:
-    fresh megabyte arrays per block cost page faults. ``two_phase`` runs the windowed kernel even without a
-    window (the tests check that both kernels give the same bits). Without a window, ``scratch``
-    (:func:`rows_scratch`) is the threads' scratch and ``taken`` (2,) int64 the counters of :func:`_solve_rows`
-    (a progress bar reads ``taken[1]``); both are made here when not given."""
+    """Solve target scanlines ``span`` = (lo, hi), ``lo .. hi-1``, of ``grid`` over ``widths`` (a
+    :class:`WidthSet`); ``transfer`` given selects the optics model. ``buffers`` (:class:`BlockBuffers`) is the
+    memory kept across blocks: fresh megabyte arrays per block cost page faults. ``two_phase`` runs the windowed
+    kernel even without a window (the tests check that both kernels give the same bits)."""
+    lo, hi = span
+    tables, dp_mask, regular_k, one_k = widths
+    work, pixels_out, elem_buf, scratch, taken = buffers or BlockBuffers()
     rows = grid.shape[1]
     halo_lo, halo_hi = max(0, lo - window), min(rows, hi + window)
     # a contiguous copy of the block: one compiled layout for every call, and faster access
@@ -1054,7 +1071,7 @@ def width_tables(candidates: tuple[int, ...], regular: tuple[int, ...], U: int):
     dp_mask = np.isin(all_widths, candidates)
     index = {int(w): i for i, w in enumerate(all_widths)}
     regular_k = np.asarray([index[w] for w in regular], dtype=np.int64)
-    return (all_widths, width_ptr, bin_ptr, bin_u, bin_wt), dp_mask, regular_k, index[1]
+    return WidthSet((all_widths, width_ptr, bin_ptr, bin_u, bin_wt), dp_mask, regular_k, index[1])
 
 
 def distribute_scanline(
@@ -1094,9 +1111,9 @@ def distribute_scanline(
     check_error_model(error_model, transfer)
     n = grid.shape[2]
     check_tileable(candidates, n)
-    tables, dp_mask, regular_k, one_k = width_tables(candidates, (), grid.shape[0])
-    tt = transfer_tables(tables[0], grid.shape[0], error_model, transfer)
-    res = run_block(grid, 0, 1, 0, tables, dp_mask, None, regular_k, one_k, tt)
+    widths_set = width_tables(candidates, (), grid.shape[0])
+    tt = transfer_tables(widths_set.tables[0], grid.shape[0], error_model, transfer)
+    res = run_block(grid, (0, 1), 0, widths_set, None, tt)
     w = res.widths[0].astype(np.int64)
     starts = np.concatenate(([0], np.cumsum(w)[:-1]))
     pixels = [res.pixels[0, s : s + wi].copy() for s, wi in zip(starts, w)]
@@ -1166,7 +1183,8 @@ def distribute(
     U, rows, n, C = grid.shape
     check_tileable(candidates, n)
     regular = regular_widths(candidates, n)
-    tables, dp_mask, regular_k, one_k = width_tables(candidates, regular, U)
+    widths_set = width_tables(candidates, regular, U)
+    tables = widths_set.tables
     tt = transfer_tables(tables[0], U, error_model, transfer, viewing)
 
     all_widths: list[np.ndarray] = []
@@ -1179,8 +1197,7 @@ def distribute(
         if window == 0:  # one parallel call for every scanline (each thread holds one scanline's tables)
 
             def solve(taken: np.ndarray) -> _BlockResult:
-                common = (tables, dp_mask, weight, regular_k, one_k, tt)
-                return run_block(grid, 0, rows, 0, *common, None, pixels, None, taken=taken)
+                return run_block(grid, (0, rows), 0, widths_set, weight, tt, BlockBuffers(None, pixels, taken=taken))
 
             if progress is False:  # nobody to tell: solved in this thread (no worker to start, ~1 ms)
                 res = solve(np.zeros(2, dtype=np.int64))
@@ -1196,9 +1213,7 @@ def distribute(
         elem_buf = np.empty((min(block_rows, rows), n), dtype=np.int32)
         for lo in range(0, rows, block_rows):
             hi = min(rows, lo + block_rows)
-            res = run_block(
-                grid, lo, hi, window, tables, dp_mask, weight, regular_k, one_k, tt, work, pixels[lo:hi], elem_buf
-            )
+            res = run_block(grid, (lo, hi), window, widths_set, weight, tt, BlockBuffers(work, pixels[lo:hi], elem_buf))
             all_widths.extend(res.widths)
             objective[lo:hi] = res.objective
             exact_error[lo:hi] = res.exact_error

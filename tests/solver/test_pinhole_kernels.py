@@ -160,7 +160,7 @@ def test_grids_read_in_place_or_copied_by_block_solve_alike():
     # a C-contiguous grid is read in place, any other is copied block by block; the work buffer is
     # reused across blocks (and the kernel allocates its own when handed a short one)
     from lenticad.solver import distribute
-    from lenticad.solver.distribution import block_work_size, run_block, width_tables
+    from lenticad.solver.distribution import BlockBuffers, block_work_size, run_block, width_tables
 
     rng = np.random.default_rng(3)
     grid = rng.random((6, 7, 30, 3))
@@ -171,8 +171,9 @@ def test_grids_read_in_place_or_copied_by_block_solve_alike():
             assert np.array_equal(x, y)
     tables, dp_mask, regular_k, one_k = width_tables((1, 2, 3, 5), (2, 3, 5), 6)
     full = block_work_size(7, 0, len(tables[0]), grid.shape, False, None)
-    r1 = run_block(grid, 0, 7, 0, tables, dp_mask, None, regular_k, one_k, None, np.empty(full))
-    r2 = run_block(grid, 0, 7, 0, tables, dp_mask, None, regular_k, one_k, None, np.empty(3))
+    ws = (tables, dp_mask, regular_k, one_k)
+    r1 = run_block(grid, (0, 7), 0, ws, None, None, BlockBuffers(np.empty(full)))
+    r2 = run_block(grid, (0, 7), 0, ws, None, None, BlockBuffers(np.empty(3)))
     assert np.array_equal(r1.pixels, r2.pixels) and np.array_equal(r1.objective, r2.objective)
 
 
@@ -199,8 +200,9 @@ def test_one_pass_and_two_phase_solves_give_the_same_bits():
     assert int(optics.steps[0]) == 1  # the light that reaches a neighbour: the step costs are charged
     cases = [(None, None), (0.4, None), (None, optics)]
     for weight, tt in cases:
-        a = run_block(grid, 0, rows, 0, tables, dp_mask, weight, regular_k, one_k, tt)
-        b = run_block(grid, 0, rows, 0, tables, dp_mask, weight, regular_k, one_k, tt, two_phase=True)
+        ws = (tables, dp_mask, regular_k, one_k)
+        a = run_block(grid, (0, rows), 0, ws, weight, tt)
+        b = run_block(grid, (0, rows), 0, ws, weight, tt, two_phase=True)
         assert all(np.array_equal(x, y) for x, y in zip(a.widths, b.widths, strict=True))
         for x, y in ((a.objective, b.objective), (a.exact_error, b.exact_error)):
             assert np.array_equal(x, y)
