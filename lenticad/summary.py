@@ -112,13 +112,13 @@ def summary(
     layout: Layout | None = None,
     psnr: dict | None = None,
     manifest: dict | None = None,
-    layer_mm: float | None = None,
-    layer_time_s: float | None = None,
+    profile=None,
     times_s: dict[str, float] | None = None,
     files: dict[str, int] | None = None,
 ) -> dict:
     """The ``--json`` summary of one command (see the module docstring); ``files`` (path -> bytes) are
-    the files the command wrote (default: every file under ``out``)."""
+    the files the command wrote (default: every file under ``out``). With ``manifest`` the print's numbers,
+    its print time from ``profile``'s layer (thickness and time)."""
     from . import __version__
 
     out = Path(out).resolve()
@@ -136,7 +136,8 @@ def summary(
     if psnr is not None:
         doc["psnr"] = psnr_numbers(psnr)
     if manifest is not None:
-        doc["export"] = export_numbers(manifest, layer_mm, layer_time_s)
+        layer = (None, None) if profile is None else (profile.layer_mm, profile.layer_time_s)
+        doc["export"] = export_numbers(manifest, *layer)
     return doc
 
 

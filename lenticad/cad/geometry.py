@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -227,17 +228,8 @@ class ScanlineSource:
         h = self.scanline_mm
         last = row == self.total_rows - 1
         content_end = y0 + h - (0.0 if last else self.baffle_mm)
-        faces = scanline_faces(
-            x0,
-            self.pitch_mm,
-            elements,
-            self.thickness[i, c0 - self.col0 : c1 - self.col0],
-            self.z_top,
-            self.skin_mm,
-            self.lower_chunk_px,
-            self.vertex_z,
-            self.black_lift,
-        )
+        frame = SlabFrame(self.pitch_mm, self.z_top, self.skin_mm, self.lower_chunk_px, self.vertex_z, self.black_lift)
+        faces = scanline_faces(x0, elements, self.thickness[i, c0 - self.col0 : c1 - self.col0], frame)
         slabs = [Slab(y0, content_end, tuple(faces))]
         if not last:  # baffle slab: lens tops over a black wall over the clear base
             x_end = self.x_pixels + c1 * self.pitch_mm
@@ -434,25 +426,32 @@ def _loop(material: str, path: list[tuple[float, float]], top: list[Segment]) ->
     return ProfileFace(material, tuple(segs))
 
 
+class SlabFrame(NamedTuple):
+    """What every scanline's faces share: the pixel ``pitch`` (mm), the print's top ``z_top`` and bare-pixel
+    ``skin`` (mm), the lower clear region's pieces of ``chunk_px`` pixels, each element's top ``vertex_z(design)``
+    (None: all on ``z_top``) and the ``black_lift`` (see :func:`scanline_faces`)."""
+
+    pitch: float
+    z_top: float
+    skin: float
+    chunk_px: int = LOWER_CHUNK
+    vertex_z: Any = None
+    black_lift: float = 0.0
+
+
 def scanline_faces(
-    x_start: float,
-    pitch: float,
-    elements: list[tuple[int, LensDesign | None]],
-    thickness: np.ndarray,
-    z_top: float,
-    skin: float,
-    chunk_px: int = LOWER_CHUNK,
-    vertex_z=None,
-    black_lift: float = 0.0,
+    x_start: float, elements: list[tuple[int, LensDesign | None]], thickness: np.ndarray, frame: SlabFrame
 ) -> list[ProfileFace]:
-    """The faces of one scanline's content slab.
+    """The faces of one scanline's content slab, starting at ``x_start`` (mm).
 
     ``elements`` are (width in pixels, design or None for bare pixels) left to right; runs of bare
     pixels are treated as one flat element. ``thickness`` is per physical column. The lower clear
-    region is cut into pieces of ``chunk_px`` pixels. ``vertex_z(design)`` is an element's top (default: all on
-    ``z_top``). ``black_lift``: the part of each lens pixel's black column above its image surface (0: the column
-    hangs below it; 0.5: centred on it), less where the lens body above has no room (a bare pixel's stays below).
+    region is cut into pieces of ``frame.chunk_px`` pixels. ``frame.vertex_z(design)`` is an element's top
+    (default: all on ``z_top``). ``frame.black_lift``: the part of each lens pixel's black column above its image
+    surface (0: the column hangs below it; 0.5: centred on it), less where the lens body above has no room (a bare
+    pixel's stays below).
     """
+    pitch, z_top, skin, chunk_px, vertex_z, black_lift = frame
     at = vertex_z or (lambda _d: z_top)
     n = int(sum(w for w, _ in elements))
     xs = x_start + np.arange(n + 1) * pitch
@@ -575,6 +574,17 @@ def element_designs(
     return out
 
 
+class Placement(NamedTuple):
+    """How the lenses and the black are placed: ``rotation`` (a :class:`~lenticad.solver.lenses.LensRotation`:
+    every lens built as designed for its tilt; None upright), ``align`` (``"lenses"``: every vertex on one plane,
+    Figure 5b; ``"image"``: every image surface, Figure 5a) and ``black_lift`` (the part of each lens pixel's
+    black raised into the lens body, :func:`scanline_faces`)."""
+
+    rotation: Any = None
+    align: str = "lenses"
+    black_lift: float = 0.0
+
+
 def build_geometry(
     layout: Layout,
     designs: dict[int, LensDesign],
@@ -582,15 +592,16 @@ def build_geometry(
     profile,
     *,
     max_black_mm: float | None = None,
-    rotation=None,
+    placement: Placement | None = None,
     progress=None,
-    align: str = "lenses",
-    black_lift: float = 0.0,
+    **fields: Any,
 ) -> PrintGeometry:
     """The print's profiles from a Layout, one LensDesign per lens width (pixels) and the black
-    thickness of every pixel in bin order, shaped (rows, n). With ``rotation`` (a
-    :class:`~lenticad.solver.lenses.LensRotation`) every lens is built as designed for its tilt. ``align``:
-    ``"lenses"`` (every vertex on one plane, Figure 5b) or ``"image"`` (every image surface, Figure 5a)."""
+    thickness of every pixel in bin order, shaped (rows, n), the lenses and black placed by ``placement``
+    (:class:`Placement`; ``fields`` naming its fields, ``rotation=``, ``align=``, ``black_lift=``, are applied on
+    top); ``progress(done, total)`` follows the rotated lenses' designs."""
+    placement = (placement or Placement())._replace(**fields)
+    rotation, align, black_lift = placement
     if align not in ALIGNMENTS:
         raise ParameterError(f"align: expected one of {', '.join(ALIGNMENTS)}, got {align!r}")
     s = layout.sampling

@@ -383,8 +383,7 @@ def export_cmd(
                 out,
                 layout=layout,
                 manifest=manifest,
-                layer_mm=prof.layer_mm,
-                layer_time_s=prof.layer_time_s,
+                profile=prof,
                 times_s={"export": time.perf_counter() - t0},
                 files=written_files(out, [*manifest_files(manifest), "run.json"]),
             )

@@ -210,8 +210,7 @@ def run_cmd(
                 layout=layout,
                 psnr=table,
                 manifest=manifest,
-                layer_mm=prof.layer_mm,
-                layer_time_s=prof.layer_time_s,
+                profile=prof,
                 times_s=times,
                 files=written,
             )
