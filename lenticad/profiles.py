@@ -222,6 +222,14 @@ def _positive(where: str, key: str, value: float) -> float:
 
 def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
     """Validate a profile's parsed TOML and build the :class:`PrintProfile`."""
+    values = _section_values(data, source)
+    _check_printer_values(values, source)
+    checked = _checked_lens_widths(values, source)
+    return _profile_of(data, values, checked, source)
+
+
+def _section_values(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """Every field of the profile's sections by name, each of its kind (unknown and missing fields refused)."""
     unknown = set(data) - _TOP_LEVEL
     if unknown:
         raise ProfileError(f"{source}: unknown field(s) {', '.join(sorted(unknown))}")
@@ -245,8 +253,11 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
                     raise ProfileError(f"{where}: missing field {key}")
                 continue
             values[key] = _field(where, table, key, kind)
+    return values
 
-    where = source
+
+def _check_printer_values(values: dict[str, Any], where: str) -> None:
+    """Refuse printer, fabrication, tiling, material and display numbers no print can be made with."""
     tray = values["tray_mm"]
     if len(tray) != 3 or any(isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0 for t in tray):
         raise ProfileError(f"{where} [printer]: field tray_mm must be three positive numbers, got {tray!r}")
@@ -292,7 +303,12 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         raise ProfileError(
             f"{where} [materials]: field clear_refractive_index must be > 1, got {values['clear_refractive_index']}"
         )
+
+
+def _checked_lens_widths(values: dict[str, Any], where: str) -> list[float]:
+    """The profile's lens widths (mm), each a whole number of pixels, printable and fitting the tray."""
     pitch = values["pixel_pitch_mm"]
+    tray = values["tray_mm"]
     widths = values["widths_mm"]
     if not widths:
         raise ProfileError(f"{where} [lenses]: widths_mm is empty: a lenticular print needs at least one lens width")
@@ -315,6 +331,12 @@ def parse_profile(data: dict[str, Any], source: str) -> PrintProfile:
         raise ProfileError(f"{where} [lenses]: widths_mm has duplicates")
     for w in checked:
         check_lens_fits(w, values["fov_deg"], values["clear_refractive_index"], tray, values, f"{where} [lenses]: ")
+    return checked
+
+
+def _profile_of(data: dict[str, Any], values: dict[str, Any], checked: list[float], source: str) -> PrintProfile:
+    """The :class:`PrintProfile` of checked ``values`` and lens widths."""
+    tray, pitch = values["tray_mm"], values["pixel_pitch_mm"]
     return PrintProfile(
         name=data["name"],
         description=str(data.get("description", "")),

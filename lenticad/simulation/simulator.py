@@ -286,63 +286,19 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     if "trace" in st.on:
         return _traced(layout, profile, scene, designs, el, st, rotation, decisions)
     enc = layout.values
-    values = layout.pixels
     leak = 1.0
-    t0 = time.perf_counter()
-    if "gray" in st.on:
-        from ..fabricate.gray import print_thickness_mm
-
-        _, t, _ = print_thickness_mm(values, enc, profile, method=scene.gray)  # the export's own conversion
-        T = np.exp(-profile.black_attenuation_per_mm * t)[..., None]
-        if scene.backlight == "white":
-            light = np.ones(values.shape[:2] + (3,))
-        else:  # under each pixel (bin order: the physical columns mirrored back)
-            light = physical_pixels(layout, _scene_backlight(layout, profile, scene, designs, rotation))
-        values = _enc(T * light, enc)
-        t0 = st.tick("gray", t0)
-    phys = physical_pixels(layout, values)
+    phys = physical_pixels(layout, _shown_values(layout, profile, scene, designs, rotation, st))
     C = phys.shape[2]
     F = profile.fov_deg
     widths_used = sorted({int(w) for w in np.unique(el.width)} - {NO_LENS_WIDTH})
     kinds = sorted({(int(w), float(t)) for w, t in zip(el.width.tolist(), tilt.tolist()) if w != NO_LENS_WIDTH})
-    tables: dict[tuple[int, float, int], Any] = {}
-    if "lenses" in st.on:
-        indices = (
-            list(scene.indices_rgb)
-            if ("dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3)
-            else [profile.clear_refractive_index]
-        )
-        vox = PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None
-        for w, tl in kinds:
-            for ci, n_c in enumerate(indices):
-                tables[(w, tl, ci)] = landing_table(
-                    design_of[(w, tl)], n_c, scene.rays_per_pixel, vox, angle_steps=scene.angle_steps
-                )
-        t0 = st.tick("lenses", t0)
+    tables = _landing_tables(kinds, design_of, profile, scene, st, C) if "lenses" in st.on else {}
     col_owner = np.repeat(np.arange(el.width.size), el.width).reshape(layout.rows, layout.sampling.columns)
     owner_width = el.width[col_owner]
     positions = scene.positions_mm()
     # views are display values: float32 is plenty and halves the largest array of the simulation
     out = np.empty((positions.size, layout.rows, layout.sampling.columns, C), dtype=np.float32)
-    groups = []
-    for w, tl in kinds if "lenses" in st.on else [(w, None) for w in widths_used]:
-        sel = np.flatnonzero((el.width == w) & ((tilt == tl) if tl is not None else True))
-        if sel.size:
-            groups.append(
-                (
-                    w,
-                    tl,
-                    sel,
-                    Elements(
-                        el.row[sel],
-                        el.start[sel],
-                        el.width[sel],
-                        el.x_centre_mm[sel],
-                        el.y_centre_mm[sel],
-                        el.depth_mm[sel],
-                    ),
-                )
-            )
+    groups = _element_groups(el, tilt, kinds if "lenses" in st.on else [(w, None) for w in widths_used])
     bare = el.width == NO_LENS_WIDTH
     bare_values = phys[el.row[bare], el.start[bare]]
     overflow = "fov_overflow" in st.on
@@ -372,6 +328,59 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
             st.tick("baffles", t0)
         np.take(seen.astype(np.float32), col_owner, axis=0, out=out[vi])
     return Simulation(out, positions, decisions, st.timings_s)
+
+
+def _shown_values(layout: Layout, profile, scene: Scene, designs: dict, rotation, st: Stages) -> np.ndarray:
+    """The layout's pixel values as the print shows them: with the ``gray`` stage, the light through each pixel's
+    black (the export's own conversion) over the scene's backlight; else the pixels themselves."""
+    values = layout.pixels
+    if "gray" not in st.on:
+        return values
+    from ..fabricate.gray import print_thickness_mm
+
+    t0 = time.perf_counter()
+    _, t, _ = print_thickness_mm(values, layout.values, profile, method=scene.gray)
+    T = np.exp(-profile.black_attenuation_per_mm * t)[..., None]
+    if scene.backlight == "white":
+        light = np.ones(values.shape[:2] + (3,))
+    else:  # under each pixel (bin order: the physical columns mirrored back)
+        light = physical_pixels(layout, _scene_backlight(layout, profile, scene, designs, rotation))
+    values = _enc(T * light, layout.values)
+    st.tick("gray", t0)
+    return values
+
+
+def _landing_tables(kinds, design_of: dict, profile, scene: Scene, st: Stages, C: int) -> dict:
+    """The landing table of every (width, tilt) lens kind per colour channel ``(w, tilt, channel)`` (one channel
+    for all unless the scene's dispersion is on), through the printed surface with the ``voxels`` stage."""
+    t0 = time.perf_counter()
+    indices = (
+        list(scene.indices_rgb)
+        if ("dispersion" in st.on and len(scene.indices_rgb) == 3 and C == 3)
+        else [profile.clear_refractive_index]
+    )
+    vox = PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None
+    tables: dict[tuple[int, float, int], Any] = {}
+    for w, tl in kinds:
+        for ci, n_c in enumerate(indices):
+            tables[(w, tl, ci)] = landing_table(
+                design_of[(w, tl)], n_c, scene.rays_per_pixel, vox, angle_steps=scene.angle_steps
+            )
+    st.tick("lenses", t0)
+    return tables
+
+
+def _element_groups(el: Elements, tilt: np.ndarray, kinds) -> list[tuple[int, Any, np.ndarray, Elements]]:
+    """The elements of each (width, tilt) kind (tilt None: every tilt): (width, tilt, indices, their Elements)."""
+    groups = []
+    for w, tl in kinds:
+        sel = np.flatnonzero((el.width == w) & ((tilt == tl) if tl is not None else True))
+        if sel.size:
+            sub = Elements(
+                el.row[sel], el.start[sel], el.width[sel], el.x_centre_mm[sel], el.y_centre_mm[sel], el.depth_mm[sel]
+            )
+            groups.append((w, tl, sel, sub))
+    return groups
 
 
 def _baffle_factor(scene: Scene, profile, el: Elements) -> np.ndarray:
