@@ -78,81 +78,15 @@ class PartTask:
 def export_part(task: PartTask) -> dict:
     """One task of a strip (runs in a worker process): ``task.part`` is ``mesh`` (3MF and STLs) or
     ``step`` (both materials' STEP files and the assembly). Returns its piece of the manifest entry."""
-    from .brep import strip_solids
-    from .mesh import strip_meshes
-    from .step import write_steps_direct
-    from .sweep import mesh_volume
-
-    geom, strip, part, names, options = task.geometry, task.strip, task.part, task.names, task.options
     out = Path(task.out_dir)
-    stem = task.stem
-    boxes = margin_boxes(geom, strip)
+    boxes = margin_boxes(task.geometry, task.strip)
     files: dict[str, Path] = {}
     result: dict[str, Any] = {"timings_s": {}}
-    t0 = time.perf_counter()
-    if part == "mesh":
-        mesh = strip_meshes(geom, strip, boxes, options.tolerance_mm, whole=True)
-        arrays = mesh.arrays
-        assert arrays is not None  # strip_meshes fills them
-        result["timings_s"]["mesh_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        files["3mf"] = out / f"{stem}.3mf"
-        write_3mf(files["3mf"], {mat: arrays[mat] for mat in (CLEAR, BLACK)}, names)
-        for mat in (CLEAR, BLACK):
-            files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
-            write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
-        # both materials as one solid, for inspection only (OpenSCAD's F6 cannot union the two touching
-        # meshes itself: CGAL fails on them); its volume is the sum of the two (up to its own pinch notches)
-        files["stl_print"] = out / f"{stem}_print.stl"
-        write_3mf(files["stl_print"], {"print": arrays["print"]}, {**names, "print": "print (inspection)"}, fmt="stl")
-        result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
-        result["materials"] = {
-            mat: {
-                "name": names[mat],
-                "mesh_volume_mm3": mesh_volume(*arrays[mat]),
-                "triangles": int(len(arrays[mat][1])),
-                "bounding_box_mm": _bbox(arrays[mat][0]),
-            }
-            for mat in (CLEAR, BLACK)
-        }
-        result["chordal_deviation_mm"] = mesh.deviation_mm
-        result["pinch_notches"] = mesh.pinches  # where scanlines only touched along an edge (see cad.sweep)
-        result["mesher"] = mesh.mesher  # per mesh: "sweep" (built from the profiles) or "boolean" (fallback)
-        if mesh.fallback_reasons:
-            result["mesher_fallback"] = mesh.fallback_reasons  # per boolean mesh, why the sweep did not close
+    if task.part == "mesh":
+        _mesh_part(task, boxes, out, files, result)
     else:  # "step": both materials' STEP files, then the assembly
-        occt = options.writer == "occt"
-        solids: dict = {}
-        if occt or options.assembly:  # OCCT's translators need the solids built (once for all three files)
-            solids = strip_solids(geom, strip, boxes)
-            result["timings_s"]["brep_s"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-        volumes = {}
-        for mat in (CLEAR, BLACK):
-            files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
-        if occt:
-            for mat in (CLEAR, BLACK):
-                write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=options.pcurves)
-                volumes[mat] = float(sum(x.volume for x in solids[mat]))
-        else:  # both files in one pass over the cross-sections
-            volumes = write_steps_direct({mat: files[f"step_{mat}"] for mat in (CLEAR, BLACK)}, geom, strip, boxes)
-        for mat in (CLEAR, BLACK):
-            if options.step_compress:
-                files[f"step_{mat}"] = compress_step(files[f"step_{mat}"])
-        result["step_volume_mm3"] = volumes
-        if options.assembly:
-            files["step_assembly"] = out / f"{stem}_assembly.step"
-            write_step_assembly(
-                files["step_assembly"],
-                solids,
-                names,
-                stem,
-                pcurves=options.pcurves,
-                colours=options.assembly_colours,
-            )
-            if options.step_compress:
-                files["step_assembly"] = compress_step(files["step_assembly"])
-        result["timings_s"]["step_s"] = time.perf_counter() - t0
+        _step_part(task, boxes, out, files, result)
+    stem, part = task.stem, task.part
     result["files"] = {
         k: {"path": p.name, "bytes": p.stat().st_size, "sha256": file_sha256(p)} for k, p in files.items()
     }
@@ -165,6 +99,87 @@ def export_part(task: PartTask) -> dict:
     done.parent.mkdir(exist_ok=True)
     atomic_write_bytes(done, json.dumps(result).encode("utf-8"))
     return result
+
+
+def _mesh_part(task: PartTask, boxes, out: Path, files: dict[str, Path], result: dict[str, Any]) -> None:
+    """The strip's meshes: the 3MF, each material's STL and the inspection STL into ``files``; volumes, triangles,
+    deviation, pinches and the mesher into ``result``."""
+    from .mesh import strip_meshes
+    from .sweep import mesh_volume
+
+    geom, strip, names, options, stem = task.geometry, task.strip, task.names, task.options, task.stem
+    t0 = time.perf_counter()
+    mesh = strip_meshes(geom, strip, boxes, options.tolerance_mm, whole=True)
+    arrays = mesh.arrays
+    assert arrays is not None  # strip_meshes fills them
+    result["timings_s"]["mesh_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    files["3mf"] = out / f"{stem}.3mf"
+    write_3mf(files["3mf"], {mat: arrays[mat] for mat in (CLEAR, BLACK)}, names)
+    for mat in (CLEAR, BLACK):
+        files[f"stl_{mat}"] = out / f"{stem}_{mat}.stl"
+        write_3mf(files[f"stl_{mat}"], {mat: arrays[mat]}, names, fmt="stl")
+    # both materials as one solid, for inspection only (OpenSCAD's F6 cannot union the two touching
+    # meshes itself: CGAL fails on them); its volume is the sum of the two (up to its own pinch notches)
+    files["stl_print"] = out / f"{stem}_print.stl"
+    write_3mf(files["stl_print"], {"print": arrays["print"]}, {**names, "print": "print (inspection)"}, fmt="stl")
+    result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
+    result["materials"] = {
+        mat: {
+            "name": names[mat],
+            "mesh_volume_mm3": mesh_volume(*arrays[mat]),
+            "triangles": int(len(arrays[mat][1])),
+            "bounding_box_mm": _bbox(arrays[mat][0]),
+        }
+        for mat in (CLEAR, BLACK)
+    }
+    result["chordal_deviation_mm"] = mesh.deviation_mm
+    result["pinch_notches"] = mesh.pinches  # where scanlines only touched along an edge (see cad.sweep)
+    result["mesher"] = mesh.mesher  # per mesh: "sweep" (built from the profiles) or "boolean" (fallback)
+    if mesh.fallback_reasons:
+        result["mesher_fallback"] = mesh.fallback_reasons  # per boolean mesh, why the sweep did not close
+
+
+def _step_part(task: PartTask, boxes, out: Path, files: dict[str, Path], result: dict[str, Any]) -> None:
+    """The strip's STEP files (both materials, and the assembly when asked) into ``files``; volumes into
+    ``result``."""
+    from .brep import strip_solids
+    from .step import write_steps_direct
+
+    geom, strip, names, options, stem = task.geometry, task.strip, task.names, task.options, task.stem
+    t0 = time.perf_counter()
+    occt = options.writer == "occt"
+    solids: dict = {}
+    if occt or options.assembly:  # OCCT's translators need the solids built (once for all three files)
+        solids = strip_solids(geom, strip, boxes)
+        result["timings_s"]["brep_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+    volumes = {}
+    for mat in (CLEAR, BLACK):
+        files[f"step_{mat}"] = out / f"{stem}_{mat}.step"
+    if occt:
+        for mat in (CLEAR, BLACK):
+            write_step_plain(files[f"step_{mat}"], solids[mat], pcurves=options.pcurves)
+            volumes[mat] = float(sum(x.volume for x in solids[mat]))
+    else:  # both files in one pass over the cross-sections
+        volumes = write_steps_direct({mat: files[f"step_{mat}"] for mat in (CLEAR, BLACK)}, geom, strip, boxes)
+    for mat in (CLEAR, BLACK):
+        if options.step_compress:
+            files[f"step_{mat}"] = compress_step(files[f"step_{mat}"])
+    result["step_volume_mm3"] = volumes
+    if options.assembly:
+        files["step_assembly"] = out / f"{stem}_assembly.step"
+        write_step_assembly(
+            files["step_assembly"],
+            solids,
+            names,
+            stem,
+            pcurves=options.pcurves,
+            colours=options.assembly_colours,
+        )
+        if options.step_compress:
+            files["step_assembly"] = compress_step(files["step_assembly"])
+    result["timings_s"]["step_s"] = time.perf_counter() - t0
 
 
 def warm_meshing_meanwhile(map_tasks, todo: list[PartTask], profile, gray: str):
