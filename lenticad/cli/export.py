@@ -49,6 +49,32 @@ from .ui import (
 )
 
 
+def _fitted_backlight(layout, prof, options, bar, beat):
+    """The colour backlight fitted through the print (``--backlight traced``, a colour layout), with its progress
+    bar and heartbeat; None otherwise (the export then writes the paper's per-lens colours, or none for gray)."""
+    if not (layout.sampling.channels == 3 and options.backlight_fit == BacklightChoice.traced):
+        return None
+    from ..simulation.backlight_fit import traced_backlight
+    from ..solver.lenses import lens_designs
+
+    fit_task = bar.add_task("fitting the colour backlight through the print", total=layout.rows)
+    fit_tick = beat.stage("fitting the colour backlight through the print") if beat else None
+    backlight = traced_backlight(
+        layout,
+        prof,
+        lens_designs(layout, prof, model=options.model, image_surface=options.image_surface),
+        gray=options.gray,
+        rotation=options.rotation,
+        black_lift=options.black_lift,
+        progress=lambda done, total: (
+            bar.update(fit_task, completed=done, total=total),
+            fit_tick and fit_tick(done, total),
+        ),
+    )
+    bar.update(fit_task, visible=False)
+    return backlight
+
+
 def _export(layout, prof, out: Path, options, run=None, *, command: str | None = None, inputs=()) -> dict:
     """Export ``layout`` into ``out`` (staged; ``run.resume``: in place) with ``options`` (an
     :class:`~lenticad.cad.options.ExportOptions`) and ``run`` (an :class:`~lenticad.cad.options.ExportRun`, whose
@@ -74,26 +100,7 @@ def _export(layout, prof, out: Path, options, run=None, *, command: str | None =
         warnings.simplefilter("always")
         lens_task = bar.add_task("designing rotated lenses", total=None, visible=rotation is not None)
         task = bar.add_task("exporting strips", total=None)
-        backlight = None
-        if layout.sampling.channels == 3 and options.backlight_fit == BacklightChoice.traced:
-            from ..simulation.backlight_fit import traced_backlight
-            from ..solver.lenses import lens_designs
-
-            fit_task = bar.add_task("fitting the colour backlight through the print", total=layout.rows)
-            fit_tick = beat.stage("fitting the colour backlight through the print") if beat else None
-            backlight = traced_backlight(
-                layout,
-                prof,
-                lens_designs(layout, prof, model=options.model, image_surface=options.image_surface),
-                gray=options.gray,
-                rotation=rotation,
-                black_lift=options.black_lift,
-                progress=lambda done, total: (
-                    bar.update(fit_task, completed=done, total=total),
-                    fit_tick and fit_tick(done, total),
-                ),
-            )
-            bar.update(fit_task, visible=False)
+        backlight = _fitted_backlight(layout, prof, options, bar, beat)
         tick = (
             beat.stage("exporting strips (meshes, 3MF, STL, STEP; each worker compiles its kernels once)")
             if beat
