@@ -6,8 +6,6 @@ import json
 import re
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -19,7 +17,6 @@ def _api_example() -> str:
     return match.group(1)
 
 
-@pytest.mark.slow
 def test_the_readme_python_api_example_runs_and_exports_with_its_options(tmp_path, monkeypatch):
     (tmp_path / "samples").symlink_to(ROOT / "samples")
     monkeypatch.chdir(tmp_path)
