@@ -75,18 +75,48 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
     closed-form lateral colour shift at the field's edge exceeds ``auto_shift_px``.
     """
     if scene.simulate != "auto":
-        asked = set(scene.simulate)
-        # both only exist in a ray trace (the physical trace handles both itself)
-        needs = [e for e in ("dispersion", "voxels") if e in asked and "trace" not in asked]
-        out = []
-        for e in EFFECTS:
-            if e in asked:
-                out.append({"effect": e, "on": True, "reason": "requested"})
-            elif e == "lenses" and needs:
-                out.append({"effect": e, "on": True, "reason": "needed by " + " and ".join(needs)})
-            else:
-                out.append({"effect": e, "on": False, "reason": "not requested"})
-        return out
+        return _requested_effects(scene)
+    rules = _geometric_rules(scene, layout, profile, el)
+    base = {e for e, (on, _) in rules.items() if on}
+    rules["trace"] = _trace_rule(scene, layout, profile, el)
+    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
+    if rules["trace"][0]:
+        why = "the physical trace replaces it (it follows the printed geometry)"
+        for e in PER_LENS_EFFECTS:
+            rules[e] = (False, why)
+        rules["dispersion"] = (
+            _dispersion_rule(scene, layout, designs, lens_widths, profile.fov_deg)
+            if lens_widths
+            else (False, "no lenses")
+        )
+        rules["voxels"] = _traced_voxels_rule(scene, layout, profile, designs, base, lens_widths)
+    elif lens_widths:
+        rules.update(_probed_lens_rules(scene, layout, profile, designs, base, lens_widths))
+    else:
+        for e in ("lenses", "dispersion", "voxels"):
+            rules[e] = (False, "no lenses in the layout")
+    return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
+
+
+def _requested_effects(scene: Scene) -> list[dict[str, Any]]:
+    """The effects a scene names (``simulate = [...]``), with the ray-traced lenses the per-lens dispersion and
+    printed surface need."""
+    asked = set(scene.simulate)
+    # both only exist in a ray trace (the physical trace handles both itself)
+    needs = [e for e in ("dispersion", "voxels") if e in asked and "trace" not in asked]
+    out = []
+    for e in EFFECTS:
+        if e in asked:
+            out.append({"effect": e, "on": True, "reason": "requested"})
+        elif e == "lenses" and needs:
+            out.append({"effect": e, "on": True, "reason": "needed by " + " and ".join(needs)})
+        else:
+            out.append({"effect": e, "on": False, "reason": "not requested"})
+    return out
+
+
+def _geometric_rules(scene: Scene, layout: Layout, profile, el: Elements) -> dict[str, tuple[bool, str]]:
+    """(on, why) of the effects the viewer's geometry decides: ``fov_overflow``, ``gray``, ``baffles``, ``rotation``."""
     F = profile.fov_deg
     pos = scene.positions_mm()
     rot = _rotation(scene, scene.rotated)
@@ -112,58 +142,52 @@ def choose_effects(scene: Scene, layout: Layout, designs: dict, profile, el: Ele
             "the scene's print has rotated lenses" if scene.rotated else "lenses are not rotated",
         ),
     }
-    base = {e for e, (on, _) in rules.items() if on}
-    rules["trace"] = _trace_rule(scene, layout, profile, el)
-    lens_widths = sorted({int(w) for w in np.unique(layout.widths)} - {NO_LENS_WIDTH})
-    if rules["trace"][0]:
-        why = "the physical trace replaces it (it follows the printed geometry)"
-        for e in PER_LENS_EFFECTS:
-            rules[e] = (False, why)
-        rules["dispersion"] = (
-            _dispersion_rule(scene, layout, designs, lens_widths, F) if lens_widths else (False, "no lenses")
-        )
-        rules["voxels"] = _traced_voxels_rule(scene, layout, profile, designs, base, lens_widths)
-        return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
+    return rules
+
+
+def _probed_lens_rules(
+    scene: Scene, layout: Layout, profile, designs: dict, base: set[str], lens_widths: list[int]
+) -> dict[str, tuple[bool, str]]:
+    """(on, why) of ``lenses``, ``dispersion`` and ``voxels`` for the per-lens model: a probe (``PROBE_ROWS``
+    scanlines) simulated with and without each, the effects in ``base`` on; the closed form for dispersion."""
+    F = profile.fov_deg
     probe = _probe_rows(layout)
     thr = scene.auto_psnr_db
-    if lens_widths:
-        p = _probe_psnr(probe, profile, scene, designs, base, "lenses")
+    rules: dict[str, tuple[bool, str]] = {}
+    p = _probe_psnr(probe, profile, scene, designs, base, "lenses")
+    rules["lenses"] = (
+        p < thr,
+        f"probe: pinhole vs ray-traced lenses differ at {p:.1f} dB PSNR (threshold {thr:g} dB)",
+    )
+    for extra in ("dispersion", "voxels"):
+        if extra == "dispersion":
+            rules[extra] = _dispersion_rule(scene, layout, designs, lens_widths, F)
+            continue
+        # the printed surface only exists in a ray trace: judged against the ray-traced lenses when
+        # those run anyway, else against what would run (pinhole), so two small effects cannot hide
+        if rules["lenses"][0]:
+            p = _probe_psnr(probe, profile, scene, designs, base | {"lenses"}, extra)
+            what = f"with and without {extra}"
+        else:
+            a = simulate_views(
+                probe, profile, scene, designs, [{"effect": e, "on": e in base, "reason": "probe"} for e in EFFECTS]
+            ).views
+            b = simulate_views(
+                probe,
+                profile,
+                scene,
+                designs,
+                [{"effect": e, "on": e in base | {"lenses", extra}, "reason": "probe"} for e in EFFECTS],
+            ).views
+            p = psnr_db(float(np.mean((np.clip(a, 0, 1) - np.clip(b, 0, 1)) ** 2)))
+            what = f"pinhole vs printed lenses ({extra})"
+        rules[extra] = (p < thr, f"probe: {what} differ at {p:.1f} dB PSNR (threshold {thr:g} dB)")
+    if (rules["dispersion"][0] or rules["voxels"][0]) and not rules["lenses"][0]:
         rules["lenses"] = (
-            p < thr,
-            f"probe: pinhole vs ray-traced lenses differ at {p:.1f} dB PSNR (threshold {thr:g} dB)",
+            True,
+            rules["lenses"][1] + "; needed by " + " and ".join(e for e in ("dispersion", "voxels") if rules[e][0]),
         )
-        for extra in ("dispersion", "voxels"):
-            if extra == "dispersion":
-                rules[extra] = _dispersion_rule(scene, layout, designs, lens_widths, F)
-                continue
-            # the printed surface only exists in a ray trace: judged against the ray-traced lenses when
-            # those run anyway, else against what would run (pinhole), so two small effects cannot hide
-            if rules["lenses"][0]:
-                p = _probe_psnr(probe, profile, scene, designs, base | {"lenses"}, extra)
-                what = f"with and without {extra}"
-            else:
-                a = simulate_views(
-                    probe, profile, scene, designs, [{"effect": e, "on": e in base, "reason": "probe"} for e in EFFECTS]
-                ).views
-                b = simulate_views(
-                    probe,
-                    profile,
-                    scene,
-                    designs,
-                    [{"effect": e, "on": e in base | {"lenses", extra}, "reason": "probe"} for e in EFFECTS],
-                ).views
-                p = psnr_db(float(np.mean((np.clip(a, 0, 1) - np.clip(b, 0, 1)) ** 2)))
-                what = f"pinhole vs printed lenses ({extra})"
-            rules[extra] = (p < thr, f"probe: {what} differ at {p:.1f} dB PSNR (threshold {thr:g} dB)")
-        if (rules["dispersion"][0] or rules["voxels"][0]) and not rules["lenses"][0]:
-            rules["lenses"] = (
-                True,
-                rules["lenses"][1] + "; needed by " + " and ".join(e for e in ("dispersion", "voxels") if rules[e][0]),
-            )
-    else:
-        for e in ("lenses", "dispersion", "voxels"):
-            rules[e] = (False, "no lenses in the layout")
-    return [{"effect": e, "on": bool(rules[e][0]), "reason": rules[e][1]} for e in EFFECTS]
+    return rules
 
 
 def _traced_voxels_rule(scene: Scene, layout: Layout, profile, designs: dict, base: set[str], lens_widths: list[int]):
