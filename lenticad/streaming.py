@@ -21,7 +21,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -506,15 +506,42 @@ def assemble(
     assembly_gb: float | None = None,
 ) -> Layout:
     """The Layout from every block file of a streaming solve."""
-
-    rows, columns = settings["rows"], settings["columns"]
+    rows = settings["rows"]
     nblocks = -(-rows // settings["block_rows"])
     paths = [work / "blocks" / f"block_{b:05d}.npz" for b in range(nblocks)]
     for b, path in enumerate(paths):
         if not path.is_file():
             raise ParameterError(f"{work}: block {b} is missing; run again to finish the solve")
-    # the whole-print arrays are allocated once and filled block by block (no per-block copies held
-    # beside a concatenated one: the assembly needs the layout's size, not twice it)
+    blocks = _read_blocks(paths, rows)
+    layout = _assembled_layout(settings, profile, encoding, channels, blocks)
+    (work / "peak_memory.json").write_text(
+        json.dumps(
+            {
+                "largest_block_process_peak_rss_mb": blocks.peak_rss_mb,
+                "block_rows": settings["block_rows"],
+                "estimated_block_process_gb": estimate_gb,
+                "estimated_main_process_gb": assembly_gb,
+            }
+        )
+    )
+    return layout
+
+
+class _Blocks(NamedTuple):
+    """Every block's results in whole-print arrays, and the largest block process's peak memory."""
+
+    widths: np.ndarray
+    counts: np.ndarray
+    objective: np.ndarray
+    exact: np.ndarray
+    regular: np.ndarray
+    pixels: np.ndarray
+    peak_rss_mb: float
+
+
+def _read_blocks(paths: list[Path], rows: int) -> _Blocks:
+    """The block files' arrays in whole-print arrays, allocated once and filled block by block (no per-block
+    copies held beside a concatenated one: the assembly needs the layout's size, not twice it)."""
     n_elements = 0
     for path in paths:
         with np.load(path) as z:
@@ -543,6 +570,14 @@ def assemble(
             del reg_block, px_block
             peak = max(peak, float(z["peak_rss_mb"]))
             r, e = r + c.size, e + k
+    assert regular is not None and pixels is not None  # rows >= 1: at least one block
+    return _Blocks(widths, counts, objective, exact, regular, pixels, peak)
+
+
+def _assembled_layout(settings: dict, profile: PrintProfile, encoding: str, channels: int, blocks: _Blocks) -> Layout:
+    """The Layout of a streaming solve's ``settings`` and its ``blocks``."""
+    rows, columns = settings["rows"], settings["columns"]
+    widths, counts, objective, exact, regular, pixels, _ = blocks
     cands = tuple(settings["widths"])
     reg_widths = regular_widths(cands, columns)
     sampling = Sampling(
@@ -581,15 +616,5 @@ def assemble(
             )
             if v is not None
         },
-    )
-    (work / "peak_memory.json").write_text(
-        json.dumps(
-            {
-                "largest_block_process_peak_rss_mb": peak,
-                "block_rows": settings["block_rows"],
-                "estimated_block_process_gb": estimate_gb,
-                "estimated_main_process_gb": assembly_gb,
-            }
-        )
     )
     return layout
