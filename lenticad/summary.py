@@ -149,37 +149,56 @@ def write_summary_png(path: Path, sim_dir: Path, layout: Layout, psnr: dict, exp
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import OpenImageIO as oiio
 
-    def read(p: Path):
-        inp = oiio.ImageInput.open(str(p))
-        if inp is None:
-            return None
-        try:
-            return inp.read_image(format="uint8")
-        finally:
-            inp.close()
-
-    views = sorted((sim_dir / "views").glob("view_*.png"))
-    epi_path = next((p for p in (sim_dir / "epi_input_vs_output.png", sim_dir / "epi_output.png") if p.is_file()), None)
     fig = plt.figure(figsize=(11.69, 8.27))  # A4 landscape
     grid = fig.add_gridspec(2, 3, height_ratios=[1.1, 1.0])
+    _image_panels(fig, grid, sim_dir)
+    sec, values = _psnr_panel(fig.add_subplot(grid[1, 0]), psnr)
+    numbers = print_numbers(layout)
+    _widths_panel(fig.add_subplot(grid[1, 1]), numbers, layout.sampling.pixel_pitch_mm)
+    _numbers_panel(fig.add_subplot(grid[1, 2]), numbers, sec, values, export)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Description": "lenticad run summary", "Software": None})
+    plt.close(fig)
+
+
+def _read_png(p: Path):
+    """The image at ``p`` as uint8 (OpenImageIO), or None when it cannot be read."""
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(p))
+    if inp is None:
+        return None
+    try:
+        return inp.read_image(format="uint8")
+    finally:
+        inp.close()
+
+
+def _image_panels(fig, grid, sim_dir: Path) -> None:
+    """The top row: the central simulated view and the EPI, read back from ``sim_dir``."""
+    views = sorted((sim_dir / "views").glob("view_*.png"))
+    epi_path = next((p for p in (sim_dir / "epi_input_vs_output.png", sim_dir / "epi_output.png") if p.is_file()), None)
     ax_view = fig.add_subplot(grid[0, 0])
     if views:
-        img = read(views[len(views) // 2])
+        img = _read_png(views[len(views) // 2])
         if img is not None:
             ax_view.imshow(img.squeeze(), cmap="gray" if img.ndim == 2 or img.shape[-1] == 1 else None)
         ax_view.set_title(f"simulated view {len(views) // 2 + 1} of {len(views)} (pinhole)", fontsize=9)
     ax_view.axis("off")
     ax_epi = fig.add_subplot(grid[0, 1:])
     if epi_path is not None:
-        img = read(epi_path)
+        img = _read_png(epi_path)
         if img is not None:
             ax_epi.imshow(img.squeeze(), cmap="gray" if img.ndim == 2 or img.shape[-1] == 1 else None)
         ax_epi.set_title(epi_path.stem.replace("_", " "), fontsize=9)
     ax_epi.axis("off")
 
-    ax_psnr = fig.add_subplot(grid[1, 0])
+
+def _psnr_panel(ax_psnr, psnr: dict) -> tuple[dict, list[float]]:
+    """PSNR bars of the adaptive print and every regular lenticular; returns (the solved model's numbers, the
+    bars' values, adaptive first)."""
     nums = psnr_numbers(psnr)
     sec = nums.get(nums["solved_for"]) or {}
     labels = ["adaptive"] + [f"{w} px" for w in sec.get("regular_db", {})]
@@ -193,10 +212,11 @@ def write_summary_png(path: Path, sim_dir: Path, layout: Layout, psnr: dict, exp
     ax_psnr.set_title("adaptive vs regular lenticulars", fontsize=9)
     for b, v in zip(bars, values, strict=True):
         ax_psnr.text(v, b.get_y() + b.get_height() / 2, f" {v:.1f}", va="center", fontsize=6)
+    return sec, values
 
-    ax_hist = fig.add_subplot(grid[1, 1])
-    numbers = print_numbers(layout)
-    pitch = layout.sampling.pixel_pitch_mm
+
+def _widths_panel(ax_hist, numbers: dict, pitch) -> None:
+    """The histogram of lens widths."""
     hist = {int(w): n for w, n in numbers["lenses_by_width_px"].items()}
     ax_hist.bar([str(w) for w in hist], list(hist.values()), color="tab:blue")
     ax_hist.set_xlabel("lens width (pixels)" + (f" x {pitch:g} mm" if pitch else ""), fontsize=8)
@@ -204,7 +224,9 @@ def write_summary_png(path: Path, sim_dir: Path, layout: Layout, psnr: dict, exp
     ax_hist.set_title(f"lens widths ({numbers['bare_pixels']} bare pixels)", fontsize=9)
     ax_hist.tick_params(labelsize=7)
 
-    ax_text = fig.add_subplot(grid[1, 2])
+
+def _numbers_panel(ax_text, numbers: dict, sec: dict, values: list[float], export: dict | None) -> None:
+    """The print's numbers as text: size, model, PSNR, and (exported) the print, resin, layers and time."""
     ax_text.axis("off")
     w_mm, h_mm = numbers["pixel_area_mm"]
     lines = [
@@ -227,7 +249,3 @@ def write_summary_png(path: Path, sim_dir: Path, layout: Layout, psnr: dict, exp
     else:
         lines += ["", "not exported (run without --no-export for print files)"]
     ax_text.text(0, 1, "\n".join(lines), va="top", fontsize=8, family="monospace", transform=ax_text.transAxes)
-    fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110, metadata={"Description": "lenticad run summary", "Software": None})
-    plt.close(fig)
