@@ -455,18 +455,37 @@ def scanline_faces(
     at = vertex_z or (lambda _d: z_top)
     n = int(sum(w for w, _ in elements))
     xs = x_start + np.arange(n + 1) * pitch
-    top_l = np.empty(n)
-    top_r = np.empty(n)
-    cells = []
-    col = 0
     merged: list[tuple[int, LensDesign | None]] = []
     for w, d in elements:
         if d is None and merged and merged[-1][1] is None:
             merged[-1] = (merged[-1][0] + w, None)
         else:
             merged.append((w, d))
+    top_l, top_r, cells = _element_tops(merged, xs, frame, at)
+    t = np.asarray(thickness, dtype=np.float64)
+    if black_lift > 0:  # black columns raised into each lens's body, centred nearer its focus
+        _lift_black(merged, top_l, top_r, t, black_lift, at)
+    faces = _upper_clear_faces(merged, cells, xs, top_l, top_r, at)
+    faces += _black_faces(xs, top_l, top_r, t)
+    # the lower clear region in pieces of chunk_px pixels: OCCT translates a face with a few dozen
+    # edges much faster per edge than one with thousands (the cuts are vertical, at pixel boundaries)
+    for c0 in range(0, n, chunk_px):
+        c1 = min(n, c0 + chunk_px)
+        low = _terrain(xs[c0 : c1 + 1], top_l[c0:c1] - t[c0:c1], top_r[c0:c1] - t[c0:c1])
+        faces.append(polyline_loop(CLEAR, [(float(xs[c0]), 0.0), (float(xs[c1]), 0.0)] + low[::-1]))
+    return faces
+
+
+def _element_tops(merged, xs: np.ndarray, frame: SlabFrame, at):
+    """(top_l (n,), top_r (n,), cells): each pixel's image-surface z at its left and right edges and each merged
+    element's (x0, x1, design); refuses an image surface that reaches its lens surface."""
+    n = xs.size - 1
+    top_l = np.empty(n)
+    top_r = np.empty(n)
+    cells = []
+    col = 0
     for w, d in merged:
-        left, right = _image_tops(d, pitch, w, at(d), skin)
+        left, right = _image_tops(d, frame.pitch, w, at(d), frame.skin)
         top_l[col : col + w], top_r[col : col + w] = left, right
         cells.append((float(xs[col]), float(xs[col + w]), d))
         if d is not None:
@@ -474,20 +493,27 @@ def scanline_faces(
             if max(left.max(), right.max()) >= rim - 1e-9:
                 raise ParameterError(f"lens at x = {xs[col]:g} mm: its image surface reaches the lens surface")
         col += w
-    t = np.asarray(thickness, dtype=np.float64)
-    if black_lift > 0:  # black columns raised into each lens's body, centred nearer its focus
-        col = 0
-        for w, d in merged:
-            if d is not None and t[col : col + w].max() > 0:
-                room = at(d) - d.sag_mm - max(top_l[col : col + w].max(), top_r[col : col + w].max())
-                room -= 1e-3  # a micrometre of clear under the rim
-                f = min(black_lift, max(0.0, room) / float(t[col : col + w].max()))
-                lift = np.round(f * t[col : col + w] / GRID_MM) * GRID_MM
-                top_l[col : col + w] += lift
-                top_r[col : col + w] += lift
-            col += w
-    # the upper clear region, one face per group of elements whose regions meet at their borders
-    # (a bare pixel's skin can sit above a neighbouring lens's rim: then they only touch at a point)
+    return top_l, top_r, cells
+
+
+def _lift_black(merged, top_l: np.ndarray, top_r: np.ndarray, t: np.ndarray, black_lift: float, at) -> None:
+    """Raise each lens pixel's black column (``top_l``/``top_r`` in place) by ``black_lift`` of its thickness,
+    as far as the lens body above has room (a micrometre of clear kept under the rim)."""
+    col = 0
+    for w, d in merged:
+        if d is not None and t[col : col + w].max() > 0:
+            room = at(d) - d.sag_mm - max(top_l[col : col + w].max(), top_r[col : col + w].max())
+            room -= 1e-3  # a micrometre of clear under the rim
+            f = min(black_lift, max(0.0, room) / float(t[col : col + w].max()))
+            lift = np.round(f * t[col : col + w] / GRID_MM) * GRID_MM
+            top_l[col : col + w] += lift
+            top_r[col : col + w] += lift
+        col += w
+
+
+def _upper_clear_faces(merged, cells, xs: np.ndarray, top_l: np.ndarray, top_r: np.ndarray, at) -> list[ProfileFace]:
+    """The upper clear region, one face per group of elements whose regions meet at their borders (a bare
+    pixel's skin can sit above a neighbouring lens's rim: then they only touch at a point)."""
     faces: list[ProfileFace] = []
     group_start = 0
     col = 0
@@ -517,8 +543,13 @@ def scanline_faces(
             )
         )
         group_start = e + 1
+    return faces
+
+
+def _black_faces(xs: np.ndarray, top_l: np.ndarray, top_r: np.ndarray, t: np.ndarray) -> list[ProfileFace]:
+    """The black columns, one face per run of neighbouring columns whose black overlaps along their border."""
     runs: list[list[int]] = []
-    for i in range(n):
+    for i in range(xs.size - 1):
         if t[i] <= 0:
             continue
         if runs and runs[-1][-1] == i - 1:
@@ -529,18 +560,13 @@ def scanline_faces(
                 runs[-1].append(i)
                 continue
         runs.append([i])
+    faces = []
     for run in runs:
         idx = np.asarray(run)
         sub = xs[idx[0] : idx[-1] + 2]
         top_path = _terrain(sub, top_l[idx], top_r[idx])
         bottom_path = _terrain(sub, top_l[idx] - t[idx], top_r[idx] - t[idx])
         faces.append(polyline_loop(BLACK, bottom_path + top_path[::-1]))
-    # the lower clear region in pieces of chunk_px pixels: OCCT translates a face with a few dozen
-    # edges much faster per edge than one with thousands (the cuts are vertical, at pixel boundaries)
-    for c0 in range(0, n, chunk_px):
-        c1 = min(n, c0 + chunk_px)
-        low = _terrain(xs[c0 : c1 + 1], top_l[c0:c1] - t[c0:c1], top_r[c0:c1] - t[c0:c1])
-        faces.append(polyline_loop(CLEAR, [(float(xs[c0]), 0.0), (float(xs[c1]), 0.0)] + low[::-1]))
     return faces
 
 
