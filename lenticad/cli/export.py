@@ -48,6 +48,25 @@ from .ui import (
     stdout,
 )
 
+#: The flags of ``export``/``run`` that become :class:`~lenticad.cad.options.ExportOptions` fields as they are
+_EXPORT_FLAGS = ("name", "tolerance_mm", "step", "step_compress", "assembly", "max_black_mm", "black_lift")
+
+
+def export_options_of(flags: dict, **fields):
+    """The :class:`~lenticad.cad.options.ExportOptions` of a command's flag values (``flags``, by parameter name;
+    a command passes ``locals()``), choices as their plain values, ``fields`` (the command's own) on top."""
+    from ..cad.options import ExportOptions
+
+    return ExportOptions(
+        step_writer=_v(flags["step_writer"]),
+        model=_v(flags["model"]),
+        image_surface=_v(flags["image_surface"]),
+        gray=_v(flags["gray"]),
+        backlight_fit=_v(flags["backlight"]),
+        **{name: flags[name] for name in _EXPORT_FLAGS},
+        **fields,
+    )
+
 
 def _fitted_backlight(layout, prof, options, bar, beat):
     """The colour backlight fitted through the print (``--backlight traced``, a colour layout), with its progress
@@ -340,7 +359,7 @@ def export_cmd(
     """Write STEP per material (--assembly: both as parts), 3MF, STL, inspect.scad, backlight, manifest.json."""
     from dataclasses import replace
 
-    from ..cad.options import ExportOptions, ExportRun
+    from ..cad.options import ExportRun
     from ..layout import load_layout
     from ..solver.lenses import LensRotation
 
@@ -356,24 +375,13 @@ def export_cmd(
     if resolve and _buildable(_v(image_surface)):
         layout, resolved = _resolved(layout, layout_path, lightfield, prof, model, image_surface)
     model, image_surface = _solved_lenses(layout, layout_path, model, image_surface)
-    options = ExportOptions(
-        name=name,
-        tolerance_mm=tolerance_mm,
+    options = export_options_of(
+        locals(),
         pcurves=pcurves,
-        step=step,
-        step_compress=step_compress,
-        step_writer=_v(step_writer),
-        assembly=assembly,
         assembly_colours=assembly_colours,
-        model=model,
-        image_surface=image_surface,
-        gray=_v(gray),
-        max_black_mm=max_black_mm,
         tiling=tiling,
         rotation=rotation,
-        black_lift=black_lift,
         layout_files=resolved,
-        backlight_fit=_v(backlight),
     )
     run = ExportRun(jobs=jobs, resume=resume, tiles=_tile_set(tiles), memory_gb=memory_gb)
     with _executor(dask) as map_tasks:

@@ -9,7 +9,7 @@ import typer
 
 from ..exceptions import ParameterError
 from ..output import check_name, check_output_folder, staged_output
-from .export import _export
+from .export import _export, export_options_of
 from .optimize import _READING_FLAGS, _optimize, solve_options_of
 from .options import (
     LIGHTFIELD_HELP,
@@ -134,22 +134,8 @@ def run_cmd(
     crossing = crossing_of_scene(scene, crossing)
     check_scene = check_scene_of(scene, check_scanlines, regular_px)
     check_name(name)
-    export_options: ExportOptions | None = None
-    if export:  # checked before the solve: a bad export option is refused at once
-        export_options = ExportOptions(
-            name=name,
-            tolerance_mm=tolerance_mm,
-            step=step,
-            step_compress=step_compress,
-            step_writer=_v(step_writer),
-            assembly=assembly,
-            model=_v(model),
-            image_surface=_v(image_surface),
-            gray=_v(gray),
-            max_black_mm=max_black_mm,
-            black_lift=black_lift,
-            backlight_fit=_v(backlight),
-        )
+    # checked before the solve: a bad export option is refused at once
+    export_options: ExportOptions | None = export_options_of(locals()) if export else None
     if jobs is not None and jobs < 1:
         raise ParameterError(f"--jobs: expected >= 1, got {jobs}")
     prof = _load_profile(profile)
