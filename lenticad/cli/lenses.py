@@ -53,17 +53,9 @@ def lenses_cmd(
     """Design the lenslets by ray tracing: JSON per lens, Figure-4-style ray diagrams, comparison table."""
     import json as _json
 
-    from ..profiles import check_lens_fits, load_profile
+    from ..profiles import load_profile
     from ..solver.lens_report import comparison, plot_ray_diagram, write_comparison
-    from ..solver.lenses import (
-        DesignSpec,
-        axis_tilt_deg,
-        cache_dir,
-        clear_cache,
-        design_lens,
-        evaluate_design,
-        require_manufacturable,
-    )
+    from ..solver.lenses import cache_dir, clear_cache
 
     model, image_surface = _v(model), _v(image_surface)
     width_mm = _renamed(width_mm, width_mm_old, "--lens-width-mm", "--width-mm")
@@ -75,23 +67,7 @@ def lenses_cmd(
     if out is None:
         raise ParameterError("-o/--out: give the folder for the designs (only --clear-cache needs none)")
     widths = [width_mm] if width_mm is not None else list(prof.lens_widths_mm)
-    designs = []
-    for w in widths:
-        views = int(round(w / prof.pixel_pitch_mm))
-        if views < 1 or abs(views * prof.pixel_pitch_mm - w) > 1e-9:
-            raise ParameterError(f"--lens-width-mm: {w} mm is not a whole number of {prof.pixel_pitch_mm} mm pixels")
-        check_lens_fits(
-            w,
-            prof.fov_deg,
-            prof.clear_refractive_index,
-            prof.tray_mm,
-            {"base_mm": prof.base_mm, "black_max_thickness_mm": prof.black_max_thickness_mm},
-            "--lens-width-mm: ",
-        )
-        spec = DesignSpec(prof.fov_deg, prof.clear_refractive_index, views, model, image_surface, rays, asphere_terms)
-        design = design_lens(spec, w)
-        require_manufacturable(design, prof)
-        designs.append(design)
+    designs = [_checked_design(prof, w, (model, image_surface, rays, asphere_terms)) for w in widths]
     from rich.progress import track
 
     with staged_output(out, "lenses") as tmp:
@@ -100,24 +76,7 @@ def lenses_cmd(
             name = f"lens_{d.width_mm:g}mm"
             record = d.to_dict()
             if viewer_distance_mm is not None:
-                edge_x = prof.tray_mm[0] / 2 - d.width_mm / 2
-                tilt = float(axis_tilt_deg(edge_x, viewer_distance_mm))
-                rotated = d.rotated(tilt)
-                from ..solver.lenses import view_angles_deg
-
-                seen = view_angles_deg(d.spec.fov_deg, d.spec.views) + tilt
-                from ..solver.lenses import evaluate_design_split
-
-                record["edge_lens"] = {
-                    "x_mm": edge_x,
-                    "viewer_distance_mm": viewer_distance_mm,
-                    "tilt_deg": tilt,
-                    "rotated_design": rotated.to_dict(),  # coefficients in mm, decentre, image surface
-                    "per_view_rms_px_rotated": evaluate_design(rotated, seen).tolist(),
-                    # the upright lens seen from the viewer: how much light misses its column, and how
-                    # sharp the rest is (a miss is not a focus error, so the two are reported apart)
-                    "unrotated": evaluate_design_split(d, seen),
-                }
+                record["edge_lens"] = _edge_lens_record(d, prof, viewer_distance_mm)
             (tmp / f"{name}.json").write_text(_json.dumps(record, indent=1) + "\n")
             plot_ray_diagram(d, tmp / f"{name}.png")
             summary.append((d.width_mm, d.spec.views, d.rms_px, max(d.per_view_rms_px), d.sag_mm, d.thickness_mm))
@@ -144,6 +103,51 @@ def lenses_cmd(
         t.add_row(f"{row[0]:g}", str(row[1]), f"{row[2]:.4f}", f"{row[3]:.4f}", f"{row[4]:.3f}", f"{row[5]:.2f}")
     stdout.print(t)
     console.print(f"wrote {len(designs)} design(s) into {out}")
+
+
+def _checked_design(prof, width_mm: float, lenses: tuple):
+    """The design of a ``width_mm`` lens for ``prof`` with ``lenses`` = (model, image surface, rays per view,
+    asphere terms), refused in one line when the width is not whole pixels, does not fit or cannot be printed."""
+    from ..profiles import check_lens_fits
+    from ..solver.lenses import DesignSpec, design_lens, require_manufacturable
+
+    model, image_surface, rays, asphere_terms = lenses
+    views = int(round(width_mm / prof.pixel_pitch_mm))
+    if views < 1 or abs(views * prof.pixel_pitch_mm - width_mm) > 1e-9:
+        raise ParameterError(f"--lens-width-mm: {width_mm} mm is not a whole number of {prof.pixel_pitch_mm} mm pixels")
+    check_lens_fits(
+        width_mm,
+        prof.fov_deg,
+        prof.clear_refractive_index,
+        prof.tray_mm,
+        {"base_mm": prof.base_mm, "black_max_thickness_mm": prof.black_max_thickness_mm},
+        "--lens-width-mm: ",
+    )
+    spec = DesignSpec(prof.fov_deg, prof.clear_refractive_index, views, model, image_surface, rays, asphere_terms)
+    design = design_lens(spec, width_mm)
+    require_manufacturable(design, prof)
+    return design
+
+
+def _edge_lens_record(d, prof, viewer_distance_mm: float) -> dict:
+    """The print's edge lens tilted towards a viewer ``viewer_distance_mm`` away: its rotated design and the
+    errors of both, as ``lenses --viewer-distance-mm`` records them."""
+    from ..solver.lenses import axis_tilt_deg, evaluate_design, evaluate_design_split, view_angles_deg
+
+    edge_x = prof.tray_mm[0] / 2 - d.width_mm / 2
+    tilt = float(axis_tilt_deg(edge_x, viewer_distance_mm))
+    rotated = d.rotated(tilt)
+    seen = view_angles_deg(d.spec.fov_deg, d.spec.views) + tilt
+    return {
+        "x_mm": edge_x,
+        "viewer_distance_mm": viewer_distance_mm,
+        "tilt_deg": tilt,
+        "rotated_design": rotated.to_dict(),  # coefficients in mm, decentre, image surface
+        "per_view_rms_px_rotated": evaluate_design(rotated, seen).tolist(),
+        # the upright lens seen from the viewer: how much light misses its column, and how
+        # sharp the rest is (a miss is not a focus error, so the two are reported apart)
+        "unrotated": evaluate_design_split(d, seen),
+    }
 
 
 def fit_surface_cmd(

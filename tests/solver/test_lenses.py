@@ -273,3 +273,24 @@ def test_design_lenses_designs_every_width_of_a_profile():
     assert lenticad.design_lens(designs[2.5].spec, 2.5) == designs[2.5]
     with pytest.raises(lenticad.ParameterError, match="whole number"):
         lenticad.design_lenses(profile, widths_mm=[0.75])
+
+
+def test_cli_reports_the_edge_lens_tilted_towards_a_viewer(tmp_path):
+    # lenses --viewer-distance-mm: the print's edge lens turned towards the viewer, its design and both errors
+    out = tmp_path / "edge"
+    assert (
+        main(["lenses", "--lens-width-mm", "2.5", "--viewer-distance-mm", "600", "--no-compare", "-o", str(out)]) == 0
+    )
+    edge = json.loads((out / "lens_2.5mm.json").read_text())["edge_lens"]
+    x = 490.0 / 2 - 2.5 / 2  # the tray's edge (objet500_connex), the lens centred on its last width
+    assert edge["x_mm"] == pytest.approx(x) and edge["viewer_distance_mm"] == 600
+    assert edge["tilt_deg"] == pytest.approx(-np.degrees(np.arctan2(x, 600)))  # towards the print's centre
+    assert edge["rotated_design"]["rotation_deg"] == pytest.approx(edge["tilt_deg"])
+    assert edge["rotated_design"]["decentre_mm"] != 0.0
+    views = edge["rotated_design"]["spec"]["views"]
+    assert len(edge["per_view_rms_px_rotated"]) == len(edge["unrotated"]["fraction_missed"]) == views
+    # seen from the viewer the upright edge lens loses most views out of its column and blurs the rest; the
+    # rotated design keeps every view in focus (under a pixel)
+    assert np.mean(edge["unrotated"]["fraction_missed"]) > 0.5
+    landed = [r for r in edge["unrotated"]["rms_px_of_landed_rays"] if r is not None]
+    assert max(edge["per_view_rms_px_rotated"]) < 1.0 < min(landed)
