@@ -191,13 +191,6 @@ def run_cmd(
     if as_json:
         _emit_json(
             summary(
-                "run",
-                out,
-                layout=layout,
-                psnr=table,
-                manifest=manifest,
-                profile=prof,
-                times_s=times,
-                files=written,
+                "run", out, layout=layout, psnr=table, manifest=manifest, profile=prof, times_s=times, files=written
             )
         )
