@@ -1220,19 +1220,7 @@ def distribute(
             regular_rows[lo:hi] = res.regular_error
             report(hi)
 
-    if progress is True:
-        from rich.console import Console
-        from rich.progress import Progress
-
-        err = Console(stderr=True)  # progress goes to stderr, never into a script's stdout; none where no terminal
-        with Progress(transient=True, console=err, disable=not err.is_terminal) as bar:
-            task = bar.add_task("solving scanlines", total=rows)
-            run(lambda done: bar.update(task, completed=done))
-    elif callable(progress):
-        run(lambda done: progress(done, rows))
-    else:
-        run(lambda done: None)
-
+    _reporting(run, progress, rows)
     counts = np.asarray([w.size for w in all_widths], dtype=np.int64)
     row_offsets = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
     flat = np.concatenate(all_widths).astype(np.int32) if all_widths else np.zeros(0, np.int32)
@@ -1254,6 +1242,23 @@ def distribute(
         viewing=viewing_record(viewing) if error_model == "optics" else None,
         **layout_fields,
     )
+
+
+def _reporting(run: Callable[[Callable[[int], None]], None], progress, rows: int) -> None:
+    """``run(report)`` with ``report(done)`` telling ``progress``: True a Rich bar on stderr (none where stderr is
+    no terminal, never on a script's stdout), a callable ``progress(done, rows)``, else nobody."""
+    if progress is True:
+        from rich.console import Console
+        from rich.progress import Progress
+
+        err = Console(stderr=True)
+        with Progress(transient=True, console=err, disable=not err.is_terminal) as bar:
+            task = bar.add_task("solving scanlines", total=rows)
+            run(lambda done: bar.update(task, completed=done))
+    elif callable(progress):
+        run(lambda done: progress(done, rows))
+    else:
+        run(lambda done: None)
 
 
 def regular_layout(
