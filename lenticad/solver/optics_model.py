@@ -333,42 +333,12 @@ def build_tables(
     """Tables for every width of ``widths``: ``transfer[w]`` (U, w), the ideal lens where absent
     (and ``ones((U, 1))`` for the bare pixel, width 1). ``viewing`` weights the light reaching the
     neighbours by where the viewer will be (:class:`Viewing`)."""
-    from scipy.linalg import cho_factor, cho_solve
-
     U = int(angular_samples)
     mats, As, Hinvs, SLs, SRs, CLs, CRs = [], [], [], [], [], [], []
     mat_ptr, sq_ptr = [0], [0]
     for w in (int(v) for v in widths):
-        SL = SR = CL = CR = np.zeros((U, w))
-        if transfer is not None and w in transfer:
-            t = transfer[w]
-            if hasattr(t, "periodic"):  # a LensTransfer: the spill onto the neighbours too
-                M, SL, SR = (np.asarray(a, dtype=np.float64) for a in (t.periodic, t.left, t.right))
-                if t.cross_left is not None:
-                    CL, CR = (np.asarray(a, dtype=np.float64) for a in (t.cross_left, t.cross_right))
-            else:
-                M = np.asarray(t, dtype=np.float64)
-        elif w == 1:
-            M = np.ones((U, 1))
-        else:
-            M = ideal_transfer(U, w)
-        for name, a in (
-            ("transfer", M),
-            ("left spill", SL),
-            ("right spill", SR),
-            ("left cross", CL),
-            ("right cross", CR),
-        ):
-            if a.shape != (U, w) or not np.all(np.isfinite(a)) or np.any(a < 0):
-                raise ValueError(f"{name} matrix of width {w}: expected finite non-negative ({U}, {w}), got {a.shape}")
-        MtM = M.T @ M
-        lam = regularisation * max(float(np.trace(MtM)) / w, 1e-12)
-        H = MtM + lam * np.eye(w)
-        G = M.T + lam * _bin_means(U, w)
-        factor = cho_factor(H)
-        A = cho_solve(factor, G)
-        Hinv = cho_solve(factor, np.eye(w))
-        Hinv = 0.5 * (Hinv + Hinv.T)  # exactly symmetric
+        M, SL, SR, CL, CR = _width_matrices(transfer, U, w)
+        A, Hinv = _pixel_solve(M, U, w, regularisation)
         mats.append(np.ascontiguousarray(M.T).ravel())
         SLs.append(np.ascontiguousarray(SL.T).ravel())
         SRs.append(np.ascontiguousarray(SR.T).ravel())
@@ -416,6 +386,51 @@ def build_tables(
         arr(sp_lb, np.float64),
         arr(sp_rb, np.float64),
     )
+
+
+def _width_matrices(transfer, U: int, w: int) -> tuple[np.ndarray, ...]:
+    """(M, left spill, right spill, left cross, right cross), each (U, w), of width ``w``: ``transfer[w]`` (a
+    matrix, or a LensTransfer with its spill), the bare pixel's ones, or the ideal lens; refused unless finite and
+    non-negative."""
+    SL = SR = CL = CR = np.zeros((U, w))
+    if transfer is not None and w in transfer:
+        t = transfer[w]
+        if hasattr(t, "periodic"):  # a LensTransfer: the spill onto the neighbours too
+            M, SL, SR = (np.asarray(a, dtype=np.float64) for a in (t.periodic, t.left, t.right))
+            if t.cross_left is not None:
+                CL, CR = (np.asarray(a, dtype=np.float64) for a in (t.cross_left, t.cross_right))
+        else:
+            M = np.asarray(t, dtype=np.float64)
+    elif w == 1:
+        M = np.ones((U, 1))
+    else:
+        M = ideal_transfer(U, w)
+    for name, a in (
+        ("transfer", M),
+        ("left spill", SL),
+        ("right spill", SR),
+        ("left cross", CL),
+        ("right cross", CR),
+    ):
+        if a.shape != (U, w) or not np.all(np.isfinite(a)) or np.any(a < 0):
+            raise ValueError(f"{name} matrix of width {w}: expected finite non-negative ({U}, {w}), got {a.shape}")
+    return M, SL, SR, CL, CR
+
+
+def _pixel_solve(M: np.ndarray, U: int, w: int, regularisation: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A (w, U), Hinv (w, w)) of the regularised pixel solve through ``M`` (U, w): ``p = A xbar`` unconstrained,
+    ``Hinv`` the inverse of its normal matrix (exactly symmetric)."""
+    from scipy.linalg import cho_factor, cho_solve
+
+    MtM = M.T @ M
+    lam = regularisation * max(float(np.trace(MtM)) / w, 1e-12)
+    H = MtM + lam * np.eye(w)
+    G = M.T + lam * _bin_means(U, w)
+    factor = cho_factor(H)
+    A = cho_solve(factor, G)
+    Hinv = cho_solve(factor, np.eye(w))
+    Hinv = 0.5 * (Hinv + Hinv.T)  # exactly symmetric
+    return A, Hinv
 
 
 def empty_tables() -> TransferTables:
