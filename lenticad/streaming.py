@@ -262,16 +262,24 @@ def _streaming_options(
     opts = solve_options(options, mine)
     run = replace(run or StreamRun(), **{k: keywords[k] for k in run_keys})
     reading = replace(reading or ViewReading(), **{k: keywords[k] for k in reading_keys})
+    check_streamable(opts)
+    return opts, run, reading
+
+
+def check_streamable(opts: SolveOptions) -> None:
+    """Refuse, in one line, what a solve in blocks does not do: a regular lenticular, the scanline check under a
+    scene, lenses other than :data:`STREAMING_LENSES`."""
     if opts.regular_px is not None:
-        raise ParameterError("`regular_px`: a regular lenticular is solved in memory (optimize), not in blocks")
+        raise ParameterError(
+            "`regular_px`: a regular lenticular is solved in memory; leave out `block_rows`/`memory_gb`"
+        )
     if opts.check_scene is not None:
         raise ParameterError("the scanline check under a scene (check_scene) runs on an in-memory solve (optimize)")
     if (opts.model, opts.image_surface) != STREAMING_LENSES:
         raise ParameterError(
-            "`model`/`image_surface`: streaming solves for aspheric lenses on a planar image surface; "
-            "solve in memory (optimize) for other lenses"
+            "`model`/`image_surface`: a solve in blocks is for aspheric lenses on a planar image surface; leave out "
+            "`block_rows`/`memory_gb` for other lenses"
         )
-    return opts, run, reading
 
 
 def optimize_streaming(

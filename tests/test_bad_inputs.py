@@ -104,6 +104,14 @@ CASES = {
         lambda t: ["optimize", _npy(t, (4, 8, 10, 3)), "--block-rows", "2", "--window", "-1"],
         "--window",
     ),
+    "streaming: a regular lenticular": (
+        lambda t: ["optimize", _npy(t, (4, 8, 10, 3)), "--block-rows", "2", "--regular-px", "2"],
+        "--regular-px: a regular lenticular is solved in memory; leave out --block-rows/--memory-gb",
+    ),
+    "streaming: spherical lenses": (
+        lambda t: ["optimize", _npy(t, (4, 8, 10, 3)), "--block-rows", "2", "--model", "spherical"],
+        "--model/--image-surface: a solve in blocks is for aspheric lenses",
+    ),
     "streaming: NaN in the views (no OUT.blocks left)": (
         lambda t: ["optimize", _nan_npy(t), "--block-rows", "2"],
         "NaN",

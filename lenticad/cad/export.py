@@ -28,7 +28,7 @@ from ..layout import NO_LENS_WIDTH, Layout
 from ..solver.lenses import lens_designs
 from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry
 from .manifest import print_manifest, write_manifest
-from .options import ExportOptions, ExportRun, split_export_keywords
+from .options import ExportOptions, ExportRun, options_with, split_export_keywords
 from .scad import write_inspect_scad
 from .tasks import export_fingerprint, merge_strip_parts, plan_tasks, run_tasks
 from .tiles import Strip, plan_strips
@@ -64,7 +64,7 @@ def prepare(
     """
     from ..fabricate.gray import GRAY_METHODS, print_thickness_mm
 
-    options, _ = split_export_keywords(options, None, fields)
+    options = options_with(options, fields)
     gray, tiling, max_black_mm = options.gray, options.tiling, options.max_black_mm
 
     s = layout.sampling
@@ -245,10 +245,10 @@ def export_print(
     fingerprint = export_fingerprint(layout, profile, options.record())
     tasks = plan_tasks(fab, out, names, options, fingerprint)
     results = run_tasks(tasks, run, fingerprint, profile, options.gray)
-    entries = [
-        merge_strip_parts(strip, [r for t, r in zip(tasks, results, strict=True) if t.strip is strip])
-        for strip in fab.strips
-    ]
+    pieces: dict[int, list[dict]] = {}  # each strip's task results, in part order
+    for task, result in zip(tasks, results, strict=True):
+        pieces.setdefault(task.strip.index, []).append(result)
+    entries = [merge_strip_parts(strip, pieces[strip.index]) for strip in fab.strips]
     from ..fabricate.backlight import write_backlight
 
     backlight_files = write_backlight(layout, out, image=backlight)

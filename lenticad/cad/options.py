@@ -154,20 +154,33 @@ _OPTION_FIELDS = frozenset(f.name for f in fields(ExportOptions))
 _RUN_FIELDS = frozenset(f.name for f in fields(ExportRun))
 
 
+def _unknown(keywords: dict[str, Any], known: frozenset[str], what: str) -> None:
+    unknown = sorted(set(keywords) - known)
+    if unknown:
+        raise ParameterError(f"export: unknown option(s) {', '.join(unknown)}; expected fields of {what}")
+
+
+def options_with(options: ExportOptions | None, keywords: dict[str, Any]) -> ExportOptions:
+    """``options`` (defaults where None) with ``keywords`` naming its fields applied; any other keyword is a
+    one-line :class:`ParameterError`."""
+    _unknown(keywords, _OPTION_FIELDS, f"ExportOptions ({', '.join(sorted(_OPTION_FIELDS))})")
+    if options is None:
+        return ExportOptions(**keywords)
+    return replace(options, **keywords) if keywords else options
+
+
 def split_export_keywords(
     options: ExportOptions | None, run: ExportRun | None, keywords: dict[str, Any]
 ) -> tuple[ExportOptions, ExportRun]:
     """``options`` and ``run`` (defaults where None) with ``keywords`` naming their fields applied: the keyword
     form of :func:`~lenticad.cad.export.export_print` (``tolerance_mm=0.002, jobs=2``). An unknown keyword is a
     one-line :class:`ParameterError`."""
-    unknown = sorted(set(keywords) - _OPTION_FIELDS - _RUN_FIELDS)
-    if unknown:
-        raise ParameterError(
-            f"export: unknown option(s) {', '.join(unknown)}; expected fields of ExportOptions "
-            f"({', '.join(sorted(_OPTION_FIELDS))}) or ExportRun ({', '.join(sorted(_RUN_FIELDS))})"
-        )
-    mine = {k: v for k, v in keywords.items() if k in _OPTION_FIELDS}
+    _unknown(
+        keywords,
+        _OPTION_FIELDS | _RUN_FIELDS,
+        f"ExportOptions ({', '.join(sorted(_OPTION_FIELDS))}) or ExportRun ({', '.join(sorted(_RUN_FIELDS))})",
+    )
     theirs = {k: v for k, v in keywords.items() if k in _RUN_FIELDS}
-    options = ExportOptions(**mine) if options is None else (replace(options, **mine) if mine else options)
+    options = options_with(options, {k: v for k, v in keywords.items() if k in _OPTION_FIELDS})
     run = ExportRun(**theirs) if run is None else (replace(run, **theirs) if theirs else run)
     return options, run

@@ -267,12 +267,13 @@ def _solved_lenses(layout, layout_path: Path, model, image_surface) -> tuple[str
     ``--model`` / ``--image-surface`` naming other lenses is a mistake (the printed view would not be the
     solved one): re-solve with ``optimize --model ... --image-surface ...`` instead."""
     chosen = []
-    for flag, asked, solved in (
-        ("--model", model, layout.lens_model),
-        ("--image-surface", image_surface, layout.image_surface),
+    # an image surface the export never builds is let through: the export's own refusal then says so
+    for flag, asked, solved, buildable in (
+        ("--model", model, layout.lens_model, True),
+        ("--image-surface", image_surface, layout.image_surface, _buildable(_v(image_surface))),
     ):
         asked = solved if asked is None else _v(asked)
-        if asked != solved and _buildable(asked if flag == "--image-surface" else None):
+        if asked != solved and buildable:
             raise ParameterError(
                 f"{flag} {asked}: {layout_path} was solved for {layout.lens_model} lenses on a "
                 f"{layout.image_surface} image surface, and its pixels are right for those only; solve again with "

@@ -218,16 +218,10 @@ def optimize_cmd(
         raise ParameterError("--dask: give --block-rows or --memory-gb too (the blocks are the tasks the cluster runs)")
     if block_rows is not None or memory_gb is not None:
         from ..profiles import load_profile
-        from ..streaming import STREAMING_LENSES, StreamRun, ViewReading, optimize_streaming
+        from ..streaming import StreamRun, ViewReading, check_streamable, optimize_streaming
 
-        if regular_px is not None:
-            raise ParameterError("--regular-px: solved in memory; leave out --block-rows/--memory-gb")
-        if (_v(model), _v(image_surface)) != STREAMING_LENSES:
-            raise ParameterError(
-                "--model/--image-surface: streaming solves for aspheric lenses on a planar image surface; "
-                "leave out --block-rows/--memory-gb for other lenses"
-            )
-
+        options = solve_options_of(locals())
+        check_streamable(options)  # before anything is started: the library's own refusal
         if grid is not None:
             raise ParameterError("--block-rows: streaming reads a folder of views or a .npy file, not a --grid image")
         if window < 0:
@@ -241,7 +235,7 @@ def optimize_cmd(
                 lightfield,
                 load_profile(profile),
                 work_dir,
-                solve_options_of(locals()),
+                options,
                 StreamRun(block_rows=block_rows, memory_gb=memory_gb, map_blocks=map_blocks),
                 ViewReading(linear=linear, reverse=reverse, scale=scale, background=background),
             )

@@ -74,27 +74,34 @@ def dither_thresholds(shape: tuple[int, int]) -> np.ndarray:
     return ((ranks + 0.5) / (h * w)).reshape(h, w)
 
 
-def halftone_pixel(weights: np.ndarray, shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+def halftone_pixel(
+    weights: np.ndarray, shape: tuple[int, int], rng: np.random.Generator, mask: np.ndarray | None = None
+) -> np.ndarray:
     """(h, w) material index of every voxel of one pixel's footprint for the mix ``weights`` (P,): ordered
-    dithering over :func:`dither_thresholds`, each material a run of thresholds as long as its weight, the mask
-    shifted by a seeded random offset (mod 1) so that equal mixes side by side do not halftone alike. Each
-    material's voxel count is its weight times the footprint within one voxel."""
-    edges = np.cumsum(weights)
-    edges[-1] = np.inf  # rounding: the last material takes every threshold past the others
-    tau = np.mod(dither_thresholds(shape) + rng.random(), 1.0)
-    return np.searchsorted(edges, tau, side="right").astype(np.int64)
+    dithering over ``mask`` (:func:`dither_thresholds` of ``shape``, made here when not given), each material a
+    run of thresholds as long as its weight, the mask shifted by a seeded random offset (mod 1) so that equal mixes
+    side by side do not halftone alike. Each material's voxel count is its weight times the footprint within one
+    voxel."""
+    mask = dither_thresholds(shape) if mask is None else mask
+    return _dithered(weights, np.mod(mask + rng.random(), 1.0))
+
+
+def _dithered(weights: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """(..., h, w) the material of each threshold ``tau`` (..., h, w) under the mixes ``weights`` (..., P): the
+    number of cumulative weights (the last one excepted: rounding gives it every threshold past the others) at or
+    below it."""
+    edges = np.cumsum(weights, axis=-1)[..., :-1]
+    return np.sum(tau[..., None] >= edges[..., None, None, :], axis=-1).astype(np.int64)
 
 
 def halftone(weights: np.ndarray, shape: tuple[int, int], seed: int = 0) -> np.ndarray:
     """(rows * h, n * w) material index of every voxel for the mixes ``weights`` (rows, n, P), each pixel a
-    footprint of ``shape`` = (h, w) voxels (rows along the print's y, columns along x), reproducible from ``seed``."""
+    footprint of ``shape`` = (h, w) voxels (rows along the print's y, columns along x), reproducible from ``seed``:
+    every pixel's mask shifted by its own offset (drawn in row-major order, as :func:`halftone_pixel` draws them)."""
     rows, n, _ = weights.shape
     h, w = shape
     if h < 1 or w < 1:
         raise ValueError(f"halftone: a pixel's footprint must hold at least one voxel, got {shape}")
-    rng = np.random.default_rng(seed)
-    out = np.empty((rows * h, n * w), dtype=np.int64)
-    for r in range(rows):
-        for c in range(n):
-            out[r * h : (r + 1) * h, c * w : (c + 1) * w] = halftone_pixel(weights[r, c], shape, rng)
-    return out
+    shift = np.random.default_rng(seed).random((rows, n))
+    tau = np.mod(dither_thresholds(shape)[None, None] + shift[:, :, None, None], 1.0)
+    return _dithered(weights, tau).transpose(0, 2, 1, 3).reshape(rows * h, n * w)

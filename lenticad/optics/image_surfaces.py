@@ -23,7 +23,7 @@ from .surfaces import EvenPolynomial, Polyline, Surface
 DEPTH_BOUNDS_MM = (1e-4, 1e3)
 
 
-class ImageSurfaceKind:
+class ImageSurfaceType:
     """One kind of image surface (see the module docstring); subclasses fill in the shape.
 
     Attributes
@@ -91,7 +91,7 @@ class ImageSurfaceKind:
         raise NotImplementedError(f"the {self.name} image surface is not printable")  # pragma: no cover
 
 
-class Planar(ImageSurfaceKind):
+class Planar(ImageSurfaceType):
     """One depth for every pixel."""
 
     name = "planar"
@@ -119,7 +119,7 @@ class Planar(ImageSurfaceKind):
         return d, d.copy()
 
 
-class Patches(ImageSurfaceKind):
+class Patches(ImageSurfaceType):
     """One depth per pixel: a stepped surface."""
 
     name = "patches"
@@ -166,7 +166,7 @@ class Patches(ImageSurfaceKind):
         return d, d.copy()
 
 
-class Facets(ImageSurfaceKind):
+class Facets(ImageSurfaceType):
     """Depths at the pixel boundaries joined by straight lines."""
 
     name = "facets"
@@ -194,7 +194,7 @@ class Facets(ImageSurfaceKind):
         return d[:-1], d[1:]
 
 
-class Curve(ImageSurfaceKind):
+class Curve(ImageSurfaceType):
     """The depth ``d + b2 x² + b4 x⁴``."""
 
     name = "curve"
@@ -228,10 +228,10 @@ class Curve(ImageSurfaceKind):
 
 
 #: Every kind, by name, in the order ``--image-surface`` lists them.
-IMAGE_SURFACE_KINDS: dict[str, ImageSurfaceKind] = {k.name: k for k in (Planar(), Patches(), Facets(), Curve())}
+IMAGE_SURFACE_KINDS: dict[str, ImageSurfaceType] = {k.name: k for k in (Planar(), Patches(), Facets(), Curve())}
 
 
-def image_surface_kind(name: str) -> ImageSurfaceKind:
+def image_surface_kind(name: str) -> ImageSurfaceType:
     """The kind called ``name``; ``KeyError`` naming the known ones when there is none."""
     try:
         return IMAGE_SURFACE_KINDS[str(name)]

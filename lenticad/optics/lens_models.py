@@ -19,7 +19,7 @@ import numpy as np
 GRAPH_MARGIN = 1e-6
 
 
-class LensModelKind:
+class LensModelType:
     """One lens model (see the module docstring).
 
     Attributes
@@ -53,7 +53,7 @@ class LensModelKind:
         raise NotImplementedError  # pragma: no cover - interface
 
 
-class Spherical(LensModelKind):
+class Spherical(LensModelType):
     """A sphere: the curvature only."""
 
     name = "spherical"
@@ -76,7 +76,7 @@ class Spherical(LensModelKind):
         return [min(c * reach, 1 - 10 * GRAPH_MARGIN)]
 
 
-class Aspheric(LensModelKind):
+class Aspheric(LensModelType):
     """An even asphere: curvature, conic (through ``q``) and ``asphere_terms`` coefficients a4, a6, ..."""
 
     name = "aspheric"
@@ -105,10 +105,10 @@ class Aspheric(LensModelKind):
 
 
 #: Every model, by name, in the order ``--model`` lists them.
-LENS_MODELS: dict[str, LensModelKind] = {m.name: m for m in (Spherical(), Aspheric())}
+LENS_MODELS: dict[str, LensModelType] = {m.name: m for m in (Spherical(), Aspheric())}
 
 
-def lens_model(name: str) -> LensModelKind:
+def lens_model(name: str) -> LensModelType:
     """The model called ``name``; ``KeyError`` naming the known ones when there is none."""
     try:
         return LENS_MODELS[str(name)]

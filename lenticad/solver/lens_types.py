@@ -17,8 +17,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from ..kinds import ImageSurfaceKind, LensModel, names
-from ..optics.image_surfaces import ImageSurfaceKind as ImageSurfaceType
-from ..optics.image_surfaces import image_surface_kind
+from ..optics.image_surfaces import ImageSurfaceType, image_surface_kind
 from ..optics.surfaces import Decentred, EvenAsphere
 
 MODELS = names(LensModel)

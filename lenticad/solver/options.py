@@ -11,7 +11,7 @@ from dataclasses import dataclass, fields, replace
 from typing import Any
 
 from ..exceptions import ParameterError
-from ..kinds import ErrorModel, names
+from ..kinds import ErrorModel
 
 
 def _whole_width(value, field: str) -> int:
@@ -52,23 +52,17 @@ class SolveOptions:
     check_scene: Any = None  # a Scene (lenticad.simulation.scene) every scanline is checked under, or None
 
     def __post_init__(self) -> None:
+        # the solver's own checks, one place each: the weight and error model as distribute checks them, the
+        # viewer as the optics model does
+        from .distribution import check_error_model, check_weight
+        from .optics_model import check_viewer_model
+
         if self.widths is not None:
             object.__setattr__(self, "widths", tuple(self.widths))
-        if self.weight is not None:
-            w = float(self.weight)
-            if not 0.0 <= w <= 1.0:
-                raise ParameterError(f"`weight`: the spatial/angular factor must be in [0, 1], got {self.weight}")
-            object.__setattr__(self, "weight", w)
-        if self.error_model not in names(ErrorModel):
-            raise ParameterError(
-                f"`error_model`: expected one of {', '.join(names(ErrorModel))}, got {self.error_model!r}"
-            )
+        object.__setattr__(self, "weight", check_weight(self.weight))
+        check_error_model(self.error_model, None)
         distance = self.viewer_distance_mm if self.viewing_zone_mm is None else self.viewing_zone_mm
-        if self.error_model == ErrorModel.pinhole and (distance is not None or self.viewer_path_mm is not None):
-            raise ParameterError(
-                "`viewer_distance_mm`/`viewer_path_mm`: they weight the optics model; not used with `error_model` "
-                "pinhole"
-            )
+        check_viewer_model(self.error_model, distance, self.viewer_path_mm)
         if self.regular_px is not None:
             object.__setattr__(self, "regular_px", _whole_width(self.regular_px, "regular_px"))
 

@@ -93,3 +93,14 @@ def test_a_task_pickles_with_its_options_for_the_worker_processes(tmp_path):
     assert [t.index for t in tasks] == list(range(len(tasks)))
     back = pickle.loads(pickle.dumps(tasks[1]))
     assert isinstance(back, PartTask) and back.options == options and back.stem == "print_t00"
+
+
+def test_prepare_takes_only_what_is_built():
+    # prepare builds the geometry: a run keyword (jobs, tiles ...) means nothing there and is refused, not dropped
+    from helpers import make_layout
+
+    from lenticad.cad.export import prepare
+    from lenticad.profiles import load_profile
+
+    with pytest.raises(ParameterError, match="unknown option.*jobs"):
+        prepare(make_layout([[5, 5]] * 2, seed=1), load_profile(), gray="luminance", jobs=2)

@@ -48,7 +48,7 @@ def test_every_material_fills_its_share_of_the_footprint_within_one_voxel(raw, s
 @settings(max_examples=60, deadline=None)
 def test_each_band_of_columns_a_lens_images_holds_close_to_the_mix(raw, seed):
     # a lens images a narrow band of the pixel's width along all of its length: a quarter of the 12 voxels
-    # across holds every material's share within 3 % (2000 random mixes: worst 2.2 %; one column alone 7 %)
+    # across holds every material's share within 3 %
     w = np.asarray(raw) / sum(raw)
     vox = halftone_pixel(w, (59, 12), np.random.default_rng(seed))
     for x0 in range(0, 12, 3):
@@ -64,6 +64,10 @@ def test_the_halftone_is_reproducible_from_its_seed_and_tiles_every_pixel():
     assert not np.array_equal(a, c) or np.all(weights.max(axis=2) > 0.99)
     with pytest.raises(ValueError, match="footprint"):
         halftone(weights, (0, 4))
+    # the whole print is every pixel's own halftone, the offsets drawn pixel by pixel in row-major order
+    rng = np.random.default_rng(7)
+    tiles = [[halftone_pixel(weights[r, c], (6, 4), rng) for c in range(3)] for r in range(2)]
+    assert np.array_equal(a, np.block(tiles))
 
 
 def test_a_palette_is_checked():
