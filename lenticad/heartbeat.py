@@ -4,7 +4,7 @@ least every ``interval_s`` while it runs (its elapsed time, how far it is, and w
 a quick stage, and a mistake found before any long work, stay silent.
 
 :func:`watch_compiles` counts numba's compilations in this process (numba's event API), so a cold start says
-"compiling kernels, once (then cached): 9 compiled, now _solve_rows" instead of nothing.
+"compiling kernels, once (then cached): 9 compiled, now solve_rows" instead of nothing.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ class CompileCount:
         self.now: list[str] = []
 
     def text(self) -> str:
-        """ "9 compiled, now _solve_rows" (empty before the first compilation)."""
+        """ "9 compiled, now solve_rows" (empty before the first compilation)."""
         if not self.done and not self.now:
             return ""
         now = f", now {self.now[-1]}" if self.now else ""

@@ -179,6 +179,70 @@ def _grown(a, n, size):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _edge_candidates(U, order, xs_sorted, pa, pb, eps, ts, ids):  # pragma: no cover - compiled
+    """The plane's points near the edge ``pa`` -> ``pb`` (strictly between its ends, within 8 ``eps``) as their
+    parameters along it into ``ts`` and indices into ``ids`` (grown where full): returns (ts, ids, count)."""
+    ax, az = U[pa, 0], U[pa, 1]
+    dx, dz = U[pb, 0] - ax, U[pb, 1] - az
+    L2 = dx * dx + dz * dz
+    lo = np.searchsorted(xs_sorted, min(ax, ax + dx) - eps)
+    hi = np.searchsorted(xs_sorted, max(ax, ax + dx) + eps, side="right")
+    k = 0
+    for j in range(lo, hi):
+        q = order[j]
+        if q == pa or q == pb:
+            continue
+        qx, qz = U[q, 0] - ax, U[q, 1] - az
+        t = (qx * dx + qz * dz) / L2
+        if t <= 0.0 or t >= 1.0:
+            continue
+        cr = qx * dz - qz * dx
+        if cr * cr > 64.0 * eps * eps * L2:  # candidates: near the edge; kept below if near its piece
+            continue
+        if k == ts.shape[0]:
+            ts, ids = _grown(ts, k, 2 * k), _grown(ids, k, 2 * k)
+        ts[k] = t
+        ids[k] = q
+        k += 1
+    return ts, ids, k
+
+
+@numba.njit(cache=True)
+def _points_on_edge(U, pa, pb, ts, ids, k, eps):  # pragma: no cover - compiled
+    """Which of the ``k`` candidates (:func:`_edge_candidates`) lie on the edge ``pa`` -> ``pb``: within ``eps``
+    of the piece of the edge (between the points already on it) where each falls, so that points on a gently
+    bent run of the neighbour's boundary are found whichever of its points the edge passes closest to. Returns
+    (the candidates' order along the edge, whether each in that order is on it)."""
+    srt = np.argsort(ts[:k], kind="mergesort")
+    sel = np.zeros(k, np.bool_)
+    changed = True
+    while changed:
+        changed = False
+        for r in range(k):
+            if sel[r]:
+                continue
+            prev, nxt = pa, pb
+            for r2 in range(r - 1, -1, -1):
+                if sel[r2]:
+                    prev = ids[srt[r2]]
+                    break
+            for r2 in range(r + 1, k):
+                if sel[r2]:
+                    nxt = ids[srt[r2]]
+                    break
+            q = ids[srt[r]]
+            sx, sz = U[nxt, 0] - U[prev, 0], U[nxt, 1] - U[prev, 1]
+            qx, qz = U[q, 0] - U[prev, 0], U[q, 1] - U[prev, 1]
+            s2 = sx * sx + sz * sz
+            tq = (qx * sx + qz * sz) / s2
+            cq = qx * sz - qz * sx
+            if 0.0 < tq < 1.0 and cq * cq <= eps * eps * s2:
+                sel[r] = True
+                changed = True
+    return srt, sel
+
+
+@numba.njit(cache=True)
 def _refine(U, order, xs_sorted, loop_idx, loop_off, eps):  # pragma: no cover - compiled
     """Split every edge of every loop at the plane's points lying on it.
 
@@ -200,28 +264,7 @@ def _refine(U, order, xs_sorted, loop_idx, loop_off, eps):  # pragma: no cover -
         for i in range(a0, a1):
             pa = loop_idx[i]
             pb = loop_idx[a0 if i + 1 == a1 else i + 1]
-            ax, az = U[pa, 0], U[pa, 1]
-            dx, dz = U[pb, 0] - ax, U[pb, 1] - az
-            L2 = dx * dx + dz * dz
-            lo = np.searchsorted(xs_sorted, min(ax, ax + dx) - eps)
-            hi = np.searchsorted(xs_sorted, max(ax, ax + dx) + eps, side="right")
-            k = 0
-            for j in range(lo, hi):
-                q = order[j]
-                if q == pa or q == pb:
-                    continue
-                qx, qz = U[q, 0] - ax, U[q, 1] - az
-                t = (qx * dx + qz * dz) / L2
-                if t <= 0.0 or t >= 1.0:
-                    continue
-                cr = qx * dz - qz * dx
-                if cr * cr > 64.0 * eps * eps * L2:  # candidates: near the edge; kept below if near its piece
-                    continue
-                if k == ts.shape[0]:
-                    ts, ids = _grown(ts, k, 2 * k), _grown(ids, k, 2 * k)
-                ts[k] = t
-                ids[k] = q
-                k += 1
+            ts, ids, k = _edge_candidates(U, order, xs_sorted, pa, pb, eps, ts, ids)
             if n + k + 2 > cap:
                 cap = 2 * (n + k + 2)
                 out = _grown(out, n, cap)
@@ -229,36 +272,8 @@ def _refine(U, order, xs_sorted, loop_idx, loop_off, eps):  # pragma: no cover -
             e_out += 1
             out[n] = pa
             n += 1
-            if k > 0:
-                # a point is on the edge when it is within eps of the piece of the edge (between the points
-                # already on it) where it falls: points on a gently bent run of the neighbour's boundary are
-                # then found whichever of its points the edge passes closest to
-                srt = np.argsort(ts[:k], kind="mergesort")
-                sel = np.zeros(k, np.bool_)
-                changed = True
-                while changed:
-                    changed = False
-                    for r in range(k):
-                        if sel[r]:
-                            continue
-                        prev, nxt = pa, pb
-                        for r2 in range(r - 1, -1, -1):
-                            if sel[r2]:
-                                prev = ids[srt[r2]]
-                                break
-                        for r2 in range(r + 1, k):
-                            if sel[r2]:
-                                nxt = ids[srt[r2]]
-                                break
-                        q = ids[srt[r]]
-                        sx, sz = U[nxt, 0] - U[prev, 0], U[nxt, 1] - U[prev, 1]
-                        qx, qz = U[q, 0] - U[prev, 0], U[q, 1] - U[prev, 1]
-                        s2 = sx * sx + sz * sz
-                        tq = (qx * sx + qz * sz) / s2
-                        cq = qx * sz - qz * sx
-                        if 0.0 < tq < 1.0 and cq * cq <= eps * eps * s2:
-                            sel[r] = True
-                            changed = True
+            if k > 0:  # the candidates on the edge, in their order along it
+                srt, sel = _points_on_edge(U, pa, pb, ts, ids, k, eps)
                 for r in range(k):
                     if sel[r]:
                         out[n] = ids[srt[r]]

@@ -465,6 +465,33 @@ def box_qp(Hinv, h0, w, pstar, p, work, bound, warm):  # pragma: no cover - comp
     lam = work[w * w + w : w * w + 2 * w]
     state = work[w * w + 2 * w : w * w + 3 * w]  # -1 at 0, +1 at 1, 0 free
     z = work[w * w + 4 * w : w * w + 5 * w]
+    _start_bounds(pstar, p, state, warm, w)
+    for _ in range(4 * w + 10):
+        nb = 0
+        for j in range(w):
+            if state[j] != 0.0:
+                bound[nb] = j
+                nb += 1
+        _held_minimiser(Hinv, h0, w, pstar, state, bound, nb, L, rhs, lam, z)
+        if _step_to_first_bound(p, z, state, w):
+            continue
+        for j in range(w):  # z itself: the result depends on the final set only
+            p[j] = z[j]
+        aw = _most_wrong_multiplier(lam, bound, state, nb)
+        if aw < 0:
+            for j in range(w):
+                warm[j] = state[j]
+            return
+        state[bound[aw]] = 0.0
+    for j in range(w):  # not reached for a strictly convex QP; a safe finish all the same
+        p[j] = 0.0 if not (p[j] > 0.0) else (1.0 if p[j] > 1.0 else p[j])
+        warm[j] = 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _start_bounds(pstar, p, state, warm, w):  # pragma: no cover - compiled
+    """:func:`box_qp`'s start: the bound set ``warm`` where it holds one, else ``pstar`` clipped into the box
+    (NaN at 0), into ``p`` (w,) and ``state`` (w,: -1 at 0, +1 at 1, 0 free)."""
     for j in range(w):
         v = pstar[j]
         if warm[j] != 0.0:
@@ -479,89 +506,91 @@ def box_qp(Hinv, h0, w, pstar, p, work, bound, warm):  # pragma: no cover - comp
         else:
             p[j] = v
             state[j] = 0.0
-    for _ in range(4 * w + 10):
-        nb = 0
-        for j in range(w):
-            if state[j] != 0.0:
-                bound[nb] = j
-                nb += 1
-        # z: the minimiser with the bound set held; lam: its multipliers
-        for a in range(nb):
-            ja = bound[a]
-            rhs[a] = (0.0 if state[ja] < 0.0 else 1.0) - pstar[ja]
-            for b in range(a + 1):  # Cholesky of Hinv[B, B]
-                jb = bound[b]
-                acc = Hinv[h0 + ja * w + jb]
-                for q in range(b):
-                    acc -= L[a * w + q] * L[b * w + q]
-                if a == b:
-                    L[a * w + a] = np.sqrt(acc if acc > 1e-300 else 1e-300)
-                else:
-                    L[a * w + b] = acc / L[b * w + b]
-        for a in range(nb):  # forward, then back substitution
-            acc = rhs[a]
-            for q in range(a):
-                acc -= L[a * w + q] * lam[q]
-            lam[a] = acc / L[a * w + a]
-        for a in range(nb - 1, -1, -1):
-            acc = lam[a]
-            for q in range(a + 1, nb):
-                acc -= L[q * w + a] * lam[q]
-            lam[a] = acc / L[a * w + a]
-        for j in range(w):
-            acc = pstar[j]
-            for a in range(nb):
-                acc += Hinv[h0 + j * w + bound[a]] * lam[a]
-            z[j] = acc
-        for a in range(nb):  # exactly at its bound
-            ja = bound[a]
-            z[ja] = 0.0 if state[ja] < 0.0 else 1.0
-        alpha = 1.0
-        hit = -1
-        for j in range(w):
-            if state[j] != 0.0:
-                continue
-            if z[j] < 0.0:
-                t = p[j] / (p[j] - z[j])
-                if t < alpha:
-                    alpha, hit = t, j
-            elif z[j] > 1.0:
-                t = (1.0 - p[j]) / (z[j] - p[j])
-                if t < alpha:
-                    alpha, hit = t, j
-        if hit >= 0:  # step towards z up to the first bound it crosses, and hold that variable there
-            for j in range(w):
-                if state[j] == 0.0:
-                    p[j] += alpha * (z[j] - p[j])
-            if z[hit] < 0.0:
-                p[hit] = 0.0
-                state[hit] = -1.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _held_minimiser(Hinv, h0, w, pstar, state, bound, nb, L, rhs, lam, z):  # pragma: no cover - compiled
+    """The minimiser ``z`` (w,) with the ``nb`` variables ``bound[:nb]`` held at their bounds, and their
+    multipliers ``lam`` (nb,): ``H⁻¹[B, B] lam = v - pstar[B]`` by Cholesky (``L``, ``rhs`` scratch)."""
+    for a in range(nb):
+        ja = bound[a]
+        rhs[a] = (0.0 if state[ja] < 0.0 else 1.0) - pstar[ja]
+        for b in range(a + 1):  # Cholesky of Hinv[B, B]
+            jb = bound[b]
+            acc = Hinv[h0 + ja * w + jb]
+            for q in range(b):
+                acc -= L[a * w + q] * L[b * w + q]
+            if a == b:
+                L[a * w + a] = np.sqrt(acc if acc > 1e-300 else 1e-300)
             else:
-                p[hit] = 1.0
-                state[hit] = 1.0
+                L[a * w + b] = acc / L[b * w + b]
+    for a in range(nb):  # forward, then back substitution
+        acc = rhs[a]
+        for q in range(a):
+            acc -= L[a * w + q] * lam[q]
+        lam[a] = acc / L[a * w + a]
+    for a in range(nb - 1, -1, -1):
+        acc = lam[a]
+        for q in range(a + 1, nb):
+            acc -= L[q * w + a] * lam[q]
+        lam[a] = acc / L[a * w + a]
+    for j in range(w):
+        acc = pstar[j]
+        for a in range(nb):
+            acc += Hinv[h0 + j * w + bound[a]] * lam[a]
+        z[j] = acc
+    for a in range(nb):  # exactly at its bound
+        ja = bound[a]
+        z[ja] = 0.0 if state[ja] < 0.0 else 1.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _step_to_first_bound(p, z, state, w):  # pragma: no cover - compiled
+    """Step the free variables of ``p`` towards ``z`` up to the first bound one crosses and hold that one there
+    (``state``); returns False, changing nothing, when ``z`` is inside the box."""
+    alpha = 1.0
+    hit = -1
+    for j in range(w):
+        if state[j] != 0.0:
             continue
-        for j in range(w):  # z itself: the result depends on the final set only
-            p[j] = z[j]
-        # release the bound variable with the most wrong multiplier (at 0 it must be >= 0, at 1 <= 0)
-        worst = 0.0
-        aw = -1
-        scale = 0.0
-        for a in range(nb):
-            scale = max(scale, abs(lam[a]))
-        for a in range(nb):
-            ja = bound[a]
-            wrong = -lam[a] if state[ja] < 0.0 else lam[a]
-            if wrong > worst and wrong > 1e-12 * scale + 1e-15:
-                worst = wrong
-                aw = a
-        if aw < 0:
-            for j in range(w):
-                warm[j] = state[j]
-            return
-        state[bound[aw]] = 0.0
-    for j in range(w):  # not reached for a strictly convex QP; a safe finish all the same
-        p[j] = 0.0 if not (p[j] > 0.0) else (1.0 if p[j] > 1.0 else p[j])
-        warm[j] = 0.0
+        if z[j] < 0.0:
+            t = p[j] / (p[j] - z[j])
+            if t < alpha:
+                alpha, hit = t, j
+        elif z[j] > 1.0:
+            t = (1.0 - p[j]) / (z[j] - p[j])
+            if t < alpha:
+                alpha, hit = t, j
+    if hit < 0:
+        return False
+    for j in range(w):
+        if state[j] == 0.0:
+            p[j] += alpha * (z[j] - p[j])
+    if z[hit] < 0.0:
+        p[hit] = 0.0
+        state[hit] = -1.0
+    else:
+        p[hit] = 1.0
+        state[hit] = 1.0
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
+def _most_wrong_multiplier(lam, bound, state, nb):  # pragma: no cover - compiled
+    """Index into ``bound`` of the held variable whose multiplier has the most wrong sign (at 0 it must be
+    >= 0, at 1 <= 0; beyond a relative 1e-12), or -1 at the KKT point."""
+    worst = 0.0
+    aw = -1
+    scale = 0.0
+    for a in range(nb):
+        scale = max(scale, abs(lam[a]))
+    for a in range(nb):
+        ja = bound[a]
+        wrong = -lam[a] if state[ja] < 0.0 else lam[a]
+        if wrong > worst and wrong > 1e-12 * scale + 1e-15:
+            worst = wrong
+            aw = a
+    return aw
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract"})
@@ -619,6 +648,30 @@ def lens_solve(
     return total
 
 
+class BlockScratch(NamedTuple):
+    """:func:`optics_error_table`'s scratch for one block of ``BLOCK`` lens positions ``t``: the column means
+    ``X`` (U, BLOCK), the pixels ``P`` (max w, BLOCK), the residuals ``R`` (U, BLOCK), the per-position sums
+    ``acc`` (11, BLOCK; rows :data:`SPAT` .. :data:`ARP`), the viewer's weights ``wtu`` (U, BLOCK) and which
+    samples anyone sees ``live`` (U,), and the bounded solve's ``pst``, ``pcol``, ``work`` and ``ibound``."""
+
+    X: np.ndarray
+    P: np.ndarray
+    R: np.ndarray
+    acc: np.ndarray
+    wtu: np.ndarray
+    live: np.ndarray
+    pst: np.ndarray
+    pcol: np.ndarray
+    work: np.ndarray
+    ibound: np.ndarray
+
+
+#: Rows of :attr:`BlockScratch.acc`: the spatial spread, which positions leave the box, the angular residual, the
+#: step costs beside a deeper (``DLB``, ``DRB``) and a shallower (``DLP``, ``DRP``) neighbour, and their
+#: residuals in progress (``AL`` .. ``ARP``).
+SPAT, OUTSIDE, ANG, DLB, DRB, DLP, DRP, AL, AR, ALP, ARP = range(11)
+
+
 @numba.njit(cache=True, nogil=True, fastmath={"contract"})
 def optics_error_table(
     xc,
@@ -661,36 +714,68 @@ def optics_error_table(
     C, U, n = xc.shape
     max_w = p.shape[1]
     warm = np.zeros((C, max_w))
-    X = np.empty((U, BLOCK))
-    P = np.empty((max_w, BLOCK))
-    R = np.empty((U, BLOCK))
-    spat = np.empty(BLOCK)
-    outside = np.empty(BLOCK)
-    ang = np.empty(BLOCK)
-    dlb = np.empty(BLOCK)
-    drb = np.empty(BLOCK)
-    dlp = np.empty(BLOCK)
-    drp = np.empty(BLOCK)
-    al = np.empty(BLOCK)
-    ar = np.empty(BLOCK)
-    alp = np.empty(BLOCK)
-    arp = np.empty(BLOCK)
+    blk = BlockScratch(
+        np.empty((U, BLOCK)),
+        np.empty((max_w, BLOCK)),
+        np.empty((U, BLOCK)),
+        np.empty((11, BLOCK)),
+        np.ones((U, BLOCK)),  # the viewer's weight of each sample and position
+        np.ones(U, dtype=np.bool_),  # whether any lens of the block is seen in sample u
+        np.empty(max_w),
+        np.empty(max_w),
+        np.empty(max_w * max_w + 6 * max_w),
+        np.empty(max_w, np.int64),
+    )
     K = widths.shape[0]
     viewer = tt.viewer[0] != 0.0
-    H = 2 * n + 1
     vwt = tt.view_wt
-    if viewer and tt.view_wt.shape[0] != U * H:  # a viewing of another print width: its table here
+    if viewer and tt.view_wt.shape[0] != U * (2 * n + 1):  # a viewing of another print width: its table here
         vwt = view_weight_table(tt.viewer, U, n)
-    wtu = np.ones((U, BLOCK))  # the viewer's weight of each sample and position
-    live = np.ones(U, dtype=np.bool_)  # whether any lens of the block is seen in sample u
-    pst = np.empty(max_w)
-    pcol = np.empty(max_w)
-    work = np.empty(max_w * max_w + 6 * max_w)
-    ibound = np.empty(max_w, np.int64)
     column_prefix(xc, pu)
     peu = np.zeros((U if viewer else 0, n + 1))  # energy prefix of each sample's row (weighted spread)
-    energy = np.zeros(n if viewer else 0)
-    for u in range(U if viewer else 0):
+    if viewer:
+        _sample_energy_prefix(xc, peu)
+    ends = np.zeros(2)  # a block's step costs of the lenses at the print's ends: (left, right)
+    for k in range(widths.shape[0]):
+        w = widths[k]
+        for s in range(n):
+            out[k, s] = np.inf
+            if weighted:
+                wout[k, s] = np.inf
+            if tt.steps[0]:
+                lout[k, s] = 0.0
+                rout[k, s] = 0.0
+                lout[K + k, s] = 0.0
+                rout[K + k, s] = 0.0
+        if w > n:
+            continue
+        warm[:, :] = 0.0
+        m = n - w + 1
+        for s0 in range(0, m, BLOCK):
+            nb = min(BLOCK, m - s0)
+            _block_spread(viewer, vwt, peu, pe, blk, s0, nb, w)
+            # the print's ends (the lens at s = 0, the lens ending at n) border a clear margin: the spilled
+            # light shows the backlight there, but no deeper neighbour absorbs anything
+            tl = 0 if s0 == 0 else -1
+            tr = n - w - s0 if n - w - s0 < nb else -1
+            ends[0] = 0.0
+            ends[1] = 0.0
+            for c in range(C):
+                _block_residuals(pu[c], ref[c], tt, k, w, s0, nb, viewer, blk, warm[c])
+                if tt.steps[0]:
+                    _block_step_costs(tt, k, nb, tl, tr, blk, ends)
+            _write_block(
+                out, wout, lout, rout, k, K, w, U, s0, nb, tl, tr, blk, ends, tt.steps[0] != 0, weighted, spatial_weight
+            )
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def _sample_energy_prefix(xc, peu):  # pragma: no cover - compiled
+    """``peu`` (U, n+1) receives the energy prefix of each angular sample's row of ``xc`` (C, U, n), summed over
+    channels (``peu[:, 0]`` stays as it is: zero)."""
+    C, U, n = xc.shape
+    energy = np.zeros(n)
+    for u in range(U):
         energy[:] = 0.0
         for c in range(C):  # vectorised along the row
             line = xc[c, u]
@@ -701,180 +786,200 @@ def optics_error_table(
         for col in range(n):
             run += energy[col]
             pu_row[col + 1] = run
-    for k in range(widths.shape[0]):
-        w = widths[k]
-        row = out[k]
-        for s in range(n):
-            row[s] = np.inf
-            if weighted:
-                wout[k, s] = np.inf
-            if tt.steps[0]:
-                lout[k, s] = 0.0
-                rout[k, s] = 0.0
-                lout[K + k, s] = 0.0
-                rout[K + k, s] = 0.0
-        if w > n:
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def _block_spread(viewer, vwt, peu, pe, blk, s0, nb, w):  # pragma: no cover - compiled
+    """Start a block of lenses of width ``w`` at ``s0 .. s0+nb-1``: the viewer's weights ``blk.wtu`` and
+    ``blk.live`` (with a viewer), the energy term of the spatial spread into ``acc[SPAT]`` and the other sums
+    zeroed."""
+    acc = blk.acc
+    spat = acc[SPAT]
+    if viewer:
+        U = blk.wtu.shape[0]
+        H = peu.shape[1] * 2 - 1
+        for u in range(U):
+            wu = blk.wtu[u]
+            src = vwt[u * H + 2 * s0 + w : u * H + 2 * (s0 + nb) + w : 2]
+            seen = 0.0
+            for t in range(nb):
+                wu[t] = src[t]
+                seen += src[t]
+            blk.live[u] = seen > 0.0
+        for t in range(nb):
+            spat[t] = 0.0
+        for u in range(U):
+            hi = peu[u, s0 + w : s0 + w + nb]
+            lo = peu[u, s0 : s0 + nb]
+            wu = blk.wtu[u]
+            for t in range(nb):
+                spat[t] += wu[t] * (hi[t] - lo[t])
+    else:
+        hi = pe[s0 + w : s0 + w + nb]  # slices indexed by range() variables: contiguous, vectorised
+        lo = pe[s0 : s0 + nb]
+        for t in range(nb):
+            spat[t] = hi[t] - lo[t]
+    for row in (ANG, DLB, DRB, DLP, DRP):
+        a = acc[row]
+        for t in range(nb):
+            a[t] = 0.0
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def _block_residuals(puc, rc, tt, k, w, s0, nb, viewer, blk, warm):  # pragma: no cover - compiled
+    """One channel of a block: the column means ``X`` of the lenses from the channel's column prefix ``puc``
+    (U, n+1) and centring value ``rc`` (their spread taken from ``acc[SPAT]``), the pixels ``P = A X`` (the
+    bounded solve where they leave the box, from the active sets ``warm``), the residuals ``R = X - M P`` and
+    their weighted squares added to ``acc[ANG]``."""
+    U = blk.X.shape[0]
+    X, P, R, wtu = blk.X, blk.P, blk.R, blk.wtu
+    spat, outside, ang = blk.acc[SPAT], blk.acc[OUTSIDE], blk.acc[ANG]
+    inv_w = 1.0 / w
+    m0 = tt.mat_ptr[k]
+    for u in range(U):  # X[u] = column means of the lenses at s0 .. s0+nb-1
+        hi = puc[u, s0 + w : s0 + w + nb]
+        lo = puc[u, s0 : s0 + nb]
+        xu = X[u, :nb]
+        if viewer:
+            wu = wtu[u]
+            for t in range(nb):
+                S = hi[t] - lo[t]
+                spat[t] -= wu[t] * S * S * inv_w
+                xu[t] = S * inv_w + rc
+        else:
+            for t in range(nb):
+                S = hi[t] - lo[t]
+                spat[t] -= S * S * inv_w
+                xu[t] = S * inv_w + rc
+    for j in range(w):  # P[j] = sum_u A[j, u] X[u]
+        pj = P[j, :nb]
+        for t in range(nb):
+            pj[t] = 0.0
+        for u in range(U):
+            av = tt.A[m0 + u * w + j]
+            xu = X[u, :nb]
+            for t in range(nb):
+                pj[t] += av * xu[t]
+    for t in range(nb):
+        outside[t] = 0.0
+    for j in range(w):  # which positions leave the box (vectorised along the block)
+        pj = P[j, :nb]
+        for t in range(nb):
+            v = pj[t]
+            outside[t] += 0.0 if (v >= 0.0 and v <= 1.0) else 1.0
+    for t in range(nb):
+        if outside[t] != 0.0:  # the exact bounded solve for this position (NaN counts as outside)
+            for j in range(w):
+                blk.pst[j] = P[j, t]
+            box_qp(tt.Hinv, tt.sq_ptr[k], w, blk.pst, blk.pcol, blk.work, blk.ibound, warm)
+            for j in range(w):
+                P[j, t] = blk.pcol[j]
+    for u in range(U):  # R[u] = X[u] - sum_j M[u, j] P[j]
+        ru = R[u, :nb]
+        if not blk.live[u]:  # nobody on the path sees these lenses in this direction: it costs nothing
+            for t in range(nb):
+                ru[t] = 0.0
             continue
-        inv_w = 1.0 / w
-        warm[:, :] = 0.0
-        m0 = tt.mat_ptr[k]
-        h0 = tt.sq_ptr[k]
-        m = n - w + 1
-        for s0 in range(0, m, BLOCK):
-            nb = min(BLOCK, m - s0)
-            if viewer:
-                for u in range(U):
-                    wu = wtu[u]
-                    src = vwt[u * H + 2 * s0 + w : u * H + 2 * (s0 + nb) + w : 2]
-                    seen = 0.0
-                    for t in range(nb):
-                        wu[t] = src[t]
-                        seen += src[t]
-                    live[u] = seen > 0.0
+        xu = X[u, :nb]
+        for t in range(nb):
+            ru[t] = xu[t]
+        for j in range(w):
+            mv = tt.M[m0 + j * U + u]
+            if mv != 0.0:  # most of a lens's light comes from a few pixels per direction
+                pj = P[j, :nb]
                 for t in range(nb):
-                    spat[t] = 0.0
-                for u in range(U):
-                    hi = peu[u, s0 + w : s0 + w + nb]
-                    lo = peu[u, s0 : s0 + nb]
-                    wu = wtu[u]
-                    for t in range(nb):
-                        spat[t] += wu[t] * (hi[t] - lo[t])
-            else:
-                hi = pe[s0 + w : s0 + w + nb]  # slices indexed by range() variables: contiguous, vectorised
-                lo = pe[s0 : s0 + nb]
-                for t in range(nb):
-                    spat[t] = hi[t] - lo[t]
+                    ru[t] -= mv * pj[t]
+        if viewer:
+            wu = wtu[u]
             for t in range(nb):
-                ang[t] = 0.0
-                dlb[t] = 0.0
-                drb[t] = 0.0
-                dlp[t] = 0.0
-                drp[t] = 0.0
-            # the print's ends (the lens at s = 0, the lens ending at n) border a clear margin: the spilled
-            # light shows the backlight there, but no deeper neighbour absorbs anything
-            tl = 0 if s0 == 0 else -1
-            tr = n - w - s0 if n - w - s0 < nb else -1
-            dle = 0.0
-            dre = 0.0
-            for c in range(C):
-                rc = ref[c]
-                for u in range(U):  # X[u] = column means of the lenses at s0 .. s0+nb-1
-                    hi = pu[c, u, s0 + w : s0 + w + nb]
-                    lo = pu[c, u, s0 : s0 + nb]
-                    xu = X[u, :nb]
-                    if viewer:
-                        wu = wtu[u]
-                        for t in range(nb):
-                            S = hi[t] - lo[t]
-                            spat[t] -= wu[t] * S * S * inv_w
-                            xu[t] = S * inv_w + rc
-                    else:
-                        for t in range(nb):
-                            S = hi[t] - lo[t]
-                            spat[t] -= S * S * inv_w
-                            xu[t] = S * inv_w + rc
-                for j in range(w):  # P[j] = sum_u A[j, u] X[u]
-                    pj = P[j, :nb]
-                    for t in range(nb):
-                        pj[t] = 0.0
-                    for u in range(U):
-                        av = tt.A[m0 + u * w + j]
-                        xu = X[u, :nb]
-                        for t in range(nb):
-                            pj[t] += av * xu[t]
-                for t in range(nb):
-                    outside[t] = 0.0
-                for j in range(w):  # which positions leave the box (vectorised along the block)
-                    pj = P[j, :nb]
-                    for t in range(nb):
-                        v = pj[t]
-                        outside[t] += 0.0 if (v >= 0.0 and v <= 1.0) else 1.0
-                for t in range(nb):
-                    if outside[t] != 0.0:  # the exact bounded solve for this position (NaN counts as outside)
-                        for j in range(w):
-                            pst[j] = P[j, t]
-                        box_qp(tt.Hinv, h0, w, pst, pcol, work, ibound, warm[c])
-                        for j in range(w):
-                            P[j, t] = pcol[j]
-                for u in range(U):  # R[u] = X[u] - sum_j M[u, j] P[j]
-                    ru = R[u, :nb]
-                    if not live[u]:  # nobody on the path sees these lenses in this direction: it costs nothing
-                        for t in range(nb):
-                            ru[t] = 0.0
-                        continue
-                    xu = X[u, :nb]
-                    for t in range(nb):
-                        ru[t] = xu[t]
-                    for j in range(w):
-                        mv = tt.M[m0 + j * U + u]
-                        if mv != 0.0:  # most of a lens's light comes from a few pixels per direction
-                            pj = P[j, :nb]
-                            for t in range(nb):
-                                ru[t] -= mv * pj[t]
-                    if viewer:
-                        wu = wtu[u]
-                        for t in range(nb):
-                            ang[t] += wu[t] * ru[t] * ru[t]
-                    else:
-                        for t in range(nb):
-                            ang[t] += ru[t] * ru[t]
-                if tt.steps[0]:
-                    e = tt.sp_ptr[k]
-                    end = tt.sp_ptr[k + 1]
-                    while e < end:
-                        u = tt.sp_u[e]
-                        ru = R[u, :nb]
-                        for t in range(nb):
-                            al[t] = ru[t]
-                            ar[t] = ru[t]
-                            alp[t] = ru[t]
-                            arp[t] = ru[t]
-                        ale = ru[tl] if tl >= 0 else 0.0
-                        are = ru[tr] if tr >= 0 else 0.0
-                        while e < end and tt.sp_u[e] == u:
-                            pj = P[tt.sp_j[e], :nb]
-                            lv = tt.sp_l[e]
-                            rv = tt.sp_r[e]
-                            lb = tt.sp_lb[e]
-                            rb = tt.sp_rb[e]
-                            for t in range(nb):
-                                al[t] += lv * pj[t] - lb
-                                ar[t] += rv * pj[t] - rb
-                                alp[t] += lb * (pj[t] - 1.0)
-                                arp[t] += rb * (pj[t] - 1.0)
-                            if tl >= 0:
-                                ale += lb * (pj[tl] - 1.0)
-                            if tr >= 0:
-                                are += rb * (pj[tr] - 1.0)
-                            e += 1
-                        wts = wtu[u, :nb]
-                        for t in range(nb):
-                            r2 = ru[t] * ru[t]
-                            dlb[t] += wts[t] * (al[t] * al[t] - r2)
-                            drb[t] += wts[t] * (ar[t] * ar[t] - r2)
-                            dlp[t] += wts[t] * (alp[t] * alp[t] - r2)
-                            drp[t] += wts[t] * (arp[t] * arp[t] - r2)
-                        if tl >= 0:
-                            dle += wts[tl] * (ale * ale - ru[tl] * ru[tl])
-                        if tr >= 0:
-                            dre += wts[tr] * (are * are - ru[tr] * ru[tr])
-            row_b = row[s0 : s0 + nb]
-            lout_b = lout[k, s0 : s0 + nb]
-            rout_b = rout[k, s0 : s0 + nb]
-            loutp_b = lout[K + k, s0 : s0 + nb]
-            routp_b = rout[K + k, s0 : s0 + nb]
-            wout_b = wout[k, s0 : s0 + nb]
+                ang[t] += wu[t] * ru[t] * ru[t]
+        else:
             for t in range(nb):
-                spatial = spat[t] if spat[t] > 0.0 and w > 1 else 0.0  # one column has no spatial spread
-                angular = w * ang[t] if (w > 1 or U > 1) else 0.0  # one sample, one pixel: shown exactly
-                row_b[t] = spatial + angular
-                if tt.steps[0]:
-                    lout_b[t] = w * (dle if t == tl else dlb[t])
-                    rout_b[t] = w * (dre if t == tr else drb[t])
-                    loutp_b[t] = w * (dle if t == tl else dlp[t])
-                    routp_b[t] = w * (dre if t == tr else drp[t])
-                if weighted:
-                    wout_b[t] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
+                ang[t] += ru[t] * ru[t]
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def _block_step_costs(tt, k, nb, tl, tr, blk, ends):  # pragma: no cover - compiled
+    """One channel's step costs of a block (after :func:`_block_residuals`): what each lens's squared residual
+    grows by beside a deeper neighbour (``acc[DLB]``, ``acc[DRB]``: its spill and crossing losses) and a
+    shallower one (``acc[DLP]``, ``acc[DRP]``: the backlight only); the lenses at the print's ends (block
+    positions ``tl`` / ``tr``, -1 where none) add theirs to ``ends`` (2,)."""
+    R, P, wtu, acc = blk.R, blk.P, blk.wtu, blk.acc
+    al, ar, alp, arp = acc[AL], acc[AR], acc[ALP], acc[ARP]
+    dlb, drb, dlp, drp = acc[DLB], acc[DRB], acc[DLP], acc[DRP]
+    dle = ends[0]
+    dre = ends[1]
+    e = tt.sp_ptr[k]
+    end = tt.sp_ptr[k + 1]
+    while e < end:
+        u = tt.sp_u[e]
+        ru = R[u, :nb]
+        for t in range(nb):
+            al[t] = ru[t]
+            ar[t] = ru[t]
+            alp[t] = ru[t]
+            arp[t] = ru[t]
+        ale = ru[tl] if tl >= 0 else 0.0
+        are = ru[tr] if tr >= 0 else 0.0
+        while e < end and tt.sp_u[e] == u:
+            pj = P[tt.sp_j[e], :nb]
+            lv = tt.sp_l[e]
+            rv = tt.sp_r[e]
+            lb = tt.sp_lb[e]
+            rb = tt.sp_rb[e]
+            for t in range(nb):
+                al[t] += lv * pj[t] - lb
+                ar[t] += rv * pj[t] - rb
+                alp[t] += lb * (pj[t] - 1.0)
+                arp[t] += rb * (pj[t] - 1.0)
+            if tl >= 0:
+                ale += lb * (pj[tl] - 1.0)
+            if tr >= 0:
+                are += rb * (pj[tr] - 1.0)
+            e += 1
+        wts = wtu[u, :nb]
+        for t in range(nb):
+            r2 = ru[t] * ru[t]
+            dlb[t] += wts[t] * (al[t] * al[t] - r2)
+            drb[t] += wts[t] * (ar[t] * ar[t] - r2)
+            dlp[t] += wts[t] * (alp[t] * alp[t] - r2)
+            drp[t] += wts[t] * (arp[t] * arp[t] - r2)
+        if tl >= 0:
+            dle += wts[tl] * (ale * ale - ru[tl] * ru[tl])
+        if tr >= 0:
+            dre += wts[tr] * (are * are - ru[tr] * ru[tr])
+    ends[0] = dle
+    ends[1] = dre
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+def _write_block(
+    out, wout, lout, rout, k, K, w, U, s0, nb, tl, tr, blk, ends, steps, weighted, spatial_weight
+):  # pragma: no cover - compiled
+    """A block's errors into the tables (see :func:`optics_error_table`): ``out`` (and ``wout`` with
+    ``weighted``) from its spread and residual, with ``steps`` the step costs ``lout`` / ``rout``."""
+    acc = blk.acc
+    spat, ang = acc[SPAT], acc[ANG]
+    dlb, drb, dlp, drp = acc[DLB], acc[DRB], acc[DLP], acc[DRP]
+    dle = ends[0]
+    dre = ends[1]
+    row_b = out[k, s0 : s0 + nb]
+    lout_b = lout[k, s0 : s0 + nb]
+    rout_b = rout[k, s0 : s0 + nb]
+    loutp_b = lout[K + k, s0 : s0 + nb]
+    routp_b = rout[K + k, s0 : s0 + nb]
+    wout_b = wout[k, s0 : s0 + nb]
+    for t in range(nb):
+        spatial = spat[t] if spat[t] > 0.0 and w > 1 else 0.0  # one column has no spatial spread
+        angular = w * ang[t] if (w > 1 or U > 1) else 0.0  # one sample, one pixel: shown exactly
+        row_b[t] = spatial + angular
+        if steps:
+            lout_b[t] = w * (dle if t == tl else dlb[t])
+            rout_b[t] = w * (dre if t == tr else drb[t])
+            loutp_b[t] = w * (dle if t == tl else dlp[t])
+            routp_b[t] = w * (dre if t == tr else drp[t])
+        if weighted:
+            wout_b[t] = 2.0 * spatial_weight * spatial + 2.0 * (1.0 - spatial_weight) * angular
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

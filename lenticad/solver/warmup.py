@@ -17,7 +17,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-KERNEL_MODULES = ("errors", "optics_model")
+KERNEL_MODULES = ("errors", "optics_model", "kernels")
 
 
 def kernels_cached() -> bool:

@@ -179,7 +179,7 @@ def test_grids_read_in_place_or_copied_by_block_solve_alike():
 
 @pytest.mark.slow
 def test_one_pass_and_two_phase_solves_give_the_same_bits():
-    # without a window every scanline is solved in one pass (_solve_rows); the windowed kernel (_solve_block)
+    # without a window every scanline is solved in one pass (solve_rows); the windowed kernel (solve_block)
     # run with a zero window must give the same bits: both paths share the tables, program and pixel kernels
     from lenticad.solver.distribution import regular_widths, run_block, transfer_tables, width_tables
     from lenticad.solver.landing import LensTransfer
