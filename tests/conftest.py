@@ -33,3 +33,13 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if CAD_TESTS in Path(str(item.path)).resolve().parents:
             item.add_marker(pytest.mark.cad)
+
+
+@pytest.fixture
+def python_sigint():
+    """Python's own SIGINT handler for the test (pytest's, or CI's inherited "ignore", put back after)."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)

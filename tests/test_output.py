@@ -109,16 +109,6 @@ def test_check_name():
             check_name(bad)
 
 
-@pytest.fixture
-def python_sigint():
-    """Python's own SIGINT handler for the test (pytest's, or CI's inherited "ignore", put back after)."""
-    import signal
-
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, previous)
-
-
 class _SignalsInDel:
     """Sends this process SIGINT from ``__del__``, where Python swallows the KeyboardInterrupt."""
 

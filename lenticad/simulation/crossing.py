@@ -122,7 +122,7 @@ def with_crossing(
     looked for among ``transfer``'s widths and ``neighbour_widths`` (a regular solve's candidates: the same
     charge as in the adaptive solve whose baseline it is)."""
     from ..layout import NO_LENS_WIDTH
-    from ..solver.landing import LensTransfer
+    from ..optics.landing import LensTransfer
     from ..solver.lenses import DesignSpec, design_lens
 
     widths = (set(transfer) | {int(w) for w in neighbour_widths}) - {NO_LENS_WIDTH}

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..layout import NO_LENS_WIDTH, Layout, physical_pixels  # noqa: F401  (re-exported)
-from ..solver.landing import landing_table  # noqa: F401  (re-exported: the one definition of what a lens does)
+from ..optics.landing import landing_table  # noqa: F401  (re-exported: the one definition of what a lens does)
 from ..solver.lenses import LensDesign
 
 

@@ -59,7 +59,7 @@ def crosstalk_figures(
     percents), values below :data:`CROSSTALK_FLOOR_PERCENT` drawn at it; the exact values are in
     ``scene.json``.
     """
-    from ..solver.landing import ANGLE_STEPS, landing_table
+    from ..optics.landing import ANGLE_STEPS, landing_table
 
     plt = _plt()
     fig1, ax1 = plt.subplots(figsize=(5.5, 3.4), dpi=120)

@@ -20,7 +20,7 @@ import math
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -28,6 +28,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from ..kinds import ErrorModel, names
 from ..layout import Layout, Sampling, ScanlineLayout
+from ..optics.landing import LensTransfer
 from .errors import angular_bins, centre_with_energy, exact_error_table, lens_pixels
 from .kernels import (  # noqa: F401  (TIE_RELATIVE, NOISE_PER_SAMPLE and the kernels' types: re-exported)
     NOISE_PER_SAMPLE,
@@ -48,9 +49,6 @@ from .optics_model import (
     scratch_size,
     viewing_record,
 )
-
-if TYPE_CHECKING:  # for annotations only (landing imports this package's kernels)
-    from .landing import LensTransfer
 
 #: Error models the solver knows: the paper's pinhole box error, and what the built lenses show.
 ERROR_MODELS = names(ErrorModel)

@@ -9,8 +9,9 @@ from typing import Any
 import numpy as np
 
 from ..optics.lens_models import lens_model
+from ..optics.lens_trace import trace_lens, view_angles_deg
 from ..optics.raytrace import OK
-from .lenses import IMAGE_SURFACES, MODELS, DesignSpec, LensDesign, design_lens, trace_lens, view_angles_deg
+from .lenses import IMAGE_SURFACES, MODELS, DesignSpec, LensDesign, design_lens
 
 #: Focus-error reductions against the planar aspheric design the paper reports (Section 4.2:
 #: n = 1.47, 5 mm lens, 30 degrees): axis-aligned patches and tilted facets.

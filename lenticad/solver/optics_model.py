@@ -41,16 +41,14 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from .. import kernel_cache  # noqa: F401  (first: keys the cache of the kernels below on their sources)
+from ..optics.landing import LensTransfer
 from .errors import angular_bins, column_prefix
-
-if TYPE_CHECKING:  # for annotations only (landing imports this package's kernels)
-    from .landing import LensTransfer
 
 #: Lens positions solved together by :func:`optics_error_table` (the vectorised inner length). Its three
 #: (U, BLOCK) float64 work matrices stay in the core's L2; on the 2-core machine 128 was faster than 64

@@ -69,7 +69,7 @@ def synthetic_transfer(widths: Sequence[int], angular_samples: int) -> dict:
     """Transfer matrices of the right types for every lens width (blurred bins with some spill onto the
     neighbours, so the kernels for width steps are needed too): compiling against these compiles what the
     real lenses' matrices will run, before the lenses are designed."""
-    from .landing import LensTransfer
+    from ..optics.landing import LensTransfer
 
     U = int(angular_samples)
     out = {}

@@ -1,47 +1,20 @@
-"""Exact lens arcs, valid B-rep, watertight meshes that agree with it, strips that tile, readers that agree."""
+"""The export as a whole: valid B-rep, watertight meshes that agree with it, strips that tile, readers that agree
+(the arcs themselves: test_brep.py; inspect.scad: test_scad.py)."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
 from helpers import make_layout
 
-from lenticad.cad.brep import arc_poles, check_valid, eval_rational, strip_solids
+from lenticad.cad.brep import check_valid, strip_solids
 from lenticad.cad.export import export_print, prepare
 from lenticad.cad.geometry import Arc, margin_boxes
 from lenticad.cad.mesh import sample_arc, strip_meshes
 from lenticad.solver.lenses import DesignSpec, ManufacturingError, design_lens
-
-
-@pytest.mark.smoke
-@pytest.mark.parametrize("coeffs", [(), (-5e-5, -1.2e-6), (1e-4, -2e-6, 3e-8, -1e-9, 2e-11)])
-@pytest.mark.parametrize("k", [0.0, -0.43, -1.0, -2.5])
-def test_rational_bezier_is_the_exact_lens_sag(coeffs, k):
-    base = design_lens(DesignSpec(30.0, 1.47, 10, "aspheric"), 5.0)
-    d = dataclasses.replace(base, k=k, coeffs=coeffs)
-    for x0, x1 in ((12.5, 7.5), (10.0, 7.5), (12.5, 10.0)):
-        arc = Arc(d, 10.0, 20.0, x0, x1)
-        pts, w = arc_poles(arc)
-        assert np.all(w > 0) and len(pts) <= 25
-        q = eval_rational(pts, w, np.linspace(0, 1, 4001))
-        assert np.max(np.abs(q[:, 1] - arc.z(q[:, 0]))) < 1e-9
-        np.testing.assert_allclose(q[[0, -1]], [arc.p0, arc.p1], atol=1e-12)
-
-
-def test_occt_edge_evaluates_to_the_sag():
-    from lenticad.cad.brep import _edge
-
-    d = design_lens(DesignSpec(30.0, 1.47, 10, "aspheric"), 5.0)
-    arc = Arc(d, 3.0, 11.0, 5.5, 0.5)
-    edge = _edge(arc, 0.0)
-    for u in np.linspace(0, 1, 101):
-        p = edge.position_at(u)
-        assert abs(p.Z - float(arc.z(p.X))) < 1e-9
 
 
 @pytest.mark.parametrize("grid", [None, 2.0**-13])  # 2**-13 mm: the vertex grid of a 490 mm print
@@ -180,82 +153,6 @@ def test_impossible_prints_fail_before_geometry(small_layout, profile):
         prepare(long, profile, tiling=False)
     with pytest.raises(ManufacturingError, match="thicker than the profile allows"):
         prepare(small_layout, profile, max_black_mm=3.0)
-
-
-def _stl_volume(path) -> float:
-    import struct
-
-    data = path.read_bytes()
-    n = struct.unpack("<I", data[80:84])[0]
-    if data[:5] == b"solid" and b"facet" in data[:400]:  # OpenSCAD writes ASCII STL
-        v = np.array(
-            [
-                [float(x) for x in line.split()[1:4]]
-                for line in data.decode().splitlines()
-                if line.strip().startswith("vertex")
-            ]
-        ).reshape(-1, 3, 3)
-    else:
-        rec = np.frombuffer(
-            data[84 : 84 + 50 * n], dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
-        )
-        v = rec["v"].astype(np.float64)
-    return float(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6)
-
-
-def _openscad(exe, args, cwd, display=False):
-    cmd = [exe, *args]
-    if display:
-        cmd = [shutil.which("xvfb-run"), "-a", *cmd]
-    return subprocess.run(
-        cmd,
-        capture_output=True,
-        encoding="utf-8",
-        errors="replace",
-        timeout=300,
-        cwd=cwd,
-        env={"PATH": "/usr/bin:/bin", "HOME": str(cwd)},
-    )
-
-
-def test_openscad_renders_inspect(tmp_path, small_layout, profile):
-    """`openscad -o x.stl inspect.scad` (F6) gives the whole print: its volume is clear + black."""
-    exe = shutil.which("openscad")
-    if exe is None:
-        pytest.skip("openscad is not installed (.ci/run installs Debian's openscad)")
-    manifest = export_print(small_layout, profile, tmp_path, name="t", jobs=1, step=False, gray="luminance")
-    proc = _openscad(exe, ["-o", str(tmp_path / "render.stl"), str(tmp_path / "inspect.scad")], tmp_path)
-    assert proc.returncode == 0, proc.stderr
-    assert "WARNING" not in proc.stderr and "ERROR" not in proc.stderr, proc.stderr
-    expect = sum(s["materials"][m]["mesh_volume_mm3"] for s in manifest["strips"] for m in ("clear", "black"))
-    assert _stl_volume(tmp_path / "render.stl") == pytest.approx(expect, rel=1e-4)
-    text = (tmp_path / "inspect.scad").read_text()
-    assert text.index("_black.stl") < text.index("_clear.stl")  # black first: visible under the clear
-    assert "cut = false;" in text
-
-
-def test_openscad_preview_shows_the_black_under_the_clear(tmp_path, small_layout, profile):
-    """The preview (F5) PNG: the black resin is visible through the translucent clear; cut = true renders too."""
-    exe = shutil.which("openscad")
-    if exe is None or shutil.which("xvfb-run") is None:
-        pytest.skip("openscad and xvfb-run are needed for a PNG preview (.ci/run installs both)")
-    from lenticad.lightfield import read_image
-
-    export_print(small_layout, profile, tmp_path, name="t", jobs=1, step=False, gray="luminance")
-    args = ["--imgsize=400,300", "--viewall", "--autocenter", "--camera=0,0,0,55,0,25,0"]
-    proc = _openscad(exe, ["-o", str(tmp_path / "preview.png"), *args, str(tmp_path / "inspect.scad")], tmp_path, True)
-    assert proc.returncode == 0, proc.stderr
-    img = read_image(tmp_path / "preview.png")[0][..., :3]
-    dark = float(np.mean(img.mean(axis=2) < 0.45))
-    (tmp_path / "clear_only.scad").write_text('color([0.8, 0.9, 1, 0.45]) import("t_t00_clear.stl");\n')
-    proc = _openscad(exe, ["-o", str(tmp_path / "clear.png"), *args, str(tmp_path / "clear_only.scad")], tmp_path, True)
-    assert proc.returncode == 0, proc.stderr
-    clear_dark = float(np.mean(read_image(tmp_path / "clear.png")[0][..., :3].mean(axis=2) < 0.45))
-    assert dark > 0.02 and dark > 2 * clear_dark  # the dark pixels are the black resin, not shading
-    scad = (tmp_path / "inspect.scad").read_text().replace("cut = false;", "cut = true;")
-    (tmp_path / "cut.scad").write_text(scad)
-    proc = _openscad(exe, ["-o", str(tmp_path / "cut.png"), *args, str(tmp_path / "cut.scad")], tmp_path, True)
-    assert proc.returncode == 0 and (tmp_path / "cut.png").stat().st_size > 1000, proc.stderr
 
 
 def test_rotated_lenses_are_built_as_designed(small_layout, profile):

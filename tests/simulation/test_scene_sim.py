@@ -11,10 +11,10 @@ from helpers import SAMPLES
 from lenticad import load_lightfield, load_profile, optimize
 from lenticad.cli import main
 from lenticad.layout import psnr_db, save_layout
+from lenticad.optics import landing
 from lenticad.simulation import effects
 from lenticad.simulation.scene import EFFECTS, Scene, SceneError, load_scene, validate_scene
 from lenticad.simulation.simulator import simulate_views
-from lenticad.solver import landing
 
 
 @pytest.fixture(scope="module", params=["wall_and_discs", "layered_planes"])
@@ -296,8 +296,8 @@ def test_simulated_gray_is_the_exported_gray(solved, gray):
 def test_every_single_effect_scene_computes_what_it_asks_and_nothing_else(tmp_path, monkeypatch, solved, asked):
     """Counted from outside: lens designs, ray-traced landing tables and crosstalk figures run only for the
     effects that need them; dispersion and voxels alone imply the ray-traced lenses and change the views."""
+    from lenticad.optics import landing as landing_mod
     from lenticad.simulation import report, simulator
-    from lenticad.solver import landing as landing_mod
     from lenticad.solver import lenses as lenses_mod
 
     layout, grid, profile, _ = solved
