@@ -120,3 +120,12 @@ def run_cli(argv, capsys) -> tuple[int, str, str]:
     code = main([str(a) for a in argv])
     captured = capsys.readouterr()
     return code, captured.out, captured.err
+
+
+def cli_run(argv, capsys) -> tuple[int, str, str]:
+    """``lenticad ARGV`` in this process: (exit code, stdout, stderr)."""
+    from lenticad.cli import main
+
+    code = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err

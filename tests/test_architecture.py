@@ -90,3 +90,38 @@ def test_the_solver_never_imports_the_simulator_and_optics_imports_nothing():
 
 def test_tests_outside_tests_cad_are_not_marked_cad(request):
     assert request.node.get_closest_marker("cad") is None
+
+
+#: Modules whose own tests live in a file named for what they test together (the path under tests/). Every other
+#: module ``lenticad/<package>/<name>.py`` has ``tests/<package>/test_<name>*.py``.
+OWN_TESTS = {
+    "cad/options.py": "cad/test_export_options.py",
+    "cli/calibrate.py": "cad/test_cli_export.py",  # the calibrate and export commands build prints: tests/cad
+    "cli/export.py": "cad/test_cli_export.py",
+    "optics/image_surfaces.py": "optics/test_registries.py",  # the two registries, held to each other
+    "optics/lens_models.py": "optics/test_registries.py",
+    "simulation/cross_section.py": "simulation/test_trace.py",  # the physical trace, its cross-sections included
+    "simulation/simulator.py": "simulation/test_scene_sim.py",
+    "solver/errors.py": "solver/test_pinhole_kernels.py",
+    "solver/options.py": "solver/test_solve_options.py",
+    "solver/reference.py": "solver/test_distribution.py",  # the plain implementation the solver is checked against
+    "summary.py": "test_cli_summary.py",
+}
+TESTS = Path(__file__).resolve().parent
+
+
+def test_every_module_has_a_test_file_of_its_own():
+    missing = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if path.name in ("__init__.py", "__main__.py"):
+            continue
+        rel = path.relative_to(PACKAGE)
+        folder = TESTS / rel.parent
+        own = OWN_TESTS.get(rel.as_posix())
+        if own is not None:
+            text = (TESTS / own).read_text(encoding="utf-8") if (TESTS / own).is_file() else ""
+            if path.stem not in text:  # the file names what it tests (a module, or the command it runs)
+                missing.append(f"{rel}: {own} is missing or never names {path.stem}")
+        elif not list(folder.glob(f"test_{path.stem}*.py")):
+            missing.append(f"{rel}: no tests/{rel.parent / ('test_' + path.stem)}*.py")
+    assert not missing, "modules without a test file of their own:\n" + "\n".join(missing)

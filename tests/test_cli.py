@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -10,81 +9,7 @@ import sys
 import numpy as np
 import pytest
 from helpers import SAMPLES, write_image
-
-from lenticad.cli import main
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
-
-
-def test_run_on_sample(tmp_path, capsys):
-    out = tmp_path / "out"
-    code, stdout, _ = run(["run", SAMPLES / "wall_and_discs", "-o", out], capsys)
-    assert code == 0
-    for name in ("layout.json", "layout.npz", "psnr.json", "psnr.png", "epi_output.png", "epi_input_vs_output.png"):
-        assert (out / name).is_file(), name
-    table = json.loads((out / "psnr.json").read_text())
-    assert table["adaptive_db"] >= max(table["regular_db"].values())
-    # both error models' tables, the solved one (optics, the default) as the top level
-    assert table["error_model"] == "optics"
-    assert table["optics"] == {"adaptive_db": table["adaptive_db"], "regular_db": table["regular_db"]}
-    assert set(table["pinhole"]) == {"adaptive_db", "regular_db"}
-    assert set(table["pinhole"]["regular_db"]) == set(table["regular_db"])
-    assert json.loads((out / "layout.json").read_text())["solver"]["error_model"] == "optics"
-    assert "adaptive" in stdout and "optimised for the optics model" in stdout and "pinhole model" in stdout
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
-
-
-@pytest.mark.slow
-@pytest.mark.smoke
-def test_optimize_then_simulate(tmp_path, capsys):
-    code, _, _ = run(
-        [
-            "optimize",
-            SAMPLES / "layered_planes",
-            "-o",
-            tmp_path / "a",
-            "--widths-px",
-            "1,2,5,10",
-            "--weight",
-            "0.5",
-            "--window",
-            "1",
-            "--width-mm",
-            "60",
-        ],
-        capsys,
-    )
-    assert code == 0
-    meta = json.loads((tmp_path / "a" / "layout.json").read_text())
-    assert meta["sampling"]["columns"] == 120 and meta["solver"]["candidate_widths_px"] == [1, 2, 5, 10]
-    assert meta["solver"]["weight"] == 0.5 and meta["solver"]["window"] == 1
-    code, _, _ = run(["simulate", tmp_path / "a" / "layout.json", "-o", tmp_path / "b"], capsys)
-    assert code == 0 and (tmp_path / "b" / "psnr.json").is_file()
-
-
-def test_pinhole_error_model_is_the_papers_solve(tmp_path, capsys):
-    """`--error-model pinhole` writes exactly what the paper's solver gives for the same grid."""
-    from lenticad import load_lightfield, load_profile
-    from lenticad.layout import load_layout
-    from lenticad.pipeline import prepare
-    from lenticad.solver import distribute
-
-    code, _, _ = run(
-        ["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "p", "--width-mm", "40", "--error-model", "pinhole"],
-        capsys,
-    )
-    assert code == 0
-    lay = load_layout(tmp_path / "p")
-    problem = prepare(load_lightfield(SAMPLES / "layered_planes"), load_profile(), width_mm=40.0)
-    ref = distribute(problem.grid, problem.widths, progress=False)
-    assert lay.error_model == "pinhole" and np.array_equal(lay.widths, ref.widths)
-    assert np.array_equal(lay.pixels, ref.pixels) and np.array_equal(lay.row_error, ref.row_error)
-    code, _, err = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "q", "--error-model", "lens"], capsys)
-    assert code == 2 and "--error-model" in err and not (tmp_path / "q").exists()
+from helpers import cli_run as run
 
 
 @pytest.mark.parametrize("command", ["optimize", "simulate", "run"])
@@ -253,16 +178,6 @@ def test_fixed_choices_are_shown_in_help(capsys, command, option, choices):
     assert code == 0 and f"{option} {choices}" in stdout
 
 
-def test_lenses_clear_cache_needs_no_output_folder(tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("LENTICAD_CACHE_DIR", str(tmp_path / "cache"))
-    (tmp_path / "cache").mkdir()
-    (tmp_path / "cache" / "old.json").write_text("{}")
-    code, _, err = run(["lenses", "--clear-cache"], capsys)
-    assert code == 0 and "removed 1 cached design" in err and not (tmp_path / "cache" / "old.json").exists()
-    code, _, err = run(["lenses"], capsys)
-    assert code == 2 and "-o/--out" in err
-
-
 @pytest.mark.parametrize("width, message", [("0.3", "narrower than its smallest lens"), ("100000", "needs about")])
 def test_prints_too_small_or_too_large_are_refused_up_front(tmp_path, capsys, width, message):
     code, _, err = run(["optimize", SAMPLES / "layered_planes", "-o", tmp_path / "o", "--width-mm", width], capsys)
@@ -282,56 +197,6 @@ def test_quiet_prints_no_messages_and_verbose_is_accepted(tmp_path, capsys):
     assert code == 0 and "wrote" in err
     code, _, err = run(["-q", "-v", "optimize", SAMPLES / "layered_planes", "-o", tmp_path / "b"], capsys)
     assert code == 2 and "give one of them" in err
-
-
-def test_simulate_finds_the_input_from_any_folder_and_says_when_it_cannot(tmp_path, capsys, monkeypatch):
-    import shutil
-
-    views = tmp_path / "shop" / "views"
-    shutil.copytree(SAMPLES / "layered_planes", views)
-    monkeypatch.chdir(tmp_path / "shop")
-    code, _, _ = run(["optimize", "views", "-o", "solve", "--width-mm", "20"], capsys)  # a relative input
-    assert code == 0
-    elsewhere = tmp_path / "elsewhere"
-    elsewhere.mkdir()
-    monkeypatch.chdir(elsewhere)
-    code, _, err = run(["simulate", tmp_path / "shop" / "solve" / "layout.json", "-o", "sim"], capsys)
-    assert code == 0 and "warning" not in err
-    assert (elsewhere / "sim" / "epi_input_vs_output.png").is_file()  # the input was found, without --scene
-    shutil.rmtree(views)
-    code, _, err = run(["simulate", tmp_path / "shop" / "solve" / "layout.json", "-o", "sim2"], capsys)
-    assert code == 0 and "not found" in err and "--lightfield" in err
-    assert not (elsewhere / "sim2" / "epi_input_vs_output.png").exists()
-
-
-def test_the_solve_assumes_the_default_viewing_zone_unless_told(tmp_path, capsys):
-    # optimize's default is a wall print's passers-by (a zone of distances and a path) that holds the viewer
-    # `simulate --scene` simulates by default; 'inf' counts every direction alike; the layout says which, the
-    # console too, and streaming (--block-rows) solves the same way
-    from lenticad.layout import load_layout
-    from lenticad.simulation.scene import Scene
-    from lenticad.solver.optics_model import DEFAULT_VIEWING_ZONE_MM, DEFAULT_ZONE_PATH_MM
-
-    (near, far), (a, b) = DEFAULT_VIEWING_ZONE_MM, DEFAULT_ZONE_PATH_MM
-    scene = Scene()
-    assert near <= scene.viewer_distance_mm <= far and a <= scene.path_mm[0] < scene.path_mm[1] <= b
-    layouts = {}
-    for name, extra in (("default", []), ("every", ["--viewer-distance-mm", "inf"]), ("stream", ["--block-rows", "8"])):
-        code, _, err = run(
-            ["optimize", SAMPLES / "layered_planes", "-o", tmp_path / name, "--width-mm", "30", *extra], capsys
-        )
-        assert code == 0, err
-        layouts[name] = load_layout(tmp_path / name / "layout.json")
-        if name == "default":
-            assert f"viewer {near:g}..{far:g} mm away, {a:g}..{b:g} mm" in err
-        if name == "every":
-            assert "every direction alike" in err
-    want = {"distance_mm": near, "path_mm": [a, b], "zone_mm": [near, far]}
-    assert layouts["default"].viewing == want and layouts["stream"].viewing == want
-    assert layouts["every"].viewing == {"every_direction": True}
-    assert np.array_equal(layouts["default"].widths, layouts["stream"].widths)
-    assert layouts["default"].error == pytest.approx(layouts["stream"].error, rel=1e-12)
-    assert layouts["default"].error != pytest.approx(layouts["every"].error, rel=1e-6)  # a different weighting
 
 
 def test_importing_the_package_or_the_cli_loads_no_heavy_library():
