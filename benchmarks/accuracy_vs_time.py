@@ -74,9 +74,9 @@ def timed(fn, repeat: int = 1):
 
 
 def simulation_rows(layout, profile, grid, quick: bool) -> tuple[list[Row], str]:
+    from lenticad.optics import landing
     from lenticad.simulation.scene import EFFECTS, Scene, validate_scene
     from lenticad.simulation.simulator import metrics, simulate_views
-    from lenticad.optics import landing
     from lenticad.solver.lenses import lens_designs
 
     designs = lens_designs(layout, profile)
