@@ -178,7 +178,7 @@ def _grown(a, n, size):  # pragma: no cover - compiled
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _edge_candidates(U, order, xs_sorted, pa, pb, eps, ts, ids):  # pragma: no cover - compiled
     """The plane's points near the edge ``pa`` -> ``pb`` (strictly between its ends, within 8 ``eps``) as their
     parameters along it into ``ts`` and indices into ``ids`` (grown where full): returns (ts, ids, count)."""
@@ -207,7 +207,7 @@ def _edge_candidates(U, order, xs_sorted, pa, pb, eps, ts, ids):  # pragma: no c
     return ts, ids, k
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _points_on_edge(U, pa, pb, ts, ids, k, eps):  # pragma: no cover - compiled
     """Which of the ``k`` candidates (:func:`_edge_candidates`) lie on the edge ``pa`` -> ``pb``: within ``eps``
     of the piece of the edge (between the points already on it) where each falls, so that points on a gently

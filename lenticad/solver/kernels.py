@@ -158,7 +158,7 @@ def _dp_with_steps(obj, lt, rt, widths, dp_mask, n, best, bk, back, top, tol):  
     return _backtrack_steps(best, bk, rt, widths, n, back, tol)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _step_minima(best, rt, widths, e, n, top, tol):  # pragma: no cover - compiled
     """:func:`_dp_with_steps`' ``top[e]``: what a step after an element ending at ``e`` costs at best, over the
     widths up to each ``k`` (their crossing right cost: the next element is wider) and from each ``k`` up (their
@@ -184,7 +184,7 @@ def _step_minima(best, rt, widths, e, n, top, tol):  # pragma: no cover - compil
         top[e, 3 * K + k2] = i1
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _backtrack_steps(best, bk, rt, widths, n, back, tol):  # pragma: no cover - compiled
     """:func:`_dp_with_steps`' end: the cheapest last element (with its right step cost at the print's edge) and
     the width indices right to left into ``back`` (``-1`` after the last); returns the total (inf: untileable)."""
@@ -352,7 +352,7 @@ def _choose_lenses(
     return m
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _plain_dp(obj, widths, dp_mask, n, cost, choice, back, tol):  # pragma: no cover - compiled
     """Paper Algorithm 1 over the objective ``obj`` (K, n): the minimum total (inf: untileable), and the chosen
     width indices right to left into ``back`` (n,) with ``-1`` after the last; ``cost``, ``choice`` (n+1,)
@@ -387,7 +387,7 @@ def _plain_dp(obj, widths, dp_mask, n, cost, choice, back, tol):  # pragma: no c
     return cost[n]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _regular_error(exact_r, lrow, rrow, steps, widths, k, one_k, noise_floor):  # pragma: no cover - compiled
     """The error of the regular lenticular of width index ``k`` from the left edge (bare pixels after its last
     lens) from the scanline's table ``exact_r`` (K, n) and, with ``steps``, its step costs ``lrow`` / ``rrow``."""
@@ -767,7 +767,7 @@ def _block_targets_share(
         )
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _finish_scanline(
     obj,
     exact_r,

@@ -486,7 +486,7 @@ def box_qp(Hinv, h0, w, pstar, p, work, bound, warm):  # pragma: no cover - comp
         warm[j] = 0.0
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _start_bounds(pstar, p, state, warm, w):  # pragma: no cover - compiled
     """:func:`box_qp`'s start: the bound set ``warm`` where it holds one, else ``pstar`` clipped into the box
     (NaN at 0), into ``p`` (w,) and ``state`` (w,: -1 at 0, +1 at 1, 0 free)."""
@@ -506,7 +506,7 @@ def _start_bounds(pstar, p, state, warm, w):  # pragma: no cover - compiled
             state[j] = 0.0
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _held_minimiser(Hinv, h0, w, pstar, state, bound, nb, L, rhs, lam, z):  # pragma: no cover - compiled
     """The minimiser ``z`` (w,) with the ``nb`` variables ``bound[:nb]`` held at their bounds, and their
     multipliers ``lam`` (nb,): ``H⁻¹[B, B] lam = v - pstar[B]`` by Cholesky (``L``, ``rhs`` scratch)."""
@@ -542,7 +542,7 @@ def _held_minimiser(Hinv, h0, w, pstar, state, bound, nb, L, rhs, lam, z):  # pr
         z[ja] = 0.0 if state[ja] < 0.0 else 1.0
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _step_to_first_bound(p, z, state, w):  # pragma: no cover - compiled
     """Step the free variables of ``p`` towards ``z`` up to the first bound one crosses and hold that one there
     (``state``); returns False, changing nothing, when ``z`` is inside the box."""
@@ -573,7 +573,7 @@ def _step_to_first_bound(p, z, state, w):  # pragma: no cover - compiled
     return True
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline="always")
 def _most_wrong_multiplier(lam, bound, state, nb):  # pragma: no cover - compiled
     """Index into ``bound`` of the held variable whose multiplier has the most wrong sign (at 0 it must be
     >= 0, at 1 <= 0; beyond a relative 1e-12), or -1 at the KKT point."""
@@ -767,7 +767,7 @@ def optics_error_table(
             )
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True, fastmath={"contract"}, inline="always")
 def _sample_energy_prefix(xc, peu):  # pragma: no cover - compiled
     """``peu`` (U, n+1) receives the energy prefix of each angular sample's row of ``xc`` (C, U, n), summed over
     channels (``peu[:, 0]`` stays as it is: zero)."""
@@ -786,7 +786,7 @@ def _sample_energy_prefix(xc, peu):  # pragma: no cover - compiled
             pu_row[col + 1] = run
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True, fastmath={"contract"}, inline="always")
 def _block_spread(viewer, vwt, peu, pe, blk, s0, nb, w):  # pragma: no cover - compiled
     """Start a block of lenses of width ``w`` at ``s0 .. s0+nb-1``: the viewer's weights ``blk.wtu`` and
     ``blk.live`` (with a viewer), the energy term of the spatial spread into ``acc[SPAT]`` and the other sums
@@ -823,7 +823,7 @@ def _block_spread(viewer, vwt, peu, pe, blk, s0, nb, w):  # pragma: no cover - c
             a[t] = 0.0
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True, fastmath={"contract"}, inline="always")
 def _block_residuals(puc, rc, tt, k, w, s0, nb, viewer, blk, warm):  # pragma: no cover - compiled
     """One channel of a block: the column means ``X`` of the lenses from the channel's column prefix ``puc``
     (U, n+1) and centring value ``rc`` (their spread taken from ``acc[SPAT]``), the pixels ``P = A X`` (the
@@ -896,7 +896,7 @@ def _block_residuals(puc, rc, tt, k, w, s0, nb, viewer, blk, warm):  # pragma: n
                 ang[t] += ru[t] * ru[t]
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True, fastmath={"contract"}, inline="always")
 def _block_step_costs(tt, k, nb, tl, tr, blk, ends):  # pragma: no cover - compiled
     """One channel's step costs of a block (after :func:`_block_residuals`): what each lens's squared residual
     grows by beside a deeper neighbour (``acc[DLB]``, ``acc[DRB]``: its spill and crossing losses) and a
@@ -950,7 +950,7 @@ def _block_step_costs(tt, k, nb, tl, tr, blk, ends):  # pragma: no cover - compi
     ends[1] = dre
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True, fastmath={"contract"}, inline="always")
 def _write_block(
     out, wout, lout, rout, k, K, w, U, s0, nb, tl, tr, blk, ends, steps, weighted, spatial_weight
 ):  # pragma: no cover - compiled
