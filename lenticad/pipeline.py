@@ -95,9 +95,9 @@ def prepare(
     Problem
         ``grid`` (U, rows, columns, C) float64, ``widths`` and ``sampling``.
     """
-    cands = tuple(sorted(set(int(w) for w in (widths if widths is not None else profile.candidate_widths_px))))
-    if not cands or min(cands) < 1:
-        raise ParameterError(f"`widths`: expected whole pixel widths >= 1, got {list(cands)}")
+    from .solver.distribution import check_widths
+
+    cands = check_widths(widths if widths is not None else profile.candidate_widths_px)
     if max(cands) < 2:  # width 1 is the bare pixel: no lens would be printed at all
         raise ParameterError(
             f"`widths`: expected at least one lens width of 2 pixels or more (1 is a bare pixel, no "

@@ -348,8 +348,6 @@ def optimize_streaming(
 
 def _stream_plan(views: LazyViews, profile: PrintProfile, opts: SolveOptions, run: StreamRun) -> _Plan:
     """The print's sampling, the widths, the optics tables and the block size: everything before a block is read."""
-    if int(opts.window) != opts.window or opts.window < 0:
-        raise ParameterError(f"`window`: expected a whole number >= 0, got {opts.window}")
     cands = check_widths(opts.widths if opts.widths is not None else profile.candidate_widths_px)
 
     class _Shape:  # print_size only needs width and height

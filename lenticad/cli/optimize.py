@@ -100,8 +100,6 @@ def _optimize(lightfield, profile, options, reading: dict, while_compiling=None)
     returns (layout, display grid)."""
     from .. import load_lightfield, load_profile, optimize
 
-    if options.window < 0:
-        raise ParameterError(f"--window: expected a whole number >= 0, got {options.window}")
     prof = load_profile(profile)
     lf = load_lightfield(lightfield, **reading)
     t0 = time.perf_counter()
@@ -224,8 +222,6 @@ def optimize_cmd(
         check_streamable(options)  # before anything is started: the library's own refusal
         if grid is not None:
             raise ParameterError("--block-rows: streaming reads a folder of views or a .npy file, not a --grid image")
-        if window < 0:
-            raise ParameterError(f"--window: expected a whole number >= 0, got {window}")
         work_dir = work or out.with_name(out.name + ".blocks")
         import warnings
 

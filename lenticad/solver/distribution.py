@@ -143,6 +143,17 @@ def check_weight(weight: float | None) -> float | None:
     return w
 
 
+def check_window(window) -> int:
+    """The multi-scanline window half-width as an int, or :class:`ParameterError` naming ``window``."""
+    try:
+        ok = int(window) == window and window >= 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ParameterError(f"`window`: expected a whole number >= 0, got {window}")
+    return int(window)
+
+
 def check_error_model(error_model: str, transfer) -> str:
     """Validate the ``error_model`` keyword (and that ``transfer`` goes with the optics model)."""
     if error_model not in ERROR_MODELS:
@@ -380,9 +391,7 @@ class DistributeOptions:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "weight", check_weight(self.weight))
-        if int(self.window) != self.window or self.window < 0:
-            raise ParameterError(f"`window`: expected a whole number >= 0, got {self.window}")
-        object.__setattr__(self, "window", int(self.window))
+        object.__setattr__(self, "window", check_window(self.window))
         check_error_model(self.error_model, self.transfer)
         if self.block_rows < 1:
             raise ParameterError(f"`block_rows`: expected >= 1, got {self.block_rows}")

@@ -29,7 +29,7 @@ def _whole_width(value, field: str) -> int:
 class SolveOptions:
     """What a solve is for: candidate widths, weighting, print size, error model, lenses and viewer.
 
-    Validated when made: a bad weight, error model, viewer or ``regular_px`` raises a one-line
+    Validated when made: a bad weight, window, error model, viewer or ``regular_px`` raises a one-line
     :class:`~lenticad.exceptions.ParameterError` naming the field. ``weight`` reads back as a float (or None),
     ``regular_px`` as an int (or None).
     """
@@ -54,12 +54,13 @@ class SolveOptions:
     def __post_init__(self) -> None:
         # the solver's own checks, one place each: the weight and error model as distribute checks them, the
         # viewer as the optics model does
-        from .distribution import check_error_model, check_weight
+        from .distribution import check_error_model, check_weight, check_window
         from .optics_model import check_viewer_model
 
         if self.widths is not None:
             object.__setattr__(self, "widths", tuple(self.widths))
         object.__setattr__(self, "weight", check_weight(self.weight))
+        object.__setattr__(self, "window", check_window(self.window))
         check_error_model(self.error_model, None)
         distance = self.viewer_distance_mm if self.viewing_zone_mm is None else self.viewing_zone_mm
         check_viewer_model(self.error_model, distance, self.viewer_path_mm)

@@ -47,3 +47,16 @@ def test_optimize_refuses_an_unknown_keyword_before_any_work():
 
     with pytest.raises(ParameterError, match="unknown option"):
         optimize(None, None, windows=2)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("window", [-1, 1.5, "two"])
+def test_the_window_is_checked_once_for_every_entry_point(window):
+    # one check (distribution.check_window) behind SolveOptions (optimize, optimize_streaming, the CLI) and
+    # DistributeOptions (distribute): the same message, naming the field
+    from lenticad.solver.distribution import DistributeOptions, check_window
+    from lenticad.solver.options import SolveOptions
+
+    for make in (check_window, lambda w: SolveOptions(window=w), lambda w: DistributeOptions(window=w)):
+        with pytest.raises(ParameterError, match=r"^`window`: expected a whole number >= 0"):
+            make(window)
+    assert SolveOptions(window=2.0).window == 2 and isinstance(SolveOptions(window=2.0).window, int)
