@@ -120,8 +120,10 @@ def test_every_module_has_a_test_file_of_its_own():
         own = OWN_TESTS.get(rel.as_posix())
         if own is not None:
             text = (TESTS / own).read_text(encoding="utf-8") if (TESTS / own).is_file() else ""
-            if path.stem not in text:  # the file names what it tests (a module, or the command it runs)
-                missing.append(f"{rel}: {own} is missing or never names {path.stem}")
+            dotted = ".".join(("lenticad", *rel.with_suffix("").parts))
+            # the file imports the module, or (a command's module) runs the command by name
+            if dotted not in text and not (rel.parts[0] == "cli" and f'"{path.stem}"' in text):
+                missing.append(f"{rel}: {own} is missing, or neither imports {dotted} nor runs its command")
         elif not list(folder.glob(f"test_{path.stem}*.py")):
             missing.append(f"{rel}: no tests/{rel.parent / ('test_' + path.stem)}*.py")
     assert not missing, "modules without a test file of their own:\n" + "\n".join(missing)
