@@ -1,18 +1,18 @@
-"""A candidate change for issue 22, measured before adoption: the default zone's viewers past a lens's field of view.
+"""Issue 22's change to the optics solve's viewer weights, measured: the default zone's viewers past a lens's field.
 
     python benchmarks/bench_past_field_viewers.py            # writes its section of benchmarks/RESULTS.md
     python benchmarks/bench_past_field_viewers.py --no-write
 
 The optics solve weights every angular sample of a lens by how much of the viewer's path sees it
-(``solver.optics_model.sample_weight``); viewers past the lens's field of view are counted on its edge samples.
-In the default zone (400-2000 mm away on -300..300 mm) most of the near viewers are past the field of the
-print's outer lenses, although what they see there is a neighbour's pixel, not the edge sample. This benchmark
-solves each sample 100 mm wide for the default zone (no crossing charge: an opaque image plane) three ways: as
-shipped, with the past-field viewers left out (``view_weight_table`` replaced for the solve only), and with them
-wrapped onto the sample the periodic model says they see; and judges each, beside the pinhole-optimised print and
-the best regular lenticular, under the physical trace through the printed surface with the opaque colour image
-plane, seen by the default scene's 600 mm viewer on -120..120 mm (9 views), as ``bench_zone_breadth.py`` does.
-Nothing in the library changes; the section says what adopting the change would give.
+(``solver.optics_model.sample_weight``). In the default zone (400-2000 mm away on -300..300 mm) most of the near
+viewers are past the field of the print's outer lenses; what they see there is a neighbour's pixel, not the
+lens's edge sample. Since 2026-12-21 they count on no sample (the default); until then they counted on the edge
+samples. This benchmark solves each sample 100 mm wide for the default zone (no crossing charge: an opaque image
+plane) three ways: the default, with the past-field viewers on the edge samples (the rule before; the weight
+table replaced for the solve only), and with them wrapped onto the sample the periodic model says they see; and
+judges each, beside the pinhole-optimised print and the best regular lenticular, under the physical trace through
+the printed surface with the opaque colour image plane, seen by the default scene's 600 mm viewer on
+-120..120 mm (9 views), as ``bench_zone_breadth.py`` does.
 """
 
 from __future__ import annotations
@@ -39,9 +39,9 @@ from lenticad.simulation.simulator import metrics, reference_views, simulate_vie
 from lenticad.solver.lenses import lens_designs  # noqa: E402
 
 
-def _weights(view, U: int, columns: int, shifts: tuple[int, ...]) -> np.ndarray:
-    """``view_weight_table``'s layout, each sample seen over its own angles shifted by ``shifts`` fields (0 alone:
-    the past-field viewers left out; -3..3: wrapped onto the periodic sample), no edge clamp."""
+def _weights(view, U: int, columns: int, shifts: tuple[int, ...], edge: bool = False) -> np.ndarray:
+    """``view_weight_table``'s layout, each sample seen over its own angles shifted by ``shifts`` fields (-3..3:
+    wrapped onto the periodic sample); ``edge``: the edge samples also take the viewers past the field."""
     H = 2 * columns + 1
     out = np.zeros(U * H)
     d, a, b, F = view[1], view[2], view[3], view[6]
@@ -50,6 +50,10 @@ def _weights(view, U: int, columns: int, shifts: tuple[int, ...]) -> np.ndarray:
         for m in shifts:
             lo = -F / 2 + u * F / U + m * F
             hi = lo + F / U
+            if edge and u == 0:
+                lo = -89.98
+            if edge and u == U - 1:
+                hi = 89.98
             if lo <= -89.99 or hi >= 89.99:
                 continue
             x_lo, x_hi = x + d * math.tan(math.radians(lo)), x + d * math.tan(math.radians(hi))
@@ -59,8 +63,8 @@ def _weights(view, U: int, columns: int, shifts: tuple[int, ...]) -> np.ndarray:
 
 
 VARIANTS = {
-    "as shipped (past-field viewers on the edge samples)": None,
-    "past-field viewers left out": (0,),
+    "the default (past-field viewers on no sample)": None,
+    "past-field viewers on the edge samples (until 2026-12-21)": "edge",
     "past-field viewers wrapped to the periodic sample": (-3, -2, -1, 0, 1, 2, 3),
 }
 
@@ -77,7 +81,9 @@ def main() -> None:
         lf = load_lightfield(ROOT / "samples" / sample)
         cells = []
         for shifts in VARIANTS.values():
-            if shifts is not None:
+            if shifts == "edge":
+                optics_model.view_weight_table = lambda v, U, n: _weights(v, U, n, (0,), edge=True)
+            elif shifts is not None:
                 optics_model.view_weight_table = lambda v, U, n, s=shifts: _weights(v, U, n, s)
             try:
                 layout, grid = optimize(lf, profile, crossing=False, width_mm=100.0, progress=False)

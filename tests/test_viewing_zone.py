@@ -4,6 +4,7 @@ recorded in layout.json and said in report.md."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -28,10 +29,18 @@ def test_zone_weights_are_the_mean_of_its_distances():
         for d in zone.distances_mm()
     ]
     np.testing.assert_allclose(zone.weight_table(15), np.mean(singles, axis=0), rtol=1e-12)
-    # each lens's weights still sum to U, as for one viewer (the DP's error stays on the same scale)
+    # a lens's weights sum to U times the share of the zone's viewers inside its field (those past it see a
+    # neighbour, not this lens): the near distances' ends of the path are past the centre lens's 30 deg field
     table = zone.weight_table(15).reshape(15, 2 * 60 + 1)
     centre = 60  # a lens at the print's centre
-    assert table[:, centre].sum() == pytest.approx(15.0, rel=1e-9)
+    half = [d * math.tan(math.radians(profile.fov_deg / 2)) for d in zone.distances_mm()]
+    inside = np.mean([min(200.0, h) / 200.0 for h in half])
+    assert 0.5 < inside < 1.0
+    assert table[:, centre].sum() == pytest.approx(15.0 * inside, rel=1e-9)
+    # a viewer who sees every lens from past its field: no lens is seen, a clear error rather than a solve
+    # that every layout ties
+    with pytest.raises(ParameterError, match="outside its 30 deg field"):
+        Viewing(300.0, (900.0, 1000.0), 60, profile.pixel_pitch_mm, profile.fov_deg).weight_table(15)
     with pytest.raises(ParameterError, match="`viewing_zone_mm`"):
         viewing_for(s, profile, 600.0, None, zone_mm=(400.0, 2000.0))
     with pytest.raises(ParameterError, match="`viewing_zone_mm`"):

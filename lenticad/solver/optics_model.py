@@ -65,7 +65,7 @@ class Viewing:
 
     Without it every direction in a lens's field counts alike (the light reaching a neighbour at the
     field's edges included); with it, every angular sample of a lens counts by how much of the path
-    sees the lens in that direction (viewers past the field of view count on the edge samples): its
+    sees the lens in that direction (viewers past the field of view count on none: they see a neighbour): its
     spatial spread, its angular residual and the backlight a width step shows there alike, so what
     nobody looks at costs nothing. The pixels stay the lens's own bounded solve (they do not depend on
     where the lens sits); the DP cost is the weighted error of exactly those pixels.
@@ -112,7 +112,17 @@ class Viewing:
             view = self.as_array()
             view[1] = d
             tables.append(view_weight_table(view, int(angular_samples), int(self.columns)))
-        return tables[0] if len(tables) == 1 else np.mean(tables, axis=0)
+        table = tables[0] if len(tables) == 1 else np.mean(tables, axis=0)
+        if not np.any(table > 0.0):
+            from ..exceptions import ParameterError
+
+            where = f"{self.distance_mm:g}" + ("" if self.far_mm is None else f"-{self.far_mm:g}")
+            raise ParameterError(
+                f"viewer: from {where} mm away on {self.path_mm[0]:g}..{self.path_mm[1]:g} mm every lens is seen "
+                f"from outside its {self.fov_deg:g} deg field of view, so no lens's own pixels are seen; give a "
+                "viewer in front of the print (`--viewer-distance-mm`, `--viewer-path-mm`)"
+            )
+        return table
 
     def as_array(self) -> np.ndarray:
         """The viewing weights as a float64 array for the kernels."""
@@ -238,8 +248,10 @@ def layout_viewing(layout, profile) -> Viewing | None:
 @numba.njit(cache=True, nogil=True)
 def sample_weight(view, U, u, x_mm):  # pragma: no cover - compiled
     """How much angular sample ``u`` of a lens centred at ``x_mm`` is looked at along the viewer's path,
-    relative to even viewing of all ``U`` samples (1); the edge samples also take the viewers past the
-    field. ``view`` as :meth:`Viewing.as_array` (weight 1 when ``view[0] == 0``)."""
+    relative to even viewing of all ``U`` samples (1). A viewer past the lens's field counts on no sample:
+    what they see there is a neighbour's pixel, not this lens's edge sample (the weights of a lens sum to
+    less than ``U`` when part of the path is past its field). ``view`` as :meth:`Viewing.as_array` (weight 1
+    when ``view[0] == 0``)."""
     if view[0] == 0.0:
         return 1.0
     d = view[1]
@@ -248,10 +260,6 @@ def sample_weight(view, U, u, x_mm):  # pragma: no cover - compiled
     F = view[6]
     lo = -F / 2 + u * F / U
     hi = lo + F / U
-    if u == 0:
-        lo = -89.99
-    if u == U - 1:
-        hi = 89.99
     x_lo = x_mm + d * math.tan(math.radians(lo))
     x_hi = x_mm + d * math.tan(math.radians(hi))
     if b > a:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -229,12 +230,12 @@ def spill_transfer(U: int, w: int, rng):
 
 def viewer_weights_reference(view, U: int, start: int, w: int) -> np.ndarray:
     """Independent of the solver: the share of a viewer's path (``view`` a Viewing) that sees the lens over
-    columns [start, start+w) in each angular sample (edge samples take the viewers past the field), times U."""
+    columns [start, start+w) in each angular sample (viewers past the field count on none), times U."""
     x_lens = -view.columns * view.pitch_mm / 2 + (start + w / 2) * view.pitch_mm
     xv = np.linspace(*view.path_mm, 200001)  # the path, densely
     theta = np.degrees(np.arctan2(xv - x_lens, view.distance_mm))
-    u = np.clip(np.floor((theta + view.fov_deg / 2) / view.fov_deg * U), 0, U - 1).astype(int)
-    return U * np.bincount(u, minlength=U) / len(xv)
+    u = np.floor((theta + view.fov_deg / 2) / view.fov_deg * U).astype(int)
+    return U * np.bincount(u[(u >= 0) & (u < U)], minlength=U) / len(xv)
 
 
 def tiling_error_with_steps(epi, combo, transfer, view=None) -> float:
@@ -303,8 +304,12 @@ def test_viewer_weights_cover_the_path_and_switch_off_unseen_steps():
 
     U = 9
     view = Viewing(600.0, (-120.0, 120.0), 200, 0.5, 30.0).as_array()
-    for x in (-50.0, 0.0, 37.0, 50.0):  # every viewer position is seen in exactly one sample (edges take the rest)
-        assert sum(sample_weight(view, U, u, x) for u in range(U)) == pytest.approx(U, rel=1e-12)
+    half_mm = 600.0 * math.tan(math.radians(15.0))  # the path seen inside a lens's field: x +- half_mm
+    for x in (-50.0, 0.0, 37.0, 50.0):  # a viewer inside the field counts on one sample, one past it on none
+        inside = min(120.0, x + half_mm) - max(-120.0, x - half_mm)
+        assert sum(sample_weight(view, U, u, x) for u in range(U)) == pytest.approx(U * inside / 240.0, rel=1e-12)
+    assert sum(sample_weight(view, U, u, 0.0) for u in range(U)) == pytest.approx(U, rel=1e-12)
+    assert all(sample_weight(view, U, u, 300.0) == 0.0 for u in range(U))  # the whole path past the field
     assert sample_weight(np.zeros(7), U, 0, 0.0) == 1.0
     # a viewer far away straight ahead sees every lens at its middle samples only: nobody sees a width
     # step's backlight (U even: the spill lands in the edge samples), so charging steps changes nothing
