@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .colour_printer import ColourPrinter, parse_colour_section
 from .exceptions import ProfileError
 
 SCHEMA_VERSION = 1
@@ -58,7 +59,9 @@ _SCHEMA: dict[str, dict[str, tuple[type, bool]]] = {
         "max_strip_height_mm": (float, True),
     },
 }
-_TOP_LEVEL = {"schema_version", "name", "description", *_SCHEMA}
+#: optional sections, each parsed by its own module: ``[colour]`` (a colour printer, :mod:`lenticad.colour_printer`)
+_OPTIONAL_SECTIONS = {"colour"}
+_TOP_LEVEL = {"schema_version", "name", "description", *_SCHEMA, *_OPTIONAL_SECTIONS}
 
 
 @dataclass(frozen=True)
@@ -93,6 +96,9 @@ class PrintProfile:
         Clear floor, clear frame, black wall between scanlines, clear skin over a bare pixel (mm).
     max_strip_height_mm : float
         The longest strip (y, mm) one file holds ``[tiling]``.
+    colour : ColourPrinter or None
+        A colour printer's resins and lighting ``[colour]`` (:mod:`lenticad.colour_printer`); None for a
+        two-material printer.
     """
 
     name: str
@@ -124,6 +130,7 @@ class PrintProfile:
     surface_smoothing_mm: float = 0.042
     surface_roughness_rms_mm: float = 0.0
     layer_time_s: float | None = None
+    colour: ColourPrinter | None = None
 
     @property
     def lens_widths_px(self) -> tuple[int, ...]:
@@ -143,6 +150,10 @@ class PrintProfile:
         d = asdict(self)
         d["tray_mm"] = list(self.tray_mm)
         d["lens_widths_mm"] = list(self.lens_widths_mm)
+        if self.colour is None:  # a two-material profile's dictionary is what it was before [colour] existed
+            del d["colour"]
+        else:
+            d["colour"] = self.colour.to_dict()
         return d
 
     @classmethod
@@ -152,6 +163,7 @@ class PrintProfile:
             d = dict(d)
             d["tray_mm"] = tuple(d["tray_mm"])
             d["lens_widths_mm"] = tuple(d["lens_widths_mm"])
+            colour = d.pop("colour", None)
             profile = cls(**d)
         except (TypeError, KeyError) as exc:
             raise ProfileError(f"embedded print profile is invalid: {exc}") from None
@@ -167,8 +179,10 @@ class PrintProfile:
             for key in keys:
                 value = getattr(profile, flat.get(key, key))
                 data[section][key] = list(value) if isinstance(value, tuple) else value
+        if colour is not None:
+            data["colour"] = colour
         checked = parse_profile(data, f"embedded print profile {profile.name!r}")
-        return cls(**{**asdict(checked), "source": profile.source})
+        return replace(checked, source=profile.source)
 
 
 def _builtin_dir() -> Path | None:
@@ -365,6 +379,7 @@ def _profile_of(data: dict[str, Any], values: dict[str, Any], checked: list[floa
         surface_smoothing_mm=values.get("surface_smoothing_mm", values["voxel_xy_mm"]),
         surface_roughness_rms_mm=values.get("surface_roughness_rms_mm", 0.0),
         layer_time_s=values.get("layer_time_s"),
+        colour=None if "colour" not in data else parse_colour_section(data["colour"], values["layer_mm"], source),
     )
 
 

@@ -12,7 +12,7 @@ PACKAGE = Path(lenticad.__file__).parent
 #: The layers of README's Architecture section, bottom first: a module imports from its own layer or below.
 LAYERS = [
     {"exceptions", "interrupts", "heartbeat", "kernel_cache", "kinds", "color", "metrics", "optics"},
-    {"lightfield", "profiles", "executors"},
+    {"lightfield", "profiles", "colour_printer", "executors"},
     {"layout", "output", "run_record", "summary"},
     {"solver"},
     {"fabricate"},

@@ -37,9 +37,13 @@ def _find_source(source: str, layout_path: Path) -> Path | None:
 
 def _profile_for(layout, profile: str | None):
     from ..profiles import PrintProfile, load_profile
+    from .ui import note_colour_profile
 
     if profile is not None:
-        return load_profile(profile)
-    if layout.profile:
-        return PrintProfile.from_dict(layout.profile)
-    return load_profile()
+        prof = load_profile(profile)
+    elif layout.profile:
+        prof = PrintProfile.from_dict(layout.profile)
+    else:
+        prof = load_profile()
+    note_colour_profile(prof)
+    return prof

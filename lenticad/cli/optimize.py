@@ -60,6 +60,7 @@ from .ui import (
     _v,
     console,
     for_user,
+    note_colour_profile,
 )
 
 #: The flags of ``optimize``/``run`` that become :class:`~lenticad.solver.options.SolveOptions` fields, as named there
@@ -101,6 +102,7 @@ def _optimize(lightfield, profile, options, reading: dict, while_compiling=None)
     from .. import load_lightfield, load_profile, optimize
 
     prof = load_profile(profile)
+    note_colour_profile(prof)
     lf = load_lightfield(lightfield, **reading)
     t0 = time.perf_counter()
     with _stages() as stage:

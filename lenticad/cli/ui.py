@@ -121,6 +121,16 @@ def for_user(message) -> str:
     return with_flags(str(message), parameter_flags(COMMAND))
 
 
+def note_colour_profile(profile) -> None:
+    """Say on stderr, once per command, that a colour printer profile still makes the gray print: its ``[colour]``
+    section is read and checked, but no command builds the opaque colour image plane yet."""
+    if getattr(profile, "colour", None) is not None:
+        console.print(
+            f"lenticad: note: profile {profile.name!r} describes a colour printer, but the colour image plane is not "
+            "built yet: this makes the gray print (black resin over a backlight) with its printer's numbers"
+        )
+
+
 def _v(x):
     """An option's plain value (choices arrive as enum members)."""
     return x.value if isinstance(x, enum.Enum) else x
