@@ -8,7 +8,9 @@ vertical_offset_mm = 0.0     # above (+) or below (-) the print centre
 views = 9                    # simulated positions along the path
 
 [print]
-appearance = "printed"       # "printed": black-resin gray over the backlight; "ideal": colour pixels
+appearance = "printed"       # "printed": black-resin gray over the backlight; "ideal": colour pixels;
+                             # "colour_resin": a colour printer's halftoned resins on an opaque white (needs a
+                             # profile with a [colour] section, e.g. polyjet_colour)
 backlight = "white"          # "white"; "colour": the colour backlight `lenticad export` writes (fitted through
                              # the print as built); "colour_per_lens": the paper's (Section 5), one colour per lens
                              # (`lenticad export --backlight per-lens`)
@@ -54,6 +56,11 @@ PER_LENS_EFFECTS = ("lenses", "fov_overflow", "voxels")
 BACKLIGHTS = ("white", "colour", "colour_per_lens")
 #: The export's ``--backlight`` of each colour backlight.
 BACKLIGHT_FIT = {"colour": "traced", "colour_per_lens": "per-lens"}
+
+
+#: What the print shows: black-resin gray over a backlight, ideal colour pixels, or a colour printer's halftoned
+#: resins on an opaque white (:mod:`lenticad.fabricate.colour_plane`); the last two are opaque image planes.
+APPEARANCES = ("printed", "ideal", "colour_resin")
 
 
 @dataclass(frozen=True)
@@ -161,8 +168,8 @@ def validate_scene(s: Scene) -> Scene:
     path = tuple(_num(src, "[viewer] path_mm", v) for v in s.path_mm)
     views = _num(src, "[viewer] views", s.views, 0, 10000, integer=True)
     vert = _num(src, "[viewer] vertical_offset_mm", s.vertical_offset_mm)
-    if s.appearance not in ("printed", "ideal"):
-        raise SceneError(f"{src}: [print] appearance must be 'printed' or 'ideal', got {s.appearance!r}")
+    if s.appearance not in APPEARANCES:
+        raise SceneError(f"{src}: [print] appearance must be one of {', '.join(APPEARANCES)}, got {s.appearance!r}")
     if s.backlight not in BACKLIGHTS:
         raise SceneError(f"{src}: [print] backlight must be one of {', '.join(BACKLIGHTS)}, got {s.backlight!r}")
     from ..fabricate.gray import GRAY_METHODS

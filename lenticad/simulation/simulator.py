@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -358,6 +358,9 @@ def _shown_values(layout: Layout, profile, scene: Scene, designs: dict, rotation
     """The layout's pixel values as the print shows them: with the ``gray`` stage, the light through each pixel's
     black (the export's own conversion) over the scene's backlight; else the pixels themselves."""
     values = layout.pixels
+    if scene.appearance == "colour_resin":  # each pixel as its halftoned voxels average (bin order, as values)
+        plane = colour_plane(layout, profile)
+        return _enc(physical_pixels(layout, plane.pixel_linear_rgb()), layout.values)
     if "gray" not in st.on:
         return values
     from ..fabricate.gray import print_thickness_mm
@@ -435,6 +438,9 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
         printed_surface=PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None,
         black_lift=scene.black_lift if printed else 0.0,
     )
+    if scene.appearance == "colour_resin":  # the opaque plane as the colour printer halftones it, voxel by voxel
+        plane = colour_plane(layout, profile)
+        settings = replace(settings, image_colour=plane.column_linear_rgb, image_pitch_mm=plane.voxel_mm)
     res = trace_views(layout, profile, scene, designs, settings, backlight=backlight)
     views = res.views_linear
     t0 = st.tick("trace", t0)
@@ -445,6 +451,22 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
     out = _enc(views, layout.values).astype(np.float32)
     info = {"rays": res.rays, "lost_fraction": res.lost_fraction, "arc_deviation_mm": res.arc_deviation_mm}
     return Simulation(out, scene.positions_mm(), decisions, st.timings_s, info)
+
+
+def colour_plane(layout: Layout, profile):
+    """The layout's image plane as ``profile``'s colour printer halftones it
+    (:func:`lenticad.fabricate.colour_plane.printed_colour_plane`, physical column order); a profile without a
+    ``[colour]`` section is refused by name."""
+    from ..exceptions import ParameterError
+    from ..fabricate.colour_plane import printed_colour_plane
+
+    if profile.colour is None or layout.sampling.channels != 3:
+        raise ParameterError(
+            f"scene appearance 'colour_resin': needs a colour layout and a colour printer profile (a [colour] "
+            f"section, e.g. polyjet_colour); profile {profile.name!r} "
+            + ("has none" if profile.colour is None else f"with a {layout.sampling.channels}-channel layout")
+        )
+    return printed_colour_plane(_lin(physical_pixels(layout, layout.pixels), layout.values), profile)
 
 
 def _scene_backlight(layout: Layout, profile, scene: Scene, designs: dict, rotation) -> np.ndarray:

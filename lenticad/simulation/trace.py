@@ -134,6 +134,12 @@ class TraceSettings:
     printed_surface : PrintedSurfaceModel, optional
         Every lens surface as the printer builds it (the ``voxels`` effect; ``exact`` and ``tolerance_mm`` then
         do not apply).
+    image_colour : ndarray (rows, m, 3), optional
+        The opaque image plane's linear colour at a finer pitch than the pixels (``image_pitch_mm`` from the print's
+        left edge; a colour printer's voxel columns, :mod:`lenticad.fabricate.colour_plane`), instead of one
+        colour per pixel; an unprinted (``printed = False``) print only.
+    image_pitch_mm : float, optional
+        The pitch of ``image_colour``'s columns.
     """
 
     rotation: Any = None
@@ -144,6 +150,8 @@ class TraceSettings:
     align: str = "lenses"
     black_lift: float = 0.0
     printed_surface: Any = None
+    image_colour: Any = None
+    image_pitch_mm: float | None = None
 
 
 def trace_views(
@@ -181,11 +189,16 @@ def trace_views(
     R = int(scene.rays_per_pixel)
     idx = tuple(settings.indices) if settings.indices else (profile.clear_refractive_index,)
     colour = None if settings.printed else to_linear(physical_pixels(layout, layout.pixels), layout.values)
+    colour_pitch = profile.pixel_pitch_mm
+    if settings.image_colour is not None and not settings.printed:
+        colour, colour_pitch = np.asarray(settings.image_colour, dtype=np.float64), float(settings.image_pitch_mm)
     positions = scene.positions_mm()
     out = np.zeros((positions.size, rows, n, C))
     pitch = profile.pixel_pitch_mm
     sample_x = geom.x_pixels + ((np.arange(n)[:, None] + (np.arange(R)[None, :] + 0.5) / R) * pitch).ravel()
-    lighting = _Lighting(idx, C, profile.black_attenuation_per_mm, geom.x_pixels, pitch, R, backlight, colour)
+    lighting = _Lighting(
+        idx, C, profile.black_attenuation_per_mm, geom.x_pixels, pitch, R, backlight, colour, colour_pitch
+    )
     lost = 0
     worst = 0.0
     for r in range(rows):
@@ -222,6 +235,7 @@ class _Lighting:
     rays: int
     backlight: np.ndarray | None
     colour: np.ndarray | None
+    colour_pitch_mm: float = 0.0  # of ``colour``'s columns: the pixel pitch, or finer (found by the landing x)
 
 
 def _row_light(cs, origin: np.ndarray, d: np.ndarray, r: int, lighting: _Lighting) -> tuple[np.ndarray, int]:
@@ -253,6 +267,11 @@ def _row_light(cs, origin: np.ndarray, d: np.ndarray, r: int, lighting: _Lightin
             value[on_back] = T[on_back] * backlight[r, bc, min(ci, backlight.shape[2] - 1)]
         if colour is not None:
             on_img = status == IMAGE
-            value[on_img] = T[on_img] * colour[r, col[on_img], min(ci, colour.shape[2] - 1)]
+            at = col[on_img]
+            if colour.shape[1] != n:  # a finer plane: the column under the landing point
+                m = colour.shape[1]
+                at = np.clip(np.floor((xe[on_img] - lighting.x_pixels) / lighting.colour_pitch_mm), 0, m - 1)
+                at = at.astype(np.int64)
+            value[on_img] = T[on_img] * colour[r, at, min(ci, colour.shape[2] - 1)]
         out[:, ci] = value.reshape(n, lighting.rays).mean(axis=1)
     return out, lost

@@ -1,0 +1,80 @@
+"""The opaque colour image plane as a colour PolyJet printer builds it: each pixel halftoned from the palette.
+
+On a colour printer (a profile with a ``[colour]`` section, :mod:`lenticad.colour_printer`) every lens pixel is a
+colour layer over an opaque white at the lens's image surface. The printer's voxel grid is global (``voxel_xy_mm``
+in x and y, from the print's left edge): voxel column ``v`` belongs to the pixel its centre lies in, so a 0.5 mm
+pixel at 600 dpi holds 11 or 12 voxel columns, and a 2.5 mm scanline 59 voxel rows. Each pixel's colour (linear
+RGB) is gamut-mapped to the palette's nearest mix (:func:`lenticad.fabricate.halftone.mix_for`) and halftoned over
+its own footprint by ordered dithering, seeded. A 1-D lens images a column of the plane over the whole scanline
+height, so what a ray landing at ``x`` sees is the mean colour of the voxel column there (the Neugebauer model,
+area averaging, of :mod:`~lenticad.fabricate.halftone`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .halftone import Palette, _dithered, dither_thresholds, mix_for
+
+
+def palette_of(colour) -> Palette:
+    """The halftone :class:`Palette` of a profile's ``[colour]`` section: its colour resins and white, each with
+    the linear RGB of a full patch as lit (:meth:`~lenticad.colour_printer.ColourPrinter.patch_linear_rgb`)."""
+    return Palette(tuple(m.name for m in colour.halftone_materials), colour.patch_linear_rgb())
+
+
+def voxel_owners(columns: int, pitch_mm: float, voxel_mm: float) -> np.ndarray:
+    """(m,) the pixel each voxel column belongs to: the one its centre lies in (the voxels whose centre is inside
+    the ``columns`` pixels of ``pitch_mm``)."""
+    m = int(np.floor(columns * pitch_mm / voxel_mm - 0.5 + 1e-9)) + 1
+    return np.minimum(((np.arange(m) + 0.5) * voxel_mm // pitch_mm).astype(np.int64), columns - 1)
+
+
+@dataclass(frozen=True)
+class ColourPlane:
+    """The halftoned image plane of a print: ``materials`` (rows·h, m) the palette index of every voxel (row
+    ``r``'s scanline is rows ``r·h .. r·h + h - 1``), ``column_linear_rgb`` (rows, m, 3) each voxel column's mean
+    colour in its scanline, ``owner`` (m,) each voxel column's pixel, ``voxel_mm`` the voxel pitch, and
+    ``out_of_gamut`` how many pixels' colours lie outside the palette's gamut (printed as the nearest mix)."""
+
+    materials: np.ndarray
+    column_linear_rgb: np.ndarray
+    owner: np.ndarray
+    voxel_mm: float
+    out_of_gamut: int
+
+    def pixel_linear_rgb(self) -> np.ndarray:
+        """(rows, n, 3) each pixel's colour as printed: the mean over its voxels."""
+        rows, n = self.column_linear_rgb.shape[0], int(self.owner.max()) + 1
+        count = np.bincount(self.owner, minlength=n).astype(np.float64)
+        out = np.zeros((rows, n, 3))
+        np.add.at(out, (slice(None), self.owner), self.column_linear_rgb)
+        return out / count[None, :, None]
+
+
+def printed_colour_plane(pixels_linear: np.ndarray, profile, seed: int = 0) -> ColourPlane:
+    """The image plane a colour printer builds for ``pixels_linear`` (rows, n, 3) in the print's physical column
+    order: each pixel gamut-mapped to a palette mix and halftoned over its voxels, each pixel's dither mask
+    shifted by its own seeded offset (drawn in row-major pixel order)."""
+    colour = profile.colour
+    if colour is None:
+        raise ValueError(f"print profile {profile.name!r} has no [colour] section: it prints no colour image plane")
+    palette = palette_of(colour)
+    rows, n, _ = pixels_linear.shape
+    weights, miss = mix_for(np.clip(pixels_linear, 0.0, 1.0), palette)
+    owner = voxel_owners(n, profile.pixel_pitch_mm, profile.voxel_xy_mm)
+    h = max(1, int(round(profile.scanline_height_mm / profile.voxel_xy_mm)))
+    shift = np.random.default_rng(seed).random((rows, n))
+    first = np.searchsorted(owner, np.arange(n))  # each pixel's first voxel column
+    width = np.bincount(owner, minlength=n)
+    materials = np.empty((rows, h, owner.size), dtype=np.int64)
+    for w in np.unique(width[width > 0]):
+        px = np.flatnonzero(width == w)  # the pixels whose footprint is w voxel columns wide
+        tau = np.mod(dither_thresholds((h, int(w)))[None, None] + shift[:, px, None, None], 1.0)
+        block = _dithered(weights[:, px], tau)  # (rows, len(px), h, w)
+        cols = first[px][:, None] + np.arange(int(w))[None, :]  # (len(px), w)
+        materials[:, :, cols] = block.transpose(0, 2, 1, 3)
+    column = palette.linear_rgb[materials].mean(axis=1)  # (rows, m, 3)
+    return ColourPlane(materials.reshape(rows * h, owner.size), column, owner, profile.voxel_xy_mm, int(miss.sum()))

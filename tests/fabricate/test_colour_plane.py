@@ -1,0 +1,63 @@
+"""The colour printer's image plane: voxel columns owned by the pixel their centre lies in, every pixel's
+halftone holding its gamut-mapped mix, its colour reproduced, out-of-gamut colours counted, seeded."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lenticad import load_profile
+from lenticad.fabricate.colour_plane import palette_of, printed_colour_plane, voxel_owners
+from lenticad.fabricate.halftone import mix_for
+
+PROFILE = load_profile("polyjet_colour")
+
+
+def test_voxel_columns_belong_to_the_pixel_their_centre_lies_in():
+    n, pitch, vox = 37, PROFILE.pixel_pitch_mm, PROFILE.voxel_xy_mm
+    owner = voxel_owners(n, pitch, vox)
+    centres = (np.arange(owner.size) + 0.5) * vox
+    assert centres[-1] < n * pitch <= centres[-1] + vox  # every voxel whose centre is inside the print, no more
+    for v, c in enumerate(centres):  # written out per voxel
+        assert owner[v] * pitch <= c < (owner[v] + 1) * pitch
+    counts = np.bincount(owner, minlength=n)
+    assert set(counts) <= {11, 12} and counts.sum() == owner.size  # 0.5 mm at 600 dpi: 11.8 voxels
+
+
+def test_every_pixel_holds_its_mix_and_shows_its_colour():
+    rng = np.random.default_rng(4)
+    palette = palette_of(PROFILE.colour)
+    weights = rng.dirichlet(np.ones(len(palette.names)), size=(3, 20))
+    target = weights @ palette.linear_rgb  # in the gamut by construction
+    plane = printed_colour_plane(target, PROFILE, seed=2)
+    assert plane.out_of_gamut == 0
+    h = plane.materials.shape[0] // 3
+    assert h == round(PROFILE.scanline_height_mm / PROFILE.voxel_xy_mm)
+    mix, _ = mix_for(target, palette)
+    for r in range(3):
+        for p in range(20):
+            vox = plane.materials[r * h : (r + 1) * h, plane.owner == p]
+            counts = np.bincount(vox.ravel(), minlength=len(palette.names))
+            # each material's voxel count is its weight times the footprint, within one voxel
+            assert np.all(np.abs(counts - mix[r, p] * vox.size) <= 1.0 + 1e-9)
+            colour = palette.linear_rgb[vox].reshape(-1, 3).mean(axis=0)
+            np.testing.assert_allclose(plane.pixel_linear_rgb()[r, p], colour, atol=1e-12)
+            bound = len(palette.names) / vox.size  # a voxel per material at most, of colours in [0, 1]
+            assert np.all(np.abs(colour - target[r, p]) <= bound)
+
+
+def test_colours_outside_the_gamut_are_counted_and_printed_as_the_nearest_mix():
+    target = np.array([[[1.0, 0.0, 0.0], [0.4, 0.4, 0.4], [0.0, 0.0, 1.0]]])  # saturated red and blue: no
+    plane = printed_colour_plane(target, PROFILE)
+    assert plane.out_of_gamut == 2
+    assert np.all(np.isfinite(plane.column_linear_rgb))
+    assert np.all((plane.column_linear_rgb >= 0) & (plane.column_linear_rgb <= 1))
+
+
+def test_the_halftone_is_reproducible_from_its_seed_and_a_gray_profile_has_none():
+    target = np.full((2, 6, 3), 0.3)
+    a, b = printed_colour_plane(target, PROFILE, seed=5), printed_colour_plane(target, PROFILE, seed=5)
+    assert np.array_equal(a.materials, b.materials)
+    assert not np.array_equal(a.materials, printed_colour_plane(target, PROFILE, seed=6).materials)
+    with pytest.raises(ValueError, match=r"no \[colour\] section"):
+        printed_colour_plane(target, load_profile("objet500_connex"))
