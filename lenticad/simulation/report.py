@@ -310,6 +310,12 @@ def _metrics_lines(metrics_all: dict) -> list[str]:
         for w, m in metrics_all["regular_by_width"].items():
             star = " (best)" if int(w) == metrics_all["regular_width"] else ""
             lines.append(f"| {w}{star} | {_mean(m['psnr_db']):.2f} | {np.mean(m['ssim']):.4f} |")
+    if "delta_e2000" in metrics_all.get("adaptive", {}):
+        lines += ["", "## Colour difference (mean CIEDE2000, lower is better)", "", "| print | mean CIEDE2000 |"]
+        lines.append("|---|---:|")
+        for key, m in (("adaptive", metrics_all["adaptive"]), *metrics_all.get("regular_by_width", {}).items()):
+            name = key if key == "adaptive" else f"regular {key} px"
+            lines.append(f"| {name} | {np.mean(m['delta_e2000']):.2f} |")
     return lines
 
 
@@ -330,7 +336,7 @@ def regular_scene_metrics_under(
     from ..solver.landing import profile_transfer
     from ..solver.lenses import lens_designs
     from .scene import for_layout
-    from .simulator import metrics, needs_designs, simulate_views
+    from .simulator import colour_metric_encoding, metrics, needs_designs, simulate_views
 
     scene = for_layout(scene, layout)  # the lenses the layout was solved for, unless the scene names others
     widths = sorted(layout.regular_error)
@@ -358,7 +364,7 @@ def regular_scene_metrics_under(
         reg_designs = lens_designs(reg, profile, model=scene.model, image_surface=scene.image_surface) if need else {}
         for name, decisions in decision_sets.items():
             reg_sim = simulate_views(reg, profile, scene, reg_designs, decisions=[dict(d) for d in decisions])
-            out[name][str(w)] = metrics(reg_sim.views, ref)
+            out[name][str(w)] = metrics(reg_sim.views, ref, colour_metric_encoding(scene, reg))
         if progress:
             progress()
     return out
@@ -376,7 +382,14 @@ def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None
 
     scene = for_layout(scene, layout)
     from ..solver.lenses import lens_designs
-    from .simulator import choose_effects, metrics, needs_designs, reference_views, simulate_views
+    from .simulator import (
+        choose_effects,
+        colour_metric_encoding,
+        metrics,
+        needs_designs,
+        reference_views,
+        simulate_views,
+    )
 
     t_start = time.perf_counter()
     stages: dict[str, tuple[bool, float]] = {}
@@ -399,7 +412,7 @@ def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None
         # (which approximates the colours) against the colour one
         gray = any(d["effect"] == "gray" and d["on"] for d in sim.decisions) and scene.backlight == "white"
         ref = reference_views(grid, layout, profile, scene, gray)
-        metrics_all["adaptive"] = metrics(sim.views, ref)
+        metrics_all["adaptive"] = metrics(sim.views, ref, colour_metric_encoding(scene, layout))
         metrics_all["error_model"] = layout.error_model
         stages["reference and metrics"] = (True, time.perf_counter() - t0)
         t0 = time.perf_counter()

@@ -534,14 +534,29 @@ def ssim(a: np.ndarray, b: np.ndarray, peak: float = 1.0) -> float:
     return float(np.mean(vals))
 
 
-def metrics(views: np.ndarray, ref: np.ndarray) -> dict[str, list[float]]:
+def metrics(views: np.ndarray, ref: np.ndarray, colour_encoding: str | None = None) -> dict[str, list[float]]:
     """Per view PSNR (dB, None where identical) and SSIM of ``views`` against ``ref`` (both (V, H, W, C),
-    clipped to [0, 1])."""
+    clipped to [0, 1]); with ``colour_encoding`` (the views' encoding) and colour views also each view's mean
+    CIEDE2000 colour difference (``delta_e2000``; scikit-image's ``deltaE_ciede2000`` of CIELAB D65)."""
     a, b = np.clip(views, 0, 1), np.clip(ref, 0, 1)
     if a.shape[-1] != b.shape[-1]:
         a = np.repeat(a, b.shape[-1], axis=-1) if a.shape[-1] == 1 else a
     psnr = [psnr_db(float(np.mean((a[i] - b[i]) ** 2))) for i in range(a.shape[0])]
-    return {
+    out = {
         "psnr_db": [p if math.isfinite(p) else None for p in psnr],
         "ssim": [ssim(a[i], b[i]) for i in range(a.shape[0])],
     }
+    if colour_encoding is not None and a.shape[-1] == 3:
+        from skimage.color import deltaE_ciede2000
+
+        from ..color import rgb_to_lab
+
+        de = deltaE_ciede2000(rgb_to_lab(a, colour_encoding), rgb_to_lab(b, colour_encoding))
+        out["delta_e2000"] = [float(np.mean(de[i], dtype=np.float64)) for i in range(a.shape[0])]
+    return out
+
+
+def colour_metric_encoding(scene: Scene, layout: Layout) -> str | None:
+    """The encoding :func:`metrics` scores colour differences in: the layout's, for a colour printer's print
+    (``appearance = "colour_resin"``); None (PSNR and SSIM only) otherwise."""
+    return layout.values if scene.appearance == "colour_resin" else None

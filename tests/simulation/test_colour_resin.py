@@ -71,3 +71,25 @@ def test_colour_resin_needs_a_colour_profile_and_the_scene_names_the_appearances
         simulate_views(layout, load_profile("objet500_connex"), scene, decisions=_decisions({"trace"}))
     with pytest.raises(SceneError, match="colour_resin"):
         validate_scene(Scene(appearance="resin"))
+
+
+def test_a_colour_print_is_scored_in_ciede2000_and_the_report_says_it(tmp_path):
+    from skimage.color import deltaE_ciede2000, rgb2lab
+
+    from lenticad.simulation.report import run_scene
+    from lenticad.simulation.simulator import metrics
+
+    rng = np.random.default_rng(3)
+    ref = rng.uniform(0.05, 0.95, (2, 3, 8, 3))
+    views = np.clip(ref + rng.normal(0.0, 0.03, ref.shape), 0, 1)
+    m = metrics(views, ref, "srgb")
+    # skimage's own sRGB to Lab (D65) as the independent path
+    want = [float(np.mean(deltaE_ciede2000(rgb2lab(views[i]), rgb2lab(ref[i])))) for i in range(2)]
+    np.testing.assert_allclose(m["delta_e2000"], want, rtol=1e-3)
+    assert "delta_e2000" not in metrics(views, ref)
+    layout = make_layout([ROW, ROW], seed=4)
+    grid = rng.uniform(0.05, 0.95, (layout.sampling.angular_samples, 2, layout.sampling.columns, 3))
+    scene = validate_scene(Scene(views=3, rays_per_pixel=4, appearance="colour_resin", simulate=("trace",)))
+    result = run_scene(layout, PROFILE, scene, tmp_path / "sim", grid)
+    assert len(result["metrics"]["adaptive"]["delta_e2000"]) == 3
+    assert "mean CIEDE2000" in (tmp_path / "sim" / "report.md").read_text()
