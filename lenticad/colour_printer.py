@@ -75,6 +75,37 @@ class ColourPrinter:
         base = np.asarray(self.white_reflectance if self.lighting == "front" else self.white_transmittance)
         return base[None, :] * np.exp(-passes * a * self.colour_layer_mm)
 
+    def colour_layers(self, layer_mm: float) -> int:
+        """How many printer layers of ``layer_mm`` the colour layer holds (at least one)."""
+        return max(1, int(round(self.colour_layer_mm / layer_mm)))
+
+    def stacks(self, layers: int) -> np.ndarray:
+        """(S, P) every voxel column a colour layer of ``layers`` layers can hold: how many of its layers each of
+        :attr:`halftone_materials` fills (each row sums to ``layers``; the order within a column does not change
+        its colour), in lexicographic order, a single material's full column among them."""
+        P = len(self.halftone_materials)
+        out: list[tuple[int, ...]] = []
+
+        def fill(prefix: tuple[int, ...], left: int) -> None:
+            if len(prefix) == P - 1:
+                out.append((*prefix, left))
+                return
+            for k in range(left, -1, -1):
+                fill((*prefix, k), left - k)
+
+        fill((), int(layers))
+        return np.array(out, dtype=np.int64)
+
+    def stack_linear_rgb(self, layers: int) -> np.ndarray:
+        """(S, 3) linear RGB of a patch of each :meth:`stacks` column, as lit: the light crosses every layer of the
+        column (twice front-lit) and the absorptions add (Beer-Lambert), ``base * exp(-passes * t/L * sum n_k a_k)``;
+        a column of one material is its :meth:`patch_linear_rgb`."""
+        a = np.array([m.absorption_per_mm for m in self.halftone_materials], dtype=np.float64)
+        passes = 2.0 if self.lighting == "front" else 1.0
+        base = np.asarray(self.white_reflectance if self.lighting == "front" else self.white_transmittance)
+        depth = self.stacks(layers) @ a * (self.colour_layer_mm / layers)  # (S, 3) absorption-thickness
+        return base[None, :] * np.exp(-passes * depth)
+
     def to_dict(self) -> dict[str, Any]:
         """The section as it reads in a profile file (JSON-ready)."""
         return {

@@ -97,3 +97,22 @@ def test_a_command_says_a_colour_profile_still_makes_the_gray_print(tmp_path, ca
     assert "colour image plane is not built yet" in " ".join(err.split())
     code, _, err = cli_run(["-v", *argv[:3], tmp_path / "g", *argv[4:], "--error-model", "pinhole"], capsys)
     assert code == 0 and "colour image plane" not in err
+
+
+def test_a_voxel_column_stacks_its_layers_and_their_absorptions_add():
+    c = load_profile("polyjet_colour").colour
+    layers = c.colour_layers(0.027)
+    assert layers == 4  # 0.108 mm of colour in 27 um layers
+    stacks = c.stacks(layers)
+    assert stacks.shape == (70, 5) and np.all(stacks.sum(axis=1) == layers)  # C(4 + 5 - 1, 4) columns
+    assert len({tuple(r) for r in stacks}) == 70
+    rgb = c.stack_linear_rgb(layers)
+    for k in range(5):  # a column of one resin is its patch
+        full = np.flatnonzero(stacks[:, k] == layers)[0]
+        np.testing.assert_allclose(rgb[full], c.patch_linear_rgb()[k], rtol=1e-12)
+    # two layers of magenta over two of yellow, written out: red, which no side-by-side mix of the two reaches
+    red = np.flatnonzero((stacks[:, 1] == 2) & (stacks[:, 2] == 2))[0]
+    a_m, a_y = (np.array(m.absorption_per_mm) for m in c.materials[1:3])
+    want = np.array(c.white_reflectance) * np.exp(-2 * (0.108 / 4) * (2 * a_m + 2 * a_y))
+    np.testing.assert_allclose(rgb[red], want, rtol=1e-12)
+    assert rgb[red][0] > 3 * rgb[red][1] and rgb[red][0] > 3 * rgb[red][2]

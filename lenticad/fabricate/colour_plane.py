@@ -1,13 +1,17 @@
 """The opaque colour image plane as a colour PolyJet printer builds it: each pixel halftoned from the palette.
 
 On a colour printer (a profile with a ``[colour]`` section, :mod:`lenticad.colour_printer`) every lens pixel is a
-colour layer over an opaque white at the lens's image surface. The printer's voxel grid is global (``voxel_xy_mm``
-in x and y, from the print's left edge): voxel column ``v`` belongs to the pixel its centre lies in, so a 0.5 mm
-pixel at 600 dpi holds 11 or 12 voxel columns, and a 2.5 mm scanline 59 voxel rows. Each pixel's colour (linear
-RGB) is gamut-mapped to the palette's nearest mix (:func:`lenticad.fabricate.halftone.mix_for`) and halftoned over
-its own footprint by ordered dithering, seeded. A 1-D lens images a column of the plane over the whole scanline
-height, so what a ray landing at ``x`` sees is the mean colour of the voxel column there (the Neugebauer model,
-area averaging, of :mod:`~lenticad.fabricate.halftone`).
+colour layer over an opaque white at the lens's image surface. The colour layer is a few printer layers deep
+(four of 27 µm in the shipped profile), so each voxel column of it (one lateral voxel, through the layer's depth)
+holds a *stack*: how many of its layers each resin fills. Light crosses the whole stack, so resins in one column
+mix subtractively (their absorptions add: magenta over yellow is red), and columns side by side mix by area (the
+Neugebauer model, one primary per stack, :mod:`~lenticad.fabricate.halftone`). The printer's voxel grid is global
+(``voxel_xy_mm`` in x and y, from the print's left edge): voxel column ``v`` belongs to the pixel its centre lies
+in, so a 0.5 mm pixel at 600 dpi holds 11 or 12 voxel columns, and a 2.5 mm scanline 59 voxel rows. Each pixel's
+colour (linear RGB, relative to the printer's white: media-relative, the white stack is (1, 1, 1)) is
+gamut-mapped to the nearest mix of stacks (:func:`lenticad.fabricate.halftone.mix_for`) and halftoned over its own
+footprint by ordered dithering, seeded. A 1-D lens images a column of the plane over the whole scanline height, so
+what a ray landing at ``x`` sees is the mean colour of the voxel column there.
 """
 
 from __future__ import annotations
@@ -19,10 +23,17 @@ import numpy as np
 from .halftone import Palette, _dithered, dither_thresholds, mix_for
 
 
-def palette_of(colour) -> Palette:
-    """The halftone :class:`Palette` of a profile's ``[colour]`` section: its colour resins and white, each with
-    the linear RGB of a full patch as lit (:meth:`~lenticad.colour_printer.ColourPrinter.patch_linear_rgb`)."""
-    return Palette(tuple(m.name for m in colour.halftone_materials), colour.patch_linear_rgb())
+def palette_of(colour, layer_mm: float) -> tuple[Palette, np.ndarray]:
+    """The halftone :class:`Palette` of a profile's ``[colour]`` section and its (S, P) stack table: every voxel
+    column of the colour layer (:meth:`~lenticad.colour_printer.ColourPrinter.stacks`, ``layer_mm`` layers), named
+    by its resins' layer counts, with its linear RGB as lit relative to the all-white column."""
+    layers = colour.colour_layers(layer_mm)
+    stacks = colour.stacks(layers)
+    rgb = colour.stack_linear_rgb(layers)
+    names = [m.name for m in colour.halftone_materials]
+    white = int(np.flatnonzero(stacks[:, [m.role for m in colour.halftone_materials].index("white")] == layers)[0])
+    label = tuple("+".join(f"{k}x{names[i]}" for i, k in enumerate(row) if k) for row in stacks)
+    return Palette(label, rgb / rgb[white][None, :]), stacks
 
 
 def voxel_owners(columns: int, pitch_mm: float, voxel_mm: float) -> np.ndarray:
@@ -34,12 +45,14 @@ def voxel_owners(columns: int, pitch_mm: float, voxel_mm: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ColourPlane:
-    """The halftoned image plane of a print: ``materials`` (rows·h, m) the palette index of every voxel (row
-    ``r``'s scanline is rows ``r·h .. r·h + h - 1``), ``column_linear_rgb`` (rows, m, 3) each voxel column's mean
-    colour in its scanline, ``owner`` (m,) each voxel column's pixel, ``voxel_mm`` the voxel pitch, and
-    ``out_of_gamut`` how many pixels' colours lie outside the palette's gamut (printed as the nearest mix)."""
+    """The halftoned image plane of a print: ``stack`` (rows·h, m) the stack of every voxel column (an index into
+    ``stacks`` (S, P), each resin's layer count; row ``r``'s scanline is rows ``r·h .. r·h + h - 1``),
+    ``column_linear_rgb`` (rows, m, 3) each voxel column's mean colour in its scanline (relative to the printer's
+    white), ``owner`` (m,) each voxel column's pixel, ``voxel_mm`` the voxel pitch, and ``out_of_gamut`` how many
+    pixels' colours lie outside the printer's gamut (printed as the nearest mix)."""
 
-    materials: np.ndarray
+    stack: np.ndarray
+    stacks: np.ndarray
     column_linear_rgb: np.ndarray
     owner: np.ndarray
     voxel_mm: float
@@ -56,12 +69,12 @@ class ColourPlane:
 
 def printed_colour_plane(pixels_linear: np.ndarray, profile, seed: int = 0) -> ColourPlane:
     """The image plane a colour printer builds for ``pixels_linear`` (rows, n, 3) in the print's physical column
-    order: each pixel gamut-mapped to a palette mix and halftoned over its voxels, each pixel's dither mask
+    order: each pixel gamut-mapped to a mix of stacks and halftoned over its voxels, each pixel's dither mask
     shifted by its own seeded offset (drawn in row-major pixel order)."""
     colour = profile.colour
     if colour is None:
         raise ValueError(f"print profile {profile.name!r} has no [colour] section: it prints no colour image plane")
-    palette = palette_of(colour)
+    palette, stacks = palette_of(colour, profile.layer_mm)
     rows, n, _ = pixels_linear.shape
     weights, miss = mix_for(np.clip(pixels_linear, 0.0, 1.0), palette)
     owner = voxel_owners(n, profile.pixel_pitch_mm, profile.voxel_xy_mm)
@@ -69,12 +82,12 @@ def printed_colour_plane(pixels_linear: np.ndarray, profile, seed: int = 0) -> C
     shift = np.random.default_rng(seed).random((rows, n))
     first = np.searchsorted(owner, np.arange(n))  # each pixel's first voxel column
     width = np.bincount(owner, minlength=n)
-    materials = np.empty((rows, h, owner.size), dtype=np.int64)
+    stack = np.empty((rows, h, owner.size), dtype=np.int64)
     for w in np.unique(width[width > 0]):
         px = np.flatnonzero(width == w)  # the pixels whose footprint is w voxel columns wide
         tau = np.mod(dither_thresholds((h, int(w)))[None, None] + shift[:, px, None, None], 1.0)
         block = _dithered(weights[:, px], tau)  # (rows, len(px), h, w)
         cols = first[px][:, None] + np.arange(int(w))[None, :]  # (len(px), w)
-        materials[:, :, cols] = block.transpose(0, 2, 1, 3)
-    column = palette.linear_rgb[materials].mean(axis=1)  # (rows, m, 3)
-    return ColourPlane(materials.reshape(rows * h, owner.size), column, owner, profile.voxel_xy_mm, int(miss.sum()))
+        stack[:, :, cols] = block.transpose(0, 2, 1, 3)
+    column = palette.linear_rgb[stack].mean(axis=1)  # (rows, m, 3)
+    return ColourPlane(stack.reshape(rows * h, owner.size), stacks, column, owner, profile.voxel_xy_mm, int(miss.sum()))

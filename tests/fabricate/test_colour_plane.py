@@ -26,30 +26,37 @@ def test_voxel_columns_belong_to_the_pixel_their_centre_lies_in():
 
 def test_every_pixel_holds_its_mix_and_shows_its_colour():
     rng = np.random.default_rng(4)
-    palette = palette_of(PROFILE.colour)
+    palette, _ = palette_of(PROFILE.colour, PROFILE.layer_mm)
     weights = rng.dirichlet(np.ones(len(palette.names)), size=(3, 20))
     target = weights @ palette.linear_rgb  # in the gamut by construction
     plane = printed_colour_plane(target, PROFILE, seed=2)
     assert plane.out_of_gamut == 0
-    h = plane.materials.shape[0] // 3
+    h = plane.stack.shape[0] // 3
     assert h == round(PROFILE.scanline_height_mm / PROFILE.voxel_xy_mm)
     mix, _ = mix_for(target, palette)
     for r in range(3):
         for p in range(20):
-            vox = plane.materials[r * h : (r + 1) * h, plane.owner == p]
+            vox = plane.stack[r * h : (r + 1) * h, plane.owner == p]
             counts = np.bincount(vox.ravel(), minlength=len(palette.names))
-            # each material's voxel count is its weight times the footprint, within one voxel
+            # each stack's voxel count is its weight times the footprint, within one voxel
             assert np.all(np.abs(counts - mix[r, p] * vox.size) <= 1.0 + 1e-9)
             colour = palette.linear_rgb[vox].reshape(-1, 3).mean(axis=0)
             np.testing.assert_allclose(plane.pixel_linear_rgb()[r, p], colour, atol=1e-12)
-            bound = len(palette.names) / vox.size  # a voxel per material at most, of colours in [0, 1]
-            assert np.all(np.abs(colour - target[r, p]) <= bound)
+            # off by a voxel at most in each stack the mix uses (and the last, which takes the rounding)
+            bound = (np.count_nonzero(mix[r, p] > 0) + 1) / vox.size
+            assert np.all(np.abs(colour - mix[r, p] @ palette.linear_rgb) <= bound)
+            assert np.all(np.abs(colour - target[r, p]) <= bound + 1e-3)
 
 
 def test_colours_outside_the_gamut_are_counted_and_printed_as_the_nearest_mix():
-    target = np.array([[[1.0, 0.0, 0.0], [0.4, 0.4, 0.4], [0.0, 0.0, 1.0]]])  # saturated red and blue: no
+    # full red and blue cannot be printed; gray, white and a brick red can (magenta over yellow in one column)
+    target = np.array([[[1.0, 0.0, 0.0], [0.4, 0.4, 0.4], [0.0, 0.0, 1.0], [1.0, 1.0, 1.0], [0.8, 0.2, 0.1]]])
     plane = printed_colour_plane(target, PROFILE)
     assert plane.out_of_gamut == 2
+    palette, stacks = palette_of(PROFILE.colour, PROFILE.layer_mm)
+    np.testing.assert_allclose(palette.linear_rgb[np.flatnonzero(stacks[:, -1] == 4)[0]], 1.0)  # all white
+    np.testing.assert_allclose(plane.pixel_linear_rgb()[0, 3], 1.0, atol=1e-9)
+    np.testing.assert_allclose(plane.pixel_linear_rgb()[0, 4], [0.8, 0.2, 0.1], atol=0.01)
     assert np.all(np.isfinite(plane.column_linear_rgb))
     assert np.all((plane.column_linear_rgb >= 0) & (plane.column_linear_rgb <= 1))
 
@@ -57,7 +64,7 @@ def test_colours_outside_the_gamut_are_counted_and_printed_as_the_nearest_mix():
 def test_the_halftone_is_reproducible_from_its_seed_and_a_gray_profile_has_none():
     target = np.full((2, 6, 3), 0.3)
     a, b = printed_colour_plane(target, PROFILE, seed=5), printed_colour_plane(target, PROFILE, seed=5)
-    assert np.array_equal(a.materials, b.materials)
-    assert not np.array_equal(a.materials, printed_colour_plane(target, PROFILE, seed=6).materials)
+    assert np.array_equal(a.stack, b.stack)
+    assert not np.array_equal(a.stack, printed_colour_plane(target, PROFILE, seed=6).stack)
     with pytest.raises(ValueError, match=r"no \[colour\] section"):
         printed_colour_plane(target, load_profile("objet500_connex"))

@@ -32,8 +32,8 @@ def _decisions(on):
 
 
 def test_a_flat_in_gamut_colour_is_seen_as_its_halftone_prints_it():
-    palette = palette_of(PROFILE.colour)
-    colour = np.array([0.2, 0.3, 0.3, 0.0, 0.2]) @ palette.linear_rgb  # a mix of the palette: in gamut
+    palette, _ = palette_of(PROFILE.colour, PROFILE.layer_mm)
+    colour = palette.linear_rgb[[5, 20, 40, 69]].mean(axis=0)  # a mix of the printer's stacks: in its gamut
     layout = make_layout([ROW], seed=1)
     layout.pixels[:] = linear_to_srgb(colour) if layout.values == "srgb" else colour
     scene = validate_scene(Scene(views=3, rays_per_pixel=8, appearance="colour_resin"))
@@ -43,7 +43,16 @@ def test_a_flat_in_gamut_colour_is_seen_as_its_halftone_prints_it():
     assert lit.mean() > 0.9
     # what a lens images is a part of one pixel's voxel columns: the mix within a few voxels of the 59-row column
     np.testing.assert_allclose(np.median(seen[lit], axis=0), colour, atol=0.02)
-    assert np.all(np.abs(seen[lit] - colour) < 0.1)
+    # a lens sees part of a pixel's voxel columns, each one stack: rays scatter about the mix by the columns'
+    # contrast, nearly all within 0.1 (the rest partly lost at a rim, darker)
+    assert np.mean(np.all(np.abs(seen[lit] - colour) < 0.1, axis=1)) > 0.9
+    # the white stack everywhere (the gamut's one brightest colour: no other mix gives it): every voxel alike, seen
+    # exactly (but for the rays partly lost at a rim)
+    white = layout.pixels.copy()
+    layout.pixels[:] = 1.0
+    one = to_linear(simulate_views(layout, PROFILE, scene, decisions=_decisions({"trace"})).views, layout.values)
+    assert np.mean(np.all(np.abs(one.reshape(-1, 3) - 1.0) < 1e-5, axis=1)) > 0.9
+    layout.pixels[:] = white
     # the voxels, not the pixel's colour: an ideal plane of the same colour is seen otherwise
     ideal = simulate_views(layout, PROFILE, replace(scene, appearance="ideal"), decisions=_decisions({"trace"}))
     assert np.max(np.abs(ideal.views - sim.views)) > 1e-3
