@@ -2,9 +2,9 @@
 the colour print against the gray one, in PSNR and CIEDE2000.
 
 Each light field is printed 100 mm wide with the ``polyjet_colour`` profile, solved as an opaque image plane is
-(the optics model, the default viewing zone, no crossing charge; the targets are the light field's colours as they
-are: they are not yet mapped into the printer's gamut before the solve, the image plane maps each pixel), and seen
-by the default scene's viewer (600 mm, -120..120 mm, 9 positions) through the physical trace with
+(the optics model, the default viewing zone, no crossing charge; the targets mapped into the printer's gamut first,
+``optimize(colour_gamut=True)``, as ``--scene`` of a ``colour_resin`` scene does; the input stays the reference),
+and seen by the default scene's viewer (600 mm, -120..120 mm, 9 positions) through the physical trace with
 ``appearance = "colour_resin"``: each pixel gamut-mapped to the palette and halftoned over its 600 dpi voxels, each
 ray seeing the voxel column it lands on (``lenticad.fabricate.colour_plane``), through the printed lens surface.
 Every regular lenticular has its pixels solved the same way; the best one under each metric is shown. The gray
@@ -59,7 +59,7 @@ def main() -> None:
     for name, path in light_field_sources(args.quick):
         lf = load_lightfield(path)
         t0 = time.perf_counter()
-        layout, grid = optimize(lf, profile, width_mm=100.0, progress=False, crossing=False)
+        layout, grid = optimize(lf, profile, width_mm=100.0, progress=False, crossing=False, colour_gamut=True)
         solve_s = time.perf_counter() - t0
         plane = printed_colour_plane(to_linear(physical_pixels(layout, layout.pixels), layout.values), profile)
         with tempfile.TemporaryDirectory() as tmp:
@@ -75,10 +75,11 @@ def main() -> None:
         wins[0] += a_p > r_p
         wins[1] += a_e < r_e
         wins[2] += a_e < g_e
-        c, n_rows = layout.sampling.columns, layout.rows
+        c, n_rows, gamut = layout.sampling.columns, layout.rows, layout.colour_gamut
         rows.append(
             f"| {name} | {c} × {n_rows} | {a_p:.2f} / {a_e:.2f} | {r_p:.2f} ({best_p} px) | {r_e:.2f} ({best_e} px) "
-            f"| {g_e:.2f} | {plane.out_of_gamut} of {c * n_rows} | {solve_s:.1f} | {sim_s:.1f} |"
+            f"| {g_e:.2f} | {100 * gamut['samples_out_of_gamut'] / gamut['samples']:.1f} % / {plane.out_of_gamut} of "
+            f"{c * n_rows} | {solve_s:.1f} | {sim_s:.1f} |"
         )
         print(rows[-1], flush=True)
     total = len(rows)
@@ -89,8 +90,9 @@ def main() -> None:
         "`polyjet_colour`, seen through the physical trace with the halftoned colour image plane "
         '(`appearance = "colour_resin"`, `simulate = ["trace", "voxels"]`). PSNR: mean of the per-view PSNRs (dB); '
         "ΔE: mean CIEDE2000 (lower is better). *gray print*: the default objet500_connex print of the same light "
-        "field (Color2Gray, white backlight, the same trace) against the colour input. *out of gamut*: pixels of "
-        "the adaptive print the palette cannot mix (printed as the nearest mix). *sim s*: the adaptive print's and "
+        "field (Color2Gray, white backlight, the same trace) against the colour input. *out of gamut*: the share of "
+        "the light field's samples the solve moved into the gamut / the adaptive print's pixels still outside it "
+        "(printed as the nearest mix). *sim s*: the adaptive print's and "
         "every regular lenticular's simulations together.",
         "",
         "| light field | print (cols × rows) | adaptive PSNR / ΔE | best regular PSNR | best regular ΔE | "

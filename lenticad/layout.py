@@ -150,6 +150,9 @@ class Layout:
         When each scanline was checked under a scene against the regular lenticulars
         (:mod:`lenticad.simulation.scanline_check`): the judge, every candidate's PSNR, how many scanlines
         come from each; None when not checked.
+    colour_gamut : dict or None
+        When the solve's targets were mapped into a colour printer's gamut first (``optimize(colour_gamut=True)``):
+        ``{"profile": name, "samples_out_of_gamut": k, "samples": N}``; None when they were not.
     regular_px : int or None
         The lens width of a regular lenticular (``optimize --regular-px``: every scanline ``columns // w``
         lenses of that width from the left edge, bare pixels in the rest, pixels solved as the adaptive
@@ -174,6 +177,7 @@ class Layout:
     regular_px: int | None = None
     crossing_black_mm: float | None = None
     scanline_check: dict[str, Any] | None = None
+    colour_gamut: dict[str, Any] | None = None
     lens_model: str = "aspheric"
     image_surface: str = "planar"
     values: str = "encoded"
@@ -302,6 +306,7 @@ def _json_head(layout: Layout) -> dict[str, Any]:
             "regular_px": layout.regular_px,
             "crossing_black_mm": layout.crossing_black_mm,
             **({"scanline_check": layout.scanline_check} if layout.scanline_check else {}),
+            **({"colour_gamut": layout.colour_gamut} if layout.colour_gamut else {}),
             "lens_model": layout.lens_model,
             "image_surface": layout.image_surface,
             "total_error": layout.error,
@@ -433,6 +438,7 @@ def load_layout(path: str | Path) -> Layout:
             regular_px=None if solver.get("regular_px") is None else int(solver["regular_px"]),
             crossing_black_mm=None if solver.get("crossing_black_mm") is None else float(solver["crossing_black_mm"]),
             scanline_check=_scanline_check(solver.get("scanline_check"), str(p)),
+            colour_gamut=_colour_gamut(solver.get("colour_gamut"), str(p)),
             # layouts written before these were recorded were solved for the then only lenses
             lens_model=str(solver.get("lens_model", "aspheric")),
             image_surface=str(solver.get("image_surface", "planar")),
@@ -507,6 +513,19 @@ def _scanline_check(value: Any, where: str) -> dict[str, Any] | None:
     if not isinstance(value, dict) or not isinstance(value.get("scanlines_from"), dict):
         raise LayoutError(f"layout {where}: solver.scanline_check: expected the table the check writes, got {value!r}")
     return value
+
+
+def _colour_gamut(value: Any, where: str) -> dict[str, Any] | None:
+    """``solver.colour_gamut`` of a layout file, checked: None, or the profile and the out-of-gamut count."""
+    if value is None:
+        return None
+    ok = isinstance(value, dict) and isinstance(value.get("profile"), str)
+    counts = [value.get(k) for k in ("samples_out_of_gamut", "samples")] if ok else []
+    if not ok or not all(isinstance(c, int) and c >= 0 for c in counts) or counts[0] > counts[1]:
+        raise LayoutError(
+            f"layout {where}: solver.colour_gamut: expected {{profile, samples_out_of_gamut, samples}}, got {value!r}"
+        )
+    return dict(value)
 
 
 def _source_reading(value: Any, where: str) -> dict[str, Any]:

@@ -199,6 +199,11 @@ def optimize(
         steps, is the judge): a scanline is taken from the adaptive solve or from the same scanline of a
         regular lenticular (pixels solved alike), whichever the scene shows best
         (:mod:`lenticad.simulation.scanline_check`; recorded as ``Layout.scanline_check``).
+    colour_gamut : bool
+        Map the targets into the profile's colour printer gamut before the solve (a profile with a ``[colour]``
+        section: :func:`lenticad.fabricate.colour_plane.gamut_mapped`), so the solve aims at what the printer can
+        print; the returned grid is still the input as resampled (the reference). Recorded as
+        ``Layout.colour_gamut``.
 
     Returns
     -------
@@ -209,6 +214,9 @@ def optimize(
     problem = prepare(
         lightfield, profile, widths=opts.widths, width_mm=opts.width_mm, height_mm=opts.height_mm, filter=opts.filter
     )
+    display_grid, gamut = problem.grid, None
+    if opts.colour_gamut:  # the solve aims at what the colour printer can print; the input stays the reference
+        problem, gamut = _in_gamut(problem, profile, lightfield.encoding)
     if opts.regular_px is not None and opts.regular_px > problem.sampling.columns:
         raise ParameterError(
             f"`regular_px`: {opts.regular_px} px is wider than the print's {problem.sampling.columns} columns"
@@ -241,15 +249,34 @@ def optimize(
         if on_stage is not None:
             on_stage(f"solving the pixels of the regular {opts.regular_px} px lenticular", None)
         layout = regular_layout(problem.grid, opts.regular_px, **solve)
-        return _recorded(layout, black, reading), problem.grid
+        return _recorded(layout, black, reading, gamut), display_grid
     if on_stage is not None:
         progress = _kernels_ready(problem, opts, transfer, background, while_compiling, on_stage)
     layout = distribute(
         problem.grid, problem.widths, weight=opts.weight, window=opts.window, progress=progress, **solve
     )
     if opts.check_scene is not None:
-        layout = _checked_scanlines(layout, problem, profile, opts.check_scene, solve, on_stage)
-    return _recorded(layout, black, reading), problem.grid
+        layout = _checked_scanlines(layout, problem, profile, opts.check_scene, solve, on_stage, display_grid)
+    return _recorded(layout, black, reading, gamut), display_grid
+
+
+def _in_gamut(problem: Problem, profile: PrintProfile, encoding: str) -> tuple[Problem, dict]:
+    """``problem`` with its targets mapped into ``profile``'s colour printer gamut
+    (:func:`lenticad.fabricate.colour_plane.gamut_mapped`), and what :attr:`Layout.colour_gamut` records."""
+    from dataclasses import replace
+
+    from .color import from_linear, to_linear
+    from .fabricate.colour_plane import gamut_mapped
+
+    if profile.colour is None or problem.grid.shape[-1] != 3:
+        raise ParameterError(
+            f"`colour_gamut`: needs a colour light field and a colour printer profile (a [colour] section, e.g. "
+            f"polyjet_colour); profile {profile.name!r} "
+            + ("has none" if profile.colour is None else f"with a {problem.grid.shape[-1]}-channel light field")
+        )
+    mapped, moved = gamut_mapped(to_linear(problem.grid, encoding), profile)
+    record = {"profile": profile.name, "samples_out_of_gamut": int(moved.sum()), "samples": int(moved.size)}
+    return replace(problem, grid=from_linear(mapped, encoding)), record
 
 
 def _transfer_for(problem: Problem, profile: PrintProfile, opts: SolveOptions, on_stage) -> tuple[Any, float | None]:
@@ -323,26 +350,31 @@ def _kernels_ready(problem: Problem, opts: SolveOptions, transfer, background, w
     return on_stage("solving scanlines", problem.sampling.rows)
 
 
-def _checked_scanlines(layout: Layout, problem: Problem, profile: PrintProfile, scene, solve: dict, on_stage):
-    """``layout`` with every scanline checked under ``scene`` against the regular rivals' same scanline."""
+def _checked_scanlines(
+    layout: Layout, problem: Problem, profile: PrintProfile, scene, solve: dict, on_stage, reference: np.ndarray
+):
+    """``layout`` with every scanline checked under ``scene`` against the regular rivals' same scanline (whose
+    targets are ``problem``'s), judged against the ``reference`` grid (the input as resampled)."""
     from .simulation.scanline_check import check_scanlines
     from .solver.distribution import regular_layout
 
     steps = len(layout.regular_error) + 2
     tick = None if on_stage is None else on_stage("checking every scanline under the scene (regular rivals)", steps)
     layout, _ = check_scanlines(
-        layout, problem.grid, profile, scene, lambda w: regular_layout(problem.grid, w, **solve), tick
+        layout, reference, profile, scene, lambda w: regular_layout(problem.grid, w, **solve), tick
     )
     return layout
 
 
-def _recorded(layout: Layout, black_mm: float | None, reading: dict | None = None) -> Layout:
+def _recorded(layout: Layout, black_mm: float | None, reading: dict | None = None, gamut: dict | None = None) -> Layout:
     """``layout`` recording the neighbour black its solve charged at width steps (None: not charged) and how its
     input was read (``--reverse``, ``--grid``: :attr:`LightField.reading`), so ``simulate`` reads it the same way."""
     from dataclasses import replace
 
     if black_mm is not None:
         layout = replace(layout, crossing_black_mm=float(black_mm))
+    if gamut is not None:
+        layout = replace(layout, colour_gamut=gamut)
     return replace(layout, source_reading=dict(reading)) if reading else layout
 
 

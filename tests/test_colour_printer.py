@@ -94,7 +94,7 @@ def test_a_command_says_a_colour_profile_still_makes_the_gray_print(tmp_path, ca
     argv = ["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "c", "--width-mm", "10"]
     code, _, err = cli_run(["-v", *argv, "--profile", "polyjet_colour", "--error-model", "pinhole"], capsys)
     assert code == 0, err
-    assert "colour image plane is not built yet" in " ".join(err.split())
+    assert "not exported yet: print files are the gray print" in " ".join(err.split())
     code, _, err = cli_run(["-v", *argv[:3], tmp_path / "g", *argv[4:], "--error-model", "pinhole"], capsys)
     assert code == 0 and "colour image plane" not in err
 

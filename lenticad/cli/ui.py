@@ -122,12 +122,13 @@ def for_user(message) -> str:
 
 
 def note_colour_profile(profile) -> None:
-    """Say on stderr, once per command, that a colour printer profile still makes the gray print: its ``[colour]``
-    section is read and checked, but no command builds the opaque colour image plane yet."""
+    """Say on stderr, once per command, that a colour printer profile's print files are still the gray print: its
+    colour image plane is simulated (``appearance = "colour_resin"``) but not exported yet."""
     if getattr(profile, "colour", None) is not None:
         console.print(
-            f"lenticad: note: profile {profile.name!r} describes a colour printer, but the colour image plane is not "
-            "built yet: this makes the gray print (black resin over a backlight) with its printer's numbers"
+            f"lenticad: note: profile {profile.name!r} describes a colour printer; its colour image plane is "
+            "simulated (scene appearance colour_resin) but not exported yet: print files are the gray print "
+            "(black resin over a backlight) with its printer's numbers"
         )
 
 

@@ -16,6 +16,8 @@ what a ray landing at ``x`` sees is the mean colour of the voxel column there.
 
 from __future__ import annotations
 
+import functools
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,3 +93,44 @@ def printed_colour_plane(pixels_linear: np.ndarray, profile, seed: int = 0) -> C
         stack[:, :, cols] = block.transpose(0, 2, 1, 3)
     column = palette.linear_rgb[stack].mean(axis=1)  # (rows, m, 3)
     return ColourPlane(stack.reshape(rows * h, owner.size), stacks, column, owner, profile.voxel_xy_mm, int(miss.sum()))
+
+
+#: Nodes per axis of the gamut-mapping table over linear RGB [0, 1]^3 (trilinear between them: exact for a colour
+#: whose cell lies inside the gamut, where the mapping is the identity)
+GAMUT_LUT_NODES = 17
+#: A colour the mapping moves farther than this (linear RGB, Euclidean) counts as out of gamut
+GAMUT_MOVE = 2e-3
+
+
+@functools.lru_cache(maxsize=4)
+def _gamut_lut(colour_json: str, layer_mm: float) -> np.ndarray:
+    """(N, N, N, 3) the nearest printable colour of each node of :data:`GAMUT_LUT_NODES`³ (the colour section as
+    JSON, for the cache key)."""
+    from ..colour_printer import parse_colour_section
+
+    colour = parse_colour_section(json.loads(colour_json), layer_mm, "gamut table")
+    palette, _ = palette_of(colour, layer_mm)
+    axis = np.linspace(0.0, 1.0, GAMUT_LUT_NODES)
+    nodes = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)
+    weights, _ = mix_for(nodes, palette)
+    return weights @ palette.linear_rgb
+
+
+def gamut_mapped(linear: np.ndarray, profile) -> tuple[np.ndarray, np.ndarray]:
+    """((..., 3) the printable colour nearest each ``linear`` RGB colour (relative to the printer's white), (...)
+    whether it was out of the gamut): the colour printer's mixes of stacks, through a table of
+    :data:`GAMUT_LUT_NODES`³ nodes (made once per profile in a process, about a second)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    colour = profile.colour
+    if colour is None:
+        raise ValueError(f"print profile {profile.name!r} has no [colour] section: it has no colour gamut")
+    lut = _gamut_lut(json.dumps(colour.to_dict(), sort_keys=True), float(profile.layer_mm))
+    axis = np.linspace(0.0, 1.0, GAMUT_LUT_NODES)
+    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    flat = x.reshape(-1, 3)
+    out = np.empty_like(flat)
+    for c in range(3):
+        out[:, c] = RegularGridInterpolator((axis, axis, axis), lut[..., c])(flat)
+    moved = np.linalg.norm(out - flat, axis=1) > GAMUT_MOVE
+    return out.reshape(x.shape), moved.reshape(x.shape[:-1])

@@ -50,6 +50,7 @@ class SolveOptions:
     regular_px: int | None = None
     crossing: bool = True
     check_scene: Any = None  # a Scene (lenticad.simulation.scene) every scanline is checked under, or None
+    colour_gamut: bool = False  # map the targets into the profile's colour printer gamut before the solve
 
     def __post_init__(self) -> None:
         # the solver's own checks, one place each: the weight and error model as distribute checks them, the

@@ -68,3 +68,54 @@ def test_the_halftone_is_reproducible_from_its_seed_and_a_gray_profile_has_none(
     assert not np.array_equal(a.stack, printed_colour_plane(target, PROFILE, seed=6).stack)
     with pytest.raises(ValueError, match=r"no \[colour\] section"):
         printed_colour_plane(target, load_profile("objet500_connex"))
+
+
+def test_gamut_mapping_keeps_printable_colours_and_moves_the_rest_onto_the_gamut():
+    from scipy.optimize import nnls
+
+    from lenticad.fabricate.colour_plane import gamut_mapped
+
+    palette, _ = palette_of(PROFILE.colour, PROFILE.layer_mm)
+    rng = np.random.default_rng(9)
+    inside = rng.dirichlet(np.ones(len(palette.names)), size=40) @ palette.linear_rgb
+    mapped, moved = gamut_mapped(inside, PROFILE)
+    assert np.abs(mapped - inside).max() < 2e-3 and moved.mean() < 0.1  # the table's cells at the gamut's edge
+    outside = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
+    mapped, moved = gamut_mapped(outside, PROFILE)
+    assert moved.all()
+    # each mapped colour is (near) a mix of the printer's stacks: non-negative weights summing to 1 reach it
+    A = np.vstack([palette.linear_rgb.T, 1e3 * np.ones((1, len(palette.names)))])
+    for c in mapped:
+        w, residual = nnls(A, np.concatenate([c, [1e3]]))
+        assert residual < 5e-3
+    with pytest.raises(ValueError, match="no colour gamut"):
+        gamut_mapped(outside, load_profile("objet500_connex"))
+
+
+def test_a_colour_solve_aims_at_the_gamut_and_keeps_the_input_as_the_reference(tmp_path, capsys):
+    import json
+
+    from helpers import SAMPLES, cli_run
+
+    from lenticad import load_lightfield
+    from lenticad.exceptions import ParameterError
+    from lenticad.pipeline import optimize
+
+    lf = load_lightfield(SAMPLES / "wall_and_discs")
+    plain, grid = optimize(lf, PROFILE, width_mm=10.0, progress=False, crossing=False, error_model="pinhole")
+    layout, grid2 = optimize(
+        lf, PROFILE, width_mm=10.0, progress=False, crossing=False, error_model="pinhole", colour_gamut=True
+    )
+    assert np.array_equal(grid, grid2)  # the reference: the input as resampled
+    g = layout.colour_gamut
+    assert g["profile"] == "polyjet_colour" and 0 < g["samples_out_of_gamut"] <= g["samples"] == grid[..., 0].size
+    assert not np.array_equal(plain.pixels, layout.pixels)
+    with pytest.raises(ParameterError, match="colour_gamut"):
+        optimize(lf, load_profile("objet500_connex"), width_mm=10.0, progress=False, colour_gamut=True)
+    scene = tmp_path / "colour.toml"
+    scene.write_text('[print]\nappearance = "colour_resin"\n[effects]\nsimulate = ["trace"]\n')
+    argv = ["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "o", "--width-mm", "10", "--scene", scene]
+    code, _, err = cli_run([*argv, "--profile", "polyjet_colour", "--no-check-scanlines"], capsys)
+    assert code == 0, err
+    recorded = json.loads((tmp_path / "o" / "layout.json").read_text())["solver"]["colour_gamut"]
+    assert recorded == g  # the same targets mapped, whichever the model
