@@ -129,3 +129,22 @@ def cli_run(argv, capsys) -> tuple[int, str, str]:
     code = main([str(a) for a in argv])
     captured = capsys.readouterr()
     return code, captured.out, captured.err
+
+
+def known_colour_model(scale: float = 1.3, white: float = 0.8):
+    """The profile's resins with every absorption scaled and another white: a model the fit is not told."""
+    from dataclasses import replace
+
+    c = load_profile("polyjet_colour").colour
+    materials = tuple(replace(m, absorption_per_mm=tuple(scale * a for a in m.absorption_per_mm)) for m in c.materials)
+    return replace(c, materials=materials, white_reflectance=(white, white * 0.95, white * 0.9))
+
+
+def colour_chart_patches(colour) -> tuple[np.ndarray, np.ndarray]:
+    """(counts, linear RGB) of every chart patch under ``colour``, written out from Beer-Lambert here."""
+    from lenticad.fabricate.colour_fit import chart_stacks
+
+    counts = chart_stacks(colour, load_profile("polyjet_colour").layer_mm)
+    a = np.array([m.absorption_per_mm for m in colour.halftone_materials])
+    one_layer = colour.colour_layer_mm / 4
+    return counts, np.array(colour.white_reflectance) * np.exp(-2 * one_layer * counts @ a)

@@ -16,7 +16,7 @@ import typer
 from .. import run_record  # with the CLI itself: a Ctrl-C in main() must not land in an unguarded import
 from ..exceptions import LenticadError
 from ..interrupts import raise_if_interrupted, recording_interrupts
-from . import calibrate, export, lenses, optimize, run, simulate, ui
+from . import calibrate, colour, export, lenses, optimize, run, simulate, ui
 from .options import parse_path, parse_widths, parse_zone
 from .ui import (
     FLAG_ALIASES,
@@ -44,6 +44,7 @@ COMMANDS = (
     ("export", export.export_cmd),
     ("calibrate", calibrate.calibrate_cmd),
     ("fit-surface", lenses.fit_surface_cmd),
+    ("fit-colour", colour.fit_colour_cmd),
 )
 for _name, _command in COMMANDS:
     app.command(_name)(_command)

@@ -43,7 +43,17 @@ def calibrate_cmd(
         save_layout(layout, tmp)
         (tmp / "calibration.json").write_text(json.dumps(guide, indent=1) + "\n", encoding="utf-8")
         (tmp / "lens_profiles.csv").write_text("\n".join(csv_lines) + "\n", encoding="utf-8")
+        if prof.colour is not None:  # the colour chart's patches: every stack of the colour layer
+            from ..fabricate.colour_fit import chart_csv
+
+            (tmp / "colour_chart.csv").write_text(chart_csv(prof.colour, prof.layer_mm), encoding="utf-8")
     console.print(
         f"wrote the calibration print into {out}: the step wedge and the lens strip (calibration.json says where "
         "each row is; lens_profiles.csv the predicted lens profiles; measure one lens, then lenticad fit-surface)"
     )
+    if prof.colour is not None:
+        console.print(
+            "colour_chart.csv lists the colour chart's patches (every stack of the colour layer); the chart's print "
+            "files are not written yet (no colour export): print the patches with your printer's software, measure "
+            "them, then lenticad fit-colour MEASURED.csv --profile " + prof.name
+        )
