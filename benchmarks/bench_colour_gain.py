@@ -2,15 +2,16 @@
 the colour print against the gray one, in PSNR and CIEDE2000.
 
 Each light field is printed 100 mm wide with the ``polyjet_colour`` profile, solved as an opaque image plane is
-(the optics model, the default viewing zone, no crossing charge; the targets mapped into the printer's gamut first,
-``optimize(colour_gamut=True)``, as ``--scene`` of a ``colour_resin`` scene does; the input stays the reference),
-and seen by the default scene's viewer (600 mm, -120..120 mm, 9 positions) through the physical trace with
+(the optics model, the default viewing zone, no crossing charge, the light field's colours as the targets; each
+pixel is mapped into the printer's gamut by the image plane), and seen by the default scene's viewer (600 mm,
+-120..120 mm, 9 positions) through the physical trace with
 ``appearance = "colour_resin"``: each pixel gamut-mapped to the palette and halftoned over its 600 dpi voxels, each
 ray seeing the voxel column it lands on (``lenticad.fabricate.colour_plane``), through the printed lens surface.
 Every regular lenticular has its pixels solved the same way; the best one under each metric is shown. The gray
 print of the same light field (the default objet500_connex solve, black resin over a white backlight,
-Color2Gray) is scored against the colour input in CIEDE2000 beside it. The colour model's numbers are the
-profile's assumptions, not a measured printer.
+Color2Gray) is scored against the colour input in CIEDE2000 beside it, and the adaptive print solved for the
+targets mapped into the gamut first (``optimize(colour_gamut=True)``) beside that. The colour model's numbers are
+the profile's assumptions, not a measured printer.
 
     python benchmarks/bench_colour_gain.py            # samples + ../shared/lightfields (when present)
     python benchmarks/bench_colour_gain.py --quick    # the two samples
@@ -59,7 +60,7 @@ def main() -> None:
     for name, path in light_field_sources(args.quick):
         lf = load_lightfield(path)
         t0 = time.perf_counter()
-        layout, grid = optimize(lf, profile, width_mm=100.0, progress=False, crossing=False, colour_gamut=True)
+        layout, grid = optimize(lf, profile, width_mm=100.0, progress=False, crossing=False)
         solve_s = time.perf_counter() - t0
         plane = printed_colour_plane(to_linear(physical_pixels(layout, layout.pixels), layout.values), profile)
         with tempfile.TemporaryDirectory() as tmp:
@@ -72,14 +73,19 @@ def main() -> None:
         a_p, a_e = _mean(m["adaptive"]["psnr_db"]), float(np.mean(m["adaptive"]["delta_e2000"]))
         r_p, r_e = _mean(reg[best_p]["psnr_db"]), float(np.mean(reg[best_e]["delta_e2000"]))
         g_e = _gray_print_delta_e(lf, gray_profile)
+        mapped, _ = optimize(lf, profile, width_mm=100.0, progress=False, crossing=False, colour_gamut=True)
+        gamut = mapped.colour_gamut
+        ref = reference_views(grid, mapped, profile, COLOUR, False)
+        m_in = metrics(simulate_views(mapped, profile, COLOUR).views, ref, mapped.values)
+        in_p, in_e = _mean(m_in["psnr_db"]), float(np.mean(m_in["delta_e2000"]))
         wins[0] += a_p > r_p
         wins[1] += a_e < r_e
         wins[2] += a_e < g_e
-        c, n_rows, gamut = layout.sampling.columns, layout.rows, layout.colour_gamut
+        c, n_rows = layout.sampling.columns, layout.rows
         rows.append(
             f"| {name} | {c} × {n_rows} | {a_p:.2f} / {a_e:.2f} | {r_p:.2f} ({best_p} px) | {r_e:.2f} ({best_e} px) "
-            f"| {g_e:.2f} | {100 * gamut['samples_out_of_gamut'] / gamut['samples']:.1f} % / {plane.out_of_gamut} of "
-            f"{c * n_rows} | {solve_s:.1f} | {sim_s:.1f} |"
+            f"| {g_e:.2f} | {in_p:.2f} / {in_e:.2f} | {plane.out_of_gamut} of {c * n_rows} / "
+            f"{100 * gamut['samples_out_of_gamut'] / gamut['samples']:.1f} % | {solve_s:.1f} | {sim_s:.1f} |"
         )
         print(rows[-1], flush=True)
     total = len(rows)
@@ -90,14 +96,14 @@ def main() -> None:
         "`polyjet_colour`, seen through the physical trace with the halftoned colour image plane "
         '(`appearance = "colour_resin"`, `simulate = ["trace", "voxels"]`). PSNR: mean of the per-view PSNRs (dB); '
         "ΔE: mean CIEDE2000 (lower is better). *gray print*: the default objet500_connex print of the same light "
-        "field (Color2Gray, white backlight, the same trace) against the colour input. *out of gamut*: the share of "
-        "the light field's samples the solve moved into the gamut / the adaptive print's pixels still outside it "
-        "(printed as the nearest mix). *sim s*: the adaptive print's and "
-        "every regular lenticular's simulations together.",
+        "field (Color2Gray, white backlight, the same trace) against the colour input. *targets in gamut*: the "
+        "adaptive print solved for the targets mapped into the gamut first. *out of gamut*: the adaptive print's "
+        "pixels the palette cannot mix (printed as the nearest mix) / the share of the light field's samples the "
+        "mapping moved. *sim s*: the adaptive print's and every regular lenticular's simulations together.",
         "",
         "| light field | print (cols × rows) | adaptive PSNR / ΔE | best regular PSNR | best regular ΔE | "
-        "gray print ΔE | out of gamut | solve s | sim s |",
-        "|---|---|---:|---:|---:|---:|---|---:|---:|",
+        "gray print ΔE | adaptive, targets in gamut: PSNR / ΔE | out of gamut | solve s | sim s |",
+        "|---|---|---:|---:|---:|---:|---:|---|---:|---:|",
         *rows,
         "",
         f"- adaptive ahead of the best regular lenticular in PSNR on {wins[0]} of {total}, in CIEDE2000 on "

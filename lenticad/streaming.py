@@ -275,6 +275,8 @@ def check_streamable(opts: SolveOptions) -> None:
         )
     if opts.check_scene is not None:
         raise ParameterError("the scanline check under a scene (check_scene) runs on an in-memory solve (optimize)")
+    if opts.colour_gamut:
+        raise ParameterError("`colour_gamut`: the targets are mapped into a colour gamut in an in-memory solve only")
     if (opts.model, opts.image_surface) != STREAMING_LENSES:
         raise ParameterError(
             "`model`/`image_surface`: a solve in blocks is for aspheric lenses on a planar image surface; leave out "

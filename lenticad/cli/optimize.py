@@ -14,6 +14,7 @@ from .options import (
     LIGHTFIELD_HELP,
     BackgroundOpt,
     CheckScanlinesOpt,
+    ColourGamutOpt,
     CrossingOpt,
     DaskOpt,
     ErrorModelOpt,
@@ -73,6 +74,7 @@ _SOLVE_FLAGS = (
     "regular_px",
     "crossing",
     "check_scene",
+    "colour_gamut",
 )
 
 #: The flags that say how the light field is read (:func:`lenticad.load_lightfield`'s keywords)
@@ -92,19 +94,8 @@ def solve_options_of(flags: dict):
         image_surface=_v(flags["image_surface"]),
         viewer_path_mm=parse_path(flags["viewer_path_mm"]),
         viewing_zone_mm=parse_zone(flags["viewing_zone_mm"]),
-        colour_gamut=colour_gamut_of_scene(flags.get("scene")),
         **{name: flags[name] for name in _SOLVE_FLAGS},
     )
-
-
-def colour_gamut_of_scene(scene) -> bool:
-    """Whether a solve for ``scene`` (a scene file or None) maps its targets into the colour printer's gamut: for
-    a colour printer's print (``appearance = "colour_resin"``)."""
-    if scene is None:
-        return False
-    from ..simulation.scene import load_scene
-
-    return load_scene(scene).appearance == "colour_resin"
 
 
 def _optimize(lightfield, profile, options, reading: dict, while_compiling=None):
@@ -204,6 +195,7 @@ def optimize_cmd(
     scene: Path | None = SolveSceneOpt,
     viewing_zone_mm: str | None = ViewingZoneOpt,
     crossing: bool | None = CrossingOpt,
+    colour_gamut: bool = ColourGamutOpt,
     check_scanlines: bool | None = CheckScanlinesOpt,
     regular_px: int | None = RegularPxOpt,
     model: ModelChoice = ModelOpt,

@@ -143,6 +143,13 @@ CrossingOpt = typer.Option(
     'backlight); off when --scene prints an opaque image plane (appearance = "ideal": nothing below a pixel '
     "to cross).",
 )
+ColourGamutOpt = typer.Option(
+    False,
+    "--colour-gamut/--no-colour-gamut",
+    help="With a colour printer profile (a [colour] section, e.g. polyjet_colour): map the targets into its gamut "
+    "before the solve (the input stays the reference). Off by default: measured, solving for the light field's "
+    "own colours and mapping each pixel at print time scored better (benchmarks/bench_colour_gain.py).",
+)
 SolveSceneOpt = typer.Option(
     None,
     "--scene",

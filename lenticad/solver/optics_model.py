@@ -120,7 +120,7 @@ class Viewing:
             raise ParameterError(
                 f"viewer: from {where} mm away on {self.path_mm[0]:g}..{self.path_mm[1]:g} mm every lens is seen "
                 f"from outside its {self.fov_deg:g} deg field of view, so no lens's own pixels are seen; give a "
-                "viewer in front of the print (`--viewer-distance-mm`, `--viewer-path-mm`)"
+                "viewer in front of the print (`viewer_distance_mm`, `viewer_path_mm`)"
             )
         return table
 

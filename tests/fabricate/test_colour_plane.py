@@ -115,7 +115,7 @@ def test_a_colour_solve_aims_at_the_gamut_and_keeps_the_input_as_the_reference(t
     scene = tmp_path / "colour.toml"
     scene.write_text('[print]\nappearance = "colour_resin"\n[effects]\nsimulate = ["trace"]\n')
     argv = ["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "o", "--width-mm", "10", "--scene", scene]
-    code, _, err = cli_run([*argv, "--profile", "polyjet_colour", "--no-check-scanlines"], capsys)
+    code, _, err = cli_run([*argv, "--profile", "polyjet_colour", "--no-check-scanlines", "--colour-gamut"], capsys)
     assert code == 0, err
     recorded = json.loads((tmp_path / "o" / "layout.json").read_text())["solver"]["colour_gamut"]
     assert recorded == g  # the same targets mapped, whichever the model
