@@ -273,6 +273,12 @@ def _report_lines(layout: Layout, scene, sim, result: dict, stages: dict) -> lis
             f"{100 * tr['lost_fraction']:.2f} % of them lost (left through a wall or the top into the dark room).",
             "",
         ]
+        if "out_of_gamut_pixels" in tr:
+            lines += [
+                f"The colour image plane as the colour printer halftones it: {tr['out_of_gamut_pixels']:,} of "
+                f"{tr['pixels']:,} pixels are outside its gamut (printed as the nearest mix of its resins).",
+                "",
+            ]
     lines += [
         "## Effects",
         "",

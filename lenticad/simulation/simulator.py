@@ -438,9 +438,11 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
         printed_surface=PrintedSurfaceModel.from_profile(profile) if "voxels" in st.on else None,
         black_lift=scene.black_lift if printed else 0.0,
     )
+    gamut: dict = {}
     if scene.appearance == "colour_resin":  # the opaque plane as the colour printer halftones it, voxel by voxel
         plane = colour_plane(layout, profile)
         settings = replace(settings, image_colour=plane.column_linear_rgb, image_pitch_mm=plane.voxel_mm)
+        gamut = {"out_of_gamut_pixels": plane.out_of_gamut, "pixels": int(layout.rows * layout.sampling.columns)}
     res = trace_views(layout, profile, scene, designs, settings, backlight=backlight)
     views = res.views_linear
     t0 = st.tick("trace", t0)
@@ -449,7 +451,7 @@ def _traced(layout: Layout, profile, scene: Scene, designs: dict, el: Elements, 
         views = views * _baffle_factor(scene, profile, el)[col_owner][None, :, :, None]
         t0 = st.tick("baffles", t0)
     out = _enc(views, layout.values).astype(np.float32)
-    info = {"rays": res.rays, "lost_fraction": res.lost_fraction, "arc_deviation_mm": res.arc_deviation_mm}
+    info = {"rays": res.rays, "lost_fraction": res.lost_fraction, "arc_deviation_mm": res.arc_deviation_mm, **gamut}
     return Simulation(out, scene.positions_mm(), decisions, st.timings_s, info)
 
 

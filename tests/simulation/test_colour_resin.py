@@ -101,4 +101,5 @@ def test_a_colour_print_is_scored_in_ciede2000_and_the_report_says_it(tmp_path):
     scene = validate_scene(Scene(views=3, rays_per_pixel=4, appearance="colour_resin", simulate=("trace",)))
     result = run_scene(layout, PROFILE, scene, tmp_path / "sim", grid)
     assert len(result["metrics"]["adaptive"]["delta_e2000"]) == 3
-    assert "mean CIEDE2000" in (tmp_path / "sim" / "report.md").read_text()
+    report = (tmp_path / "sim" / "report.md").read_text()
+    assert "mean CIEDE2000" in report and "pixels are outside its gamut" in report
