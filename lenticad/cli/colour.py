@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
 import typer
 from rich.table import Table
 
@@ -12,12 +12,19 @@ from ..exceptions import ParameterError
 from .options import ProfileOpt
 from .ui import stdout
 
+# numpy is imported where it is used: the CLI starts without it (a Ctrl-C during its import would print a
+# traceback from C; tests/test_cli.py presses it then)
+if TYPE_CHECKING:
+    import numpy as np
+
 SPACES = ("srgb", "linear", "lab")
 
 
 def read_measurements(path: Path, patches: int, space: str) -> tuple[np.ndarray, np.ndarray]:
     """(patch numbers (K,), linear RGB (K, 3)) of a measured chart CSV: a header line, then ``patch,v1,v2,v3``
     per patch (sRGB or linear RGB in [0, 1], or CIELAB D65 L, a, b); a malformed file is refused by name."""
+    import numpy as np
+
     try:
         data = np.loadtxt(path, delimiter=",", ndmin=2, comments="#", skiprows=1)
     except (OSError, ValueError) as exc:

@@ -67,15 +67,23 @@ def test_the_checked_print_is_what_the_scene_then_shows(tmp_path, capsys):
     an independent `simulate --scene` of the written layout scores what the check recorded, ahead of every
     regular lenticular it simulates itself."""
     out = tmp_path / "o"
-    argv = ["optimize", SAMPLES / "layered_planes", "-o", out, "--width-mm", "30", "--scene", SCENE]
+    # 40 mm: since a viewer past a lens's field counts on none of its samples, the 30 mm print this test used
+    # takes every scanline from the adaptive solve
+    argv = ["optimize", SAMPLES / "layered_planes", "-o", out, "--width-mm", "40", "--scene", SCENE]
     code, text, err = run(argv, capsys)
     assert code == 0, err
     rec = json.loads((out / "layout.json").read_text())["solver"]["scanline_check"]
     assert "checked every scanline under close_outside_fov.toml" in text + err
-    assert sum(rec["scanlines_from"].values()) == 8
+    assert sum(rec["scanlines_from"].values()) == 11
     assert set(rec["scanlines_from"]) - {"adaptive"}, rec  # this print takes some scanlines from a regular one
     assert rec["checked_psnr_db"] >= max(rec["candidates_psnr_db"].values())
-    code, _, err = run(["simulate", out / "layout.json", "--scene", SCENE, "-o", tmp_path / "s"], capsys)
+    # the judge's effects as the check decided them (`auto` once, on the adaptive print): `auto` decided anew on
+    # the composed print may differ (here it leaves out `voxels`), so the scene is given them by name
+    judge = tmp_path / "judge.toml"
+    effects = ", ".join(f'"{e}"' for e in rec["effects"])
+    judge.write_text(SCENE.read_text().replace('simulate = "auto"', f"simulate = [{effects}]"))
+    assert f"simulate = [{effects}]" in judge.read_text()
+    code, _, err = run(["simulate", out / "layout.json", "--scene", judge, "-o", tmp_path / "s"], capsys)
     assert code == 0, err
     m = json.loads((tmp_path / "s" / "scene.json").read_text())["metrics"]
     assert _mean(m["adaptive"]["psnr_db"]) == pytest.approx(rec["checked_psnr_db"], abs=1e-3)
