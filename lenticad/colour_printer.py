@@ -70,10 +70,7 @@ class ColourPrinter:
         """(P, 3) linear RGB of a full-coverage patch of each :attr:`halftone_materials` entry, as lit: front-lit
         ``white_reflectance * exp(-2 a t)``, backlit ``white_transmittance * exp(-a t)`` (``t`` the colour layer;
         a white voxel in the colour layer absorbs nothing beyond the white itself)."""
-        a = np.array([m.absorption_per_mm for m in self.halftone_materials], dtype=np.float64)
-        passes = 2.0 if self.lighting == "front" else 1.0
-        base = np.asarray(self.white_reflectance if self.lighting == "front" else self.white_transmittance)
-        return base[None, :] * np.exp(-passes * a * self.colour_layer_mm)
+        return self._lit(np.array([m.absorption_per_mm for m in self.halftone_materials]) * self.colour_layer_mm)
 
     def colour_layers(self, layer_mm: float) -> int:
         """How many printer layers of ``layer_mm`` the colour layer holds (at least one)."""
@@ -101,10 +98,14 @@ class ColourPrinter:
         column (twice front-lit) and the absorptions add (Beer-Lambert), ``base * exp(-passes * t/L * sum n_k a_k)``;
         a column of one material is its :meth:`patch_linear_rgb`."""
         a = np.array([m.absorption_per_mm for m in self.halftone_materials], dtype=np.float64)
+        return self._lit(self.stacks(layers) @ a * (self.colour_layer_mm / layers))
+
+    def _lit(self, depth: np.ndarray) -> np.ndarray:
+        """(N, 3) linear RGB, as lit, of columns whose absorption times thickness is ``depth`` (N, 3): the white's
+        base through them once backlit, down and back up front-lit."""
         passes = 2.0 if self.lighting == "front" else 1.0
         base = np.asarray(self.white_reflectance if self.lighting == "front" else self.white_transmittance)
-        depth = self.stacks(layers) @ a * (self.colour_layer_mm / layers)  # (S, 3) absorption-thickness
-        return base[None, :] * np.exp(-passes * depth)
+        return base[None, :] * np.exp(-passes * np.asarray(depth, dtype=np.float64))
 
     def to_dict(self) -> dict[str, Any]:
         """The section as it reads in a profile file (JSON-ready)."""
