@@ -148,3 +148,60 @@ def colour_chart_patches(colour) -> tuple[np.ndarray, np.ndarray]:
     a = np.array([m.absorption_per_mm for m in colour.halftone_materials])
     one_layer = colour.colour_layer_mm / 4
     return counts, np.array(colour.white_reflectance) * np.exp(-2 * one_layer * counts @ a)
+
+
+def read_stl_triangles(path: Path) -> np.ndarray:
+    """(F, 3, 3) the triangles of a binary STL file, read with numpy alone."""
+    data = Path(path).read_bytes()
+    count = int(np.frombuffer(data[80:84], dtype="<u4")[0])
+    rec = np.frombuffer(
+        data[84 : 84 + 50 * count], dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    )
+    return rec["v"].astype(np.float64)
+
+
+def voxelise(triangles: np.ndarray, x: np.ndarray, y: float, z: np.ndarray) -> np.ndarray:
+    """(K, N) whether each voxel centre (``x[n]``, ``y``, ``z[k]``) lies inside the closed mesh ``triangles``
+    (F, 3, 3), independently of lenticad: the mesh is cut by the plane at ``y`` (a vertex counts as on the far
+    side when its y is above ``y``), and each row ``z`` counts the cut's segments it crosses to the left of the
+    point (even-odd)."""
+    side = triangles[:, :, 1] > y
+    cut = triangles[side.any(axis=1) & ~side.all(axis=1)]
+    s = cut[:, :, 1] > y
+    segments = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for a, b in ((0, 1), (1, 2), (2, 0)):  # each crossing triangle has exactly two edges crossing the plane
+            m = s[:, a] != s[:, b]
+            pa, pb = cut[:, a], cut[:, b]
+            t = (y - pa[:, 1]) / (pb[:, 1] - pa[:, 1])
+            segments.append((np.where(m[:, None], pa + t[:, None] * (pb - pa), np.nan))[:, [0, 2]])
+    pts = np.stack(segments, axis=1)  # (F, 3, 2): two of the three hold the segment's ends
+    ok = ~np.isnan(pts[:, :, 0])
+    ends = pts[ok].reshape(-1, 2, 2)  # (S, 2 ends, (x, z))
+    (x0, z0), (x1, z1) = ends[:, 0].T, ends[:, 1].T
+    inside = np.zeros((z.size, x.size), dtype=bool)
+    for k, zk in enumerate(z):
+        c = (np.minimum(z0, z1) <= zk) & (zk < np.maximum(z0, z1))
+        xc = np.sort(x0[c] + (zk - z0[c]) * (x1[c] - x0[c]) / (z1[c] - z0[c]))
+        inside[k] = np.searchsorted(xc, x) % 2 == 1
+    return inside
+
+
+def read_slice_stack(path: Path) -> tuple[np.ndarray, dict]:
+    """((K, ny, nx, 4) every slice of a slice-stack zip, bottom first, read with OpenImageIO; its manifest)."""
+    import json
+    import tempfile
+    import zipfile
+
+    import OpenImageIO as oiio
+
+    with zipfile.ZipFile(path) as zf, tempfile.TemporaryDirectory() as tmp:
+        manifest = json.loads(zf.read("manifest.json"))
+        slices = []
+        for k in range(manifest["slices"]):
+            p = Path(tmp) / "s.png"
+            p.write_bytes(zf.read(f"slice_{k:05d}.png"))
+            inp = oiio.ImageInput.open(str(p))
+            slices.append(inp.read_image("uint8"))
+            inp.close()
+    return np.stack(slices), manifest

@@ -90,13 +90,24 @@ def test_a_bad_colour_field_is_refused_by_name(edit, message):
     assert "my_colour.toml [colour]" in str(err.value)
 
 
-def test_a_command_says_a_colour_profile_still_makes_the_gray_print(tmp_path, capsys):
-    argv = ["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "c", "--width-mm", "10"]
-    code, _, err = cli_run(["-v", *argv, "--profile", "polyjet_colour", "--error-model", "pinhole"], capsys)
+def test_a_colour_profile_solves_without_the_crossing_charge_and_says_nothing_of_a_gray_print(tmp_path, capsys):
+    import json
+
+    argv = ["optimize", SAMPLES / "wall_and_discs", "-o", tmp_path / "c", "--width-mm", "10", "--no-check-scanlines"]
+    code, _, err = cli_run(["-v", *argv, "--profile", "polyjet_colour"], capsys)
     assert code == 0, err
-    assert "not exported yet: print files are the gray print" in " ".join(err.split())
-    code, _, err = cli_run(["-v", *argv[:3], tmp_path / "g", *argv[4:], "--error-model", "pinhole"], capsys)
-    assert code == 0 and "colour image plane" not in err
+    assert "gray print" not in " ".join(err.split())
+    # its image plane is opaque: no ray reaches a neighbour's column, so the solve charges no crossing
+    solved = json.loads((tmp_path / "c" / "layout.json").read_text())
+    code, _, err = cli_run(["-v", *argv[:3], tmp_path / "g", *argv[4:]], capsys)
+    assert code == 0, err
+    gray = json.loads((tmp_path / "g" / "layout.json").read_text())
+    assert _crossing(solved) is False and _crossing(gray) is True
+
+
+def _crossing(record: dict) -> bool:
+    """Whether a layout.json's solve charged the crossing of deeper neighbours' black (it records the black)."""
+    return record["solver"]["crossing_black_mm"] is not None
 
 
 def test_a_voxel_column_stacks_its_layers_and_their_absorptions_add():

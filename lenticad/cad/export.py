@@ -44,6 +44,9 @@ class Fabrication:
     thickness_bins: np.ndarray
     thickness_report: Any
     gray: np.ndarray
+    image_plane_mm: float | None = None  # a colour printer's image plane (colour over white) under every pixel
+    pixels_linear: np.ndarray | None = None  # a colour print's pixels (rows, n, 3), linear, physical order
+    profile: Any = None
 
 
 def prepare(
@@ -109,19 +112,51 @@ def prepare(
     if gray not in GRAY_METHODS:
         raise ParameterError(f"`gray`: expected one of {', '.join(GRAY_METHODS)}, got {gray!r}")
     g, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max)
+    plane_mm = colour_image_plane_mm(profile, options)
+    if plane_mm is not None:  # a colour printer: under every pixel the same colour layer over white, not black
+        t = np.full_like(t, plane_mm)
     designs = lens_designs(layout, profile, model=options.model, image_surface=options.image_surface)
     geom = build_geometry(
         layout,
         designs,
         t,
         profile,
-        max_black_mm=report.max_thickness_mm,
+        max_black_mm=report.max_thickness_mm if plane_mm is None else plane_mm,
         rotation=options.rotation,
         progress=progress,
         black_lift=options.black_lift,
     )
     strips = plan_strips(geom, profile, tiling=tiling)
-    return Fabrication(geom, strips, designs, t, report, g)
+    pixels = None
+    if plane_mm is not None:
+        from ..fabricate.colour_plane import layout_linear_rgb
+
+        pixels = layout_linear_rgb(layout)
+    return Fabrication(geom, strips, designs, t, report, g, plane_mm, pixels, profile)
+
+
+def material_names(profile, fab: Fabrication) -> dict[str, str]:
+    """The name of each material's files and 3MF objects: the clear resin, and the black resin of a gray print or
+    a colour print's image plane (its colour and white resins) with the black baffles."""
+    if fab.image_plane_mm is None:
+        return {CLEAR: profile.clear_name, BLACK: profile.black_name}
+    resins = ", ".join(m.name for m in profile.colour.halftone_materials)
+    return {CLEAR: profile.clear_name, BLACK: f"image plane ({resins}) and baffles ({profile.black_name})"}
+
+
+def colour_image_plane_mm(profile, options: ExportOptions) -> float | None:
+    """How deep a colour printer's image plane is under each pixel (its colour layer over its white layer), or
+    None for a gray print (black columns over a backlight). A profile with a ``[colour]`` section prints colour;
+    ``black_lift`` belongs to the gray print and is refused with it."""
+    colour = profile.colour
+    if colour is None:
+        return None
+    if options.black_lift:
+        raise ParameterError(
+            f"`black_lift` {options.black_lift:g}: profile {profile.name!r} prints an opaque colour image plane, "
+            "which has no black column to lift (expected 0)"
+        )
+    return float(colour.colour_layer_mm + colour.white_layer_mm)
 
 
 def check_mesh_size(fab: Fabrication, tolerance_mm: float, jobs: int | None, memory_gb: float | None) -> int:
@@ -241,7 +276,7 @@ def export_print(
     check_mesh_size(fab, options.tolerance_mm, run.jobs, run.memory_gb)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    names = {CLEAR: profile.clear_name, BLACK: profile.black_name}
+    names = material_names(profile, fab)
     fingerprint = export_fingerprint(layout, profile, options.record())
     tasks = plan_tasks(fab, out, names, options, fingerprint)
     results = run_tasks(tasks, run, fingerprint, profile, options.gray)
@@ -251,7 +286,8 @@ def export_print(
     entries = [merge_strip_parts(strip, pieces[strip.index]) for strip in fab.strips]
     from ..fabricate.backlight import write_backlight
 
-    backlight_files = write_backlight(layout, out, image=backlight)
+    # a colour print's image plane is opaque: its light is the room's (front-lit) or a plain white light behind it
+    backlight_files = write_backlight(layout, out, image=backlight) if fab.image_plane_mm is None else []
     scad = write_inspect_scad(out, entries, fab.geometry, profile)
     printed_layout = []
     if options.layout_files:  # the layout printed here is not the one given on the command line (export --resolve)
@@ -261,7 +297,9 @@ def export_print(
         printed_layout = [out / "layout.json", out / "layout.npz"]
     record = {**options.record(), "rotation": options.rotation}
     files = [*backlight_files, scad, *printed_layout]
-    manifest = print_manifest(layout, profile, fab, all_strips, entries, record, files, options.backlight_fit)
+    manifest = print_manifest(
+        layout, profile, fab, all_strips, entries, record, files, options.backlight_fit, names=names
+    )
     write_manifest(out, manifest)
     # what this run measured: returned (and printed by the CLI), not written, so every file is reproducible
     manifest["wall_time_s"] = time.perf_counter() - t_start

@@ -27,11 +27,12 @@ def print_manifest(
     options: dict,
     other_files: list[Path],
     backlight_fit: str,
+    names: dict[str, str] | None = None,
 ) -> dict:
     """The manifest of an export of ``layout`` (its :class:`~lenticad.cad.export.Fabrication` ``fab``, every
     strip of the print ``all_strips``, the exported strips' ``entries``, the export's ``options`` with its
     ``rotation`` object) naming ``other_files`` (backlight, ``inspect.scad``, the layout) and how the backlight
-    was made."""
+    was made; ``names`` each material's name (default: the profile's resins)."""
     rep = fab.thickness_report
     rotation = options["rotation"]
     gray = options["gray"]
@@ -42,7 +43,7 @@ def print_manifest(
         "profile": profile.name,
         "frame": "x across the print, y along it (scanline r at y = margin + r * scanline height), z up; mm",
         "print_mm": {"width": fab.geometry.width_mm, "depth": fab.geometry.depth_mm, "height": fab.geometry.z_top},
-        "materials": {CLEAR: profile.clear_name, BLACK: profile.black_name},
+        "materials": names or {CLEAR: profile.clear_name, BLACK: profile.black_name},
         "tolerances": {
             "chordal_mm": options["tolerance_mm"],
             "step_pcurves": options["pcurves"],
@@ -69,16 +70,6 @@ def print_manifest(
             "note": "each lens is designed for its tilt towards the viewer, rounded to the step; "
             "'lenses' lists the upright designs",
         },
-        "gray": {
-            "method": gray if layout.sampling.channels == 3 else "as stored",
-            "max_black_mm": rep.max_thickness_mm,
-            "layers": rep.levels,
-            "darkest_transmittance": rep.min_transmittance,
-            "darkest_gray": rep.min_gray,
-            "clipped_fraction": rep.clipped_fraction,
-            # the part of each lens pixel's black raised above its image surface into the lens body
-            "black_lift": float(options.get("black_lift", 0.0)),
-        },
         "tiles": {
             "columns": fab.geometry.columns,
             "row_strips": 1 + max(s.row_strip for s in all_strips),
@@ -90,6 +81,19 @@ def print_manifest(
         "backlight": {**backlight_geometry(layout), "fit": str(backlight_fit)},
         "other_files": {p.name: {"bytes": p.stat().st_size, "sha256": file_sha256(p)} for p in other_files},
     }
+    if fab.image_plane_mm is None:
+        manifest["gray"] = {
+            "method": gray if layout.sampling.channels == 3 else "as stored",
+            "max_black_mm": rep.max_thickness_mm,
+            "layers": rep.levels,
+            "darkest_transmittance": rep.min_transmittance,
+            "darkest_gray": rep.min_gray,
+            "clipped_fraction": rep.clipped_fraction,
+            # the part of each lens pixel's black raised above its image surface into the lens body
+            "black_lift": float(options.get("black_lift", 0.0)),
+        }
+    else:
+        manifest["image_plane"] = colour_image_plane_record(profile, fab)
     if any(p.name == "layout.json" for p in other_files):
         manifest["layout"] = {
             "file": "layout.json",
@@ -98,6 +102,28 @@ def print_manifest(
             "note": "the layout these files print, solved again for their lenses by lenticad export --resolve",
         }
     return manifest
+
+
+def colour_image_plane_record(profile, fab) -> dict:
+    """The manifest's record of a colour print's image plane: its layers, lighting, halftone and files."""
+    from ..fabricate.colour_plane import gamut_mapped
+
+    colour = profile.colour
+    _, moved = gamut_mapped(fab.pixels_linear, profile)
+    return {
+        "kind": "colour",
+        "colour_layer_mm": colour.colour_layer_mm,
+        "white_layer_mm": colour.white_layer_mm,
+        "depth_mm": fab.image_plane_mm,
+        "lighting": colour.lighting,
+        "halftone": "ordered dither of stacks per voxel column, seed 0 (lenticad.fabricate.colour_plane)",
+        "voxel_xy_mm": profile.voxel_xy_mm,
+        "layer_mm": profile.layer_mm,
+        "pixels": int(moved.size),
+        "pixels_out_of_gamut": int(moved.sum()),
+        "files": "per strip: <stem>_slices.zip (voxel slice stack) and <stem>_colour.3mf (pixels in colour); "
+        "the black files hold the image plane (colour over white) and the baffles",
+    }
 
 
 #: Per strip, what a run measured rather than what it made: returned, not written (reruns are identical).

@@ -237,8 +237,8 @@ def _manifold64(verts: np.ndarray, tris: np.ndarray):
     return m3d.Manifold(mesh)
 
 
-def _box(lo, hi):
-    """An axis-aligned box with its corners exactly ``lo`` and ``hi`` (no translation rounding)."""
+def box_arrays(lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (8, 3), triangles (12, 3), outward) of an axis-aligned box with its corners exactly ``lo``, ``hi``."""
     (x0, y0, z0), (x1, y1, z1) = lo, hi
     v = np.array(
         [
@@ -269,7 +269,12 @@ def _box(lo, hi):
             [3, 4, 7],
         ]
     )
-    return _manifold64(v, t)
+    return v, t
+
+
+def _box(lo, hi):
+    """An axis-aligned box with its corners exactly ``lo`` and ``hi`` (no translation rounding)."""
+    return _manifold64(*box_arrays(lo, hi))
 
 
 def _slab_manifold(polys: list[np.ndarray], y0: float, y1: float):

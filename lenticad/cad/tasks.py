@@ -58,6 +58,11 @@ class PartTask:
         The export's fingerprint, recorded with the task's result (a resumed export checks it).
     index : int
         The task's place in the export's plan (executors may return results in any order).
+    profile : PrintProfile, optional
+        The print's profile, for a colour print's tasks (a ``[colour]`` section): with ``pixels_linear``.
+    pixels_linear : ndarray (rows, n, 3), optional
+        A colour print's pixels (every scanline, physical column order, linear RGB): the colour 3MF's pixel
+        colours and the slice stack's halftone (``part = "slices"``).
     """
 
     geometry: PrintGeometry
@@ -68,6 +73,8 @@ class PartTask:
     options: ExportOptions
     fingerprint: str | None
     index: int
+    profile: Any = None
+    pixels_linear: np.ndarray | None = None
 
     @property
     def stem(self) -> str:
@@ -84,6 +91,8 @@ def export_part(task: PartTask) -> dict:
     result: dict[str, Any] = {"timings_s": {}}
     if task.part == "mesh":
         _mesh_part(task, boxes, out, files, result)
+    elif task.part == "slices":
+        _slices_part(task, out, files, result)
     else:  # "step": both materials' STEP files, then the assembly
         _step_part(task, boxes, out, files, result)
     stem, part = task.stem, task.part
@@ -124,6 +133,15 @@ def _mesh_part(task: PartTask, boxes, out: Path, files: dict[str, Path], result:
     files["stl_print"] = out / f"{stem}_print.stl"
     write_3mf(files["stl_print"], {"print": arrays["print"]}, {**names, "print": "print (inspection)"}, fmt="stl")
     result["timings_s"]["3mf_stl_s"] = time.perf_counter() - t0
+    if task.pixels_linear is not None:  # a colour print: its pixels in colour, for the printer software
+        from .colour_3mf import write_colour_3mf
+
+        t0 = time.perf_counter()
+        files["colour_3mf"] = out / f"{stem}_colour.3mf"
+        result["colour_3mf"] = write_colour_3mf(
+            files["colour_3mf"], arrays[CLEAR], geom, strip, task.profile, task.pixels_linear
+        )
+        result["timings_s"]["colour_3mf_s"] = time.perf_counter() - t0
     result["materials"] = {
         mat: {
             "name": names[mat],
@@ -138,6 +156,23 @@ def _mesh_part(task: PartTask, boxes, out: Path, files: dict[str, Path], result:
     result["mesher"] = mesh.mesher  # per mesh: "sweep" (built from the profiles) or "boolean" (fallback)
     if mesh.fallback_reasons:
         result["mesher_fallback"] = mesh.fallback_reasons  # per boolean mesh, why the sweep did not close
+
+
+def _slices_part(task: PartTask, out: Path, files: dict[str, Path], result: dict[str, Any]) -> None:
+    """A colour print strip's voxel slice stack (:mod:`lenticad.cad.slices`) into ``files``; its grid into
+    ``result``."""
+    from ..fabricate.colour_plane import halftone_stacks, voxel_rows_per_scanline
+    from .slices import write_slice_stack
+
+    assert task.pixels_linear is not None and task.profile is not None  # planned so for a colour print
+    strip, profile = task.strip, task.profile
+    t0 = time.perf_counter()
+    stack, _ = halftone_stacks(task.pixels_linear, profile, rows=(strip.row_start, strip.row_end))
+    files["slices"] = out / f"{task.stem}_slices.zip"
+    result["slices"] = write_slice_stack(
+        files["slices"], task.geometry, strip, profile, stack, voxel_rows_per_scanline(profile)
+    )
+    result["timings_s"]["slices_s"] = time.perf_counter() - t0
 
 
 def _step_part(task: PartTask, boxes, out: Path, files: dict[str, Path], result: dict[str, Any]) -> None:
@@ -296,6 +331,9 @@ def merge_strip_parts(strip: Strip, pieces: list[dict]) -> dict:
     for piece in pieces:
         for mat, vol in piece.get("step_volume_mm3", {}).items():
             entry["materials"][mat]["step_volume_mm3"] = vol
+        for key in ("slices", "colour_3mf"):
+            if key in piece:
+                entry[key] = piece[key]
     return entry
 
 
@@ -307,7 +345,8 @@ def plan_tasks(fab, out: Path, names: dict[str, str], options: ExportOptions, fi
 
     from .geometry import DIRECT_STEP_CHUNK
 
-    parts = ["mesh"] + (["step"] if options.step else [])
+    colour = fab.pixels_linear is not None  # a colour print: its slice stacks too
+    parts = ["mesh"] + (["step"] if options.step else []) + (["slices"] if colour else [])
     tasks: list[PartTask] = []
     for strip in fab.strips:
         sub = fab.geometry.for_strip(strip)
@@ -315,7 +354,8 @@ def plan_tasks(fab, out: Path, names: dict[str, str], options: ExportOptions, fi
             geom = sub
             if part == "step" and options.writer == "lenticad":
                 geom = replace(sub, source=replace(sub.source, lower_chunk_px=DIRECT_STEP_CHUNK))
-            tasks.append(PartTask(geom, strip, part, str(out), names, options, fingerprint, len(tasks)))
+            extra = {"profile": fab.profile, "pixels_linear": fab.pixels_linear} if colour else {}
+            tasks.append(PartTask(geom, strip, part, str(out), names, options, fingerprint, len(tasks), **extra))
     return tasks
 
 

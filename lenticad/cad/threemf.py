@@ -30,6 +30,19 @@ def set_mesh(wrapper, obj, vertices: np.ndarray, triangles: np.ndarray) -> None:
     )
 
 
+def add_mesh_object(model, wrapper, name: str, mesh: tuple[np.ndarray, np.ndarray], prop: tuple[int, int], uuids):
+    """Add the mesh (vertices, triangles) to ``model`` as object ``name`` with the object-level property ``prop``
+    (resource id, property id) and a build item; ``uuids`` (object's, item's) fixed. Returns the object."""
+    obj = model.AddMeshObject()
+    obj.SetName(name)
+    set_mesh(wrapper, obj, *mesh)
+    obj.SetObjectLevelProperty(*prop)
+    obj.SetUUID(uuids[0])
+    item = model.AddBuildItem(obj, wrapper.GetIdentityTransform())
+    item.SetUUID(uuids[1])
+    return obj
+
+
 def write_3mf(
     path: Path, meshes: dict[str, tuple[np.ndarray, np.ndarray]], names: dict[str, str], fmt: str = "3mf"
 ) -> None:
@@ -48,13 +61,8 @@ def write_3mf(
     for mat, (verts, tris) in meshes.items():
         r, g, b, a = COLOURS[mat]
         idx = group.AddMaterial(names[mat], w.RGBAToColor(int(r * 255), int(g * 255), int(b * 255), int(a * 255)))
-        obj = model.AddMeshObject()
-        obj.SetName(names[mat])
-        set_mesh(w, obj, verts, tris)
-        obj.SetObjectLevelProperty(group.GetResourceID(), idx)
-        obj.SetUUID(ident(path.name, mat))
-        item = model.AddBuildItem(obj, w.GetIdentityTransform())
-        item.SetUUID(ident(path.name, mat, "item"))
+        uuids = (ident(path.name, mat), ident(path.name, mat, "item"))
+        add_mesh_object(model, w, names[mat], (verts, tris), (group.GetResourceID(), idx), uuids)
     # 3MF holds decimal text, which lib3mf formats up to ~1 float32 step off at any precision: the meshes'
     # vertices are kept 4 steps apart (cad.sweep.mesh_grid_mm), so no two are read back as one
     with published(path, path.with_suffix(path.suffix + ".tmp")) as tmp:

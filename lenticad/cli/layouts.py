@@ -37,7 +37,6 @@ def _find_source(source: str, layout_path: Path) -> Path | None:
 
 def _profile_for(layout, profile: str | None):
     from ..profiles import PrintProfile, load_profile
-    from .ui import note_colour_profile
 
     if profile is not None:
         prof = load_profile(profile)
@@ -45,5 +44,4 @@ def _profile_for(layout, profile: str | None):
         prof = PrintProfile.from_dict(layout.profile)
     else:
         prof = load_profile()
-    note_colour_profile(prof)
     return prof

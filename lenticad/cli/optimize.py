@@ -61,7 +61,6 @@ from .ui import (
     _v,
     console,
     for_user,
-    note_colour_profile,
 )
 
 #: The flags of ``optimize``/``run`` that become :class:`~lenticad.solver.options.SolveOptions` fields, as named there
@@ -104,7 +103,6 @@ def _optimize(lightfield, profile, options, reading: dict, while_compiling=None)
     from .. import load_lightfield, load_profile, optimize
 
     prof = load_profile(profile)
-    note_colour_profile(prof)
     lf = load_lightfield(lightfield, **reading)
     t0 = time.perf_counter()
     with _stages() as stage:
@@ -211,7 +209,7 @@ def optimize_cmd(
     viewer_distance_mm, viewer_path_mm = viewer_of_scene(
         scene, viewer_distance_mm, viewer_path_mm, error_model, viewing_zone_mm
     )
-    crossing = crossing_of_scene(scene, crossing)
+    crossing = crossing_of_scene(scene, crossing, profile)
     check_scene = check_scene_of(
         scene, check_scanlines, regular_px, streaming=block_rows is not None or memory_gb is not None
     )

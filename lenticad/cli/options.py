@@ -200,11 +200,16 @@ def viewer_of_scene(
     return sc.viewer_distance_mm, f"{sc.path_mm[0]!r},{sc.path_mm[1]!r}"
 
 
-def crossing_of_scene(scene: Path | None, crossing: bool | None) -> bool:
-    """Whether the solve charges the crossing of deeper neighbours' black: as told, else on unless ``scene``
-    prints an opaque image plane (``appearance = "ideal"``), under which no ray reaches a neighbour's column."""
+def crossing_of_scene(scene: Path | None, crossing: bool | None, profile: str | Path | None = None) -> bool:
+    """Whether the solve charges the crossing of deeper neighbours' black: as told, else on unless the print has
+    an opaque image plane, under which no ray reaches a neighbour's column: a colour printer ``profile`` (a
+    ``[colour]`` section) or a ``scene`` whose appearance is ``ideal`` or ``colour_resin``."""
     if crossing is not None:
         return bool(crossing)
+    from ..profiles import load_profile
+
+    if profile is not None and load_profile(profile).colour is not None:
+        return False
     if scene is None:
         return True
     from ..simulation.scene import load_scene

@@ -133,7 +133,7 @@ def run_cmd(
     viewer_distance_mm, viewer_path_mm = viewer_of_scene(
         scene, viewer_distance_mm, viewer_path_mm, error_model, viewing_zone_mm
     )
-    crossing = crossing_of_scene(scene, crossing)
+    crossing = crossing_of_scene(scene, crossing, profile)
     check_scene = check_scene_of(scene, check_scanlines, regular_px)
     check_name(name)
     # checked before the solve: a bad export option is refused at once

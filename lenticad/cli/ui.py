@@ -121,17 +121,6 @@ def for_user(message) -> str:
     return with_flags(str(message), parameter_flags(COMMAND))
 
 
-def note_colour_profile(profile) -> None:
-    """Say on stderr, once per command, that a colour printer profile's print files are still the gray print: its
-    colour image plane is simulated (``appearance = "colour_resin"``) but not exported yet."""
-    if getattr(profile, "colour", None) is not None:
-        console.print(
-            f"lenticad: note: profile {profile.name!r} describes a colour printer; its colour image plane is "
-            "simulated (scene appearance colour_resin) but not exported yet: print files are the gray print "
-            "(black resin over a backlight) with its printer's numbers"
-        )
-
-
 def _v(x):
     """An option's plain value (choices arrive as enum members)."""
     return x.value if isinstance(x, enum.Enum) else x

@@ -25,6 +25,16 @@ import numpy as np
 from .halftone import Palette, _dithered, dither_thresholds, mix_for
 
 
+def layout_linear_rgb(layout) -> np.ndarray:
+    """(rows, n, 3) a layout's pixels in the print's physical column order, linear RGB in [0, 1] (what the colour
+    printer's image plane prints; a gray layout's value in all three channels)."""
+    from ..color import to_linear
+    from ..layout import physical_pixels
+
+    linear = np.clip(to_linear(physical_pixels(layout, layout.pixels), layout.values), 0.0, 1.0)
+    return np.repeat(linear, 3, axis=-1) if linear.shape[-1] == 1 else linear
+
+
 def palette_of(colour, layer_mm: float) -> tuple[Palette, np.ndarray]:
     """The halftone :class:`Palette` of a profile's ``[colour]`` section and its (S, P) stack table: every voxel
     column of the colour layer (:meth:`~lenticad.colour_printer.ColourPrinter.stacks`, ``layer_mm`` layers), named
@@ -73,26 +83,59 @@ def printed_colour_plane(pixels_linear: np.ndarray, profile, seed: int = 0) -> C
     """The image plane a colour printer builds for ``pixels_linear`` (rows, n, 3) in the print's physical column
     order: each pixel gamut-mapped to a mix of stacks and halftoned over its voxels, each pixel's dither mask
     shifted by its own seeded offset (drawn in row-major pixel order)."""
-    colour = profile.colour
-    if colour is None:
-        raise ValueError(f"print profile {profile.name!r} has no [colour] section: it prints no colour image plane")
+    colour = _colour_of(profile)
     palette, stacks = palette_of(colour, profile.layer_mm)
-    rows, n, _ = pixels_linear.shape
-    weights, miss = mix_for(np.clip(pixels_linear, 0.0, 1.0), palette)
+    rows = pixels_linear.shape[0]
+    stack, miss = halftone_stacks(pixels_linear, profile, seed)
+    h = stack.shape[0] // max(rows, 1)
+    column = palette.linear_rgb[stack.reshape(rows, h, -1)].mean(axis=1)  # (rows, m, 3)
+    owner = voxel_owners(pixels_linear.shape[1], profile.pixel_pitch_mm, profile.voxel_xy_mm)
+    return ColourPlane(stack.astype(np.int64), stacks, column, owner, profile.voxel_xy_mm, miss)
+
+
+def voxel_rows_per_scanline(profile) -> int:
+    """How many voxel rows of the halftone a scanline holds (its height over the voxel pitch, rounded)."""
+    return max(1, int(round(profile.scanline_height_mm / profile.voxel_xy_mm)))
+
+
+def halftone_stacks(
+    pixels_linear: np.ndarray, profile, seed: int = 0, rows: tuple[int, int] | None = None, batch_rows: int = 4
+) -> tuple[np.ndarray, int]:
+    """((R·h, m) uint8 the stack of every voxel column of scanlines ``rows`` = (r0, r1) (default: all), h voxel
+    rows per scanline (:func:`voxel_rows_per_scanline`), m voxel columns across the pixels; how many of those
+    scanlines' pixels are out of the printer's gamut). The same voxels as :func:`printed_colour_plane` for those
+    rows (every pixel's dither offset is drawn for the whole print), made ``batch_rows`` scanlines at a time so
+    that memory stays within a few times the result's."""
+    colour = _colour_of(profile)
+    palette, stacks = palette_of(colour, profile.layer_mm)
+    if len(stacks) > 255:
+        raise ValueError(f"print profile {profile.name!r}: {len(stacks)} stacks do not fit a byte per voxel")
+    total, n, _ = pixels_linear.shape
+    r0, r1 = (0, total) if rows is None else rows
     owner = voxel_owners(n, profile.pixel_pitch_mm, profile.voxel_xy_mm)
-    h = max(1, int(round(profile.scanline_height_mm / profile.voxel_xy_mm)))
-    shift = np.random.default_rng(seed).random((rows, n))
+    h = voxel_rows_per_scanline(profile)
+    shift = np.random.default_rng(seed).random((total, n))[r0:r1]
     first = np.searchsorted(owner, np.arange(n))  # each pixel's first voxel column
     width = np.bincount(owner, minlength=n)
-    stack = np.empty((rows, h, owner.size), dtype=np.int64)
-    for w in np.unique(width[width > 0]):
-        px = np.flatnonzero(width == w)  # the pixels whose footprint is w voxel columns wide
-        tau = np.mod(dither_thresholds((h, int(w)))[None, None] + shift[:, px, None, None], 1.0)
-        block = _dithered(weights[:, px], tau)  # (rows, len(px), h, w)
-        cols = first[px][:, None] + np.arange(int(w))[None, :]  # (len(px), w)
-        stack[:, :, cols] = block.transpose(0, 2, 1, 3)
-    column = palette.linear_rgb[stack].mean(axis=1)  # (rows, m, 3)
-    return ColourPlane(stack.reshape(rows * h, owner.size), stacks, column, owner, profile.voxel_xy_mm, int(miss.sum()))
+    out = np.empty((r1 - r0, h, owner.size), dtype=np.uint8)
+    miss_count = 0
+    for a in range(r0, r1, batch_rows):
+        b = min(r1, a + batch_rows)
+        weights, miss = mix_for(np.clip(pixels_linear[a:b], 0.0, 1.0), palette)
+        miss_count += int(miss.sum())
+        for w in np.unique(width[width > 0]):
+            px = np.flatnonzero(width == w)  # the pixels whose footprint is w voxel columns wide
+            tau = np.mod(dither_thresholds((h, int(w)))[None, None] + shift[a - r0 : b - r0, px, None, None], 1.0)
+            block = _dithered(weights[:, px], tau)  # (b - a, len(px), h, w)
+            cols = first[px][:, None] + np.arange(int(w))[None, :]  # (len(px), w)
+            out[a - r0 : b - r0, :, cols] = block.transpose(0, 2, 1, 3)
+    return out.reshape((r1 - r0) * h, owner.size), miss_count
+
+
+def _colour_of(profile):
+    if profile.colour is None:
+        raise ValueError(f"print profile {profile.name!r} has no [colour] section: it prints no colour image plane")
+    return profile.colour
 
 
 #: Nodes per axis of the gamut-mapping table over linear RGB [0, 1]^3 (trilinear between them: exact for a colour
@@ -134,3 +177,12 @@ def gamut_mapped(linear: np.ndarray, profile) -> tuple[np.ndarray, np.ndarray]:
         out[:, c] = RegularGridInterpolator((axis, axis, axis), lut[..., c])(flat)
     moved = np.linalg.norm(out - flat, axis=1) > GAMUT_MOVE
     return out.reshape(x.shape), moved.reshape(x.shape[:-1])
+
+
+def stack_layers(colour, stacks: np.ndarray) -> np.ndarray:
+    """(S, L) the resin (an index into ``colour.halftone_materials``) of each of a stack's L layers, top (nearest
+    the lens) first: its colour resins in the palette's order, then its white, next to the white layer below.
+    The order does not change a stack's colour (the absorptions add); it is what the slice stack prints."""
+    roles = [m.role for m in colour.halftone_materials]
+    order = [i for i, r in enumerate(roles) if r != "white"] + [i for i, r in enumerate(roles) if r == "white"]
+    return np.array([np.repeat(order, row[order]) for row in stacks], dtype=np.int64)

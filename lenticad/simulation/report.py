@@ -344,7 +344,7 @@ def regular_scene_metrics_under(
     from .scene import for_layout
     from .simulator import colour_metric_encoding, metrics, needs_designs, simulate_views
 
-    scene = for_layout(scene, layout)  # the lenses the layout was solved for, unless the scene names others
+    scene = for_layout(scene, layout, profile)  # the lenses the layout was solved for, unless the scene names others
     widths = sorted(layout.regular_error)
     transfer = viewing = None
     if layout.error_model == "optics":
@@ -386,7 +386,7 @@ def run_scene(layout: Layout, profile, scene, out: Path, grid: np.ndarray | None
     everything; lens designs are made only when a chosen effect looks at the lenses."""
     from .scene import for_layout
 
-    scene = for_layout(scene, layout)
+    scene = for_layout(scene, layout, profile)
     from ..solver.lenses import lens_designs
     from .simulator import (
         choose_effects,

@@ -133,7 +133,7 @@ def check_scanlines(
     from .scene import for_layout
     from .simulator import needs_designs, reference_views, simulate_views
 
-    scene = for_layout(scene, layout)
+    scene = for_layout(scene, layout, profile)
     widths = sorted(layout.regular_error)
     steps = len(widths) + 2
     done = 0

@@ -8,7 +8,8 @@ vertical_offset_mm = 0.0     # above (+) or below (-) the print centre
 views = 9                    # simulated positions along the path
 
 [print]
-appearance = "printed"       # "printed": black-resin gray over the backlight; "ideal": colour pixels;
+appearance = "printed"       # "printed": as the profile's printer prints it (black-resin gray over the backlight;
+                             # a colour printer's colour_resin for a colour layout); "ideal": colour pixels;
                              # "colour_resin": a colour printer's halftoned resins on an opaque white (needs a
                              # profile with a [colour] section, e.g. polyjet_colour)
 backlight = "white"          # "white"; "colour": the colour backlight `lenticad export` writes (fitted through
@@ -231,13 +232,21 @@ def load_scene(path: str | Path | None) -> Scene:
     return scene_from_dict(data, str(p))
 
 
-def for_layout(scene: Scene, layout) -> Scene:
+def for_layout(scene: Scene, layout, profile=None) -> Scene:
     """``scene`` with the lens model and image surface it leaves unset taken from ``layout`` (the lenses the
-    layout was solved for and is printed with)."""
+    layout was solved for and is printed with); and for a colour layout on a colour printer ``profile`` (a
+    ``[colour]`` section) the appearance ``printed`` is what that printer prints, ``colour_resin`` (its halftoned
+    colour image plane; a gray layout keeps the gray print's model)."""
     from dataclasses import replace
 
+    printed_colour = (
+        scene.appearance == "printed"
+        and getattr(profile, "colour", None) is not None
+        and getattr(getattr(layout, "sampling", None), "channels", 1) == 3
+    )
     return replace(
         scene,
         model=scene.model or getattr(layout, "lens_model", "aspheric"),
         image_surface=scene.image_surface or getattr(layout, "image_surface", "planar"),
+        appearance="colour_resin" if printed_colour else scene.appearance,
     )

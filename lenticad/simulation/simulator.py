@@ -277,7 +277,7 @@ def simulate_views(layout: Layout, profile, scene: Scene, designs: dict | None =
     """Views of the print from every scene position, running only the chosen effects."""
     from .scene import for_layout
 
-    scene = for_layout(scene, layout)
+    scene = for_layout(scene, layout, profile)
     from ..solver.lenses import lens_designs
 
     t_start = time.perf_counter()
@@ -460,7 +460,7 @@ def colour_plane(layout: Layout, profile):
     (:func:`lenticad.fabricate.colour_plane.printed_colour_plane`, physical column order); a profile without a
     ``[colour]`` section is refused by name."""
     from ..exceptions import ParameterError
-    from ..fabricate.colour_plane import printed_colour_plane
+    from ..fabricate.colour_plane import layout_linear_rgb, printed_colour_plane
 
     if profile.colour is None or layout.sampling.channels != 3:
         raise ParameterError(
@@ -468,7 +468,7 @@ def colour_plane(layout: Layout, profile):
             f"section, e.g. polyjet_colour); profile {profile.name!r} "
             + ("has none" if profile.colour is None else f"with a {layout.sampling.channels}-channel layout")
         )
-    return printed_colour_plane(_lin(physical_pixels(layout, layout.pixels), layout.values), profile)
+    return printed_colour_plane(layout_linear_rgb(layout), profile)
 
 
 def _scene_backlight(layout: Layout, profile, scene: Scene, designs: dict, rotation) -> np.ndarray:
