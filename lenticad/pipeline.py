@@ -193,7 +193,8 @@ def optimize(
     crossing : bool
         ``optics`` only (default on): also charge at every width step the light a deeper neighbour's black
         absorbs below (the print as built, measured by the physical trace: :mod:`lenticad.simulation.crossing`),
-        for a neighbour passing a quarter of the light (``Layout.crossing_black_mm``).
+        for a neighbour passing a quarter of the light (``Layout.crossing_black_mm``). A colour printer profile (a
+        ``[colour]`` section) prints an opaque image plane, which no ray crosses: nothing is charged there.
     check_scene : Scene, optional
         Check every scanline under this scene (its simulation, the physical trace for a print with depth
         steps, is the judge): a scanline is taken from the adaptive solve or from the same scanline of a
@@ -300,7 +301,7 @@ def _transfer_for(problem: Problem, profile: PrintProfile, opts: SolveOptions, o
         printed=opts.printed_surface,
         progress=None if on_stage is None else on_stage("designing lenses (cached after the first run)", None),
     )
-    if not opts.crossing:
+    if not opts.crossing or profile.colour is not None:  # a colour printer's image plane is opaque: no black to cross
         return transfer, None
     from .simulation.crossing import typical_black_mm, with_crossing
 

@@ -367,7 +367,7 @@ def _stream_plan(views: LazyViews, profile: PrintProfile, opts: SolveOptions, ru
         from .solver.landing import profile_transfer
 
         transfer = profile_transfer(profile, set(cands) | set(regular), U, printed=opts.printed_surface)
-        if opts.crossing:  # as the in-memory solve: the light a deeper neighbour absorbs, charged at width steps
+        if opts.crossing and profile.colour is None:  # as the in-memory solve (a colour print has nothing to cross)
             from .simulation.crossing import typical_black_mm, with_crossing
 
             black = typical_black_mm(profile)

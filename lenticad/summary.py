@@ -93,6 +93,9 @@ def export_numbers(manifest: dict, layer_mm: float | None = None, layer_time_s: 
         "print_mm": {k: float(v) for k, v in manifest["print_mm"].items()},
         "clear_resin_cm3": clear,
         "black_resin_cm3": black,
+        # a colour print's "black" mesh is its image plane (colour over white) with the black baffles
+        "colour_image_plane": "image_plane" in manifest,
+        "pixels_out_of_gamut": manifest.get("image_plane", {}).get("pixels_out_of_gamut"),
         "triangles": int(sum(st["materials"][m]["triangles"] for st in strips for m in ("clear", "black"))),
         "bytes": int(sum(f["bytes"] for st in strips for f in st["files"].values())),
         "layers": None,
@@ -240,8 +243,18 @@ def _numbers_panel(ax_text, numbers: dict, sec: dict, values: list[float], expor
         lines += [
             "",
             f"print {pm['width']:g} x {pm['depth']:g} x {pm['height']:.2f} mm, {export['tiles']} tile(s)",
-            f"clear resin {export['clear_resin_cm3']:.1f} cm3, black {export['black_resin_cm3']:.1f} cm3",
+            f"clear resin {export['clear_resin_cm3']:.1f} cm3, "
+            + (
+                f"image plane + baffles {export['black_resin_cm3']:.1f} cm3"
+                if export.get("colour_image_plane")
+                else f"black {export['black_resin_cm3']:.1f} cm3"
+            ),
             "(model volumes; support material not included)",
+            *(
+                [f"colour: {export['pixels_out_of_gamut']:,} pixels out of the printer's gamut (nearest mix printed)"]
+                if export.get("colour_image_plane") and export.get("pixels_out_of_gamut") is not None
+                else []
+            ),
             f"{export['layers']} layers" if export["layers"] else "",
         ]
         if export["estimated_print_time_h"] is not None:

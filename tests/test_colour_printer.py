@@ -105,6 +105,14 @@ def test_a_colour_profile_solves_without_the_crossing_charge_and_says_nothing_of
     assert _crossing(solved) is False and _crossing(gray) is True
 
 
+def test_the_library_charges_no_crossing_on_a_colour_printer_either():
+    from lenticad import load_lightfield, optimize
+
+    lf = load_lightfield(SAMPLES / "wall_and_discs")
+    layout, _ = optimize(lf, load_profile("polyjet_colour"), width_mm=8.0, crossing=True, progress=False)
+    assert layout.crossing_black_mm is None
+
+
 def _crossing(record: dict) -> bool:
     """Whether a layout.json's solve charged the crossing of deeper neighbours' black (it records the black)."""
     return record["solver"]["crossing_black_mm"] is not None

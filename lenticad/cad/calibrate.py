@@ -124,3 +124,85 @@ def calibration_guide(profile, layout: Layout, wedge_rows: int = 2) -> tuple[dic
         ),
     }
     return guide, lines
+
+
+#: The colour chart's patches (mm) and the white gaps between them (pixels, scanlines)
+CHART_PATCH_MM = 10.0
+CHART_GAP_PX = 4
+CHART_PER_ROW = 10
+
+
+def colour_chart(profile) -> tuple[object, Layout, np.ndarray, dict]:
+    """The colour chart's print: (its profile, its layout, (rows·h, m) the stack of every voxel column, its guide).
+
+    One square patch of ``CHART_PATCH_MM`` per stack of the colour layer (the patches of ``colour_chart.csv``, in
+    its order, ``CHART_PER_ROW`` to a row), each printed as that stack alone, under flat clear (bare pixels, no
+    lens), with white between the patches. A patch row is one scanline of the patch's height (the chart's own
+    profile: the colour profile with ``scanline_height_mm`` the patch's), so the baffles fall in the gaps, not
+    across a patch. The guide says where each patch's centre lies (mm, in the export's frame) and its stack."""
+    from dataclasses import replace
+
+    from ..fabricate.colour_fit import chart_stacks
+    from ..fabricate.colour_plane import palette_of, voxel_owners, voxel_rows_per_scanline
+
+    colour = profile.colour
+    pitch = profile.pixel_pitch_mm
+    patch_px = int(round(CHART_PATCH_MM / pitch))
+    gap_mm = CHART_GAP_PX * pitch
+    chart = replace(profile, name=f"{profile.name} (colour chart)", scanline_height_mm=CHART_PATCH_MM + gap_mm)
+    stacks = chart_stacks(colour, profile.layer_mm)
+    palette, _ = palette_of(colour, profile.layer_mm)
+    k_count = len(stacks)
+    rows = math.ceil(k_count / CHART_PER_ROW)
+    columns = CHART_PER_ROW * (patch_px + CHART_GAP_PX) + CHART_GAP_PX
+    white = int(np.flatnonzero(stacks[:, -1] == stacks[0].sum())[0])  # the all-white stack
+    patch_of = np.full((rows, columns), -1)
+    for k in range(k_count):
+        r, c = divmod(k, CHART_PER_ROW)
+        c0 = CHART_GAP_PX + c * (patch_px + CHART_GAP_PX)
+        patch_of[r, c0 : c0 + patch_px] = k
+    pixels = palette.linear_rgb[np.where(patch_of >= 0, patch_of, white)]  # (rows, columns, 3), linear
+    h = voxel_rows_per_scanline(chart)
+    owner = voxel_owners(columns, pitch, chart.voxel_xy_mm)
+    gap_rows = int(round(gap_mm / chart.voxel_xy_mm))
+    voxel_stack = np.full((rows, h, owner.size), white, dtype=np.uint8)
+    for r in range(rows):
+        voxel_stack[r, : h - gap_rows] = np.where(patch_of[r, owner] >= 0, patch_of[r, owner], white)[None, :]
+    sampling = Sampling(
+        columns=columns,
+        rows=rows,
+        angular_samples=1,
+        channels=3,
+        pixel_pitch_mm=pitch,
+        scanline_height_mm=chart.scanline_height_mm,
+        fov_deg=profile.fov_deg,
+    )
+    zeros = np.zeros(rows)
+    layout = Layout(
+        sampling=sampling,
+        widths=np.ones(rows * columns, dtype=np.int32),
+        row_offsets=np.arange(rows + 1, dtype=np.int64) * columns,
+        pixels=pixels,
+        row_error=zeros,
+        row_objective=zeros,
+        candidate_widths=(1,),
+        values="linear",
+        profile=chart.to_dict(),
+        source="lenticad calibrate (colour chart)",
+    )
+    m = profile.margin_mm
+    patches = []
+    for k in range(k_count):
+        r, c = divmod(k, CHART_PER_ROW)
+        x0 = m + (CHART_GAP_PX + c * (patch_px + CHART_GAP_PX)) * pitch
+        y0 = m + r * chart.scanline_height_mm
+        patches.append({"patch": k, "centre_mm": [x0 + CHART_PATCH_MM / 2, y0 + CHART_PATCH_MM / 2]})
+    guide = {
+        "schema": "lenticad.colour_chart",
+        "patch_mm": CHART_PATCH_MM,
+        "patches": patches,
+        "stacks": "colour_chart.csv (patch k is its row k)",
+        "measure": "measure each patch's colour at its centre (sRGB, linear RGB or CIELAB D65) into a CSV, then: "
+        f"lenticad fit-colour MEASURED.csv --profile {profile.name}",
+    }
+    return chart, layout, voxel_stack.reshape(rows * h, owner.size), guide

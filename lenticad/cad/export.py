@@ -26,8 +26,8 @@ import numpy as np
 from ..exceptions import ManufacturingError, ParameterError
 from ..layout import NO_LENS_WIDTH, Layout
 from ..solver.lenses import lens_designs
-from .geometry import BLACK, CLEAR, PrintGeometry, build_geometry
-from .manifest import print_manifest, write_manifest
+from .geometry import PrintGeometry, build_geometry
+from .manifest import material_names, print_manifest, write_manifest
 from .options import ExportOptions, ExportRun, options_with, split_export_keywords
 from .scad import write_inspect_scad
 from .tasks import export_fingerprint, merge_strip_parts, plan_tasks, run_tasks
@@ -42,11 +42,12 @@ class Fabrication:
     strips: list[Strip]
     designs: dict
     thickness_bins: np.ndarray
-    thickness_report: Any
-    gray: np.ndarray
+    thickness_report: Any  # None for a colour print
+    gray: np.ndarray | None  # None for a colour print
     image_plane_mm: float | None = None  # a colour printer's image plane (colour over white) under every pixel
     pixels_linear: np.ndarray | None = None  # a colour print's pixels (rows, n, 3), linear, physical order
     profile: Any = None
+    voxel_stacks: np.ndarray | None = None  # a colour print's voxel stacks given, not halftoned (the colour chart)
 
 
 def prepare(
@@ -111,17 +112,21 @@ def prepare(
         )
     if gray not in GRAY_METHODS:
         raise ParameterError(f"`gray`: expected one of {', '.join(GRAY_METHODS)}, got {gray!r}")
-    g, t, report = print_thickness_mm(layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max)
     plane_mm = colour_image_plane_mm(profile, options)
-    if plane_mm is not None:  # a colour printer: under every pixel the same colour layer over white, not black
-        t = np.full_like(t, plane_mm)
+    if plane_mm is None:
+        g, t, report = print_thickness_mm(
+            layout.pixels, layout.values, profile, method=gray, max_thickness_mm=black_max
+        )
+    else:  # a colour printer: under every pixel the same colour layer over white, no gray and no black
+        g, report = None, None
+        t = np.full((layout.rows, s.columns), plane_mm)
     designs = lens_designs(layout, profile, model=options.model, image_surface=options.image_surface)
     geom = build_geometry(
         layout,
         designs,
         t,
         profile,
-        max_black_mm=report.max_thickness_mm if plane_mm is None else plane_mm,
+        max_black_mm=plane_mm if report is None else report.max_thickness_mm,
         rotation=options.rotation,
         progress=progress,
         black_lift=options.black_lift,
@@ -135,13 +140,36 @@ def prepare(
     return Fabrication(geom, strips, designs, t, report, g, plane_mm, pixels, profile)
 
 
-def material_names(profile, fab: Fabrication) -> dict[str, str]:
-    """The name of each material's files and 3MF objects: the clear resin, and the black resin of a gray print or
-    a colour print's image plane (its colour and white resins) with the black baffles."""
-    if fab.image_plane_mm is None:
-        return {CLEAR: profile.clear_name, BLACK: profile.black_name}
-    resins = ", ".join(m.name for m in profile.colour.halftone_materials)
-    return {CLEAR: profile.clear_name, BLACK: f"image plane ({resins}) and baffles ({profile.black_name})"}
+def _checked_stacks(voxel_stacks: np.ndarray, fab: Fabrication, profile) -> np.ndarray:
+    """``voxel_stacks`` as uint8 once it is a colour print's (rows·h, m) table of valid stack indices."""
+    from ..fabricate.colour_plane import palette_of, voxel_owners, voxel_rows_per_scanline
+
+    if fab.pixels_linear is None:
+        raise ParameterError(f"voxel stacks given, but profile {profile.name!r} prints no colour image plane")
+    rows, n = fab.pixels_linear.shape[:2]
+    shape = (rows * voxel_rows_per_scanline(profile), voxel_owners(n, profile.pixel_pitch_mm, profile.voxel_xy_mm).size)
+    count = len(palette_of(profile.colour, profile.layer_mm)[1])
+    v = np.asarray(voxel_stacks)
+    if v.shape != shape or not np.issubdtype(v.dtype, np.integer) or v.min() < 0 or v.max() >= count:
+        raise ParameterError(f"voxel stacks: expected {shape} integers in 0..{count - 1}, got {v.shape} {v.dtype}")
+    return v.astype(np.uint8)
+
+
+def _join_slices(out: Path, strip: Strip, entry: dict, fab: Fabrication, profile, name: str) -> None:
+    """Join a colour print strip's slice parts into its slice stack (:func:`lenticad.cad.slices.join_slice_parts`)
+    and name it in the strip's manifest entry in their place."""
+    from .slices import join_slice_parts
+    from .tasks import file_sha256
+
+    records = entry.pop("slice_parts")
+    parts = [
+        (out / entry["files"].pop(f"slices-{r['layers'][0]:05d}-{r['layers'][1]:05d}")["path"], r) for r in records
+    ]
+    path = out / f"{name}_t{strip.index:02d}_slices.zip"
+    t0 = time.perf_counter()
+    entry["slices"] = join_slice_parts(path, parts, fab.geometry, strip, profile)
+    entry["timings_s"]["slices_join_s"] = time.perf_counter() - t0
+    entry["files"]["slices"] = {"path": path.name, "bytes": path.stat().st_size, "sha256": file_sha256(path)}
 
 
 def colour_image_plane_mm(profile, options: ExportOptions) -> float | None:
@@ -191,6 +219,7 @@ def export_print(
     run: ExportRun | None = None,
     *,
     backlight: np.ndarray | None = None,
+    voxel_stacks: np.ndarray | None = None,
     **fields: Any,
 ) -> dict:
     """Write every file of a print into ``out_dir``; returns the manifest.
@@ -253,6 +282,9 @@ def export_print(
         (:class:`~lenticad.kinds.BacklightFit`; ``"traced"``:
         :func:`lenticad.simulation.backlight_fit.traced_backlight`, which the CLI passes); the paper's per-lens
         colours if None.
+    voxel_stacks : ndarray (rows·h, m) uint8, optional
+        A colour print's stack of every voxel column (:func:`lenticad.fabricate.colour_plane.halftone_stacks`'
+        layout), printed as given instead of halftoned from the pixels: the colour chart's patches, one stack each.
 
     ``run.map_tasks(func, jobs)`` runs the strip tasks (default: a local process pool of ``jobs``
     processes; see :mod:`lenticad.executors` for dask.distributed). With ``run.resume``, tasks that an
@@ -266,6 +298,8 @@ def export_print(
     options.check_for(profile)
     t_start = time.perf_counter()
     fab = prepare(layout, profile, options, progress=run.design_progress)
+    if voxel_stacks is not None:
+        fab.voxel_stacks = _checked_stacks(voxel_stacks, fab, profile)
     prepare_s = time.perf_counter() - t_start
     all_strips = fab.strips
     if run.tiles is not None:
@@ -278,12 +312,15 @@ def export_print(
     out.mkdir(parents=True, exist_ok=True)
     names = material_names(profile, fab)
     fingerprint = export_fingerprint(layout, profile, options.record())
-    tasks = plan_tasks(fab, out, names, options, fingerprint)
+    tasks = plan_tasks(fab, out, names, options, fingerprint, slice_parts=run.jobs or os.cpu_count() or 1)
     results = run_tasks(tasks, run, fingerprint, profile, options.gray)
     pieces: dict[int, list[dict]] = {}  # each strip's task results, in part order
     for task, result in zip(tasks, results, strict=True):
         pieces.setdefault(task.strip.index, []).append(result)
     entries = [merge_strip_parts(strip, pieces[strip.index]) for strip in fab.strips]
+    for strip, entry in zip(fab.strips, entries, strict=True):
+        if "slice_parts" in entry:
+            _join_slices(out, strip, entry, fab, profile, options.name)
     from ..fabricate.backlight import write_backlight
 
     # a colour print's image plane is opaque: its light is the room's (front-lit) or a plain white light behind it
@@ -297,9 +334,7 @@ def export_print(
         printed_layout = [out / "layout.json", out / "layout.npz"]
     record = {**options.record(), "rotation": options.rotation}
     files = [*backlight_files, scad, *printed_layout]
-    manifest = print_manifest(
-        layout, profile, fab, all_strips, entries, record, files, options.backlight_fit, names=names
-    )
+    manifest = print_manifest(layout, profile, fab, all_strips, entries, record, files, options.backlight_fit)
     write_manifest(out, manifest)
     # what this run measured: returned (and printed by the CLI), not written, so every file is reproducible
     manifest["wall_time_s"] = time.perf_counter() - t_start

@@ -18,6 +18,15 @@ from .tiles import Strip
 MANIFEST_SCHEMA_VERSION = 2
 
 
+def material_names(profile, fab) -> dict[str, str]:
+    """The name of each material's files and 3MF objects: the clear resin, and the black resin of a gray print or
+    a colour print's image plane (its colour and white resins) with the black baffles."""
+    if fab.image_plane_mm is None:
+        return {CLEAR: profile.clear_name, BLACK: profile.black_name}
+    resins = ", ".join(m.name for m in profile.colour.halftone_materials)
+    return {CLEAR: profile.clear_name, BLACK: f"image plane ({resins}) and baffles ({profile.black_name})"}
+
+
 def print_manifest(
     layout: Layout,
     profile,
@@ -27,12 +36,11 @@ def print_manifest(
     options: dict,
     other_files: list[Path],
     backlight_fit: str,
-    names: dict[str, str] | None = None,
 ) -> dict:
     """The manifest of an export of ``layout`` (its :class:`~lenticad.cad.export.Fabrication` ``fab``, every
     strip of the print ``all_strips``, the exported strips' ``entries``, the export's ``options`` with its
     ``rotation`` object) naming ``other_files`` (backlight, ``inspect.scad``, the layout) and how the backlight
-    was made; ``names`` each material's name (default: the profile's resins)."""
+    was made."""
     rep = fab.thickness_report
     rotation = options["rotation"]
     gray = options["gray"]
@@ -43,7 +51,7 @@ def print_manifest(
         "profile": profile.name,
         "frame": "x across the print, y along it (scanline r at y = margin + r * scanline height), z up; mm",
         "print_mm": {"width": fab.geometry.width_mm, "depth": fab.geometry.depth_mm, "height": fab.geometry.z_top},
-        "materials": names or {CLEAR: profile.clear_name, BLACK: profile.black_name},
+        "materials": material_names(profile, fab),
         "tolerances": {
             "chordal_mm": options["tolerance_mm"],
             "step_pcurves": options["pcurves"],

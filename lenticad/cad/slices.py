@@ -45,6 +45,7 @@ RASTER_TOLERANCE_MM = 1e-4
 #: Layers rasterised at once (memory: this many layers of every scanline of the strip, a byte per voxel)
 LAYER_CHUNK = 16
 EMPTY = 255  # the code of a voxel where nothing is printed
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # every entry's date: the same print gives the same bytes
 
 
 @dataclass(frozen=True)
@@ -168,17 +169,18 @@ def slice_palette(profile) -> tuple[list[dict], np.ndarray, int, int, list[int]]
     return entries, rgba, clear, names.index(profile.black_name), halftone
 
 
-def write_slice_stack(
+def write_slice_part(
     path: Path,
     geom: PrintGeometry,
     strip: Strip,
     profile,
     stack: np.ndarray,
     stack_rows: int,
+    layers: tuple[int, int] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict:
-    """Write the strip's slice stack to ``path`` (a zip; see the module docstring); returns its record for the
-    export manifest.
+    """Write slices ``layers`` = (k0, k1) (default: all) of the strip's slice stack into the zip ``path`` (no
+    manifest: :func:`join_slice_parts` joins the parts); returns their sha256 in order and their PNG bytes.
 
     ``stack`` (R·h, m) uint8 is the halftone of the strip's scanlines (:func:`~lenticad.fabricate.colour_plane.
     halftone_stacks` of rows ``strip.row_start .. strip.row_end``), ``stack_rows`` = h its voxel rows per scanline;
@@ -187,9 +189,10 @@ def write_slice_stack(
 
     colour = profile.colour
     grid = strip_grid(geom, strip, profile)
+    k_first, k_end = (0, grid.layers) if layers is None else layers
     x, y, z = grid.x_centres(), grid.y_centres(), grid.z_centres()
     slabs = _strip_slabs(geom, strip, x)
-    entries, rgba, clear_code, black_code, halftone_codes = slice_palette(profile)
+    _, rgba, clear_code, black_code, halftone_codes = slice_palette(profile)
     _, stacks = palette_of(colour, profile.layer_mm)
     resin_of = np.asarray(halftone_codes, dtype=np.uint8)[stack_layers(colour, stacks)]  # (S, L) code per layer
     n_colour = resin_of.shape[1]
@@ -213,8 +216,8 @@ def write_slice_stack(
     digests, raw = [], 0
     path = Path(path)
     with published(path, path.with_name(f".{path.name}.tmp")) as tmp, zipfile.ZipFile(tmp, "w") as zf:
-        for k0 in range(0, grid.layers, LAYER_CHUNK):
-            zk = z[k0 : k0 + LAYER_CHUNK]
+        for k0 in range(k_first, k_end, LAYER_CHUNK):
+            zk = z[k0 : min(k_end, k0 + LAYER_CHUNK)]
             clear = np.stack([raster(s.clear, zk, x) for s in slabs])  # (slabs, K, nx)
             black = np.stack([raster(s.black, zk, x) for s in slabs])
             for dk, zc in enumerate(zk):
@@ -251,7 +254,31 @@ def write_slice_stack(
                 zf.write(png, name, compress_type=zipfile.ZIP_STORED)
                 os.remove(png)
                 if progress is not None:
-                    progress(k + 1, grid.layers)
+                    progress(k + 1 - k_first, k_end - k_first)
+    return {"layers": [k_first, k_end], "sha256": digests, "png_bytes": raw}
+
+
+def join_slice_parts(path: Path, parts: list[tuple[Path, dict]], geom: PrintGeometry, strip: Strip, profile) -> dict:
+    """Join the strip's slice parts (each its zip and :func:`write_slice_part`'s record, in layer order, covering
+    every layer) into the slice stack ``path`` with its ``manifest.json``, and remove the parts; returns the stack's
+    record for the export manifest."""
+    grid = strip_grid(geom, strip, profile)
+    digests: list[str] = []
+    raw = 0
+    path = Path(path)
+    with published(path, path.with_name(f".{path.name}.tmp")) as tmp, zipfile.ZipFile(tmp, "w") as zf:
+        for part, rec in parts:
+            k0, k1 = rec["layers"]
+            if k0 != len(digests):
+                raise ValueError(f"slice parts of strip {strip.index}: layer {len(digests)} is missing")
+            with zipfile.ZipFile(part) as src:
+                for k in range(k0, k1):
+                    name = f"slice_{k:05d}.png"
+                    zf.writestr(zipfile.ZipInfo(name, date_time=ZIP_DATE), src.read(name), zipfile.ZIP_STORED)
+            digests += rec["sha256"]
+            raw += rec["png_bytes"]
+        if len(digests) != grid.layers:
+            raise ValueError(f"slice parts of strip {strip.index}: {len(digests)} of {grid.layers} layers")
         record = {
             "schema": "lenticad.slices",
             "schema_version": SLICES_SCHEMA_VERSION,
@@ -263,20 +290,34 @@ def write_slice_stack(
             "slices": grid.layers,
             "origin_mm": [grid.x0_mm, grid.y0_mm, 0.0],
             "frame": "voxel (i, j, k) spans x0 + i v, y0 + j v, k layer (mm); PNG row 0 is the largest y",
-            "palette": entries,
+            "palette": slice_palette(profile)[0],
             "empty": "alpha 0 (nothing printed)",
             "colour_layer_order": "colour resins top to bottom in palette order, then white",
             "sha256": digests,
         }
-        zf.writestr("manifest.json", json.dumps(record, indent=1) + "\n")
+        zf.writestr(zipfile.ZipInfo("manifest.json", date_time=ZIP_DATE), json.dumps(record, indent=1) + "\n")
+    for part, _ in parts:
+        Path(part).unlink(missing_ok=True)
     return {k: record[k] for k in ("voxel_xy_mm", "layer_mm", "size_px", "slices", "origin_mm")} | {"png_bytes": raw}
+
+
+def write_slice_stack(
+    path: Path, geom: PrintGeometry, strip: Strip, profile, stack: np.ndarray, stack_rows: int, progress=None
+) -> dict:
+    """The strip's whole slice stack written in one go (:func:`write_slice_part` of every layer, joined)."""
+    part = Path(path).with_name(f"{Path(path).stem}.part.zip")
+    rec = write_slice_part(part, geom, strip, profile, stack, stack_rows, progress=progress)
+    return join_slice_parts(path, [(part, rec)], geom, strip, profile)
 
 
 def _write_png(path: Path, rgba: np.ndarray) -> None:
     import OpenImageIO as oiio
 
     spec = oiio.ImageSpec(rgba.shape[1], rgba.shape[0], 4, "uint8")
-    spec.attribute("png:compressionLevel", 6)
+    # no row filters, zlib level 4: a third of the default's time (6, adaptive filters), about its size (slices are
+    # runs of a few codes; benchmarks/bench_colour_export.py)
+    spec.attribute("png:compressionLevel", 4)
+    spec.attribute("png:filter", 8)  # PNG_FILTER_NONE
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec):
         raise OSError(f"{path}: cannot write a PNG slice ({oiio.geterror()})")

@@ -62,7 +62,12 @@ class PartTask:
         The print's profile, for a colour print's tasks (a ``[colour]`` section): with ``pixels_linear``.
     pixels_linear : ndarray (rows, n, 3), optional
         A colour print's pixels (every scanline, physical column order, linear RGB): the colour 3MF's pixel
-        colours and the slice stack's halftone (``part = "slices"``).
+        colours and the slice stack's halftone (``part = "slices-K0-K1"``, its ``layers``).
+    layers : (int, int), optional
+        A slice task's layers ``k0 .. k1 - 1`` of the strip's slice stack (one part of it; the export joins them).
+    voxel_stacks : ndarray (rows·h, m) uint8, optional
+        The stack of every voxel column of the whole print, when given rather than halftoned from the pixels (the
+        colour chart: each patch one stack).
     """
 
     geometry: PrintGeometry
@@ -75,6 +80,8 @@ class PartTask:
     index: int
     profile: Any = None
     pixels_linear: np.ndarray | None = None
+    layers: tuple[int, int] | None = None  # a slice task's layers (k0, k1)
+    voxel_stacks: np.ndarray | None = None  # a colour print's stacks given, not halftoned (the colour chart)
 
     @property
     def stem(self) -> str:
@@ -91,7 +98,7 @@ def export_part(task: PartTask) -> dict:
     result: dict[str, Any] = {"timings_s": {}}
     if task.part == "mesh":
         _mesh_part(task, boxes, out, files, result)
-    elif task.part == "slices":
+    elif task.part.startswith("slices"):
         _slices_part(task, out, files, result)
     else:  # "step": both materials' STEP files, then the assembly
         _step_part(task, boxes, out, files, result)
@@ -159,19 +166,21 @@ def _mesh_part(task: PartTask, boxes, out: Path, files: dict[str, Path], result:
 
 
 def _slices_part(task: PartTask, out: Path, files: dict[str, Path], result: dict[str, Any]) -> None:
-    """A colour print strip's voxel slice stack (:mod:`lenticad.cad.slices`) into ``files``; its grid into
-    ``result``."""
+    """One part (``task.layers``) of a colour print strip's voxel slice stack (:mod:`lenticad.cad.slices`) into
+    ``files``; its record into ``result``."""
     from ..fabricate.colour_plane import halftone_stacks, voxel_rows_per_scanline
-    from .slices import write_slice_stack
+    from .slices import write_slice_part
 
     assert task.pixels_linear is not None and task.profile is not None  # planned so for a colour print
     strip, profile = task.strip, task.profile
     t0 = time.perf_counter()
-    stack, _ = halftone_stacks(task.pixels_linear, profile, rows=(strip.row_start, strip.row_end))
-    files["slices"] = out / f"{task.stem}_slices.zip"
-    result["slices"] = write_slice_stack(
-        files["slices"], task.geometry, strip, profile, stack, voxel_rows_per_scanline(profile)
-    )
+    h = voxel_rows_per_scanline(profile)
+    if task.voxel_stacks is not None:
+        stack = task.voxel_stacks[strip.row_start * h : strip.row_end * h]
+    else:
+        stack, _ = halftone_stacks(task.pixels_linear, profile, rows=(strip.row_start, strip.row_end))
+    files[task.part] = out / f"{task.stem}_{task.part}.zip"
+    result["slice_part"] = write_slice_part(files[task.part], task.geometry, strip, profile, stack, h, task.layers)
     result["timings_s"]["slices_s"] = time.perf_counter() - t0
 
 
@@ -331,30 +340,43 @@ def merge_strip_parts(strip: Strip, pieces: list[dict]) -> dict:
     for piece in pieces:
         for mat, vol in piece.get("step_volume_mm3", {}).items():
             entry["materials"][mat]["step_volume_mm3"] = vol
-        for key in ("slices", "colour_3mf"):
-            if key in piece:
-                entry[key] = piece[key]
+        if "colour_3mf" in piece:
+            entry["colour_3mf"] = piece["colour_3mf"]
+        if "slice_part" in piece:  # joined into the strip's slice stack by the export (cad.slices.join_slice_parts)
+            entry.setdefault("slice_parts", []).append(piece["slice_part"])
     return entry
 
 
-def plan_tasks(fab, out: Path, names: dict[str, str], options: ExportOptions, fingerprint: str) -> list[PartTask]:
+def plan_tasks(
+    fab, out: Path, names: dict[str, str], options: ExportOptions, fingerprint: str, slice_parts: int = 1
+) -> list[PartTask]:
     """The tasks of an export: per strip of ``fab`` (a :class:`~lenticad.cad.export.Fabrication`) the meshes
     and, with ``options.step``, the STEP files (whose B-rep is built once for all three), so two cores stay
-    busy on one strip too; each task gets only its strip's scanlines."""
+    busy on one strip too; a colour print's slice stack in ``slice_parts`` parts of consecutive layers. Each task
+    gets only its strip's scanlines."""
     from dataclasses import replace
 
     from .geometry import DIRECT_STEP_CHUNK
+    from .slices import strip_grid
 
     colour = fab.pixels_linear is not None  # a colour print: its slice stacks too
-    parts = ["mesh"] + (["step"] if options.step else []) + (["slices"] if colour else [])
     tasks: list[PartTask] = []
     for strip in fab.strips:
         sub = fab.geometry.for_strip(strip)
-        for part in parts:
+        parts: list[tuple[str, tuple[int, int] | None]] = [("mesh", None)] + ([("step", None)] if options.step else [])
+        if colour:
+            layers = strip_grid(fab.geometry, strip, fab.profile).layers
+            cuts = np.linspace(0, layers, max(1, min(slice_parts, layers)) + 1).round().astype(int)
+            parts += [(f"slices-{a:05d}-{b:05d}", (int(a), int(b))) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+        for part, layer_range in parts:
             geom = sub
             if part == "step" and options.writer == "lenticad":
                 geom = replace(sub, source=replace(sub.source, lower_chunk_px=DIRECT_STEP_CHUNK))
-            extra = {"profile": fab.profile, "pixels_linear": fab.pixels_linear} if colour else {}
+            extra: dict[str, Any] = {}
+            if colour:
+                extra = {"profile": fab.profile, "pixels_linear": fab.pixels_linear, "layers": layer_range}
+                if part.startswith("slices"):
+                    extra["voxel_stacks"] = fab.voxel_stacks
             tasks.append(PartTask(geom, strip, part, str(out), names, options, fingerprint, len(tasks), **extra))
     return tasks
 
@@ -367,7 +389,8 @@ def run_tasks(tasks: list[PartTask], run: ExportRun, fingerprint: str, profile, 
     ``run.progress(done, total)`` after each task."""
     import os
 
-    order = sorted(range(len(tasks)), key=lambda i: tasks[i].part != "step")  # longest first
+    # longest first: a colour print's slice parts, the STEP files, the meshes
+    order = sorted(range(len(tasks)), key=lambda i: (not tasks[i].part.startswith("slices"), tasks[i].part != "step"))
     map_tasks = run.map_tasks
     if map_tasks is None:
         from ..executors import ProcessPool, in_process

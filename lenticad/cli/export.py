@@ -70,8 +70,11 @@ def export_options_of(flags: dict, **fields):
 
 def _fitted_backlight(layout, prof, options, bar, beat):
     """The colour backlight fitted through the print (``--backlight traced``, a colour layout), with its progress
-    bar and heartbeat; None otherwise (the export then writes the paper's per-lens colours, or none for gray)."""
+    bar and heartbeat; None otherwise (the export then writes the paper's per-lens colours, or none for gray; a
+    colour printer's print has an opaque colour image plane and no backlight)."""
     if not (layout.sampling.channels == 3 and options.backlight_fit == BacklightChoice.traced):
+        return None
+    if prof.colour is not None:
         return None
     from ..simulation.backlight_fit import traced_backlight
     from ..solver.lenses import lens_designs
@@ -94,10 +97,13 @@ def _fitted_backlight(layout, prof, options, bar, beat):
     return backlight
 
 
-def _export(layout, prof, out: Path, options, run=None, *, command: str | None = None, inputs=()) -> dict:
+def _export(
+    layout, prof, out: Path, options, run=None, *, command: str | None = None, inputs=(), voxel_stacks=None
+) -> dict:
     """Export ``layout`` into ``out`` (staged; ``run.resume``: in place) with ``options`` (an
     :class:`~lenticad.cad.options.ExportOptions`) and ``run`` (an :class:`~lenticad.cad.options.ExportRun`, whose
-    progress this fills in), showing progress bars and the strips' table; returns the manifest."""
+    progress this fills in), showing progress bars and the strips' table; returns the manifest. ``voxel_stacks``:
+    a colour print's stacks as given (:func:`lenticad.cad.export.export_print`; the colour chart)."""
     import warnings
     from dataclasses import replace
 
@@ -132,7 +138,7 @@ def _export(layout, prof, out: Path, options, run=None, *, command: str | None =
             progress=lambda done, total: (bar.update(task, completed=done, total=total), tick and tick(done, total)),
             design_progress=lambda done, total: bar.update(lens_task, completed=done, total=total),
         )
-        manifest = export_print(layout, prof, tmp, options, run, backlight=backlight)
+        manifest = export_print(layout, prof, tmp, options, run, backlight=backlight, voxel_stacks=voxel_stacks)
     for w in caught:
         console.print(f"lenticad: warning: {for_user(w.message)}", markup=False, highlight=False)
     stale = sorted(previous - _manifest_files(out))
@@ -156,7 +162,8 @@ def _export(layout, prof, out: Path, options, run=None, *, command: str | None =
         title=f"{name}: {shown} tile(s) ({tl['row_strips']} strip(s) x {tl['columns']} column(s)), "
         f"{manifest['wall_time_s']:.1f} s"
     )
-    for col in ("tile", "column", "rows", "clear (cm3)", "black (cm3)", "triangles", "files (MB)"):
+    black = "image plane + baffles (cm3)" if "image_plane" in manifest else "black (cm3)"
+    for col in ("tile", "column", "rows", "clear (cm3)", black, "triangles", "files (MB)"):
         t.add_column(col, justify="right")
     for st in manifest["strips"]:
         mats = st["materials"]

@@ -4,6 +4,7 @@ mesh; every pixel's triangles carry its colour; every band shell is closed whate
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from helpers import read_stl_triangles, weld_counts
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -103,3 +104,20 @@ def test_a_band_is_closed_shells_of_the_pixels_volume_whatever_the_steps(steps, 
     hair = n * 0.5 * PART_MM * 0.5 * 2.5  # at most a sliver of every pixel: half its width times the hair
     np.testing.assert_allclose(volume, n * 0.5 * (band[1] - band[0]) * 2.5, rtol=1e-9, atol=hair)
     assert set(pixel.tolist()) == set(range(7, 7 + n))
+
+
+def test_every_mesh_of_the_colour_print_passes_the_shared_mesh_check(colour_print):
+    import subprocess
+    import sys
+
+    from helpers import ROOT
+
+    tool = ROOT.parent / "shared" / "tools" / "mesh_check.py"
+    if not tool.is_file():
+        pytest.skip(f"{tool} is absent (the project's ../shared folder is not beside this checkout)")
+    _, _, out = colour_print
+    meshes = sorted(str(p) for p in out.iterdir() if p.suffix in (".stl", ".3mf"))
+    assert any(m.endswith("_colour.3mf") for m in meshes)
+    done = subprocess.run([sys.executable, str(tool), *meshes], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.count("ok ") >= 4 + 2 + 3  # the colour 3MF's four objects, the 3MF's two, three STLs

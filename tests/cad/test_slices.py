@@ -127,3 +127,29 @@ def test_raster_is_even_odd_over_the_polygons_edges():
     got = raster([square, tri], z, x)
     expect = ((x[None] > 0) & (x[None] < 2) & (z[:, None] < 1)) | ((x[None] > 3) & (x[None] - 3 < 2 - z[:, None]))
     np.testing.assert_array_equal(got, expect)
+
+
+def test_the_stack_is_the_same_bytes_written_in_one_part_or_in_several(colour_print, tmp_path):
+    from lenticad.cad.export import prepare
+    from lenticad.cad.slices import join_slice_parts, strip_grid, write_slice_part
+    from lenticad.fabricate.colour_plane import voxel_rows_per_scanline
+
+    layout, manifest, out = colour_print
+    fab = prepare(layout, PROFILE)
+    strip = fab.strips[0]
+    stack, _ = halftone_stacks(fab.pixels_linear, PROFILE, rows=(strip.row_start, strip.row_end))
+    layers = strip_grid(fab.geometry, strip, PROFILE).layers
+    cuts = [0, 7, layers // 2, layers]  # a part shorter than the rasteriser's chunk of layers, and two long ones
+    parts = []
+    for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:], strict=True)):
+        path = tmp_path / f"part{k}.zip"
+        parts.append(
+            (
+                path,
+                write_slice_part(path, fab.geometry, strip, PROFILE, stack, voxel_rows_per_scanline(PROFILE), (a, b)),
+            )
+        )
+    join_slice_parts(tmp_path / "joined.zip", parts, fab.geometry, strip, PROFILE)
+    exported = out / manifest["strips"][0]["files"]["slices"]["path"]
+    assert (tmp_path / "joined.zip").read_bytes() == exported.read_bytes()
+    assert not any(p.exists() for p, _ in parts)  # the parts are removed once joined

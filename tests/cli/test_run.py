@@ -24,3 +24,20 @@ def test_run_on_sample(tmp_path, capsys):
     assert json.loads((out / "layout.json").read_text())["solver"]["error_model"] == "optics"
     assert "adaptive" in stdout and "optimised for the optics model" in stdout and "pinhole model" in stdout
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging folder left
+
+
+def test_run_with_the_colour_profile_writes_the_colour_print(tmp_path, capsys):
+    """The README's colour run, narrowed: a colour print's files (colour 3MF, slice stack, STEP) and its summary."""
+    out = tmp_path / "colour"
+    argv = ["run", SAMPLES / "wall_and_discs", "-o", out, "--profile", "polyjet_colour", "--width-mm", "12"]
+    code, stdout, err = run([*argv, "--no-check-scanlines"], capsys)
+    assert code == 0, err
+    manifest = json.loads((out / "print" / "manifest.json").read_text())
+    files = manifest["strips"][0]["files"]
+    for key in ("colour_3mf", "slices", "step_clear", "step_black", "3mf", "stl_clear", "stl_black"):
+        assert (out / "print" / files[key]["path"]).is_file(), key
+    assert manifest["image_plane"]["kind"] == "colour" and "gray" not in manifest
+    assert not list((out / "print").glob("backlight*"))  # an opaque colour image plane: no backlight
+    assert not list((out / "print").glob("*slices-*"))  # the slice parts are joined
+    assert "image plane + baffles" in stdout
+    assert (out / "summary.png").is_file()
