@@ -8,8 +8,9 @@ of the voxel slice stack (bounded by a few slices, whatever the print's height).
 The layout is bench_export.py's synthetic train layout (random widths from the profile's candidates, smooth
 random colours), exported with the `polyjet_colour` profile by the real export (`export_print`, two worker
 processes): the meshes, STEP, the colour 3MF and the slice stack in parts of consecutive layers, joined per strip.
-The slice stack's memory is measured separately, in a process of its own per run: one strip's slices written
-whole, then only a quarter of its layers; a stack whose memory grew with its slices would show it.
+The slice stack's memory is measured separately, in a process of its own per run: the first 32, then the first
+128 slices of strip 0 (the layers up through the image planes: colour, white and clear); a stack whose memory grew
+with its slices would show it.
 """
 
 from __future__ import annotations
@@ -35,9 +36,9 @@ from lenticad.profiles import load_profile  # noqa: E402
 
 
 def _slice_memory(args) -> tuple[float, float, int, int]:
-    """(seconds, peak resident GB of this process, slices written, one slice's RGBA bytes) of writing slices
-    ``fraction`` of strip 0's layers (run in a fresh process)."""
-    height, fraction, out = args
+    """(seconds, peak resident GB of this process, slices written, one slice's RGBA bytes) of writing strip 0's
+    first ``count`` slices (run in a fresh process)."""
+    height, count, out = args
     from lenticad.cad.slices import strip_grid, write_slice_part
     from lenticad.fabricate.colour_plane import halftone_stacks, voxel_rows_per_scanline
 
@@ -45,7 +46,7 @@ def _slice_memory(args) -> tuple[float, float, int, int]:
     fab = prepare(train_layout(profile, 490.0, height), profile)
     strip = fab.strips[0]
     grid = strip_grid(fab.geometry, strip, profile)
-    layers = (0, max(1, int(round(grid.layers * fraction))))
+    layers = (0, min(count, grid.layers))
     t = time.perf_counter()
     stack, _ = halftone_stacks(fab.pixels_linear, profile, rows=(strip.row_start, strip.row_end))
     sub = fab.geometry.for_strip(strip)
@@ -83,9 +84,9 @@ def main() -> None:
     mem = []
     scratch = Path(tempfile.mkdtemp(prefix="lenticad-colour-mem-"))
     try:
-        for fraction in (1.0, 0.25):
+        for count in (32, 128):
             with ctx.Pool(1) as pool:
-                mem.append(pool.apply(_slice_memory, ((height, fraction, str(scratch / f"m{fraction}.zip")),)))
+                mem.append(pool.apply(_slice_memory, ((height, count, str(scratch / f"m{count}.zip")),)))
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     ip = man["image_plane"]
