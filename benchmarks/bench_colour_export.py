@@ -27,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _fresh import cache_state, rerun_fresh  # noqa: E402
+from _fresh import rerun_fresh  # noqa: E402
 from _results import machine_line, update_section  # noqa: E402
 from bench_export import train_layout  # noqa: E402
 
@@ -94,7 +94,6 @@ def main() -> None:
         "## Colour print export (`benchmarks/bench_colour_export.py`)",
         "",
         machine_line(),
-        cache_state(),
         f"Print: 490 x {height:g} mm with margins, {layout.sampling.columns} x {layout.rows} pixels of 0.5 x 2.5 mm "
         f"(bench_export.py's synthetic layout), profile `polyjet_colour`: a {ip['colour_layer_mm']} mm colour layer "
         f"over {ip['white_layer_mm']} mm of white under every pixel, {ip['pixels_out_of_gamut']:,} of "
@@ -124,8 +123,9 @@ def main() -> None:
     lines += [f"| {n} | {dt:.1f} | {peak:.2f} |" for dt, peak, n, _ in mem]
     lines += [
         "",
-        "The peak does not grow with the slices written: the stack is made and written one slice at a time "
-        "(the profiles rasterised 16 layers at a time).",
+        f"Between {mem[0][2]} and {mem[1][2]} slices the peak changed by {mem[1][1] - mem[0][1]:+.2f} GB while "
+        f"{mem[1][2] - mem[0][2]} more slices of {mem[0][3] / 1e6:.0f} MB each were written (made and written one "
+        "at a time, the profiles rasterised 16 layers at a time).",
         "",
         f"Rerun: `python benchmarks/bench_colour_export.py --fresh` (measured {time.strftime('%Y-%m-%d')}).",
     ]
