@@ -213,6 +213,8 @@ def write_slice_part(
     in_pixels = (cols >= 0) & (cols < stack.shape[1])
     tops = np.stack([s.top if s.top is not None else np.zeros(grid.nx) for s in slabs])  # (slabs, nx)
     boxes = margin_boxes(geom, strip)
+    rows = which >= 0  # the voxel rows in a slab (the rest are margin rows)
+    sel = which[rows]
     digests, raw = [], 0
     path = Path(path)
     with published(path, path.with_name(f".{path.name}.tmp")) as tmp, zipfile.ZipFile(tmp, "w") as zf:
@@ -222,8 +224,6 @@ def write_slice_part(
             black = np.stack([raster(s.black, zk, x) for s in slabs])
             for dk, zc in enumerate(zk):
                 code = np.full((grid.ny, grid.nx), EMPTY, dtype=np.uint8)
-                rows = which >= 0
-                sel = which[rows]
                 code[rows] = np.where(clear[sel, dk], clear_code, EMPTY)
                 blk = np.zeros((grid.ny, grid.nx), dtype=bool)
                 blk[rows] = black[sel, dk]
@@ -249,10 +249,11 @@ def write_slice_part(
                 name = f"slice_{k:05d}.png"
                 png = path.with_name(f".{path.name}.{name}")
                 _write_png(png, rgba[code[::-1]])
-                digests.append(hashlib.sha256(png.read_bytes()).hexdigest())
-                raw += png.stat().st_size
-                zf.write(png, name, compress_type=zipfile.ZIP_STORED)
+                data = png.read_bytes()
                 os.remove(png)
+                digests.append(hashlib.sha256(data).hexdigest())
+                raw += len(data)
+                zf.writestr(zipfile.ZipInfo(name, date_time=ZIP_DATE), data, zipfile.ZIP_STORED)
                 if progress is not None:
                     progress(k + 1 - k_first, k_end - k_first)
     return {"layers": [k_first, k_end], "sha256": digests, "png_bytes": raw}
@@ -301,21 +302,12 @@ def join_slice_parts(path: Path, parts: list[tuple[Path, dict]], geom: PrintGeom
     return {k: record[k] for k in ("voxel_xy_mm", "layer_mm", "size_px", "slices", "origin_mm")} | {"png_bytes": raw}
 
 
-def write_slice_stack(
-    path: Path, geom: PrintGeometry, strip: Strip, profile, stack: np.ndarray, stack_rows: int, progress=None
-) -> dict:
-    """The strip's whole slice stack written in one go (:func:`write_slice_part` of every layer, joined)."""
-    part = Path(path).with_name(f"{Path(path).stem}.part.zip")
-    rec = write_slice_part(part, geom, strip, profile, stack, stack_rows, progress=progress)
-    return join_slice_parts(path, [(part, rec)], geom, strip, profile)
-
-
 def _write_png(path: Path, rgba: np.ndarray) -> None:
     import OpenImageIO as oiio
 
     spec = oiio.ImageSpec(rgba.shape[1], rgba.shape[0], 4, "uint8")
-    # no row filters, zlib level 4: a third of the default's time (6, adaptive filters), about its size (slices are
-    # runs of a few codes; benchmarks/bench_colour_export.py)
+    # no row filters, zlib level 4: slices are long runs of a few codes, which adaptive row filters (the default,
+    # with level 6) only slow down at about the same size
     spec.attribute("png:compressionLevel", 4)
     spec.attribute("png:filter", 8)  # PNG_FILTER_NONE
     out = oiio.ImageOutput.create(str(path))
