@@ -159,12 +159,10 @@ def _join_slices(out: Path, strip: Strip, entry: dict, fab: Fabrication, profile
     """Join a colour print strip's slice parts into its slice stack (:func:`lenticad.cad.slices.join_slice_parts`)
     and name it in the strip's manifest entry in their place."""
     from .slices import join_slice_parts
-    from .tasks import file_sha256
+    from .tasks import file_sha256, slice_part_name
 
     records = entry.pop("slice_parts")
-    parts = [
-        (out / entry["files"].pop(f"slices-{r['layers'][0]:05d}-{r['layers'][1]:05d}")["path"], r) for r in records
-    ]
+    parts = [(out / entry["files"].pop(slice_part_name(*r["layers"]))["path"], r) for r in records]
     path = out / f"{name}_t{strip.index:02d}_slices.zip"
     t0 = time.perf_counter()
     entry["slices"] = join_slice_parts(path, parts, fab.geometry, strip, profile)

@@ -347,6 +347,11 @@ def merge_strip_parts(strip: Strip, pieces: list[dict]) -> dict:
     return entry
 
 
+def slice_part_name(k0: int, k1: int) -> str:
+    """The part (task and file-name key) of a colour print's slice layers ``k0 .. k1 - 1``."""
+    return f"slices-{int(k0):05d}-{int(k1):05d}"
+
+
 def plan_tasks(
     fab, out: Path, names: dict[str, str], options: ExportOptions, fingerprint: str, slice_parts: int = 1
 ) -> list[PartTask]:
@@ -367,7 +372,7 @@ def plan_tasks(
         if colour:
             layers = strip_grid(fab.geometry, strip, fab.profile).layers
             cuts = np.linspace(0, layers, max(1, min(slice_parts, layers)) + 1).round().astype(int)
-            parts += [(f"slices-{a:05d}-{b:05d}", (int(a), int(b))) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+            parts += [(slice_part_name(a, b), (int(a), int(b))) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
         for part, layer_range in parts:
             geom = sub
             if part == "step" and options.writer == "lenticad":
